@@ -1,0 +1,266 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Desired end-effector paths w_d(t) for the motion-planning task (paper section 4.2, eq. 21).
+
+A :class:`DesiredPath` gives, at a time t [s], the desired flange position w_d (3,) [m], its
+velocity w_d_dot (3,) [m/s] and acceleration w_d_ddot (3,) [m/s^2] in the base frame.  The
+velocity-level task is ``b = w_d_dot + k (w_d - w)``; its rate ``b_dot`` needs ``w_d_ddot``.
+
+All paths start at rest at ``p0`` and hold ``p0`` (zero velocity and acceleration) for t < 0.
+
+* :class:`CloverPath` -- the four-leaf rhodonea of ZNN cyclic-motion papers (robot fact sheet).
+* :class:`CirclePath` -- a circle through ``p0`` with the same smooth time warp.
+* :class:`PointToPointPath` -- a minimum-jerk (quintic) move from ``p0`` to ``p1``, then hold.
+
+Time warp of the cyclic paths: phi(t) = Phi sin^2(pi t / (2 T)) on one cycle t in [0, T], so
+phi_dot(0) = phi_dot(T) = 0 and the path starts and ends each cycle at rest at p0.  Beyond T the
+cyclic paths repeat with period T (t is taken modulo T; t = k T counts as the end of cycle k).
+Position and velocity are continuous across cycle boundaries; the acceleration is not
+(phi_ddot jumps from -Phi pi^2/(2 T^2) to +Phi pi^2/(2 T^2)), a property of this warp as used in
+the literature.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+__all__ = [
+    "CirclePath",
+    "CloverPath",
+    "DesiredPath",
+    "PathSample",
+    "PointToPointPath",
+    "tilted_plane_axes",
+]
+
+
+class PathSample(NamedTuple):
+    """Desired flange motion at one instant, base frame: position [m], velocity [m/s] and
+    acceleration [m/s^2], each shape (3,)."""
+
+    position: Array
+    velocity: Array
+    acceleration: Array
+
+
+def _point(values: ArrayLike, name: str) -> Array:
+    """``values`` as a finite float64 array of shape (3,), else ``ValueError``."""
+    point = np.array(values, dtype=np.float64)
+    if point.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,), got {point.shape}")
+    if not np.isfinite(point).all():
+        raise ValueError(f"{name} must be finite, got {point}")
+    return point
+
+
+def _positive(value: float, name: str) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be finite and > 0, got {value}")
+    return value
+
+
+def _time(t: float) -> float:
+    t = float(t)
+    if not math.isfinite(t):
+        raise ValueError(f"t must be finite, got {t}")
+    return t
+
+
+def tilted_plane_axes(tilt: float) -> tuple[Array, Array]:
+    """In-plane unit axes (e1, e2), each (3,), of the base x-axis plane rotated by ``tilt`` [rad]
+    about x: e1 = (1, 0, 0), e2 = (0, cos tilt, sin tilt)."""
+    return np.array([1.0, 0.0, 0.0]), np.array([0.0, math.cos(tilt), math.sin(tilt)])
+
+
+def _sin2_warp(t_in_cycle: float, period: float, total_angle: float) -> tuple[float, float, float]:
+    """phi, phi_dot, phi_ddot of phi(t) = Phi sin^2(pi t / (2 T)) = Phi (1 - cos(pi t / T)) / 2.
+
+    Args:
+        t_in_cycle: time in [0, T] [s]; period: T [s]; total_angle: Phi [rad].
+
+    Returns:
+        (phi [rad], phi_dot [rad/s], phi_ddot [rad/s^2]).
+    """
+    rate = math.pi / period
+    phi = 0.5 * total_angle * (1.0 - math.cos(rate * t_in_cycle))
+    phi_dot = 0.5 * total_angle * rate * math.sin(rate * t_in_cycle)
+    phi_ddot = 0.5 * total_angle * rate * rate * math.cos(rate * t_in_cycle)
+    return phi, phi_dot, phi_ddot
+
+
+class DesiredPath(ABC):
+    """A desired flange path w_d(t) (base frame) with its first two time derivatives.
+
+    Attributes:
+        p0: start position [m], shape (3,).
+    """
+
+    p0: Array
+
+    @property
+    @abstractmethod
+    def duration(self) -> float:
+        """Length of one cycle (cyclic paths) or of the motion (point-to-point) [s]."""
+
+    @property
+    @abstractmethod
+    def is_cyclic(self) -> bool:
+        """True if the path returns to p0 at ``duration`` and repeats with that period."""
+
+    @property
+    def period(self) -> float:
+        """Alias of :attr:`duration` [s]."""
+        return self.duration
+
+    @abstractmethod
+    def sample(self, t: float) -> PathSample:
+        """Desired position (3,) [m], velocity (3,) [m/s], acceleration (3,) [m/s^2] at t [s]."""
+
+    def _at_rest(self, position: Array) -> PathSample:
+        return PathSample(position.copy(), np.zeros(3), np.zeros(3))
+
+
+class _CyclicPlanarPath(DesiredPath):
+    """A closed curve p0 + c1(phi) e1 + c2(phi) e2, phi in [0, 2 pi], warped by sin^2."""
+
+    def __init__(self, p0: ArrayLike, period: float, tilt: float) -> None:
+        self.p0 = _point(p0, "p0")
+        self._period = _positive(period, "period")
+        if not math.isfinite(float(tilt)):
+            raise ValueError(f"tilt must be finite, got {tilt}")
+        self.tilt = float(tilt)
+        self._e1, self._e2 = tilted_plane_axes(self.tilt)
+
+    @property
+    def duration(self) -> float:
+        return self._period
+
+    @property
+    def is_cyclic(self) -> bool:
+        return True
+
+    @abstractmethod
+    def _curve(self, phi: float) -> tuple[tuple[float, float], ...]:
+        """In-plane coordinates and their phi-derivatives: ((c1, c2), (c1', c2'), (c1'', c2''))."""
+
+    def sample(self, t: float) -> PathSample:
+        t = _time(t)
+        if t < 0.0:
+            return self._at_rest(self.p0)
+        # cycle k covers (k T, (k + 1) T]; t = k T is the END of cycle k - 1 (at p0, at rest)
+        t_in_cycle = math.fmod(t, self._period)
+        if t_in_cycle == 0.0 and t > 0.0:
+            t_in_cycle = self._period
+        phi, phi_dot, phi_ddot = _sin2_warp(t_in_cycle, self._period, 2.0 * math.pi)
+        (c1, c2), (d1, d2), (dd1, dd2) = self._curve(phi)
+        e1, e2 = self._e1, self._e2
+        position = self.p0 + c1 * e1 + c2 * e2
+        tangent = d1 * e1 + d2 * e2  # d w_d / d phi
+        velocity = phi_dot * tangent
+        acceleration = (phi_dot * phi_dot) * (dd1 * e1 + dd2 * e2) + phi_ddot * tangent
+        return PathSample(position, velocity, acceleration)
+
+
+class CloverPath(_CyclicPlanarPath):
+    """Four-leaf rose (rhodonea) of the fact sheet, in a plane tilted about the base x-axis.
+
+        x_d = iota cos(2 phi) cos(phi) - iota + x0
+        [y_d, z_d] = [y0, z0] + iota cos(2 phi) sin(phi) [cos(tilt), sin(tilt)]
+        phi(t) = 2 pi sin^2(pi t / (2 T))
+
+    Extent 2 iota along x; path length about 9.69 iota.
+
+    Args:
+        p0: start (and end) position [m], shape (3,); e.g. the flange at the ROS initial pose.
+        size: iota [m] (default 0.10).
+        period: T [s] (default 10).
+        tilt: plane tilt about x [rad] (default pi/6).
+    """
+
+    def __init__(
+        self, p0: ArrayLike, size: float = 0.10, period: float = 10.0, tilt: float = math.pi / 6
+    ) -> None:
+        super().__init__(p0, period, tilt)
+        self.size = _positive(size, "size")
+
+    def _curve(self, phi: float) -> tuple[tuple[float, float], ...]:
+        iota = self.size
+        c2p, s2p, cp, sp = math.cos(2 * phi), math.sin(2 * phi), math.cos(phi), math.sin(phi)
+        return (
+            (iota * (c2p * cp - 1.0), iota * c2p * sp),
+            (iota * (-2 * s2p * cp - c2p * sp), iota * (-2 * s2p * sp + c2p * cp)),
+            (iota * (-5 * c2p * cp + 4 * s2p * sp), iota * (-5 * c2p * sp - 4 * s2p * cp)),
+        )
+
+
+class CirclePath(_CyclicPlanarPath):
+    """Circle through p0 in a plane tilted about the base x-axis, one turn per period.
+
+        w_d = p0 + r (cos(phi) - 1) e1 + r sin(phi) e2,   phi(t) = 2 pi sin^2(pi t / (2 T))
+
+    with e1 = x, e2 = (0, cos tilt, sin tilt); the centre is p0 - r e1.
+
+    Args:
+        p0: start (and end) position on the circle [m], shape (3,).
+        radius: r [m] (default 0.10).
+        period: T [s] (default 10).
+        tilt: plane tilt about x [rad] (default pi/6).
+    """
+
+    def __init__(
+        self, p0: ArrayLike, radius: float = 0.10, period: float = 10.0, tilt: float = math.pi / 6
+    ) -> None:
+        super().__init__(p0, period, tilt)
+        self.radius = _positive(radius, "radius")
+
+    def _curve(self, phi: float) -> tuple[tuple[float, float], ...]:
+        r, cp, sp = self.radius, math.cos(phi), math.sin(phi)
+        return ((r * (cp - 1.0), r * sp), (-r * sp, r * cp), (-r * cp, -r * sp))
+
+
+class PointToPointPath(DesiredPath):
+    """Minimum-jerk straight line from p0 to p1 in ``duration`` seconds, then hold p1.
+
+        w_d = p0 + (p1 - p0) s(tau),  s = 10 tau^3 - 15 tau^4 + 6 tau^5,  tau = t / D
+
+    Velocity and acceleration are zero at both ends.
+
+    Args:
+        p0: start position [m], shape (3,).
+        p1: goal position [m], shape (3,).
+        duration: D [s] (> 0).
+    """
+
+    def __init__(self, p0: ArrayLike, p1: ArrayLike, duration: float) -> None:
+        self.p0 = _point(p0, "p0")
+        self.p1 = _point(p1, "p1")
+        self._duration = _positive(duration, "duration")
+        self._delta = self.p1 - self.p0
+
+    @property
+    def duration(self) -> float:
+        return self._duration
+
+    @property
+    def is_cyclic(self) -> bool:
+        return False
+
+    def sample(self, t: float) -> PathSample:
+        t = _time(t)
+        if t <= 0.0:
+            return self._at_rest(self.p0)
+        if t >= self._duration:
+            return self._at_rest(self.p1)
+        big_d = self._duration
+        tau = t / big_d
+        s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+        s_dot = 30.0 * tau**2 * (1.0 - tau) ** 2 / big_d
+        s_ddot = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / big_d**2
+        return PathSample(self.p0 + s * self._delta, s_dot * self._delta, s_ddot * self._delta)

@@ -1,0 +1,377 @@
+# SPDX-License-Identifier: Apache-2.0
+"""ZNN solvers for a TVQP: a fixed-step real-time update and an accurate offline integrator.
+
+The noise-polluted ZNN (eqs. 8, 11) is  P z_dot = -Q z - rho - g(t) Pi(epsilon) + delta,  which
+is the same as saying that the KKT residual obeys the design formula
+
+    d epsilon / dt = -g(t) Pi(epsilon, t) + delta(t),    epsilon(t) = epsilon(z(t), t).
+
+Discretisation (``discretisation="exact"``, the default).  One step from t_k to t_k+1 = t_k + h:
+
+1. target: epsilon_T = flow(epsilon_k, t_k, t_k+1), the *exact* solution of the noise-free design
+   formula over the step (:meth:`Scheme.flow`).  No step size makes it overshoot zero, blow up at
+   t = 0 where t^(alpha-1) is infinite, or divide by t_c - t or ||epsilon||.
+2. goal: epsilon_G = epsilon_T + h delta(t_k) - h delta_hat: the noise pollutes what the network
+   realises (delta_hat is the optional noise observer's estimate, 0 in the paper's model).
+3. predictor (the paper's ZNN, eq. 7): P_k dz = epsilon_G - epsilon_k - h (Q_k z_k + rho_k).
+4. corrector: where the realised residual epsilon(z, t_k+1) misses epsilon_G by more than
+   ``corrector_tol`` (near the kinks of the FB function, where the solution passes a vertex of
+   the feasible set), damped Newton steps on epsilon(z, t_k+1) = epsilon_G, at most
+   ``corrector_iterations``.  Linear solves fall back to least squares when P is singular.
+5. recovery: if the miss is still above ``recovery_threshold`` or z is not finite or exceeds
+   ``max_state``, z is re-initialised from the accurate QP reference at t_k+1 and the design
+   formula continues from there.
+
+Because steps 1-4 realise the exact flow of the design formula, the fixed-step solver follows the
+continuous-time ZNN trajectory up to the corrector tolerance, not up to O(h) as explicit Euler.
+``discretisation="euler"`` is the literal explicit-Euler integration of eq. 8 with a plain linear
+solve (gain evaluated at the step midpoint), kept for comparison.
+
+:func:`integrate_offline` is the accurate mode for reproducing the continuous-time results: it
+integrates the design formula in epsilon-space with fine inner steps (noise applied before the
+exact flow, which reproduces sliding on epsilon = 0 exactly when zeta exceeds the noise) and maps
+epsilon(t) back to z(t) by solving epsilon(z, t) = epsilon(t) with Newton's method to 1e-12.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .kkt import KKTWorkspace
+from .noise import NoiseModel, NoNoise
+from .problem import TVQP, Array, QPData
+from .schemes import Scheme, SchemeParameters, make_scheme
+
+__all__ = ["SolverConfig", "StepReport", "ZNNSolver", "OfflineResult", "integrate_offline",
+           "DISCRETISATIONS"]
+
+DISCRETISATIONS = ("exact", "euler")
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """Frozen configuration of a ZNN solver (the "Model" of the Model/Data split).
+
+    scheme: name from :func:`scheme_names`; params: the design parameters (zeta included);
+    eps_fb: FB perturbation epsilon of eq. 4; discretisation: "exact" or "euler";
+    corrector_iterations / corrector_tol: Newton corrector budget and tolerance (inf-norm of the
+    residual miss); recovery: re-initialise from the QP reference on failure;
+    recovery_threshold: miss (inf-norm) above which recovery triggers; max_state: bound on
+    |z|_inf; noise_observer_gain: 0 (off, the paper's model) or beta in (0, 1], the gain of a
+    first-order observer that estimates slowly varying noise from the residual and cancels it;
+    noise_observer_limit: bound on |delta_hat|_inf.
+    """
+
+    scheme: str = "ptc"
+    params: SchemeParameters = field(default_factory=SchemeParameters)
+    eps_fb: float = 1e-6
+    discretisation: str = "exact"
+    corrector_iterations: int = 4
+    corrector_tol: float = 1e-9
+    recovery: bool = True
+    recovery_threshold: float = 1e-4
+    max_state: float = 1e8
+    noise_observer_gain: float = 0.0
+    noise_observer_limit: float = 1e3
+
+    def validated(self) -> SolverConfig:
+        """Return self after checking ranges; raises ValueError naming the field."""
+        make_scheme(self.scheme, self.params)
+        if self.discretisation not in DISCRETISATIONS:
+            raise ValueError(f"discretisation must be one of {DISCRETISATIONS}, "
+                             f"got {self.discretisation!r}")
+        positive = {"eps_fb": self.eps_fb, "corrector_tol": self.corrector_tol,
+                    "recovery_threshold": self.recovery_threshold, "max_state": self.max_state,
+                    "noise_observer_limit": self.noise_observer_limit}
+        for name, value in positive.items():
+            if not (value > 0.0 and math.isfinite(value)):
+                raise ValueError(f"{name} must be finite and > 0, got {value}")
+        if not 0 <= self.corrector_iterations <= 100:
+            raise ValueError("corrector_iterations must be in [0, 100]")
+        if not 0.0 <= self.noise_observer_gain <= 1.0:
+            raise ValueError("noise_observer_gain must be in [0, 1]")
+        return self
+
+    def with_params(self, **changes: float) -> SolverConfig:
+        """A copy with some scheme parameters changed."""
+        return replace(self, params=replace(self.params, **changes))
+
+
+@dataclass
+class StepReport:
+    """What the last step did (refilled in place every step).
+
+    residual: ||epsilon(z_k+1, t_k+1)||_2; miss: |epsilon - goal|_inf after the corrector;
+    corrector_iterations: Newton iterations used; recovered: QP re-initialisation happened;
+    fallback_solves: linear solves that needed least squares.
+    """
+
+    residual: float = 0.0
+    miss: float = 0.0
+    corrector_iterations: int = 0
+    recovered: bool = False
+    fallback_solves: int = 0
+
+
+RecoverFn = Callable[[QPData], Array]
+
+
+def _default_recover(data: QPData) -> Array:
+    from .reference import reference_state
+    return reference_state(data)
+
+
+class ZNNSolver:
+    """Fixed-step ZNN solver with a preallocated workspace (the "Data" of the split).
+
+    problem: the TVQP; config: frozen :class:`SolverConfig`; noise: delta(t) injected into the
+    dynamics (experiments only); recover: z* at an instant (default: the DAQP reference).
+    """
+
+    def __init__(self, problem: TVQP, config: SolverConfig | None = None,
+                 noise: NoiseModel | None = None, recover: RecoverFn | None = None) -> None:
+        self.problem = problem
+        self.noise = noise or NoNoise()
+        self._recover = recover or _default_recover
+        self.ws = KKTWorkspace(problem.n, problem.m, problem.l)
+        self.report = StepReport()
+        self.configure(config or SolverConfig())
+        self.reset()
+
+    # ------------------------------------------------------------------ configuration
+    def configure(self, config: SolverConfig) -> None:
+        """Swap the configuration (takes effect at the next step; state is kept)."""
+        self.config = config.validated()
+        self.scheme: Scheme = make_scheme(config.scheme, config.params)
+
+    def reset(self, t0: float = 0.0, z0: Array | None = None) -> None:
+        """Start at time t0 [s] from z0 (n+m+l,) (default zeros)."""
+        dim = self.ws.dim
+        z = np.zeros(dim) if z0 is None else np.array(z0, dtype=float)
+        if z.shape != (dim,) or not np.isfinite(z).all():
+            raise ValueError(f"z0 must be a finite array of shape ({dim},)")
+        self.z = z
+        self.t = float(t0)
+        self.delta_hat = np.zeros(dim)
+        self._correction = np.zeros(dim)  # z_final - z_predictor of the last step
+        self._refresh()
+
+    def _refresh(self) -> None:
+        """Evaluate epsilon, P and Q z + rho at the current (z, t)."""
+        data = self.problem.data(self.t)
+        rates = self.problem.rates(self.t, self.z[: self.problem.n])
+        self.ws.evaluate(self.z, data, self.config.eps_fb, rates)
+        self.report.residual = float(np.sqrt(self.ws.eps @ self.ws.eps))
+
+    # ------------------------------------------------------------------ accessors
+    @property
+    def y(self) -> Array:
+        """The primal part of the state, (n,)."""
+        return self.z[: self.problem.n]
+
+    @property
+    def residual(self) -> Array:
+        """epsilon(z, t) at the current state, (n+m+l,)."""
+        return self.ws.eps
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, h: float) -> StepReport:
+        """Advance the state from t to t + h [s]; never raises for numerical trouble."""
+        if not (h > 0.0 and math.isfinite(h)):
+            raise ValueError(f"step must be finite and > 0, got {h}")
+        if self.config.discretisation == "euler":
+            return self._step_euler(h)
+        return self._step_exact(h)
+
+    def _solve(self, P: Array, rhs: Array) -> Array:
+        try:
+            dz = np.linalg.solve(P, rhs)
+            if np.isfinite(dz).all():
+                return dz
+        except np.linalg.LinAlgError:
+            pass
+        self.report.fallback_solves += 1
+        with np.errstate(all="ignore"):
+            dz = np.linalg.lstsq(P, rhs, rcond=1e-12)[0]
+        return dz if np.isfinite(dz).all() else np.zeros_like(rhs)
+
+    def _step_exact(self, h: float) -> StepReport:
+        cfg, ws, rep = self.config, self.ws, self.report
+        t0, t1 = self.t, self.t + h
+        eps0 = ws.eps
+        target = self.scheme.flow(eps0, t0, t1)  # 1. exact design-formula flow
+        goal = target + h * self.noise.sample(t0, ws.dim)  # 2. noise pollutes the realisation
+        if cfg.noise_observer_gain > 0.0:
+            goal -= h * self.delta_hat
+        # 3. predictor: the paper's ZNN linearisation (eq. 7) at (z_k, t_k)
+        z_lin = self.z + self._solve(ws.P, goal - eps0 - h * ws.qz_rho)
+        # 4. corrector; its last fix repeats along a smooth solution, adding it leaves O(h^3)
+        data1 = self.problem.data(t1)
+        z, miss = self._correct(z_lin + self._correction, data1, goal,
+                                cfg.corrector_iterations, cfg.corrector_tol)
+        rep.recovered = False
+        if not self._healthy(z, miss):
+            if cfg.recovery:  # 5. re-initialise from the QP reference
+                z = self._recover_state(data1, z)
+                rep.recovered = True
+            elif not self._bounded(z):  # never keep a non-finite or huge state
+                z = self.z.copy()
+            ws.evaluate(z, data1, cfg.eps_fb)
+        if rep.recovered:
+            self._correction[:] = 0.0
+        else:
+            np.subtract(z, z_lin, out=self._correction)
+        self.z, self.t = z, t1
+        ws.evaluate_rates(z, self.problem.rates(t1, z[: self.problem.n]))
+        eps1 = ws.eps
+        rep.residual = float(np.sqrt(eps1 @ eps1))
+        rep.miss = miss if not rep.recovered else float(np.max(np.abs(eps1 - goal)))
+        if cfg.noise_observer_gain > 0.0 and not rep.recovered:
+            raw = (eps1 - target) / h + self.delta_hat
+            self.delta_hat += cfg.noise_observer_gain * (raw - self.delta_hat)
+            np.clip(self.delta_hat, -cfg.noise_observer_limit, cfg.noise_observer_limit,
+                    out=self.delta_hat)
+        return rep
+
+    def _healthy(self, z: Array, miss: float) -> bool:
+        """Finite, within max_state, and a miss within the recovery threshold (NaN fails)."""
+        cfg = self.config
+        return miss <= cfg.recovery_threshold and self._bounded(z)
+
+    def _bounded(self, z: Array) -> bool:
+        """Finite and |z|_inf <= max_state (a NaN anywhere fails the comparison)."""
+        return float(np.abs(z).max()) <= self.config.max_state
+
+    def _correct(self, z: Array, data: QPData, goal: Array, iterations: int,
+                 tol: float) -> tuple[Array, float]:
+        """Damped Newton on epsilon(z, t) = goal; returns (z, |miss|_inf)."""
+        ws, eps_fb = self.ws, self.config.eps_fb
+        rep = self.report
+        rep.corrector_iterations = 0
+        miss_vec = ws.evaluate(z, data, eps_fb) - goal
+        miss = float(np.max(np.abs(miss_vec))) if np.isfinite(miss_vec).all() else math.inf
+        for _ in range(iterations):
+            if miss <= tol:
+                break
+            if not math.isfinite(miss):
+                break
+            dz = self._solve(ws.P, -miss_vec)
+            rep.corrector_iterations += 1
+            step, improved = 1.0, False
+            for _ in range(6):  # backtracking on |miss|_inf
+                trial = z + step * dz
+                trial_vec = ws.evaluate(trial, data, eps_fb) - goal
+                trial_miss = float(np.max(np.abs(trial_vec)))
+                if trial_miss < miss:
+                    z, miss_vec, miss, improved = trial, trial_vec, trial_miss, True
+                    break
+                step *= 0.5
+            if not improved:
+                ws.evaluate(z, data, eps_fb)  # leave P consistent with z
+                break
+        return z, miss
+
+    def _recover_state(self, data: QPData, fallback: Array) -> Array:
+        try:
+            z = np.asarray(self._recover(data), dtype=float)
+            if z.shape == (self.ws.dim,) and np.isfinite(z).all():
+                return z
+        except Exception:  # noqa: BLE001 - a failed reference must not stop the loop
+            pass
+        return self.z.copy() if np.isfinite(self.z).all() else np.zeros(self.ws.dim)
+
+    def _step_euler(self, h: float) -> StepReport:
+        """Literal explicit Euler of eq. 8 with a plain solve (for comparison)."""
+        cfg, ws, rep = self.config, self.ws, self.report
+        t0 = self.t
+        rate = self.scheme.rate(ws.eps, t0 + 0.5 * h)
+        rhs = -ws.qz_rho - rate + self.noise.sample(t0, ws.dim)
+        with np.errstate(all="ignore"):
+            try:
+                z = self.z + h * np.linalg.solve(ws.P, rhs)
+            except np.linalg.LinAlgError:
+                z = np.full_like(self.z, np.nan)
+        rep.corrector_iterations = 0
+        rep.recovered = False
+        if not self._bounded(z):
+            if cfg.recovery:
+                z = self._recover_state(self.problem.data(t0 + h), z)
+                rep.recovered = True
+            else:
+                z = self.z.copy()
+        self.z, self.t = z, t0 + h
+        self._refresh()
+        rep.miss = 0.0
+        return rep
+
+
+@dataclass
+class OfflineResult:
+    """Samples of an offline run: t (K,), z (K, n+m+l), residual (K,) = ||epsilon||_2,
+    recovered (K,) bool: samples where no z realised epsilon(t) and the state was
+    re-initialised from the QP reference."""
+
+    t: Array
+    z: Array
+    residual: Array
+    recovered: Array
+
+    @property
+    def newton_failures(self) -> int:
+        """Number of samples where the state was re-initialised."""
+        return int(self.recovered.sum())
+
+
+def integrate_offline(problem: TVQP, config: SolverConfig, noise: NoiseModel | None,
+                      t_end: float, sample_step: float = 1e-3, inner_step: float = 1e-5,
+                      z0: Array | None = None, tol: float = 1e-12,
+                      progress: Callable[[float], None] | None = None) -> OfflineResult:
+    """Accurate continuous-time solution of the noise-polluted ZNN on [0, t_end] [s].
+
+    epsilon(t) is integrated with the exact scheme flow in steps of ``inner_step`` (noise added
+    before each flow step), and z(t) at every ``sample_step`` solves epsilon(z, t) = epsilon(t)
+    by damped Newton from the previous sample (up to 60 iterations, tolerance ``tol``).  Where
+    Newton cannot reach 1e-9 (the QP solution itself jumps), z restarts from the QP reference
+    and the design formula continues from that residual.
+    """
+    noise = noise or NoNoise()
+    solver = ZNNSolver(problem, replace(config, recovery=False), NoNoise())
+    solver.reset(0.0, z0)
+    scheme, dim = solver.scheme, solver.ws.dim
+    count = int(math.floor(t_end / sample_step + 1e-9)) + 1
+    inner_per_sample = max(1, int(round(sample_step / inner_step)))
+    h_in = sample_step / inner_per_sample
+    ts = np.arange(count) * sample_step
+    zs = np.empty((count, dim))
+    res = np.empty(count)
+    eps = solver.ws.eps.copy()
+    z = solver.z.copy()
+    z_prev = z.copy()
+    zs[0], res[0] = z, float(np.linalg.norm(eps))
+    recovered = np.zeros(count, dtype=bool)
+    for k in range(1, count):
+        t = ts[k - 1]
+        for j in range(inner_per_sample):
+            tj = t + j * h_in
+            eps = scheme.flow(eps + h_in * noise.sample(tj, dim), tj, tj + h_in)
+        guess = 2.0 * z - z_prev if k > 1 else z
+        data = problem.data(ts[k])
+        z_new, miss = solver._correct(guess, data, eps, 60, tol)
+        if not miss <= 1e-9:
+            z_new, miss = solver._correct(z, data, eps, 60, tol)
+        if not miss <= 1e-9:
+            # no continuous z(t) realises epsilon(t) here (the QP solution jumps, e.g. where
+            # the feasible set changes shape): restart the network from the QP reference
+            recovered[k] = True
+            z_new = solver._recover_state(data, z)
+            eps = solver.ws.evaluate(z_new, data, config.eps_fb).copy()
+        z_prev, z = z, z_new
+        zs[k] = z
+        res[k] = float(np.linalg.norm(solver.ws.evaluate(z, data, config.eps_fb)))
+        if progress is not None and k % 1000 == 0:
+            progress(ts[k])
+    return OfflineResult(ts, zs, res, recovered)

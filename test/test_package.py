@@ -1,0 +1,86 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Package hygiene: the core stays pure, the code passes ruff, the ROS layout is right."""
+
+import ast
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from configparser import ConfigParser
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE = ROOT / "foznn_planner" / "core"
+FORBIDDEN_IN_CORE = {"rclpy", "mujoco"}
+
+
+def _imported_roots(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    roots = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            roots.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            roots.add(node.module.split(".")[0])
+    return roots
+
+
+@pytest.mark.parametrize("path", sorted(CORE.glob("*.py")), ids=lambda p: p.name)
+def test_core_module_imports_no_ros_or_simulator(path):
+    assert not (_imported_roots(path) & FORBIDDEN_IN_CORE), f"{path.name} imports ROS/MuJoCo"
+
+
+def test_importing_the_core_loads_neither_rclpy_nor_mujoco():
+    modules = [f"foznn_planner.core.{p.stem}" for p in sorted(CORE.glob("*.py"))
+               if p.stem != "__init__"]
+    code = ("import importlib, sys\n"
+            f"for m in {modules!r}: importlib.import_module(m)\n"
+            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'mujoco'))\n"
+            "print(','.join(bad))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=ROOT, check=True)
+    assert out.stdout.strip().splitlines()[-1:] in ([], [""]), out.stdout
+
+
+def test_simulator_wrapper_imports_no_rclpy():
+    for path in (ROOT / "sim_bridge").glob("mujoco*.py"):
+        assert "rclpy" not in _imported_roots(path), path.name
+
+
+def test_ruff_is_clean():
+    cmd = [sys.executable, "-m", "ruff", "check", "--line-length", "99",
+           "--select", "E,F,W,B,I,UP", "--ignore", "E741", "--target-version", "py310",
+           "foznn_planner", "sim_bridge", "test", "bench", "setup.py"]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_package_xml_is_format_3_and_ament_python():
+    root = ET.parse(ROOT / "package.xml").getroot()
+    assert root.tag == "package" and root.get("format") == "3"
+    assert root.findtext("name") == "foznn_planner"
+    assert root.find("export/build_type").text == "ament_python"
+    assert (ROOT / "resource" / "foznn_planner").is_file()
+
+
+def test_setup_cfg_installs_scripts_where_ros2_run_looks():
+    cfg = ConfigParser()
+    cfg.read(ROOT / "setup.cfg")
+    assert cfg["develop"]["script_dir"] == "$base/lib/foznn_planner"
+    assert cfg["install"]["install_scripts"] == "$base/lib/foznn_planner"
+
+
+def test_every_source_file_has_a_licence_header():
+    for path in list(ROOT.glob("foznn_planner/**/*.py")) + list(ROOT.glob("sim_bridge/**/*.py")) \
+            + list(ROOT.glob("test/*.py")) + list(ROOT.glob("bench/*.py")):
+        first = path.read_text().splitlines()[:2]
+        assert any("SPDX-License-Identifier: Apache-2.0" in line for line in first), path
+
+
+def test_requirements_are_pinned():
+    for name in ("requirements.txt", "requirements-test.txt"):
+        for line in (ROOT / name).read_text().splitlines():
+            line = line.split("#")[0].strip()
+            if line:
+                assert "==" in line, f"{name}: {line} is not pinned"
