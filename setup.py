@@ -24,6 +24,7 @@ setup(
     extras_require={
         "test": ["pytest>=8", "ruff>=0.6"],
         "sim": ["mujoco>=3.2", "mcap>=1.2"],
+        "fast": ["numba>=0.60"],
     },
     zip_safe=True,
     maintainer="foznn_planner developers",

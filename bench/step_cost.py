@@ -2,9 +2,10 @@
 """Cost of one fixed-step ZNN solver step (PTC-NT-FOZNN, exact discretisation).
 
 Problems: the paper's 7-dimensional example (n=2, m=1, l=4) and a 24-dimensional robot-sized
-TVQP (7 variables, 3 equalities, 14 inequalities).  Each is timed twice: with its own data
-callbacks, and tabulated (data precomputed per tick) so that the solver's own cost shows.  Then
-the step's parts are timed alone.  Prints median and p99 in microseconds.
+TVQP (7 variables, 3 equalities, 14 inequalities).  Each is timed with its own data callbacks,
+then tabulated (data precomputed per tick) so that the solver's own cost shows, with the
+compiled kernel (numba) and with the pure numpy path.  Then the numpy path's parts are timed
+alone.  Prints median and p99 in microseconds.
 
     python bench/step_cost.py [--steps 20000] [--json OUT.json]
 """
@@ -18,6 +19,7 @@ import time
 
 import numpy as np
 
+from foznn_planner.core import _kernels
 from foznn_planner.core.examples import PaperExample, RandomTVQP
 from foznn_planner.core.kkt import KKTWorkspace
 from foznn_planner.core.problem import TVQP, QPData
@@ -46,10 +48,12 @@ class Tabulated(TVQP):
         return self._rates[self._index(t)]
 
 
-def time_steps(problem: TVQP, steps: int, warmup: int = 1000) -> np.ndarray:
+def time_steps(problem: TVQP, steps: int, warmup: int = 1000,
+               use_jit: bool = True) -> np.ndarray:
     """Per-step wall times [us] of ZNNSolver.step at 1 kHz (after ``warmup`` steps)."""
     h = 1.0 / RATE
-    solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)))
+    solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)),
+                       use_jit=use_jit)
     for _ in range(warmup):
         solver.step(h)
     out = np.empty(steps)
@@ -73,7 +77,7 @@ def time_call(fn, repeat: int = 20000) -> np.ndarray:
 
 def parts(problem: TVQP) -> dict[str, np.ndarray]:
     """Time the pieces of one step alone on representative data."""
-    solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)))
+    solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)), use_jit=False)
     for _ in range(1500):
         solver.step(1e-3)
     z, t = solver.z.copy(), solver.t
@@ -110,11 +114,15 @@ def main() -> int:
     rows = []
     for name, problem in problems.items():
         tab = Tabulated(problem, args.steps + 1000, 1.0 / RATE)
-        for kind, prob in (("with data callbacks", problem), ("solver only (tabulated)", tab)):
-            us = time_steps(prob, args.steps)
+        runs = [("with data callbacks", problem, True), ("solver only (tabulated)", tab, True),
+                ("solver only, pure numpy path", tab, False)]
+        for kind, prob, jit in runs:
+            if jit and not _kernels.AVAILABLE:
+                kind += " (numba missing: numpy path)"
+            us = time_steps(prob, args.steps, use_jit=jit)
             rows.append(_row(name, f"step, {kind}", us))
         for part, us in parts(problem).items():
-            rows.append(_row(name, f"  part: {part}", us))
+            rows.append(_row(name, f"  numpy part: {part}", us))
     width = max(len(r["what"]) for r in rows)
     current = None
     for r in rows:

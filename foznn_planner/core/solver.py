@@ -41,6 +41,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from . import _kernels
 from .kkt import KKTWorkspace
 from .noise import NoiseModel, NoNoise
 from .problem import TVQP, Array, QPData
@@ -120,6 +121,19 @@ class StepReport:
 RecoverFn = Callable[[QPData], Array]
 
 
+def _as_float64(a: Array) -> Array:
+    return a if a.dtype == np.float64 else a.astype(np.float64)
+
+
+def _kernel_buffers(ws: KKTWorkspace) -> dict[str, Array]:
+    """Scratch arrays of the compiled step, allocated once per solver."""
+    dim, l = ws.dim, ws.l  # noqa: E741
+    return {"z_out": np.zeros(dim), "z_lin": np.zeros(dim), "work": np.zeros(dim),
+            "trial": np.zeros(dim), "eps_trial": np.zeros(dim), "P_trial": np.zeros((dim, dim)),
+            "lam1_t": np.zeros(l), "lam2_t": np.zeros(l), "LU": np.zeros((dim, dim)),
+            "piv": np.zeros(dim, dtype=np.int64), "stats": np.zeros(4)}
+
+
 def _default_recover(data: QPData) -> Array:
     from .reference import reference_state
     return reference_state(data)
@@ -129,16 +143,19 @@ class ZNNSolver:
     """Fixed-step ZNN solver with a preallocated workspace (the "Data" of the split).
 
     problem: the TVQP; config: frozen :class:`SolverConfig`; noise: delta(t) injected into the
-    dynamics (experiments only); recover: z* at an instant (default: the DAQP reference).
+    dynamics (experiments only); recover: z* at an instant (default: the DAQP reference);
+    use_jit: use the compiled kernel of :mod:`._kernels` when numba is installed (same maths).
     """
 
     def __init__(self, problem: TVQP, config: SolverConfig | None = None,
-                 noise: NoiseModel | None = None, recover: RecoverFn | None = None) -> None:
+                 noise: NoiseModel | None = None, recover: RecoverFn | None = None,
+                 use_jit: bool = True) -> None:
         self.problem = problem
         self.noise = noise or NoNoise()
         self._recover = recover or _default_recover
         self.ws = KKTWorkspace(problem.n, problem.m, problem.l)
         self.report = StepReport()
+        self._jit = _kernel_buffers(self.ws) if (use_jit and _kernels.AVAILABLE) else None
         self.configure(config or SolverConfig())
         self.reset()
 
@@ -207,12 +224,9 @@ class ZNNSolver:
         goal = target + h * self.noise.sample(t0, ws.dim)  # 2. noise pollutes the realisation
         if cfg.noise_observer_gain > 0.0:
             goal -= h * self.delta_hat
-        # 3. predictor: the paper's ZNN linearisation (eq. 7) at (z_k, t_k)
-        z_lin = self.z + self._solve(ws.P, goal - eps0 - h * ws.qz_rho)
-        # 4. corrector; its last fix repeats along a smooth solution, adding it leaves O(h^3)
+        # 3. predictor: the paper's ZNN linearisation (eq. 7) at (z_k, t_k); 4. corrector
         data1 = self.problem.data(t1)
-        z, miss = self._correct(z_lin + self._correction, data1, goal,
-                                cfg.corrector_iterations, cfg.corrector_tol)
+        z_lin, z, miss = self._predict_correct(goal - eps0 - h * ws.qz_rho, data1, goal)
         rep.recovered = False
         if not self._healthy(z, miss):
             if cfg.recovery:  # 5. re-initialise from the QP reference
@@ -226,7 +240,7 @@ class ZNNSolver:
         else:
             np.subtract(z, z_lin, out=self._correction)
         self.z, self.t = z, t1
-        ws.evaluate_rates(z, self.problem.rates(t1, z[: self.problem.n]))
+        self._evaluate_rates(z, self.problem.rates(t1, z[: self.problem.n]))
         eps1 = ws.eps
         rep.residual = float(np.sqrt(eps1 @ eps1))
         rep.miss = miss if not rep.recovered else float(np.max(np.abs(eps1 - goal)))
@@ -236,6 +250,49 @@ class ZNNSolver:
             np.clip(self.delta_hat, -cfg.noise_observer_limit, cfg.noise_observer_limit,
                     out=self.delta_hat)
         return rep
+
+    def _predict_correct(self, rhs: Array, data: QPData, goal: Array
+                         ) -> tuple[Array, Array, float]:
+        """Steps 3-4: z_lin = z + P^-1 rhs; z = z_lin + last fix, then the Newton corrector.
+
+        Uses the compiled kernel when available (falling back to numpy for a singular P).
+        Returns (z_lin, z, |miss|_inf); leaves epsilon and P at z in the workspace.
+        """
+        cfg, ws = self.config, self.ws
+        if self._jit is not None:
+            k = self._jit
+            f64 = _as_float64
+            _kernels.exact_step(
+                self.z, ws.P, rhs, self._correction, f64(data.Omega), f64(data.p), f64(data.A),
+                f64(data.b), f64(data.C), f64(data.d), cfg.eps_fb, ws.n, ws.m, ws.l, goal,
+                cfg.corrector_iterations, cfg.corrector_tol, k["z_out"], k["z_lin"], ws.eps,
+                ws.P, ws.lambda1, ws.lambda2, k["LU"], k["piv"], k["work"], k["trial"],
+                k["eps_trial"], k["P_trial"], k["lam1_t"], k["lam2_t"], k["stats"])
+            stats = k["stats"]
+            if stats[2] == 0.0:
+                self.report.corrector_iterations = int(stats[1])
+                return k["z_lin"].copy(), k["z_out"].copy(), float(stats[0])
+            self.report.fallback_solves += 1
+            if stats[3] == 2.0:  # the predictor went through: P there is the old one
+                z_lin = k["z_lin"].copy()
+                z, miss = self._correct(z_lin + self._correction, data, goal,
+                                        cfg.corrector_iterations, cfg.corrector_tol)
+                return z_lin, z, miss
+        z_lin = self.z + self._solve(ws.P, rhs)
+        # the corrector's last fix repeats along a smooth solution: adding it leaves O(h^3)
+        z, miss = self._correct(z_lin + self._correction, data, goal,
+                                cfg.corrector_iterations, cfg.corrector_tol)
+        return z_lin, z, miss
+
+    def _evaluate_rates(self, z: Array, rates: QPData) -> None:
+        ws = self.ws
+        if self._jit is not None:
+            f64 = _as_float64
+            _kernels.rates(z, f64(rates.Omega), f64(rates.p), f64(rates.A), f64(rates.b),
+                           f64(rates.C), f64(rates.d), ws.n, ws.m, ws.l, ws.lambda1,
+                           ws.qz_rho)
+        else:
+            ws.evaluate_rates(z, rates)
 
     def _healthy(self, z: Array, miss: float) -> bool:
         """Finite, within max_state, and a miss within the recovery threshold (NaN fails)."""
