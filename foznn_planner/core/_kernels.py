@@ -16,8 +16,6 @@ from __future__ import annotations
 import math
 import os
 
-import numpy as np
-
 try:  # pragma: no cover - exercised through AVAILABLE
     if os.environ.get("FOZNN_PURE_NUMPY", "") not in ("", "0"):
         raise ImportError("disabled by FOZNN_PURE_NUMPY")
