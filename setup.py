@@ -35,6 +35,10 @@ setup(
     entry_points={
         "console_scripts": [
             "foznn-experiment = foznn_planner.cli:main",
+            "planner = foznn_planner.planner_node:main",
+            "sim_bridge = sim_bridge.node:main",
+            "foznn-demo = foznn_planner.demo:main",
+            "foznn-replay = sim_bridge.replay:main",
         ],
     },
 )
