@@ -141,6 +141,17 @@ class Scheme:
         return math.inf
 
 
+def _norm(e: Array) -> float:
+    """||e||_2 without overflow for huge components."""
+    m = float(np.max(np.abs(e))) if e.size else 0.0
+    if m == 0.0 or not math.isfinite(m):
+        return m
+    if m < 1e150:
+        return float(np.sqrt(e @ e))
+    u = e / m
+    return m * float(np.sqrt(u @ u))
+
+
 def _signed_power(e: Array, q: float) -> Array:
     return np.copysign(np.abs(e) ** q, e)
 
@@ -160,7 +171,7 @@ class PTC(Scheme):
 
     def rate(self, eps: Array, t: float) -> Array:
         p = self.params
-        v = float(np.sqrt(eps @ eps))
+        v = _norm(eps)
         if v == 0.0:
             return np.zeros_like(eps)
         with np.errstate(divide="ignore"):
@@ -170,7 +181,7 @@ class PTC(Scheme):
 
     def flow(self, eps: Array, t0: float, t1: float) -> Array:
         p = self.params
-        v = float(np.sqrt(eps @ eps))
+        v = _norm(eps)
         if v == 0.0:
             return np.zeros_like(eps)
         v1 = max(v - p.zeta * (t1 - t0), 0.0)
@@ -251,11 +262,14 @@ class Ref18(Scheme):
             s = (p.t_c - t_mid) / (p.t_c - t0)
             if s <= 0.0:
                 out = np.zeros_like(eps)
-            else:  # log(1 + (e^eps - 1) s^gamma) written with logaddexp (no overflow)
+            else:  # e1 = log(1 + (e^eps - 1) s^gamma): log1p/expm1 (exact sign, 0 -> 0);
+                # for large eps the same with logaddexp (no overflow)
                 sg = s ** p.gamma
-                with np.errstate(divide="ignore"):
-                    out = np.logaddexp(math.log1p(-sg) if sg < 1.0 else -math.inf,
-                                       eps + p.gamma * math.log(s))
+                with np.errstate(divide="ignore", over="ignore"):
+                    small = np.log1p(np.expm1(np.minimum(eps, 30.0)) * sg)
+                    large = np.logaddexp(math.log1p(-sg) if sg < 1.0 else -math.inf,
+                                         eps + p.gamma * math.log(s))
+                out = np.where(eps > 30.0, large, small)
             t0 = t_mid
         if t1 > t0:
             out = out * math.exp(-p.gamma * (t1 - t0))
