@@ -1,0 +1,249 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The pure planner runtime on a kinematic plant: tracking, safety layer, live reconfiguration."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.core.planner import ROS_INITIAL_POSE, Planner, PlannerConfig
+from foznn_planner.interfaces import STATUS_FIELDS, status_index
+
+H = 1e-3
+Q0 = np.array(ROS_INITIAL_POSE)
+ERR = status_index("tracking_error")
+RES = status_index("residual_norm")
+
+
+@pytest.fixture(scope="module")
+def kinematics():
+    return ArmKinematics()
+
+
+def _run(planner: Planner, ticks: int, q: np.ndarray, k0: int = 0):
+    """Kinematic plant q <- q + h v; returns (q, list of (status, v, reason, positions))."""
+    rows = []
+    for k in range(k0, k0 + ticks):
+        out = planner.step(k * H, q, None, 0.0)
+        rows.append((out.status.copy(), out.velocities.copy(), out.reason,
+                     out.positions.copy()))
+        q = q + H * out.velocities
+    return q, rows
+
+
+@pytest.fixture(scope="module")
+def clover_run(kinematics):
+    """One full clover cycle (10 s) plus 0.2 s after the end, from the ROS initial pose."""
+    planner = Planner(PlannerConfig(), kinematics)
+    q, rows = _run(planner, 10_201, Q0.copy())
+    return planner, q, rows
+
+
+def test_tracks_the_clover_like_the_kinematic_experiment(clover_run):
+    planner, q, rows = clover_run
+    status = np.array([r[0] for r in rows])
+    assert status.shape[1] == len(STATUS_FIELDS)
+    assert np.isfinite(status[:, :3]).all()
+    active = status[:, status_index("commanded")] == 1.0
+    after = active & (status[:, status_index("t")] >= planner.config.t_c)
+    assert after.sum() >= 9800
+    assert status[after, ERR].max() <= 1e-3  # experiments/rizon.py accuracy after t_c
+    assert status[after, RES].max() < 1e-3
+    vel = np.array([r[1] for r in rows])
+    assert np.isfinite(vel).all()
+    assert np.all(np.abs(vel) <= 0.65 + 1e-12)
+    # the cycle closes: back at the start pose (psi term) and the reference agrees
+    assert np.max(np.abs(q - Q0)) < 5e-3
+    assert np.max(np.abs(rows[-1][3] - q)) < 1e-9
+
+
+def test_clean_stop_at_the_end_of_the_path(clover_run):
+    planner, _, rows = clover_run
+    assert planner.finished
+    assert math.isclose(planner.tau, 10.0, abs_tol=1e-6)
+    tail = rows[-150:]
+    assert all(r[2] == "finished" for r in tail)
+    assert all(not r[1].any() for r in tail)
+    assert all(r[0][status_index("commanded")] == 0.0 for r in tail)
+
+
+def test_first_tick_without_state_waits_and_never_raises(kinematics):
+    planner = Planner(PlannerConfig(), kinematics)
+    out = planner.step(0.0, None)
+    assert out.reason == "waiting" and not out.velocities.any() and not planner.started
+    out = planner.step(0.001, [1.0, 2.0])  # wrong shape
+    assert out.reason == "nonfinite_state" and not planner.started
+    out = planner.step(0.002, Q0, None, state_age=1.0)  # too old to start from
+    assert out.reason == "waiting" and not planner.started
+
+
+def test_stale_state_holds_with_zero_velocity_and_pauses_the_path(kinematics):
+    planner = Planner(PlannerConfig(), kinematics)
+    q, rows = _run(planner, 500, Q0.copy())
+    assert rows[-1][2] == "ok" and np.abs(rows[-1][1]).max() > 1e-4
+    tau = planner.tau
+    ref = rows[-1][3]
+    for k in range(500, 600):
+        out = planner.step(k * H, q, None, state_age=0.2)  # > state_timeout 0.05 s
+        assert out.reason == "stale_state"
+        assert not out.velocities.any()
+        assert out.status[status_index("commanded")] == 0.0
+        assert out.status[status_index("state_age")] == pytest.approx(0.2)
+        np.testing.assert_array_equal(out.positions, ref)  # the reference holds
+    assert planner.tau == tau  # the path paused
+    q, rows = _run(planner, 100, q, k0=600)  # fresh state again: resumes and tracks
+    assert rows[-1][2] == "ok"
+    assert planner.tau == pytest.approx(tau + 0.1, abs=1e-9)
+    assert rows[-1][0][ERR] < 1e-3
+
+
+def test_nonfinite_state_gives_a_zero_command(kinematics):
+    planner = Planner(PlannerConfig(), kinematics)
+    q, _ = _run(planner, 200, Q0.copy())
+    bad = q.copy()
+    bad[3] = math.nan
+    out = planner.step(0.2, bad, None, 0.0)
+    assert out.reason == "nonfinite_state" and not out.velocities.any()
+    out = planner.step(0.201, q, np.full(7, math.inf), 0.0)
+    assert out.reason == "nonfinite_state" and not out.velocities.any()
+    out = planner.step(0.202, q, None, math.nan)
+    assert out.reason == "nonfinite_state"
+    assert np.isfinite(out.velocities).all() and np.isfinite(out.positions).all()
+    _, rows = _run(planner, 20, q, k0=203)
+    assert rows[-1][2] == "ok"
+
+
+def test_commands_are_clamped_to_the_velocity_limits(kinematics):
+    planner = Planner(PlannerConfig(), kinematics)
+    q, _ = _run(planner, 100, Q0.copy())
+    solver = planner.solver
+    real_step = solver.step
+
+    def wild_step(h):  # a solver that violates its own bounds
+        report = real_step(h)
+        solver.z[:7] = np.array([5.0, -5.0, 0.1, 5.0, -5.0, 0.0, 3.0])
+        return report
+
+    solver.step = wild_step
+    out = planner.step(0.1, q, None, 0.0)
+    assert out.reason == "clamped" and out.commanded
+    np.testing.assert_allclose(out.velocities, [0.65, -0.65, 0.1, 0.65, -0.65, 0.0, 0.65])
+
+
+def test_solver_failure_gives_zero_then_recovers(kinematics):
+    planner = Planner(PlannerConfig(), kinematics)
+    q, _ = _run(planner, 100, Q0.copy())
+    solver = planner.solver
+    real_step = solver.step
+
+    def broken(h):
+        raise np.linalg.LinAlgError("boom")
+
+    solver.step = broken
+    out = planner.step(0.1, q, None, 0.0)
+    assert out.reason == "solver_error" and "boom" in out.detail
+    assert not out.velocities.any()
+
+    def nan_step(h):
+        report = real_step(h)
+        solver.z[2] = math.nan
+        return report
+
+    solver.step = nan_step
+    out = planner.step(0.101, q, None, 0.0)
+    assert out.reason == "nonfinite_command" and not out.velocities.any()
+    solver.step = real_step  # next active tick re-initialises from the QP reference
+    q, rows = _run(planner, 50, q, k0=102)
+    assert all(r[2] == "ok" for r in rows)
+    assert np.isfinite(solver.z).all()
+    assert rows[-1][0][ERR] < 1e-3
+
+
+def _kicked_residuals(kinematics, change: dict, at: int = 2000, ticks: int = 2500):
+    """Run alpha = 1; at tick ``at`` reconfigure with ``change`` and kick the arm by 0.02 rad."""
+    base = PlannerConfig(alpha=1.0)
+    planner = Planner(base, kinematics)
+    q = Q0.copy()
+    res, configs = [], []
+    for k in range(ticks):
+        if k == at:
+            planner.reconfigure(replace(base, **change))
+            q = q + 0.02
+        out = planner.step(k * H, q, None, 0.0)
+        res.append(out.status[RES])
+        configs.append(planner.solver.config)
+        q = q + H * out.velocities
+    return np.array(res), configs
+
+
+def test_reconfigure_alpha_mid_run_takes_effect_at_the_next_tick(kinematics):
+    same, cfg_same = _kicked_residuals(kinematics, {})
+    slow, cfg_slow = _kicked_residuals(kinematics, {"alpha": 0.5})
+    assert cfg_slow[1999].params.alpha == 1.0 and cfg_slow[2000].params.alpha == 0.5
+    assert cfg_same[2000].params.alpha == 1.0
+    np.testing.assert_array_equal(same[:2001], slow[:2001])
+    # at t = 2 s the PTC gain gamma t^(alpha - 1) halves: the kick decays visibly slower
+    assert slow[2001] > same[2001]
+    assert same[2050] < 0.1 * slow[2050]
+    assert slow[-1] < 1e-6  # and it still converges
+
+
+def test_reconfigure_validates_now_and_rejects_structural_changes(kinematics):
+    planner = Planner(PlannerConfig(), kinematics)
+    with pytest.raises(ValueError, match="alpha"):
+        planner.reconfigure(replace(planner.config, alpha=1.5))
+    with pytest.raises(ValueError, match="rate"):
+        planner.reconfigure(replace(planner.config, rate=500.0))
+    with pytest.raises(ValueError, match="joint_lower_limits must be < joint_upper"):
+        planner.reconfigure(replace(planner.config, joint_lower_limits=(3.0,) * 7))
+    with pytest.raises(ValueError, match="task_gain / rate"):
+        planner.reconfigure(replace(planner.config, task_gain=2500.0))
+    assert planner.config == PlannerConfig()
+
+
+def test_period_change_keeps_the_path_phase_and_moves_the_end(kinematics):
+    planner = Planner(PlannerConfig(path_period=10.0), kinematics)
+    q, rows = _run(planner, 3000, Q0.copy())
+    before = planner.desired().position.copy()
+    p_before = planner.path_time
+    planner.reconfigure(replace(planner.config, path_period=7.0))
+    q, rows = _run(planner, 1, q, k0=3000)
+    assert planner.config.path_period == 7.0
+    # the path time was rescaled (3 s of 10 -> 2.1 s of 7): desired position continuous
+    assert p_before == pytest.approx(3.0, abs=2e-3)
+    assert planner.path_time == pytest.approx(0.7 * p_before + H, abs=1e-9)
+    assert np.linalg.norm(planner.desired().position - before) < 1e-3
+    q, rows = _run(planner, 5000, q, k0=3001)  # the rest of the faster cycle: 4.9 s
+    errs = np.array([r[0][ERR] for r in rows if r[2] in ("ok", "clamped")])
+    assert errs.max() < 1e-3
+    assert planner.finished
+    assert planner.tau == pytest.approx(3.0 + 4.9, abs=2e-3)
+
+
+def test_a_path_too_fast_for_the_limits_latches_a_tracking_fault(kinematics):
+    # 10 cm clover in 3 s needs more than 0.65 rad/s: the flange falls behind
+    planner = Planner(PlannerConfig(path_period=3.0, max_tracking_error=0.02), kinematics)
+    q, rows = _run(planner, 3000, Q0.copy())
+    reasons = [r[2] for r in rows]
+    assert "tracking_fault" in reasons
+    first = reasons.index("tracking_fault")
+    assert all(r == "tracking_fault" for r in reasons[first:])
+    assert all(not r[1].any() for r in rows[first:])
+    assert max(r[0][ERR] for r in rows[:first]) < 0.03
+
+
+def test_shape_change_waits_for_the_next_cycle(kinematics):
+    planner = Planner(PlannerConfig(path_period=2.0, path_size=0.02, path_cycles=2),
+                      kinematics)
+    q, _ = _run(planner, 500, Q0.copy())
+    planner.reconfigure(replace(planner.config, path_kind="circle"))
+    q, _ = _run(planner, 1000, q, k0=500)
+    assert planner.config.path_kind == "clover"  # still in cycle 1
+    q, rows = _run(planner, 1000, q, k0=1500)
+    assert planner.config.path_kind == "circle"
+    errs = np.array([r[0][ERR] for r in rows if r[2] == "ok"])
+    assert errs.max() < 1e-3  # no jump at the switch
