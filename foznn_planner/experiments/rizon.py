@@ -1,0 +1,613 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Closed-loop cyclic motion planning of the Flexiv Rizon 4 (paper section 4.2, Fig. 3).
+
+The paper's simulation without CoppeliaSim: a pure kinematic plant
+
+    theta_{k+1} = theta_k + h theta_dot_cmd,k                          (h = 1 / rate [s])
+
+driven by the FOZNN (:class:`~foznn_planner.core.solver.ZNNSolver`) on the cyclic-motion TVQP of
+eq. 21 (:class:`~foznn_planner.core.cyclic_motion.CyclicMotionTVQP`).  Tick k: the command
+y_k = solver.y is applied over [t_k, t_k+1]; the problem receives the measurement theta_k and the
+command, and the solver steps to t_k+1 with the data at the predicted theta_k + h y_k (exact for
+this plant), producing the command for the next interval.
+
+Paper settings (defaults): t_c = 0.1 s, gamma = 2, r = kappa = 0.5 (section 4.1 values), zeta =
+5 x the noise bound, noise ``paper-robot`` (sin t + cos t + white |n| <= 2), bounds +-0.65 rad/s,
+mu = 1, the paper's joint-angle limits, clover iota = 0.10 m, T = 10 s, from the ROS initial pose
+q = [0, -40, 0, 90, 0, 40, 0] deg.  Not in the paper (documented choices): the task gain k of
+b = w_d_dot + k (w_d - w) (default :data:`DEFAULT_TASK_GAIN`), the smoothing kappa1 = kappa2 = 0.9.
+
+Initial state: ``init="reference"`` (default) starts from the QP reference z*(0) (DAQP).  The
+paths start at rest at the initial pose, so z*(0) = 0 (y = 0, zero multipliers) up to the FB
+perturbation: both documented choices coincide here; ``init="zero"`` starts from exactly 0.
+
+Outputs of one run (``DIR``): ``trajectory.csv``, ``summary.json`` and the figures of Fig. 3(d)-(f)
+plus the 3-D path (:mod:`.rizon_plots`).  ``--all`` runs PTC (alpha 0.5 and 1.0) and the six
+comparison schemes under the same noise on all cores: ``runs/<label>.csv``, ``residuals.png``
+(Fig. 3g), ``tracking_errors.png``, ``summary.json`` and ``summary.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..core.cyclic_motion import DEFAULT_MU, DEFAULT_TASK_GAIN, CyclicMotionTVQP
+from ..core.joint_bounds import (
+    DEFAULT_KAPPA,
+    PAPER_LOWER_LIMITS,
+    PAPER_UPPER_LIMITS,
+    JointVelocityBounds,
+)
+from ..core.kinematics import ArmKinematics
+from ..core.noise import NOISE_SPECS, parse_noise
+from ..core.paths import CirclePath, CloverPath, DesiredPath, PointToPointPath
+from ..core.problem import Array
+from ..core.reference import solve_qp
+from ..core.schemes import SchemeParameters, scheme_names
+from ..core.solver import SolverConfig, ZNNSolver
+
+__all__ = [
+    "ALL_RUNS", "DIVERGENCE_THRESHOLD", "PATH_KINDS", "ROS_INITIAL_POSE_DEG", "RizonResult",
+    "RizonSpec", "add_arguments", "all_specs", "build_problem", "main", "run_all", "run_from_args",
+    "run_rizon", "spec_from_args", "summarise", "write_summary_table", "write_trajectory_csv",
+]
+
+#: Flexiv's ROS initial pose [deg] (flange at (0.687, -0.113, 0.327) m, tool pointing down).
+ROS_INITIAL_POSE_DEG: tuple[float, ...] = (0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0)
+PATH_KINDS = ("clover", "circle", "p2p")
+INIT_KINDS = ("reference", "zero")
+#: The seven runs of Fig. 3(g): (scheme, alpha); alpha only matters for PTC.
+ALL_RUNS: tuple[tuple[str, float], ...] = (
+    ("ptc", 0.5), ("ptc", 1.0), ("ref11", 1.0), ("ref18", 1.0), ("ref19", 1.0), ("ref20", 1.0),
+    ("ref38", 1.0), ("ref39", 1.0),
+)
+#: A run whose flange error exceeds this [m] (or is not finite) counts as diverged.
+DIVERGENCE_THRESHOLD = 0.05
+_FEEDBACK_STABILITY = 2.0  # e_{k+1} = (1 - h k) e_k: stable for h k < 2
+
+
+@dataclass(frozen=True)
+class RizonSpec:
+    """One closed-loop run.
+
+    scheme / alpha: ZNN design formula (alpha only for ``ptc``); noise: spec of
+    :func:`parse_noise`; rate: solver and plant rate [Hz]; cycles: path periods to run;
+    path: ``clover`` | ``circle`` | ``p2p``; size: clover iota, circle radius or (p2p without
+    ``p2p_goal``) the distance along +x [m]; period: path period / p2p move time [s]; tilt: path
+    plane tilt about x [rad]; p2p_goal: absolute p2p goal [m] (3,); task_gain: k [1/s]; mu [1/s];
+    noise_observer_gain: 0 (paper) or (0, 1]; start_pose: theta0 [rad] (7,); velocity_bound:
+    symmetric joint-velocity bound [rad/s]; bound_kappa: kappa1 = kappa2 of the smoothing;
+    gamma, t_c [s], r, kappa, zeta (None: 5 x noise bound), eps_fb: solver parameters;
+    init: ``reference`` | ``zero``; duration: overrides cycles x period [s].
+    """
+
+    scheme: str = "ptc"
+    alpha: float = 0.5
+    noise: str = "paper-robot"
+    rate: float = 1000.0
+    cycles: int = 1
+    path: str = "clover"
+    size: float = 0.10
+    period: float = 10.0
+    tilt: float = math.pi / 6
+    p2p_goal: tuple[float, float, float] | None = None
+    task_gain: float = DEFAULT_TASK_GAIN
+    mu: float = DEFAULT_MU
+    noise_observer_gain: float = 0.0
+    start_pose: tuple[float, ...] = tuple(math.radians(a) for a in ROS_INITIAL_POSE_DEG)
+    velocity_bound: float = 0.65
+    bound_kappa: float = DEFAULT_KAPPA
+    gamma: float = 2.0
+    t_c: float = 0.1
+    r: float = 0.5
+    kappa: float = 0.5
+    zeta: float | None = None
+    eps_fb: float = 1e-6
+    init: str = "reference"
+    duration: float | None = None
+
+    @property
+    def label(self) -> str:
+        """Short name for files and legends, e.g. ``ptc-a0.5_paper-robot``."""
+        name = f"ptc-a{self.alpha:g}" if self.scheme == "ptc" else self.scheme
+        extra = f"-obs{self.noise_observer_gain:g}" if self.noise_observer_gain > 0 else ""
+        return f"{name}_{self.noise.replace(':', '')}{extra}"
+
+    @property
+    def total_duration(self) -> float:
+        """Simulated time [s]: ``duration`` or cycles x period."""
+        return self.duration if self.duration is not None else self.cycles * self.period
+
+    @property
+    def steps(self) -> int:
+        """Number of solver steps."""
+        return max(1, round(self.total_duration * self.rate))
+
+    def validated(self) -> RizonSpec:
+        """Return self after checking every field; raises ValueError naming the problem."""
+        def finite(name: str, value: float, low: float = -math.inf, strict: bool = False) -> None:
+            ok = math.isfinite(value) and (value > low if strict else value >= low)
+            if not ok:
+                op = ">" if strict else ">="
+                raise ValueError(f"{name} must be finite and {op} {low:g}, got {value}")
+
+        if self.scheme not in scheme_names():
+            raise ValueError(f"unknown scheme {self.scheme!r}; choose one of "
+                             f"{', '.join(scheme_names())}")
+        if not (0.0 < self.alpha <= 1.0):
+            raise ValueError(f"alpha must lie in (0, 1], got {self.alpha}")
+        parse_noise(self.noise)
+        finite("rate [Hz]", self.rate, 0.0, strict=True)
+        if int(self.cycles) != self.cycles or self.cycles < 1:
+            raise ValueError(f"cycles must be an integer >= 1, got {self.cycles}")
+        if self.path not in PATH_KINDS:
+            raise ValueError(f"path must be one of {', '.join(PATH_KINDS)}, got {self.path!r}")
+        finite("path size [m]", self.size, 0.0, strict=True)
+        finite("period [s]", self.period, 0.0, strict=True)
+        finite("tilt [rad]", self.tilt)
+        if self.p2p_goal is not None:
+            if self.path != "p2p":
+                raise ValueError("p2p_goal is only meaningful with path 'p2p'")
+            if len(self.p2p_goal) != 3 or not all(math.isfinite(v) for v in self.p2p_goal):
+                raise ValueError(f"p2p_goal must be 3 finite numbers [m], got {self.p2p_goal}")
+        finite("task gain k [1/s]", self.task_gain, 0.0)
+        if self.task_gain / self.rate >= _FEEDBACK_STABILITY:
+            raise ValueError(f"task gain k = {self.task_gain:g} 1/s at {self.rate:g} Hz gives "
+                             f"h k = {self.task_gain / self.rate:g} >= 2: the sampled position "
+                             "feedback is unstable; lower k or raise the rate")
+        finite("mu", self.mu, 0.0)
+        if not 0.0 <= self.noise_observer_gain <= 1.0:
+            raise ValueError(f"noise_observer_gain must lie in [0, 1], got "
+                             f"{self.noise_observer_gain}")
+        pose = np.asarray(self.start_pose, dtype=float)
+        if pose.shape != (7,) or not np.isfinite(pose).all():
+            raise ValueError(f"start pose must be 7 finite joint angles, got {self.start_pose}")
+        if np.any(pose <= PAPER_LOWER_LIMITS) or np.any(pose >= PAPER_UPPER_LIMITS):
+            bad = np.flatnonzero((pose <= PAPER_LOWER_LIMITS) | (pose >= PAPER_UPPER_LIMITS))
+            raise ValueError(f"start pose joints {[int(i) + 1 for i in bad]} lie outside the "
+                             "paper's joint-angle limits")
+        finite("velocity bound [rad/s]", self.velocity_bound, 0.0, strict=True)
+        if not 0.0 < self.bound_kappa < 1.0:
+            raise ValueError(f"bound_kappa must lie in (0, 1), got {self.bound_kappa}")
+        if self.init not in INIT_KINDS:
+            raise ValueError(f"init must be one of {', '.join(INIT_KINDS)}, got {self.init!r}")
+        if self.duration is not None:
+            finite("duration [s]", self.duration, 0.0, strict=True)
+        self.solver_config()  # checks gamma, t_c, r, kappa, zeta, eps_fb
+        return self
+
+    def solver_config(self) -> SolverConfig:
+        """The solver configuration (zeta = 5 x noise bound unless given)."""
+        bound = parse_noise(self.noise).bound
+        zeta = 5.0 * bound if self.zeta is None else self.zeta
+        params = SchemeParameters(gamma=self.gamma, t_c=self.t_c, r=self.r, kappa=self.kappa,
+                                  alpha=self.alpha, zeta=zeta)
+        return SolverConfig(scheme=self.scheme, params=params, eps_fb=self.eps_fb,
+                            noise_observer_gain=self.noise_observer_gain).validated()
+
+
+@dataclass
+class RizonResult:
+    """Samples of one run at t_k = k h, k = 0..K-1.
+
+    t (K,) [s]; q (K, 7) [rad] measured angles; qd (K, 7) [rad/s] command applied over
+    [t_k, t_k+1]; ee, ee_des (K, 3) [m] flange and desired position; d_lower, d_upper (K, 7)
+    [rad/s] smoothed bounds at q; residual (K,) ||epsilon(z_k, t_k)||_2; recovered (K,) bool;
+    step_time (K-1,) [s] wall time of set_measurement + solver step; fallback_solves: least-
+    squares solves; init_used: how z(0) was set; wall_time [s] of the whole loop.
+    """
+
+    spec: RizonSpec
+    t: Array
+    q: Array
+    qd: Array
+    ee: Array
+    ee_des: Array
+    d_lower: Array
+    d_upper: Array
+    residual: Array
+    recovered: Array
+    step_time: Array
+    fallback_solves: int
+    init_used: str
+    wall_time: float
+    summary: dict = field(default_factory=dict)
+
+    @property
+    def tracking_error(self) -> Array:
+        """||w(q_k) - w_d(t_k)||_2 [m], (K,)."""
+        return np.linalg.norm(self.ee - self.ee_des, axis=1)
+
+
+def build_problem(spec: RizonSpec,
+                  kinematics: ArmKinematics | None = None) -> tuple[CyclicMotionTVQP, DesiredPath]:
+    """The cyclic-motion TVQP and the desired path of a spec (start pose, limits, path)."""
+    kin = kinematics or ArmKinematics()
+    theta0 = np.asarray(spec.start_pose, dtype=float)
+    p0 = kin.evaluate(theta0).position
+    path: DesiredPath
+    if spec.path == "clover":
+        path = CloverPath(p0, size=spec.size, period=spec.period, tilt=spec.tilt)
+    elif spec.path == "circle":
+        path = CirclePath(p0, radius=spec.size, period=spec.period, tilt=spec.tilt)
+    else:
+        goal = (np.asarray(spec.p2p_goal, dtype=float) if spec.p2p_goal is not None
+                else p0 + np.array([spec.size, 0.0, 0.0]))
+        path = PointToPointPath(p0, goal, duration=spec.period)
+    bounds = JointVelocityBounds(PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS, -spec.velocity_bound,
+                                 spec.velocity_bound, spec.bound_kappa, spec.bound_kappa)
+    problem = CyclicMotionTVQP(kin, path, theta0, bounds=bounds, mu=spec.mu,
+                               task_gain=spec.task_gain)
+    return problem, path
+
+
+def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) -> RizonResult:
+    """Run the closed loop once (see the module docstring) and summarise it."""
+    spec = spec.validated()
+    kin = ArmKinematics()
+    problem, path = build_problem(spec, kin)
+    noise = parse_noise(spec.noise)
+    solver = ZNNSolver(problem, spec.solver_config(), noise)
+    theta = np.array(spec.start_pose, dtype=float)
+    init_used = spec.init
+    problem.set_measurement(0.0, theta, np.zeros(7))
+    z0 = None
+    if spec.init == "reference":
+        try:
+            z0 = solve_qp(problem.data(0.0)).state()
+        except RuntimeError:
+            init_used = "zero (reference QP failed)"
+    solver.reset(0.0, z0)
+    h = 1.0 / spec.rate
+    count = spec.steps + 1
+    t = np.arange(count) * h
+    q, qd = np.empty((count, 7)), np.empty((count, 7))
+    residual = np.empty(count)
+    recovered = np.zeros(count, dtype=bool)
+    step_time = np.empty(count - 1)
+    q[0], qd[0], residual[0] = theta, solver.y, solver.report.residual
+    clock = time.perf_counter
+    start = clock()
+    every = max(1, round(spec.rate))
+    for k in range(1, count):
+        cmd = solver.y.copy()  # y_k, applied over [t_k-1, t_k] below
+        tic = clock()
+        problem.set_measurement(solver.t, theta, cmd)
+        report = solver.step(h)
+        step_time[k - 1] = clock() - tic
+        theta = theta + h * cmd  # the kinematic plant
+        q[k], qd[k] = theta, solver.y
+        residual[k], recovered[k] = report.residual, report.recovered
+        if progress is not None and k % every == 0:
+            progress(t[k])
+    wall = clock() - start
+    ee = np.array([kin.evaluate(qk).position if np.isfinite(qk).all() else np.full(3, np.nan)
+                   for qk in q])
+    ee_des = np.array([path.sample(tk).position for tk in t])
+    d_lower, d_upper = np.empty((count, 7)), np.empty((count, 7))
+    for k in range(count):
+        if np.isfinite(q[k]).all():
+            b = problem.bounds.evaluate(q[k])
+            d_lower[k], d_upper[k] = b.lower, b.upper
+        else:
+            d_lower[k] = d_upper[k] = np.nan
+    result = RizonResult(spec, t, q, qd, ee, ee_des, d_lower, d_upper, residual, recovered,
+                         step_time, int(solver.report.fallback_solves), init_used, wall)
+    result.summary = summarise(result)
+    return result
+
+
+def _finite_min(values: Array) -> float:
+    return float(np.min(values)) if np.isfinite(values).all() else math.nan
+
+
+def summarise(result: RizonResult) -> dict:
+    """Figures of merit: flange error after t_c, limit margins, closure, timing, health."""
+    spec = result.spec
+    err = result.tracking_error
+    after = result.t >= spec.t_c - 1e-12
+    finite = bool(np.isfinite(result.q).all() and np.isfinite(result.qd).all()
+                  and np.isfinite(result.residual).all())
+    low, high = PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
+    angle_margin = np.minimum(result.q - low, high - result.q)  # (K, 7) [rad]
+    vb = spec.velocity_bound
+    vel_margin = np.minimum(result.qd + vb, vb - result.qd)  # vs +-theta_dot bounds [rad/s]
+    smooth_margin = np.minimum(result.qd - result.d_lower, result.d_upper - result.qd)
+    k_ang = np.unravel_index(np.nanargmin(angle_margin), angle_margin.shape) if finite else (0, 0)
+    k_vel = np.unravel_index(np.nanargmin(vel_margin), vel_margin.shape) if finite else (0, 0)
+    cyclic = spec.path != "p2p" and spec.duration is None
+    closure = float(np.max(np.abs(result.q[-1] - np.asarray(spec.start_pose)))) if cyclic else None
+    max_err = float(np.max(err[after])) if finite else math.nan
+    steps_us = 1e6 * result.step_time
+    return {
+        "label": spec.label,
+        "scheme": spec.scheme,
+        "alpha": spec.alpha if spec.scheme == "ptc" else None,
+        "noise": spec.noise,
+        "rate_hz": spec.rate,
+        "path": spec.path,
+        "duration_s": spec.total_duration,
+        "task_gain": spec.task_gain,
+        "mu": spec.mu,
+        "noise_observer_gain": spec.noise_observer_gain,
+        "zeta": spec.solver_config().params.zeta,
+        "init": result.init_used,
+        "max_tracking_error_after_tc_m": max_err,
+        "rms_tracking_error_after_tc_m": (float(np.sqrt(np.mean(err[after] ** 2)))
+                                          if finite else math.nan),
+        "max_tracking_error_m": float(np.max(err)) if finite else math.nan,
+        "median_residual_after_tc": float(np.median(result.residual[after])),
+        "max_residual_after_tc": float(np.max(result.residual[after])),
+        "min_angle_margin_rad": _finite_min(angle_margin),
+        "min_angle_margin_joint": int(k_ang[1]) + 1,
+        "min_angle_margin_t_s": float(result.t[k_ang[0]]),
+        "min_velocity_margin_rad_s": _finite_min(vel_margin),
+        "min_velocity_margin_joint": int(k_vel[1]) + 1,
+        "min_smoothed_bound_margin_rad_s": _finite_min(smooth_margin),
+        "max_abs_joint_velocity_rad_s": float(np.max(np.abs(result.qd))) if finite else math.nan,
+        "cycle_closure_inf_rad": closure,
+        "nan": not finite,
+        "diverged": (not finite) or max_err > DIVERGENCE_THRESHOLD,
+        "recoveries": int(result.recovered.sum()),
+        "fallback_solves": result.fallback_solves,
+        "wall_time_s": result.wall_time,
+        "step_time_median_us": float(np.median(steps_us)),
+        "step_time_p99_us": float(np.percentile(steps_us, 99)),
+    }
+
+
+def write_trajectory_csv(result: RizonResult, path: Path) -> None:
+    """CSV: t, q_1..q_7, qd_1..qd_7, ee_x.._z, ee_des_x.._z, tracking_error, residual_norm,
+    recovered (SI units: s, rad, rad/s, m)."""
+    axes = ("x", "y", "z")
+    header = (["t"] + [f"q_{i}" for i in range(1, 8)] + [f"qd_{i}" for i in range(1, 8)]
+              + [f"ee_{a}" for a in axes] + [f"ee_des_{a}" for a in axes]
+              + ["tracking_error", "residual_norm", "recovered"])
+    err = result.tracking_error
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        for k in range(len(result.t)):
+            writer.writerow([f"{result.t[k]:.6f}", *(f"{v:.12e}" for v in result.q[k]),
+                             *(f"{v:.12e}" for v in result.qd[k]),
+                             *(f"{v:.12e}" for v in result.ee[k]),
+                             *(f"{v:.12e}" for v in result.ee_des[k]),
+                             f"{err[k]:.6e}", f"{result.residual[k]:.6e}",
+                             int(result.recovered[k])])
+
+
+def _json_default(value: object) -> object:
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def write_single(result: RizonResult, out: Path, plots: bool = True) -> list[Path]:
+    """trajectory.csv, summary.json (summary + spec) and, with ``plots``, the four figures."""
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path, json_path = out / "trajectory.csv", out / "summary.json"
+    write_trajectory_csv(result, csv_path)
+    payload = {"summary": result.summary, "spec": asdict(result.spec)}
+    json_path.write_text(json.dumps(payload, indent=2, default=_json_default) + "\n")
+    written = [csv_path, json_path]
+    if plots:
+        from .rizon_plots import plot_run
+        written += plot_run(result, out)
+    return written
+
+
+# ---------------------------------------------------------------------------- comparison
+def all_specs(base: RizonSpec) -> list[RizonSpec]:
+    """The Fig. 3(g) runs: PTC at alpha 0.5 and 1.0 and the six comparison schemes."""
+    return [replace(base, scheme=s, alpha=a) for s, a in ALL_RUNS]
+
+
+def run_all(specs: Sequence[RizonSpec], out: Path, jobs: int | None = None,
+            plots: bool = True, log: Callable[[str], None] = print) -> list[RizonResult]:
+    """Run specs on ``jobs`` processes (default: all cores); one CSV per run, the residual
+    comparison figure and the summary table (markdown + JSON)."""
+    out.mkdir(parents=True, exist_ok=True)
+    runs_dir = out / "runs"
+    runs_dir.mkdir(exist_ok=True)
+    jobs = jobs or os.cpu_count() or 1
+    results: list[RizonResult] = []
+    start = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(run_rizon, s): s for s in specs}
+        for done, future in enumerate(as_completed(futures), 1):
+            res = future.result()
+            write_trajectory_csv(res, runs_dir / f"{res.spec.label}.csv")
+            results.append(res)
+            s = res.summary
+            log(f"[{done}/{len(specs)}] {res.spec.label:24s} max err {s[_ERR]:.2e} m, "
+                f"median residual {s['median_residual_after_tc']:.2e}, "
+                f"recoveries {s['recoveries']} ({res.wall_time:.1f} s run, "
+                f"{time.perf_counter() - start:.0f} s elapsed)")
+    order = {s: i for i, s in enumerate(specs)}
+    results.sort(key=lambda r: order[r.spec])
+    write_summary_table(results, out)
+    if plots:
+        from .rizon_plots import plot_residual_comparison, plot_tracking_comparison
+        plot_residual_comparison(results, out / "residuals.png")
+        plot_tracking_comparison(results, out / "tracking_errors.png")
+    return results
+
+
+_ERR = "max_tracking_error_after_tc_m"
+_TABLE = (
+    ("label", "run"), (_ERR, "max err > t_c [m]"),
+    ("rms_tracking_error_after_tc_m", "RMS err > t_c [m]"),
+    ("median_residual_after_tc", "median ‖ε‖ > t_c"), ("max_residual_after_tc", "max ‖ε‖ > t_c"),
+    ("min_angle_margin_rad", "angle margin [rad]"),
+    ("min_velocity_margin_rad_s", "vel. margin [rad/s]"),
+    ("cycle_closure_inf_rad", "closure [rad]"), ("recoveries", "QP re-inits"),
+    ("nan", "NaN"), ("diverged", "diverged"), ("step_time_median_us", "step median [µs]"),
+)
+
+
+def write_summary_table(results: Sequence[RizonResult], out: Path) -> tuple[Path, Path]:
+    """summary.json (list of summaries) and summary.md (one row per run)."""
+    rows = [r.summary for r in results]
+    json_path, md_path = out / "summary.json", out / "summary.md"
+    json_path.write_text(json.dumps(rows, indent=2, default=_json_default) + "\n")
+    lines = ["| " + " | ".join(c[1] for c in _TABLE) + " |",
+             "|" + "|".join("---" for _ in _TABLE) + "|"]
+    for row in rows:
+        cells = []
+        for key, _ in _TABLE:
+            v = row.get(key)
+            if isinstance(v, bool) or v is None or isinstance(v, (int, str)):
+                cells.append(str(v))
+            elif key.startswith("step_time"):
+                cells.append(f"{v:.0f}")
+            else:
+                cells.append(f"{v:.2e}")
+        lines.append("| " + " | ".join(cells) + " |")
+    md_path.write_text("\n".join(lines) + "\n")
+    return json_path, md_path
+
+
+# ---------------------------------------------------------------------------- CLI
+def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.replace(",", " ").split())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what}: expected {count} numbers, got {text!r}") \
+            from None
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{what}: expected {count} finite numbers, got {text!r}")
+    return values
+
+
+def _pose_deg(text: str) -> tuple[float, ...]:
+    return _floats(text, 7, "start pose [deg]")
+
+
+def _point_m(text: str) -> tuple[float, ...]:
+    return _floats(text, 3, "p2p goal [m]")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``foznn-experiment rizon`` options to ``parser``."""
+    d = RizonSpec()
+    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    parser.add_argument("--all", action="store_true",
+                        help="run PTC (alpha 0.5, 1.0) and the six comparison schemes")
+    parser.add_argument("--scheme", default=d.scheme, choices=scheme_names())
+    parser.add_argument("--alpha", type=float, default=d.alpha,
+                        help="PTC fractional order in (0, 1] (default %(default)s)")
+    parser.add_argument("--noise", default=d.noise,
+                        help=f"noise spec: {', '.join(NOISE_SPECS)} (default %(default)s)")
+    parser.add_argument("--rate", type=float, default=d.rate, help="loop rate [Hz]")
+    parser.add_argument("--cycles", type=int, default=d.cycles, help="path cycles to run")
+    parser.add_argument("--duration", type=float, default=None,
+                        help="simulated time [s] (default cycles x period)")
+    parser.add_argument("--path", default=d.path, choices=PATH_KINDS)
+    parser.add_argument("--path-size", type=float, default=d.size,
+                        help="clover iota / circle radius / p2p distance along +x [m]")
+    parser.add_argument("--period", type=float, default=d.period,
+                        help="path period or p2p move time [s]")
+    parser.add_argument("--tilt-deg", type=float, default=math.degrees(d.tilt),
+                        help="path plane tilt about x [deg]")
+    parser.add_argument("--p2p-goal", type=_point_m, default=None,
+                        help="absolute p2p goal 'x,y,z' [m] (path p2p only)")
+    parser.add_argument("--k", "--task-gain", dest="task_gain", type=float, default=d.task_gain,
+                        help="task feedback gain k of w_dot = w_d_dot + k (w_d - w) [1/s]")
+    parser.add_argument("--mu", type=float, default=d.mu, help="psi weight mu (paper 1)")
+    parser.add_argument("--noise-observer-gain", type=float, default=d.noise_observer_gain,
+                        help="non-paper noise observer gain in [0, 1] (0 = paper model)")
+    parser.add_argument("--start-pose", type=_pose_deg, default=ROS_INITIAL_POSE_DEG,
+                        help="theta0, 7 joint angles 'q1,...,q7' [deg]")
+    parser.add_argument("--velocity-bound", type=float, default=d.velocity_bound,
+                        help="joint-velocity bound [rad/s]")
+    parser.add_argument("--gamma", type=float, default=d.gamma)
+    parser.add_argument("--t-c", type=float, default=d.t_c, help="predefined time [s]")
+    parser.add_argument("--zeta", type=float, default=None,
+                        help="noise-rejection gain (default 5 x noise bound)")
+    parser.add_argument("--init", default=d.init, choices=INIT_KINDS,
+                        help="initial z: QP reference at t=0 or zeros")
+    parser.add_argument("--jobs", type=int, default=None, help="processes for --all")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def spec_from_args(args: argparse.Namespace) -> RizonSpec:
+    """The validated spec an argument namespace describes (ValueError on bad values)."""
+    spec = RizonSpec(
+        scheme=args.scheme, alpha=args.alpha, noise=args.noise, rate=args.rate,
+        cycles=args.cycles, path=args.path, size=args.path_size, period=args.period,
+        tilt=math.radians(args.tilt_deg),
+        p2p_goal=tuple(args.p2p_goal) if args.p2p_goal is not None else None,
+        task_gain=args.task_gain, mu=args.mu, noise_observer_gain=args.noise_observer_gain,
+        start_pose=tuple(math.radians(v) for v in args.start_pose),
+        velocity_bound=args.velocity_bound, gamma=args.gamma, t_c=args.t_c, zeta=args.zeta,
+        init=args.init, duration=args.duration,
+    )
+    return spec.validated()
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    """Run what ``args`` ask for; 0 on success, 2 on invalid arguments."""
+    try:
+        spec = spec_from_args(args)
+        if args.jobs is not None and args.jobs < 1:
+            raise ValueError(f"--jobs must be >= 1, got {args.jobs}")
+        args.out.mkdir(parents=True, exist_ok=True)
+    except (ValueError, OSError) as err:
+        print(f"foznn-experiment rizon: error: {err}", file=sys.stderr)
+        return 2
+
+    def log(msg: str) -> None:
+        if not args.quiet:
+            print(msg, flush=True)
+
+    plots = not args.no_plots
+    if args.all:
+        specs = all_specs(spec)
+        log(f"rizon --all: {len(specs)} runs of {spec.total_duration:g} s at {spec.rate:g} Hz, "
+            f"noise {spec.noise}, on {args.jobs or os.cpu_count()} processes")
+        run_all(specs, args.out, args.jobs, plots, log)
+        log(f"wrote {args.out / 'summary.md'}")
+        log((args.out / "summary.md").read_text())
+        return 0
+
+    def progress(t: float) -> None:
+        if not args.quiet:
+            print(f"  {spec.label}: t = {t:.1f} / {spec.total_duration:g} s", file=sys.stderr,
+                  flush=True)
+
+    result = run_rizon(spec, progress)
+    write_single(result, args.out, plots)
+    s = result.summary
+    closure = s["cycle_closure_inf_rad"]
+    log(f"{spec.label}: max err after t_c {s[_ERR]:.3e} m, RMS "
+        f"{s['rms_tracking_error_after_tc_m']:.3e} m; margins angle "
+        f"{s['min_angle_margin_rad']:.3e} rad, velocity {s['min_velocity_margin_rad_s']:.3e} "
+        f"rad/s; closure {'n/a' if closure is None else f'{closure:.3e} rad'}; recoveries "
+        f"{s['recoveries']}; step median {s['step_time_median_us']:.0f} us, p99 "
+        f"{s['step_time_p99_us']:.0f} us; wrote {args.out}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m foznn_planner.experiments.rizon ...``."""
+    parser = argparse.ArgumentParser(prog="foznn-experiment rizon", description=__doc__.split(
+        "\n")[0])
+    add_arguments(parser)
+    return run_from_args(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
