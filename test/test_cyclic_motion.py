@@ -155,3 +155,20 @@ def test_build_problem_paths(kinematics: ArmKinematics) -> None:
         problem, path = build_problem(RizonSpec(path=kind), kinematics)
         np.testing.assert_allclose(path.sample(0.0).position,
                                    kinematics.evaluate(THETA0).position, atol=1e-12)
+
+
+@pytest.mark.parametrize("pose_deg,tracks", [
+    ((0.0, -40.0, 0.0, 150.0, 0.0, 40.0, 0.0), True),  # joint 4 five degrees from its limit
+    ((0.0, -5.0, 0.0, 10.0, 0.0, 5.0, 0.0), True),  # near the stretched-out singularity
+    ((0.0, 0.0, 0.0, 2.0, 0.0, 2.0, 0.0), False),  # at it: the task is out of reach
+])
+def test_near_limits_and_singularities_commands_stay_bounded(pose_deg, tracks) -> None:
+    spec = RizonSpec(start_pose=tuple(math.radians(a) for a in pose_deg), duration=2.0)
+    result = run_rizon(spec)
+    s = result.summary
+    assert not s["nan"]
+    assert s["min_angle_margin_rad"] > 0.0  # the paper's joint-angle limits hold
+    assert np.abs(result.qd).max() <= 0.65 + 1e-12  # the guard keeps y inside the bounds
+    assert s["min_smoothed_bound_margin_rad_s"] >= -1e-12
+    if tracks:
+        assert s["max_tracking_error_after_tc_m"] < 1e-4

@@ -90,7 +90,9 @@ class RizonSpec:
     noise_observer_gain: 0 (paper) or (0, 1]; start_pose: theta0 [rad] (7,); velocity_bound:
     symmetric joint-velocity bound [rad/s]; bound_kappa: kappa1 = kappa2 of the smoothing;
     gamma, t_c [s], r, kappa, zeta (None: 5 x noise bound), eps_fb: solver parameters;
-    init: ``reference`` | ``zero``; duration: overrides cycles x period [s].
+    init: ``reference`` | ``zero``; duration: overrides cycles x period [s]; guard: clip the
+    applied command to the smoothed bounds d-(theta) <= y <= d+(theta) (the planner node's last
+    guard; ``False`` applies the network's y unchanged, the paper's model).
     """
 
     scheme: str = "ptc"
@@ -117,6 +119,7 @@ class RizonSpec:
     eps_fb: float = 1e-6
     init: str = "reference"
     duration: float | None = None
+    guard: bool = True
 
     @property
     def label(self) -> str:
@@ -206,7 +209,8 @@ class RizonResult:
     [t_k, t_k+1]; ee, ee_des (K, 3) [m] flange and desired position; d_lower, d_upper (K, 7)
     [rad/s] smoothed bounds at q; residual (K,) ||epsilon(z_k, t_k)||_2; recovered (K,) bool;
     step_time (K-1,) [s] wall time of set_measurement + solver step; fallback_solves: least-
-    squares solves; init_used: how z(0) was set; wall_time [s] of the whole loop.
+    squares solves; init_used: how z(0) was set; wall_time [s] of the whole loop;
+    guard_activations: ticks where the command guard clipped y; guard_max_correction [rad/s].
     """
 
     spec: RizonSpec
@@ -223,6 +227,8 @@ class RizonResult:
     fallback_solves: int
     init_used: str
     wall_time: float
+    guard_activations: int = 0
+    guard_max_correction: float = 0.0
     summary: dict = field(default_factory=dict)
 
     @property
@@ -277,21 +283,38 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
     residual = np.empty(count)
     recovered = np.zeros(count, dtype=bool)
     step_time = np.empty(count - 1)
-    q[0], qd[0], residual[0] = theta, solver.y, solver.report.residual
+    q[0], residual[0] = theta, solver.report.residual
+    guard_count, guard_max = 0, 0.0
+
+    def applied(y: Array, theta: Array) -> Array:
+        """The command guard: y clipped to the smoothed bounds d-(theta) <= y <= d+(theta)."""
+        nonlocal guard_count, guard_max
+        if not spec.guard:
+            return y.copy()
+        lower, upper = problem.velocity_bounds(theta)
+        cmd = np.clip(y, lower, upper) if np.isfinite(y).all() else np.zeros(7)
+        fix = float(np.max(np.abs(cmd - y))) if np.isfinite(y).all() else math.inf
+        if fix > 0.0:
+            guard_count += 1
+            guard_max = max(guard_max, fix)
+        return cmd
+
     clock = time.perf_counter
     start = clock()
     every = max(1, round(spec.rate))
     for k in range(1, count):
-        cmd = solver.y.copy()  # y_k, applied over [t_k-1, t_k] below
         tic = clock()
+        cmd = applied(solver.y, theta)  # applied over [t_k-1, t_k]
         problem.set_measurement(solver.t, theta, cmd)
         report = solver.step(h)
         step_time[k - 1] = clock() - tic
+        qd[k - 1] = cmd
         theta = theta + h * cmd  # the kinematic plant
-        q[k], qd[k] = theta, solver.y
+        q[k] = theta
         residual[k], recovered[k] = report.residual, report.recovered
         if progress is not None and k % every == 0:
             progress(t[k])
+    qd[count - 1] = applied(solver.y, theta)
     wall = clock() - start
     ee = np.array([kin.evaluate(qk).position if np.isfinite(qk).all() else np.full(3, np.nan)
                    for qk in q])
@@ -304,7 +327,8 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
         else:
             d_lower[k] = d_upper[k] = np.nan
     result = RizonResult(spec, t, q, qd, ee, ee_des, d_lower, d_upper, residual, recovered,
-                         step_time, int(solver.report.fallback_solves), init_used, wall)
+                         step_time, int(solver.report.fallback_solves), init_used, wall,
+                         guard_count, guard_max)
     result.summary = summarise(result)
     return result
 
@@ -361,6 +385,9 @@ def summarise(result: RizonResult) -> dict:
         "nan": not finite,
         "diverged": (not finite) or max_err > DIVERGENCE_THRESHOLD,
         "recoveries": int(result.recovered.sum()),
+        "guard": spec.guard,
+        "guard_activations": result.guard_activations,
+        "guard_max_correction_rad_s": result.guard_max_correction,
         "fallback_solves": result.fallback_solves,
         "wall_time_s": result.wall_time,
         "step_time_median_us": float(np.median(steps_us)),
@@ -453,6 +480,7 @@ _TABLE = (
     ("min_angle_margin_rad", "angle margin [rad]"),
     ("min_velocity_margin_rad_s", "vel. margin [rad/s]"),
     ("cycle_closure_inf_rad", "closure [rad]"), ("recoveries", "QP re-inits"),
+    ("guard_activations", "guard clips"),
     ("nan", "NaN"), ("diverged", "diverged"), ("step_time_median_us", "step median [µs]"),
 )
 
@@ -538,6 +566,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="noise-rejection gain (default 5 x noise bound)")
     parser.add_argument("--init", default=d.init, choices=INIT_KINDS,
                         help="initial z: QP reference at t=0 or zeros")
+    parser.add_argument("--no-guard", action="store_true",
+                        help="apply the network's y unclipped (default: clip to d-(q) <= y <= "
+                             "d+(q), as the planner node does)")
     parser.add_argument("--jobs", type=int, default=None, help="processes for --all")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
@@ -553,7 +584,7 @@ def spec_from_args(args: argparse.Namespace) -> RizonSpec:
         task_gain=args.task_gain, mu=args.mu, noise_observer_gain=args.noise_observer_gain,
         start_pose=tuple(math.radians(v) for v in args.start_pose),
         velocity_bound=args.velocity_bound, gamma=args.gamma, t_c=args.t_c, zeta=args.zeta,
-        init=args.init, duration=args.duration,
+        init=args.init, duration=args.duration, guard=not args.no_guard,
     )
     return spec.validated()
 
@@ -596,7 +627,9 @@ def run_from_args(args: argparse.Namespace) -> int:
         f"{s['rms_tracking_error_after_tc_m']:.3e} m; margins angle "
         f"{s['min_angle_margin_rad']:.3e} rad, velocity {s['min_velocity_margin_rad_s']:.3e} "
         f"rad/s; closure {'n/a' if closure is None else f'{closure:.3e} rad'}; recoveries "
-        f"{s['recoveries']}; step median {s['step_time_median_us']:.0f} us, p99 "
+        f"{s['recoveries']}; guard clips {s['guard_activations']} (max "
+        f"{s['guard_max_correction_rad_s']:.1e} rad/s); step median "
+        f"{s['step_time_median_us']:.0f} us, p99 "
         f"{s['step_time_p99_us']:.0f} us; wrote {args.out}")
     return 0
 
