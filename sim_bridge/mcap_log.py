@@ -1,0 +1,483 @@
+# SPDX-License-Identifier: Apache-2.0
+"""MCAP run logs that are valid rosbag2 bags, written off the control path.
+
+One run = one ``.mcap`` file with what rosbag2's MCAP storage plugin writes:
+
+* header profile ``ros2``; one ``ros2msg`` schema per message type, named ``pkg/msg/Type``,
+  holding the full definition text: the type's ``.msg`` file followed, for every (recursive)
+  dependency, by a line of 80 ``=``, ``MSG: pkg/Type`` and that type's ``.msg`` file (read from
+  ``<prefix>/share/<pkg>/msg/`` of ``$AMENT_PREFIX_PATH`` / ``sys.prefix``);
+* one channel per topic, message encoding ``cdr``, channel metadata ``offered_qos_profiles``
+  (the publishers' QoS as a YAML list in rosbag2's version-9 form) and ``topic_type_hash``;
+* messages serialised with :func:`rclpy.serialization.serialize_message` (or taken raw from a
+  ``raw=True`` subscription), log time = receive/publish wall time [ns];
+* on close a ``rosbag2`` metadata record whose ``serialized_metadata`` is the YAML of the bag's
+  ``BagMetadata`` (version 9, counts, start, duration) as ``ros2 bag info`` reads it; at start a
+  ``foznn_run`` metadata record (parameters, package version, git revision, start time).
+
+Chunks are LZ4-compressed (the ``mcap`` writer's zstd needs ``zstandard``, which is not a
+dependency) and closed at least every ``flush_period`` seconds, and the file is flushed then: a
+run killed with SIGKILL keeps everything up to the last closed chunk; :func:`recover` rewrites
+such a truncated file into a complete one (summary, index and ``rosbag2`` record).
+
+:class:`RunLogger` only enqueues (a ``queue.SimpleQueue`` put, a few microseconds); a writer
+thread serialises, compresses and writes.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import queue
+import re
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+__all__ = [
+    "RUN_METADATA_NAME", "RecoveryReport", "RunLogger", "git_revision", "message_definition",
+    "qos_to_dict", "recover", "serialize_exact", "type_name_of",
+]
+
+RUN_METADATA_NAME = "foznn_run"
+ROSBAG2_METADATA_NAME = "rosbag2"
+BAG_VERSION = 9
+_DELIMITER = "=" * 80 + "\n"
+_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+               "int32", "uint32", "int64", "uint64", "string", "wstring"}
+_FIELD_RE = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_/]*)")
+
+
+# ---------------------------------------------------------------------------- definitions
+def _share_dirs() -> list[Path]:
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    prefixes.append(sys.prefix)
+    return [Path(p) / "share" for p in prefixes]
+
+
+def _msg_file(package: str, name: str) -> Path:
+    for share in _share_dirs():
+        candidate = share / package / "msg" / f"{name}.msg"
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f"no .msg file for {package}/msg/{name} under {_share_dirs()}")
+
+
+def _dependencies(text: str, package: str) -> list[str]:
+    deps: set[str] = set()
+    for line in text.splitlines():
+        line = line.split("#", 1)[0]
+        match = _FIELD_RE.match(line)
+        if not match or len(line.split()) < 2:
+            continue
+        base = match.group(1)
+        if base in _PRIMITIVES or "=" in line.split()[0]:
+            continue
+        deps.add(base if "/" in base else f"{package}/{base}")
+    return sorted(deps)
+
+
+def message_definition(type_name: str) -> str:
+    """Full ``ros2msg`` definition text of ``pkg/msg/Type`` (with all dependencies).
+
+    Args:
+        type_name: e.g. ``sensor_msgs/msg/JointState``.
+
+    Returns:
+        The text rosbag2 stores as the MCAP schema data.
+    """
+    package, _, name = type_name.split("/")
+    seen: set[str] = set()
+
+    def expand(pkg: str, msg: str) -> str:
+        text = _msg_file(pkg, msg).read_text(encoding="utf-8")
+        out = text
+        for dep in _dependencies(text, pkg):
+            if dep in seen:
+                continue
+            seen.add(dep)
+            dep_pkg, dep_name = dep.split("/")[0], dep.split("/")[-1]
+            out += "\n" + _DELIMITER + f"MSG: {dep}\n" + expand(dep_pkg, dep_name)
+        return out
+
+    return expand(package, name)
+
+
+def type_name_of(message_or_class: Any) -> str:
+    """``pkg/msg/Type`` of an rclpy message instance or class."""
+    cls = message_or_class if isinstance(message_or_class, type) else type(message_or_class)
+    return f"{cls.__module__.split('.')[0]}/msg/{cls.__name__}"
+
+
+def qos_to_dict(qos: Any) -> dict[str, Any]:
+    """rosbag2 (version 9) dictionary of an ``rclpy.qos.QoSProfile``."""
+
+    def duration(d: Any) -> dict[str, int]:
+        ns = int(d.nanoseconds)
+        return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+    return {
+        "history": qos.history.name.lower(), "depth": int(qos.depth),
+        "reliability": qos.reliability.name.lower(), "durability": qos.durability.name.lower(),
+        "deadline": duration(qos.deadline), "lifespan": duration(qos.lifespan),
+        "liveliness": qos.liveliness.name.lower(),
+        "liveliness_lease_duration": duration(qos.liveliness_lease_duration),
+        "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions),
+    }
+
+
+def git_revision(path: str | Path | None = None) -> str:
+    """``git describe --always --dirty`` of the source tree, or ``""`` when unavailable."""
+    where = Path(path) if path is not None else Path(__file__).resolve().parents[1]
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=12"],
+                             cwd=where, capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return out.stdout.strip() if out.returncode == 0 else ""
+
+
+# ---------------------------------------------------------------------------- CDR length
+_BASIC_SIZES = {"boolean": 1, "octet": 1, "char": 1, "int8": 1, "uint8": 1, "int16": 2,
+                "uint16": 2, "int32": 4, "uint32": 4, "float": 4, "int64": 8, "uint64": 8,
+                "double": 8, "long double": 16, "wchar": 2}
+
+
+def _cdr_end(value: Any, slot: Any, pos: int) -> int:
+    """End offset (after the 4-byte encapsulation header) of ``value`` of rosidl type ``slot``
+    serialised at ``pos`` in XCDR1 (classic CDR, 8-byte alignment for 64-bit types)."""
+    from rosidl_parser import definition as d
+
+    def align(p: int, n: int) -> int:
+        n = min(n, 8)
+        return p + (-p) % n
+
+    if isinstance(slot, d.BasicType):
+        size = _BASIC_SIZES[slot.typename]
+        return align(pos, size) + size
+    if isinstance(slot, d.AbstractString):
+        unit = 4 if isinstance(slot, d.AbstractWString) else 1
+        text = value if isinstance(value, str) else str(value)
+        count = len(text) if unit == 4 else len(text.encode("utf-8"))
+        return align(pos, 4) + 4 + unit * count + (1 if unit == 1 else 0)
+    if isinstance(slot, d.NamespacedType):
+        for name, sub in zip(value.__slots__, type(value).SLOT_TYPES, strict=False):
+            pos = _cdr_end(getattr(value, name), sub, pos)
+        return pos
+    if isinstance(slot, d.AbstractNestedType):  # Array / sequences
+        items = value
+        if isinstance(slot, d.AbstractSequence):
+            pos = align(pos, 4) + 4
+        inner = slot.value_type
+        if isinstance(inner, d.BasicType):
+            if len(items) == 0:
+                return pos
+            size = _BASIC_SIZES[inner.typename]
+            return align(pos, size) + size * len(items)
+        for item in items:
+            pos = _cdr_end(item, inner, pos)
+        return pos
+    raise TypeError(f"unsupported rosidl type {slot!r}")
+
+
+def serialize_exact(message: Any) -> bytes:
+    """``rclpy.serialization.serialize_message`` cut to the exact CDR length.
+
+    rmw_fastrtps sizes the serialised buffer by its *estimate* (a few bytes too long for
+    messages with strings); strict readers (``rosbags``) reject the trailing bytes.
+    """
+    from rclpy.serialization import serialize_message
+
+    data = serialize_message(message)
+    pos = 0
+    for name, slot in zip(message.__slots__, type(message).SLOT_TYPES, strict=False):
+        pos = _cdr_end(getattr(message, name), slot, pos)
+    end = 4 + pos
+    if end > len(data):  # never pad: trust the middleware if our walk disagrees
+        return data
+    return data[:end]
+
+
+# ---------------------------------------------------------------------------- bag metadata
+@dataclass
+class _Topic:
+    name: str
+    type: str
+    qos: list[dict[str, Any]]
+    channel_id: int = 0
+    count: int = 0
+
+
+def _bag_metadata_yaml(path: Path, topics: Sequence[_Topic], start: int, end: int,
+                       compression: str) -> str:
+    count = sum(t.count for t in topics)
+    start = start if count else 0
+    duration = max(0, end - start) if count else 0
+    info = {
+        "version": BAG_VERSION, "storage_identifier": "mcap",
+        "duration": {"nanoseconds": duration}, "starting_time": {"nanoseconds_since_epoch": start},
+        "message_count": count,
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
+                                "offered_qos_profiles": t.qos, "type_description_hash": ""},
+             "message_count": t.count} for t in topics],
+        "compression_format": "", "compression_mode": "",
+        "relative_file_paths": [path.name],
+        "files": [{"path": path.name, "starting_time": {"nanoseconds_since_epoch": start},
+                   "duration": {"nanoseconds": duration}, "message_count": count}],
+        "custom_data": {"chunk_compression": compression},
+        "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
+    }
+    return yaml.safe_dump(info, sort_keys=False)
+
+
+# ---------------------------------------------------------------------------- the logger
+_STOP = object()
+
+
+@dataclass
+class LoggerStats:
+    """Counters of a :class:`RunLogger` (read them after :meth:`RunLogger.close`)."""
+
+    messages: int = 0
+    chunks_flushed: int = 0
+    errors: int = 0
+    write_time: float = 0.0  # s spent in the writer thread serialising and writing
+    last_error: str = ""
+    per_topic: dict[str, int] = field(default_factory=dict)
+
+
+class RunLogger:
+    """Write one rosbag2-compatible MCAP file from any thread; the writing is on its own thread.
+
+    Args:
+        path: output file (``.mcap``); parent directories are created.
+        flush_period: close the open chunk and flush the file at least this often [s, wall].
+        run_metadata: string map stored as the ``foznn_run`` metadata record.
+        compression: ``"lz4"`` or ``"none"``.
+
+    Call :meth:`add_topic` before the first :meth:`write` of a topic (both only enqueue).
+    """
+
+    def __init__(self, path: str | Path, flush_period: float = 0.5,
+                 run_metadata: Mapping[str, str] | None = None, compression: str = "lz4") -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.flush_period = float(flush_period)
+        self.compression = compression
+        self.stats = LoggerStats()
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._topics: dict[str, _Topic] = {}
+        self._known: set[str] = set()
+        self._lock = threading.Lock()
+        self._closed = False
+        self._file = open(self.path, "wb")  # noqa: SIM115 (closed by the writer thread)
+        ctype = CompressionType.LZ4 if compression == "lz4" else CompressionType.NONE
+        self._writer = Writer(self._file, chunk_size=8 * 1024 * 1024, compression=ctype)
+        self._writer.start(profile="ros2", library="foznn_planner sim_bridge.mcap_log")
+        self._schemas: dict[str, int] = {}
+        self._start = 0
+        self._end = 0
+        if run_metadata:
+            self._writer.add_metadata(RUN_METADATA_NAME, {k: str(v) for k, v in
+                                                          run_metadata.items()})
+        self._file.flush()
+        self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
+        self._thread.start()
+
+    # -- producer side (any thread) ---------------------------------------------------------
+    def add_topic(self, topic: str, type_name: str, offered_qos: Sequence[Any] = ()) -> None:
+        """Declare a topic: ``type_name`` ``pkg/msg/Type``; QoS profiles (rclpy or dicts)."""
+        with self._lock:
+            if topic in self._known:
+                return
+            self._known.add(topic)
+        profiles = [q if isinstance(q, dict) else qos_to_dict(q) for q in offered_qos]
+        self._queue.put(("topic", topic, type_name, profiles))
+
+    def has_topic(self, topic: str) -> bool:
+        """True once :meth:`add_topic` was called for ``topic``."""
+        return topic in self._known
+
+    def write(self, topic: str, message: Any, log_time_ns: int | None = None,
+              publish_time_ns: int | None = None) -> None:
+        """Enqueue one message: an rclpy message (serialised on the writer thread) or CDR bytes.
+
+        Args:
+            topic: a declared topic.
+            message: message object or serialised bytes.
+            log_time_ns: receive time [ns since the epoch]; default now.
+            publish_time_ns: publish time [ns]; default the log time.
+        """
+        if self._closed:
+            return
+        now = time.time_ns() if log_time_ns is None else int(log_time_ns)
+        self._queue.put(("msg", topic, message, now,
+                         now if publish_time_ns is None else int(publish_time_ns)))
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Drain the queue, write the ``rosbag2`` record, the summary and the footer."""
+        if self._closed:
+            return
+        self._closed = True
+        self._queue.put((_STOP,))
+        self._thread.join(timeout)
+
+    # -- writer thread -------------------------------------------------------------------------
+    def _handle(self, item: tuple) -> None:
+        kind = item[0]
+        if kind == "topic":
+            _, topic, type_name, profiles = item
+            if type_name not in self._schemas:
+                text = message_definition(type_name)
+                self._schemas[type_name] = self._writer.register_schema(
+                    type_name, "ros2msg", text.encode())
+            channel_id = self._writer.register_channel(
+                topic, "cdr", self._schemas[type_name],
+                {"offered_qos_profiles": yaml.safe_dump(profiles, sort_keys=False)
+                 if profiles else "", "topic_type_hash": ""})
+            self._topics[topic] = _Topic(topic, type_name, profiles, channel_id)
+            self.stats.per_topic[topic] = 0
+            return
+        _, topic, message, log_time, publish_time = item
+        entry = self._topics.get(topic)
+        if entry is None:
+            raise KeyError(f"topic {topic!r} written before add_topic")
+        if isinstance(message, bytes | bytearray | memoryview):
+            data = bytes(message)
+        else:
+            data = serialize_exact(message)
+        self._writer.add_message(entry.channel_id, log_time, data, publish_time,
+                                 sequence=entry.count)
+        if self.stats.messages == 0 or log_time < self._start:
+            self._start = log_time
+        self._end = max(self._end, log_time)
+        entry.count += 1
+        self.stats.messages += 1
+        self.stats.per_topic[topic] = entry.count
+
+    def _flush(self) -> None:
+        self._writer.flush()
+        self.stats.chunks_flushed += 1
+
+    def _run(self) -> None:
+        last_flush = time.monotonic()
+        pending = 0
+        while True:
+            wait = max(0.0, self.flush_period - (time.monotonic() - last_flush))
+            try:
+                item = self._queue.get(timeout=wait)
+            except queue.Empty:
+                item = None
+            if item is not None and item[0] is _STOP:
+                break
+            if item is not None:
+                begin = time.perf_counter()
+                try:
+                    self._handle(item)
+                    pending += 1
+                except Exception as exc:  # a bad message must not kill the log
+                    self.stats.errors += 1
+                    self.stats.last_error = repr(exc)
+                self.stats.write_time += time.perf_counter() - begin
+            if time.monotonic() - last_flush >= self.flush_period:
+                if pending:
+                    self._flush()
+                    pending = 0
+                last_flush = time.monotonic()
+        # drain what is left, then finish the file
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if item[0] is not _STOP:
+                try:
+                    self._handle(item)
+                except Exception as exc:
+                    self.stats.errors += 1
+                    self.stats.last_error = repr(exc)
+        bag = _bag_metadata_yaml(self.path, list(self._topics.values()), self._start, self._end,
+                                 self.compression)
+        self._writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": bag})
+        self._writer.finish()
+        self._file.close()
+
+
+# ---------------------------------------------------------------------------- recovery
+@dataclass(frozen=True)
+class RecoveryReport:
+    """Result of :func:`recover`: messages kept, whether the source was complete, last log time."""
+
+    messages: int
+    complete: bool
+    last_log_time_ns: int
+    error: str
+
+
+def recover(source: str | Path, destination: str | Path) -> RecoveryReport:
+    """Rewrite a (possibly truncated, e.g. SIGKILLed) run log into a complete MCAP bag.
+
+    Every schema, channel, metadata record and message up to the first unreadable record is
+    copied; a ``rosbag2`` record is rebuilt from what was kept (the source's is dropped).
+    """
+    source, destination = Path(source), Path(destination)
+    schemas: dict[int, int] = {}
+    channels: dict[int, int] = {}
+    topics: dict[int, _Topic] = {}
+    schema_names: dict[int, str] = {}
+    count, start, end, complete, error = 0, 0, 0, False, ""
+    with open(source, "rb") as src, open(destination, "wb") as dst:
+        writer = Writer(dst, compression=CompressionType.LZ4)
+        writer.start(profile="ros2", library="foznn_planner sim_bridge.mcap_log recover")
+        reader = StreamReader(io.BufferedReader(src), validate_crcs=True)
+        try:
+            for record in reader.records:
+                if isinstance(record, Schema):
+                    if record.id not in schemas:
+                        schemas[record.id] = writer.register_schema(record.name, record.encoding,
+                                                                    record.data)
+                        schema_names[record.id] = record.name
+                elif isinstance(record, Channel):
+                    if record.id not in channels:
+                        channels[record.id] = writer.register_channel(
+                            record.topic, record.message_encoding, schemas[record.schema_id],
+                            dict(record.metadata))
+                        qos_text = record.metadata.get("offered_qos_profiles", "")
+                        topics[record.id] = _Topic(record.topic, schema_names[record.schema_id],
+                                                   yaml.safe_load(qos_text) or [] if qos_text
+                                                   else [])
+                elif isinstance(record, Message):
+                    writer.add_message(channels[record.channel_id], record.log_time, record.data,
+                                       record.publish_time, record.sequence)
+                    topics[record.channel_id].count += 1
+                    start = record.log_time if count == 0 else min(start, record.log_time)
+                    end = max(end, record.log_time)
+                    count += 1
+                elif isinstance(record, Metadata) and record.name != ROSBAG2_METADATA_NAME:
+                    writer.add_metadata(record.name, dict(record.metadata))
+            complete = True
+        except (McapError, EOFError, OSError, ValueError, KeyError, struct_error()) as exc:
+            error = repr(exc)
+        writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": _bag_metadata_yaml(
+            destination, list(topics.values()), start, end, "lz4")})
+        writer.finish()
+    return RecoveryReport(count, complete, end, error)
+
+
+def struct_error() -> type[Exception]:
+    """``struct.error`` (raised by the MCAP reader on a record cut short)."""
+    import struct
+
+    return struct.error

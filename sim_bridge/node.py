@@ -1,0 +1,474 @@
+# SPDX-License-Identifier: Apache-2.0
+"""``sim_bridge`` ROS 2 node: the MuJoCo Rizon on the ROS graph, with an MCAP run log.
+
+Thin: parameters (:mod:`sim_bridge.params`), message conversion, the pure simulator
+(:mod:`sim_bridge.simulator`) and the logger (:mod:`sim_bridge.mcap_log`).
+
+* publishes ``JOINT_STATES_TOPIC`` (``sensor_msgs/JointState``, sensor-data QoS: names,
+  positions [rad], velocities [rad/s], efforts [N m], stamped with simulation time) and
+  ``CLOCK_TOPIC`` at ``publish_rate``; ``ROBOT_DESCRIPTION_TOPIC`` (URDF, transient local) once;
+* subscribes ``COMMAND_TOPIC`` (``trajectory_msgs/JointTrajectoryPoint``, reliable): the
+  ``velocities`` [rad/s] in joint order, applied at the next control step; NaN/inf/wrong length
+  is rejected (throttled log line) and never reaches the physics;
+* ``pacing: realtime``: a control thread steps the simulation every ``control_period`` of wall
+  time; ``pacing: lockstep``: one control period per received command, a state published after
+  every step (and the initial state at start; re-sent after ``lockstep_resend`` s without a
+  command, so a lost best-effort state cannot stall the loop);
+* no command for ``command_timeout``: hold (logged once), resume on the next valid command;
+* the MCAP log records joint states, commands as received, /clock, /robot_description and the
+  planner's status, diagnostics and flange topics (subscribed when a publisher appears, with a
+  QoS matching the publishers' offers, as ``ros2 bag record`` does).
+
+Exit status: 0 on a clean stop (SIGINT, SIGTERM, ``duration`` reached), 2 for a bad parameter.
+"""
+
+from __future__ import annotations
+
+import array
+import json
+import math
+import os
+import queue
+import sys
+import threading
+import time
+from datetime import datetime, timezone
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from rcl_interfaces.msg import (  # noqa: E402
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.executors import ExternalShutdownException  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import (  # noqa: E402
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, String  # noqa: E402
+from trajectory_msgs.msg import JointTrajectoryPoint  # noqa: E402
+
+from foznn_planner.description import urdf_text  # noqa: E402
+from foznn_planner.interfaces import (  # noqa: E402
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    FLANGE_DESIRED_TOPIC,
+    JOINT_STATES_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    SIM_BRIDGE_NODE,
+    STATUS_FIELDS,
+    STATUS_TOPIC,
+)
+
+from .mcap_log import RunLogger, git_revision, type_name_of  # noqa: E402
+from .params import PARAMETERS, ParameterError, publish_divider, sim_config, validate  # noqa: E402
+from .simulator import SimState, Simulator  # noqa: E402
+
+__all__ = ["COMMAND_QOS", "JOINT_STATES_QOS", "MONITORED_TOPICS", "SimBridge", "main"]
+
+#: QoS of the topics the bridge publishes / subscribes.
+JOINT_STATES_QOS = qos_profile_sensor_data
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Planner topics recorded in the run log (topic -> message type).
+MONITORED_TOPICS: dict[str, type] = {
+    STATUS_TOPIC: Float64MultiArray, DIAGNOSTICS_TOPIC: DiagnosticArray,
+    FLANGE_DESIRED_TOPIC: PointStamped, FLANGE_ACTUAL_TOPIC: PointStamped,
+}
+_ROS_TYPES = {"double": ParameterType.PARAMETER_DOUBLE,
+              "integer": ParameterType.PARAMETER_INTEGER,
+              "bool": ParameterType.PARAMETER_BOOL, "string": ParameterType.PARAMETER_STRING,
+              "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+              "string_array": ParameterType.PARAMETER_STRING_ARRAY}
+
+
+def _coerce_overrides(node: Node) -> None:
+    """Let a params file write ``1000`` for a double (and ``[0, 1]`` for a double array)."""
+    overrides = getattr(node, "_parameter_overrides", None)
+    if not isinstance(overrides, dict):
+        return
+    for spec in PARAMETERS:
+        param = overrides.get(spec.name)
+        if param is None:
+            continue
+        if spec.type == "double" and param.type_ == Parameter.Type.INTEGER:
+            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE, float(param.value))
+        elif spec.type == "double_array" and param.type_ == Parameter.Type.INTEGER_ARRAY:
+            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
+                                             [float(x) for x in param.value])
+
+
+def declare_parameters(node: Node) -> dict[str, Any]:
+    """Declare every parameter of :data:`sim_bridge.params.PARAMETERS` with its descriptor,
+    read them back and validate; :class:`ParameterError` names the first bad one."""
+    _coerce_overrides(node)
+    overrides = getattr(node, "_parameter_overrides", {}) or {}
+    known = {spec.name for spec in PARAMETERS} | {"use_sim_time"}
+    for name in overrides:
+        if name not in known:
+            raise ParameterError(name, "unknown parameter of sim_bridge")
+    for spec in PARAMETERS:
+        descriptor = ParameterDescriptor(name=spec.name, type=_ROS_TYPES[spec.type],
+                                         description=spec.description, read_only=spec.read_only)
+        if spec.range is not None and spec.type == "double":
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.range[0]), to_value=float(spec.range[1]), step=0.0)]
+        elif spec.range is not None and spec.type == "integer":
+            descriptor.integer_range = [IntegerRange(
+                from_value=int(spec.range[0]), to_value=int(spec.range[1]), step=1)]
+        if spec.choices:
+            descriptor.additional_constraints = "one of: " + ", ".join(spec.choices)
+        default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+        try:
+            node.declare_parameter(spec.name, default, descriptor)
+        except Exception as exc:  # rclpy's type / range exceptions
+            given = overrides.get(spec.name)
+            shown = f" (given {given.value!r})" if given is not None else ""
+            raise ParameterError(spec.name, f"{type(exc).__name__}: {exc}{shown}; expected "
+                                 f"{spec.type}" + (f" in {list(spec.range)}" if spec.range
+                                                   else "")) from None
+    values = {}
+    for spec in PARAMETERS:
+        value = node.get_parameter(spec.name).value
+        if spec.type.endswith("_array"):
+            value = list(value)
+        values[spec.name] = value
+    return validate(values)
+
+
+class _Throttle:
+    """At most one event per ``period`` seconds; counts the suppressed ones."""
+
+    def __init__(self, period: float) -> None:
+        self.period, self.last, self.suppressed = period, -math.inf, 0
+
+    def ready(self) -> bool:
+        now = time.monotonic()
+        if now - self.last >= self.period:
+            self.last = now
+            return True
+        self.suppressed += 1
+        return False
+
+
+class SimBridge(Node):
+    """The bridge node; :meth:`start` launches the control thread (see the module docstring).
+
+    Raises :class:`ParameterError` from the constructor for a bad parameter.
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(SIM_BRIDGE_NODE, **kwargs)
+        self.values = declare_parameters(self)
+        self.sim = Simulator(sim_config(self.values))
+        self.joint_names = list(self.values["joint_names"])
+        self.lockstep = self.values["pacing"] == "lockstep"
+        self.divider = 1 if self.lockstep else publish_divider(self.values)
+        self.done = threading.Event()
+        self._commands: queue.SimpleQueue = queue.SimpleQueue()
+        self._reject_throttle = _Throttle(1.0)
+        self.rejected = 0
+        self.received = 0
+        self.overruns = 0
+        self._wall_start = 0.0
+        self._wall_end = 0.0
+        self._last_state: SimState | None = None
+        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
+        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
+        self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC,
+                                                      DESCRIPTION_QOS)
+        self._command_sub = self.create_subscription(
+            JointTrajectoryPoint, COMMAND_TOPIC, self._on_command, COMMAND_QOS)
+        self._monitor_subs: dict[str, Any] = {}
+        self.logger: RunLogger | None = None
+        if self.values["log_enabled"]:
+            self.logger = self._open_log()
+        self._discovery_timer = self.create_timer(0.25, self._discover)
+        self._thread = threading.Thread(target=self._control_loop, name="sim-control",
+                                        daemon=True)
+
+    # ------------------------------------------------------------------ log
+    def _open_log(self) -> RunLogger:
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
+        path = Path(self.values["log_dir"]).expanduser() / f"run_{stamp}_{os.getpid()}.mcap"
+        try:
+            version = importlib_metadata.version("foznn_planner")
+        except importlib_metadata.PackageNotFoundError:
+            version = "unknown"
+        meta = {
+            "parameters": json.dumps(self.values), "package_version": version,
+            "git_revision": git_revision(), "node": SIM_BRIDGE_NODE,
+            "start_time_utc": datetime.now(timezone.utc).isoformat(),
+            "joint_names": json.dumps(self.joint_names),
+            "joint_lower_limits": json.dumps(self.sim.lower_limits.tolist()),
+            "joint_upper_limits": json.dumps(self.sim.upper_limits.tolist()),
+            "velocity_limits": json.dumps(list(self.values["velocity_limits"])),
+            "effort_limits": json.dumps(list(self.values["effort_limits"])),
+            "status_fields": ",".join(STATUS_FIELDS),
+            "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
+        }
+        logger = RunLogger(path, flush_period=self.values["log_flush_period"], run_metadata=meta)
+        logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState), [JOINT_STATES_QOS])
+        logger.add_topic(CLOCK_TOPIC, type_name_of(Clock), [CLOCK_QOS])
+        logger.add_topic(ROBOT_DESCRIPTION_TOPIC, type_name_of(String), [DESCRIPTION_QOS])
+        self.get_logger().info(f"run log: {path}")
+        return logger
+
+    def _offered(self, topic: str) -> list[Any]:
+        try:
+            return [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+        except Exception:  # graph query failed: no offers known
+            return []
+
+    def _discover(self) -> None:
+        """Subscribe each monitored planner topic once a publisher exists (QoS from offers)."""
+        try:
+            if self.logger is None:
+                return
+            for topic, msg_type in MONITORED_TOPICS.items():
+                if topic in self._monitor_subs:
+                    continue
+                offers = self._offered(topic)
+                if not offers:
+                    continue
+                reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
+                latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offers)
+                qos = QoSProfile(
+                    history=HistoryPolicy.KEEP_LAST, depth=1000,
+                    reliability=ReliabilityPolicy.RELIABLE if reliable
+                    else ReliabilityPolicy.BEST_EFFORT,
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                    else DurabilityPolicy.VOLATILE)
+                self.logger.add_topic(topic, type_name_of(msg_type), offers)
+                self._monitor_subs[topic] = self.create_subscription(
+                    msg_type, topic, self._make_raw_logger(topic), qos, raw=True)
+            if len(self._monitor_subs) == len(MONITORED_TOPICS):
+                self._discovery_timer.cancel()
+        except Exception as exc:  # never raise out of a timer
+            self.get_logger().error(f"topic discovery failed: {exc!r}")
+
+    def _make_raw_logger(self, topic: str):
+        def callback(data: bytes) -> None:
+            try:
+                if self.logger is not None:
+                    self.logger.write(topic, data)
+            except Exception as exc:
+                self.get_logger().error(f"logging {topic} failed: {exc!r}",
+                                        throttle_duration_sec=1.0)
+        return callback
+
+    # ------------------------------------------------------------------ commands
+    def _on_command(self, msg: JointTrajectoryPoint) -> None:
+        try:
+            self.received += 1
+            if self.logger is not None:
+                if not self.logger.has_topic(COMMAND_TOPIC):
+                    self.logger.add_topic(COMMAND_TOPIC, type_name_of(JointTrajectoryPoint),
+                                          self._offered(COMMAND_TOPIC) or [COMMAND_QOS])
+                self.logger.write(COMMAND_TOPIC, msg)
+            try:
+                velocities = self.sim.validate_command(msg.velocities)
+            except ValueError as exc:
+                self.rejected += 1
+                if self._reject_throttle.ready():
+                    self.get_logger().warning(
+                        f"rejected command ({self.rejected} so far): {exc}")
+                return
+            self._commands.put(velocities)
+        except Exception as exc:  # never raise out of a callback
+            self.get_logger().error(f"command callback failed: {exc!r}",
+                                    throttle_duration_sec=1.0)
+
+    # ------------------------------------------------------------------ publishing
+    def _publish(self, state: SimState) -> None:
+        seconds = state.step * self.sim.config.control_period
+        sec = int(math.floor(seconds))
+        nanosec = int(round((seconds - sec) * 1e9))
+        if nanosec >= 1_000_000_000:
+            sec, nanosec = sec + 1, nanosec - 1_000_000_000
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        msg.name = self.joint_names
+        msg.position = array.array("d", state.positions.tobytes())
+        msg.velocity = array.array("d", state.velocities.tobytes())
+        msg.effort = array.array("d", state.efforts.tobytes())
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = sec, nanosec
+        self._state_pub.publish(msg)
+        self._clock_pub.publish(clock)
+        if self.logger is not None:
+            now = time.time_ns()
+            self.logger.write(JOINT_STATES_TOPIC, msg, now)
+            self.logger.write(CLOCK_TOPIC, clock, now)
+
+    # ------------------------------------------------------------------ control loop
+    def start(self) -> None:
+        """Publish the URDF and start the control thread."""
+        description = String(data=urdf_text())
+        self._description_pub.publish(description)
+        if self.logger is not None:
+            self.logger.write(ROBOT_DESCRIPTION_TOPIC, description)
+        self._thread.start()
+
+    def _apply_pending(self) -> None:
+        while True:
+            try:
+                velocities = self._commands.get_nowait()
+            except queue.Empty:
+                return
+            self.sim.apply_command(velocities)
+
+    def _step(self, was_holding: bool) -> tuple[SimState, bool]:
+        state = self.sim.step_control_period()
+        if state.holding and not was_holding:
+            self.get_logger().warning(
+                f"no command for more than {self.sim.config.command_timeout} s: holding "
+                f"position (t = {state.time:.3f} s)")
+        elif was_holding and not state.holding:
+            self.get_logger().info(f"command received: moving (t = {state.time:.3f} s)")
+        if state.step % self.divider == 0:
+            self._publish(state)
+        self._last_state = state
+        return state, state.holding
+
+    def _finished(self, state: SimState) -> bool:
+        duration = self.values["duration"]
+        return duration > 0 and state.time >= duration - 1e-12
+
+    def _control_loop(self) -> None:
+        try:
+            self._wall_start = time.perf_counter()
+            initial = self.sim.state()
+            self._publish(initial)
+            self._last_state = initial
+            holding = True
+            self.get_logger().info(f"pacing {self.values['pacing']}: waiting for commands on "
+                                   f"{COMMAND_TOPIC} (holding)")
+            if self.lockstep:
+                self._lockstep_loop(holding)
+            else:
+                self._realtime_loop(holding)
+        except Exception as exc:
+            self.get_logger().error(f"control loop failed: {exc!r}")
+        finally:
+            self._wall_end = time.perf_counter()
+            self.done.set()
+
+    def _realtime_loop(self, holding: bool) -> None:
+        period = self.sim.config.control_period
+        deadline = time.perf_counter()
+        while not self.done.is_set():
+            self._apply_pending()
+            state, holding = self._step(holding)
+            if self._finished(state):
+                return
+            deadline += period
+            delay = deadline - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -10 * period:  # far behind (suspended, overloaded): do not catch up
+                self.overruns += 1
+                deadline = time.perf_counter()
+
+    def _lockstep_loop(self, holding: bool) -> None:
+        resend = self.values["lockstep_resend"]
+        while not self.done.is_set():
+            try:
+                velocities = self._commands.get(timeout=resend)
+            except queue.Empty:
+                if self._last_state is not None:
+                    self._publish(self._last_state)  # re-send: the state may have been lost
+                continue
+            self.sim.apply_command(velocities)
+            state, holding = self._step(holding)
+            if self._finished(state):
+                return
+
+    def stop(self) -> None:
+        """Stop the control thread and finish the log (idempotent)."""
+        self.done.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+        logger, self.logger = self.logger, None
+        if logger is not None:
+            logger.close()
+        self._report(logger)
+
+    def summary(self) -> dict[str, Any]:
+        """Counters of the run: steps, simulation and wall time, real-time factor, etc."""
+        wall = max(1e-9, (self._wall_end or time.perf_counter()) - self._wall_start)
+        return {"steps": self.sim._step, "sim_time": self.sim.time, "wall_time": wall,
+                "real_time_factor": self.sim.time / wall, "commands_received": self.received,
+                "commands_rejected": self.rejected, "hold_events": self.sim.hold_events,
+                "overruns": self.overruns}
+
+    def _report(self, logger: RunLogger | None) -> None:
+        """One summary line on stderr (the ROS context may already be shut down)."""
+        s = self.summary()
+        log = (f"log {logger.stats.messages} messages, {logger.stats.errors} errors -> "
+               f"{logger.path}" if logger is not None else "no log")
+        print(f"[sim_bridge] stopped: {s['steps']} steps, sim {s['sim_time']:.3f} s in "
+              f"{s['wall_time']:.3f} s wall (real-time factor {s['real_time_factor']:.2f}), "
+              f"commands {s['commands_received']} ({s['commands_rejected']} rejected), "
+              f"overruns {s['overruns']}, {log}", file=sys.stderr, flush=True)
+
+
+def _make_executor(context: Any) -> Any:
+    try:
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    except Exception:  # not available in this rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor(context=context)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console script ``sim_bridge`` (``--ros-args --params-file config/sim_bridge.yaml``)."""
+    args = sys.argv if argv is None else argv
+    rclpy.init(args=args)
+    node: SimBridge | None = None
+    status = 0
+    try:
+        try:
+            node = SimBridge()
+        except ParameterError as exc:
+            print(f"sim_bridge: bad {exc}", file=sys.stderr)
+            return 2
+        executor = _make_executor(node.context)
+        executor.add_node(node)
+        node.start()
+        while rclpy.ok(context=node.context) and not node.done.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.stop()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

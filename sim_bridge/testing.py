@@ -1,0 +1,240 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Launch-free helpers for tests and benchmarks: the bridge as a subprocess, a fake planner.
+
+:class:`BridgeProcess` starts ``python -m sim_bridge.node`` with its own ``ROS_DOMAIN_ID`` and
+``LOCALHOST`` discovery and always tears it down (SIGINT, then SIGKILL after a timeout).
+:class:`FakePlanner` is an in-process rclpy node on the same domain that answers each new joint
+state with a velocity command and publishes planner-like status/flange/diagnostics messages.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from foznn_planner.interfaces import (
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    FLANGE_DESIRED_TOPIC,
+    JOINT_STATES_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    STATUS_FIELDS,
+    STATUS_TOPIC,
+)
+
+from .node import COMMAND_QOS, DESCRIPTION_QOS, JOINT_STATES_QOS
+
+__all__ = ["BridgeProcess", "FakePlanner", "random_domain_id"]
+
+
+def random_domain_id() -> int:
+    """A ROS domain id in 1..100 (other workers may run tests at the same time)."""
+    return random.SystemRandom().randint(1, 100)
+
+
+class BridgeProcess:
+    """``python -m sim_bridge.node --ros-args -p name:=value ...`` as a child process.
+
+    Args:
+        domain_id: ``ROS_DOMAIN_ID`` of the child.
+        workdir: working directory; stdout/stderr go to ``bridge.out`` / ``bridge.err`` there.
+        params: ``name -> value`` (``-p name:=value``; lists as YAML flow lists).
+        params_file: optional ``--params-file``.
+    """
+
+    def __init__(self, domain_id: int, workdir: Path, params: dict[str, Any] | None = None,
+                 params_file: Path | None = None, extra_args: Sequence[str] = ()) -> None:
+        self.workdir = Path(workdir)
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        args = [sys.executable, "-m", "sim_bridge.node", *extra_args, "--ros-args"]
+        if params_file is not None:
+            args += ["--params-file", str(params_file)]
+        for name, value in (params or {}).items():
+            if isinstance(value, bool):
+                text = "true" if value else "false"
+            elif isinstance(value, list | tuple):
+                text = "[" + ",".join(str(x) for x in value) + "]"
+            else:
+                text = str(value)
+            args += ["-p", f"{name}:={text}"]
+        env = dict(os.environ)
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+        env["PYTHONUNBUFFERED"] = "1"
+        self.out_path = self.workdir / "bridge.out"
+        self.err_path = self.workdir / "bridge.err"
+        self._out = open(self.out_path, "wb")  # noqa: SIM115 (closed in stop)
+        self._err = open(self.err_path, "wb")  # noqa: SIM115
+        self.process = subprocess.Popen(args, cwd=self.workdir, env=env, stdout=self._out,
+                                        stderr=self._err)
+
+    def output(self) -> str:
+        """stdout + stderr so far (ROS logs go to stderr)."""
+        for stream in (self._out, self._err):
+            if not stream.closed:
+                stream.flush()
+        return self.out_path.read_text(errors="replace") + self.err_path.read_text(
+            errors="replace")
+
+    def wait(self, timeout: float) -> int | None:
+        """Exit status, or ``None`` if still running after ``timeout`` [s]."""
+        try:
+            return self.process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
+        """Send ``sig``, wait ``timeout`` [s], SIGKILL if needed; returns the exit status."""
+        if self.process.poll() is None:
+            self.process.send_signal(sig)
+            if self.wait(timeout) is None:
+                self.process.kill()
+                self.process.wait(5.0)
+        self._out.close()
+        self._err.close()
+        return int(self.process.returncode)
+
+    def logs(self) -> list[Path]:
+        """MCAP files written under the working directory."""
+        return sorted(self.workdir.rglob("*.mcap"))
+
+    def __enter__(self) -> BridgeProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.process.poll() is None:
+            self.stop()
+
+
+class FakePlanner:
+    """In-process stand-in for the planner on its own rclpy context.
+
+    Args:
+        domain_id: the bridge's domain.
+        command: ``f(state) -> velocities`` (7,) or ``None`` to send nothing for that state.
+        lockstep: answer only states with a new stamp (one command per state).
+        publish_planner_topics: also publish status / flange / diagnostics per command.
+    """
+
+    def __init__(self, domain_id: int,
+                 command: Callable[[JointState], Sequence[float] | None] | None = None,
+                 lockstep: bool = True, publish_planner_topics: bool = True) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("fake_planner", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.command = command
+        self.lockstep = lockstep
+        self.publish_planner_topics = publish_planner_topics
+        self.states: list[tuple[float, JointState]] = []  # (wall receive time [s], msg)
+        self.sent: list[list[float]] = []
+        self.description: str | None = None
+        self._last_stamp: tuple[int, int] | None = None
+        self.cmd_pub = self.node.create_publisher(JointTrajectoryPoint, COMMAND_TOPIC,
+                                                  COMMAND_QOS)
+        reliable = QoSProfile(depth=100)
+        self.status_pub = self.node.create_publisher(Float64MultiArray, STATUS_TOPIC, reliable)
+        self.desired_pub = self.node.create_publisher(PointStamped, FLANGE_DESIRED_TOPIC,
+                                                      reliable)
+        self.actual_pub = self.node.create_publisher(PointStamped, FLANGE_ACTUAL_TOPIC,
+                                                     reliable)
+        self.diag_pub = self.node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, reliable)
+        self.node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_state,
+                                      JOINT_STATES_QOS)
+        self.node.create_subscription(String, ROBOT_DESCRIPTION_TOPIC, self._on_description,
+                                      DESCRIPTION_QOS)
+
+    def _on_description(self, msg: String) -> None:
+        self.description = msg.data
+
+    def _on_state(self, msg: JointState) -> None:
+        self.states.append((time.monotonic(), msg))
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if self.lockstep and stamp == self._last_stamp:
+            return
+        self._last_stamp = stamp
+        if self.command is None:
+            return
+        velocities = self.command(msg)
+        if velocities is not None:
+            self.send(velocities, msg)
+
+    def send(self, velocities: Sequence[float], state: JointState | None = None) -> None:
+        """Publish one command (and, if enabled, one status/flange/diagnostics set)."""
+        point = JointTrajectoryPoint()
+        point.velocities = [float(v) for v in velocities]
+        self.cmd_pub.publish(point)
+        self.sent.append(list(point.velocities))
+        if not self.publish_planner_topics:
+            return
+        index = len(self.sent)
+        status = Float64MultiArray()
+        status.layout.dim = [MultiArrayDimension(label=",".join(STATUS_FIELDS),
+                                                 size=len(STATUS_FIELDS),
+                                                 stride=len(STATUS_FIELDS))]
+        values = [0.0] * len(STATUS_FIELDS)
+        values[0] = index * 1e-3
+        values[1] = 1.0 / index
+        values[2] = 1e-4 * (index % 10)
+        values[3] = 2e-5
+        status.data = values
+        self.status_pub.publish(status)
+        for pub, offset in ((self.desired_pub, 0.0), (self.actual_pub, 1e-4)):
+            point_msg = PointStamped()
+            if state is not None:
+                point_msg.header.stamp = state.header.stamp
+            point_msg.point.x, point_msg.point.y, point_msg.point.z = 0.5 + offset, -0.1, 0.3
+            pub.publish(point_msg)
+        if index % 500 == 1:
+            diag = DiagnosticArray()
+            diag.status = [DiagnosticStatus(name="planner", message="ok")]
+            self.diag_pub.publish(diag)
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float) -> bool:
+        """Spin until ``predicate()`` or ``timeout`` [s]; returns the predicate's last value."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.01)
+        return predicate()
+
+    def spin_for(self, duration: float) -> None:
+        """Spin for ``duration`` [s]."""
+        self.spin_until(lambda: False, duration)
+
+    def wait_for_bridge(self, timeout: float = 15.0) -> bool:
+        """Spin until the first joint state arrived."""
+        return self.spin_until(lambda: bool(self.states), timeout)
+
+    def close(self) -> None:
+        """Destroy the node and shut the context down."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self) -> FakePlanner:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,125 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The sim_bridge node as a subprocess, driven by an in-process fake planner (launch-free)."""
+
+from __future__ import annotations
+
+import math
+import re
+import signal
+
+import numpy as np
+import pytest
+
+from sim_bridge.simulator import INITIAL_POSE
+from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
+
+VELOCITY = [0.2, -0.1, 0.1, 0.2, -0.2, 0.3, 0.5]
+
+
+def stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def test_lockstep_one_period_per_command_and_bad_commands_never_step(tmp_path):
+    domain = random_domain_id()
+    bad_sent = {"n": 0}
+
+    def command(state):
+        k = round(stamp(state) / 1e-3)
+        if k == 100 and bad_sent["n"] == 0:  # a burst of bad commands at step 100
+            bad_sent["n"] = 3
+            return None
+        return VELOCITY
+
+    with BridgeProcess(domain, tmp_path, {"pacing": "lockstep", "log_enabled": False}) as bridge, \
+            FakePlanner(domain, command) as planner:
+        assert planner.wait_for_bridge(), bridge.output()
+        assert planner.spin_until(lambda: bad_sent["n"] == 3, 20.0), bridge.output()
+        for bad in ([math.nan] * 7, [0.1] * 6, [math.inf] + [0.0] * 6):
+            planner.send(bad)
+        planner.spin_for(0.5)  # no step may happen: the bad commands are rejected
+        stamps_before = {stamp(m) for _, m in planner.states}
+        assert max(stamps_before) == pytest.approx(0.1, abs=1e-9)
+        planner.send(VELOCITY)  # resume
+        assert planner.spin_until(lambda: stamp(planner.states[-1][1]) >= 0.3, 20.0)
+        rc = bridge.stop(signal.SIGINT)
+        out = bridge.output()
+    assert rc == 0, out
+    stamps = np.array(sorted({round(stamp(m) * 1e3) for _, m in planner.states}))
+    # one control period per good command: consecutive stamps 1 ms apart (duplicates are re-sends)
+    assert stamps[0] == 0 and (np.diff(stamps) == 1).mean() > 0.9
+    last = planner.states[-1][1]
+    assert list(last.name) == [f"joint{i}" for i in range(1, 8)]
+    assert len(last.position) == len(last.velocity) == len(last.effort) == 7
+    moved = np.array(last.position) - np.array(INITIAL_POSE)
+    expected = np.array(VELOCITY) * stamp(last)
+    np.testing.assert_allclose(moved, expected, atol=0.02)  # servo lag of the Menagerie gains
+    assert abs(last.effort[1]) > 10.0  # gravity is held by real torque
+    rejected = re.findall(r"rejected command", out)
+    assert len(rejected) == 1, out  # throttled to one line per second
+    assert "real-time factor" in out
+
+
+def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
+    domain = random_domain_id()
+    phase = {"send": True}
+    params = {"pacing": "realtime", "command_timeout": 0.1, "log_enabled": False}
+    with BridgeProcess(domain, tmp_path, params) as bridge, \
+            FakePlanner(domain, lambda s: VELOCITY if phase["send"] else None,
+                        lockstep=False, publish_planner_topics=False) as planner:
+        assert planner.wait_for_bridge(), bridge.output()
+        planner.spin_for(0.6)
+        moving = [m for _, m in planner.states[-50:]]
+        phase["send"] = False
+        planner.spin_for(1.3)  # the servo brings J1 to rest in ~0.7 s after the timeout
+        held = [m for _, m in planner.states[-50:]]
+        phase["send"] = True
+        planner.spin_for(0.6)
+        resumed = [m for _, m in planner.states[-50:]]
+        assert planner.spin_until(lambda: planner.description is not None, 5.0)
+        rc = bridge.stop(signal.SIGTERM)
+        out = bridge.output()
+    assert rc == 0, out
+    assert np.abs(np.array(moving[-1].velocity) - VELOCITY).max() < 0.05
+    assert np.abs(np.array(held[-1].velocity)).max() < 5e-3
+    np.testing.assert_allclose(held[0].position, held[-1].position, atol=5e-4)
+    assert np.abs(np.array(resumed[-1].velocity) - VELOCITY).max() < 0.05
+    assert out.count("holding position") == 1, out
+    assert "command received: moving" in out
+    assert planner.description is not None and "<robot name=\"rizon4\"" in planner.description
+    # ~1 kHz: stamps of received states are 1 ms apart (best effort may drop some)
+    times = np.array([stamp(m) for _, m in planner.states])
+    steps = np.diff(times)
+    assert np.median(steps) == pytest.approx(1e-3, abs=1e-9)
+    wall = np.array([t for t, _ in planner.states])
+    rate = (len(wall) - 1) / (wall[-1] - wall[0])
+    assert 700 < rate < 1100, rate
+
+
+@pytest.mark.parametrize(("params", "name"), [
+    ({"pacing": "fast"}, "pacing"), ({"timestep": 0.5}, "timestep"),
+    ({"kp": [1.0, 2.0]}, "kp"), ({"publish_rate": 300.0}, "publish_rate"),
+])
+def test_bad_parameter_gives_clear_error_and_nonzero_exit(tmp_path, params, name):
+    with BridgeProcess(random_domain_id(), tmp_path, params) as bridge:
+        rc = bridge.wait(30.0)
+        out = bridge.output()
+    assert rc == 2, out
+    assert f"parameter '{name}'" in out, out
+
+
+def test_params_file_is_honoured(tmp_path):
+    config = tmp_path / "bridge.yaml"
+    config.write_text("sim_bridge:\n  ros__parameters:\n    publish_rate: 500\n"
+                      "    duration: 0.2\n    log_enabled: false\n    command_timeout: 7\n")
+    with BridgeProcess(random_domain_id(), tmp_path, params_file=config) as bridge:
+        rc = bridge.wait(30.0)
+        out = bridge.output()
+    assert rc == 0, out  # integer values for doubles are accepted; duration stops the run
+    assert "200 steps" in out, out
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("sim_bridge:\n  ros__parameters:\n    kv: [1.0, 2.0, 3.0]\n")
+    with BridgeProcess(random_domain_id(), tmp_path / "b", params_file=bad) as bridge:
+        rc = bridge.wait(30.0)
+        out = bridge.output()
+    assert rc == 2 and "parameter 'kv'" in out, out
