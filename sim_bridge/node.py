@@ -192,6 +192,8 @@ class SimBridge(Node):
         self._wall_start = 0.0
         self._wall_end = 0.0
         self._last_state: SimState | None = None
+        self._first_step_wall: float | None = None
+        self._last_step_wall = 0.0
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
         self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC,
@@ -339,6 +341,10 @@ class SimBridge(Node):
 
     def _step(self, was_holding: bool) -> tuple[SimState, bool]:
         state = self.sim.step_control_period()
+        now = time.perf_counter()
+        if self._first_step_wall is None:
+            self._first_step_wall = now
+        self._last_step_wall = now
         if state.holding and not was_holding:
             self.get_logger().warning(
                 f"no command for more than {self.sim.config.command_timeout} s: holding "
@@ -414,10 +420,19 @@ class SimBridge(Node):
         self._report(logger)
 
     def summary(self) -> dict[str, Any]:
-        """Counters of the run: steps, simulation and wall time, real-time factor, etc."""
+        """Counters of the run: steps, simulation time [s], wall time of the run [s], the
+        real-time factor while stepping (simulated / wall time from the first to the last
+        step), commands received / rejected, hold events, overruns."""
         wall = max(1e-9, (self._wall_end or time.perf_counter()) - self._wall_start)
-        return {"steps": self.sim._step, "sim_time": self.sim.time, "wall_time": wall,
-                "real_time_factor": self.sim.time / wall, "commands_received": self.received,
+        steps = self.sim.state().step
+        if self._first_step_wall is not None and steps > 1:
+            # from the first to the last step: (steps - 1) periods
+            stepping = max(1e-9, self._last_step_wall - self._first_step_wall)
+            factor = (steps - 1) * self.sim.config.control_period / stepping
+        else:
+            factor = 0.0
+        return {"steps": steps, "sim_time": self.sim.time, "wall_time": wall,
+                "real_time_factor": factor, "commands_received": self.received,
                 "commands_rejected": self.rejected, "hold_events": self.sim.hold_events,
                 "overruns": self.overruns}
 

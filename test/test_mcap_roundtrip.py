@@ -1,0 +1,159 @@
+# SPDX-License-Identifier: Apache-2.0
+"""A real run's MCAP log through the independent reader ``rosbags``: every message decodes,
+counts, types and timestamps are right, and the rosbag2 / run metadata records are there."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+from collections import defaultdict
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+
+from foznn_planner.interfaces import (
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    FLANGE_DESIRED_TOPIC,
+    JOINT_STATES_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    STATUS_TOPIC,
+)
+from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
+
+VELOCITY = [0.1, -0.1, 0.2, 0.1, -0.2, 0.2, 0.3]
+TYPES = {
+    JOINT_STATES_TOPIC: "sensor_msgs/msg/JointState", CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+    ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String",
+    COMMAND_TOPIC: "trajectory_msgs/msg/JointTrajectoryPoint",
+    STATUS_TOPIC: "std_msgs/msg/Float64MultiArray",
+    DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
+    FLANGE_DESIRED_TOPIC: "geometry_msgs/msg/PointStamped",
+    FLANGE_ACTUAL_TOPIC: "geometry_msgs/msg/PointStamped",
+}
+PLANNER_TOPICS = (STATUS_TOPIC, DIAGNOSTICS_TOPIC, FLANGE_DESIRED_TOPIC, FLANGE_ACTUAL_TOPIC)
+STEPS = 1500
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory):
+    """A lockstep run of STEPS control periods with a fake planner; returns (log, planner
+    record, bridge output)."""
+    workdir = tmp_path_factory.mktemp("roundtrip")
+    domain = random_domain_id()
+    started = {"on": False}
+    params = {"pacing": "lockstep", "log_dir": str(workdir / "runs"), "log_flush_period": 0.2}
+    with BridgeProcess(domain, workdir, params) as bridge, \
+            FakePlanner(domain, lambda s: VELOCITY if started["on"] else None) as planner:
+        assert planner.wait_for_bridge(), bridge.output()
+        # the bridge subscribes the planner topics once it sees their publishers
+        assert planner.spin_until(lambda: all(
+            planner.node.count_subscribers(t) > 0 for t in PLANNER_TOPICS), 10.0), \
+            bridge.output()
+        started["on"] = True
+        planner.send(VELOCITY)  # kick off: every new state is answered from now on
+        done = planner.spin_until(lambda: len(planner.sent) >= STEPS, 60.0)
+        started["on"] = False
+        planner.spin_for(0.3)
+        rc = bridge.stop(signal.SIGINT)
+        output = bridge.output()
+        assert done and rc == 0, output
+        logs = bridge.logs()
+        record = {"sent": list(planner.sent),
+                  "diagnostics": sum(1 for i in range(1, len(planner.sent) + 1)
+                                     if i % 500 == 1)}
+    assert len(logs) == 1
+    return logs[0], record, output
+
+
+def test_every_message_decodes_with_right_counts_types_and_times(lockstep_run):
+    path, record, output = lockstep_run
+    sent = record["sent"]
+    counts: dict[str, int] = defaultdict(int)
+    log_times: dict[str, list[int]] = defaultdict(list)
+    decoded: dict[str, list] = defaultdict(list)
+    with AnyReader([path]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == TYPES
+        for connection, timestamp, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)  # raises on any bad message
+            counts[connection.topic] += 1
+            log_times[connection.topic].append(timestamp)
+            decoded[connection.topic].append(msg)
+        assert {c.topic: c.msgcount for c in reader.connections} == dict(counts)
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    # commands as received (reliable): all of them, in order, with their values
+    assert counts[COMMAND_TOPIC] == len(sent) >= STEPS
+    np.testing.assert_array_equal([list(m.velocities) for m in decoded[COMMAND_TOPIC]], sent)
+    # planner topics, subscribed before the first command: every message
+    for topic in (STATUS_TOPIC, FLANGE_DESIRED_TOPIC, FLANGE_ACTUAL_TOPIC):
+        assert counts[topic] == len(sent), topic
+    assert counts[DIAGNOSTICS_TOPIC] == record["diagnostics"]
+    assert counts[ROBOT_DESCRIPTION_TOPIC] == 1
+    assert "<robot name=\"rizon4\"" in decoded[ROBOT_DESCRIPTION_TOPIC][0].data
+    # one state per control period: stamps 0..steps ms (a few re-sends may repeat one)
+    stamps = [stamp_ns(m.header.stamp) for m in decoded[JOINT_STATES_TOPIC]]
+    steps = len(sent)  # each good command advanced one period
+    assert sorted(set(stamps)) == [k * 1_000_000 for k in range(steps + 1)]
+    assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False))
+    assert counts[CLOCK_TOPIC] == counts[JOINT_STATES_TOPIC]
+    assert [stamp_ns(m.clock) for m in decoded[CLOCK_TOPIC]] == stamps
+    # log times: wall-clock ns, non-decreasing per topic, within the run
+    for topic, times in log_times.items():
+        assert all(b >= a for a, b in zip(times, times[1:], strict=False)), topic
+    first = min(t[0] for t in log_times.values())
+    last = max(t[-1] for t in log_times.values())
+    assert 0 < last - first < 120e9 and first > 1.5e18
+    # the state reflects the commands: velocities tracked in the second half
+    final = decoded[JOINT_STATES_TOPIC][-1]
+    assert np.abs(np.array(final.velocity) - VELOCITY).max() < 0.02
+    # QoS of the publishers, in rosbag2's form
+    assert qos[JOINT_STATES_TOPIC][0].reliability.name.lower() == "best_effort"
+    assert qos[COMMAND_TOPIC][0].reliability.name.lower() == "reliable"
+    assert qos[ROBOT_DESCRIPTION_TOPIC][0].durability.name.lower() == "transient_local"
+    match = re.search(r"real-time factor ([0-9.]+)", output)
+    assert match, output
+    print(f"\nlockstep real-time factor {float(match.group(1)):.2f}, "
+          f"{path.stat().st_size / 1e3:.0f} kB for {steps} periods")
+
+
+def test_rosbag2_and_run_metadata_records(lockstep_run):
+    path, record, _ = lockstep_run
+    with open(path, "rb") as stream:
+        reader = make_reader(stream)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        schemas = {s.name: s for s in summary.schemas.values()}
+        channels = list(summary.channels.values())
+        chunk_compressions = {c.compression for c in summary.chunk_indexes}
+    assert header.profile == "ros2"
+    assert chunk_compressions == {"lz4"} and len(summary.chunk_indexes) >= 2
+    assert all(s.encoding == "ros2msg" for s in schemas.values())
+    joint_state = schemas["sensor_msgs/msg/JointState"].data.decode()
+    assert "MSG: std_msgs/Header" in joint_state and "MSG: builtin_interfaces/Time" in joint_state
+    assert all(c.message_encoding == "cdr" and "offered_qos_profiles" in c.metadata
+               for c in channels)
+    bag = yaml.safe_load(metadata["rosbag2"]["serialized_metadata"])
+    assert bag["version"] == 9 and bag["storage_identifier"] == "mcap"
+    assert bag["message_count"] == summary.statistics.message_count
+    per_topic = {t["topic_metadata"]["name"]: t["message_count"]
+                 for t in bag["topics_with_message_count"]}
+    counted = {summary.channels[cid].topic: n
+               for cid, n in summary.statistics.channel_message_counts.items()}
+    assert per_topic == counted
+    assert per_topic[COMMAND_TOPIC] == len(record["sent"])
+    run = metadata["foznn_run"]
+    params = json.loads(run["parameters"])
+    assert params["pacing"] == "lockstep" and len(params["kp"]) == 7
+    assert run["package_version"] == "0.1.0"
+    assert "git_revision" in run and len(json.loads(run["joint_upper_limits"])) == 7
