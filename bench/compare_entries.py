@@ -1,0 +1,434 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The entries of the side-by-side benchmark (``bench/compare.py``): one velocity command per tick.
+
+Every entry answers the same question each tick k: given the measured joint angles theta_k [rad]
+(7,) at t_k = k h, which joint velocity y_k [rad/s] (7,) to apply over [t_k, t_k+1]?  The plant
+is the same ideal kinematic integrator for all (theta_k+1 = theta_k + h y_k), and every entry is
+given the same velocity-level task (the feed-forward convention of eq. 21)
+
+    J(theta_k) y_k = w_d_dot(t_k) + k (w_d(t_k) - w(theta_k))        (k = task gain [1/s]),
+
+the same drift-free term psi = mu (theta - theta0) (a posture task of gain mu for the tools that
+weigh objectives), and the same numbers for the limits: the paper's joint-angle limits and
+|theta_dot| <= 0.65 rad/s.  How each tool turns the joint-angle limits into a velocity bound is
+its own (our eq. 21 uses the paper's smoothed bounds d^-, d^+; pink, mink and OInK their
+configuration-limit constraints with their default gains).
+
+The differential-IK tools (pink, mink, OInK) state the task as a weighted least-squares
+objective ||J dq - alpha e||^2 with dq = y h: their target is set each tick to the position
+w(theta_k) + h (w_d_dot + k (w_d - w)) with the current flange orientation and gain alpha = 1, so
+that the task they solve is exactly the line above; the position cost is :data:`TASK_COST` times
+the posture cost, which makes the task all but a hard equality as in eq. 21.
+
+:meth:`Entry.command` is what the harness times: it includes everything the entry needs to go
+from theta_k to y_k (kinematics, the QP data, the solve).  Peers that cannot be imported give a
+``str`` reason instead of an entry (shown as ``n/a: reason`` in the tables).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
+from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.core.noise import parse_noise
+from foznn_planner.core.reference import solve_qp
+from foznn_planner.core.solver import ZNNSolver
+from foznn_planner.description import urdf_path
+from foznn_planner.experiments.rizon import RizonSpec, build_problem
+
+Array = NDArray[np.float64]
+
+__all__ = [
+    "BENCH_TASK_GAIN", "TASK_COST", "Entry", "MinkEntry", "OinkEntry", "PinkEntry", "QPEntry",
+    "Scenario", "ZNNEntry", "limited_urdf_text", "make_entry",
+]
+
+#: Position-task cost over posture cost for the weighted tools (makes the task nearly hard).
+TASK_COST = 1e3
+#: The task gain k [1/s] of every entry at every rate: the sampled feedback e_k+1 = (1 - h k) e_k
+#: must be stable at the lowest rate (h k < 2 at 100 Hz); k = 100 1/s is dead-beat there.
+BENCH_TASK_GAIN = 100.0
+_FLANGE = "flange"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop benchmark run shared by all entries.
+
+    path: ``clover`` | ``circle``; rate [Hz]; duration [s]; size: clover iota / circle radius
+    [m]; period [s]; tilt [rad] of the path plane; task_gain k [1/s]; mu [1/s];
+    velocity_bound [rad/s]; start_pose theta0 [rad] (7,).
+    """
+
+    path: str = "clover"
+    rate: float = 1000.0
+    duration: float = 10.0
+    size: float = 0.10
+    period: float = 10.0
+    tilt: float = math.pi / 6
+    task_gain: float = BENCH_TASK_GAIN
+    mu: float = RizonSpec().mu
+    velocity_bound: float = 0.65
+    start_pose: tuple[float, ...] = RizonSpec().start_pose
+
+    @property
+    def h(self) -> float:
+        """Tick period [s]."""
+        return 1.0 / self.rate
+
+    @property
+    def steps(self) -> int:
+        """Number of ticks after t = 0."""
+        return max(1, round(self.duration * self.rate))
+
+    @property
+    def label(self) -> str:
+        """e.g. ``clover@1000Hz``."""
+        return f"{self.path}@{self.rate:g}Hz"
+
+    def spec(self, scheme: str = "ptc", noise: str = "none") -> RizonSpec:
+        """The :class:`RizonSpec` of this scenario (for build_problem and the solver config)."""
+        return replace(RizonSpec(), scheme=scheme, noise=noise, rate=self.rate, path=self.path,
+                       size=self.size, period=self.period, tilt=self.tilt,
+                       task_gain=self.task_gain, mu=self.mu,
+                       velocity_bound=self.velocity_bound, start_pose=self.start_pose,
+                       duration=self.duration).validated()
+
+
+def limited_urdf_text(velocity_bound: float = 0.65, lower: Array = PAPER_LOWER_LIMITS,
+                      upper: Array = PAPER_UPPER_LIMITS, urdf: Path | None = None) -> str:
+    """Our URDF with the paper's limits written into the ``<limit>`` tags of joint1..joint7.
+
+    The kinematics are untouched; only lower/upper [rad] and velocity [rad/s] change, so the
+    peers' own limit handling sees the same numbers as our eq. 21.
+    """
+    text = (urdf or urdf_path()).read_text(encoding="utf-8")
+    for i in range(7):
+        pattern = re.compile(rf'(<joint name="joint{i + 1}".*?<limit )([^/]*)(/>)', re.S)
+        match = pattern.search(text)
+        if match is None:
+            raise ValueError(f"joint{i + 1} limit tag not found in the URDF")
+        effort = re.search(r'effort="([^"]+)"', match.group(2))
+        attrs = (f'lower="{float(lower[i])!r}" upper="{float(upper[i])!r}" '
+                 f'velocity="{float(velocity_bound)!r}" '
+                 f'effort="{effort.group(1) if effort else "100"}"')
+        text = text[: match.start(2)] + attrs + text[match.end(2):]
+    return text
+
+
+class Entry(ABC):
+    """One planner under test.
+
+    Attributes:
+        name: row label; family: ``ours`` | ``qp`` | ``pink`` | ``mink`` | ``oink``;
+        noise: the paper noise spec it runs under (``none`` for all but ZNN rows);
+        failures: ticks where the entry's solve failed and it fell back (see subclasses).
+    """
+
+    name: str
+    family: str
+    noise: str = "none"
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.h = scenario.h
+        self.failures = 0
+        self._y = np.zeros(7)
+
+    @abstractmethod
+    def start(self, theta0: Array) -> Array:
+        """Initialise at t = 0, theta0 [rad] (7,) at rest; return y_0 [rad/s] (7,) (untimed)."""
+
+    @abstractmethod
+    def command(self, t: float, theta: Array) -> Array:
+        """The command y_k [rad/s] (7,) for measured theta_k [rad] (7,) at t_k [s] (timed)."""
+
+    def _task_velocity(self, t: float, w: Array) -> Array:
+        """w_d_dot + k (w_d - w) [m/s] (3,), the common task."""
+        ref = self._desired.sample(t)
+        return ref.velocity + self.scenario.task_gain * (ref.position - w)
+
+    def _fallback(self) -> Array:
+        """Command when a solve fails: the previous one clipped to +-velocity_bound."""
+        self.failures += 1
+        vb = self.scenario.velocity_bound
+        return np.clip(self._y, -vb, vb)
+
+
+# ---------------------------------------------------------------------------- ours
+class ZNNEntry(Entry):
+    """ZNNSolver on CyclicMotionTVQP, driven as in experiments/rizon.py.
+
+    Tick k: set_measurement(t_k, theta_k, y_k-1), then one solver step t_k-1 -> t_k; y_k is the
+    solver's new primal state.  Starts from the QP reference z*(0).
+    """
+
+    family = "ours"
+
+    def __init__(self, scenario: Scenario, scheme: str = "ptc", noise: str = "none") -> None:
+        super().__init__(scenario)
+        self.scheme, self.noise = scheme, noise
+        self.name = ("FOZNN " + ("PTC" if scheme == "ptc" else scheme)
+                     + ("" if noise == "none" else f" + {noise} noise"))
+        spec = scenario.spec(scheme, noise)
+        self.problem, self._desired = build_problem(spec, ArmKinematics())
+        self.solver = ZNNSolver(self.problem, spec.solver_config(), parse_noise(noise))
+        self.recoveries = 0
+
+    def start(self, theta0: Array) -> Array:
+        self.problem.set_measurement(0.0, theta0, np.zeros(7))
+        self.solver.reset(0.0, solve_qp(self.problem.data(0.0)).state())
+        self._y = self.solver.y.copy()
+        return self._y
+
+    def command(self, t: float, theta: Array) -> Array:
+        solver = self.solver
+        self.problem.set_measurement(solver.t + self.h, theta, self._y)
+        report = solver.step(self.h)
+        self.recoveries += report.recovered
+        self._y = solver.y.copy()
+        return self._y
+
+
+# ---------------------------------------------------------------------------- QP per tick
+class QPEntry(Entry):
+    """Solve our eq. 21 QP (CyclicMotionTVQP.data(t_k)) from scratch every tick.
+
+    backend ``daqp``: DAQP directly (J y = b as equality rows, d^- <= y <= d^+ as simple bounds);
+    ``quadprog``: Goldfarb-Idnani dual active set.  A failed solve (infeasible QP when the path
+    asks for more than the bounds allow) applies the previous command clipped to the bounds.
+    """
+
+    family = "qp"
+
+    def __init__(self, scenario: Scenario, backend: str = "daqp") -> None:
+        super().__init__(scenario)
+        self.backend = backend
+        self.name = f"QP per tick ({backend})"
+        self.problem, self._desired = build_problem(scenario.spec(), ArmKinematics())
+        n = 7
+        self._H = np.empty((n, n))  # the solvers want writable buffers
+        if backend == "daqp":
+            import daqp
+            self._daqp = daqp
+            self._sense = np.zeros(n + 3, dtype=np.intc)
+            self._sense[n:] = 5  # equality rows
+            self._upper = np.empty(n + 3)
+            self._lower = np.empty(n + 3)
+            self._A = np.empty((3, n))
+        elif backend == "quadprog":
+            import quadprog
+            self._quadprog = quadprog
+            self._Cqp = np.empty((n, 3 + 2 * n))
+            self._Cqp[:, 3:3 + n] = np.eye(n)
+            self._Cqp[:, 3 + n:] = -np.eye(n)
+            self._bqp = np.empty(3 + 2 * n)
+        else:
+            raise ValueError(f"unknown QP backend {backend!r}")
+
+    def start(self, theta0: Array) -> Array:
+        self._y = self.command(0.0, theta0)
+        return self._y
+
+    def command(self, t: float, theta: Array) -> Array:
+        self.problem.set_measurement(t, theta, self._y)
+        d = self.problem.data(t)
+        n = 7
+        np.copyto(self._H, d.Omega)
+        if self.backend == "daqp":
+            up, lo = self._upper, self._lower
+            up[:n], lo[:n] = d.d[:n], -d.d[n:]
+            up[n:], lo[n:] = d.b, d.b
+            np.copyto(self._A, d.A)
+            x, _, flag, _ = self._daqp.solve(self._H, d.p, self._A, up, lo, self._sense)
+            if flag < 1:
+                self._y = self._fallback()
+                return self._y
+            self._y = np.asarray(x, dtype=float)
+            return self._y
+        C, b = self._Cqp, self._bqp
+        C[:, :3] = d.A.T
+        b[:3] = d.b
+        b[3:3 + n] = -d.d[n:]  # y >= d^-
+        b[3 + n:] = -d.d[:n]  # -y >= -d^+
+        try:
+            self._y = self._quadprog.solve_qp(self._H, -d.p, C, b, 3)[0]
+        except ValueError:
+            self._y = self._fallback()
+        return self._y
+
+
+# ---------------------------------------------------------------------------- peers
+class PinkEntry(Entry):
+    """pink (Pinocchio + qpsolvers): FrameTask (position) + PostureTask, configuration and
+    velocity limits from the paper-limits URDF."""
+
+    family = "pink"
+
+    def __init__(self, scenario: Scenario, solver: str = "daqp") -> None:
+        super().__init__(scenario)
+        import pink
+        import pinocchio as pin
+        from pink.limits import ConfigurationLimit, VelocityLimit
+        from pink.tasks import FrameTask, PostureTask
+
+        self._pin, self._pink = pin, pink
+        self.qp_solver = solver
+        self.name = f"pink ({solver})"
+        _, self._desired = build_problem(scenario.spec(), ArmKinematics())
+        self.model = pin.buildModelFromXML(limited_urdf_text(scenario.velocity_bound))
+        self.data = self.model.createData()
+        self.frame_task = FrameTask(_FLANGE, position_cost=TASK_COST, orientation_cost=0.0,
+                                    gain=1.0)
+        self.posture = PostureTask(cost=1.0, gain=scenario.mu * self.h)
+        self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
+        self.configuration = None
+
+    def start(self, theta0: Array) -> Array:
+        self.configuration = self._pink.Configuration(self.model, self.data, theta0.copy())
+        self.posture.set_target(np.asarray(self.scenario.start_pose, dtype=float))
+        self._y = self.command(0.0, theta0)
+        return self._y
+
+    def command(self, t: float, theta: Array) -> Array:
+        pin, conf = self._pin, self.configuration
+        conf.update(theta)
+        pose = conf.get_transform_frame_to_world(_FLANGE)
+        target = pin.SE3(pose.rotation, pose.translation + self.h * self._task_velocity(
+            t, pose.translation))
+        self.frame_task.set_target(target)
+        try:
+            self._y = self._pink.solve_ik(conf, [self.frame_task, self.posture], self.h,
+                                          solver=self.qp_solver, limits=self.limits,
+                                          safety_break=False)
+        except Exception:  # noqa: BLE001 - pink raises NoSolutionFound and qpsolvers errors
+            self._y = self._fallback()
+        return self._y
+
+
+class MinkEntry(Entry):
+    """mink (MuJoCo + qpsolvers) on our URDF compiled by sim_bridge.mujoco_model.load_spec,
+    joint ranges set to the paper's limits; FrameTask on ``flange_site`` + PostureTask."""
+
+    family = "mink"
+
+    def __init__(self, scenario: Scenario, solver: str = "daqp") -> None:
+        super().__init__(scenario)
+        import mink
+
+        from sim_bridge.mujoco_model import JOINT_NAMES, load_spec
+
+        self._mink = mink
+        self.qp_solver = solver
+        self.name = f"mink ({solver})"
+        _, self._desired = build_problem(scenario.spec(), ArmKinematics())
+        spec = load_spec()
+        for i, name in enumerate(JOINT_NAMES):
+            joint = next(j for j in spec.joints if j.name == name)
+            joint.range = [float(PAPER_LOWER_LIMITS[i]), float(PAPER_UPPER_LIMITS[i])]
+            joint.limited = 1  # mjLIMITED_TRUE
+        self.model = spec.compile()
+        self.frame_task = mink.FrameTask("flange_site", "site", position_cost=TASK_COST,
+                                         orientation_cost=0.0, gain=1.0)
+        self.posture = mink.PostureTask(self.model, cost=1.0, gain=scenario.mu * self.h)
+        self.limits = [mink.ConfigurationLimit(self.model),
+                       mink.VelocityLimit(self.model, {n: scenario.velocity_bound
+                                                       for n in JOINT_NAMES})]
+        self.configuration = mink.Configuration(self.model)
+        qadr = [self.model.jnt_qposadr[self.model.joint(n).id] for n in JOINT_NAMES]
+        if qadr != list(range(7)) or self.model.nq != 7:
+            raise ValueError("MuJoCo model joint order differs from joint1..joint7")
+
+    def start(self, theta0: Array) -> Array:
+        self.configuration.update(theta0.copy())
+        self.posture.set_target(np.asarray(self.scenario.start_pose, dtype=float))
+        self._y = self.command(0.0, theta0)
+        return self._y
+
+    def command(self, t: float, theta: Array) -> Array:
+        mink, conf = self._mink, self.configuration
+        conf.update(theta)
+        pose = conf.get_transform_frame_to_world("flange_site", "site")
+        p = pose.translation()
+        target = mink.SE3.from_rotation_and_translation(
+            pose.rotation(), p + self.h * self._task_velocity(t, p))
+        self.frame_task.set_target(target)
+        try:
+            self._y = mink.solve_ik(conf, [self.frame_task, self.posture], self.h,
+                                    solver=self.qp_solver, limits=self.limits)
+        except Exception:  # noqa: BLE001 - mink raises NoSolutionFound and qpsolvers errors
+            self._y = self._fallback()
+        return self._y
+
+
+class OinkEntry(Entry):
+    """RoboPlan's OInK (C++, ProxQP, nanobind): FrameTask + ConfigurationTask, PositionLimit and
+    VelocityLimit, scene from the paper-limits URDF."""
+
+    family = "oink"
+
+    def __init__(self, scenario: Scenario) -> None:
+        super().__init__(scenario)
+        import roboplan.core as rc
+        import roboplan.optimal_ik as oi
+
+        self.name = "OInK (roboplan, ProxQP)"
+        _, self._desired = build_problem(scenario.spec(), ArmKinematics())
+        desc = rc.loadUrdfSceneDescriptionFromXml(limited_urdf_text(scenario.velocity_bound), [])
+        self.scene = rc.Scene("rizon4", desc)
+        if list(self.scene.getJointNames()) != [f"joint{i}" for i in range(1, 8)]:
+            raise ValueError("OInK scene joint order differs from joint1..joint7")
+        self.oink = oi.Oink(self.scene)
+        theta0 = np.asarray(scenario.start_pose, dtype=float)
+        pose0 = self.scene.forwardKinematics(theta0, _FLANGE)
+        self.frame_task = oi.FrameTask(
+            self.oink, self.scene, rc.CartesianConfiguration("", _FLANGE, pose0),
+            oi.FrameTaskOptions(position_cost=TASK_COST, orientation_cost=0.0, task_gain=1.0,
+                                lm_damping=0.0))
+        self.posture = oi.ConfigurationTask(
+            self.oink, theta0, np.ones(7),
+            oi.ConfigurationTaskOptions(task_gain=scenario.mu * self.h, lm_damping=0.0))
+        self.constraints = [oi.PositionLimit(self.oink),
+                            oi.VelocityLimit(self.oink, self.h,
+                                             np.full(7, scenario.velocity_bound))]
+        self.tasks = [self.frame_task, self.posture]
+        self._dq = np.zeros(7)
+
+    def start(self, theta0: Array) -> Array:
+        self._y = self.command(0.0, theta0)
+        return self._y
+
+    def command(self, t: float, theta: Array) -> Array:
+        pose = self.scene.forwardKinematics(theta, _FLANGE)
+        p = pose[:3, 3]
+        pose[:3, 3] = p + self.h * self._task_velocity(t, p)
+        self.frame_task.setTargetFrameTransform(pose)
+        try:
+            self.oink.solveIk(theta, self.tasks, self.constraints, [], self._dq)
+        except RuntimeError:
+            self._y = self._fallback()
+            return self._y
+        self._y = self._dq / self.h
+        return self._y
+
+
+def make_entry(kind: str, scenario: Scenario, **options: str) -> Entry | str:
+    """Build an entry, or return ``"n/a: reason"`` when its tool is missing or cannot load the
+    robot.  kind: ``znn`` (scheme=, noise=), ``qp`` (backend=), ``pink`` / ``mink``
+    (solver=), ``oink``."""
+    classes = {"znn": ZNNEntry, "qp": QPEntry, "pink": PinkEntry, "mink": MinkEntry,
+               "oink": OinkEntry}
+    try:
+        return classes[kind](scenario, **options)
+    except ImportError as err:
+        return f"n/a: {err.name or err} not importable"
+    except Exception as err:  # noqa: BLE001 - any load failure becomes the table's reason
+        return f"n/a: {type(err).__name__}: {err}"

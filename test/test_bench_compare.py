@@ -1,0 +1,158 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The side-by-side benchmark harness (bench/compare.py) in a tiny configuration.
+
+Runs with what the main venv has: our entries and the DAQP QP-per-tick baseline; the peers
+(pink, mink, OInK, quadprog) appear as ``n/a`` rows when they are not importable.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+
+import compare  # noqa: E402
+import compare_entries  # noqa: E402
+import compare_scaling  # noqa: E402
+
+from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, Path]:
+    out = tmp_path_factory.mktemp("bench") / "benchmarks"
+    argv = ["--out", str(out), "--rates", "100", "--time-scale", "0.08", "--random-sizes", "7",
+            "14", "--chain-sizes", "7", "9", "--scaling-budget", "0.05", "--chain-ticks", "60",
+            "--profile-seconds", "0.05", "--block", "10", "--quiet"]
+    assert compare.main(argv) == 0
+    results = json.loads((out / "results.json").read_text())
+    return results, out, out.with_name("benchmarks.md")
+
+
+def _row(scenario: dict, name: str) -> dict:
+    return next(r for r in scenario["rows"] if r["entry"] == name)
+
+
+def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
+    results, _, _ = tiny_run
+    labels = [sc["label"] for sc in results["scenarios"]]
+    assert labels == ["clover@100Hz", "circle-fast@100Hz", "circle-too-fast@100Hz"]
+    for sc in results["scenarios"]:
+        ours, qp = _row(sc, compare.OURS), _row(sc, "QP per tick (daqp)")
+        assert ours["completed"] and qp["completed"]
+        assert ours["median_ratio_to_ours"] == pytest.approx(1.0)
+        assert 0 < ours["step_median_us"] <= ours["step_p99_us"]
+        # both realise the eq. 21 QP each tick: same flange path to well below a micrometre
+        assert ours["tracking_max_m"] < 1e-3
+        assert ours["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3, abs=1e-9)
+        assert ours["angle_limit_violations"] == 0 and ours["velocity_limit_violations"] == 0
+        assert ours["max_velocity_ratio"] <= 1.0 + compare.VEL_TOL
+
+
+def test_noise_rows_only_for_the_network(tiny_run):
+    results, _, _ = tiny_run
+    sc = results["scenarios"][0]
+    noisy = [r for r in sc["rows"] if r["noise"] != "none"]
+    assert {r["family"] for r in noisy} == {"ours"} and len(noisy) == 2
+    clean = _row(sc, compare.OURS)
+    noisy_ptc = _row(sc, "FOZNN PTC + paper-robot noise")
+    assert noisy_ptc["tracking_rms_m"] > clean["tracking_rms_m"]  # the noise is really injected
+
+
+def test_missing_peers_are_reported_not_faked(tiny_run):
+    results, _, md = tiny_run
+    rows = {r["entry"] for r in results["scenarios"][0]["rows"]}
+    missing = results["scenarios"][0]["missing"]
+    for module, family in (("pink", "pink"), ("mink", "mink"), ("roboplan", "oink")):
+        if importlib.util.find_spec(module) is None:
+            reasons = [m["error"] for m in missing if m["family"] == family]
+            assert reasons and all(r.startswith("n/a:") for r in reasons)
+            assert not any(r.startswith(family) for r in rows)
+    text = md.read_text()
+    for m in missing:
+        assert m["error"] in text
+
+
+def test_report_and_figures_are_written(tiny_run):
+    results, out, md = tiny_run
+    text = md.read_text()
+    assert "| entry | median [µs] |" in text and compare.OURS in text
+    assert "python bench/compare.py --out" in text and results["machine"]["cpu"] in text
+    assert "Dominant part" in text and "fitted exponent" in text
+    for name in ("step_times.png", "scaling.png", "tracking_clover.png"):
+        assert (out / name).stat().st_size > 1000
+        assert f"benchmarks/{name}" in text
+
+
+def test_scaling_and_profile_figures_are_sane(tiny_run):
+    results, _, _ = tiny_run
+    for key in ("scaling_random", "scaling_chains"):
+        block = results[key]
+        assert [r["size"] for r in block["rows"]] == ([7, 14] if key == "scaling_random"
+                                                       else [7, 9])
+        for r in block["rows"]:
+            assert all(r[c] > 0 and math.isfinite(r[c]) for c in block["timed"])
+        assert all(math.isfinite(f["exponent_all"]) for f in block["fits"].values())
+    prof = results["profile"]
+    top = [p for p in prof["parts"] if p["top_level"]]
+    assert sum(p["share"] for p in top) == pytest.approx(1.0, abs=0.02)
+    assert all(p["us_per_step"] >= 0 for p in prof["parts"])
+
+
+def test_fit_exponent_recovers_a_power_law():
+    sizes = [7, 14, 28, 56, 112]
+    fit = compare_scaling.fit_exponent(sizes, [3.0 * n ** 2.5 for n in sizes])
+    assert fit["exponent_all"] == pytest.approx(2.5)
+    assert fit["exponent_upper"] == pytest.approx(2.5)
+
+
+def test_chain_urdf_is_a_serial_chain_with_a_flange():
+    model = pin.buildModelFromXML(compare_scaling.chain_urdf(12, length=1.2))
+    assert model.nq == 12 and model.existFrame("flange")
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.zeros(12))
+    tip = data.oMf[model.getFrameId("flange")].translation
+    np.testing.assert_allclose(tip, [0.0, 0.0, 1.2], atol=1e-12)  # straight up at q = 0
+
+
+def test_limited_urdf_carries_the_paper_limits():
+    model = pin.buildModelFromXML(compare_entries.limited_urdf_text(0.65))
+    np.testing.assert_allclose(model.lowerPositionLimit, PAPER_LOWER_LIMITS)
+    np.testing.assert_allclose(model.upperPositionLimit, PAPER_UPPER_LIMITS)
+    np.testing.assert_allclose(model.velocityLimit, 0.65)
+
+
+class _Crashing(compare_entries.Entry):
+    name, family = "crashes", "test"
+
+    def start(self, theta0):
+        return np.zeros(7)
+
+    def command(self, t, theta):
+        if t > 0.05:
+            raise RuntimeError("boom")
+        return np.full(7, 0.7)  # above the 0.65 rad/s bound
+
+
+def test_run_scenario_isolates_a_crash_and_counts_violations():
+    scenario = compare_entries.Scenario(rate=100.0, duration=0.2)
+    qp = compare_entries.make_entry("qp", scenario, backend="daqp")
+    assert not isinstance(qp, str)
+    runs = compare.run_scenario(scenario, [_Crashing(scenario), qp], log=lambda _: None, block=3)
+    crash, good = runs
+    assert crash.error is not None and "boom" in crash.error and good.error is None
+    kin = compare.ArmKinematics()
+    m = compare.metrics(crash, scenario, compare.tracking_errors(crash, scenario, kin))
+    assert not m["completed"] and m["velocity_limit_violations"] == m["ticks"] == 5
+    assert m["max_velocity_ratio"] == pytest.approx(0.7 / 0.65)
+    g = compare.metrics(good, scenario, compare.tracking_errors(good, scenario, kin))
+    assert g["ticks"] == 20 and g["velocity_limit_violations"] == 0
