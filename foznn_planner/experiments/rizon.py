@@ -37,7 +37,6 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -57,6 +56,7 @@ from ..core.problem import Array
 from ..core.reference import solve_qp
 from ..core.schemes import SchemeParameters, scheme_names
 from ..core.solver import SolverConfig, ZNNSolver
+from .parallel import run_parallel
 
 __all__ = [
     "ALL_RUNS", "DIVERGENCE_THRESHOLD", "PATH_KINDS", "ROS_INITIAL_POSE_DEG", "RizonResult",
@@ -448,22 +448,15 @@ def run_all(specs: Sequence[RizonSpec], out: Path, jobs: int | None = None,
     out.mkdir(parents=True, exist_ok=True)
     runs_dir = out / "runs"
     runs_dir.mkdir(exist_ok=True)
-    jobs = jobs or os.cpu_count() or 1
-    results: list[RizonResult] = []
-    start = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(run_rizon, s): s for s in specs}
-        for done, future in enumerate(as_completed(futures), 1):
-            res = future.result()
-            write_trajectory_csv(res, runs_dir / f"{res.spec.label}.csv")
-            results.append(res)
-            s = res.summary
-            log(f"[{done}/{len(specs)}] {res.spec.label:24s} max err {s[_ERR]:.2e} m, "
-                f"median residual {s['median_residual_after_tc']:.2e}, "
-                f"recoveries {s['recoveries']} ({res.wall_time:.1f} s run, "
-                f"{time.perf_counter() - start:.0f} s elapsed)")
-    order = {s: i for i, s in enumerate(specs)}
-    results.sort(key=lambda r: order[r.spec])
+
+    def done(count: int, res: RizonResult, elapsed: float) -> None:
+        write_trajectory_csv(res, runs_dir / f"{res.spec.label}.csv")
+        s = res.summary
+        log(f"[{count}/{len(specs)}] {res.spec.label:24s} max err {s[_ERR]:.2e} m, "
+            f"median residual {s['median_residual_after_tc']:.2e}, "
+            f"recoveries {s['recoveries']} ({res.wall_time:.1f} s run, {elapsed:.0f} s elapsed)")
+
+    results = run_parallel(run_rizon, specs, jobs, done)
     write_summary_table(results, out)
     if plots:
         from .rizon_plots import plot_residual_comparison, plot_tracking_comparison

@@ -6,11 +6,9 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -23,6 +21,7 @@ from ..core.problem import Array
 from ..core.reference import solve_qp
 from ..core.schemes import SchemeParameters, scheme_names
 from ..core.solver import SolverConfig, ZNNSolver, integrate_offline
+from .parallel import run_parallel
 
 __all__ = ["RunSpec", "RunResult", "run_tvqp", "summarise", "write_trajectory_csv",
            "comparison_grid", "run_comparison", "ERROR_THRESHOLD"]
@@ -206,20 +205,14 @@ def run_comparison(specs: Sequence[RunSpec], out: Path, jobs: int | None = None,
     out.mkdir(parents=True, exist_ok=True)
     runs_dir = out / "runs"
     runs_dir.mkdir(exist_ok=True)
-    jobs = jobs or os.cpu_count() or 1
-    results: list[RunResult] = []
-    start = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = {pool.submit(_run_one, s): s for s in specs}
-        for done, future in enumerate(as_completed(futures), 1):
-            res = future.result()
-            write_trajectory_csv(res, runs_dir / f"{res.spec.label}.csv")
-            results.append(res)
-            log(f"[{done:3d}/{len(specs)}] {res.spec.label:28s} "
-                f"max|y-y*| after t_c {res.summary['max_abs_error_after_tc']:.2e}  "
-                f"({res.wall_time:.1f} s run, {time.perf_counter() - start:.0f} s elapsed)")
-    order = {s: i for i, s in enumerate(specs)}
-    results.sort(key=lambda r: order[r.spec])
+
+    def done(count: int, res: RunResult, elapsed: float) -> None:
+        write_trajectory_csv(res, runs_dir / f"{res.spec.label}.csv")
+        log(f"[{count:3d}/{len(specs)}] {res.spec.label:28s} "
+            f"max|y-y*| after t_c {res.summary['max_abs_error_after_tc']:.2e}  "
+            f"({res.wall_time:.1f} s run, {elapsed:.0f} s elapsed)")
+
+    results = run_parallel(_run_one, specs, jobs, done)
     return results
 
 
