@@ -157,3 +157,19 @@ def test_rosbag2_and_run_metadata_records(lockstep_run):
     assert params["pacing"] == "lockstep" and len(params["kp"]) == 7
     assert run["package_version"] == "0.1.0"
     assert "git_revision" in run and len(json.loads(run["joint_upper_limits"])) == 7
+
+
+def test_report_of_the_real_run(lockstep_run, tmp_path):
+    from sim_bridge.replay import make_report
+
+    path, record, _ = lockstep_run
+    summary = make_report(path, tmp_path / "report")
+    assert summary["limits_source"] == "run metadata"
+    assert summary["joint_states"]["count"] == len(record["sent"]) + 1  # unique stamps
+    assert summary["commands"]["count"] == len(record["sent"])
+    assert summary["status"]["count"] == len(record["sent"])
+    assert summary["tracking_error_m"]["samples"] == len(record["sent"])
+    assert summary["tracking_error_m"]["max"] == pytest.approx(1e-4, rel=1e-6)
+    assert summary["within_joint_limits"] and summary["within_effort_limits"]
+    assert summary["parameters"]["pacing"] == "lockstep"
+    assert (tmp_path / "report" / "joint_angles.png").stat().st_size > 1000

@@ -1,0 +1,186 @@
+# SPDX-License-Identifier: Apache-2.0
+"""foznn-replay: the report's numbers equal the logged data; playback keeps the timing."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PointStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from foznn_planner.interfaces import (
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    FLANGE_DESIRED_TOPIC,
+    JOINT_STATES_TOPIC,
+    STATUS_FIELDS,
+    STATUS_TOPIC,
+)
+from sim_bridge.mcap_log import RunLogger
+from sim_bridge.node import CLOCK_QOS, COMMAND_QOS, JOINT_STATES_QOS
+from sim_bridge.replay import make_report
+from sim_bridge.testing import FakePlanner, random_domain_id
+
+N = 200  # states at 100 Hz: 2 s
+PERIOD_NS = 10_000_000
+BASE_NS = 1_700_000_000_000_000_000
+
+
+def synthetic(t: np.ndarray) -> dict[str, np.ndarray]:
+    q = 0.3 * np.sin(np.outer(t, np.arange(1, 8)) * 0.5)
+    return {
+        "q": q, "v": np.gradient(q, t, axis=0), "effort": 10 * np.cos(np.outer(t, np.ones(7))),
+        "residual": 1e-3 * np.exp(-5 * t) + 1e-9, "step_time": 2e-5 + 1e-6 * (np.arange(t.size)
+                                                                              % 7),
+        "error": 1e-3 * (1 + np.sin(t)),
+    }
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("replay") / "run.mcap"
+    t = np.arange(N) * PERIOD_NS * 1e-9
+    data = synthetic(t)
+    logger = RunLogger(path, flush_period=0.1, run_metadata={
+        "parameters": json.dumps({"pacing": "realtime"}), "package_version": "test",
+        "git_revision": "abc"})
+    logger.add_topic(JOINT_STATES_TOPIC, "sensor_msgs/msg/JointState", [JOINT_STATES_QOS])
+    logger.add_topic(CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", [CLOCK_QOS])
+    logger.add_topic(COMMAND_TOPIC, "trajectory_msgs/msg/JointTrajectoryPoint", [COMMAND_QOS])
+    logger.add_topic(STATUS_TOPIC, "std_msgs/msg/Float64MultiArray", [COMMAND_QOS])
+    logger.add_topic(FLANGE_DESIRED_TOPIC, "geometry_msgs/msg/PointStamped", [COMMAND_QOS])
+    logger.add_topic(FLANGE_ACTUAL_TOPIC, "geometry_msgs/msg/PointStamped", [COMMAND_QOS])
+    for k in range(N):
+        log_ns = BASE_NS + k * PERIOD_NS
+        state = JointState()
+        state.header.stamp.sec, state.header.stamp.nanosec = divmod(k * PERIOD_NS, 10**9)
+        state.name = [f"joint{i}" for i in range(1, 8)]
+        state.position, state.velocity = data["q"][k].tolist(), data["v"][k].tolist()
+        state.effort = data["effort"][k].tolist()
+        logger.write(JOINT_STATES_TOPIC, state, log_ns)
+        clock = Clock()
+        clock.clock = state.header.stamp
+        logger.write(CLOCK_TOPIC, clock, log_ns)
+        command = JointTrajectoryPoint()
+        command.velocities = data["v"][k].tolist() if k != 50 else [0.1] * 6  # one malformed
+        logger.write(COMMAND_TOPIC, command, log_ns + 100_000)
+        status = Float64MultiArray()
+        status.layout.dim = [MultiArrayDimension(label=",".join(STATUS_FIELDS), size=9,
+                                                 stride=9)]
+        row = [0.0] * len(STATUS_FIELDS)
+        row[0], row[1], row[3] = t[k], data["residual"][k], data["step_time"][k]
+        row[4] = k // 100  # deadline_misses, cumulative
+        status.data = row
+        logger.write(STATUS_TOPIC, status, log_ns + 200_000)
+        for topic, offset in ((FLANGE_DESIRED_TOPIC, 0.0), (FLANGE_ACTUAL_TOPIC,
+                                                            data["error"][k])):
+            point = PointStamped()
+            point.header.stamp = state.header.stamp
+            point.point.x, point.point.y, point.point.z = 0.5, -0.1 + offset, 0.3
+            logger.write(topic, point, log_ns + 300_000)
+    logger.close()
+    assert logger.stats.errors == 0 and logger.stats.messages == 6 * N
+    return path, t, data
+
+
+def test_report_numbers_match_the_logged_data(log, tmp_path):
+    path, t, data = log
+    summary = make_report(path, tmp_path / "report")
+    for name in ("joint_angles.png", "joint_velocities.png", "efforts.png",
+                 "tracking_error.png", "residual.png", "loop_timing.png", "summary.md"):
+        assert (tmp_path / "report" / name).stat().st_size > 1000, name
+    on_disk = json.loads((tmp_path / "report" / "summary.json").read_text())
+    assert on_disk["joint_states"] == summary["joint_states"]
+    assert summary["joint_states"]["count"] == N
+    assert summary["joint_states"]["sim_time"] == pytest.approx(t[-1])
+    assert summary["joint_states"]["wall_period"]["median"] == pytest.approx(0.01, abs=1e-6)
+    for j in range(7):
+        joint = summary["joints"][f"joint{j + 1}"]
+        assert joint["min"] == pytest.approx(data["q"][:, j].min(), abs=1e-12)
+        assert joint["max"] == pytest.approx(data["q"][:, j].max(), abs=1e-12)
+        assert joint["max_abs_velocity"] == pytest.approx(np.abs(data["v"][:, j]).max())
+        assert joint["max_abs_effort"] == pytest.approx(10.0, abs=1e-9)
+    # no run-metadata limits in this log: the package URDF's hard limits are used
+    assert summary["limits_source"] == "package URDF"
+    assert summary["joints"]["joint4"]["upper"] == pytest.approx(np.radians(159))
+    assert summary["within_joint_limits"] and summary["within_effort_limits"]
+    assert summary["commands"] == {"count": N, "well_formed": N - 1, "bad": 1,
+                                   "max_abs_velocity": pytest.approx(np.abs(np.delete(
+                                       data["v"], 50, axis=0)).max())}
+    error = summary["tracking_error_m"]
+    assert error["samples"] == N
+    assert error["max"] == pytest.approx(data["error"].max(), rel=1e-9)
+    assert error["rms"] == pytest.approx(np.sqrt(np.mean(data["error"] ** 2)), rel=1e-9)
+    residual = summary["status"]["residual_norm"]
+    assert residual["median"] == pytest.approx(np.median(data["residual"]), rel=1e-12)
+    assert residual["final"] == pytest.approx(data["residual"][-1], rel=1e-12)
+    step = summary["status"]["step_time"]
+    assert step["p99"] == pytest.approx(np.percentile(data["step_time"], 99), rel=1e-12)
+    assert summary["status"]["deadline_misses"] == 1
+    assert summary["git_revision"] == "abc"
+    md = (tmp_path / "report" / "summary.md").read_text()
+    assert f"Joint states: {N}" in md and "Residual" in md
+
+
+def test_cli_report_and_truncated_log(log, tmp_path):
+    path, _, _ = log
+    cut = tmp_path / "cut.mcap"
+    data = path.read_bytes()
+    cut.write_bytes(data[: int(len(data) * 0.7)])
+    out = subprocess.run([sys.executable, "-m", "sim_bridge.replay", str(cut), "--report",
+                          str(tmp_path / "r")], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "cut short" in out.stderr
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert 0 < summary["joint_states"]["count"] < N
+
+
+def test_republish_keeps_timing_rate_offset_filter_and_loop(log):
+    path, _, _ = log
+    domain = random_domain_id()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    clocks: list[float] = []
+    with FakePlanner(domain, None, publish_planner_topics=False) as listener:
+        listener.node.create_subscription(Clock, CLOCK_TOPIC,
+                                          lambda m: clocks.append(time.monotonic()), 10)
+        player = subprocess.Popen(
+            [sys.executable, "-m", "sim_bridge.replay", str(path), "--rate", "2",
+             "--start-offset", "1.0", "--topics", JOINT_STATES_TOPIC, "--loop"],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            listener.spin_until(lambda: len(listener.states) >= 200, 30.0)
+        finally:
+            player.send_signal(signal.SIGINT)
+            try:
+                player.wait(10)
+            except subprocess.TimeoutExpired:
+                player.kill()
+                player.wait(5)
+    received = listener.states
+    assert len(received) >= 200, player.stderr.read().decode() if player.stderr else ""
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                       for _, m in received])
+    arrivals = np.array([w for w, _ in received])
+    assert stamps.min() >= 1.0 - 1e-9  # --start-offset 1.0 s
+    wraps = np.nonzero(np.diff(stamps) < 0)[0]
+    assert wraps.size >= 1  # --loop: started over
+    first_pass = slice(wraps[0] + 1, wraps[1] + 1 if wraps.size > 1 else None)
+    gaps = np.diff(arrivals[first_pass])
+    steps = np.diff(stamps[first_pass])
+    assert np.median(steps) == pytest.approx(0.01, abs=1e-6)
+    # --rate 2: 10 ms of log = 5 ms of wall
+    assert np.median(gaps) == pytest.approx(0.005, abs=0.0015)
+    span = arrivals[first_pass][-1] - arrivals[first_pass][0]
+    assert span == pytest.approx((stamps[first_pass][-1] - stamps[first_pass][0]) / 2, rel=0.2)
+    assert clocks == []  # --topics filter
