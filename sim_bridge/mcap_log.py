@@ -34,7 +34,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,7 +47,7 @@ from mcap.writer import CompressionType, Writer
 
 __all__ = [
     "RUN_METADATA_NAME", "RecoveryReport", "RunLogger", "git_revision", "message_definition",
-    "qos_to_dict", "recover", "serialize_exact", "type_name_of",
+    "cdr_length", "qos_to_dict", "recover", "serialize_exact", "type_name_of",
 ]
 
 RUN_METADATA_NAME = "foznn_run"
@@ -154,41 +154,70 @@ _BASIC_SIZES = {"boolean": 1, "octet": 1, "char": 1, "int8": 1, "uint8": 1, "int
                 "double": 8, "long double": 16, "wchar": 2}
 
 
-def _cdr_end(value: Any, slot: Any, pos: int) -> int:
-    """End offset (after the 4-byte encapsulation header) of ``value`` of rosidl type ``slot``
-    serialised at ``pos`` in XCDR1 (classic CDR, 8-byte alignment for 64-bit types)."""
-    from rosidl_parser import definition as d
+_Sizer = Callable[[Any, int], int]
+_CLASS_SIZERS: dict[type, _Sizer] = {}
 
-    def align(p: int, n: int) -> int:
-        n = min(n, 8)
-        return p + (-p) % n
+
+def _make_sizer(slot: Any) -> _Sizer:
+    """``f(value, pos) -> end``: where a value of rosidl type ``slot`` ends when serialised at
+    ``pos`` (offset after the 4-byte encapsulation header) in XCDR1 (classic CDR: alignment
+    = size, 8 for 64-bit types)."""
+    from rosidl_parser import definition as d
 
     if isinstance(slot, d.BasicType):
         size = _BASIC_SIZES[slot.typename]
-        return align(pos, size) + size
+        align = min(size, 8)
+        return lambda value, pos: pos + (-pos) % align + size
+    if isinstance(slot, d.AbstractWString):
+        return lambda value, pos: pos + (-pos) % 4 + 4 + 4 * len(value)
     if isinstance(slot, d.AbstractString):
-        unit = 4 if isinstance(slot, d.AbstractWString) else 1
-        text = value if isinstance(value, str) else str(value)
-        count = len(text) if unit == 4 else len(text.encode("utf-8"))
-        return align(pos, 4) + 4 + unit * count + (1 if unit == 1 else 0)
+        return lambda value, pos: pos + (-pos) % 4 + 5 + len(value.encode("utf-8"))
     if isinstance(slot, d.NamespacedType):
-        for name, sub in zip(value.__slots__, type(value).SLOT_TYPES, strict=False):
-            pos = _cdr_end(getattr(value, name), sub, pos)
-        return pos
-    if isinstance(slot, d.AbstractNestedType):  # Array / sequences
-        items = value
-        if isinstance(slot, d.AbstractSequence):
-            pos = align(pos, 4) + 4
+        return lambda value, pos: _class_sizer(type(value))(value, pos)
+    if isinstance(slot, d.AbstractNestedType):
+        sequence = isinstance(slot, d.AbstractSequence)
         inner = slot.value_type
         if isinstance(inner, d.BasicType):
-            if len(items) == 0:
-                return pos
             size = _BASIC_SIZES[inner.typename]
-            return align(pos, size) + size * len(items)
-        for item in items:
-            pos = _cdr_end(item, inner, pos)
-        return pos
+            align = min(size, 8)
+
+            def basic_items(value: Any, pos: int) -> int:
+                if sequence:
+                    pos += (-pos) % 4 + 4
+                count = len(value)
+                if count == 0:
+                    return pos
+                return pos + (-pos) % align + size * count
+            return basic_items
+        item_sizer = _make_sizer(inner)
+
+        def items(value: Any, pos: int) -> int:
+            if sequence:
+                pos += (-pos) % 4 + 4
+            for item in value:
+                pos = item_sizer(item, pos)
+            return pos
+        return items
     raise TypeError(f"unsupported rosidl type {slot!r}")
+
+
+def _class_sizer(cls: type) -> _Sizer:
+    sizer = _CLASS_SIZERS.get(cls)
+    if sizer is None:
+        fields = [(name, _make_sizer(slot)) for name, slot in
+                  zip(cls.__slots__, cls.SLOT_TYPES, strict=False)]
+
+        def sizer(value: Any, pos: int) -> int:
+            for name, field_sizer in fields:
+                pos = field_sizer(getattr(value, name), pos)
+            return pos
+        _CLASS_SIZERS[cls] = sizer
+    return sizer
+
+
+def cdr_length(message: Any) -> int:
+    """Exact XCDR1 length [bytes] of an rclpy message, with the 4-byte encapsulation header."""
+    return 4 + _class_sizer(type(message))(message, 0)
 
 
 def serialize_exact(message: Any) -> bytes:
@@ -200,10 +229,7 @@ def serialize_exact(message: Any) -> bytes:
     from rclpy.serialization import serialize_message
 
     data = serialize_message(message)
-    pos = 0
-    for name, slot in zip(message.__slots__, type(message).SLOT_TYPES, strict=False):
-        pos = _cdr_end(getattr(message, name), slot, pos)
-    end = 4 + pos
+    end = cdr_length(message)
     if end > len(data):  # never pad: trust the middleware if our walk disagrees
         return data
     return data[:end]
@@ -253,7 +279,7 @@ class LoggerStats:
     messages: int = 0
     chunks_flushed: int = 0
     errors: int = 0
-    write_time: float = 0.0  # s spent in the writer thread serialising and writing
+    write_time: float = 0.0  # CPU time [s] of the writer thread serialising and writing
     last_error: str = ""
     per_topic: dict[str, int] = field(default_factory=dict)
 
@@ -368,7 +394,9 @@ class RunLogger:
         self.stats.per_topic[topic] = entry.count
 
     def _flush(self) -> None:
+        begin = time.thread_time()
         self._writer.flush()
+        self.stats.write_time += time.thread_time() - begin
         self.stats.chunks_flushed += 1
 
     def _run(self) -> None:
@@ -383,14 +411,14 @@ class RunLogger:
             if item is not None and item[0] is _STOP:
                 break
             if item is not None:
-                begin = time.perf_counter()
+                begin = time.thread_time()
                 try:
                     self._handle(item)
                     pending += 1
                 except Exception as exc:  # a bad message must not kill the log
                     self.stats.errors += 1
                     self.stats.last_error = repr(exc)
-                self.stats.write_time += time.perf_counter() - begin
+                self.stats.write_time += time.thread_time() - begin
             if time.monotonic() - last_flush >= self.flush_period:
                 if pending:
                     self._flush()

@@ -58,6 +58,7 @@ from rclpy.qos import (  # noqa: E402
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
+from rclpy.serialization import deserialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -77,7 +78,7 @@ from foznn_planner.interfaces import (  # noqa: E402
     STATUS_TOPIC,
 )
 
-from .mcap_log import RunLogger, git_revision, type_name_of  # noqa: E402
+from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of  # noqa: E402
 from .params import PARAMETERS, ParameterError, publish_divider, sim_config, validate  # noqa: E402
 from .simulator import SimState, Simulator  # noqa: E402
 
@@ -198,8 +199,9 @@ class SimBridge(Node):
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
         self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC,
                                                       DESCRIPTION_QOS)
+        # raw: the bytes as received are logged, and decoded once here
         self._command_sub = self.create_subscription(
-            JointTrajectoryPoint, COMMAND_TOPIC, self._on_command, COMMAND_QOS)
+            JointTrajectoryPoint, COMMAND_TOPIC, self._on_command, COMMAND_QOS, raw=True)
         self._monitor_subs: dict[str, Any] = {}
         self.logger: RunLogger | None = None
         if self.values["log_enabled"]:
@@ -279,15 +281,16 @@ class SimBridge(Node):
         return callback
 
     # ------------------------------------------------------------------ commands
-    def _on_command(self, msg: JointTrajectoryPoint) -> None:
+    def _on_command(self, data: bytes) -> None:
         try:
             self.received += 1
             if self.logger is not None:
                 if not self.logger.has_topic(COMMAND_TOPIC):
                     self.logger.add_topic(COMMAND_TOPIC, type_name_of(JointTrajectoryPoint),
                                           self._offered(COMMAND_TOPIC) or [COMMAND_QOS])
-                self.logger.write(COMMAND_TOPIC, msg)
+                self.logger.write(COMMAND_TOPIC, data)
             try:
+                msg = deserialize_message(data, JointTrajectoryPoint)
                 velocities = self.sim.validate_command(msg.velocities)
             except ValueError as exc:
                 self.rejected += 1
@@ -315,12 +318,15 @@ class SimBridge(Node):
         msg.effort = array.array("d", state.efforts.tobytes())
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = sec, nanosec
-        self._state_pub.publish(msg)
-        self._clock_pub.publish(clock)
+        # serialise once: the same bytes are published and logged (no second serialisation
+        # on the writer thread)
+        state_data, clock_data = serialize_exact(msg), serialize_exact(clock)
+        self._state_pub.publish(state_data)
+        self._clock_pub.publish(clock_data)
         if self.logger is not None:
             now = time.time_ns()
-            self.logger.write(JOINT_STATES_TOPIC, msg, now)
-            self.logger.write(CLOCK_TOPIC, clock, now)
+            self.logger.write(JOINT_STATES_TOPIC, state_data, now)
+            self.logger.write(CLOCK_TOPIC, clock_data, now)
 
     # ------------------------------------------------------------------ control loop
     def start(self) -> None:

@@ -1,0 +1,195 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Cost of the MCAP run log at 1 kHz (prints numbers; not a test).
+
+1. producer side: one ``RunLogger.write`` call (what the control thread pays per message);
+2. writer thread: serialisation + chunking + LZ4 per message (off the control path);
+3. a paced 1 kHz run with the bridge's topic set (joint states, /clock, command, status, two
+   flange points per tick, diagnostics at 2 Hz): logging cost per tick, file size per minute;
+4. the simulator's control step with and without the writer thread running (GIL contention).
+
+Usage: ``python bench/mcap_cost.py [--seconds S]`` (default 5 s for part 3).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from geometry_msgs.msg import PointStamped  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from trajectory_msgs.msg import JointTrajectoryPoint  # noqa: E402
+
+from foznn_planner.interfaces import (  # noqa: E402
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    FLANGE_DESIRED_TOPIC,
+    JOINT_STATES_TOPIC,
+    STATUS_FIELDS,
+    STATUS_TOPIC,
+)
+from sim_bridge.mcap_log import RunLogger, serialize_exact, type_name_of  # noqa: E402
+from sim_bridge.simulator import Simulator  # noqa: E402
+
+
+def joint_state(k: int) -> JointState:
+    """A JointState like the bridge's, at tick k."""
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 10**9)
+    msg.name = [f"joint{i}" for i in range(1, 8)]
+    msg.position = list(np.sin(k * 1e-3 + np.arange(7)))
+    msg.velocity = list(np.cos(k * 1e-3 + np.arange(7)))
+    msg.effort = list(10 * np.sin(k * 1e-3 + np.arange(7)))
+    return msg
+
+
+def pct(values: list[float] | np.ndarray, unit: float = 1e6) -> str:
+    arr = np.asarray(values) * unit
+    return (f"median {np.median(arr):7.2f}  p99 {np.percentile(arr, 99):7.2f}  "
+            f"max {arr.max():8.2f}")
+
+
+def producer_and_writer(tmp: Path, count: int = 20000) -> None:
+    messages = [joint_state(k) for k in range(count)]
+    for label, payloads in (("JointState object", messages),
+                            ("serialised bytes (what the node passes)",
+                             [serialize_exact(m) for m in messages])):
+        logger = RunLogger(tmp / "a.mcap", flush_period=0.5)
+        logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState))
+        costs = []
+        for payload in payloads:
+            begin = time.perf_counter()
+            logger.write(JOINT_STATES_TOPIC, payload)
+            costs.append(time.perf_counter() - begin)
+        logger.close()
+        print(f"1. RunLogger.write, {label} (producer) [us]: {pct(costs)}")
+        print(f"2.   writer thread CPU per message [us]: "
+              f"{logger.stats.write_time / logger.stats.messages * 1e6:.2f}")
+    ser, plain = [], []
+    for msg in messages[:5000]:
+        begin = time.perf_counter()
+        serialize_exact(msg)
+        ser.append(time.perf_counter() - begin)
+        begin = time.perf_counter()
+        serialize_message(msg)
+        plain.append(time.perf_counter() - begin)
+    print(f"   serialize_exact (node control thread; replaces publish's own serialisation) "
+          f"[us]: {pct(ser)}")
+    print(f"   rclpy serialize_message alone [us]: {pct(plain)}")
+
+
+def paced_run(tmp: Path, seconds: float) -> None:
+    path = tmp / "paced.mcap"
+    logger = RunLogger(path, flush_period=0.5)
+    topics = {JOINT_STATES_TOPIC: JointState, CLOCK_TOPIC: Clock,
+              COMMAND_TOPIC: JointTrajectoryPoint, STATUS_TOPIC: Float64MultiArray,
+              FLANGE_DESIRED_TOPIC: PointStamped, FLANGE_ACTUAL_TOPIC: PointStamped,
+              DIAGNOSTICS_TOPIC: DiagnosticArray}
+    for topic, cls in topics.items():
+        logger.add_topic(topic, type_name_of(cls))
+    ticks = int(seconds * 1000)
+    costs = []
+    deadline = time.perf_counter()
+    for k in range(ticks):
+        state = joint_state(k)
+        clock = Clock()
+        clock.clock = state.header.stamp
+        command = JointTrajectoryPoint()
+        command.velocities = list(state.velocity)
+        command.positions = list(state.position)
+        status = Float64MultiArray()
+        status.data = [float(k)] * len(STATUS_FIELDS)
+        point = PointStamped()
+        point.header.stamp = state.header.stamp
+        point.point.x = 0.5 + 1e-4 * np.sin(k * 1e-3)
+        # as in the node: states/clock serialised once (and published), planner topics and
+        # commands arrive as raw bytes
+        raw = [serialize_exact(m) for m in (command, status, point, point)]
+        begin = time.perf_counter()
+        logger.write(JOINT_STATES_TOPIC, serialize_exact(state))
+        logger.write(CLOCK_TOPIC, serialize_exact(clock))
+        logger.write(COMMAND_TOPIC, raw[0])
+        logger.write(STATUS_TOPIC, raw[1])
+        logger.write(FLANGE_DESIRED_TOPIC, raw[2])
+        logger.write(FLANGE_ACTUAL_TOPIC, raw[3])
+        if k % 500 == 0:
+            diag = DiagnosticArray()
+            diag.status = [DiagnosticStatus(name="planner", message="ok")]
+            logger.write(DIAGNOSTICS_TOPIC, diag)
+        costs.append(time.perf_counter() - begin)
+        deadline += 1e-3
+        delay = deadline - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
+    logger.close()
+    size = path.stat().st_size
+    messages = logger.stats.messages
+    print(f"3. paced 1 kHz run, {seconds:g} s, {messages} messages "
+          f"({messages / seconds:.0f}/s), {logger.stats.chunks_flushed} chunks:")
+    print(f"   producer cost per tick (2 serialisations + 6-7 writes) [us]: {pct(costs)}")
+    print(f"   writer thread CPU per message [us]: "
+          f"{logger.stats.write_time / messages * 1e6:.2f} "
+          f"(busy {logger.stats.write_time / seconds * 100:.1f} % of one core)")
+    print(f"   file: {size / 1e6:.2f} MB -> {size / seconds * 60 / 1e6:.1f} MB per minute "
+          f"({size / messages:.1f} B per message, LZ4)")
+
+
+def control_step_contention(tmp: Path, steps: int = 4000) -> None:
+    sim = Simulator()
+    command = np.full(7, 0.1)
+
+    def run(with_logger: bool) -> list[float]:
+        sim.reset()
+        logger = None
+        if with_logger:
+            logger = RunLogger(tmp / "c.mcap", flush_period=0.5)
+            logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState))
+        costs = []
+        deadline = time.perf_counter()
+        for k in range(steps):
+            begin = time.perf_counter()
+            sim.apply_command(command)
+            sim.step_control_period()
+            costs.append(time.perf_counter() - begin)
+            if logger is not None:
+                data = serialize_exact(joint_state(k))
+                for _ in range(6):  # the per-tick message load of a run
+                    logger.write(JOINT_STATES_TOPIC, data)
+            deadline += 1e-3
+            delay = deadline - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+        if logger is not None:
+            logger.close()
+        return costs
+
+    print("4. simulator control step (2 physics steps) at 1 kHz [us]:")
+    print(f"   without log writer: {pct(run(False))}")
+    print(f"   with log writer:    {pct(run(True))}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=5.0)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        producer_and_writer(Path(tmp))
+        paced_run(Path(tmp), args.seconds)
+        control_step_contention(Path(tmp))
+
+
+if __name__ == "__main__":
+    main()
