@@ -92,8 +92,8 @@ class BenchConfig:
     chain_sizes: tuple[int, ...] = (7, 10, 14, 20, 30, 50)
     scaling_budget: float = 1.5
     chain_ticks: int = 1000
-    profile_seconds: float = 2.0
-    calibration_seconds: float = 0.3
+    profile_seconds: float = 0.7
+    calibration_seconds: float = 0.5
     block: int = 100
     cold_check: bool = True
     plots: bool = True
@@ -329,20 +329,18 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print
                      "generated_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
     kin = ArmKinematics()
     traces: dict = {}
-    best_by_rate: dict[float, str | None] = {}
-    calibration = {}
-    want_best = any(kind == "pink-best" for kind, _ in config.entries)
-    for rate in config.rates:
-        if want_best:
-            best_by_rate[rate], calibration[f"{rate:g}"] = _calibrate_pink(
-                Scenario(rate=rate), config.calibration_seconds, log)
+    pink_best, calibration = None, {}
+    if any(kind == "pink-best" for kind, _ in config.entries):
+        pink_best, calibration = _calibrate_pink(Scenario(rate=max(config.rates)),
+                                                 config.calibration_seconds, log)
     results["pink_solver_calibration"] = calibration
+    results["pink_best_solver"] = pink_best
     for name, kind, size, period, duration in config.paths:
         for rate in config.rates:
             scenario = Scenario(path=kind, rate=rate, duration=duration, size=size,
                                 period=period)
             label = f"{name}@{rate:g}Hz"
-            live, missing = build_entries(config, scenario, best_by_rate.get(rate))
+            live, missing = build_entries(config, scenario, pink_best)
             tic = time.perf_counter()
             runs = run_scenario(scenario, live, log, config.block)
             rows = []
@@ -364,7 +362,7 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print
         name, kind, size, period, duration = config.paths[0]
         rate = max(config.rates)
         scenario = Scenario(path=kind, rate=rate, duration=duration, size=size, period=period)
-        live, _ = build_entries(config, scenario, best_by_rate.get(rate))
+        live, _ = build_entries(config, scenario, pink_best)
         runs = run_scenario(scenario, live, log, 1)
         cold = {r.name: float(np.nanmedian(r.step_us)) for r in runs}
         warm = next(sc for sc in results["scenarios"] if sc["label"] == f"{name}@{rate:g}Hz")
@@ -399,7 +397,7 @@ _COLUMNS = (
     ("tracking_rms_m", "RMS err [m]", "{:.2e}"), ("tracking_max_m", "max err [m]", "{:.2e}"),
     ("angle_limit_violations", "angle viol.", "{}"),
     ("velocity_limit_violations", "vel. viol.", "{}"),
-    ("max_velocity_ratio", "max |θ̇|/θ̇max", "{:.4f}"),
+    ("max_velocity_ratio", "max |θ̇|/θ̇max", "{:.6f}"),
     ("max_velocity_step_rad_s", "max Δθ̇/step [rad/s]", "{:.2e}"),
     ("solve_failures", "failed solves", "{}"), ("recoveries", "ZNN re-inits", "{}"),
 )
@@ -425,6 +423,21 @@ def format_table(rows: Sequence[dict], missing: Sequence[dict] = ()) -> str:
     for m in missing:
         lines.append(f"| {m['entry']} | {m['error']} |" + " |" * (len(_COLUMNS) - 2))
     return "\n".join(lines)
+
+
+def _rounded(values: dict) -> dict:
+    return {k: round(v, 1) if isinstance(v, float) else v for k, v in values.items()}
+
+
+def _load_note(machine: dict) -> str:
+    """A warning when the machine was oversubscribed during the run."""
+    load = max(machine["load_average"][0], machine.get("load_average_end", [0.0])[0])
+    if load <= 0.75 * (machine["cores"] or 1):
+        return ""
+    return (f"- **The machine was shared** (load average up to {load:.1f} on {machine['cores']} "
+            "cores): the medians are robust and all entries were slowed alike (interleaved), "
+            "but the p99 figures include preemptions by other jobs (scheduler time slices of "
+            "a few ms) and say little about the methods' own tails.")
 
 
 def _verdict(results: dict) -> list[str]:
@@ -478,6 +491,8 @@ def _scaling_table(block: dict) -> str:
                      + f" | {r.get('notes', '')} |")
     fits = block["fits"]
     lines.append("")
+    if block.get("missing"):
+        lines.append(f"- OInK: {block['missing']}.")
     for c in cols:
         f = fits[c]
         lines.append(f"- {c}: fitted exponent {f['exponent_all']:.2f} over all sizes, "
@@ -490,10 +505,21 @@ def _profile_text(profile: dict) -> str:
     for p in profile["parts"]:
         lines.append(f"| {p['part']} | {p['us_per_step']:.1f} | {100 * p['share']:.0f} % |")
     top = max((p for p in profile["parts"] if p["top_level"]), key=lambda p: p["share"])
+    groups = {"problem callbacks (set_measurement, data, rates)": ("CyclicMotionTVQP",),
+              "solver numerics (flow, compiled kernels)": ("scheme.flow", "compiled"),
+              "Python glue and noise": ("rest of", "noise")}
     lines.append("")
-    lines.append(f"Instrumented step: {profile['step_us_instrumented']:.1f} µs mean "
-                 f"(uninstrumented {profile['step_us_plain']:.1f} µs mean) over "
-                 f"{profile['steps']} steps of {profile['scenario']}. **Dominant part: "
+    summary = []
+    for label, prefixes in groups.items():
+        share = sum(p["share"] for p in profile["parts"]
+                    if p["top_level"] and p["part"].startswith(prefixes))
+        summary.append(f"{label} {100 * share:.0f} %")
+    lines.append("By group: " + ", ".join(summary) + ".")
+    lines.append("")
+    lines.append(f"Instrumented tick: {profile['step_us_instrumented']:.1f} µs mean "
+                 f"(uninstrumented {profile['step_us_plain']:.1f} µs; best of "
+                 f"{profile['repeats']} repeats of {profile['steps']} ticks of "
+                 f"{profile['scenario']}). **Dominant part: "
                  f"{top['part']} ({100 * top['share']:.0f} % of the step).**")
     return "\n".join(lines)
 
@@ -545,6 +571,7 @@ def write_report(results: dict, out: Path, md_path: Path, command: str,
         "- Failed solves: the previous command clipped to the bounds is applied (counted).",
         f"- Violations: ticks with θ outside the paper's limits (angle) or |θ̇| > 0.65 "
         f"(1 + {VEL_TOL:g}) rad/s (velocity).",
+        _load_note(m),
         "",
         "## Verdict (generated from the numbers below)",
         "",
@@ -556,8 +583,10 @@ def write_report(results: dict, out: Path, md_path: Path, command: str,
         "joint velocities reach the bounds). circle-too-fast: T = 2 s, asks for more than the "
         "bounds allow (eq. 21 with its hard task equality becomes infeasible).",
         "",
-        f"pink's best other solver (calibration, median µs per step): "
-        f"`{json.dumps(results['pink_solver_calibration'])}`",
+        f"pink's best other solver: **{results['pink_best_solver']}**, the fastest accurate "
+        f"one in a {results['config']['calibration_seconds']:g} s clover run at "
+        f"{max(results['config']['rates']):g} Hz (median µs per step: "
+        f"`{json.dumps(_rounded(results['pink_solver_calibration']))}`).",
         "",
     ]
     for sc in results["scenarios"]:

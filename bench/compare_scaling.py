@@ -6,7 +6,8 @@
   (PTC) and one DAQP solve of the same QP are timed, interleaved.
 * :func:`chain_scaling` -- the full closed-loop tick (kinematics, data, solve) on generated
   serial chains of N revolute joints (:func:`chain_urdf`): our step and the QP-per-tick
-  baseline on CyclicMotionTVQP, interleaved, each with its own ideal plant.
+  baseline on CyclicMotionTVQP, and OInK when it is installed, interleaved, each with its own
+  ideal plant.
 * :func:`fit_exponent` -- least-squares slope of log t against log size.
 * :func:`profile_step` -- where the time of one FOZNN tick goes (instrumented run).
 """
@@ -42,6 +43,7 @@ __all__ = ["chain_scaling", "chain_urdf", "fit_exponent", "profile_step", "rando
 
 _RATE = 1000.0
 _EQUALITY = 5  # DAQP sense flag
+_CHAIN_BLOCK = 50  # ticks per interleaving block in the chain runs
 
 
 def _daqp_general(data: QPData) -> tuple[Array, int]:
@@ -164,17 +166,54 @@ def _chain_pose(n_joints: int) -> Array:
     return q
 
 
+def _oink_chain(urdf_text: str, theta0: Array, h: float, path: CirclePath, task_gain: float,
+                mu: float) -> Callable[[float, Array], Array] | str:
+    """OInK on a chain (as compare_entries.OinkEntry): command(t, theta) -> y, or "n/a: ..."."""
+    try:
+        import roboplan.core as rc
+        import roboplan.optimal_ik as oi
+    except ImportError as err:
+        return f"n/a: {err.name} not importable"
+    from compare_entries import TASK_COST
+
+    n = len(theta0)
+    scene = rc.Scene("chain", rc.loadUrdfSceneDescriptionFromXml(urdf_text, []))
+    oink = oi.Oink(scene)
+    pose0 = scene.forwardKinematics(theta0, "flange")
+    frame = oi.FrameTask(oink, scene, rc.CartesianConfiguration("", "flange", pose0),
+                         oi.FrameTaskOptions(position_cost=TASK_COST, orientation_cost=0.0,
+                                             task_gain=1.0, lm_damping=0.0))
+    posture = oi.ConfigurationTask(oink, theta0, np.ones(n),
+                                   oi.ConfigurationTaskOptions(task_gain=mu * h, lm_damping=0.0))
+    constraints = [oi.PositionLimit(oink), oi.VelocityLimit(oink, h, np.full(n, 0.65))]
+    tasks = [frame, posture]
+    dq = np.zeros(n)
+
+    def command(t: float, theta: Array) -> Array:
+        pose = scene.forwardKinematics(theta, "flange")
+        ref = path.sample(t)
+        p = pose[:3, 3]
+        pose[:3, 3] = p + h * (ref.velocity + task_gain * (ref.position - p))
+        frame.setTargetFrameTransform(pose)
+        oink.solveIk(theta, tasks, constraints, [], dq)
+        return dq / h
+
+    return command
+
+
 def chain_scaling(sizes: Sequence[int], ticks: int, budget: float,
                   log: Callable[[str], None] = print) -> dict:
     """Median closed-loop tick [µs] of our step and the DAQP QP per tick on N-joint chains.
 
     Each chain tracks a 5 cm circle (T = 5 s) at 1 kHz from :func:`_chain_pose`; up to
     ``ticks`` ticks, stopping early after ``budget`` [s] of wall time (at least 50 ticks).
+    The methods are interleaved in blocks of 50 ticks (order rotated), as in compare.py.
     """
     h = 1.0 / _RATE
     spec = replace(RizonSpec(), noise="none", task_gain=BENCH_TASK_GAIN)
-    cols = ["FOZNN PTC tick", "QP per tick (daqp) tick"]
+    cols = ["FOZNN PTC tick", "QP per tick (daqp) tick", "OInK tick"]
     rows = []
+    oink_note = ""
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             urdf = Path(tmp) / f"chain{n}.urdf"
@@ -192,40 +231,68 @@ def chain_scaling(sizes: Sequence[int], ticks: int, budget: float,
             znn_p.set_measurement(0.0, theta0, np.zeros(n))
             solver = ZNNSolver(znn_p, spec.solver_config())
             solver.reset(0.0, reference_state(znn_p.data(0.0)))
-            th_z, th_q = theta0.copy(), theta0.copy()
-            y_z, y_q = solver.y.copy(), np.zeros(n)
-            znn_us, qp_us, err_z, err_q, fails, recov = [], [], 0.0, 0.0, 0, 0
+            oink = _oink_chain(urdf.read_text(), theta0, h, znn_p.path, spec.task_gain, spec.mu)
+            if isinstance(oink, str):
+                oink_note = oink
+                oink = None
+            counts = {"recov": 0, "fails": 0}
+
+            def znn_cmd(t: float, theta: Array, y: Array, znn_p: CyclicMotionTVQP = znn_p,
+                        solver: ZNNSolver = solver, counts: dict = counts) -> Array:
+                znn_p.set_measurement(solver.t + h, theta, y)
+                counts["recov"] += solver.step(h).recovered
+                return solver.y.copy()
+
+            def qp_cmd(t: float, theta: Array, y: Array, qp_p: CyclicMotionTVQP = qp_p,
+                       counts: dict = counts) -> Array:
+                qp_p.set_measurement(t, theta, y)
+                x, flag = _daqp_general(qp_p.data(t))
+                counts["fails"] += flag < 1
+                return x if flag >= 1 else np.clip(y, -0.65, 0.65)
+
+            runners = [{"name": "ZNN", "cmd": znn_cmd, "y": solver.y.copy()},
+                       {"name": "QP", "cmd": qp_cmd, "y": np.zeros(n)}]
+            if oink is not None:
+                runners.append({"name": "OInK", "cmd": lambda t, th, y, f=oink: f(t, th),
+                                "y": np.zeros(n)})
+            check = ArmKinematics(urdf, joint_names=names)
+            for r in runners:
+                r.update(theta=theta0.copy(), us=[], err=0.0)
             clock = time.perf_counter_ns
             start = time.perf_counter()
-            for k in range(1, ticks + 1):
-                if k > 50 and time.perf_counter() - start > budget:
+            done = 0
+            for b, k0 in enumerate(range(1, ticks + 1, _CHAIN_BLOCK)):
+                if done > 50 and time.perf_counter() - start > budget:
                     break
-                t = k * h
-                th_z, th_q = th_z + h * y_z, th_q + h * y_q
-                tic = clock()
-                znn_p.set_measurement(solver.t + h, th_z, y_z)
-                rep = solver.step(h)
-                y_z = solver.y.copy()
-                mid = clock()
-                qp_p.set_measurement(t, th_q, y_q)
-                x, flag = _daqp_general(qp_p.data(t))
-                end = clock()
-                y_q = x if flag >= 1 else np.clip(y_q, -0.65, 0.65)
-                fails += flag < 1
-                recov += rep.recovered
-                znn_us.append((mid - tic) * 1e-3)
-                qp_us.append((end - mid) * 1e-3)
-                w_d = znn_p.desired(t).position
-                err_z = max(err_z, float(np.linalg.norm(znn_p.flange_position(th_z) - w_d)))
-                err_q = max(err_q, float(np.linalg.norm(qp_p.flange_position(th_q) - w_d)))
-            row = {"size": n, "dim": 3 * n + 3, cols[0]: float(np.median(znn_us[1:])),
-                   cols[1]: float(np.median(qp_us[1:])), "ticks": len(znn_us),
-                   "notes": f"{len(znn_us)} ticks, max err ZNN {err_z:.1e} m / QP {err_q:.1e} m,"
-                            f" ZNN re-inits {recov}, QP failures {fails}"}
+                k1 = min(k0 + _CHAIN_BLOCK, ticks + 1)
+                shift = b % len(runners)
+                for r in runners[shift:] + runners[:shift]:
+                    cmd, theta, y = r["cmd"], r["theta"], r["y"]
+                    for k in range(k0, k1):
+                        t = k * h
+                        theta = theta + h * y  # the ideal plant
+                        tic = clock()
+                        y = cmd(t, theta, y)
+                        r["us"].append((clock() - tic) * 1e-3)
+                        w_d = znn_p.desired(t).position
+                        r["err"] = max(r["err"], float(np.linalg.norm(
+                            check.flange_position(theta) - w_d)))
+                    r["theta"], r["y"] = theta, y
+                done = k1 - 1
+            med = {r["name"]: float(np.median(r["us"][1:])) for r in runners}
+            errs = " / ".join(f"{r['name']} {r['err']:.1e} m" for r in runners)
+            row = {"size": n, "dim": 3 * n + 3, cols[0]: med["ZNN"], cols[1]: med["QP"],
+                   cols[2]: med.get("OInK", math.nan), "ticks": done,
+                   "notes": f"{done} ticks, max err {errs}, ZNN re-inits {counts['recov']}, "
+                            f"QP failures {counts['fails']}"}
             rows.append(row)
-            log(f"  chain N={n}: ZNN {row[cols[0]]:.1f} us, QP {row[cols[1]]:.1f} us "
-                f"({row['notes']})")
-    return {"timed": cols, "rows": rows}
+            log(f"  chain N={n}: ZNN {row[cols[0]]:.1f} us, QP {row[cols[1]]:.1f} us, OInK "
+                f"{row[cols[2]]:.1f} us ({row['notes']})")
+    if oink_note:  # OInK missing: drop its column, say why
+        cols = cols[:2]
+        for r in rows:
+            r.pop("OInK tick")
+    return {"timed": cols, "rows": rows, "missing": oink_note}
 
 
 def fit_exponent(sizes: Sequence[float], values: Sequence[float]) -> dict:
@@ -273,16 +340,17 @@ class _Timers:
         self._undo.clear()
 
 
-def profile_step(seconds: float = 2.0) -> dict:
+def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
     """Where one FOZNN tick (PTC, no noise, clover at 1 kHz) spends its time.
 
-    Runs ``seconds`` of simulated time plain (mean tick), then the same length instrumented:
-    each part of the tick is wrapped by a timer.  Shares are of the instrumented tick; nested
-    parts (Pinocchio, the bounds) are inside problem.data / problem.rates.
+    Runs ``repeats`` x ``seconds`` of simulated time plain (mean tick), then as many
+    instrumented (each part of the tick wrapped by a timer), keeping the least disturbed repeat
+    of each.  Shares are of the instrumented tick; nested parts (Pinocchio, the bounds) are
+    inside problem.data / problem.rates.
     """
     from compare_entries import Scenario, ZNNEntry
 
-    scenario = Scenario(rate=_RATE, duration=2 * seconds)
+    scenario = Scenario(rate=_RATE, duration=2 * repeats * seconds)
     entry = ZNNEntry(scenario, "ptc", "none")
     theta = np.asarray(scenario.start_pose, dtype=float)
     y = entry.start(theta)
@@ -299,7 +367,7 @@ def profile_step(seconds: float = 2.0) -> dict:
             total += clock() - tic
         return total * 1e-3 / steps
 
-    plain = run(1)
+    plain = min(run(1 + r * steps) for r in range(repeats))
     timers = _Timers()
     problem, solver = entry.problem, entry.solver
     top = [(problem, "set_measurement", "CyclicMotionTVQP.set_measurement", True),
@@ -314,10 +382,18 @@ def profile_step(seconds: float = 2.0) -> dict:
               (problem.bounds, "evaluate", "  of which JointVelocityBounds.evaluate", True)]
     for owner, attr, key, inst in top + nested:
         timers.wrap(owner, attr, key, inst)
+    best: dict[str, int] = {}
+    instrumented = math.inf
     try:
-        instrumented = run(1 + steps)
+        for r in range(repeats):
+            for key in timers.ns:
+                timers.ns[key] = 0
+            mean = run(1 + (repeats + r) * steps)
+            if mean < instrumented:  # the least disturbed repeat (a shared machine preempts)
+                instrumented, best = mean, dict(timers.ns)
     finally:
         timers.restore()
+    timers.ns = best
     parts = []
     top_keys = [k for _, _, k, _ in top]
     covered = 0.0
@@ -330,5 +406,6 @@ def profile_step(seconds: float = 2.0) -> dict:
     glue = max(0.0, instrumented - covered)
     parts.append({"part": "rest of ZNNSolver.step + entry glue (Python)", "us_per_step": glue,
                   "share": glue / instrumented, "top_level": True})
-    return {"scenario": scenario.label, "steps": steps, "step_us_plain": plain,
+    return {"scenario": scenario.label, "steps": steps, "repeats": repeats,
+            "step_us_plain": plain,
             "step_us_instrumented": instrumented, "parts": parts}
