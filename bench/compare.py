@@ -351,7 +351,7 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print
                 traces[label][run.name] = (run.t, err, run.qd)
             ours = next((r["step_median_us"] for r in rows if r["entry"] == OURS), math.nan)
             for r in rows:
-                r["median_ratio_to_ours"] = r["step_median_us"] / ours
+                r["ours_over_entry"] = ours / r["step_median_us"]
             results["scenarios"].append({"label": label, "path": name, "rate_hz": rate,
                                          "scenario": asdict(scenario), "rows": rows,
                                          "missing": missing})
@@ -393,7 +393,7 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print
 # ---------------------------------------------------------------------------- tables
 _COLUMNS = (
     ("entry", "entry", "{}"), ("step_median_us", "median [µs]", "{:.1f}"),
-    ("step_p99_us", "p99 [µs]", "{:.1f}"), ("median_ratio_to_ours", "median / ours", "{:.2f}"),
+    ("step_p99_us", "p99 [µs]", "{:.1f}"), ("ours_over_entry", "ours ÷ entry", "{:.2f}"),
     ("tracking_rms_m", "RMS err [m]", "{:.2e}"), ("tracking_max_m", "max err [m]", "{:.2e}"),
     ("angle_limit_violations", "angle viol.", "{}"),
     ("velocity_limit_violations", "vel. viol.", "{}"),
@@ -452,11 +452,24 @@ def _verdict(results: dict) -> list[str]:
         for r in sc["rows"]:
             if r["family"] == "ours":
                 continue
-            text = f"{r['entry']} ({r['step_median_us']:.1f} µs, ×{r['median_ratio_to_ours']:.2f})"
+            text = (f"{r['entry']} ({r['step_median_us']:.1f} µs, ours ÷ it "
+                    f"{r['ours_over_entry']:.2f})")
             (faster if r["step_median_us"] > ours["step_median_us"] else slower).append(text)
         worse_err = [r["entry"] for r in sc["rows"] if r["family"] != "ours"
                      and r["tracking_rms_m"] < 0.9 * ours["tracking_rms_m"]]
         viol = ours["angle_limit_violations"] + ours["velocity_limit_violations"]
+        qp = rows.get("QP per tick (daqp)")
+        soft = [r for r in sc["rows"] if r["family"] in ("pink", "mink", "oink")]
+        best_soft = min((r["tracking_max_m"] for r in soft), default=math.inf)
+        infeasible = ""
+        if qp is not None and qp["solve_failures"] > 0 and ours["tracking_max_m"] > 10 * best_soft:
+            infeasible = (
+                f" The eq. 21 QP was infeasible in {qp['solve_failures']} of {qp['ticks']} ticks "
+                "(the path asks for more than the bounds allow): with its hard task equality "
+                f"both the FOZNN and the QP baseline lose the path (max error "
+                f"{ours['tracking_max_m']:.2f} m, and k (w_d − w) keeps it infeasible), while the "
+                f"soft-task tools lag by at most {best_soft:.1e} m and catch up; such paths "
+                "need a slack on the task in eq. 21.")
         out.append(
             f"- **{sc['label']}**: FOZNN PTC median {ours['step_median_us']:.1f} µs. "
             f"Faster than: {', '.join(faster) or 'none'}. "
@@ -464,7 +477,7 @@ def _verdict(results: dict) -> list[str]:
             f"Tracking RMS {ours['tracking_rms_m']:.2e} m"
             + (f"; entries with a lower RMS (by >10 %): {', '.join(worse_err)}" if worse_err
                else "; no entry tracks better by more than 10 %")
-            + f"; limit violations: {viol}.")
+            + f"; limit violations: {viol}." + infeasible)
     return out
 
 

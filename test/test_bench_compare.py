@@ -49,7 +49,7 @@ def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
     for sc in results["scenarios"]:
         ours, qp = _row(sc, compare.OURS), _row(sc, "QP per tick (daqp)")
         assert ours["completed"] and qp["completed"]
-        assert ours["median_ratio_to_ours"] == pytest.approx(1.0)
+        assert ours["ours_over_entry"] == pytest.approx(1.0)
         assert 0 < ours["step_median_us"] <= ours["step_p99_us"]
         # both realise the eq. 21 QP each tick: same flange path to well below a micrometre
         assert ours["tracking_max_m"] < 1e-3
