@@ -131,6 +131,7 @@ class EntryRun:
     step_us: Array
     failures: int = 0
     recoveries: int = 0
+    guard_clips: int = 0
     error: str | None = None
 
 
@@ -193,7 +194,8 @@ def run_scenario(scenario: Scenario, entries: Sequence[Entry],
     runs = []
     for e, s in zip(entries, state, strict=True):
         runs.append(EntryRun(e.name, e.family, e.noise, t, s["q"], s["qd"], s["us"],
-                             int(e.failures), int(getattr(e, "recoveries", 0)), s["error"]))
+                             int(e.failures), int(getattr(e, "recoveries", 0)),
+                             int(getattr(e, "guard_clips", 0)), s["error"]))
     return runs
 
 
@@ -237,6 +239,7 @@ def metrics(run: EntryRun, scenario: Scenario, err: Array) -> dict:
         "max_velocity_step_rad_s": float(np.max(np.abs(np.diff(qd, axis=0)))) if len(qd) > 1
         else 0.0,
         "solve_failures": run.failures, "recoveries": run.recoveries,
+        "guard_clips": run.guard_clips,
     }
 
 
@@ -400,6 +403,7 @@ _COLUMNS = (
     ("max_velocity_ratio", "max |θ̇|/θ̇max", "{:.6f}"),
     ("max_velocity_step_rad_s", "max Δθ̇/step [rad/s]", "{:.2e}"),
     ("solve_failures", "failed solves", "{}"), ("recoveries", "ZNN re-inits", "{}"),
+    ("guard_clips", "ZNN guard clips", "{}"),
 )
 
 
@@ -578,6 +582,9 @@ def write_report(results: dict, out: Path, md_path: Path, command: str,
         "ψ = μ (θ − θ0) term of eq. 21, μ = 1).",
         "- Plant: θ_k+1 = θ_k + h θ̇_k (ideal, kinematic). Start: ROS initial pose "
         "[0, −40, 0, 90, 0, 40, 0] deg, at rest; ours starts from the QP reference z*(0).",
+        "- Ours is driven as in `experiments/rizon.py`: set_measurement + one ZNNSolver step per "
+        "tick, then the command guard (clip to the smoothed bounds d±(θ_k); counted as "
+        "'guard clips').",
         "- Timed: everything an entry does to go from θ_k to θ̇_k (kinematics, QP data, solve). "
         f"All entries run in one process, interleaved in blocks of {results['config']['block']} "
         "ticks (order rotated each block; each entry has its own plant), GC off while timing.",

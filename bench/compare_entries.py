@@ -168,14 +168,18 @@ class ZNNEntry(Entry):
     """ZNNSolver on CyclicMotionTVQP, driven as in experiments/rizon.py.
 
     Tick k: set_measurement(t_k, theta_k, y_k-1), then one solver step t_k-1 -> t_k; y_k is the
-    solver's new primal state.  Starts from the QP reference z*(0).
+    solver's new primal state, passed through the command guard of experiments/rizon.py (clip to
+    the smoothed bounds d^-(theta_k) <= y <= d^+(theta_k); ``guard=False`` applies y as is, the
+    paper's model).  Starts from the QP reference z*(0).
     """
 
     family = "ours"
 
-    def __init__(self, scenario: Scenario, scheme: str = "ptc", noise: str = "none") -> None:
+    def __init__(self, scenario: Scenario, scheme: str = "ptc", noise: str = "none",
+                 guard: bool = True) -> None:
         super().__init__(scenario)
-        self.scheme, self.noise = scheme, noise
+        self.scheme, self.noise, self.guard = scheme, noise, guard
+        self.guard_clips = 0
         self.name = ("FOZNN " + ("PTC" if scheme == "ptc" else scheme)
                      + ("" if noise == "none" else f" + {noise} noise"))
         spec = scenario.spec(scheme, noise)
@@ -194,7 +198,15 @@ class ZNNEntry(Entry):
         self.problem.set_measurement(solver.t + self.h, theta, self._y)
         report = solver.step(self.h)
         self.recoveries += report.recovered
-        self._y = solver.y.copy()
+        y = solver.y
+        if self.guard:
+            lower, upper = self.problem.velocity_bounds(theta)
+            cmd = np.clip(y, lower, upper)
+            if np.any(cmd != y):
+                self.guard_clips += 1
+            self._y = cmd
+        else:
+            self._y = y.copy()
         return self._y
 
 
