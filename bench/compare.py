@@ -522,7 +522,8 @@ def _profile_text(profile: dict) -> str:
     for p in profile["parts"]:
         lines.append(f"| {p['part']} | {p['us_per_step']:.1f} | {100 * p['share']:.0f} % |")
     top = max((p for p in profile["parts"] if p["top_level"]), key=lambda p: p["share"])
-    groups = {"problem callbacks (set_measurement, data, rates)": ("CyclicMotionTVQP",),
+    groups = {"problem callbacks (set_measurement, data, rates, guard bounds)":
+              ("CyclicMotionTVQP", "command guard"),
               "solver numerics (flow, compiled kernels)": ("scheme.flow", "compiled"),
               "Python glue and noise": ("rest of", "noise")}
     lines.append("")
