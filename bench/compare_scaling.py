@@ -380,7 +380,8 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
            (_kernels, "rates", "compiled Q z + rho kernel (numba)", False)]
     nested = [(problem.kinematics, "evaluate", "  of which ArmKinematics.evaluate (Pinocchio)",
                True),
-              (problem.bounds, "evaluate", "  of which JointVelocityBounds.evaluate", True)]
+              (problem.bounds, "evaluate", "  of which JointVelocityBounds.evaluate", True),
+              (problem.path, "sample", "  of which DesiredPath.sample (clover)", True)]
     for owner, attr, key, inst in top + nested:
         timers.wrap(owner, attr, key, inst)
     best: dict[str, int] = {}
