@@ -485,6 +485,22 @@ def _verdict(results: dict) -> list[str]:
     return out
 
 
+def _ratio_table(results: dict) -> str:
+    """ours ÷ entry (median step time) for every entry and scenario: > 1 = ours is slower."""
+    labels = [sc["label"] for sc in results["scenarios"]]
+    names: list[str] = []
+    for sc in results["scenarios"]:
+        names += [r["entry"] for r in sc["rows"] if r["entry"] not in names]
+    lines = ["| entry | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
+    for name in names:
+        cells = []
+        for sc in results["scenarios"]:
+            r = next((r for r in sc["rows"] if r["entry"] == name), None)
+            cells.append("-" if r is None else f"{r['ours_over_entry']:.2f}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def _noise_table(results: dict) -> str:
     lines = ["| scenario | entry | noise | RMS err [m] | max err [m] | vel. viol. | "
              "median [µs] |", "|---|---|---|---|---|---|---|"]
@@ -595,6 +611,11 @@ def write_report(results: dict, out: Path, md_path: Path, command: str,
         _load_note(m),
         "",
         "## Verdict (generated from the numbers below)",
+        "",
+        "Our median step time divided by each entry's, measured in the same run "
+        "(FOZNN PTC ÷ entry; above 1 our step is slower, below 1 faster):",
+        "",
+        _ratio_table(results),
         "",
         *_verdict(results),
         "",
