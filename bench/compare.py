@@ -261,7 +261,7 @@ def _calibrate_pink(scenario: Scenario, seconds: float,
             timings[s] = e
     if not live:
         return None, timings
-    runs = run_scenario(cal, [e for _, e in live], log)
+    runs = run_scenario(cal, [e for _, e in live], log, block=50)
     kin = ArmKinematics()
     best, best_us = None, math.inf
     for (s, _), run in zip(live, runs, strict=True):
