@@ -5,9 +5,11 @@
 2. writer thread: serialisation + chunking + LZ4 per message (off the control path);
 3. a paced 1 kHz run with the bridge's topic set (joint states, /clock, command, status, two
    flange points per tick, diagnostics at 2 Hz): logging cost per tick, file size per minute;
-4. the simulator's control step with and without the writer thread running (GIL contention).
+4. the simulator's control step with and without the writer thread running (GIL contention);
+5. the bridge node in ``lockstep`` with an in-process fake planner (one command per state), log
+   on and off: the real-time factor, i.e. what the log costs the closed loop.
 
-Usage: ``python bench/mcap_cost.py [--seconds S]`` (default 5 s for part 3).
+Usage: ``python bench/mcap_cost.py [--seconds S] [--lockstep-steps N]`` (defaults 5 s, 3000).
 """
 
 from __future__ import annotations
@@ -181,14 +183,41 @@ def control_step_contention(tmp: Path, steps: int = 4000) -> None:
     print(f"   with log writer:    {pct(run(True))}")
 
 
+def lockstep_factor(tmp: Path, steps: int) -> None:
+    import re
+    import signal
+
+    from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
+
+    print(f"5. lockstep bridge + fake planner, {steps} steps:")
+    for log in (True, False):
+        domain = random_domain_id()
+        params = {"pacing": "lockstep", "log_enabled": log, "log_dir": str(tmp / "runs")}
+        with BridgeProcess(domain, tmp / f"lockstep_{log}", params) as bridge, \
+                FakePlanner(domain, lambda s: [0.1] * 7, publish_planner_topics=False) as fake:
+            if not fake.wait_for_bridge():
+                print("   bridge did not start:", bridge.output()[-500:])
+                return
+            fake.send([0.1] * 7)
+            fake.spin_until(lambda: len(fake.sent) >= steps, 300.0)
+            bridge.stop(signal.SIGINT)
+            match = re.search(r"real-time factor ([0-9.]+)", bridge.output())
+        factor = float(match.group(1)) if match else float("nan")
+        print(f"   log {'on ' if log else 'off'}: real-time factor {factor:.2f} "
+              f"({1 / max(factor, 1e-9):.2f} ms wall per 1 ms control period)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--lockstep-steps", type=int, default=3000)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         producer_and_writer(Path(tmp))
         paced_run(Path(tmp), args.seconds)
         control_step_contention(Path(tmp))
+        if args.lockstep_steps > 0:
+            lockstep_factor(Path(tmp), args.lockstep_steps)
 
 
 if __name__ == "__main__":

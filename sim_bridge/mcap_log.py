@@ -301,6 +301,7 @@ class RunLogger:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_period = float(flush_period)
+        self.batch_period = min(0.02, self.flush_period / 4)
         self.compression = compression
         self.stats = LoggerStats()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
@@ -400,25 +401,32 @@ class RunLogger:
         self.stats.chunks_flushed += 1
 
     def _run(self) -> None:
+        """Wake every ``batch_period``, write what was queued, close a chunk every
+        ``flush_period``.  Batching keeps the wake-ups (and the GIL hand-offs with the control
+        thread) at ~1/batch_period per second instead of one per message."""
         last_flush = time.monotonic()
         pending = 0
-        while True:
-            wait = max(0.0, self.flush_period - (time.monotonic() - last_flush))
-            try:
-                item = self._queue.get(timeout=wait)
-            except queue.Empty:
-                item = None
-            if item is not None and item[0] is _STOP:
-                break
-            if item is not None:
-                begin = time.thread_time()
+        stop = False
+        while not stop:
+            time.sleep(self.batch_period)
+            begin = time.thread_time()
+            for _ in range(100_000):  # bounded: a flood cannot starve the flush
+                try:
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if item[0] is _STOP:
+                    stop = True
+                    break
                 try:
                     self._handle(item)
                     pending += 1
                 except Exception as exc:  # a bad message must not kill the log
                     self.stats.errors += 1
                     self.stats.last_error = repr(exc)
-                self.stats.write_time += time.thread_time() - begin
+                if pending % 64 == 0:
+                    time.sleep(0)  # let a thread waiting for the GIL run
+            self.stats.write_time += time.thread_time() - begin
             if time.monotonic() - last_flush >= self.flush_period:
                 if pending:
                     self._flush()

@@ -193,6 +193,9 @@ class SimBridge(Node):
         self._wall_start = 0.0
         self._wall_end = 0.0
         self._last_state: SimState | None = None
+        self._holding = True
+        self._sim_lock = threading.Lock()
+        self._stepped = threading.Event()
         self._first_step_wall: float | None = None
         self._last_step_wall = 0.0
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
@@ -298,7 +301,10 @@ class SimBridge(Node):
                     self.get_logger().warning(
                         f"rejected command ({self.rejected} so far): {exc}")
                 return
-            self._commands.put(velocities)
+            if self.lockstep:
+                self._lockstep_command(velocities)
+            else:
+                self._commands.put(velocities)
         except Exception as exc:  # never raise out of a callback
             self.get_logger().error(f"command callback failed: {exc!r}",
                                     throttle_duration_sec=1.0)
@@ -345,52 +351,65 @@ class SimBridge(Node):
                 return
             self.sim.apply_command(velocities)
 
-    def _step(self, was_holding: bool) -> tuple[SimState, bool]:
+    def _step(self) -> SimState:
+        """One control period; log hold transitions; publish every ``divider`` periods."""
         state = self.sim.step_control_period()
         now = time.perf_counter()
         if self._first_step_wall is None:
             self._first_step_wall = now
         self._last_step_wall = now
-        if state.holding and not was_holding:
+        if state.holding and not self._holding:
             self.get_logger().warning(
                 f"no command for more than {self.sim.config.command_timeout} s: holding "
                 f"position (t = {state.time:.3f} s)")
-        elif was_holding and not state.holding:
+        elif self._holding and not state.holding:
             self.get_logger().info(f"command received: moving (t = {state.time:.3f} s)")
+        self._holding = state.holding
         if state.step % self.divider == 0:
             self._publish(state)
         self._last_state = state
-        return state, state.holding
+        return state
 
     def _finished(self, state: SimState) -> bool:
         duration = self.values["duration"]
         return duration > 0 and state.time >= duration - 1e-12
 
+    def _lockstep_command(self, velocities: Any) -> None:
+        """Lockstep: step right here, in the subscription callback (no thread hand-off)."""
+        with self._sim_lock:
+            if self.done.is_set():
+                return
+            self.sim.apply_command(velocities)
+            state = self._step()
+            self._stepped.set()
+            if self._finished(state):
+                self.done.set()
+
     def _control_loop(self) -> None:
         try:
             self._wall_start = time.perf_counter()
-            initial = self.sim.state()
-            self._publish(initial)
-            self._last_state = initial
-            holding = True
+            with self._sim_lock:
+                initial = self.sim.state()
+                self._publish(initial)
+                self._last_state = initial
             self.get_logger().info(f"pacing {self.values['pacing']}: waiting for commands on "
                                    f"{COMMAND_TOPIC} (holding)")
             if self.lockstep:
-                self._lockstep_loop(holding)
+                self._lockstep_watch()
             else:
-                self._realtime_loop(holding)
+                self._realtime_loop()
         except Exception as exc:
             self.get_logger().error(f"control loop failed: {exc!r}")
         finally:
             self._wall_end = time.perf_counter()
             self.done.set()
 
-    def _realtime_loop(self, holding: bool) -> None:
+    def _realtime_loop(self) -> None:
         period = self.sim.config.control_period
         deadline = time.perf_counter()
         while not self.done.is_set():
             self._apply_pending()
-            state, holding = self._step(holding)
+            state = self._step()
             if self._finished(state):
                 return
             deadline += period
@@ -401,19 +420,16 @@ class SimBridge(Node):
                 self.overruns += 1
                 deadline = time.perf_counter()
 
-    def _lockstep_loop(self, holding: bool) -> None:
+    def _lockstep_watch(self) -> None:
+        """Lockstep: re-send the latest state when no command came for ``lockstep_resend``."""
         resend = self.values["lockstep_resend"]
         while not self.done.is_set():
-            try:
-                velocities = self._commands.get(timeout=resend)
-            except queue.Empty:
-                if self._last_state is not None:
-                    self._publish(self._last_state)  # re-send: the state may have been lost
+            if self._stepped.wait(resend):
+                self._stepped.clear()
                 continue
-            self.sim.apply_command(velocities)
-            state, holding = self._step(holding)
-            if self._finished(state):
-                return
+            with self._sim_lock:
+                if self._last_state is not None and not self.done.is_set():
+                    self._publish(self._last_state)  # the state may have been lost
 
     def stop(self) -> None:
         """Stop the control thread and finish the log (idempotent)."""

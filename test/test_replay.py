@@ -89,6 +89,8 @@ def log(tmp_path_factory):
             point.header.stamp = state.header.stamp
             point.point.x, point.point.y, point.point.z = 0.5, -0.1 + offset, 0.3
             logger.write(topic, point, log_ns + 300_000)
+        if k % 20 == 0:
+            time.sleep(0.03)  # several chunks (closed every 0.1 s of wall time)
     logger.close()
     assert logger.stats.errors == 0 and logger.stats.messages == 6 * N
     return path, t, data
@@ -135,9 +137,14 @@ def test_report_numbers_match_the_logged_data(log, tmp_path):
 
 def test_cli_report_and_truncated_log(log, tmp_path):
     path, _, _ = log
-    cut = tmp_path / "cut.mcap"
-    data = path.read_bytes()
-    cut.write_bytes(data[: int(len(data) * 0.7)])
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as stream:
+        chunks = make_reader(stream).get_summary().chunk_indexes
+    assert len(chunks) >= 3
+    last = max(chunks, key=lambda c: c.chunk_start_offset)
+    cut = tmp_path / "cut.mcap"  # as if killed while writing the last chunk
+    cut.write_bytes(path.read_bytes()[: last.chunk_start_offset + last.chunk_length // 2])
     out = subprocess.run([sys.executable, "-m", "sim_bridge.replay", str(cut), "--report",
                           str(tmp_path / "r")], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
