@@ -31,8 +31,9 @@ planner:
     velocity_upper: [0.65, 0.65, 0.65, 0.65, 0.65, 0.65, 0.65]  # [rad/s] joint-velocity upper bounds (> 0); also the last-guard clamp
     bound_kappa: 0.9  # kappa1 = kappa2 of the smoothed joint-limit buffer
     # safety
-    state_timeout: 0.05  # [s] joint state older than this: zero velocity and hold
+    state_timeout: 0.02  # [s] joint state older than this: zero velocity and hold
     max_tracking_error: 0.1  # [m] flange error that latches a zero-command fault (0 = off)
+    latency_compensation: true  # predict the measured joint angles over the state's age with the commands published meanwhile (Smith predictor)
     # loop
     rate: 1000.0  # [Hz] control rate: one solver step per timer tick
     joint_names: ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "joint7"]  # joint names of /joint_states and the command, mapped to URDF joint1..joint7

@@ -140,6 +140,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
        unit="s", group="safety", minimum=0.001, maximum=10.0),
     _p("max_tracking_error", "double", "flange error that latches a zero-command fault "
        "(0 = off)", unit="m", group="safety", minimum=0.0, maximum=10.0),
+    _p("latency_compensation", "bool", "predict the measured joint angles over the state's "
+       "age with the commands published meanwhile (Smith predictor)", group="safety"),
     # loop (structural)
     _p("rate", "double", "control rate: one solver step per timer tick", unit="Hz",
        group="loop", minimum=1.0, maximum=10000.0, read_only=True),

@@ -14,7 +14,10 @@ One active tick at clock time t [s] with the measured joint angles q (7,):
 
 1. h = t - t_last (clamped to [0, 10 / rate]); the planner time tau (the solver's t, the time
    since the path started) advances by h.  Hold ticks do not advance tau: the path pauses.
-2. ``problem.set_measurement(tau, q, v_last)`` with v_last the command last published, then
+2. latency compensation (``latency_compensation``, default on): q <- q + the integral of the
+   commands published over [t - age, t] (a Smith predictor: where the arm went while its
+   state travelled, for an arm that applies each command until the next);
+   ``problem.set_measurement(tau, q, v_last)`` with v_last the command last published, then
    ``solver.step(h)``: the new y is the joint-velocity command for the interval that starts now.
 3. v = clip(y, velocity_lower, velocity_upper) (last guard; the TVQP already bounds y by the
    smoothed bounds d^-(q) <= y <= d^+(q)); positions = the integrated reference
@@ -90,6 +93,7 @@ STATUS_SIZE = 9
 _FEEDBACK_STABILITY = 2.0  # the sampled task feedback e_{k+1} = (1 - h k) e_k needs h k < 2
 _MAX_STEP_PERIODS = 10.0  # a late tick advances the planner time by at most 10 periods
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
+_HISTORY = 512  # published commands kept for the latency compensation
 
 
 def _vec(values: ArrayLike, name: str, n: int) -> Array:
@@ -114,7 +118,9 @@ class PlannerConfig:
     Limits: joint_lower_limits / joint_upper_limits [rad] (7,), velocity_lower <= 0 <=
     velocity_upper [rad/s] (7,), bound_kappa in (0, 1) (smoothing buffer).
     Safety: state_timeout [s] (older joint state -> zero hold); max_tracking_error [m] (a
-    larger flange error, e.g. an infeasible path, latches a zero-command fault; 0 = off).
+    larger flange error, e.g. an infeasible path, latches a zero-command fault; 0 = off);
+    latency_compensation (predict the measured q forward over its age with the commands
+    published meanwhile).
     Start: start_from (``measured`` | ``configured``), start_pose [rad] (7,).
     Experiments: noise (spec of :func:`~.noise.parse_noise`, default ``none``).
     """
@@ -142,8 +148,9 @@ class PlannerConfig:
     velocity_lower: tuple[float, ...] = tuple(float(v) for v in PAPER_VELOCITY_LOWER)
     velocity_upper: tuple[float, ...] = tuple(float(v) for v in PAPER_VELOCITY_UPPER)
     bound_kappa: float = DEFAULT_KAPPA
-    state_timeout: float = 0.05
+    state_timeout: float = 0.02
     max_tracking_error: float = 0.1
+    latency_compensation: bool = True
     start_from: str = "measured"
     start_pose: tuple[float, ...] = ROS_INITIAL_POSE
     noise: str = "none"
@@ -323,6 +330,11 @@ class Planner:
         self._vhi = np.array(self.config.velocity_upper, dtype=float)
         self.out = PlannerOutput()
         self._cmd = np.zeros(7)  # the command last published [rad/s]
+        # the commands published at clock times _hist_t (ring buffer, for latency compensation)
+        self._hist_t = np.full(_HISTORY, -math.inf)
+        self._hist_v = np.zeros((_HISTORY, 7))
+        self._hist_i = 0
+        self._comp = np.zeros(7)
         self._q_ref = np.zeros(7)
         self._theta0 = np.zeros(7)
         self.problem: CyclicMotionTVQP | None = None
@@ -485,6 +497,7 @@ class Planner:
         except Exception as err:  # noqa: BLE001 - the control loop must never raise
             self._zero("solver_error", f"{type(err).__name__}: {err}")
             self._needs_reset = True
+        self._record(float(t))
         elapsed = self._clock() - tic
         if elapsed > self.config.period:
             self.deadline_misses += 1
@@ -534,6 +547,8 @@ class Planner:
         late = t - self._t_last > _LATE_FACTOR * self.config.period
         dt = t - self._t_last
         self._t_last = t
+        if self.config.latency_compensation and state_age > 0.0 and fresh:
+            q = q + self._commanded_motion(t - state_age, t)
         self._measure(q)
         if not fresh:
             self._zero("stale_state", f"joint state {state_age:.3g} s old")
@@ -586,6 +601,34 @@ class Planner:
         s[1] = report.residual
         s[5] = float(np.count_nonzero(solver.ws.lambda1 < 0.5))
         s[6] = 1.0 if report.recovered else 0.0
+
+    def _record(self, t: float) -> None:
+        """Remember the command published at clock time t [s]."""
+        if not math.isfinite(t):
+            return
+        i = self._hist_i = (self._hist_i + 1) % _HISTORY
+        self._hist_t[i] = t
+        self._hist_v[i] = self.out.velocities
+
+    def _commanded_motion(self, t0: float, t1: float) -> Array:
+        """Integral of the published command over [t0, t1] [rad] (7,): how far the arm moved
+        while the joint state travelled (each command holds until the next one)."""
+        comp = self._comp
+        comp[:] = 0.0
+        end = t1
+        i = self._hist_i
+        for _ in range(_HISTORY):
+            ti = self._hist_t[i]
+            if not math.isfinite(ti):
+                break
+            start = max(ti, t0)
+            if end > start:
+                comp += (end - start) * self._hist_v[i]
+            if ti <= t0:
+                break
+            end = min(end, ti)
+            i = (i - 1) % _HISTORY
+        return comp
 
     def _measure(self, q: Array) -> None:
         """Flange desired (at tau) and actual (at q) into the output."""

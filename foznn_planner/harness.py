@@ -1,0 +1,502 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Launch-free harness: run ROS nodes as subprocesses on an isolated domain and talk to them.
+
+For users and for the tests (no ``launch``, no ``ros2`` CLI needed)::
+
+    from foznn_planner.harness import RosClient, isolated_env, start_planner
+
+    env = isolated_env()                      # random ROS_DOMAIN_ID 1..100, LOCALHOST discovery
+    with start_planner({"alpha": 0.5}, env=env) as planner, RosClient(env) as ros:
+        ros.wait_for_service("/planner/set_parameters")
+        print(ros.set_parameters("/planner", {"alpha": 1.0}))   # [(True, "")]
+        print(ros.get_parameters("/planner", ["alpha"]))         # {"alpha": 1.0}
+        status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
+        status.wait_for(lambda m: m.data[0] > 1.0, timeout=10)
+        text = ros.dump_parameters("/planner")                   # like ``ros2 param dump``
+    # leaving the blocks: SIGINT to the node (then SIGKILL after a timeout), client shut down
+
+* :func:`isolated_env` -- a copy of the environment with a per-run ``ROS_DOMAIN_ID``
+  (random in 1..100 unless given), ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` when unset and
+  ``AMENT_PREFIX_PATH`` defaulting to this interpreter's prefix (where the ROS wheels keep
+  their ``share/``).
+* :class:`NodeProcess` -- a node as a subprocess (output to a log file), context manager;
+  :meth:`NodeProcess.stop` sends SIGINT, waits, then kills.  :func:`start_planner` and
+  :func:`start_sim_bridge` build the command lines (``-p name:=value`` overrides,
+  ``--params-file``, remappings).
+* :class:`RosClient` -- an in-process rclpy node on its own context, spun by a background
+  executor thread: parameter services (set/get/list/dump), :meth:`RosClient.subscribe`
+  (a :class:`MessageQueue` with ``wait_for``), publishers, topic discovery.
+* :class:`FakeArm` -- an in-process kinematic arm (own context and thread): integrates the
+  planner's velocity commands and publishes ``sensor_msgs/JointState`` at a wall-clock rate.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import os
+import random
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["FakeArm", "MessageQueue", "NodeProcess", "RosClient", "isolated_env",
+           "node_command", "param_arg", "start_planner", "start_sim_bridge"]
+
+
+def isolated_env(domain_id: int | None = None,
+                 base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment for an isolated ROS graph: ROS_DOMAIN_ID (random 1..100 unless given),
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (unless set), AMENT_PREFIX_PATH (sys.prefix unless
+    set), unbuffered Python output."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_DOMAIN_ID"] = str(domain_id if domain_id is not None else random.randint(1, 100))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def param_arg(name: str, value: Any) -> str:
+    """A ``name:=value`` override for ``--ros-args -p`` (YAML syntax: floats keep a '.')."""
+    def show(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, float):
+            text = repr(v)
+            mantissa, e, exponent = text.partition("e")
+            return (mantissa if "." in mantissa else mantissa + ".0") + e + exponent
+        if isinstance(v, str):
+            return "'" + v.replace("'", "''") + "'"
+        if isinstance(v, (list, tuple)):
+            return "[" + ",".join(show(x) for x in v) + "]"
+        return str(v)
+    return f"{name}:={show(value)}"
+
+
+def node_command(module: str, params: Mapping[str, Any] | None = None,
+                 params_file: str | Path | None = None,
+                 remap: Mapping[str, str] | None = None,
+                 executable: Sequence[str] | None = None) -> list[str]:
+    """Command line that runs ``python -m module --ros-args ...`` (or ``executable``)."""
+    cmd = list(executable) if executable else [sys.executable, "-m", module]
+    ros_args: list[str] = []
+    if params_file is not None:
+        ros_args += ["--params-file", str(params_file)]
+    for name, value in (params or {}).items():
+        ros_args += ["-p", param_arg(name, value)]
+    for old, new in (remap or {}).items():
+        ros_args += ["-r", f"{old}:={new}"]
+    return cmd + (["--ros-args", *ros_args] if ros_args else [])
+
+
+class NodeProcess:
+    """A node running as a subprocess; stdout+stderr go to ``log_path``.
+
+    Args:
+        cmd: the command line; env: its environment (use :func:`isolated_env`); name: label;
+        log_path: where output goes (default: a temporary file); cwd: working directory.
+    """
+
+    def __init__(self, cmd: Sequence[str], env: Mapping[str, str], name: str = "node",
+                 log_path: str | Path | None = None, cwd: str | Path | None = None) -> None:
+        self.cmd, self.env, self.name = list(cmd), dict(env), name
+        if log_path is None:
+            fd, log_path = tempfile.mkstemp(prefix=f"{name}-", suffix=".log")
+            os.close(fd)
+        self.log_path = Path(log_path)
+        self._log = open(self.log_path, "wb")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen(self.cmd, env=self.env, stdout=self._log,
+                                     stderr=subprocess.STDOUT, cwd=cwd,
+                                     start_new_session=True)
+
+    @property
+    def pid(self) -> int:
+        """Process id."""
+        return self.proc.pid
+
+    @property
+    def returncode(self) -> int | None:
+        """Exit status (None while running)."""
+        return self.proc.poll()
+
+    def running(self) -> bool:
+        """True while the process runs."""
+        return self.proc.poll() is None
+
+    def output(self) -> str:
+        """Everything the process printed so far."""
+        if not self._log.closed:
+            self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def wait_for_output(self, text: str, timeout: float = 20.0) -> bool:
+        """Wait until ``text`` appears in the output (False on timeout or exit)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in self.output():
+                return True
+            if not self.running():
+                return text in self.output()
+            time.sleep(0.05)
+        return False
+
+    def stop(self, timeout: float = 10.0, sig: int = signal.SIGINT) -> int:
+        """Send ``sig`` (default SIGINT) to the process, wait ``timeout`` s, then SIGKILL it.
+
+        Returns the exit status (negative: killed by that signal)."""
+        if self.proc.poll() is None:
+            try:
+                self.proc.send_signal(sig)
+                self.proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5.0)
+            except ProcessLookupError:
+                pass
+        self._log.close()
+        return self.proc.returncode
+
+    def __enter__(self) -> NodeProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def start_planner(params: Mapping[str, Any] | None = None, *, env: Mapping[str, str],
+                  params_file: str | Path | None = None, log_path: str | Path | None = None,
+                  executable: Sequence[str] | None = None) -> NodeProcess:
+    """Start the planner node (``python -m foznn_planner.planner_node``) as a subprocess."""
+    cmd = node_command("foznn_planner.planner_node", params, params_file,
+                       executable=executable)
+    return NodeProcess(cmd, env, "planner", log_path)
+
+
+def start_sim_bridge(params: Mapping[str, Any] | None = None, *, env: Mapping[str, str],
+                     params_file: str | Path | None = None,
+                     log_path: str | Path | None = None) -> NodeProcess:
+    """Start the sim_bridge node (``python -m sim_bridge.node``) as a subprocess."""
+    cmd = node_command("sim_bridge.node", params, params_file)
+    return NodeProcess(cmd, env, "sim_bridge", log_path)
+
+
+class MessageQueue:
+    """Messages of one subscription (most recent ``maxlen``), thread-safe."""
+
+    def __init__(self, maxlen: int = 100_000) -> None:
+        self.messages: collections.deque = collections.deque(maxlen=maxlen)
+        self.times: collections.deque = collections.deque(maxlen=maxlen)  # receive [s]
+        self._cond = threading.Condition()
+        self.count = 0  # messages received in total
+
+    def _push(self, msg: Any) -> None:
+        with self._cond:
+            self.count += 1
+            self.messages.append(msg)
+            self.times.append(time.perf_counter())
+            self._cond.notify_all()
+
+    def __len__(self) -> int:
+        return len(self.messages)
+
+    def latest(self) -> Any | None:
+        """The newest message (None if none yet)."""
+        with self._cond:
+            return self.messages[-1] if self.messages else None
+
+    def snapshot(self) -> list[Any]:
+        """A copy of the stored messages, oldest first."""
+        with self._cond:
+            return list(self.messages)
+
+    def clear(self) -> None:
+        """Forget the stored messages."""
+        with self._cond:
+            self.messages.clear()
+            self.times.clear()
+
+    def wait_for(self, predicate: Callable[[Any], bool] = lambda m: True,
+                 timeout: float = 10.0) -> Any:
+        """The first stored or arriving message with ``predicate(msg)``; TimeoutError."""
+        deadline = time.monotonic() + timeout
+        checked = self.count - len(self.messages)  # every stored message is still unchecked
+        with self._cond:
+            while True:
+                new = min(self.count - checked, len(self.messages))
+                if new > 0:
+                    for msg in list(self.messages)[-new:]:
+                        if predicate(msg):
+                            return msg
+                checked = self.count
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError(f"no matching message within {timeout} s "
+                                       f"({self.count} received)")
+                self._cond.wait(min(left, 0.1))
+
+
+class RosClient:
+    """An in-process rclpy node on its own context, spun by a background thread.
+
+    Args:
+        env: environment whose ROS_DOMAIN_ID is used (default: os.environ);
+        name: node name.
+    """
+
+    def __init__(self, env: Mapping[str, str] | None = None, name: str = "harness") -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        env = os.environ if env is None else env
+        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE",
+                              env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"))
+        self.domain_id = int(env.get("ROS_DOMAIN_ID", "0"))
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=self.domain_id)
+        self.node = rclpy.create_node(f"{name}_{os.getpid()}_{random.randint(0, 99999)}",
+                                      context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._extra: list[Any] = []
+        self._clients: dict[tuple[str, str], Any] = {}
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except (ExternalShutdownException, Exception):  # noqa: BLE001 - shutting down
+            pass
+
+    def add_node(self, node: Any) -> None:
+        """Spin another node of :attr:`context` on the client's executor."""
+        self.executor.add_node(node)
+        self._extra.append(node)
+
+    def close(self) -> None:
+        """Shut the client down (idempotent)."""
+        if self.context.ok():
+            self.context.shutdown()
+        self._thread.join(timeout=5.0)
+        for node in self._extra:
+            node.destroy_node()
+        self.node.destroy_node()
+
+    def __enter__(self) -> RosClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ topics
+    def subscribe(self, topic: str, msg_type: Any, qos: Any = 10,
+                  maxlen: int = 100_000) -> MessageQueue:
+        """Subscribe ``topic``; messages collect in the returned :class:`MessageQueue`."""
+        queue = MessageQueue(maxlen)
+        self.node.create_subscription(msg_type, topic, queue._push, qos)
+        return queue
+
+    def publisher(self, topic: str, msg_type: Any, qos: Any = 10) -> Any:
+        """A publisher on the client node."""
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def wait_for_topic(self, topic: str, timeout: float = 20.0) -> bool:
+        """Wait until ``topic`` has a publisher in the graph."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.node.count_publishers(topic) > 0:
+                return True
+            time.sleep(0.05)
+        return False
+
+    # ------------------------------------------------------------------ services
+    def _client(self, srv_type: Any, name: str) -> Any:
+        key = (srv_type.__name__, name)
+        if key not in self._clients:
+            self._clients[key] = self.node.create_client(srv_type, name)
+        return self._clients[key]
+
+    def wait_for_service(self, name: str, timeout: float = 20.0, srv_type: Any = None) -> bool:
+        """Wait until service ``name`` is available.  ``srv_type`` defaults to the rcl
+        parameter service type its name ends with (``.../get_parameters`` -> GetParameters)."""
+        if srv_type is None:
+            from rcl_interfaces import srv
+            kinds = {"get_parameters": srv.GetParameters, "set_parameters": srv.SetParameters,
+                     "list_parameters": srv.ListParameters,
+                     "describe_parameters": srv.DescribeParameters,
+                     "get_parameter_types": srv.GetParameterTypes,
+                     "set_parameters_atomically": srv.SetParametersAtomically}
+            srv_type = kinds.get(name.rsplit("/", 1)[-1])
+            if srv_type is None:
+                raise ValueError(f"give srv_type for service {name}")
+        return self._client(srv_type, name).wait_for_service(timeout_sec=timeout)
+
+    def call(self, srv_type: Any, name: str, request: Any, timeout: float = 10.0) -> Any:
+        """Call a service and return the response (TimeoutError on no answer)."""
+        client = self._client(srv_type, name)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"service {name} not available")
+        future = client.call_async(request)
+        done = threading.Event()
+        future.add_done_callback(lambda _f: done.set())
+        if not done.wait(timeout):
+            raise TimeoutError(f"service {name} did not answer within {timeout} s")
+        return future.result()
+
+    def set_parameters(self, node: str, values: Mapping[str, Any],
+                       timeout: float = 10.0) -> list[tuple[bool, str]]:
+        """``ros2 param set`` for each value (one SetParameters call): [(successful, reason)]."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        request = SetParameters.Request()
+        request.parameters = [Parameter(n, value=v).to_parameter_msg()
+                              for n, v in values.items()]
+        response = self.call(SetParameters, f"{node}/set_parameters", request, timeout)
+        return [(r.successful, r.reason) for r in response.results]
+
+    def get_parameters(self, node: str, names: Iterable[str],
+                       timeout: float = 10.0) -> dict[str, Any]:
+        """``ros2 param get``: {name: value} (None for an undeclared name)."""
+        from rcl_interfaces.msg import ParameterType
+        from rcl_interfaces.srv import GetParameters
+        from rclpy.parameter import parameter_value_to_python
+        names = list(names)
+        response = self.call(GetParameters, f"{node}/get_parameters",
+                             GetParameters.Request(names=names), timeout)
+        out = {}
+        for n, v in zip(names, response.values, strict=True):
+            out[n] = None if v.type == ParameterType.PARAMETER_NOT_SET \
+                else _plain(parameter_value_to_python(v))
+        return out
+
+    def list_parameters(self, node: str, timeout: float = 10.0) -> list[str]:
+        """``ros2 param list``: the declared parameter names, sorted."""
+        from rcl_interfaces.srv import ListParameters
+        response = self.call(ListParameters, f"{node}/list_parameters",
+                             ListParameters.Request(), timeout)
+        return sorted(response.result.names)
+
+    def describe_parameters(self, node: str, names: Iterable[str],
+                            timeout: float = 10.0) -> dict[str, Any]:
+        """``ros2 param describe``: {name: ParameterDescriptor}."""
+        from rcl_interfaces.srv import DescribeParameters
+        names = list(names)
+        response = self.call(DescribeParameters, f"{node}/describe_parameters",
+                             DescribeParameters.Request(names=names), timeout)
+        return dict(zip(names, response.descriptors, strict=True))
+
+    def dump_parameters(self, node: str, timeout: float = 10.0) -> str:
+        """``ros2 param dump``: YAML ``{node: {ros__parameters: {...}}}`` of every parameter."""
+        import yaml
+        names = self.list_parameters(node, timeout)
+        values = self.get_parameters(node, names, timeout)
+        key = node if node.startswith("/") else "/" + node
+        return yaml.safe_dump({key: {"ros__parameters": values}}, default_flow_style=None,
+                              sort_keys=True)
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    return value
+
+
+class FakeArm:
+    """In-process kinematic arm: q <- q + dt v on each tick of a wall-clock timer.
+
+    Runs on its own :class:`RosClient` (own context and executor thread, so a busy test client
+    cannot starve it).  Subscribes the planner's COMMAND_TOPIC (velocities in ``joint_names``
+    order) and publishes JOINT_STATES_TOPIC (sensor-data QoS, stamped with the wall clock) at
+    ``rate`` Hz, the joints listed in ``order`` (a permutation of joint_names; default:
+    reversed, to exercise the mapping by name).  Context manager; :meth:`close`.
+
+    Args:
+        env: environment of the graph (ROS_DOMAIN_ID); q0: start pose [rad] (7,); rate:
+        publish rate [Hz]; joint_names: the planner's joint names; order: published order;
+        command_timeout: a command moves the arm for at most this long after it arrived [s].
+
+    Attributes:
+        q: current joint angles [rad] (7,) in joint_names order; commands: number received;
+        paused: while True no joint state is published (the arm keeps integrating).
+    """
+
+    def __init__(self, env: Mapping[str, str], q0: Sequence[float], rate: float = 500.0,
+                 joint_names: Sequence[str] | None = None,
+                 order: Sequence[str] | None = None, command_timeout: float = 0.02) -> None:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+        from sensor_msgs.msg import JointState
+        from trajectory_msgs.msg import JointTrajectoryPoint
+
+        from .core.kinematics import JOINT_NAMES
+        from .interfaces import COMMAND_TOPIC, JOINT_STATES_TOPIC
+
+        self.joint_names = list(joint_names or JOINT_NAMES)
+        self.order = list(order or reversed(self.joint_names))
+        self._perm = [self.joint_names.index(n) for n in self.order]
+        self.q = [float(v) for v in q0]
+        self.v = [0.0] * len(self.q)
+        self.commands = 0
+        self.paused = False
+        self._lock = threading.Lock()
+        self._JointState = JointState
+        self.client = RosClient(env, name="fake_arm")
+        self.node = self.client.node
+        self._pub = self.node.create_publisher(JointState, JOINT_STATES_TOPIC,
+                                               qos_profile_sensor_data)
+        self.node.create_subscription(
+            JointTrajectoryPoint, COMMAND_TOPIC, self._on_command,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.command_timeout = float(command_timeout)
+        self._last = self._t_cmd = time.perf_counter()
+        self.node.create_timer(1.0 / rate, self._on_tick)
+
+    def close(self) -> None:
+        """Stop the arm's node."""
+        self.client.close()
+
+    def __enter__(self) -> FakeArm:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _on_command(self, msg: Any) -> None:
+        if len(msg.velocities) == len(self.q) and all(math.isfinite(v) for v in msg.velocities):
+            with self._lock:
+                self._integrate(time.perf_counter())
+                self.v = list(msg.velocities)
+                self._t_cmd = time.perf_counter()
+                self.commands += 1
+
+    def _integrate(self, now: float) -> None:
+        """q += v over [last, now], the command counting only until command_timeout after it
+        arrived (then the arm holds, as a real velocity interface does)."""
+        dt = max(0.0, min(now, self._t_cmd + self.command_timeout) - self._last)
+        self._last = now
+        if dt > 0.0:
+            self.q = [q + dt * v for q, v in zip(self.q, self.v, strict=True)]
+
+    def _on_tick(self) -> None:
+        with self._lock:
+            self._integrate(time.perf_counter())
+            q, v = list(self.q), list(self.v)
+        if self.paused:
+            return
+        msg = self._JointState()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.name = self.order
+        msg.position = [q[i] for i in self._perm]
+        msg.velocity = [v[i] for i in self._perm]
+        self._pub.publish(msg)

@@ -1,0 +1,397 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The ``planner`` ROS 2 node: one FOZNN step per timer tick (thin wrapper of the core).
+
+``ros2 run foznn_planner planner --ros-args --params-file config/planner.yaml`` (or the
+``planner`` console script in a plain venv).  The node
+
+* declares every parameter of :data:`foznn_planner.parameters.PARAMETERS` with a
+  ``ParameterDescriptor`` (description, range, read-only) and checks every set request with
+  the table's rules (rejections carry the reason; the old values stay); accepted values reach
+  the :class:`~foznn_planner.core.planner.Planner` at the next tick;
+* subscribes :data:`~foznn_planner.interfaces.JOINT_STATES_TOPIC` (sensor-data QoS) and maps
+  joints by name (any order; messages with unknown or missing joints are dropped with a
+  throttled log line);
+* runs a timer at ``rate`` on the node clock (so ``use_sim_time:=true`` follows the
+  sim_bridge's ``/clock``) and each tick calls ``Planner.step`` and publishes the command
+  (``trajectory_msgs/JointTrajectoryPoint`` on COMMAND_TOPIC), the optional adapters
+  (``std_msgs/Float64MultiArray``, ``trajectory_msgs/JointTrajectory``), the status vector
+  (STATUS_TOPIC), the desired and actual flange positions (``geometry_msgs/PointStamped``) and,
+  at ``diagnostics_rate``, a ``diagnostic_msgs/DiagnosticArray``;
+* never lets an exception out of a callback; on SIGINT/SIGTERM it publishes zero velocity
+  before it shuts down.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Duration as DurationMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from . import parameters as params
+from .core.planner import Planner
+from .interfaces import (
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    FLANGE_DESIRED_TOPIC,
+    JOINT_STATES_TOPIC,
+    PLANNER_NODE,
+    STATUS_FIELDS,
+    STATUS_TOPIC,
+    status_index,
+)
+
+__all__ = ["PlannerNode", "descriptor_for", "main"]
+
+BASE_FRAME = "base_link"
+_ROS_TYPES = {
+    "bool": ParameterType.PARAMETER_BOOL, "integer": ParameterType.PARAMETER_INTEGER,
+    "double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
+    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
+}
+_LOG_THROTTLE_S = 2.0
+
+
+def descriptor_for(spec: params.ParamSpec) -> ParameterDescriptor:
+    """The ROS ParameterDescriptor of a table entry (type, description, range, read-only)."""
+    text = spec.description + (f" [{spec.unit}]" if spec.unit else "")
+    extra = ""
+    if spec.choices is not None:
+        extra = "one of: " + ", ".join(spec.choices)
+    elif spec.length is not None:
+        extra = f"{spec.length} values" + (f" in [{spec.minimum:g}, {spec.maximum:g}]"
+                                           if spec.minimum is not None else "")
+    d = ParameterDescriptor(name=spec.name, type=_ROS_TYPES[spec.type], description=text,
+                            additional_constraints=extra, read_only=spec.read_only)
+    if spec.type == "double" and spec.minimum is not None and spec.maximum is not None:
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)]
+    elif spec.type == "integer" and spec.minimum is not None and spec.maximum is not None:
+        d.integer_range = [IntegerRange(from_value=int(spec.minimum),
+                                        to_value=int(spec.maximum), step=int(spec.step or 1))]
+    return d
+
+
+def _plain(value: Any) -> Any:
+    """A parameter value as plain Python (arrays as lists)."""
+    if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
+        return list(value)
+    return value
+
+
+def _duration(seconds: float) -> DurationMsg:
+    seconds = max(0.0, seconds) if math.isfinite(seconds) else 0.0
+    sec = int(seconds)
+    return DurationMsg(sec=sec, nanosec=min(int(round((seconds - sec) * 1e9)), 999_999_999))
+
+
+class PlannerNode(Node):
+    """The planner node (see the module docstring).  ``node_kwargs`` go to ``rclpy.Node``
+    (e.g. ``parameter_overrides``, ``context``)."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(PLANNER_NODE, **node_kwargs)
+        for spec in params.PARAMETERS:
+            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+            self.declare_parameter(spec.name, default, descriptor_for(spec))
+        values = {s.name: _plain(self.get_parameter(s.name).value) for s in params.PARAMETERS}
+        reason = params.validate(values)
+        if reason is not None:
+            raise ValueError(f"invalid start-up parameters: {reason}")
+        self._values = values
+        self.planner = Planner(params.build_config(values))
+        self._joint_names = tuple(values["joint_names"])
+        self._lock = threading.Lock()
+        self._map_key: tuple[str, ...] | None = None
+        self._map: list[int] | None = None
+        self._map_error = ""
+        self._q: list[float] | None = None
+        self._qd: list[float] | None = None
+        self._stamp = math.nan  # stamp (or receive time) of the latest accepted state [s]
+        self._last_log: dict[str, float] = {}
+        self._last_reason = ""
+        self.ticks = 0
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self._cmd_pub = self.create_publisher(JointTrajectoryPoint, COMMAND_TOPIC, reliable)
+        self._status_pub = self.create_publisher(Float64MultiArray, STATUS_TOPIC, reliable)
+        self._des_pub = self.create_publisher(PointStamped, FLANGE_DESIRED_TOPIC, reliable)
+        self._act_pub = self.create_publisher(PointStamped, FLANGE_ACTUAL_TOPIC, reliable)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        vtopic, ttopic = values["velocity_controller_topic"], values["trajectory_controller_topic"]
+        self._vel_pub = (self.create_publisher(Float64MultiArray, vtopic, reliable)
+                         if vtopic else None)
+        self._traj_pub = (self.create_publisher(JointTrajectory, ttopic, reliable)
+                          if ttopic else None)
+        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
+                                 qos_profile_sensor_data)
+        # preallocated messages, refilled every tick
+        self._cmd_msg = JointTrajectoryPoint()
+        self._status_msg = Float64MultiArray()
+        self._status_msg.layout.dim = [MultiArrayDimension(
+            label=",".join(STATUS_FIELDS), size=len(STATUS_FIELDS), stride=len(STATUS_FIELDS))]
+        self._vel_msg = Float64MultiArray()
+        self._des_msg = PointStamped()
+        self._act_msg = PointStamped()
+        self._des_msg.header.frame_id = self._act_msg.header.frame_id = BASE_FRAME
+        self._timer = self.create_timer(1.0 / float(values["rate"]), self._on_tick)
+        self._diag_timer = self.create_timer(1.0 / float(values["diagnostics_rate"]),
+                                             self._on_diagnostics)
+        self.get_logger().info(
+            f"planner up: {values['scheme']} alpha={values['alpha']} at {values['rate']:g} Hz, "
+            f"path {values['path_kind']} {values['path_size']:g} m / {values['path_period']:g} s"
+            f" x {values['path_cycles']}; command on {COMMAND_TOPIC}")
+
+    # ------------------------------------------------------------------ helpers
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _log(self, text: str, level: str = "info") -> None:
+        """Log at ``level`` (rclpy wants one severity per call site: one site per level)."""
+        logger = self.get_logger()
+        if level == "error":
+            logger.error(text)
+        elif level == "warning":
+            logger.warning(text)
+        else:
+            logger.info(text)
+
+    def _log_throttled(self, key: str, text: str, level: str = "warning") -> None:
+        now = time.monotonic()
+        if now - self._last_log.get(key, -math.inf) >= _LOG_THROTTLE_S:
+            self._last_log[key] = now
+            self._log(text, level)
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Validate a set request (types, ranges, choices, cross rules); apply at next tick."""
+        try:
+            new = dict(self._values)
+            for p in parameters:
+                spec = params.by_name(p.name) if p.name in self._values else None
+                if spec is None:
+                    if p.name == "use_sim_time":
+                        continue
+                    return SetParametersResult(successful=False,
+                                               reason=f"unknown parameter {p.name!r}")
+                value = _plain(p.value)
+                if spec.read_only and value != self._values[p.name]:
+                    return SetParametersResult(
+                        successful=False, reason=f"{p.name} is read-only (structural)")
+                new[p.name] = value
+            reason = params.validate(new)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+            config = params.build_config(new)
+            self.planner.reconfigure(config)
+            self._values = new
+            changed = ", ".join(f"{p.name}={_plain(p.value)}" for p in parameters)
+            self.get_logger().info(f"parameters accepted (next tick): {changed}")
+            return SetParametersResult(successful=True, reason="")
+        except Exception as err:  # noqa: BLE001 - never raise out of a callback
+            return SetParametersResult(successful=False, reason=f"{type(err).__name__}: {err}")
+
+    # ------------------------------------------------------------------ joint states
+    def _joint_map(self, names: Sequence[str]) -> list[int] | None:
+        key = tuple(names)
+        if key != self._map_key:
+            self._map_key = key
+            index = {n: i for i, n in enumerate(key)}
+            missing = [n for n in self._joint_names if n not in index]
+            unknown = [n for n in key if n not in self._joint_names]
+            if missing or unknown or len(index) != len(key):
+                self._map = None
+                self._map_error = (f"joint state rejected: missing joints {missing}, unknown "
+                                   f"joints {unknown} (expected {list(self._joint_names)})")
+            else:
+                self._map = [index[n] for n in self._joint_names]
+                self._map_error = ""
+        return self._map
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            mapping = self._joint_map(msg.name)
+            if mapping is None:
+                self._log_throttled("map", self._map_error)
+                return
+            if len(msg.position) != len(msg.name):
+                self._log_throttled("len", f"joint state rejected: {len(msg.position)} "
+                                    f"positions for {len(msg.name)} names")
+                return
+            q = [float(msg.position[i]) for i in mapping]
+            qd = ([float(msg.velocity[i]) for i in mapping]
+                  if len(msg.velocity) == len(msg.name) else None)
+            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            now = self._now()
+            if stamp <= 0.0 or stamp > now + 0.01:  # unset or from a clock ahead of ours
+                stamp = now
+            with self._lock:
+                self._q, self._qd, self._stamp = q, qd, stamp
+        except Exception as err:  # noqa: BLE001
+            self._log_throttled("js", f"joint state callback failed: {err!r}", "error")
+
+    # ------------------------------------------------------------------ tick
+    def _on_tick(self) -> None:
+        try:
+            now = self._now()
+            with self._lock:
+                q, qd, stamp = self._q, self._qd, self._stamp
+            age = now - stamp if q is not None else math.inf
+            out = self.planner.step(now, q, qd, age)
+            self._publish(out, now)
+            self.ticks += 1
+            if out.reason != self._last_reason:
+                self._last_reason = out.reason
+                level = "info" if out.reason in ("ok", "clamped", "finished", "waiting") \
+                    else "warning"
+                detail = f" ({out.detail})" if out.detail else ""
+                self._log_throttled(f"state:{out.reason}", f"planner state: {out.reason}{detail}",
+                                    level)
+        except Exception as err:  # noqa: BLE001 - never raise out of the timer
+            self._log_throttled("tick", f"tick failed: {err!r}; publishing zero", "error")
+            self.publish_zero()
+
+    def _publish(self, out, now: float) -> None:
+        cmd = self._cmd_msg
+        vel = out.velocities.tolist()
+        cmd.velocities = vel
+        cmd.positions = out.positions.tolist()
+        cmd.time_from_start = _duration(out.time_from_start)
+        self._cmd_pub.publish(cmd)
+        if self._vel_pub is not None:
+            self._vel_msg.data = vel
+            self._vel_pub.publish(self._vel_msg)
+        if self._traj_pub is not None:
+            traj = JointTrajectory()
+            traj.header.stamp = self.get_clock().now().to_msg()
+            traj.joint_names = list(self._joint_names)
+            point = JointTrajectoryPoint(positions=cmd.positions, velocities=vel,
+                                         time_from_start=_duration(1.0 / self._values["rate"]))
+            traj.points = [point]
+            self._traj_pub.publish(traj)
+        self._status_msg.data = out.status.tolist()
+        self._status_pub.publish(self._status_msg)
+        stamp = self.get_clock().now().to_msg()
+        for msg, pub, xyz in ((self._des_msg, self._des_pub, out.flange_desired),
+                              (self._act_msg, self._act_pub, out.flange_actual)):
+            if math.isfinite(xyz[0]):
+                msg.header.stamp = stamp
+                msg.point.x, msg.point.y, msg.point.z = (float(v) for v in xyz)
+                pub.publish(msg)
+
+    def publish_zero(self) -> None:
+        """Publish a zero-velocity command (hold at the integrated reference); never raises."""
+        try:
+            cmd = JointTrajectoryPoint()
+            cmd.velocities = [0.0] * 7
+            cmd.positions = self.planner.out.positions.tolist()
+            cmd.time_from_start = _duration(self.planner.tau)
+            self._cmd_pub.publish(cmd)
+            if self._vel_pub is not None:
+                self._vel_pub.publish(Float64MultiArray(data=[0.0] * 7))
+        except Exception as err:  # noqa: BLE001
+            self._log_throttled("zero", f"zero command failed: {err!r}", "error")
+
+    def _on_diagnostics(self) -> None:
+        try:
+            out = self.planner.out
+            s = out.status
+            level = DiagnosticStatus.OK
+            if out.reason in ("stale_state", "waiting", "clamped", "finished"):
+                level = DiagnosticStatus.WARN
+            elif out.reason not in ("ok",):
+                level = DiagnosticStatus.ERROR
+            values = [KeyValue(key=name, value=f"{s[status_index(name)]:.6g}")
+                      for name in STATUS_FIELDS]
+            values.append(KeyValue(key="reason", value=out.reason))
+            cfg = self.planner.config
+            values += [KeyValue(key="scheme", value=cfg.scheme),
+                       KeyValue(key="alpha", value=f"{cfg.alpha:g}"),
+                       KeyValue(key="t_c", value=f"{cfg.t_c:g}"),
+                       KeyValue(key="path_period", value=f"{cfg.path_period:g}"),
+                       KeyValue(key="path_time", value=f"{self.planner.path_time:.3f}")]
+            status = DiagnosticStatus(level=level, name=f"{PLANNER_NODE}: FOZNN planner",
+                                      message=out.reason + (f": {out.detail}"
+                                                            if out.detail else ""),
+                                      hardware_id="foznn_planner", values=values)
+            msg = DiagnosticArray(status=[status])
+            msg.header.stamp = self.get_clock().now().to_msg()
+            self._diag_pub.publish(msg)
+        except Exception as err:  # noqa: BLE001
+            self._log_throttled("diag", f"diagnostics failed: {err!r}", "error")
+
+
+def _make_executor(use_events: bool):
+    if use_events:
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor()
+        except Exception:  # noqa: BLE001 - fall back to the standard executor
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``planner`` console script: spin until SIGINT/SIGTERM, then publish zero and exit."""
+    import os
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    args = list(sys.argv if argv is None else argv)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def _handler(signum, frame):  # noqa: ARG001
+        stop.set()
+
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+    node = None
+    code = 0
+    try:
+        node = PlannerNode()
+        executor = _make_executor(bool(node.get_parameter("use_events_executor").value))
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except ValueError as err:
+        print(f"planner: {err}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            for _ in range(3):  # zero velocity before going away (reliable QoS)
+                node.publish_zero()
+            time.sleep(0.05)
+            node.get_logger().info("planner stopped: zero velocity published")
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,241 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The planner node as a subprocess (launch-free) against an in-process fake kinematic arm.
+
+One planner runs for the module on its own ROS domain; the tests talk to it through the rcl
+parameter services and topics, as ``ros2 param`` and a controller would.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from foznn_planner import parameters as P
+from foznn_planner.core.planner import ROS_INITIAL_POSE
+from foznn_planner.harness import FakeArm, RosClient, isolated_env, start_planner
+from foznn_planner.interfaces import (
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    JOINT_STATES_TOPIC,
+    STATUS_FIELDS,
+    STATUS_TOPIC,
+    status_index,
+)
+
+NODE = "/planner"
+T, ERR, CMD = status_index("t"), status_index("tracking_error"), status_index("commanded")
+START = {"path_period": 4.0, "path_size": 0.03, "path_cycles": 0,
+         "velocity_controller_topic": "/forward_velocity_controller/commands",
+         "trajectory_controller_topic": "/joint_trajectory_controller/joint_trajectory"}
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    env = isolated_env()
+    log = tmp_path_factory.mktemp("planner") / "planner.log"
+    planner = start_planner(START, env=env, log_path=log)
+    ros = RosClient(env)
+    arm = None
+    try:
+        assert ros.wait_for_service(f"{NODE}/list_parameters", 30), planner.output()
+        queues = {
+            "status": ros.subscribe(STATUS_TOPIC, Float64MultiArray),
+            "command": ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint),
+            "diagnostics": ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray),
+        }
+        arm = FakeArm(env, ROS_INITIAL_POSE, rate=500.0)
+        try:
+            queues["status"].wait_for(lambda m: m.data[T] > 1.0 and m.data[CMD] == 1.0, 30)
+        except TimeoutError:
+            last = queues["status"].latest()
+            pytest.fail(f"planner not tracking: last status {last and list(last.data)}\n"
+                        + planner.output()[-3000:])
+        yield planner, ros, arm, queues
+    finally:
+        if arm is not None:
+            arm.close()
+        ros.close()
+        planner.stop()
+
+
+def _diag_value(msg: DiagnosticArray, key: str) -> str | None:
+    for kv in msg.status[0].values:
+        if kv.key == key:
+            return kv.value
+    return None
+
+
+def test_parameters_are_declared_with_descriptors(graph):
+    _, ros, _, _ = graph
+    names = ros.list_parameters(NODE)
+    assert set(p.name for p in P.PARAMETERS) <= set(names)
+    desc = ros.describe_parameters(NODE, ["alpha", "rate", "path_cycles", "scheme"])
+    assert desc["alpha"].floating_point_range[0].to_value == 1.0
+    assert "fractional order" in desc["alpha"].description
+    assert desc["rate"].read_only and not desc["alpha"].read_only
+    assert desc["path_cycles"].integer_range[0].from_value == 0
+    assert "ptc" in desc["scheme"].additional_constraints
+    values = ros.get_parameters(NODE, ["path_period", "rate", "joint_names"])
+    assert values == {"path_period": 4.0, "rate": 1000.0,
+                      "joint_names": [f"joint{i}" for i in range(1, 8)]}
+
+
+def test_tracks_the_path_and_publishes_every_output(graph):
+    planner, ros, arm, q = graph
+    first = q["status"].latest().data[T]
+    q["status"].wait_for(lambda m: m.data[T] > first + 1.0, 20)
+    status = np.array([m.data for m in q["status"].snapshot()])
+    assert status.shape[1] == len(STATUS_FIELDS)
+    running = (status[:, CMD] == 1.0) & (status[:, T] > 0.2)
+    assert running.sum() > 500
+    err = status[running, ERR]
+    assert np.isfinite(err).all()
+    # wall-clock fake arm on a shared 2-core machine: latency and jitter, so mm, not um
+    assert np.median(err) < 2e-3 and err.max() < 2e-2
+    assert status[-1, status_index("step_time")] < 0.05
+    cmds = q["command"].snapshot()[-200:]
+    for msg in cmds:
+        assert len(msg.velocities) == 7 and len(msg.positions) == 7
+        assert all(math.isfinite(v) and abs(v) <= 0.65 for v in msg.velocities)
+    assert cmds[-1].time_from_start.sec + cmds[-1].time_from_start.nanosec * 1e-9 > 1.0
+    assert arm.commands > 500
+    with RosClient(planner.env) as extra:  # the adapters and the flange topics
+        vel = extra.subscribe(START["velocity_controller_topic"], Float64MultiArray)
+        traj = extra.subscribe(START["trajectory_controller_topic"], JointTrajectory)
+        flange = extra.subscribe(FLANGE_ACTUAL_TOPIC, PointStamped)
+        assert len(vel.wait_for(timeout=10).data) == 7
+        t = traj.wait_for(timeout=10)
+        assert t.joint_names == [f"joint{i}" for i in range(1, 8)]
+        assert len(t.points) == 1 and len(t.points[0].velocities) == 7
+        f = flange.wait_for(timeout=10)
+        assert f.header.frame_id == "base_link" and 0.3 < f.point.x < 0.9
+    diag = q["diagnostics"].wait_for(timeout=5)
+    assert diag.status[0].name.startswith("planner")
+    assert _diag_value(diag, "reason") in ("ok", "clamped")
+
+
+def test_accepted_changes_take_effect_at_the_next_ticks(graph):
+    _, ros, _, q = graph
+    assert ros.set_parameters(NODE, {"alpha": 1.0, "t_c": 0.5}) == [(True, ""), (True, "")]
+    assert ros.get_parameters(NODE, ["alpha", "t_c"]) == {"alpha": 1.0, "t_c": 0.5}
+    d = q["diagnostics"].wait_for(lambda m: _diag_value(m, "alpha") == "1", 5)
+    assert _diag_value(d, "t_c") == "0.5"
+    # a tight velocity limit is visible in the very next commands
+    t_set = time.perf_counter()
+    assert ros.set_parameters(NODE, {"velocity_lower": [-0.002] * 7,
+                                     "velocity_upper": [0.002] * 7}) == [(True, ""),
+                                                                          (True, "")]
+    time.sleep(0.3)
+    cmds = [m for m, t in zip(q["command"].snapshot(), list(q["command"].times), strict=False)
+            if t > t_set + 0.05]
+    assert len(cmds) > 50
+    assert all(max(abs(v) for v in m.velocities) <= 0.002 + 1e-12 for m in cmds)
+    assert ros.set_parameters(NODE, {"velocity_lower": [-0.65] * 7,
+                                     "velocity_upper": [0.65] * 7,
+                                     "alpha": 0.5, "t_c": 0.1}) == [(True, "")] * 4
+
+
+@pytest.mark.parametrize("values, words", [
+    ({"alpha": 1.5}, "out of range"),
+    ({"alpha": 1}, "Wrong parameter type"),
+    ({"alpha": "0.5"}, "Wrong parameter type"),
+    ({"scheme": "pid"}, "one of ptc"),
+    ({"task_gain": 2500.0}, "task_gain / rate"),
+    ({"joint_lower_limits": [3.0] * 7}, "joint_lower_limits must be < joint_upper_limits"),
+    ({"start_pose": [0.0] * 6}, "7 elements"),
+    ({"noise": "gauss"}, "bad noise spec"),
+    ({"rate": 500.0}, "read-only"),
+    ({"joint_names": ["a", "b", "c", "d", "e", "f", "g"]}, "read-only"),
+])
+def test_invalid_sets_are_rejected_with_a_reason_and_old_values_kept(graph, values, words):
+    _, ros, _, _ = graph
+    names = list(values)
+    before = ros.get_parameters(NODE, names)
+    results = ros.set_parameters(NODE, values)
+    assert len(results) == 1 and not results[0][0]
+    assert words in results[0][1], results[0][1]
+    assert ros.get_parameters(NODE, names) == before
+
+
+def test_joint_states_with_unknown_or_missing_joints_are_rejected(graph):
+    planner, ros, _, _ = graph
+    pub = ros.publisher(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
+    bad = JointState(name=[f"joint{i}" for i in range(1, 7)] + ["gripper"],
+                     position=[0.0] * 7)
+    for _ in range(20):
+        pub.publish(bad)
+        time.sleep(0.01)
+    assert planner.wait_for_output("joint state rejected: missing joints ['joint7'], "
+                                   "unknown joints ['gripper']", 5), planner.output()[-2000:]
+
+
+def test_stale_joint_states_give_a_zero_hold_then_resume(graph):
+    _, _, arm, q = graph
+    arm.paused = True
+    try:
+        stale = q["status"].wait_for(lambda m: m.data[CMD] == 0.0, 5)
+        assert stale.data[status_index("state_age")] > 0.05
+        time.sleep(0.1)
+        assert q["command"].latest().velocities.tolist() == [0.0] * 7
+    finally:
+        arm.paused = False
+    t_resume = q["status"].latest().data[T]
+    q["status"].wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > t_resume, 5)
+
+
+def test_dump_loads_back_with_params_file(graph, tmp_path):
+    _, ros, _, _ = graph
+    assert ros.set_parameters(NODE, {"path_size": 0.025}) == [(True, "")]
+    text = ros.dump_parameters(NODE)
+    dumped = yaml.safe_load(text)["/planner"]["ros__parameters"]
+    assert dumped["path_size"] == 0.025 and dumped["rate"] == 1000.0
+    path = tmp_path / "dump.yaml"
+    path.write_text(text)
+    env2 = isolated_env()
+    with start_planner(None, env=env2, params_file=path) as second, RosClient(env2) as ros2:
+        assert ros2.wait_for_service(f"{NODE}/get_parameters", 30), second.output()
+        again = ros2.get_parameters(NODE, list(dumped))
+        assert again == dumped
+
+
+def test_sigint_publishes_zero_and_exits_cleanly(tmp_path):
+    env = isolated_env()
+    with RosClient(env) as ros:
+        commands = ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
+        status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
+        planner = start_planner({"path_period": 4.0, "path_size": 0.03}, env=env,
+                                log_path=tmp_path / "p.log")
+        try:
+            with FakeArm(env, ROS_INITIAL_POSE):
+                status.wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > 0.5, 30)
+                moving = commands.latest()
+                assert any(abs(v) > 1e-4 for v in moving.velocities)
+                code = planner.stop()
+        finally:
+            planner.stop()
+        assert code == 0, planner.output()
+        time.sleep(0.2)
+        assert commands.latest().velocities.tolist() == [0.0] * 7
+        assert "zero velocity published" in planner.output()
+
+
+def test_bad_start_up_parameters_exit_with_status_2(tmp_path):
+    env = isolated_env()
+    planner = start_planner({"task_gain": 2500.0}, env=env, log_path=tmp_path / "bad.log")
+    try:
+        planner.proc.wait(timeout=30)
+    finally:
+        planner.stop()
+    assert planner.returncode == 2
+    assert "task_gain / rate" in planner.output()
