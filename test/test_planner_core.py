@@ -247,3 +247,29 @@ def test_shape_change_waits_for_the_next_cycle(kinematics):
     assert planner.config.path_kind == "circle"
     errs = np.array([r[0][ERR] for r in rows if r[2] == "ok"])
     assert errs.max() < 1e-3  # no jump at the switch
+
+
+def _delayed_loop(kinematics, compensate: bool, state_delay: int = 8, cmd_delay: int = 2,
+                  ticks: int = 3000) -> float:
+    """Max flange error after t_c when the state arrives state_delay ticks late (age given)
+    and the arm applies each command cmd_delay ticks late."""
+    cfg = PlannerConfig(path_period=4.0, path_size=0.03, latency_compensation=compensate)
+    planner = Planner(cfg, kinematics)
+    q = Q0.copy()
+    states = [q.copy()] * (state_delay + 1)
+    cmds = [np.zeros(7)] * (cmd_delay + 1)
+    errs = []
+    for k in range(ticks):
+        out = planner.step(k * H, states[0], None, state_delay * H)
+        cmds = cmds[1:] + [out.velocities.copy()]
+        q = q + H * cmds[0]
+        states = states[1:] + [q.copy()]
+        if out.status[0] > cfg.t_c:
+            errs.append(out.status[ERR])
+    return max(errs)
+
+
+def test_latency_compensation_keeps_a_delayed_loop_stable(kinematics):
+    # 8 ms state latency + 2 ms command latency with k = 200 1/s
+    assert _delayed_loop(kinematics, True) < 1e-4
+    assert _delayed_loop(kinematics, False) > 1e-3
