@@ -62,6 +62,8 @@ __all__ = ["BenchConfig", "EntryRun", "default_entries", "main", "metrics", "run
 
 #: The reference row every ratio is taken against.
 OURS = "FOZNN PTC"
+#: Median ratios within 1 +- TIE count as "on par" in the generated verdict.
+TIE = 0.05
 #: A command counts as violating the velocity bound when |y| > bound (1 + VEL_TOL).
 VEL_TOL = 1e-6
 _PAPER_NOISE = "paper-robot"
@@ -452,13 +454,16 @@ def _verdict(results: dict) -> list[str]:
         ours = rows.get(OURS)
         if ours is None:
             continue
-        slower, faster = [], []
+        slower, faster, par = [], [], []
         for r in sc["rows"]:
             if r["family"] == "ours":
                 continue
-            text = (f"{r['entry']} ({r['step_median_us']:.1f} µs, ours ÷ it "
-                    f"{r['ours_over_entry']:.2f})")
-            (faster if r["step_median_us"] > ours["step_median_us"] else slower).append(text)
+            ratio = r["ours_over_entry"]
+            text = f"{r['entry']} ({r['step_median_us']:.1f} µs, ours ÷ it {ratio:.2f})"
+            if abs(ratio - 1.0) <= TIE:
+                par.append(text)
+            else:
+                (faster if ratio < 1.0 else slower).append(text)
         worse_err = [r["entry"] for r in sc["rows"] if r["family"] != "ours"
                      and r["tracking_rms_m"] < 0.9 * ours["tracking_rms_m"]]
         viol = ours["angle_limit_violations"] + ours["velocity_limit_violations"]
@@ -477,6 +482,7 @@ def _verdict(results: dict) -> list[str]:
         out.append(
             f"- **{sc['label']}**: FOZNN PTC median {ours['step_median_us']:.1f} µs. "
             f"Faster than: {', '.join(faster) or 'none'}. "
+            f"On par (within ±{100 * TIE:.0f} %): {', '.join(par) or 'none'}. "
             f"**Not yet faster than**: {', '.join(slower) or 'none'}. "
             f"Tracking RMS {ours['tracking_rms_m']:.2e} m"
             + (f"; entries with a lower RMS (by >10 %): {', '.join(worse_err)}" if worse_err

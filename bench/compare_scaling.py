@@ -44,6 +44,7 @@ __all__ = ["chain_scaling", "chain_urdf", "fit_exponent", "profile_step", "rando
 _RATE = 1000.0
 _EQUALITY = 5  # DAQP sense flag
 _CHAIN_BLOCK = 50  # ticks per interleaving block in the chain runs
+_CHAIN_MIN_TICKS = 300  # run at least this many ticks per chain (when asked for as many)
 
 
 def _daqp_general(data: QPData) -> tuple[Array, int]:
@@ -206,7 +207,7 @@ def chain_scaling(sizes: Sequence[int], ticks: int, budget: float,
     """Median closed-loop tick [µs] of our step and the DAQP QP per tick on N-joint chains.
 
     Each chain tracks a 5 cm circle (T = 5 s) at 1 kHz from :func:`_chain_pose`; up to
-    ``ticks`` ticks, stopping early after ``budget`` [s] of wall time (at least 50 ticks).
+    ``ticks`` ticks, stopping early after ``budget`` [s] of wall time (at least 300 ticks).
     The methods are interleaved in blocks of 50 ticks (order rotated), as in compare.py.
     """
     h = 1.0 / _RATE
@@ -262,7 +263,7 @@ def chain_scaling(sizes: Sequence[int], ticks: int, budget: float,
             start = time.perf_counter()
             done = 0
             for b, k0 in enumerate(range(1, ticks + 1, _CHAIN_BLOCK)):
-                if done > 50 and time.perf_counter() - start > budget:
+                if done >= min(ticks, _CHAIN_MIN_TICKS) and time.perf_counter() - start > budget:
                     break
                 k1 = min(k0 + _CHAIN_BLOCK, ticks + 1)
                 shift = b % len(runners)
@@ -350,7 +351,7 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
     """
     from compare_entries import Scenario, ZNNEntry
 
-    scenario = Scenario(rate=_RATE, duration=2 * repeats * seconds)
+    scenario = Scenario(rate=_RATE, duration=(2 * repeats + 1) * seconds)
     entry = ZNNEntry(scenario, "ptc", "none")
     theta = np.asarray(scenario.start_pose, dtype=float)
     y = entry.start(theta)
@@ -367,7 +368,6 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
             total += clock() - tic
         return total * 1e-3 / steps
 
-    plain = min(run(1 + r * steps) for r in range(repeats))
     timers = _Timers()
     problem, solver = entry.problem, entry.solver
     top = [(problem, "set_measurement", "CyclicMotionTVQP.set_measurement", True),
@@ -382,19 +382,22 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
                True),
               (problem.bounds, "evaluate", "  of which JointVelocityBounds.evaluate", True),
               (problem.path, "sample", "  of which DesiredPath.sample (clover)", True)]
-    for owner, attr, key, inst in top + nested:
-        timers.wrap(owner, attr, key, inst)
     best: dict[str, int] = {}
-    instrumented = math.inf
-    try:
-        for r in range(repeats):
-            for key in timers.ns:
-                timers.ns[key] = 0
-            mean = run(1 + (repeats + r) * steps)
-            if mean < instrumented:  # the least disturbed repeat (a shared machine preempts)
-                instrumented, best = mean, dict(timers.ns)
-    finally:
-        timers.restore()
+    plain = instrumented = math.inf
+    run(1)  # warm-up
+    k0 = 1 + steps
+    for _ in range(repeats):  # plain and instrumented alternate; keep the least disturbed
+        plain = min(plain, run(k0))
+        k0 += steps
+        for owner, attr, key, inst in top + nested:
+            timers.wrap(owner, attr, key, inst)
+        try:
+            mean = run(k0)
+        finally:
+            timers.restore()
+        k0 += steps
+        if mean < instrumented:
+            instrumented, best = mean, dict(timers.ns)
     timers.ns = best
     parts = []
     top_keys = [k for _, _, k, _ in top]
