@@ -190,10 +190,11 @@ def lockstep_factor(tmp: Path, steps: int) -> None:
     from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
 
     print(f"5. lockstep bridge + fake planner, {steps} steps:")
-    for log in (True, False):
+    for log, executor in ((True, "events"), (False, "events"), (True, "single")):
         domain = random_domain_id()
-        params = {"pacing": "lockstep", "log_enabled": log, "log_dir": str(tmp / "runs")}
-        with BridgeProcess(domain, tmp / f"lockstep_{log}", params) as bridge, \
+        params = {"pacing": "lockstep", "log_enabled": log, "log_dir": str(tmp / "runs"),
+                  "executor": executor}
+        with BridgeProcess(domain, tmp / f"lockstep_{log}_{executor}", params) as bridge, \
                 FakePlanner(domain, lambda s: [0.1] * 7, publish_planner_topics=False) as fake:
             if not fake.wait_for_bridge():
                 print("   bridge did not start:", bridge.output()[-500:])
@@ -203,7 +204,8 @@ def lockstep_factor(tmp: Path, steps: int) -> None:
             bridge.stop(signal.SIGINT)
             match = re.search(r"real-time factor ([0-9.]+)", bridge.output())
         factor = float(match.group(1)) if match else float("nan")
-        print(f"   log {'on ' if log else 'off'}: real-time factor {factor:.2f} "
+        print(f"   log {'on ' if log else 'off'}, {executor:6s} executor: real-time factor "
+              f"{factor:.2f} "
               f"({1 / max(factor, 1e-9):.2f} ms wall per 1 ms control period)")
 
 

@@ -10,6 +10,8 @@ sim_bridge:
     publish_rate: 1000.0
     # 'realtime': wall-clock paced; 'lockstep': one control period per received command
     pacing: "realtime"
+    # 'events': rclpy.experimental.EventsExecutor (falls back to 'single' if unavailable); 'single': SingleThreadedExecutor
+    executor: "events"
     # stop cleanly after this much simulation time [s]; 0 runs until shut down
     duration: 0.0
     # joint names of joint_states and of the command order (URDF order)

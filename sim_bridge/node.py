@@ -11,9 +11,11 @@ Thin: parameters (:mod:`sim_bridge.params`), message conversion, the pure simula
   ``velocities`` [rad/s] in joint order, applied at the next control step; NaN/inf/wrong length
   is rejected (throttled log line) and never reaches the physics;
 * ``pacing: realtime``: a control thread steps the simulation every ``control_period`` of wall
-  time; ``pacing: lockstep``: one control period per received command, a state published after
-  every step (and the initial state at start; re-sent after ``lockstep_resend`` s without a
-  command, so a lost best-effort state cannot stall the loop);
+  time; ``pacing: lockstep``: one control period per received command, stepped in the command
+  callback, a state published after every step (and the initial state at start; re-sent after
+  ``lockstep_resend`` s without a command, so a lost best-effort state cannot stall the loop);
+* spins with ``rclpy.experimental.EventsExecutor`` (``executor: events``) or the
+  ``SingleThreadedExecutor``;
 * no command for ``command_timeout``: hold (logged once), resume on the next valid command;
 * the MCAP log records joint states, commands as received, /clock, /robot_description and the
   planner's status, diagnostics and flange topics (subscribed when a publisher appears, with a
@@ -469,15 +471,17 @@ class SimBridge(Node):
               f"overruns {s['overruns']}, {log}", file=sys.stderr, flush=True)
 
 
-def _make_executor(context: Any) -> Any:
-    try:
-        from rclpy.experimental import EventsExecutor
+def _make_executor(context: Any, kind: str) -> Any:
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
 
-        return EventsExecutor(context=context)
-    except Exception:  # not available in this rclpy
-        from rclpy.executors import SingleThreadedExecutor
+            return EventsExecutor(context=context)
+        except Exception:  # not available in this rclpy
+            pass
+    from rclpy.executors import SingleThreadedExecutor
 
-        return SingleThreadedExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -492,7 +496,7 @@ def main(argv: list[str] | None = None) -> int:
         except ParameterError as exc:
             print(f"sim_bridge: bad {exc}", file=sys.stderr)
             return 2
-        executor = _make_executor(node.context)
+        executor = _make_executor(node.context, node.values["executor"])
         executor.add_node(node)
         node.start()
         while rclpy.ok(context=node.context) and not node.done.is_set():

@@ -83,6 +83,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("pacing", "string", "realtime",
               "'realtime': wall-clock paced; 'lockstep': one control period per received "
               "command", choices=PACING_MODES),
+    ParamSpec("executor", "string", "events",
+              "'events': rclpy.experimental.EventsExecutor (falls back to 'single' if "
+              "unavailable); 'single': SingleThreadedExecutor", choices=("events", "single")),
     ParamSpec("duration", "double", 0.0,
               "stop cleanly after this much simulation time [s]; 0 runs until shut down",
               (0.0, 1e7)),

@@ -91,7 +91,8 @@ class RunData:
         command_log_t: (M,); commands: commanded velocities (M, 7) of the well-formed commands;
         bad_commands: commands that were not 7 finite velocities.
         flange_t, flange_error: sim time [s] and |w_d - w| [m] of matched flange pairs.
-        status_fields: labels; status: (K, F) rows of the status vector.
+        status_fields: labels; status: (K, F) rows of the status vector; status_log_t: their
+        wall log times [s], (K,).
         diagnostics: number of diagnostics messages; urdf: logged URDF text or ``""``.
     """
 
@@ -111,6 +112,7 @@ class RunData:
     flange_error: Array = field(default_factory=lambda: np.zeros(0))
     status_fields: list[str] = field(default_factory=lambda: list(STATUS_FIELDS))
     status: Array = field(default_factory=lambda: np.zeros((0, len(STATUS_FIELDS))))
+    status_log_t: Array = field(default_factory=lambda: np.zeros(0))
     diagnostics: int = 0
     urdf: str = ""
 
@@ -137,6 +139,7 @@ def load_run(path: str | Path) -> RunData:
     actual: list[tuple[float, Array]] = []
     desired_order: list[Array] = []
     status_rows: list[list[float]] = []
+    status_times: list[float] = []
     classes: dict[str, type] = {}
     with open(path, "rb") as stream:
         reader = make_reader(stream)
@@ -171,6 +174,7 @@ def load_run(path: str | Path) -> RunData:
                 if msg.layout.dim and msg.layout.dim[0].label:
                     run.status_fields = msg.layout.dim[0].label.split(",")
                 status_rows.append(list(msg.data))
+                status_times.append(log_t)
             elif topic == FLANGE_DESIRED_TOPIC:
                 point = np.array([msg.point.x, msg.point.y, msg.point.z])
                 desired[_stamp(msg.header.stamp)] = point
@@ -211,6 +215,7 @@ def load_run(path: str | Path) -> RunData:
     if status_rows:
         width = max(len(r) for r in status_rows)
         run.status = np.array([r + [math.nan] * (width - len(r)) for r in status_rows])
+        run.status_log_t = np.array(status_times)
     return run
 
 
@@ -322,11 +327,16 @@ def summarize(run: RunData) -> dict[str, Any]:
     return out
 
 
+def _sim_time(run: RunData, log_t: Array) -> Array:
+    """Simulation time at wall log times ``log_t`` [s], from the joint states' time map."""
+    if log_t.size == 0 or run.t.size < 2:
+        return np.zeros(log_t.size)
+    return np.interp(log_t, run.state_log_t, run.t)
+
+
 def _command_sim_time(run: RunData) -> Array:
-    """Simulation time of each command, from the wall-time map of the joint states."""
-    if run.command_log_t.size == 0 or run.t.size < 2:
-        return np.zeros(run.command_log_t.size)
-    return np.interp(run.command_log_t, run.state_log_t, run.t)
+    """Simulation time of each command (received after the state it answers)."""
+    return _sim_time(run, run.command_log_t)
 
 
 def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
@@ -372,10 +382,10 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
     if run.flange_error.size:
         ax.plot(run.flange_t, run.flange_error * 1e3, lw=0.9, label="|w_d - w| (flange topics)")
     column = run.status_column("tracking_error")
-    t_status = run.status_column("t")
+    t_status = _sim_time(run, run.status_log_t)  # status ticks on the simulation time axis
     if column.size and t_status.size:
         ax.plot(t_status, column * 1e3, lw=0.7, ls="--", label="status tracking_error")
-    ax.set_xlabel("time [s]")
+    ax.set_xlabel("simulation time [s]")
     ax.set_ylabel("tracking error [mm]")
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
@@ -389,7 +399,7 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
     residual = run.status_column("residual_norm")
     if residual.size and t_status.size:
         ax.semilogy(t_status, np.maximum(residual, 1e-300), lw=0.9)
-    ax.set_xlabel("planner time [s]")
+    ax.set_xlabel("simulation time [s]")
     ax.set_ylabel("||epsilon||_2")
     ax.set_title("ZNN residual (status vector)")
     ax.grid(alpha=0.3, which="both")
@@ -401,11 +411,12 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6))
     step_time = run.status_column("step_time")
     if step_time.size and t_status.size:
-        ax1.plot(t_status, step_time * 1e3, lw=0.7, label="planner step_time")
+        ax1.semilogy(t_status, np.maximum(step_time * 1e3, 1e-6), lw=0.7,
+                     label="planner step_time")
     age = run.status_column("state_age")
     if age.size and t_status.size:
-        ax1.plot(t_status, age * 1e3, lw=0.7, label="state_age")
-    ax1.set_xlabel("planner time [s]")
+        ax1.semilogy(t_status, np.maximum(age * 1e3, 1e-6), lw=0.7, label="state_age")
+    ax1.set_xlabel("simulation time [s]")
     ax1.set_ylabel("[ms]")
     if ax1.get_legend_handles_labels()[0]:
         ax1.legend(fontsize=8)
@@ -451,11 +462,11 @@ def _markdown(summary: dict[str, Any], figures: list[str]) -> str:
                      f"{te['rms'] * 1e3:.3f} mm, final {te['final'] * 1e3:.3f} mm "
                      f"({te['samples']} samples).")
     st = summary["status"]
-    if "residual_norm" in st:
+    if st.get("residual_norm", {}).get("samples"):
         r = st["residual_norm"]
         lines.append(f"Residual ||eps||: median {r['median']:.3e}, max {r['max']:.3e}, final "
                      f"{r['final']:.3e} ({st['count']} ticks).")
-    if "step_time" in st:
+    if st.get("step_time", {}).get("samples"):
         s = st["step_time"]
         lines.append(f"Planner step time: median {s['median'] * 1e6:.1f} us, p99 "
                      f"{s['p99'] * 1e6:.1f} us, max {s['max'] * 1e6:.1f} us; deadline misses "

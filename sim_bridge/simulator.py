@@ -45,7 +45,7 @@ __all__ = [
     "VELOCITY_LIMITS", "SimConfig", "SimState", "Simulator",
 ]
 
-NUM_JOINTS = len(JOINT_NAMES)
+NUM_JOINTS = len(JOINT_NAMES)  # 7
 #: Flexiv's ROS initial pose [rad]: [0, -40, 0, 90, 0, 40, 0] deg.
 INITIAL_POSE: tuple[float, ...] = tuple(math.radians(d) for d in (0, -40, 0, 90, 0, 40, 0))
 #: Menagerie's servo gains (fact sheet): kp [N m / rad], kv [N m s / rad].
