@@ -182,7 +182,14 @@ class SimBridge(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(SIM_BRIDGE_NODE, **kwargs)
         self.values = declare_parameters(self)
-        self.sim = Simulator(sim_config(self.values))
+        try:
+            self.sim = Simulator(sim_config(self.values))
+        except ParameterError:
+            raise
+        except ValueError as exc:  # e.g. the initial pose outside the model's joint limits
+            name = str(exc).split(":", 1)[0]
+            known = {spec.name for spec in PARAMETERS}
+            raise ParameterError(name if name in known else "model", str(exc)) from None
         self.joint_names = list(self.values["joint_names"])
         self.lockstep = self.values["pacing"] == "lockstep"
         self.divider = 1 if self.lockstep else publish_divider(self.values)

@@ -331,6 +331,7 @@ class Simulator:
 
     def flange_position(self) -> Array:
         """Flange origin in the base frame at the current (true) state [m], shape (3,)."""
+        mujoco.mj_kinematics(self.model, self.data)  # mj_step leaves the pre-step kinematics
         return np.array(self.data.site_xpos[self._site])
 
 

@@ -157,3 +157,10 @@ def test_bad_config_names_the_field(kwargs, name):
 def test_initial_pose_outside_limits_is_rejected():
     with pytest.raises(ValueError, match="initial_pose"):
         Simulator(SimConfig(initial_pose=(0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+
+
+def test_flange_position_matches_the_fact_sheet_at_the_initial_pose():
+    sim = Simulator()
+    np.testing.assert_allclose(sim.flange_position(), (0.687, -0.113, 0.327), atol=1e-3)
+    run(sim, None, 100)  # held: stays there
+    np.testing.assert_allclose(sim.flange_position(), (0.687, -0.113, 0.327), atol=1e-3)
