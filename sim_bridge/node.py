@@ -217,7 +217,10 @@ class SimBridge(Node):
         self._monitor_subs: dict[str, Any] = {}
         self.logger: RunLogger | None = None
         if self.values["log_enabled"]:
-            self.logger = self._open_log()
+            try:
+                self.logger = self._open_log()
+            except OSError as exc:
+                raise ParameterError("log_dir", f"cannot write the run log: {exc}") from None
         self._discovery_timer = self.create_timer(0.25, self._discover)
         self._thread = threading.Thread(target=self._control_loop, name="sim-control",
                                         daemon=True)

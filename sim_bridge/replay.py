@@ -52,7 +52,7 @@ from foznn_planner.interfaces import (
 
 from .mcap_log import RUN_METADATA_NAME, recover
 
-__all__ = ["RunData", "load_run", "main", "make_report", "message_class", "play"]
+__all__ = ["RunData", "info", "load_run", "main", "make_report", "message_class", "play"]
 
 Array = np.ndarray
 
@@ -571,6 +571,40 @@ def play(path: str | Path, rate: float = 1.0, start_offset: float = 0.0,
     return published
 
 
+def info(path: str | Path) -> str:
+    """``ros2 bag info``-like text: size, duration, start, message counts per topic, metadata."""
+    path = _readable(Path(path))
+    with open(path, "rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert summary is not None
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    stats = summary.statistics
+    counts = stats.channel_message_counts if stats else {}
+    start = stats.message_start_time if stats else 0
+    duration = (stats.message_end_time - start) * 1e-9 if stats else 0.0
+    compression = sorted({c.compression or "none" for c in summary.chunk_indexes})
+    lines = [f"Files:             {path.name}",
+             f"Bag size:          {path.stat().st_size / 1e6:.2f} MB",
+             f"Storage id:        mcap ({', '.join(compression)} chunks, "
+             f"{len(summary.chunk_indexes)})",
+             f"Duration:          {duration:.3f} s",
+             f"Start:             {time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(start * 1e-9))}"
+             " UTC",
+             f"Messages:          {stats.message_count if stats else 0}",
+             "Topic information:"]
+    for cid, channel in sorted(summary.channels.items()):
+        schema = summary.schemas.get(channel.schema_id)
+        lines.append(f"  {channel.topic}  ({schema.name if schema else '?'}, "
+                     f"{counts.get(cid, 0)} messages)")
+    run = metadata.get(RUN_METADATA_NAME, {})
+    if run:
+        lines.append(f"Run:               package {run.get('package_version', '?')}, git "
+                     f"{run.get('git_revision', '') or '?'}, started "
+                     f"{run.get('start_time_utc', '?')}")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console script ``foznn-replay``."""
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -583,9 +617,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="start S seconds after the first message")
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     parser.add_argument("--loop", action="store_true", help="start over at the end")
+    parser.add_argument("--info", action="store_true",
+                        help="print topics, counts and metadata (like ros2 bag info) and exit")
     args = parser.parse_args(argv)
     if not args.log.is_file():
         parser.error(f"{args.log}: no such file")
+    if args.info:
+        print(info(args.log))
+        return 0
     if args.report is not None:
         summary = make_report(args.log, args.report)
         print(f"foznn-replay: report of {summary['joint_states']['count']} joint states in "

@@ -191,3 +191,13 @@ def test_republish_keeps_timing_rate_offset_filter_and_loop(log):
     span = arrivals[first_pass][-1] - arrivals[first_pass][0]
     assert span == pytest.approx((stamps[first_pass][-1] - stamps[first_pass][0]) / 2, rel=0.2)
     assert clocks == []  # --topics filter
+
+
+def test_info_lists_topics_and_counts(log):
+    from sim_bridge.replay import info
+
+    path, _, _ = log
+    text = info(path)
+    assert f"Messages:          {6 * N}" in text
+    assert f"  {JOINT_STATES_TOPIC}  (sensor_msgs/msg/JointState, {N} messages)" in text
+    assert "git abc" in text

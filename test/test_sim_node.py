@@ -100,6 +100,7 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
     ({"pacing": "fast"}, "pacing"), ({"timestep": 0.5}, "timestep"),
     ({"kp": [1.0, 2.0]}, "kp"), ({"publish_rate": 300.0}, "publish_rate"),
     ({"initial_pose": [0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0]}, "initial_pose"),
+    ({"log_dir": "/proc/no_such_dir"}, "log_dir"),
 ])
 def test_bad_parameter_gives_clear_error_and_nonzero_exit(tmp_path, params, name):
     with BridgeProcess(random_domain_id(), tmp_path, params) as bridge:
