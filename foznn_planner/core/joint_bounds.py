@@ -173,6 +173,9 @@ class JointVelocityBounds:
         theta = _vector(theta, self.n, "theta")
         # row 0: lower side (eta1, eta3, theta_dot^-), row 1: upper side (eta2, eta4, theta_dot^+)
         s_raw = (theta - self._buffer_start) / self._buffer_width  # 0 at eta, 1 at the limit
+        if float(s_raw.max()) <= 0.0:  # every joint outside both buffers: the flat bounds
+            return SmoothedBounds(self.velocity_lower.copy(), self.velocity_upper.copy(),
+                                  np.zeros(self.n), np.zeros(self.n))
         s = np.clip(s_raw, 0.0, 1.0)  # at/beyond the limit: bound 0, never sign-flipped
         half = _HALF_PI * s
         sin_half, cos_half = np.sin(half), np.cos(half)

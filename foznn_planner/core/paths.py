@@ -137,6 +137,9 @@ class _CyclicPlanarPath(DesiredPath):
             raise ValueError(f"tilt must be finite, got {tilt}")
         self.tilt = float(tilt)
         self._e1, self._e2 = tilted_plane_axes(self.tilt)
+        self._e1_t = tuple(float(v) for v in self._e1)
+        self._e2_t = tuple(float(v) for v in self._e2)
+        self._p0_t = tuple(float(v) for v in self.p0)
 
     @property
     def duration(self) -> float:
@@ -160,12 +163,17 @@ class _CyclicPlanarPath(DesiredPath):
             t_in_cycle = self._period
         phi, phi_dot, phi_ddot = _sin2_warp(t_in_cycle, self._period, 2.0 * math.pi)
         (c1, c2), (d1, d2), (dd1, dd2) = self._curve(phi)
-        e1, e2 = self._e1, self._e2
-        position = self.p0 + c1 * e1 + c2 * e2
-        tangent = d1 * e1 + d2 * e2  # d w_d / d phi
-        velocity = phi_dot * tangent
-        acceleration = (phi_dot * phi_dot) * (dd1 * e1 + dd2 * e2) + phi_ddot * tangent
-        return PathSample(position, velocity, acceleration)
+        # w = p0 + c1 e1 + c2 e2, w' = phi_dot (d1 e1 + d2 e2),
+        # w'' = phi_dot^2 (dd1 e1 + dd2 e2) + phi_ddot (d1 e1 + d2 e2); scalar arithmetic per
+        # component (this runs every control tick: no temporaries of shape (3,))
+        (ax, ay, az), (bx, by, bz), (px, py, pz) = self._e1_t, self._e2_t, self._p0_t
+        ta, tb = phi_dot * d1, phi_dot * d2
+        sq = phi_dot * phi_dot
+        qa, qb = sq * dd1 + phi_ddot * d1, sq * dd2 + phi_ddot * d2
+        return PathSample(
+            np.array((px + c1 * ax + c2 * bx, py + c1 * ay + c2 * by, pz + c1 * az + c2 * bz)),
+            np.array((ta * ax + tb * bx, ta * ay + tb * by, ta * az + tb * bz)),
+            np.array((qa * ax + qb * bx, qa * ay + qb * by, qa * az + qb * bz)))
 
 
 class CloverPath(_CyclicPlanarPath):

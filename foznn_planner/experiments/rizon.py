@@ -309,7 +309,9 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
         report = solver.step(h)
         step_time[k - 1] = clock() - tic
         qd[k - 1] = cmd
-        theta = theta + h * cmd  # the kinematic plant
+        # the kinematic plant theta_k = theta_k-1 + h cmd, written as the problem's own
+        # prediction so the kinematics cached for data(t_k) are reused bit for bit
+        theta = problem.theta_at(solver.t)
         q[k] = theta
         residual[k], recovered[k] = report.residual, report.recovered
         if progress is not None and k % every == 0:
