@@ -135,6 +135,9 @@ class CyclicMotionTVQP(TVQP):
         self._C = _readonly(np.vstack((np.eye(n), -np.eye(n))))  # C = [I; -I]
         self._zero_nn = _readonly(np.zeros((n, n)))  # Omega_dot
         self._zero_C = _readonly(np.zeros((2 * n, n)))  # C_dot
+        self._zero_l = _readonly(np.zeros(2 * n))
+        self._d_flat = _readonly(np.concatenate((self.bounds.velocity_upper,
+                                                 -self.bounds.velocity_lower)))
         # measurement state
         self._t_meas = 0.0
         self._theta_meas = theta0.copy()
@@ -212,8 +215,11 @@ class CyclicMotionTVQP(TVQP):
         else:
             fk = self.kinematics.evaluate(theta)
         sb = self.bounds.evaluate(theta)
-        d = np.concatenate((sb.upper, -sb.lower))  # d = [d^+; -d^-]
-        slope = np.concatenate((sb.upper_slope, -sb.lower_slope))  # dd/dtheta (diagonal)
+        if sb.flat:  # away from every limit buffer: the shared constant d, zero slope
+            d, slope = self._d_flat, self._zero_l
+        else:
+            d = np.concatenate((sb.upper, -sb.lower))  # d = [d^+; -d^-]
+            slope = np.concatenate((sb.upper_slope, -sb.lower_slope))  # dd/dtheta (diagonal)
         slot = _Slot(key, fk.position, fk.jacobian, d, slope)
         if len(self._slots) >= self._cache_size:
             self._slots.pop(0)
@@ -255,10 +261,11 @@ class CyclicMotionTVQP(TVQP):
         slot = self._slot(theta, y)
         jdot = self._jdot_at(theta, y, slot.key)
         ref = self._path(t)
-        y2 = np.concatenate((y, y))
+        d_dot = (self._zero_l if slot.slope is self._zero_l  # flat bounds: d_dot = 0
+                 else slot.slope * np.concatenate((y, y)))
         b_dot = ref.acceleration + self.task_gain * (ref.velocity - slot.J @ y)
         return QPData(Omega=self._zero_nn, p=self.mu * y, A=jdot, b=b_dot, C=self._zero_C,
-                      d=slot.slope * y2)
+                      d=d_dot)
 
     # ------------------------------------------------------------------ helpers
     def flange_position(self, theta: ArrayLike) -> Array:

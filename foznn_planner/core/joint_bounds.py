@@ -88,12 +88,15 @@ class SmoothedBounds:
         upper: d^+ [rad/s], shape (7,), in [0, theta_dot^+].
         lower_slope: d(d^-)/d(theta) [1/s], shape (7,) (diagonal of the Jacobian).
         upper_slope: d(d^+)/d(theta) [1/s], shape (7,).
+        flat: True when every joint lies outside both buffers (d^- = theta_dot^-,
+            d^+ = theta_dot^+, zero slopes).
     """
 
     lower: Array
     upper: Array
     lower_slope: Array
     upper_slope: Array
+    flat: bool = False
 
 
 def _vector(values: ArrayLike, size: int | None, name: str) -> Array:
@@ -170,12 +173,14 @@ class JointVelocityBounds:
 
         Finite theta outside the limits is allowed: the bound on that side is then 0.
         """
+        q = np.asarray(theta, dtype=np.float64)
+        if q.shape == (self.n,) and (q >= self.eta1).all() and (q <= self.eta2).all():
+            # every joint outside both buffers (NaN fails the comparisons): the flat bounds
+            return SmoothedBounds(self.velocity_lower.copy(), self.velocity_upper.copy(),
+                                  np.zeros(self.n), np.zeros(self.n), flat=True)
         theta = _vector(theta, self.n, "theta")
         # row 0: lower side (eta1, eta3, theta_dot^-), row 1: upper side (eta2, eta4, theta_dot^+)
         s_raw = (theta - self._buffer_start) / self._buffer_width  # 0 at eta, 1 at the limit
-        if float(s_raw.max()) <= 0.0:  # every joint outside both buffers: the flat bounds
-            return SmoothedBounds(self.velocity_lower.copy(), self.velocity_upper.copy(),
-                                  np.zeros(self.n), np.zeros(self.n))
         s = np.clip(s_raw, 0.0, 1.0)  # at/beyond the limit: bound 0, never sign-flipped
         half = _HALF_PI * s
         sin_half, cos_half = np.sin(half), np.cos(half)

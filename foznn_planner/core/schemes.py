@@ -143,6 +143,9 @@ class Scheme:
 
 def _norm(e: Array) -> float:
     """||e||_2 without overflow for huge components."""
+    v = math.sqrt(float(e @ e))
+    if 1e-150 < v < 1e150:  # the common case: no overflow, no underflow
+        return v
     m = float(np.max(np.abs(e))) if e.size else 0.0
     if m == 0.0 or not math.isfinite(m):
         return m
