@@ -2,7 +2,7 @@
 """Cost of the MCAP run log at 1 kHz (prints numbers; not a test).
 
 1. producer side: one ``RunLogger.write`` call (what the control thread pays per message);
-2. writer thread: serialisation + chunking + LZ4 per message (off the control path);
+2. writer thread: serialisation + chunking + compression per message (off the control path);
 3. a paced 1 kHz run with the bridge's topic set (joint states, /clock, command, status, two
    flange points per tick, diagnostics at 2 Hz): logging cost per tick, file size per minute;
 4. the simulator's control step with and without the writer thread running (GIL contention);
@@ -69,7 +69,7 @@ def producer_and_writer(tmp: Path, count: int = 20000) -> None:
     for label, payloads in (("JointState object", messages),
                             ("serialised bytes (what the node passes)",
                              [serialize_exact(m) for m in messages])):
-        logger = RunLogger(tmp / "a.mcap", flush_period=0.5)
+        logger = RunLogger(tmp / "a.mcap", flush_period=0.5)  # zstd
         logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState))
         costs = []
         for payload in payloads:
@@ -93,9 +93,9 @@ def producer_and_writer(tmp: Path, count: int = 20000) -> None:
     print(f"   rclpy serialize_message alone [us]: {pct(plain)}")
 
 
-def paced_run(tmp: Path, seconds: float) -> None:
-    path = tmp / "paced.mcap"
-    logger = RunLogger(path, flush_period=0.5)
+def paced_run(tmp: Path, seconds: float, compression: str) -> None:
+    path = tmp / f"paced_{compression}.mcap"
+    logger = RunLogger(path, flush_period=0.5, compression=compression)
     topics = {JOINT_STATES_TOPIC: JointState, CLOCK_TOPIC: Clock,
               COMMAND_TOPIC: JointTrajectoryPoint, STATUS_TOPIC: Float64MultiArray,
               FLANGE_DESIRED_TOPIC: PointStamped, FLANGE_ACTUAL_TOPIC: PointStamped,
@@ -139,14 +139,14 @@ def paced_run(tmp: Path, seconds: float) -> None:
     logger.close()
     size = path.stat().st_size
     messages = logger.stats.messages
-    print(f"3. paced 1 kHz run, {seconds:g} s, {messages} messages "
+    print(f"3. paced 1 kHz run, {compression}, {seconds:g} s, {messages} messages "
           f"({messages / seconds:.0f}/s), {logger.stats.chunks_flushed} chunks:")
     print(f"   producer cost per tick (2 serialisations + 6-7 writes) [us]: {pct(costs)}")
     print(f"   writer thread CPU per message [us]: "
           f"{logger.stats.write_time / messages * 1e6:.2f} "
           f"(busy {logger.stats.write_time / seconds * 100:.1f} % of one core)")
     print(f"   file: {size / 1e6:.2f} MB -> {size / seconds * 60 / 1e6:.1f} MB per minute "
-          f"({size / messages:.1f} B per message, LZ4)")
+          f"({size / messages:.1f} B per message)")
 
 
 def control_step_contention(tmp: Path, steps: int = 4000) -> None:
@@ -216,7 +216,8 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         producer_and_writer(Path(tmp))
-        paced_run(Path(tmp), args.seconds)
+        for compression in ("zstd", "lz4"):
+            paced_run(Path(tmp), args.seconds, compression)
         control_step_contention(Path(tmp))
         if args.lockstep_steps > 0:
             lockstep_factor(Path(tmp), args.lockstep_steps)

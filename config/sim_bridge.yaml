@@ -44,5 +44,7 @@ sim_bridge:
     log_enabled: true
     # directory of the MCAP run logs (created; relative to the working directory)
     log_dir: "runs"
+    # MCAP chunk compression
+    log_compression: "zstd"
     # close the MCAP chunk and flush at least this often [s, wall]
     log_flush_period: 0.5

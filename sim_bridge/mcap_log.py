@@ -15,10 +15,11 @@ One run = one ``.mcap`` file with what rosbag2's MCAP storage plugin writes:
   ``BagMetadata`` (version 9, counts, start, duration) as ``ros2 bag info`` reads it; at start a
   ``foznn_run`` metadata record (parameters, package version, git revision, start time).
 
-Chunks are LZ4-compressed (the ``mcap`` writer's zstd needs ``zstandard``, which is not a
-dependency) and closed at least every ``flush_period`` seconds, and the file is flushed then: a
-run killed with SIGKILL keeps everything up to the last closed chunk; :func:`recover` rewrites
-such a truncated file into a complete one (summary, index and ``rosbag2`` record).
+Chunks are compressed (zstd by default, as ``ros2 bag record --storage-preset-profile
+zstd_fast``; or lz4, none) and closed at least every ``flush_period`` seconds, and the file is
+flushed then: a run killed with SIGKILL keeps everything up to the last closed chunk;
+:func:`recover` rewrites such a truncated file into a complete one (summary, index and
+``rosbag2`` record).
 
 :class:`RunLogger` only enqueues (a ``queue.SimpleQueue`` put, a few microseconds); a writer
 thread serialises, compresses and writes.
@@ -51,6 +52,9 @@ __all__ = [
 ]
 
 RUN_METADATA_NAME = "foznn_run"
+#: Chunk compressions (``mcap`` brings both ``lz4`` and ``zstandard``).
+COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+                "none": CompressionType.NONE}
 ROSBAG2_METADATA_NAME = "rosbag2"
 BAG_VERSION = 9
 _DELIMITER = "=" * 80 + "\n"
@@ -291,13 +295,14 @@ class RunLogger:
         path: output file (``.mcap``); parent directories are created.
         flush_period: close the open chunk and flush the file at least this often [s, wall].
         run_metadata: string map stored as the ``foznn_run`` metadata record.
-        compression: ``"lz4"`` or ``"none"``.
+        compression: chunk compression, ``"zstd"``, ``"lz4"`` or ``"none"``.
 
     Call :meth:`add_topic` before the first :meth:`write` of a topic (both only enqueue).
     """
 
     def __init__(self, path: str | Path, flush_period: float = 0.5,
-                 run_metadata: Mapping[str, str] | None = None, compression: str = "lz4") -> None:
+                 run_metadata: Mapping[str, str] | None = None,
+                 compression: str = "zstd") -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_period = float(flush_period)
@@ -310,7 +315,9 @@ class RunLogger:
         self._lock = threading.Lock()
         self._closed = False
         self._file = open(self.path, "wb")  # noqa: SIM115 (closed by the writer thread)
-        ctype = CompressionType.LZ4 if compression == "lz4" else CompressionType.NONE
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"compression: one of {sorted(COMPRESSIONS)}, got {compression!r}")
+        ctype = COMPRESSIONS[compression]
         self._writer = Writer(self._file, chunk_size=8 * 1024 * 1024, compression=ctype)
         self._writer.start(profile="ros2", library="foznn_planner sim_bridge.mcap_log")
         self._schemas: dict[str, int] = {}
@@ -475,7 +482,7 @@ def recover(source: str | Path, destination: str | Path) -> RecoveryReport:
     schema_names: dict[int, str] = {}
     count, start, end, complete, error = 0, 0, 0, False, ""
     with open(source, "rb") as src, open(destination, "wb") as dst:
-        writer = Writer(dst, compression=CompressionType.LZ4)
+        writer = Writer(dst, compression=CompressionType.ZSTD)
         writer.start(profile="ros2", library="foznn_planner sim_bridge.mcap_log recover")
         reader = StreamReader(io.BufferedReader(src), validate_crcs=True)
         try:
@@ -507,7 +514,7 @@ def recover(source: str | Path, destination: str | Path) -> RecoveryReport:
         except (McapError, EOFError, OSError, ValueError, KeyError, struct_error()) as exc:
             error = repr(exc)
         writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": _bag_metadata_yaml(
-            destination, list(topics.values()), start, end, "lz4")})
+            destination, list(topics.values()), start, end, "zstd")})
         writer.finish()
     return RecoveryReport(count, complete, end, error)
 

@@ -245,7 +245,8 @@ class SimBridge(Node):
             "status_fields": ",".join(STATUS_FIELDS),
             "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
         }
-        logger = RunLogger(path, flush_period=self.values["log_flush_period"], run_metadata=meta)
+        logger = RunLogger(path, flush_period=self.values["log_flush_period"], run_metadata=meta,
+                           compression=self.values["log_compression"])
         logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState), [JOINT_STATES_QOS])
         logger.add_topic(CLOCK_TOPIC, type_name_of(Clock), [CLOCK_QOS])
         logger.add_topic(ROBOT_DESCRIPTION_TOPIC, type_name_of(String), [DESCRIPTION_QOS])

@@ -124,6 +124,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("log_enabled", "bool", True, "write an MCAP run log"),
     ParamSpec("log_dir", "string", "runs",
               "directory of the MCAP run logs (created; relative to the working directory)"),
+    ParamSpec("log_compression", "string", "zstd", "MCAP chunk compression",
+              choices=("zstd", "lz4", "none")),
     ParamSpec("log_flush_period", "double", 0.5,
               "close the MCAP chunk and flush at least this often [s, wall]", (0.01, 1.0)),
 )

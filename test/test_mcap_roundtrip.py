@@ -137,7 +137,7 @@ def test_rosbag2_and_run_metadata_records(lockstep_run):
         channels = list(summary.channels.values())
         chunk_compressions = {c.compression for c in summary.chunk_indexes}
     assert header.profile == "ros2"
-    assert chunk_compressions == {"lz4"} and len(summary.chunk_indexes) >= 2
+    assert chunk_compressions == {"zstd"} and len(summary.chunk_indexes) >= 2
     assert all(s.encoding == "ros2msg" for s in schemas.values())
     joint_state = schemas["sensor_msgs/msg/JointState"].data.decode()
     assert "MSG: std_msgs/Header" in joint_state and "MSG: builtin_interfaces/Time" in joint_state
