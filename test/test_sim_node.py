@@ -125,3 +125,31 @@ def test_params_file_is_honoured(tmp_path):
         rc = bridge.wait(30.0)
         out = bridge.output()
     assert rc == 2 and "parameter 'kv'" in out, out
+
+
+def _closed_loop_run(tmp_path, steps: int) -> tuple[dict[int, tuple[float, ...]], np.ndarray]:
+    """Lockstep run with a joint-space P controller as the planner: (positions + efforts by
+    stamp [ms], the target [rad])."""
+    domain = random_domain_id()
+    target = np.array(INITIAL_POSE) + np.array([0.2, -0.1, 0.1, 0.2, -0.2, 0.1, 0.3])
+
+    def command(state):
+        return list(np.clip(2.0 * (target - np.array(state.position)), -0.5, 0.5))
+
+    with BridgeProcess(domain, tmp_path, {"pacing": "lockstep", "log_enabled": False}) as bridge, \
+            FakePlanner(domain, command, publish_planner_topics=False) as planner:
+        assert planner.wait_for_bridge(), bridge.output()
+        assert planner.spin_until(lambda: len(planner.sent) >= steps, 60.0), bridge.output()
+        bridge.stop(signal.SIGINT)
+    states = {round(stamp(m) * 1e3): tuple(m.position) + tuple(m.effort)
+              for _, m in planner.states}
+    return {k: v for k, v in states.items() if k <= steps - 1}, target
+
+
+def test_lockstep_closed_loop_is_deterministic_and_converges(tmp_path):
+    first, target = _closed_loop_run(tmp_path / "a", 1500)
+    second, _ = _closed_loop_run(tmp_path / "b", 1500)
+    assert sorted(first) == list(range(1500))
+    assert first == second  # bit-identical states, step by step
+    final = np.array(first[1499][:7])
+    assert np.abs(final - target).max() < 0.02  # the P loop through ROS and the physics
