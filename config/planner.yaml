@@ -33,11 +33,14 @@ planner:
     # safety
     state_timeout: 0.02  # [s] joint state older than this: zero velocity and hold
     max_tracking_error: 0.1  # [m] flange error that latches a zero-command fault (0 = off)
-    latency_compensation: true  # predict the measured joint angles over the state's age with the commands published meanwhile (Smith predictor)
+    # task
+    feedback: "measured"  # joint angles the TVQP uses: the integrated command (the arm's servo tracks it) or the measured state
+    latency_compensation: true  # predict the measured joint angles over the state's age with the commands published meanwhile (feedback: measured)
     # loop
     rate: 1000.0  # [Hz] control rate: one solver step per timer tick
     joint_names: ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "joint7"]  # joint names of /joint_states and the command, mapped to URDF joint1..joint7
     use_events_executor: true  # spin with rclpy's EventsExecutor (lower latency)
+    trigger: "timer"  # what starts a tick: the timer at rate, or each joint state (event-driven; needed for a lockstep simulator)
     diagnostics_rate: 2.0  # [Hz] rate of /diagnostics
     # output
     velocity_controller_topic: ""  # also publish std_msgs/Float64MultiArray velocities here (JointGroupVelocityController commands; empty = off)

@@ -26,7 +26,7 @@ from typing import Any
 
 from .core.kinematics import JOINT_NAMES
 from .core.noise import NOISE_SPECS, parse_noise
-from .core.planner import PATH_KINDS, START_MODES, PlannerConfig
+from .core.planner import FEEDBACK_MODES, PATH_KINDS, START_MODES, PlannerConfig
 from .core.schemes import scheme_names
 from .interfaces import PLANNER_NODE
 
@@ -140,8 +140,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
        unit="s", group="safety", minimum=0.001, maximum=10.0),
     _p("max_tracking_error", "double", "flange error that latches a zero-command fault "
        "(0 = off)", unit="m", group="safety", minimum=0.0, maximum=10.0),
+    _p("feedback", "string", "joint angles the TVQP uses: the integrated command (the arm's "
+       "servo tracks it) or the measured state", group="task", choices=FEEDBACK_MODES),
     _p("latency_compensation", "bool", "predict the measured joint angles over the state's "
-       "age with the commands published meanwhile (Smith predictor)", group="safety"),
+       "age with the commands published meanwhile (feedback: measured)", group="task"),
     # loop (structural)
     _p("rate", "double", "control rate: one solver step per timer tick", unit="Hz",
        group="loop", minimum=1.0, maximum=10000.0, read_only=True),
@@ -149,6 +151,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
        "to URDF joint1..joint7", group="loop", read_only=True, length=7),
     _p("use_events_executor", "bool", "spin with rclpy's EventsExecutor (lower latency)",
        group="loop", read_only=True, default=True, node_only=True),
+    _p("trigger", "string", "what starts a tick: the timer at rate, or each joint state "
+       "(event-driven; needed for a lockstep simulator)", group="loop", read_only=True,
+       choices=("timer", "joint_state"), default="timer", node_only=True),
     _p("diagnostics_rate", "double", "rate of /diagnostics", unit="Hz", group="loop",
        minimum=0.1, maximum=50.0, read_only=True, default=2.0, node_only=True),
     # output adapters

@@ -12,7 +12,10 @@
   joints by name (any order; messages with unknown or missing joints are dropped with a
   throttled log line);
 * runs a timer at ``rate`` on the node clock (so ``use_sim_time:=true`` follows the
-  sim_bridge's ``/clock``) and each tick calls ``Planner.step`` and publishes the command
+  sim_bridge's ``/clock``) -- or, with ``trigger: joint_state``, ticks on every joint state at
+  the state's stamp (event-driven, lowest latency, required by a lockstep simulator; the timer
+  then only runs the hold when the states stop) -- and each tick calls ``Planner.step`` and
+  publishes the command
   (``trajectory_msgs/JointTrajectoryPoint`` on COMMAND_TOPIC), the optional adapters
   (``std_msgs/Float64MultiArray``, ``trajectory_msgs/JointTrajectory``), the status vector
   (STATUS_TOPIC), the desired and actual flange positions (``geometry_msgs/PointStamped``) and,
@@ -159,6 +162,7 @@ class PlannerNode(Node):
         self._des_msg = PointStamped()
         self._act_msg = PointStamped()
         self._des_msg.header.frame_id = self._act_msg.header.frame_id = BASE_FRAME
+        self._event_driven = values["trigger"] == "joint_state"
         self._timer = self.create_timer(1.0 / float(values["rate"]), self._on_tick)
         self._diag_timer = self.create_timer(1.0 / float(values["diagnostics_rate"]),
                                              self._on_diagnostics)
@@ -252,16 +256,30 @@ class PlannerNode(Node):
                 stamp = now
             with self._lock:
                 self._q, self._qd, self._stamp = q, qd, stamp
+            if self._event_driven:  # tick at the state's own time (lockstep simulators)
+                self._tick(stamp, q, qd, max(0.0, now - stamp))
         except Exception as err:  # noqa: BLE001
             self._log_throttled("js", f"joint state callback failed: {err!r}", "error")
 
     # ------------------------------------------------------------------ tick
     def _on_tick(self) -> None:
+        """Timer tick: the latest joint state (or none) at the node clock's time."""
         try:
             now = self._now()
             with self._lock:
                 q, qd, stamp = self._q, self._qd, self._stamp
+            if self._event_driven and q is not None and now - stamp <= \
+                    self.planner.config.state_timeout:
+                return  # joint states drive the ticks; the timer only catches a silent arm
             age = now - stamp if q is not None else math.inf
+            self._tick(now, q, qd, age)
+        except Exception as err:  # noqa: BLE001 - never raise out of the timer
+            self._log_throttled("tick", f"tick failed: {err!r}; publishing zero", "error")
+            self.publish_zero()
+
+    def _tick(self, now: float, q, qd, age: float) -> None:
+        """One Planner.step and its messages; never raises."""
+        try:
             out = self.planner.step(now, q, qd, age)
             self._publish(out, now)
             self.ticks += 1

@@ -129,7 +129,9 @@ def test_commands_are_clamped_to_the_velocity_limits(kinematics):
         return report
 
     solver.step = wild_step
-    out = planner.step(0.1, q, None, 0.0)
+    out = planner.step(0.1, q, None, 0.0)  # steps into the wild y
+    assert out.reason == "ok"
+    out = planner.step(0.101, q, None, 0.0)  # and publishes it, clamped
     assert out.reason == "clamped" and out.commanded
     np.testing.assert_allclose(out.velocities, [0.65, -0.65, 0.1, 0.65, -0.65, 0.0, 0.65])
 
@@ -154,10 +156,12 @@ def test_solver_failure_gives_zero_then_recovers(kinematics):
         return report
 
     solver.step = nan_step
-    out = planner.step(0.101, q, None, 0.0)
+    out = planner.step(0.101, q, None, 0.0)  # re-initialised after the error, steps into NaN
+    assert out.reason == "ok"
+    out = planner.step(0.102, q, None, 0.0)
     assert out.reason == "nonfinite_command" and not out.velocities.any()
     solver.step = real_step  # next active tick re-initialises from the QP reference
-    q, rows = _run(planner, 50, q, k0=102)
+    q, rows = _run(planner, 50, q, k0=103)
     assert all(r[2] == "ok" for r in rows)
     assert np.isfinite(solver.z).all()
     assert rows[-1][0][ERR] < 1e-3
@@ -165,7 +169,7 @@ def test_solver_failure_gives_zero_then_recovers(kinematics):
 
 def _kicked_residuals(kinematics, change: dict, at: int = 2000, ticks: int = 2500):
     """Run alpha = 1; at tick ``at`` reconfigure with ``change`` and kick the arm by 0.02 rad."""
-    base = PlannerConfig(alpha=1.0)
+    base = PlannerConfig(alpha=1.0, feedback="measured")
     planner = Planner(base, kinematics)
     q = Q0.copy()
     res, configs = [], []
@@ -253,7 +257,8 @@ def _delayed_loop(kinematics, compensate: bool, state_delay: int = 8, cmd_delay:
                   ticks: int = 3000) -> float:
     """Max flange error after t_c when the state arrives state_delay ticks late (age given)
     and the arm applies each command cmd_delay ticks late."""
-    cfg = PlannerConfig(path_period=4.0, path_size=0.03, latency_compensation=compensate)
+    cfg = PlannerConfig(path_period=4.0, path_size=0.03, latency_compensation=compensate,
+                        feedback="measured")
     planner = Planner(cfg, kinematics)
     q = Q0.copy()
     states = [q.copy()] * (state_delay + 1)
@@ -261,11 +266,11 @@ def _delayed_loop(kinematics, compensate: bool, state_delay: int = 8, cmd_delay:
     errs = []
     for k in range(ticks):
         out = planner.step(k * H, states[0], None, state_delay * H)
+        if out.status[0] > cfg.t_c:  # the true error: the arm now against the desired now
+            errs.append(np.linalg.norm(kinematics.flange_position(q) - out.flange_desired))
         cmds = cmds[1:] + [out.velocities.copy()]
         q = q + H * cmds[0]
         states = states[1:] + [q.copy()]
-        if out.status[0] > cfg.t_c:
-            errs.append(out.status[ERR])
     return max(errs)
 
 
@@ -273,3 +278,22 @@ def test_latency_compensation_keeps_a_delayed_loop_stable(kinematics):
     # 8 ms state latency + 2 ms command latency with k = 200 1/s
     assert _delayed_loop(kinematics, True) < 1e-4
     assert _delayed_loop(kinematics, False) > 1e-3
+
+
+def test_reference_feedback_plans_on_the_integrated_command(kinematics):
+    """feedback="reference": the TVQP sees q_ref, the measured state only the report."""
+    runs = []
+    for offset in (0.0, 0.002):
+        planner = Planner(PlannerConfig(path_period=4.0, path_size=0.05,
+                                        feedback="reference"), kinematics)
+        q_ref, vel, err = Q0.copy(), [], []
+        for k in range(1500):
+            measured = q_ref + (offset if k > 0 else 0.0)  # an arm that lags by a constant
+            out = planner.step(k * H, measured, None, 0.0)
+            vel.append(out.velocities.copy())
+            err.append(out.status[ERR])
+            q_ref = q_ref + H * out.velocities
+            np.testing.assert_allclose(out.positions, q_ref, atol=1e-12)
+        runs.append((np.array(vel), np.array(err)))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])  # same commands
+    assert runs[0][1][200:].max() < 1e-4 < runs[1][1][200:].min()  # the lag is reported

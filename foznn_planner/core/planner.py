@@ -14,11 +14,17 @@ One active tick at clock time t [s] with the measured joint angles q (7,):
 
 1. h = t - t_last (clamped to [0, 10 / rate]); the planner time tau (the solver's t, the time
    since the path started) advances by h.  Hold ticks do not advance tau: the path pauses.
-2. latency compensation (``latency_compensation``, default on): q <- q + the integral of the
+2. theta for the TVQP: ``feedback="reference"``: the integrated reference q_ref;
+   ``feedback="measured"`` (default): the measured q with the latency compensation
+   (``latency_compensation``, default on): q <- q + the integral of the
    commands published over [t - age, t] (a Smith predictor: where the arm went while its
    state travelled, for an arm that applies each command until the next);
    ``problem.set_measurement(tau, q, v_last)`` with v_last the command last published, then
    ``solver.step(h)``: the new y is the joint-velocity command for the interval that starts now.
+   The command published at a tick is the solver's y computed one step earlier for this
+   instant (the order of experiments/rizon.py), so the prediction matches what the arm applies;
+   the step h is the interval just elapsed (at least 1 / rate); on a late tick (h > 1 / k) the
+   task gain is lowered to 1 / h for that step, so the sampled feedback stays stable.
 3. v = clip(y, velocity_lower, velocity_upper) (last guard; the TVQP already bounds y by the
    smoothed bounds d^-(q) <= y <= d^+(q)); positions = the integrated reference
    q_ref <- q_ref + h v, started at the measured pose.
@@ -76,8 +82,8 @@ from .schemes import SchemeParameters, scheme_names
 from .solver import SolverConfig, ZNNSolver
 
 __all__ = [
-    "PATH_KINDS", "REASONS", "START_MODES", "STATUS_SIZE", "Planner", "PlannerConfig",
-    "PlannerOutput", "ROS_INITIAL_POSE",
+    "FEEDBACK_MODES", "PATH_KINDS", "REASONS", "START_MODES", "STATUS_SIZE", "Planner",
+    "PlannerConfig", "PlannerOutput", "ROS_INITIAL_POSE",
 ]
 
 #: Flexiv's ROS initial pose [rad] (0, -40, 0, 90, 0, 40, 0 deg), shape (7,).
@@ -85,6 +91,7 @@ ROS_INITIAL_POSE: tuple[float, ...] = tuple(
     math.radians(a) for a in (0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0))
 PATH_KINDS: tuple[str, ...] = ("clover", "circle", "p2p")
 START_MODES: tuple[str, ...] = ("measured", "configured")
+FEEDBACK_MODES: tuple[str, ...] = ("reference", "measured")
 #: Reason codes of :attr:`PlannerOutput.reason`.
 REASONS: tuple[str, ...] = ("ok", "clamped", "waiting", "stale_state", "nonfinite_state",
                             "solver_error", "nonfinite_command", "tracking_fault", "finished")
@@ -121,6 +128,12 @@ class PlannerConfig:
     larger flange error, e.g. an infeasible path, latches a zero-command fault; 0 = off);
     latency_compensation (predict the measured q forward over its age with the commands
     published meanwhile).
+    Feedback: ``measured`` (default) -- theta is the measured joint angles (latency-
+    compensated): the task loop closes through the arm and corrects its servo lag;
+    ``reference`` -- theta is the integrated command q_ref (open loop through the arm: the
+    arm's own servo tracks q_ref; the measured state still gives the start pose, the hold on
+    stale state, the reported flange error and the tracking fault).  On the MuJoCo Rizon in
+    lockstep (clover 5 cm / 4 s): measured 0.9 mm max error, reference 18 mm (servo lag).
     Start: start_from (``measured`` | ``configured``), start_pose [rad] (7,).
     Experiments: noise (spec of :func:`~.noise.parse_noise`, default ``none``).
     """
@@ -151,6 +164,7 @@ class PlannerConfig:
     state_timeout: float = 0.02
     max_tracking_error: float = 0.1
     latency_compensation: bool = True
+    feedback: str = "measured"
     start_from: str = "measured"
     start_pose: tuple[float, ...] = ROS_INITIAL_POSE
     noise: str = "none"
@@ -233,6 +247,9 @@ class PlannerConfig:
             raise ValueError(f"bound_kappa must lie in (0, 1), got {self.bound_kappa}")
         finite("state_timeout", self.state_timeout, 0.0, strict=True)
         finite("max_tracking_error", self.max_tracking_error, 0.0)
+        if self.feedback not in FEEDBACK_MODES:
+            raise ValueError(f"feedback must be one of {', '.join(FEEDBACK_MODES)}, "
+                             f"got {self.feedback!r}")
         if self.start_from not in START_MODES:
             raise ValueError(f"start_from must be one of {', '.join(START_MODES)}, "
                              f"got {self.start_from!r}")
@@ -545,11 +562,15 @@ class Planner:
                 return
             self.start(t, q)
         late = t - self._t_last > _LATE_FACTOR * self.config.period
-        dt = t - self._t_last
+        dt = min(max(t - self._t_last, 0.0), _MAX_STEP_PERIODS * self.config.period)
         self._t_last = t
-        if self.config.latency_compensation and state_age > 0.0 and fresh:
-            q = q + self._commanded_motion(t - state_age, t)
+        # the arm applied the command published at the previous tick over the elapsed dt
+        self._q_ref += dt * self._cmd
         self._measure(q)
+        if self.config.feedback == "reference":
+            q = self._q_ref.copy()  # the integrated command: the arm's servo tracks it
+        elif self.config.latency_compensation and state_age > 0.0:
+            q = q + self._commanded_motion(t - state_age, t)
         if not fresh:
             self._zero("stale_state", f"joint state {state_age:.3g} s old")
             return
@@ -564,10 +585,7 @@ class Planner:
             return
         if late:
             self.deadline_misses += 1
-        h = min(max(dt, 0.0), _MAX_STEP_PERIODS * self.config.period)
-        if h <= 1e-9:  # the clock did not advance (start tick, paused sim time): hold
-            if not out.commanded:
-                self._zero("waiting", "the clock did not advance")
+        if dt <= 1e-9 and out.commanded:  # the clock did not advance (paused sim time): repeat
             return
         problem, solver = self.problem, self.solver
         assert problem is not None and solver is not None
@@ -579,12 +597,7 @@ class Planner:
             except (RuntimeError, ValueError):
                 z0 = None
             solver.reset(solver.t, z0)
-        p_old = self.path_time
-        problem.set_measurement(solver.t, q, self._cmd)
-        report = solver.step(h)
-        self.tau = solver.t
-        self._maybe_change_shape(p_old, self.path_time)
-        y = solver.y
+        y = solver.y  # the command for [tau, tau + h], computed at the previous tick
         if not np.isfinite(y).all():
             self._zero("nonfinite_command", "the solver produced a non-finite y")
             self._needs_reset = True
@@ -593,8 +606,18 @@ class Planner:
         np.clip(y, self._vlo, self._vhi, out=v)
         clamped = bool(np.any(v != y))
         self._cmd[:] = v
-        self._q_ref += h * v
-        out.positions[:] = self._q_ref
+        # one step ahead (as experiments/rizon.py): the data at tau + h use the prediction
+        # theta + h v, exact when the arm applies v until the next tick.  h = the interval
+        # just elapsed (the best guess of the next one), at least 1 / rate; on late ticks the
+        # task gain drops to 1 / h so the sampled feedback stays stable (h k <= 1 < 2)
+        h = max(dt, self.config.period)
+        problem.task_gain = min(self.config.task_gain, 1.0 / h)
+        p_old = self.path_time
+        problem.set_measurement(solver.t, q, v)
+        report = solver.step(h)
+        self.tau = solver.t
+        self._maybe_change_shape(p_old, self.path_time)
+        out.positions[:] = self._q_ref + h * v  # where the reference is at the next tick
         out.commanded = True
         out.reason = "clamped" if clamped else "ok"
         s = out.status

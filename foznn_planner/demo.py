@@ -1,0 +1,254 @@
+# SPDX-License-Identifier: Apache-2.0
+"""``foznn-demo``: the simulated Rizon 4 drawing the clover under the FOZNN planner, end to end.
+
+::
+
+    foznn-demo --cycles 1 --out results/demo [--pacing lockstep|realtime] [--period 10]
+               [--size 0.10] [--param name:=value ...]
+
+Starts the MuJoCo ``sim_bridge`` and the ``planner`` as two processes (no launch files) on a
+private ROS domain with localhost discovery (:mod:`foznn_planner.harness`); the planner follows
+the bridge's ``/clock`` (``use_sim_time``) and runs ``--cycles`` clover cycles, then stops with
+zero velocity; both processes are stopped with SIGINT.  It leaves in ``--out``:
+
+* ``run_*.mcap`` -- the bridge's run log (joint states, commands, /clock, status, flange, ...);
+* ``report/`` -- figures and the log summary of ``foznn-replay --report``
+  (:func:`sim_bridge.replay.make_report`);
+* ``summary.json`` / ``summary.md`` -- the demo's figures of merit from the log: flange tracking
+  error after t_c, joint-angle and joint-velocity margins to the planner's limits, cycle
+  closure (|q_end - q_start|_inf), loop timing (planner step time, state age, deadline misses,
+  joint-state period);
+* ``planner.log``, ``sim_bridge.log`` -- the processes' output.
+
+``--pacing lockstep`` (default) advances the simulation one control period per planner command
+(deterministic, as fast as the two processes can exchange messages: a 10 s cycle takes about
+30 s on 2 cores); ``realtime`` runs the physics against the wall clock at 1 kHz.  The planner
+ticks on each joint state (``trigger: joint_state``) at the state's simulation time.
+Exit status 0 when the run finished, 1 when it did not (the reason is printed), 2 for bad
+arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .core.planner import PlannerConfig
+from .harness import RosClient, isolated_env, start_planner, start_sim_bridge
+from .interfaces import JOINT_STATES_TOPIC, STATUS_TOPIC, status_index
+
+__all__ = ["demo_summary", "main", "run_demo"]
+
+_T, _CMD = status_index("t"), status_index("commanded")
+
+
+def _stats(values: np.ndarray) -> dict[str, float]:
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return {"samples": 0}
+    return {"samples": int(values.size), "median": float(np.median(values)),
+            "p99": float(np.percentile(values, 99)), "max": float(values.max()),
+            "rms": float(np.sqrt(np.mean(values ** 2)))}
+
+
+def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
+    """Figures of merit of a run log (a :class:`sim_bridge.replay.RunData`).
+
+    tracking error [m] after t_c from the planner's status (ticks with a FOZNN command);
+    joint-angle margins [rad] to the planner's joint limits and joint-velocity margins [rad/s]
+    to its velocity limits (measured and commanded); cycle closure [rad]: the largest joint
+    difference between the first and the last joint state; loop timing [s].
+    """
+    out: dict[str, Any] = {"cycles": config.path_cycles, "period_s": config.path_period,
+                           "path": config.path_kind, "size_m": config.path_size}
+    status = run.status
+    if status.shape[0]:
+        t = run.status_column("t")
+        active = run.status_column("commanded") == 1.0
+        after = active & (t >= config.t_c)
+        err = run.status_column("tracking_error")
+        out["tracking_error_after_tc_m"] = _stats(err[after])
+        out["commanded_ticks"] = int(active.sum())
+        out["planner_time_end_s"] = float(np.nanmax(t))
+        out["step_time_s"] = _stats(run.status_column("step_time"))
+        out["state_age_s"] = _stats(run.status_column("state_age")[active])
+        out["deadline_misses"] = float(np.nanmax(run.status_column("deadline_misses")))
+        out["recovered_ticks"] = int(np.nansum(run.status_column("recovered")))
+    if run.q.shape[0]:
+        low = np.asarray(config.joint_lower_limits)
+        high = np.asarray(config.joint_upper_limits)
+        out["min_joint_angle_margin_rad"] = float(np.min(np.minimum(run.q - low, high - run.q)))
+        vlo, vhi = np.asarray(config.velocity_lower), np.asarray(config.velocity_upper)
+        out["min_velocity_margin_rad_s"] = float(np.min(np.minimum(run.v - vlo, vhi - run.v)))
+        if run.commands.shape[0]:
+            out["min_command_margin_rad_s"] = float(
+                np.min(np.minimum(run.commands - vlo, vhi - run.commands)))
+        out["cycle_closure_rad"] = float(np.max(np.abs(run.q[-1] - run.q[0])))
+        out["final_joint_speed_rad_s"] = float(np.max(np.abs(run.v[-1])))
+        if run.state_log_t.size > 1:
+            out["joint_state_wall_period_s"] = _stats(np.diff(run.state_log_t))
+        out["sim_time_s"] = float(run.t[-1] - run.t[0])
+    if run.flange_error.size:
+        out["flange_topic_error_m"] = _stats(run.flange_error)
+    return out
+
+
+def _markdown(s: dict[str, Any], mcap: Path, report_dir: Path) -> str:
+    def g(key: str, sub: str | None = None, scale: float = 1.0, fmt: str = ".3g") -> str:
+        v = s.get(key)
+        if sub is not None and isinstance(v, dict):
+            v = v.get(sub)
+        return "n/a" if v is None else format(v * scale, fmt)
+
+    return "\n".join([
+        f"# foznn-demo: {s['cycles']} x {s['path']} ({s['size_m']:g} m, {s['period_s']:g} s)",
+        "",
+        "| figure | value |", "|---|---|",
+        f"| tracking error after t_c, max / RMS [mm] | "
+        f"{g('tracking_error_after_tc_m', 'max', 1e3)} / "
+        f"{g('tracking_error_after_tc_m', 'rms', 1e3)} |",
+        f"| min joint-angle margin to the limits [rad] | {g('min_joint_angle_margin_rad')} |",
+        f"| min joint-velocity margin, measured / commanded [rad/s] | "
+        f"{g('min_velocity_margin_rad_s')} / {g('min_command_margin_rad_s')} |",
+        f"| cycle closure, max abs joint change start -> end [rad] | "
+        f"{g('cycle_closure_rad')} |",
+        f"| planner step time p50 / p99 [us] | {g('step_time_s', 'median', 1e6, '.0f')} / "
+        f"{g('step_time_s', 'p99', 1e6, '.0f')} |",
+        f"| state age p50 / p99 [ms] | {g('state_age_s', 'median', 1e3)} / "
+        f"{g('state_age_s', 'p99', 1e3)} |",
+        f"| deadline misses (ticks) / QP re-initialisations | {g('deadline_misses')} / "
+        f"{g('recovered_ticks')} |",
+        f"| joint-state wall period p50 / p99 [ms] | "
+        f"{g('joint_state_wall_period_s', 'median', 1e3)} / "
+        f"{g('joint_state_wall_period_s', 'p99', 1e3)} |",
+        f"| simulated time [s] / wall time of the run [s] | {g('sim_time_s')} / "
+        f"{g('wall_time_s')} |",
+        "", f"Run log: `{mcap.name}`; figures and log summary: `{report_dir.name}/`.", ""])
+
+
+def run_demo(cycles: int, out: Path, pacing: str = "lockstep", period: float = 10.0,
+             size: float = 0.10, extra: dict[str, Any] | None = None,
+             log=print) -> tuple[int, dict[str, Any]]:
+    """Run the demo (see the module docstring); returns (exit status, summary)."""
+    from std_msgs.msg import Float64MultiArray
+
+    out = out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    planner_params: dict[str, Any] = {"use_sim_time": True, "path_cycles": int(cycles),
+                                      "path_period": float(period), "path_size": float(size),
+                                      "trigger": "joint_state"}
+    planner_params.update(extra or {})
+    from . import parameters as params
+    config = params.build_config(planner_params)
+    env = isolated_env()
+    log(f"foznn-demo: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {cycles} x {config.path_kind} "
+        f"{size:g} m / {period:g} s, pacing {pacing}; output in {out}")
+    started = time.monotonic()
+    before = set(out.glob("*.mcap"))
+    bridge = start_sim_bridge({"pacing": pacing, "log_dir": str(out)}, env=env,
+                              log_path=out / "sim_bridge.log")
+    planner = None
+    code, reason = 1, ""
+    try:
+        with RosClient(env, name="foznn_demo") as ros:
+            status = ros.subscribe(STATUS_TOPIC, Float64MultiArray, maxlen=1000)
+            if not ros.wait_for_topic(JOINT_STATES_TOPIC, 60.0):
+                raise RuntimeError("the sim_bridge published no joint states within 60 s:\n"
+                                   + bridge.output()[-2000:])
+            planner = start_planner(planner_params, env=env, log_path=out / "planner.log")
+            total = config.path_duration
+            budget = 60.0 + (3.0 if pacing == "realtime" else 30.0) * total
+            deadline = time.monotonic() + budget
+            last_print = 0.0
+            while True:
+                msg = status.latest()
+                if msg is not None and msg.data[_CMD] == 0.0 and msg.data[_T] >= total - 1e-3:
+                    break
+                if not planner.running() or not bridge.running():
+                    raise RuntimeError("a node exited early:\n" + planner.output()[-1500:]
+                                       + bridge.output()[-1500:])
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"the run did not finish within {budget:.0f} s "
+                                       f"(planner time {msg.data[_T] if msg else 0:.2f} s)")
+                if msg is not None and time.monotonic() - last_print > 2.0:
+                    last_print = time.monotonic()
+                    log(f"  planner time {msg.data[_T]:6.2f} / {total:g} s, tracking error "
+                        f"{msg.data[status_index('tracking_error')] * 1e3:.3f} mm")
+                time.sleep(0.05)
+            time.sleep(0.5)  # the stopped arm's final states into the log
+            code = 0
+    except RuntimeError as err:
+        reason = str(err)
+    finally:
+        if planner is not None:
+            planner.stop()
+        bridge.stop(timeout=20.0)
+    wall = time.monotonic() - started
+    logs = sorted(set(out.glob("*.mcap")) - before, key=lambda p: p.stat().st_mtime)
+    if not logs:
+        log(f"foznn-demo: no MCAP log was written in {out}. {reason}")
+        return 1, {}
+    mcap = logs[-1]
+    from sim_bridge.replay import load_run, make_report
+    report_dir = out / "report"
+    make_report(mcap, report_dir)
+    summary = demo_summary(load_run(mcap), config)
+    summary.update({"finished": code == 0, "reason": reason, "pacing": pacing,
+                    "wall_time_s": wall, "mcap": str(mcap), "report": str(report_dir)})
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / "summary.md").write_text(_markdown(summary, mcap, report_dir))
+    if code != 0:
+        log(f"foznn-demo: the run did not finish: {reason}")
+    log((out / "summary.md").read_text())
+    log(f"foznn-demo: log {mcap}\n  figures {report_dir}/*.png\n  summary {out / 'summary.md'}"
+        f" and summary.json\n  node output {out / 'planner.log'}, {out / 'sim_bridge.log'}\n"
+        f"  ({wall:.1f} s wall)")
+    return code, summary
+
+
+def _param(text: str) -> tuple[str, Any]:
+    name, sep, raw = text.partition(":=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected name:=value, got {text!r}")
+    import yaml
+    return name, yaml.safe_load(raw)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The ``foznn-demo`` console script."""
+    parser = argparse.ArgumentParser(prog="foznn-demo", description=__doc__.split("\n")[0])
+    parser.add_argument("--cycles", type=int, default=1, help="clover cycles (default 1)")
+    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    parser.add_argument("--pacing", choices=("lockstep", "realtime"), default="lockstep",
+                        help="lockstep (default: deterministic) or wall-clock realtime")
+    parser.add_argument("--period", type=float, default=10.0, help="cycle period [s]")
+    parser.add_argument("--size", type=float, default=0.10, help="clover size iota [m]")
+    parser.add_argument("--param", type=_param, action="append", default=[],
+                        metavar="NAME:=VALUE", help="extra planner parameter (repeatable)")
+    args = parser.parse_args(argv)
+    from . import parameters as params
+    extra = dict(args.param)
+    values = {"path_cycles": args.cycles, "path_period": args.period, "path_size": args.size,
+              **extra}
+    if args.cycles < 1 or not math.isfinite(args.period):
+        print("foznn-demo: error: --cycles must be >= 1", file=sys.stderr)
+        return 2
+    reason = params.validate(values)
+    if reason is not None:
+        print(f"foznn-demo: error: {reason}", file=sys.stderr)
+        return 2
+    code, _ = run_demo(args.cycles, args.out, args.pacing, args.period, args.size, extra)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
