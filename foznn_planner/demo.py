@@ -43,7 +43,7 @@ import numpy as np
 
 from .core.planner import PlannerConfig
 from .harness import RosClient, isolated_env, start_planner, start_sim_bridge
-from .interfaces import JOINT_STATES_TOPIC, STATUS_TOPIC, status_index
+from .interfaces import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, STATUS_TOPIC, status_index
 
 __all__ = ["demo_summary", "main", "run_demo"]
 
@@ -139,6 +139,7 @@ def run_demo(cycles: int, out: Path, pacing: str = "lockstep", period: float = 1
              size: float = 0.10, extra: dict[str, Any] | None = None,
              log=print) -> tuple[int, dict[str, Any]]:
     """Run the demo (see the module docstring); returns (exit status, summary)."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
 
     out = out.resolve()
@@ -161,6 +162,7 @@ def run_demo(cycles: int, out: Path, pacing: str = "lockstep", period: float = 1
     try:
         with RosClient(env, name="foznn_demo") as ros:
             status = ros.subscribe(STATUS_TOPIC, Float64MultiArray, maxlen=1000)
+            diagnostics = ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray, maxlen=10)
             if not ros.wait_for_topic(JOINT_STATES_TOPIC, 60.0):
                 raise RuntimeError("the sim_bridge published no joint states within 60 s:\n"
                                    + bridge.output()[-2000:])
@@ -173,6 +175,10 @@ def run_demo(cycles: int, out: Path, pacing: str = "lockstep", period: float = 1
                 msg = status.latest()
                 if msg is not None and msg.data[_CMD] == 0.0 and msg.data[_T] >= total - 1e-3:
                     break
+                diag = diagnostics.latest()
+                if diag is not None and diag.status and diag.status[0].message.startswith(
+                        "tracking_fault"):
+                    raise RuntimeError(f"the planner stopped: {diag.status[0].message}")
                 if not planner.running() or not bridge.running():
                     raise RuntimeError("a node exited early:\n" + planner.output()[-1500:]
                                        + bridge.output()[-1500:])

@@ -1,0 +1,43 @@
+# SPDX-License-Identifier: Apache-2.0
+"""End to end in lockstep: one full clover cycle through ROS topics with the MuJoCo bridge.
+
+``foznn-demo`` starts the sim_bridge and the planner as two processes; the assertions read the
+summary the demo derives from the bridge's MCAP log.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from foznn_planner.demo import main, run_demo
+
+pytest.importorskip("mujoco")
+pytest.importorskip("sim_bridge.node")
+
+
+def test_one_lockstep_clover_cycle_tracks_within_limits_and_closes(tmp_path):
+    out = tmp_path / "demo"
+    code, s = run_demo(1, out, pacing="lockstep", period=3.0, size=0.03, log=lambda _m: None)
+    assert code == 0, s.get("reason")
+    assert s["finished"]
+    assert s["planner_time_end_s"] == pytest.approx(3.0, abs=0.01)
+    assert s["commanded_ticks"] >= 2900
+    # the physics (MuJoCo servos, gravity) against the kinematic planner: below a millimetre
+    err = s["tracking_error_after_tc_m"]
+    assert err["max"] < 1.5e-3 and err["rms"] < 0.6e-3
+    assert s["min_joint_angle_margin_rad"] > 0.1
+    assert s["min_velocity_margin_rad_s"] > 0.0 and s["min_command_margin_rad_s"] >= 0.0
+    assert s["cycle_closure_rad"] < 5e-3  # back at the start pose
+    assert s["final_joint_speed_rad_s"] < 1e-2  # clean stop
+    files = {p.name for p in out.iterdir()}
+    assert {"summary.json", "summary.md", "planner.log", "sim_bridge.log"} <= files
+    assert any(name.endswith(".mcap") for name in files)
+    assert json.loads((out / "summary.json").read_text())["finished"] is True
+    assert (out / "report" / "tracking_error.png").is_file()
+
+
+def test_bad_arguments_exit_with_status_2(tmp_path, capsys):
+    assert main(["--cycles", "1", "--out", str(tmp_path), "--param", "alpha:=3.0"]) == 2
+    assert "alpha" in capsys.readouterr().err
