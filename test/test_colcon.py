@@ -1,0 +1,114 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The package builds with colcon (from PyPI) and runs from the install tree, as ``ros2 run``
+would start it; the ament index resolves its share directory in both install modes (colcon
+workspace, plain ``pip install`` prefix)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from foznn_planner.harness import NodeProcess, RosClient, isolated_env
+
+ROOT = Path(__file__).resolve().parents[1]
+SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "foznn_planner", "sim_bridge",
+           "config")
+COLCON = Path(sys.prefix) / "bin" / "colcon"
+SHARE_CHECK = ("from ament_index_python.packages import get_package_share_directory as g; "
+               "import foznn_planner; print(g('foznn_planner')); print(foznn_planner.__file__)")
+
+
+def _copy_source(dest: Path) -> Path:
+    dest.mkdir(parents=True)
+    for name in SOURCES:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, dest / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(src, dest / name)
+    return dest
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory):
+    if not COLCON.exists():
+        pytest.skip("colcon is not installed in this environment")
+    ws = tmp_path_factory.mktemp("colcon_ws")
+    _copy_source(ws / "src" / "foznn_planner")
+    out = subprocess.run([str(COLCON), "build", "--event-handlers", "console_direct-"],
+                         cwd=ws, capture_output=True, text=True, timeout=300,
+                         env=isolated_env())
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    return ws
+
+
+def _sourced(ws: Path, command: str) -> list[str]:
+    return ["bash", "-c", f"source '{ws}/install/setup.sh' && {command}"]
+
+
+def test_install_tree_has_the_executables_and_share_files(workspace):
+    prefix = workspace / "install" / "foznn_planner"
+    for exe in ("planner", "sim_bridge", "foznn-demo", "foznn-replay"):
+        assert (prefix / "lib" / "foznn_planner" / exe).is_file(), exe
+    share = prefix / "share" / "foznn_planner"
+    assert (share / "package.xml").is_file()
+    assert (share / "config" / "planner.yaml").read_text() == \
+        (ROOT / "config" / "planner.yaml").read_text()
+    assert (prefix / "share" / "ament_index" / "resource_index" / "packages"
+            / "foznn_planner").is_file()
+
+
+def test_sourced_workspace_resolves_the_package_from_the_install(workspace):
+    out = subprocess.run(_sourced(workspace, f"'{sys.executable}' -c \"{SHARE_CHECK}\""),
+                         capture_output=True, text=True, timeout=60, env=isolated_env(),
+                         cwd=workspace)
+    assert out.returncode == 0, out.stderr
+    share, module = out.stdout.split()[-2:]
+    install = workspace / "install" / "foznn_planner"
+    assert Path(share) == install / "share" / "foznn_planner"
+    assert Path(module).is_relative_to(install)  # the installed copy, not the source tree
+
+
+def test_installed_planner_executable_serves_its_parameters(workspace, tmp_path):
+    env = isolated_env()
+    install = workspace / "install" / "foznn_planner"
+    exe = install / "lib" / "foznn_planner" / "planner"
+    yaml_file = install / "share" / "foznn_planner" / "config" / "planner.yaml"
+    cmd = _sourced(workspace, f"exec '{exe}' --ros-args --params-file '{yaml_file}' "
+                              "-p alpha:=0.75")
+    node = NodeProcess(cmd, env, "planner", tmp_path / "planner.log")
+    try:
+        with RosClient(env) as ros:
+            assert ros.wait_for_service("/planner/get_parameters", 60), node.output()
+            values = ros.get_parameters("/planner", ["alpha", "rate", "path_kind"])
+            assert values == {"alpha": 0.75, "rate": 1000.0, "path_kind": "clover"}
+    finally:
+        code = node.stop()
+    assert code == 0, node.output()
+    assert str(install) in node.output() or "planner up" in node.output()
+
+
+def test_pip_prefix_install_resolves_the_share_directory(tmp_path):
+    src = _copy_source(tmp_path / "src")
+    prefix = tmp_path / "prefix"
+    # build isolation fetches setuptools and wheel from the package index (PyPI)
+    out = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
+                          "--prefix", str(prefix), str(src)],
+                         capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    site = next(prefix.glob("lib/python*/site-packages"))
+    env = isolated_env()
+    env["AMENT_PREFIX_PATH"] = f"{prefix}:{sys.prefix}"
+    env["PYTHONPATH"] = str(site)
+    out = subprocess.run([sys.executable, "-c", SHARE_CHECK], capture_output=True, text=True,
+                         timeout=60, env=env, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    share, module = out.stdout.split()[-2:]
+    assert Path(share) == prefix / "share" / "foznn_planner"
+    assert (Path(share) / "config" / "planner.yaml").is_file()
+    assert Path(module).is_relative_to(site)
+    assert (prefix / "bin" / "planner").is_file()  # a wheel puts console scripts in bin/
