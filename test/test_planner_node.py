@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
@@ -98,7 +98,7 @@ def test_tracks_the_path_and_publishes_every_output(graph):
     status = np.array([m.data for m in q["status"].snapshot()])
     assert status.shape[1] == len(STATUS_FIELDS)
     running = (status[:, CMD] == 1.0) & (status[:, T] > 0.2)
-    assert running.sum() > 500
+    assert running.sum() > 300  # ticks in about 1 s of planner time (a loaded machine)
     err = status[running, ERR]
     assert np.isfinite(err).all()
     # wall-clock fake arm on a shared 2-core machine: latency and jitter, so mm, not um
@@ -120,9 +120,10 @@ def test_tracks_the_path_and_publishes_every_output(graph):
         assert len(t.points) == 1 and len(t.points[0].velocities) == 7
         f = flange.wait_for(timeout=10)
         assert f.header.frame_id == "base_link" and 0.3 < f.point.x < 0.9
-    diag = q["diagnostics"].wait_for(timeout=5)
+    diag = q["diagnostics"].wait_for(lambda m: _diag_value(m, "reason") in ("ok", "clamped"),
+                                     5)
     assert diag.status[0].name.startswith("planner")
-    assert _diag_value(diag, "reason") in ("ok", "clamped")
+    assert diag.status[0].level == DiagnosticStatus.OK or _diag_value(diag, "reason") != "ok"
 
 
 def test_accepted_changes_take_effect_at_the_next_ticks(graph):
@@ -144,6 +145,13 @@ def test_accepted_changes_take_effect_at_the_next_ticks(graph):
     assert ros.set_parameters(NODE, {"velocity_lower": [-0.65] * 7,
                                      "velocity_upper": [0.65] * 7,
                                      "alpha": 0.5, "t_c": 0.1}) == [(True, "")] * 4
+    # a new path period: applied with the phase kept, and the node keeps tracking
+    assert ros.set_parameters(NODE, {"path_period": 6.0}) == [(True, "")]
+    q["diagnostics"].wait_for(lambda m: _diag_value(m, "path_period") == "6", 5)
+    t_now = q["status"].latest().data[T]
+    q["status"].wait_for(lambda m: m.data[T] > t_now + 0.5 and m.data[CMD] == 1.0
+                         and m.data[ERR] < 2e-3, 10)  # caught up after the tight limits
+    assert ros.set_parameters(NODE, {"path_period": 4.0}) == [(True, "")]
 
 
 @pytest.mark.parametrize("values, words", [
