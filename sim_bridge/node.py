@@ -495,10 +495,46 @@ def _make_executor(context: Any, kind: str) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
+def unmatched_params_file_sections(args: list[str], node_name: str = SIM_BRIDGE_NODE,
+                                   namespace: str = "/") -> list[tuple[str, str]]:
+    """``(file, section)`` for each top-level key of a ``--params-file`` in ``args`` that
+    matches no node called ``node_name`` (rclpy drops those sections silently).  A key matches
+    when it names the node (``sim_bridge``, ``/sim_bridge``, ``/ns/sim_bridge``) or is a
+    wildcard pattern (``/**``, ``/**/sim_bridge``) that matches its full name.  Unreadable
+    files are left to rclpy."""
+    import fnmatch
+
+    import yaml
+
+    full = namespace.rstrip("/") + "/" + node_name
+    found = []
+    for i, arg in enumerate(args[:-1]):
+        if arg != "--params-file":
+            continue
+        try:
+            with open(args[i + 1], encoding="utf-8") as stream:
+                data = yaml.safe_load(stream)
+        except (OSError, yaml.YAMLError):
+            continue
+        if not isinstance(data, dict):
+            continue
+        for key in data:
+            text = str(key)
+            pattern = ("/" + text.lstrip("/")).replace("**", "*")
+            patterns = (pattern, pattern.replace("/*/", "/"))  # /** also matches no namespace
+            if text.lstrip("/") != node_name and not any(
+                    fnmatch.fnmatchcase(full, p) for p in patterns):
+                found.append((args[i + 1], text))
+    return found
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console script ``sim_bridge`` (``--ros-args --params-file config/sim_bridge.yaml``)."""
     args = sys.argv if argv is None else argv
     rclpy.init(args=args)
+    for path, section in unmatched_params_file_sections(list(args)):
+        print(f"[WARN] sim_bridge: params file {path}: section '{section}' matches no node "
+              f"named '{SIM_BRIDGE_NODE}' (ignored)", file=sys.stderr, flush=True)
     node: SimBridge | None = None
     status = 0
     try:

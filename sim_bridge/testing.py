@@ -80,6 +80,10 @@ class BridgeProcess:
         env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
         env["PYTHONUNBUFFERED"] = "1"
+        # the child runs in workdir: make this source tree importable without an install
+        root = str(Path(__file__).resolve().parents[1])
+        paths = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+        env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in paths if p != root])
         self.out_path = self.workdir / "bridge.out"
         self.err_path = self.workdir / "bridge.err"
         self._out = open(self.out_path, "wb")  # noqa: SIM115 (closed in stop)
