@@ -17,7 +17,8 @@ zero velocity; both processes are stopped with SIGINT.  It leaves in ``--out``:
 * ``summary.json`` / ``summary.md`` -- the demo's figures of merit from the log: flange tracking
   error after t_c, joint-angle and joint-velocity margins to the planner's limits, cycle
   closure (|q_end - q_start|_inf), loop timing (planner step time, state age, deadline misses,
-  joint-state period);
+  joint-state period and its share within 0.5 ms of schedule, latency from a joint state to
+  the next command as logged by the bridge);
 * ``planner.log``, ``sim_bridge.log`` -- the processes' output.
 
 ``--pacing lockstep`` (default) advances the simulation one control period per planner command
@@ -95,7 +96,18 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
         out["cycle_closure_rad"] = float(np.max(np.abs(run.q[-1] - run.q[0])))
         out["final_joint_speed_rad_s"] = float(np.max(np.abs(run.v[-1])))
         if run.state_log_t.size > 1:
-            out["joint_state_wall_period_s"] = _stats(np.diff(run.state_log_t))
+            period = np.diff(run.state_log_t)
+            out["joint_state_wall_period_s"] = _stats(period)
+            nominal = float(np.median(period))
+            out["state_period_on_time_share"] = float(np.mean(np.abs(period - nominal)
+                                                              <= 0.5e-3))
+        if run.command_log_t.size and run.state_log_t.size:
+            # each command against the newest joint state logged before it (wall clock)
+            idx = np.searchsorted(run.state_log_t, run.command_log_t, side="right") - 1
+            ok = idx >= 0
+            latency = run.command_log_t[ok] - run.state_log_t[idx[ok]]
+            out["state_to_command_latency_s"] = _stats(latency)
+            out["commands_within_1ms_share"] = float(np.mean(latency <= 1e-3))
         out["sim_time_s"] = float(run.t[-1] - run.t[0])
     if run.flange_error.size:
         out["flange_topic_error_m"] = _stats(run.flange_error)
@@ -127,6 +139,12 @@ def _markdown(s: dict[str, Any], mcap: Path, report_dir: Path) -> str:
         f"{g('state_age_s', 'p99', 1e3)} |",
         f"| deadline misses (ticks) / QP re-initialisations | {g('deadline_misses')} / "
         f"{g('recovered_ticks')} |",
+        f"| joint state -> command latency p50 / p99 [ms]; share <= 1 ms | "
+        f"{g('state_to_command_latency_s', 'median', 1e3)} / "
+        f"{g('state_to_command_latency_s', 'p99', 1e3)}; "
+        f"{g('commands_within_1ms_share', None, 100.0, '.2f')} % |",
+        f"| joint-state periods within 0.5 ms of schedule [%] | "
+        f"{g('state_period_on_time_share', None, 100.0, '.2f')} |",
         f"| joint-state wall period p50 / p99 [ms] | "
         f"{g('joint_state_wall_period_s', 'median', 1e3)} / "
         f"{g('joint_state_wall_period_s', 'p99', 1e3)} |",

@@ -8,6 +8,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -92,15 +93,35 @@ def test_installed_planner_executable_serves_its_parameters(workspace, tmp_path)
     assert str(install) in node.output() or "planner up" in node.output()
 
 
-def test_pip_prefix_install_resolves_the_share_directory(tmp_path):
+def _unpack_wheel(wheel: Path, prefix: Path) -> Path:
+    """Install a pure wheel by hand into ``prefix`` (site-packages + its data/ tree), so the
+    shared environment's own installation is never touched (pip would replace it)."""
+    site = prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" \
+        / "site-packages"
+    with zipfile.ZipFile(wheel) as zf:
+        for name in zf.namelist():
+            parts = Path(name).parts
+            if len(parts) > 2 and parts[0].endswith(".data") and parts[1] == "data":
+                target = prefix.joinpath(*parts[2:])
+            else:
+                target = site / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(zf.read(name))
+    return site
+
+
+def test_wheel_install_resolves_the_share_directory(tmp_path):
+    """The plain-venv mode: the wheel's data_files land in <prefix>/share, where the ament
+    index of AMENT_PREFIX_PATH=<prefix> finds them."""
     src = _copy_source(tmp_path / "src")
-    prefix = tmp_path / "prefix"
+    wheels = tmp_path / "wheels"
     # build isolation fetches setuptools and wheel from the package index (PyPI)
-    out = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-                          "--prefix", str(prefix), str(src)],
+    out = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
+                          str(wheels), str(src)],
                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
-    site = next(prefix.glob("lib/python*/site-packages"))
+    prefix = tmp_path / "prefix"
+    site = _unpack_wheel(next(wheels.glob("foznn_planner-*.whl")), prefix)
     env = isolated_env()
     env["AMENT_PREFIX_PATH"] = f"{prefix}:{sys.prefix}"
     env["PYTHONPATH"] = str(site)
@@ -111,4 +132,5 @@ def test_pip_prefix_install_resolves_the_share_directory(tmp_path):
     assert Path(share) == prefix / "share" / "foznn_planner"
     assert (Path(share) / "config" / "planner.yaml").is_file()
     assert Path(module).is_relative_to(site)
-    assert (prefix / "bin" / "planner").is_file()  # a wheel puts console scripts in bin/
+    entry_points = next(site.glob("foznn_planner-*.dist-info")) / "entry_points.txt"
+    assert "planner = foznn_planner.planner_node:main" in entry_points.read_text()
