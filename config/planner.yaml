@@ -15,7 +15,7 @@ planner:
     noise_observer_gain: 0.0  # not in the paper: gain of the residual noise observer (0 = off)
     # task
     mu: 1.0  # [1/s] weight mu of the drift-free term psi = mu (theta - theta0)
-    task_gain: 200.0  # [1/s] position feedback gain k of w_dot = w_d_dot + k (w_d - w); k / rate < 2
+    task_gain: 50.0  # [1/s] position feedback gain k of w_dot = w_d_dot + k (w_d - w); k / rate < 2
     # path
     path_kind: "clover"  # desired flange path (a new shape starts at the next cycle)
     path_size: 0.1  # [m] clover iota / circle radius / p2p distance along +x

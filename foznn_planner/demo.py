@@ -23,8 +23,9 @@ zero velocity; both processes are stopped with SIGINT.  It leaves in ``--out``:
 
 ``--pacing lockstep`` (default) advances the simulation one control period per planner command
 (deterministic, as fast as the two processes can exchange messages: a 10 s cycle takes about
-30 s on 2 cores); ``realtime`` runs the physics against the wall clock at 1 kHz.  The planner
-ticks on each joint state (``trigger: joint_state``) at the state's simulation time.
+30 s on 2 cores), the planner ticking on each joint state (``trigger: joint_state``) at the
+state's simulation time; ``realtime`` runs the physics against the wall clock at 1 kHz and the
+planner on its 1 kHz timer (following ``/clock``).
 Exit status 0 when the run finished, 1 when it did not (the reason is printed), 2 for bad
 arguments.
 """
@@ -164,7 +165,10 @@ def run_demo(cycles: int, out: Path, pacing: str = "lockstep", period: float = 1
     out.mkdir(parents=True, exist_ok=True)
     planner_params: dict[str, Any] = {"use_sim_time": True, "path_cycles": int(cycles),
                                       "path_period": float(period), "path_size": float(size),
-                                      "trigger": "joint_state"}
+                                      # lockstep needs event-driven ticks; in real time the
+                                      # timer only ever uses the newest state
+                                      "trigger": "joint_state" if pacing == "lockstep"
+                                      else "timer"}
     planner_params.update(extra or {})
     from . import parameters as params
     config = params.build_config(planner_params)

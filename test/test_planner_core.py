@@ -258,7 +258,7 @@ def _delayed_loop(kinematics, compensate: bool, state_delay: int = 8, cmd_delay:
     """Max flange error after t_c when the state arrives state_delay ticks late (age given)
     and the arm applies each command cmd_delay ticks late."""
     cfg = PlannerConfig(path_period=4.0, path_size=0.03, latency_compensation=compensate,
-                        feedback="measured")
+                        feedback="measured", task_gain=200.0)
     planner = Planner(cfg, kinematics)
     q = Q0.copy()
     states = [q.copy()] * (state_delay + 1)

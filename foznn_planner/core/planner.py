@@ -64,7 +64,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .cyclic_motion import DEFAULT_MU, DEFAULT_TASK_GAIN, CyclicMotionTVQP
+from .cyclic_motion import DEFAULT_MU, CyclicMotionTVQP
 from .joint_bounds import (
     DEFAULT_KAPPA,
     PAPER_LOWER_LIMITS,
@@ -83,7 +83,7 @@ from .solver import SolverConfig, ZNNSolver
 
 __all__ = [
     "FEEDBACK_MODES", "PATH_KINDS", "REASONS", "START_MODES", "STATUS_SIZE", "Planner",
-    "PlannerConfig", "PlannerOutput", "ROS_INITIAL_POSE",
+    "NODE_TASK_GAIN", "PlannerConfig", "PlannerOutput", "ROS_INITIAL_POSE",
 ]
 
 #: Flexiv's ROS initial pose [rad] (0, -40, 0, 90, 0, 40, 0 deg), shape (7,).
@@ -97,6 +97,12 @@ REASONS: tuple[str, ...] = ("ok", "clamped", "waiting", "stale_state", "nonfinit
                             "solver_error", "nonfinite_command", "tracking_fault", "finished")
 #: Length of the status vector (interfaces.STATUS_FIELDS).
 STATUS_SIZE = 9
+#: Default task gain k of the planner [1/s].  Lower than the kinematic experiment's
+#: DEFAULT_TASK_GAIN (200 1/s): with the measured state of a real-time loop (ms-scale jitter and
+#: latency) 50 1/s stays robust -- MuJoCo Rizon, clover 10 cm / 10 s, realtime pacing on a
+#: loaded 2-core machine: 5.3 mm max error at k = 50, a tracking fault at k = 200; in lockstep
+#: 0.41 mm (k = 50) against 0.17 mm (k = 200).
+NODE_TASK_GAIN = 50.0
 _FEEDBACK_STABILITY = 2.0  # the sampled task feedback e_{k+1} = (1 - h k) e_k needs h k < 2
 _MAX_STEP_PERIODS = 10.0  # a late tick advances the planner time by at most 10 periods
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
@@ -148,7 +154,7 @@ class PlannerConfig:
     eps_fb: float = 1e-6
     noise_observer_gain: float = 0.0
     mu: float = DEFAULT_MU
-    task_gain: float = DEFAULT_TASK_GAIN
+    task_gain: float = NODE_TASK_GAIN
     path_kind: str = "clover"
     path_size: float = 0.10
     path_period: float = 10.0
