@@ -31,6 +31,7 @@ import json
 import math
 import os
 import queue
+import signal
 import sys
 import threading
 import time
@@ -61,6 +62,7 @@ from rclpy.qos import (  # noqa: E402
     qos_profile_sensor_data,
 )
 from rclpy.serialization import deserialize_message  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
@@ -531,7 +533,17 @@ def unmatched_params_file_sections(args: list[str], node_name: str = SIM_BRIDGE_
 def main(argv: list[str] | None = None) -> int:
     """Console script ``sim_bridge`` (``--ros-args --params-file config/sim_bridge.yaml``)."""
     args = sys.argv if argv is None else argv
-    rclpy.init(args=args)
+    # own SIGINT/SIGTERM handlers: stop the control thread and finish the log *before* the
+    # ROS context goes away (rclpy's handler shut the context down under the control thread:
+    # the last stepped state was neither published nor logged, and an error line appeared)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def _on_signal(signum: int, frame: Any) -> None:  # noqa: ARG001
+        stop.set()
+
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
     for path, section in unmatched_params_file_sections(list(args)):
         print(f"[WARN] sim_bridge: params file {path}: section '{section}' matches no node "
               f"named '{SIM_BRIDGE_NODE}' (ignored)", file=sys.stderr, flush=True)
@@ -546,7 +558,8 @@ def main(argv: list[str] | None = None) -> int:
         executor = _make_executor(node.context, node.values["executor"])
         executor.add_node(node)
         node.start()
-        while rclpy.ok(context=node.context) and not node.done.is_set():
+        while rclpy.ok(context=node.context) and not node.done.is_set() \
+                and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
