@@ -126,7 +126,9 @@ class PlannerNode(Node):
         if reason is not None:
             raise ValueError(f"invalid start-up parameters: {reason}")
         self._values = values
-        self.planner = Planner(params.build_config(values))
+        config = params.build_config(values)
+        self.planner = Planner(config)
+        self._warm_up(config)
         self._joint_names = tuple(values["joint_names"])
         self._lock = threading.Lock()
         self._map_key: tuple[str, ...] | None = None
@@ -172,6 +174,17 @@ class PlannerNode(Node):
             f" x {values['path_cycles']}; command on {COMMAND_TOPIC}")
 
     # ------------------------------------------------------------------ helpers
+    def _warm_up(self, config) -> None:
+        """A few throwaway steps so the compiled kernels (numba) and the QP reference are
+        ready before the first real tick (the first step compiles for about 0.5 s)."""
+        try:
+            warm = Planner(config, self.planner.kinematics)
+            pose = list(config.start_pose)
+            for k in range(3):
+                warm.step(k * config.period, pose, None, 0.0)
+        except Exception as err:  # noqa: BLE001 - only an optimisation
+            self.get_logger().warning(f"warm-up failed: {err!r}")
+
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
