@@ -8,6 +8,7 @@ parameter services and topics, as ``ros2 param`` and a controller would.
 from __future__ import annotations
 
 import math
+import signal
 import time
 
 import numpy as np
@@ -217,7 +218,8 @@ def test_dump_loads_back_with_params_file(graph, tmp_path):
         assert again == dumped
 
 
-def test_sigint_publishes_zero_and_exits_cleanly(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_shutdown_signal_publishes_zero_and_exits_cleanly(tmp_path, sig):
     env = isolated_env()
     with RosClient(env) as ros:
         commands = ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
@@ -229,7 +231,7 @@ def test_sigint_publishes_zero_and_exits_cleanly(tmp_path):
                 status.wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > 0.5, 30)
                 moving = commands.latest()
                 assert any(abs(v) > 1e-4 for v in moving.velocities)
-                code = planner.stop()
+                code = planner.stop(sig=sig)
         finally:
             planner.stop()
         assert code == 0, planner.output()
