@@ -269,8 +269,8 @@ class PlannerNode(Node):
                 stamp = now
             with self._lock:
                 self._q, self._qd, self._stamp = q, qd, stamp
-            if self._event_driven:  # tick at the state's own time (lockstep simulators)
-                self._tick(stamp, q, qd, max(0.0, now - stamp))
+            if self._event_driven:  # tick at the state's own time (lockstep simulators):
+                self._tick(stamp, q, qd, 0.0)  # fresh by definition, nothing to compensate
         except Exception as err:  # noqa: BLE001
             self._log_throttled("js", f"joint state callback failed: {err!r}", "error")
 
