@@ -229,8 +229,7 @@ def test_shutdown_signal_publishes_zero_and_exits_cleanly(tmp_path, sig):
         try:
             with FakeArm(env, ROS_INITIAL_POSE):
                 status.wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > 0.5, 30)
-                moving = commands.latest()
-                assert any(abs(v) > 1e-4 for v in moving.velocities)
+                commands.wait_for(lambda m: any(abs(v) > 1e-4 for v in m.velocities), 10)
                 code = planner.stop(sig=sig)
         finally:
             planner.stop()
