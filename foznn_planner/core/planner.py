@@ -663,6 +663,8 @@ class Planner:
         """Flange desired (at tau) and actual (at q) into the output."""
         out = self.out
         assert self.problem is not None
-        out.flange_actual[:] = self.problem.flange_position(q)
-        out.flange_desired[:] = self.desired().position
+        # position-only forward kinematics (no Jacobian, no bounds, no cache pollution); the
+        # desired sample at tau is the one the previous tick's data(tau) cached
+        out.flange_actual[:] = self.kinematics.flange_position(q)
+        out.flange_desired[:] = self.problem.desired(self.tau).position
         out.status[2] = float(np.linalg.norm(out.flange_actual - out.flange_desired))

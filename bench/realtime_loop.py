@@ -1,0 +1,80 @@
+# SPDX-License-Identifier: Apache-2.0
+"""End-to-end real-time loop: the planner and the MuJoCo sim_bridge as two processes at 1 kHz.
+
+Runs ``foznn-demo --pacing realtime`` (the bridge paced by the wall clock, the planner on a timer
+at 1 kHz on simulation time) for the given clover cycles and prints what the issue asks for:
+
+* the share of joint-state periods on time (within 0.5 ms of the 1 ms schedule),
+* the latency from a joint state's publication to the command that answers it (p50, p99) and
+  the share answered within 1 ms,
+* the planner's step compute time (p50, p99) and its deadline misses,
+* the flange tracking error under the physics (max, RMS after t_c), limit margins, closure.
+
+    python bench/realtime_loop.py [--cycles 1] [--period 10] [--out DIR] [--json OUT.json]
+
+Numbers depend on the machine and on what else runs on it: the load average is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+from pathlib import Path
+
+from foznn_planner.demo import run_demo
+
+
+def _ms(stats: dict, key: str) -> str:
+    return f"{1e3 * stats[key]:.2f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--cycles", type=int, default=1)
+    parser.add_argument("--period", type=float, default=10.0, help="clover period [s]")
+    parser.add_argument("--out", type=Path, default=None, help="keep the run here")
+    parser.add_argument("--json", type=Path, default=None, help="write the figures as JSON")
+    args = parser.parse_args(argv)
+    out = args.out or Path(tempfile.mkdtemp(prefix="foznn_rt_"))
+    load_before = os.getloadavg()
+    code, s = run_demo(args.cycles, out, pacing="realtime", period=args.period,
+                       log=lambda msg: print(msg, file=sys.stderr))
+    load_after = os.getloadavg()
+    if code != 0 or not s:
+        print(f"realtime loop failed (exit {code}): {s.get('reason', '') if s else ''}")
+        return 1
+    lat, step, err = s["state_to_command_latency_s"], s["step_time_s"], \
+        s["tracking_error_after_tc_m"]
+    rows = [
+        ("joint-state periods on time (±0.5 ms of 1 ms) [%]",
+         f"{100 * s['state_period_on_time_share']:.2f}"),
+        ("state -> command latency p50 / p99 [ms]", f"{_ms(lat, 'median')} / {_ms(lat, 'p99')}"),
+        ("commands within 1 ms of their state [%]", f"{100 * s['commands_within_1ms_share']:.2f}"),
+        ("planner step p50 / p99 [ms]", f"{_ms(step, 'median')} / {_ms(step, 'p99')}"),
+        ("planner deadline misses [ticks]", f"{s['deadline_misses']:.0f}"),
+        ("tracking error after t_c max / RMS [mm]",
+         f"{1e3 * err['max']:.3f} / {1e3 * err['rms']:.3f}"),
+        ("min joint-angle / velocity margin", f"{s['min_joint_angle_margin_rad']:.3f} rad / "
+         f"{s['min_velocity_margin_rad_s']:.3f} rad/s"),
+        ("cycle closure [rad]", f"{s['cycle_closure_rad']:.2e}"),
+        ("simulated / wall time [s]", f"{s['sim_time_s']:.1f} / {s['wall_time_s']:.1f}"),
+    ]
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python "
+          f"{platform.python_version()}; load average {load_before[0]:.2f} before, "
+          f"{load_after[0]:.2f} after")
+    width = max(len(r[0]) for r in rows)
+    for name, value in rows:
+        print(f"{name:<{width}}  {value}")
+    print(f"run kept in {out}")
+    if args.json:
+        args.json.write_text(json.dumps({"load_average": [load_before, load_after],
+                                         "summary": s}, indent=2, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
