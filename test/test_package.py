@@ -84,3 +84,21 @@ def test_requirements_are_pinned():
             line = line.split("#")[0].strip()
             if line:
                 assert "==" in line, f"{name}: {line} is not pinned"
+
+
+def test_ci_runs_the_readme_test_command_and_the_readme_names_the_demo():
+    """The two quick-start commands: CI runs exactly the second; the first runs the demo."""
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("## Quick start", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    commands = [line for line in block.splitlines() if line and not line.startswith("#")]
+    assert len(commands) == 2
+    ci_last = (ROOT / ".ci" / "run").read_text().strip().splitlines()[-1]
+    assert ci_last == commands[1]
+    assert "foznn-demo" in commands[0] and "pip install" in commands[0]
+    assert "pytest" in commands[1] and "requirements-test.txt" in commands[1]
+
+
+def test_console_scripts_exist_for_every_documented_executable():
+    setup = (ROOT / "setup.py").read_text()
+    for script in ("planner", "sim_bridge", "foznn-demo", "foznn-replay", "foznn-experiment"):
+        assert f'"{script} = ' in setup, script
