@@ -231,18 +231,21 @@ def test_hard_numerics_give_bounded_commands_and_a_reason(case):
     planner = Planner(cfg)
     q = q0.copy()
     reasons: dict[str, int] = {}
+    saturated = 0
     for k in range(1, 1500):
         out = planner.step(k * PERIOD, q, None, 0.0)
         check_output(planner, f"{case} tick {k}")
         reasons[out.reason] = reasons.get(out.reason, 0) + 1
+        saturated += int(np.abs(out.velocities).max() >= 0.99 * cfg.velocity_upper[0])
         q = q + PERIOD * out.velocities
     assert np.isfinite(q).all()
     lower, upper = np.array(cfg.joint_lower_limits), np.array(cfg.joint_upper_limits)
     assert np.all(q >= lower - 1e-3) and np.all(q <= upper + 1e-3), (case, q)
     if case == "too_fast":  # reported: the flange-error fault latches
         assert reasons.get("tracking_fault", 0) > 0, reasons
-    if case == "infeasible_bounds":  # reported: the last guard clamps (published as clamped)
-        assert reasons.get("clamped", 0) > 0.5 * sum(reasons.values()), reasons
+    if case == "infeasible_bounds":  # the command rides the (smoothed) bounds and the
+        assert saturated > 0.5 * sum(reasons.values()), (saturated, reasons)  # residual
+        assert out.status[1] > 0.1, out.status  # ||eps|| reports that the QP cannot hold
 
 
 # ---------------------------------------------------------------------------- parameters
