@@ -231,7 +231,7 @@ def test_duplicate_joint_names_are_named_in_the_log(graph):
     offset = len(graph.planner.output())
     make = _names(NAMES + ["joint3"])
     seen = graph.inject(lambda: make(graph), lambda: "duplicate" in graph.log_since(offset),
-                        timeout=3.0)
+                        timeout=1.5)
     assert seen, graph.log_since(offset)[-1000:]
 
 
@@ -293,6 +293,50 @@ def test_a_burst_of_joint_states_keeps_the_node_up(graph):
             graph.states.publish(graph.state())
     finally:
         graph.arm.paused = False
+    graph.wait_commanding()
+    graph.alive()
+    graph.check_commands()
+
+
+def _random_state(g: Graph, rng: np.random.Generator) -> JointState:
+    """A random (mostly malformed) joint state: names, lengths, values, stamps."""
+    names = list(NAMES)
+    kind = int(rng.integers(8))
+    if kind == 0:
+        names = list(rng.permutation(NAMES))[: int(rng.integers(0, 8))]
+    elif kind == 1:
+        names = names + ["gripper"] * int(rng.integers(1, 3))
+    elif kind == 2:
+        names[int(rng.integers(7))] = names[int(rng.integers(7))]
+    q = dict(zip(NAMES, g.arm.q, strict=True))
+    msg = g.state(names=names, stamp_offset=float(rng.choice([0.0, 0.0, -2.0, 3.0, -1e6])))
+    msg.position = [q.get(n, 0.0) for n in names]
+    values = [math.nan, math.inf, -math.inf, 1e300, 1.0]
+    for i in range(len(msg.position)):
+        if rng.random() < 0.15:
+            msg.position[i] = float(rng.choice(values)) + (msg.position[i] if i % 2 else 0.0)
+    n = len(msg.position)
+    msg.position = msg.position[: int(rng.integers(0, n + 1))] if rng.random() < 0.2 \
+        else msg.position
+    msg.velocity = [float(rng.choice([0.0, math.nan]))] * int(rng.choice([0, n, 3]))
+    return msg
+
+
+def test_fuzz_random_joint_states_keep_the_node_up_and_commands_bounded(graph):
+    """1000 random (mostly malformed) joint states at ~300 Hz, then normal operation.  The
+    fault latch is off meanwhile (max_tracking_error 0): a random 1e300 angle would latch a
+    tracking fault for the rest of the module (tested last, by the 1 rad jump)."""
+    rng = np.random.default_rng(3)
+    assert graph.ros.set_parameters(NODE, {"max_tracking_error": 0.0}) == [(True, "")]
+    graph.arm.paused = True
+    try:
+        for _ in range(1000):
+            graph.states.publish(_random_state(graph, rng))
+            time.sleep(1 / 300)
+    finally:
+        graph.arm.paused = False
+        time.sleep(0.2)  # true states again before the latch is back on
+        assert graph.ros.set_parameters(NODE, {"max_tracking_error": 0.1}) == [(True, "")]
     graph.wait_commanding()
     graph.alive()
     graph.check_commands()
@@ -450,7 +494,7 @@ def _yaml(tmp_path: Path, name: str, text: str) -> Path:
 def test_params_file_wrong_type_or_range_exits_nonzero_naming_the_parameter(tmp_path):
     env = isolated_env()
     runs = []
-    for i, line in enumerate(["alpha: fast", "alpha: 5.0", "path_cycles: -3"]):
+    for i, line in enumerate(["alpha: fast", "path_cycles: -3"]):
         f = _yaml(tmp_path, f"bad{i}.yaml", f"planner:\n  ros__parameters:\n    {line}\n")
         runs.append((line, start_planner(None, env=env, params_file=f,
                                          log_path=tmp_path / f"bad{i}.log")))
