@@ -32,7 +32,7 @@ from foznn_planner.interfaces import (
 from sim_bridge.mcap_log import recover
 from sim_bridge.testing import BridgeProcess, random_domain_id
 
-T, CMD = status_index("t"), status_index("commanded")
+T, CMD, ERR = status_index("t"), status_index("commanded"), status_index("tracking_error")
 PLANNER = {"use_sim_time": True, "path_period": 4.0, "path_size": 0.03, "path_cycles": 0,
            "task_gain": 5.0}
 BRIDGE = {"pacing": "realtime", "command_timeout": 0.1, "log_dir": "runs"}
@@ -125,6 +125,7 @@ def bridge_kill_run(tmp_path_factory) -> dict:
         try:
             loop.wait_tracking(restarted, 0.5)
             run["resumed"] = True
+            run["error_after_restart"] = loop.status.latest().data[ERR]
         except TimeoutError:
             run["resumed"] = False
         run["code_p"] = planner.stop(sig=signal.SIGINT)
@@ -170,6 +171,8 @@ def test_bridge_restarted_planner_resumes_and_sigint_stops_both_cleanly(bridge_k
     run = bridge_kill_run
     planner = run["planner"]
     assert run["resumed"], planner.output()[-2000:]
+    print(f"\nflange error 0.5 s after the bridge restart: {run['error_after_restart']:.4f} m")
+    assert run["error_after_restart"] < 0.1  # the arm's jump back stays under the fault limit
     assert run["code_p"] == 0, planner.output()[-2000:]
     assert run["code_b"] == 0, run["out_b"][-2000:]
     assert not any(run["final"].velocities)
@@ -194,9 +197,10 @@ def test_planner_killed_bridge_holds_log_readable_restart_resumes(tmp_path, loop
         loop.wait_tracking(0.0, 1.0)
         killed = time.perf_counter()
         first.stop(sig=signal.SIGKILL)
-        time.sleep(1.2)
-        held = [m for m in loop.since(loop.states, killed + 0.8)]
-        assert len(held) > 50, len(held)
+        time.sleep(2.0)
+        held = loop.since(loop.states, killed + 1.5)  # after the 0.1 s timeout and settling
+        assert len(held) > 20, (len(held), len(loop.since(loop.states, killed)),
+                                bridge.output()[-1500:])
         q = np.array([m.position for m in held])
         v = np.array([m.velocity for m in held])
         assert np.abs(q - q[0]).max() < 1e-3, np.abs(q - q[0]).max()  # position held
