@@ -233,6 +233,10 @@ def run_soak(duration: float, workdir: Path, sample_period: float = 1.0,
                 "commands_received_by_client_after_first_state": stats["commands_live"],
                 "commands_received_by_bridge": int(summary.get("commands_received", -1)),
                 "commands_logged": counts.get(COMMAND_TOPIC, 0),
+                # the planner publishes one command and one status per tick (plus 3 zero
+                # commands when it stops): the status count the bridge logged is the number
+                # of commands it should have received
+                "status_logged": counts.get(STATUS_TOPIC, 0),
                 "joint_states_stepped": int(summary.get("steps", -1)) + 1,  # + initial
                 "joint_states_logged": counts.get(JOINT_STATES_TOPIC, 0),
                 "messages_logged": sum(counts.values()),
@@ -276,6 +280,7 @@ def format_table(report: dict[str, Any]) -> str:
          f"{log['commands_received_by_client']} "
          f"({log['commands_received_by_client_after_first_state']}) / "
          f"{log['commands_received_by_bridge']} / {log['commands_logged']}"),
+        ("planner status logged (= ticks, commands sent - 3)", f"{log['status_logged']}"),
         ("joint states: stepped / logged",
          f"{log['joint_states_stepped']} / {log['joint_states_logged']}"),
         ("log messages: written / read back",
