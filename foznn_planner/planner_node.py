@@ -45,6 +45,12 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -66,6 +72,7 @@ from .interfaces import (
     STATUS_TOPIC,
     status_index,
 )
+from .params_file import unmatched_params_file_sections
 
 __all__ = ["PlannerNode", "descriptor_for", "main"]
 
@@ -77,6 +84,8 @@ _ROS_TYPES = {
     "string_array": ParameterType.PARAMETER_STRING_ARRAY,
 }
 _LOG_THROTTLE_S = 2.0
+_WATCHDOG_PERIOD_S = 0.05  # wall-clock watchdog period [s]
+_WATCHDOG_MIN_TIMEOUT_S = 0.2  # at least this much wall time without a state [s]
 
 
 def descriptor_for(spec: params.ParamSpec) -> ParameterDescriptor:
@@ -118,9 +127,15 @@ class PlannerNode(Node):
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(PLANNER_NODE, **node_kwargs)
+        self._coerce_integer_overrides()
         for spec in params.PARAMETERS:
             default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
             self.declare_parameter(spec.name, default, descriptor_for(spec))
+        overrides = getattr(self, "_parameter_overrides", None) or {}
+        known = {spec.name for spec in params.PARAMETERS} | {"use_sim_time"}
+        for name in sorted(set(overrides) - known):
+            self.get_logger().warning(f"parameter '{name}' matches no declared parameter of "
+                                      f"the planner (ignored)")
         values = {s.name: _plain(self.get_parameter(s.name).value) for s in params.PARAMETERS}
         reason = params.validate(values)
         if reason is not None:
@@ -166,6 +181,12 @@ class PlannerNode(Node):
         self._des_msg.header.frame_id = self._act_msg.header.frame_id = BASE_FRAME
         self._event_driven = values["trigger"] == "joint_state"
         self._timer = self.create_timer(1.0 / float(values["rate"]), self._on_tick)
+        # wall-clock watchdog: with use_sim_time the tick timer stops with the simulator's
+        # /clock, so a dead simulator would leave the last command standing
+        self._wall_last_state = time.monotonic()
+        self._watchdog_fired = False
+        self._watchdog = self.create_timer(_WATCHDOG_PERIOD_S, self._on_watchdog,
+                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._diag_timer = self.create_timer(1.0 / float(values["diagnostics_rate"]),
                                              self._on_diagnostics)
         self.get_logger().info(
@@ -174,6 +195,23 @@ class PlannerNode(Node):
             f" x {values['path_cycles']}; command on {COMMAND_TOPIC}")
 
     # ------------------------------------------------------------------ helpers
+    def _coerce_integer_overrides(self) -> None:
+        """Let a params file or ``-p`` write ``1`` for a double (``[0, 1]`` for a double
+        array), as people do; every other type mismatch stays an error."""
+        overrides = getattr(self, "_parameter_overrides", None)
+        if not isinstance(overrides, dict):
+            return
+        for spec in params.PARAMETERS:
+            given = overrides.get(spec.name)
+            if given is None:
+                continue
+            if spec.type == "double" and given.type_ == Parameter.Type.INTEGER:
+                overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE,
+                                                 float(given.value))
+            elif spec.type == "double_array" and given.type_ == Parameter.Type.INTEGER_ARRAY:
+                overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
+                                                 [float(v) for v in given.value])
+
     def _warm_up(self, config) -> None:
         """A few throwaway steps so the compiled kernels (numba) and the QP reference are
         ready before the first real tick (the first step compiles for about 0.5 s)."""
@@ -241,10 +279,12 @@ class PlannerNode(Node):
             index = {n: i for i, n in enumerate(key)}
             missing = [n for n in self._joint_names if n not in index]
             unknown = [n for n in key if n not in self._joint_names]
-            if missing or unknown or len(index) != len(key):
+            duplicate = sorted({n for n in key if key.count(n) > 1})
+            if missing or unknown or duplicate:
                 self._map = None
                 self._map_error = (f"joint state rejected: missing joints {missing}, unknown "
-                                   f"joints {unknown} (expected {list(self._joint_names)})")
+                                   f"joints {unknown}, duplicate joints {duplicate} (expected "
+                                   f"{list(self._joint_names)})")
             else:
                 self._map = [index[n] for n in self._joint_names]
                 self._map_error = ""
@@ -269,6 +309,8 @@ class PlannerNode(Node):
                 stamp = now
             with self._lock:
                 self._q, self._qd, self._stamp = q, qd, stamp
+                self._wall_last_state = time.monotonic()
+                self._watchdog_fired = False
             if self._event_driven:  # tick at the state's own time (lockstep simulators):
                 self._tick(stamp, q, qd, 0.0)  # fresh by definition, nothing to compensate
         except Exception as err:  # noqa: BLE001
@@ -288,6 +330,31 @@ class PlannerNode(Node):
             self._tick(now, q, qd, age)
         except Exception as err:  # noqa: BLE001 - never raise out of the timer
             self._log_throttled("tick", f"tick failed: {err!r}; publishing zero", "error")
+            self.publish_zero()
+
+    def watchdog_timeout(self) -> float:
+        """Wall time without a joint state after which the watchdog stops the arm [s]."""
+        return max(self.planner.config.state_timeout, _WATCHDOG_MIN_TIMEOUT_S)
+
+    def _on_watchdog(self) -> None:
+        """Steady-clock check: no joint state for watchdog_timeout() of wall time while the
+        last command moved the arm -> one stale-state tick (zero velocity, hold), logged."""
+        try:
+            with self._lock:
+                silent = time.monotonic() - self._wall_last_state
+                q, qd = self._q, self._qd
+                fired = self._watchdog_fired
+            if fired or silent <= self.watchdog_timeout() or not self.planner.out.commanded:
+                return
+            self._watchdog_fired = True
+            self._log(f"no joint state for {silent:.2f} s of wall time: zero velocity, holding "
+                      "(the simulation clock may have stopped)", "warning")
+            self._tick(self._now(), q, qd, silent)  # older than state_timeout: a stale hold
+            if self.planner.out.commanded:  # never leave a moving command standing
+                self.publish_zero()
+        except Exception as err:  # noqa: BLE001 - never raise out of the timer
+            self._log_throttled("watchdog", f"watchdog failed: {err!r}; publishing zero",
+                                "error")
             self.publish_zero()
 
     def _tick(self, now: float, q, qd, age: float) -> None:
@@ -401,6 +468,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
+    for path, section in unmatched_params_file_sections(args, PLANNER_NODE):
+        print(f"[WARN] planner: params file {path}: section '{section}' matches no node named "
+              f"'{PLANNER_NODE}' (ignored)", file=sys.stderr, flush=True)
     node = None
     code = 0
     try:
@@ -409,8 +479,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-    except ValueError as err:
-        print(f"planner: {err}", file=sys.stderr)
+    except (ValueError, ParameterException, InvalidParameterTypeException,
+            InvalidParameterValueException) as err:
+        print(f"planner: bad parameter: {err}", file=sys.stderr)
         code = 2
     finally:
         if node is not None:

@@ -81,6 +81,9 @@ from foznn_planner.interfaces import (  # noqa: E402
     STATUS_FIELDS,
     STATUS_TOPIC,
 )
+from foznn_planner.params_file import (  # noqa: E402
+    unmatched_params_file_sections as _unmatched_sections,
+)
 
 from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of  # noqa: E402
 from .params import PARAMETERS, ParameterError, publish_divider, sim_config, validate  # noqa: E402
@@ -503,35 +506,9 @@ def _make_executor(context: Any, kind: str) -> Any:
 
 def unmatched_params_file_sections(args: list[str], node_name: str = SIM_BRIDGE_NODE,
                                    namespace: str = "/") -> list[tuple[str, str]]:
-    """``(file, section)`` for each top-level key of a ``--params-file`` in ``args`` that
-    matches no node called ``node_name`` (rclpy drops those sections silently).  A key matches
-    when it names the node (``sim_bridge``, ``/sim_bridge``, ``/ns/sim_bridge``) or is a
-    wildcard pattern (``/**``, ``/**/sim_bridge``) that matches its full name.  Unreadable
-    files are left to rclpy."""
-    import fnmatch
-
-    import yaml
-
-    full = namespace.rstrip("/") + "/" + node_name
-    found = []
-    for i, arg in enumerate(args[:-1]):
-        if arg != "--params-file":
-            continue
-        try:
-            with open(args[i + 1], encoding="utf-8") as stream:
-                data = yaml.safe_load(stream)
-        except (OSError, yaml.YAMLError):
-            continue
-        if not isinstance(data, dict):
-            continue
-        for key in data:
-            text = str(key)
-            pattern = ("/" + text.lstrip("/")).replace("**", "*")
-            patterns = (pattern, pattern.replace("/*/", "/"))  # /** also matches no namespace
-            if text.lstrip("/") != node_name and not any(
-                    fnmatch.fnmatchcase(full, p) for p in patterns):
-                found.append((args[i + 1], text))
-    return found
+    """``(file, section)`` for each ``--params-file`` section matching no node ``node_name``
+    (see :func:`foznn_planner.params_file.unmatched_params_file_sections`)."""
+    return _unmatched_sections(args, node_name, namespace)
 
 
 def main(argv: list[str] | None = None) -> int:

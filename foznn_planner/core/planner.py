@@ -59,7 +59,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -107,6 +107,15 @@ _FEEDBACK_STABILITY = 2.0  # the sampled task feedback e_{k+1} = (1 - h k) e_k n
 _MAX_STEP_PERIODS = 10.0  # a late tick advances the planner time by at most 10 periods
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
 _HISTORY = 512  # published commands kept for the latency compensation
+
+
+#: Field kinds checked by :meth:`PlannerConfig.validated` (unlisted fields are floats).
+_FIELD_KINDS: dict[str, str] = {
+    "scheme": "str", "path_kind": "str", "feedback": "str", "start_from": "str",
+    "noise": "str", "path_cycles": "int", "latency_compensation": "bool",
+    "joint_names": "names", "joint_lower_limits": "vector", "joint_upper_limits": "vector",
+    "velocity_lower": "vector", "velocity_upper": "vector", "start_pose": "vector",
+}
 
 
 def _vec(values: ArrayLike, name: str, n: int) -> Array:
@@ -205,6 +214,29 @@ class PlannerConfig:
                                    self.velocity_lower, self.velocity_upper,
                                    self.bound_kappa, self.bound_kappa)
 
+    def _check_types(self) -> None:
+        """ValueError naming the first field whose value has the wrong type."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            kind = _FIELD_KINDS.get(f.name, "float")
+            if kind == "float":
+                ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            elif kind == "int":
+                ok = isinstance(value, int) and not isinstance(value, bool)
+            elif kind == "bool":
+                ok = isinstance(value, bool)
+            elif kind == "str":
+                ok = isinstance(value, str)
+            elif kind == "names":
+                ok = isinstance(value, (tuple, list)) and all(isinstance(v, str) for v in value)
+            else:  # a vector of numbers
+                ok = isinstance(value, (tuple, list, np.ndarray)) and all(
+                    isinstance(v, (int, float, np.floating, np.integer))
+                    and not isinstance(v, bool) for v in value)
+            if not ok:
+                raise ValueError(f"{f.name} has the wrong type: expected {kind}, got "
+                                 f"{type(value).__name__} {value!r}")
+
     def validated(self) -> PlannerConfig:
         """Return self after checking every field and the cross-field rules.
 
@@ -217,6 +249,7 @@ class PlannerConfig:
                 raise ValueError(f"{name} must be finite and {'>' if strict else '>='} "
                                  f"{low:g}, got {value}")
 
+        self._check_types()
         if self.scheme not in scheme_names():
             raise ValueError(f"scheme must be one of {', '.join(scheme_names())}, "
                              f"got {self.scheme!r}")
