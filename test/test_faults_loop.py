@@ -117,6 +117,9 @@ def bridge_kill_run(tmp_path_factory) -> dict:
         bridge.stop(signal.SIGKILL)
         time.sleep(1.0)
         run["after_kill"] = loop.since(loop.commands, killed)
+        zeros = [t - killed for m, t in zip(loop.commands.snapshot(), list(loop.commands.times),
+                                            strict=False) if t > killed and not any(m.velocities)]
+        run["zero_delay"] = zeros[0] if zeros else math.inf
         run["last_after_kill"] = loop.commands.latest()
         run["planner_alive"] = planner.running()
         [run["log_a"]] = bridge.logs()
@@ -143,16 +146,16 @@ def bridge_kill_run(tmp_path_factory) -> dict:
         loop.close()
 
 
-@pytest.mark.xfail(strict=True, reason="planner on use_sim_time: its tick timer runs on the "
-                   "node clock, which stops with the bridge's /clock, so no stale-state tick "
-                   "ever runs and the last non-zero command stands (needs a wall-clock "
-                   "watchdog)")
 def test_bridge_killed_planner_publishes_zero_within_its_timeout(bridge_kill_run):
     run = bridge_kill_run
     assert any(abs(v) > 1e-4 for v in run["moving"])
     last = run["last_after_kill"]
     assert last is not None and not any(last.velocities), (
         f"{len(run['after_kill'])} commands after the kill, last {list(last.velocities)}")
+    # the watchdog's wall-clock timeout is max(state_timeout, 0.2 s); margin for the load
+    print(f"\nfirst zero command {run['zero_delay']:.3f} s after the bridge was killed")
+    assert run["zero_delay"] < 0.6, run["zero_delay"]
+    assert "no joint state for" in run["planner"].output()  # the watchdog's log line
 
 
 def test_bridge_killed_planner_stays_up_and_the_log_is_recoverable(bridge_kill_run):

@@ -315,7 +315,7 @@ def test_fuzz_parameter_sets_are_validated_with_a_reason():
             before = planner.config
             try:
                 planner.reconfigure(PlannerConfig(**kwargs))
-            except Exception:  # noqa: BLE001 - ValueError, or the types of the xfail below
+            except ValueError:
                 core_rejected += 1
                 assert planner.config is before
         for _ in range(3):
@@ -345,13 +345,12 @@ def test_rejected_reconfigure_keeps_the_old_config_and_the_planner_runs():
         assert out.commanded, (bad, out.reason)
 
 
-@pytest.mark.xfail(strict=True, reason="PlannerConfig.validated raises TypeError / "
-                   "OverflowError / AttributeError (no parameter name) for wrong-typed fields "
-                   "and path_cycles=inf, and accepts a non-bool latency_compensation")
 @pytest.mark.parametrize("bad", [dict(alpha="0.5"), dict(path_cycles=math.inf),
                                  dict(noise=3), dict(latency_compensation="yes")],
                          ids=["alpha_str", "cycles_inf", "noise_int", "latency_str"])
 def test_core_config_rejects_wrong_types_with_a_named_value_error(bad):
+    """Wrong-typed values straight into the core: a ValueError naming the field (these were
+    TypeError / OverflowError / AttributeError, and the string flag was accepted)."""
     with pytest.raises(ValueError, match=next(iter(bad))):
         replace(BASE, **bad).validated()
 

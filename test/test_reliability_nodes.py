@@ -225,13 +225,11 @@ def test_rejected_joint_states_log_the_reason_and_go_stale(graph, make, text):
     graph.check_commands()
 
 
-@pytest.mark.xfail(strict=True, reason="planner_node._joint_map: a duplicate name with all 7 "
-                   "joints present is rejected as 'missing joints [], unknown joints []'")
 def test_duplicate_joint_names_are_named_in_the_log(graph):
     offset = len(graph.planner.output())
     make = _names(NAMES + ["joint3"])
-    seen = graph.inject(lambda: make(graph), lambda: "duplicate" in graph.log_since(offset),
-                        timeout=1.5)
+    seen = graph.inject(lambda: make(graph), lambda: "duplicate joints ['joint3']" in
+                        graph.log_since(offset), timeout=6.0)  # the line is throttled (2 s)
     assert seen, graph.log_since(offset)[-1000:]
 
 
@@ -504,9 +502,6 @@ def test_params_file_wrong_type_or_range_exits_nonzero_naming_the_parameter(tmp_
         assert line.split(":")[0] in out, (line, out[-2000:])
 
 
-@pytest.mark.xfail(strict=True, reason="planner_node.main catches only ValueError: a params "
-                   "file value of the wrong type or out of range ends in an rclpy traceback "
-                   "(exit 1) instead of 'planner: ...' and exit 2")
 def test_params_file_wrong_type_gives_one_clear_line_and_exit_2(tmp_path):
     f = _yaml(tmp_path, "bad.yaml", "planner:\n  ros__parameters:\n    alpha: fast\n")
     code, out = _run_until(start_planner(None, env=isolated_env(), params_file=f,
@@ -514,8 +509,6 @@ def test_params_file_wrong_type_gives_one_clear_line_and_exit_2(tmp_path):
     assert code == 2 and "Traceback" not in out and "planner: " in out, out[-2000:]
 
 
-@pytest.mark.xfail(strict=True, reason="the planner ignores params-file keys that match no "
-                   "declared parameter or no node without a warning (rclpy drops them)")
 @pytest.mark.parametrize("text", [
     "planner:\n  ros__parameters:\n    alpha: 0.7\n    no_such_key: 3\n",
     "planer:\n  ros__parameters:\n    alpha: 0.7\n",
