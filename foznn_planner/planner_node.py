@@ -36,6 +36,7 @@ from typing import Any
 
 import rclpy
 from builtin_interfaces.msg import Duration as DurationMsg
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import (
@@ -113,6 +114,12 @@ def _plain(value: Any) -> Any:
     if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
         return list(value)
     return value
+
+
+def _stamp(seconds: float) -> TimeMsg:
+    """builtin_interfaces/Time of a time in seconds (clamped at 0)."""
+    ns = max(int(round(seconds * 1e9)), 0) if math.isfinite(seconds) else 0
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def _duration(seconds: float) -> DurationMsg:
@@ -394,7 +401,9 @@ class PlannerNode(Node):
             self._traj_pub.publish(traj)
         self._status_msg.data = out.status.tolist()
         self._status_pub.publish(self._status_msg)
-        stamp = self.get_clock().now().to_msg()
+        # both flange points carry the tick's own time (in event-driven ticks several ticks
+        # can share one node-clock reading): a log pairs desired and actual by stamp
+        stamp = _stamp(now)
         for msg, pub, xyz in ((self._des_msg, self._des_pub, out.flange_desired),
                               (self._act_msg, self._act_pub, out.flange_actual)):
             if math.isfinite(xyz[0]):

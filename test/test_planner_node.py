@@ -190,11 +190,12 @@ def test_joint_states_with_unknown_or_missing_joints_are_rejected(graph):
 
 
 def test_stale_joint_states_give_a_zero_hold_then_resume(graph):
-    _, _, arm, q = graph
+    _, ros, arm, q = graph
+    timeout = ros.get_parameters(NODE, ["state_timeout"])["state_timeout"]
     arm.paused = True
     try:
         stale = q["status"].wait_for(lambda m: m.data[CMD] == 0.0, 5)
-        assert stale.data[status_index("state_age")] > 0.05
+        assert stale.data[status_index("state_age")] > timeout  # zero because it went stale
         time.sleep(0.1)
         assert q["command"].latest().velocities.tolist() == [0.0] * 7
     finally:
