@@ -10,7 +10,8 @@ at 1 kHz on simulation time) for the given clover cycles and prints what the iss
 * the planner's step compute time (p50, p99) and its deadline misses,
 * the flange tracking error under the physics (max, RMS after t_c), limit margins, closure.
 
-    python bench/realtime_loop.py [--cycles 1] [--period 10] [--out DIR] [--json OUT.json]
+    python bench/realtime_loop.py [--cycles 1] [--period 10] [--size 0.1] [--out DIR]
+        [--json OUT.json]
 
 Numbers depend on the machine and on what else runs on it: the load average is printed.
 """
@@ -36,12 +37,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cycles", type=int, default=1)
     parser.add_argument("--period", type=float, default=10.0, help="clover period [s]")
+    parser.add_argument("--size", type=float, default=0.10, help="clover size iota [m]")
     parser.add_argument("--out", type=Path, default=None, help="keep the run here")
     parser.add_argument("--json", type=Path, default=None, help="write the figures as JSON")
     args = parser.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="foznn_rt_"))
     load_before = os.getloadavg()
-    code, s = run_demo(args.cycles, out, pacing="realtime", period=args.period,
+    code, s = run_demo(args.cycles, out, pacing="realtime", period=args.period, size=args.size,
                        log=lambda msg: print(msg, file=sys.stderr))
     load_after = os.getloadavg()
     if code != 0 or not s:

@@ -1,0 +1,52 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The benchmark scripts run (tiny configurations) and print real, finite figures, so they
+cannot rot.  No timing is asserted: benchmarks report numbers, tests check they exist."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_script(*args: str, timeout: float = 240.0) -> str:
+    proc = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=timeout)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return proc.stdout
+
+
+def test_step_cost_prints_and_writes_every_row(tmp_path) -> None:
+    out = tmp_path / "step.json"
+    text = run_script("bench/step_cost.py", "--steps", "300", "--json", str(out))
+    rows = json.loads(out.read_text())
+    problems = {r["problem"] for r in rows}
+    assert len(problems) == 2 and any("dim 24" in p for p in problems)
+    for r in rows:
+        assert math.isfinite(r["median_us"]) and 0.0 < r["median_us"] <= r["p99_us"], r
+        assert r["what"] in text
+
+
+def test_mcap_cost_reports_cost_and_size(tmp_path) -> None:
+    text = run_script("bench/mcap_cost.py", "--seconds", "1", "--lockstep-steps", "0")
+    sizes = [float(v) for v in re.findall(r"-> ([0-9.]+) MB per minute", text)]
+    assert len(sizes) == 2 and all(1.0 < s < 1000.0 for s in sizes), text
+    assert "writer thread CPU per message" in text
+
+
+def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
+    out = tmp_path / "rt.json"
+    text = run_script("bench/realtime_loop.py", "--period", "2.0", "--size", "0.02", "--out",
+                      str(tmp_path / "run"), "--json", str(out))
+    summary = json.loads(out.read_text())["summary"]
+    assert summary["finished"] and summary["pacing"] == "realtime"
+    assert 0.0 <= summary["state_period_on_time_share"] <= 1.0
+    assert summary["state_to_command_latency_s"]["median"] > 0.0
+    assert summary["tracking_error_after_tc_m"]["max"] < 0.1  # under the planner's fault limit
+    assert "state -> command latency" in text
+    assert list((tmp_path / "run").glob("*.mcap"))
