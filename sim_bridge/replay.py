@@ -414,16 +414,23 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
         ax1.semilogy(t_status, np.maximum(step_time * 1e3, 1e-6), lw=0.7,
                      label="planner step_time")
     age = run.status_column("state_age")
-    if age.size and t_status.size:
-        ax1.semilogy(t_status, np.maximum(age * 1e3, 1e-6), lw=0.7, label="state_age")
+    if age.size and t_status.size and float(np.nanmax(age)) > 0.0:  # 0 in event-driven ticks
+        ax1.semilogy(t_status, np.maximum(age * 1e3, 1e-3), lw=0.7, label="state_age")
     ax1.set_xlabel("simulation time [s]")
     ax1.set_ylabel("[ms]")
     if ax1.get_legend_handles_labels()[0]:
         ax1.legend(fontsize=8)
     ax1.grid(alpha=0.3)
+    label = "wall time between published joint states [ms]"
     if run.state_log_t.size > 1:
-        ax2.hist(np.diff(run.state_log_t) * 1e3, bins=100, log=True)
-    ax2.set_xlabel("wall time between published joint states [ms]")
+        gaps = np.diff(run.state_log_t) * 1e3
+        # the range ends at the 99.9th percentile so that one long gap (start-up, a pause)
+        # does not squash the distribution; the gaps beyond are counted in the label
+        top = float(np.percentile(gaps, 99.9))
+        beyond = int(np.count_nonzero(gaps > top))
+        ax2.hist(np.clip(gaps, None, top), bins=100, log=True)
+        label += f"; {beyond} longer gaps (max {gaps.max():.0f} ms) in the last bin"
+    ax2.set_xlabel(label)
     ax2.set_ylabel("count")
     ax2.grid(alpha=0.3)
     fig.tight_layout()
