@@ -58,6 +58,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from . import parameters as params
@@ -177,6 +178,7 @@ class PlannerNode(Node):
                           if ttopic else None)
         self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
                                  qos_profile_sensor_data)
+        self.create_service(Trigger, "~/restart", self._on_restart)
         # preallocated messages, refilled every tick
         self._cmd_msg = JointTrajectoryPoint()
         self._status_msg = Float64MultiArray()
@@ -277,6 +279,22 @@ class PlannerNode(Node):
             return SetParametersResult(successful=True, reason="")
         except Exception as err:  # noqa: BLE001 - never raise out of a callback
             return SetParametersResult(successful=False, reason=f"{type(err).__name__}: {err}")
+
+    def _on_restart(self, request: Trigger.Request, response: Trigger.Response
+                    ) -> Trigger.Response:
+        """``~/restart`` (std_srvs/Trigger): clear a latched fault or a finished path; the path
+        starts again from the measured pose at the next tick."""
+        try:
+            previous = self.planner.out.reason
+            self.planner.restart()
+            response.success = True
+            response.message = (f"restarting the path from the measured pose at the next tick "
+                                f"(was: {previous})")
+            self.get_logger().info(response.message)
+        except Exception as err:  # noqa: BLE001 - never raise out of a callback
+            response.success = False
+            response.message = f"{type(err).__name__}: {err}"
+        return response
 
     # ------------------------------------------------------------------ joint states
     def _joint_map(self, names: Sequence[str]) -> list[int] | None:

@@ -26,6 +26,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
 from test_reliability_core import _bad_value
 from trajectory_msgs.msg import JointTrajectoryPoint
 
@@ -325,7 +326,12 @@ def test_fuzz_random_joint_states_keep_the_node_up_and_commands_bounded(graph):
     fault latch is off meanwhile (max_tracking_error 0): a random 1e300 angle would latch a
     tracking fault for the rest of the module (tested last, by the 1 rad jump)."""
     rng = np.random.default_rng(3)
-    assert graph.ros.set_parameters(NODE, {"max_tracking_error": 0.0}) == [(True, "")]
+    # meanwhile the planner acts on the garbage it accepts (finite random angles): slow bounds
+    # keep the fake arm (which integrates every command) near the path, so that the restored
+    # fault limit does not latch on a drift the fuzz itself caused
+    slow = {"max_tracking_error": 0.0, "velocity_lower": [-1e-3] * 7,
+            "velocity_upper": [1e-3] * 7}
+    assert graph.ros.set_parameters(NODE, slow) == [(True, "")] * 3
     graph.arm.paused = True
     try:
         for _ in range(1000):
@@ -334,7 +340,12 @@ def test_fuzz_random_joint_states_keep_the_node_up_and_commands_bounded(graph):
     finally:
         graph.arm.paused = False
         time.sleep(0.2)  # true states again before the latch is back on
-        assert graph.ros.set_parameters(NODE, {"max_tracking_error": 0.1}) == [(True, "")]
+        restore = {"velocity_lower": [-VMAX] * 7, "velocity_upper": [VMAX] * 7,
+                   "max_tracking_error": 0.1}
+        assert graph.ros.set_parameters(NODE, restore) == [(True, "")] * 3
+    # should the fuzz have latched a fault anyway (a drift beyond the restored limit), the
+    # operator's restart clears it; the node must then command again
+    graph.ros.call(Trigger, f"{NODE}/restart", Trigger.Request())
     graph.wait_commanding()
     graph.alive()
     graph.check_commands()
@@ -443,6 +454,11 @@ def test_zz_one_radian_jump_latches_zero_velocity(graph):
     assert len(late) > 20 and all(not any(m.velocities) for m in late)
     graph.alive()
     assert graph.check_commands() > 1000
+    # the operator clears the fault: the path starts again from the measured pose
+    reply = graph.ros.call(Trigger, f"{NODE}/restart", Trigger.Request())
+    assert reply.success and "tracking_fault" in reply.message, reply
+    graph.wait_commanding()
+    graph.check_commands()
 
 
 # ---------------------------------------------------------------------------- start-up

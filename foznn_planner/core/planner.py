@@ -42,7 +42,7 @@ non-finite input -> zero (``nonfinite_state``); a solver exception -> zero (``so
 a re-initialisation from the QP reference on the next active tick; a non-finite command -> zero
 (``nonfinite_command``) and the same re-initialisation; a flange error above
 ``max_tracking_error`` (for example a path too fast for the velocity limits) -> zero, latched
-until the next :meth:`Planner.start` (``tracking_fault``); after ``path_cycles`` cycles (or the
+until :meth:`Planner.restart` (``tracking_fault``); after ``path_cycles`` cycles (or the
 point-to-point move) -> zero (``finished``).  A clamped command is still published
 (``clamped``).  Every zero command also holds the integrated reference.
 
@@ -482,6 +482,13 @@ class Planner:
             self._rebuild(self.config, self._path.shift)
 
     # ------------------------------------------------------------------ start
+    def restart(self) -> None:
+        """Clear a latched fault and the finished flag: the next valid tick starts the path
+        afresh from the measured joint angles (``start_from`` as configured)."""
+        self.started = False
+        self.finished = False
+        self._fault = False
+
     def start(self, t: float, q: ArrayLike) -> None:
         """Start the path at clock time t [s] from the measured joint angles q [rad] (7,).
 
