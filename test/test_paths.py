@@ -161,3 +161,18 @@ def test_invalid_parameters_raise(factory: Callable[[], DesiredPath]) -> None:
 def test_non_finite_time_raises() -> None:
     with pytest.raises(ValueError):
         CloverPath(P0).sample(float("nan"))
+
+
+def test_make_path_builds_every_kind_from_p0() -> None:
+    from foznn_planner.core.paths import PATH_KINDS, make_path
+
+    p0 = np.array([0.5, -0.1, 0.4])
+    for kind in PATH_KINDS:
+        path = make_path(kind, p0, 0.05, 4.0, math.pi / 6)
+        np.testing.assert_allclose(path.sample(0.0).position, p0, atol=1e-15)
+    np.testing.assert_allclose(make_path("p2p", p0, 0.05, 4.0, 0.0).sample(4.0).position,
+                               p0 + [0.05, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(make_path("p2p", p0, 0.05, 4.0, 0.0, goal=[0, 0, 1])
+                               .sample(9.0).position, [0, 0, 1], atol=1e-12)
+    with pytest.raises(ValueError, match="path kind"):
+        make_path("spiral", p0, 0.05, 4.0, 0.0)

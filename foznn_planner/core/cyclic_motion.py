@@ -49,7 +49,8 @@ from .kinematics import FlangeKinematics
 from .paths import DesiredPath, PathSample
 from .problem import TVQP, Array, QPData
 
-__all__ = ["DEFAULT_MU", "DEFAULT_TASK_GAIN", "CyclicMotionTVQP", "KinematicsModel"]
+__all__ = ["DEFAULT_MU", "DEFAULT_TASK_GAIN", "FEEDBACK_STABILITY_LIMIT", "CyclicMotionTVQP",
+           "KinematicsModel"]
 
 #: Default position feedback gain k of w_dot = w_d_dot + k (w_d - w) [1/s] (not given in the
 #: paper).  With the paper's noise at 1 kHz the flange error is dominated by the O(h) noise the
@@ -57,6 +58,8 @@ __all__ = ["DEFAULT_MU", "DEFAULT_TASK_GAIN", "CyclicMotionTVQP", "KinematicsMod
 #: k: measured max error 3.3e-5 m at k = 100, 1.8e-5 m at 200, 1.0e-5 m at 400.  200 1/s keeps
 #: h k = 0.2 at 1 kHz, far inside the sampled-feedback stability limit h k < 2.
 DEFAULT_TASK_GAIN = 200.0
+#: The sampled task feedback e_k+1 = (1 - h k) e_k is stable for h k below this.
+FEEDBACK_STABILITY_LIMIT = 2.0
 #: Default weight mu of the drift-free term psi = mu (theta - theta0) (the paper: mu = 1) [1/s].
 DEFAULT_MU = 1.0
 

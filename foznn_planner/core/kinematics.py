@@ -27,6 +27,8 @@ from foznn_planner.description import urdf_path
 Array = NDArray[np.float64]
 
 __all__ = [
+    "ROS_INITIAL_POSE",
+    "ROS_INITIAL_POSE_DEG",
     "EFFORT_LIMITS",
     "FLANGE_FRAME",
     "HARD_LOWER_LIMITS",
@@ -39,6 +41,10 @@ __all__ = [
 
 #: Actuated joints in the order of the configuration vector q (7,).
 JOINT_NAMES: tuple[str, ...] = tuple(f"joint{i}" for i in range(1, 8))
+#: Flexiv's ROS initial pose [deg] (flange at (0.687, -0.113, 0.327) m, tool pointing down) and
+#: the same in rad, shape (7,).
+ROS_INITIAL_POSE_DEG: tuple[float, ...] = (0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0)
+ROS_INITIAL_POSE: tuple[float, ...] = tuple(math.radians(a) for a in ROS_INITIAL_POSE_DEG)
 #: Name of the tool-mounting frame (fixed to link7) in the URDF.
 FLANGE_FRAME = "flange"
 

@@ -31,6 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 Array = NDArray[np.float64]
 
 __all__ = [
+    "PATH_KINDS",
+    "make_path",
     "CirclePath",
     "CloverPath",
     "DesiredPath",
@@ -272,3 +274,27 @@ class PointToPointPath(DesiredPath):
         s_dot = 30.0 * tau**2 * (1.0 - tau) ** 2 / big_d
         s_ddot = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / big_d**2
         return PathSample(self.p0 + s * self._delta, s_dot * self._delta, s_ddot * self._delta)
+
+
+#: The path kinds :func:`make_path` builds.
+PATH_KINDS: tuple[str, ...] = ("clover", "circle", "p2p")
+
+
+def make_path(kind: str, p0: ArrayLike, size: float, period: float, tilt: float,
+              goal: ArrayLike | None = None) -> DesiredPath:
+    """A desired path by name, starting at p0 [m] (3,).
+
+    ``clover``: :class:`CloverPath` of size iota; ``circle``: :class:`CirclePath` of radius
+    ``size``; both with ``period`` [s] and plane ``tilt`` [rad] about x.  ``p2p``:
+    :class:`PointToPointPath` to ``goal`` [m] (3,) (default p0 + (size, 0, 0)) in ``period``
+    seconds.  Raises ValueError for an unknown kind or bad values.
+    """
+    if kind == "clover":
+        return CloverPath(p0, size=size, period=period, tilt=tilt)
+    if kind == "circle":
+        return CirclePath(p0, radius=size, period=period, tilt=tilt)
+    if kind == "p2p":
+        start = _point(p0, "p0")
+        end = _point(goal, "goal") if goal is not None else start + np.array([size, 0.0, 0.0])
+        return PointToPointPath(start, end, duration=period)
+    raise ValueError(f"path kind must be one of {', '.join(PATH_KINDS)}, got {kind!r}")

@@ -64,7 +64,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .cyclic_motion import DEFAULT_MU, CyclicMotionTVQP
+from .cyclic_motion import DEFAULT_MU, FEEDBACK_STABILITY_LIMIT, CyclicMotionTVQP
 from .joint_bounds import (
     DEFAULT_KAPPA,
     PAPER_LOWER_LIMITS,
@@ -73,9 +73,9 @@ from .joint_bounds import (
     PAPER_VELOCITY_UPPER,
     JointVelocityBounds,
 )
-from .kinematics import JOINT_NAMES, ArmKinematics
+from .kinematics import JOINT_NAMES, ROS_INITIAL_POSE, ArmKinematics
 from .noise import NoiseModel, parse_noise
-from .paths import CirclePath, CloverPath, DesiredPath, PathSample, PointToPointPath
+from .paths import PATH_KINDS, DesiredPath, PathSample, make_path
 from .problem import Array
 from .reference import solve_qp
 from .schemes import SchemeParameters, scheme_names
@@ -86,10 +86,6 @@ __all__ = [
     "NODE_TASK_GAIN", "PlannerConfig", "PlannerOutput", "ROS_INITIAL_POSE",
 ]
 
-#: Flexiv's ROS initial pose [rad] (0, -40, 0, 90, 0, 40, 0 deg), shape (7,).
-ROS_INITIAL_POSE: tuple[float, ...] = tuple(
-    math.radians(a) for a in (0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0))
-PATH_KINDS: tuple[str, ...] = ("clover", "circle", "p2p")
 START_MODES: tuple[str, ...] = ("measured", "configured")
 FEEDBACK_MODES: tuple[str, ...] = ("reference", "measured")
 #: Reason codes of :attr:`PlannerOutput.reason`.
@@ -103,7 +99,6 @@ STATUS_SIZE = 9
 #: loaded 2-core machine: 5.3 mm max error at k = 50, a tracking fault at k = 200; in lockstep
 #: 0.41 mm (k = 50) against 0.17 mm (k = 200).
 NODE_TASK_GAIN = 50.0
-_FEEDBACK_STABILITY = 2.0  # the sampled task feedback e_{k+1} = (1 - h k) e_k needs h k < 2
 _MAX_STEP_PERIODS = 10.0  # a late tick advances the planner time by at most 10 periods
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
 _HISTORY = 512  # published commands kept for the latency compensation
@@ -258,7 +253,7 @@ class PlannerConfig:
         finite("rate", self.rate, 0.0, strict=True)
         finite("mu", self.mu, 0.0)
         finite("task_gain", self.task_gain, 0.0)
-        if self.task_gain / self.rate >= _FEEDBACK_STABILITY:
+        if self.task_gain / self.rate >= FEEDBACK_STABILITY_LIMIT:
             raise ValueError(f"task_gain / rate = {self.task_gain / self.rate:g} must be < 2 "
                              "(the sampled task feedback is unstable otherwise)")
         if self.path_kind not in PATH_KINDS:
@@ -340,13 +335,8 @@ class _RetimedPath(DesiredPath):
 
 
 def _make_path(config: PlannerConfig, p0: Array) -> DesiredPath:
-    tilt = math.radians(config.path_tilt_deg)
-    if config.path_kind == "clover":
-        return CloverPath(p0, size=config.path_size, period=config.path_period, tilt=tilt)
-    if config.path_kind == "circle":
-        return CirclePath(p0, radius=config.path_size, period=config.path_period, tilt=tilt)
-    return PointToPointPath(p0, p0 + np.array([config.path_size, 0.0, 0.0]),
-                            duration=config.path_period)
+    return make_path(config.path_kind, p0, config.path_size, config.path_period,
+                     math.radians(config.path_tilt_deg))
 
 
 _SOLVER_FIELDS = ("scheme", "alpha", "gamma", "t_c", "r", "kappa", "zeta", "eps_fb",

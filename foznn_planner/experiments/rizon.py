@@ -42,16 +42,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.cyclic_motion import DEFAULT_MU, DEFAULT_TASK_GAIN, CyclicMotionTVQP
+from ..core.cyclic_motion import (
+    DEFAULT_MU,
+    DEFAULT_TASK_GAIN,
+    FEEDBACK_STABILITY_LIMIT,
+    CyclicMotionTVQP,
+)
 from ..core.joint_bounds import (
     DEFAULT_KAPPA,
     PAPER_LOWER_LIMITS,
     PAPER_UPPER_LIMITS,
     JointVelocityBounds,
 )
-from ..core.kinematics import ArmKinematics
+from ..core.kinematics import ROS_INITIAL_POSE, ROS_INITIAL_POSE_DEG, ArmKinematics
 from ..core.noise import NOISE_SPECS, parse_noise
-from ..core.paths import CirclePath, CloverPath, DesiredPath, PointToPointPath
+from ..core.paths import PATH_KINDS, DesiredPath, make_path
 from ..core.problem import Array
 from ..core.reference import solve_qp
 from ..core.schemes import SchemeParameters, scheme_names
@@ -64,9 +69,6 @@ __all__ = [
     "run_rizon", "spec_from_args", "summarise", "write_summary_table", "write_trajectory_csv",
 ]
 
-#: Flexiv's ROS initial pose [deg] (flange at (0.687, -0.113, 0.327) m, tool pointing down).
-ROS_INITIAL_POSE_DEG: tuple[float, ...] = (0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0)
-PATH_KINDS = ("clover", "circle", "p2p")
 INIT_KINDS = ("reference", "zero")
 #: The seven runs of Fig. 3(g): (scheme, alpha); alpha only matters for PTC.
 ALL_RUNS: tuple[tuple[str, float], ...] = (
@@ -75,7 +77,6 @@ ALL_RUNS: tuple[tuple[str, float], ...] = (
 )
 #: A run whose flange error exceeds this [m] (or is not finite) counts as diverged.
 DIVERGENCE_THRESHOLD = 0.05
-_FEEDBACK_STABILITY = 2.0  # e_{k+1} = (1 - h k) e_k: stable for h k < 2
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,7 @@ class RizonSpec:
     task_gain: float = DEFAULT_TASK_GAIN
     mu: float = DEFAULT_MU
     noise_observer_gain: float = 0.0
-    start_pose: tuple[float, ...] = tuple(math.radians(a) for a in ROS_INITIAL_POSE_DEG)
+    start_pose: tuple[float, ...] = ROS_INITIAL_POSE
     velocity_bound: float = 0.65
     bound_kappa: float = DEFAULT_KAPPA
     gamma: float = 2.0
@@ -166,7 +167,7 @@ class RizonSpec:
             if len(self.p2p_goal) != 3 or not all(math.isfinite(v) for v in self.p2p_goal):
                 raise ValueError(f"p2p_goal must be 3 finite numbers [m], got {self.p2p_goal}")
         finite("task gain k [1/s]", self.task_gain, 0.0)
-        if self.task_gain / self.rate >= _FEEDBACK_STABILITY:
+        if self.task_gain / self.rate >= FEEDBACK_STABILITY_LIMIT:
             raise ValueError(f"task gain k = {self.task_gain:g} 1/s at {self.rate:g} Hz gives "
                              f"h k = {self.task_gain / self.rate:g} >= 2: the sampled position "
                              "feedback is unstable; lower k or raise the rate")
@@ -243,15 +244,7 @@ def build_problem(spec: RizonSpec,
     kin = kinematics or ArmKinematics()
     theta0 = np.asarray(spec.start_pose, dtype=float)
     p0 = kin.evaluate(theta0).position
-    path: DesiredPath
-    if spec.path == "clover":
-        path = CloverPath(p0, size=spec.size, period=spec.period, tilt=spec.tilt)
-    elif spec.path == "circle":
-        path = CirclePath(p0, radius=spec.size, period=spec.period, tilt=spec.tilt)
-    else:
-        goal = (np.asarray(spec.p2p_goal, dtype=float) if spec.p2p_goal is not None
-                else p0 + np.array([spec.size, 0.0, 0.0]))
-        path = PointToPointPath(p0, goal, duration=spec.period)
+    path = make_path(spec.path, p0, spec.size, spec.period, spec.tilt, spec.p2p_goal)
     bounds = JointVelocityBounds(PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS, -spec.velocity_bound,
                                  spec.velocity_bound, spec.bound_kappa, spec.bound_kappa)
     problem = CyclicMotionTVQP(kin, path, theta0, bounds=bounds, mu=spec.mu,
