@@ -74,7 +74,7 @@ from .interfaces import (
     STATUS_TOPIC,
     status_index,
 )
-from .params_file import unmatched_params_file_sections
+from .params_file import coerce_integer_overrides, unmatched_params_file_sections
 
 __all__ = ["PlannerNode", "descriptor_for", "main"]
 
@@ -135,7 +135,7 @@ class PlannerNode(Node):
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(PLANNER_NODE, **node_kwargs)
-        self._coerce_integer_overrides()
+        coerce_integer_overrides(getattr(self, "_parameter_overrides", None), params.PARAMETERS)
         for spec in params.PARAMETERS:
             default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
             self.declare_parameter(spec.name, default, descriptor_for(spec))
@@ -204,23 +204,6 @@ class PlannerNode(Node):
             f" x {values['path_cycles']}; command on {COMMAND_TOPIC}")
 
     # ------------------------------------------------------------------ helpers
-    def _coerce_integer_overrides(self) -> None:
-        """Let a params file or ``-p`` write ``1`` for a double (``[0, 1]`` for a double
-        array), as people do; every other type mismatch stays an error."""
-        overrides = getattr(self, "_parameter_overrides", None)
-        if not isinstance(overrides, dict):
-            return
-        for spec in params.PARAMETERS:
-            given = overrides.get(spec.name)
-            if given is None:
-                continue
-            if spec.type == "double" and given.type_ == Parameter.Type.INTEGER:
-                overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE,
-                                                 float(given.value))
-            elif spec.type == "double_array" and given.type_ == Parameter.Type.INTEGER_ARRAY:
-                overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
-                                                 [float(v) for v in given.value])
-
     def _warm_up(self, config) -> None:
         """A few throwaway steps so the compiled kernels (numba) and the QP reference are
         ready before the first real tick (the first step compiles for about 0.5 s)."""

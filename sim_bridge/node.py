@@ -53,7 +53,6 @@ from rcl_interfaces.msg import (  # noqa: E402
 )
 from rclpy.executors import ExternalShutdownException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import (  # noqa: E402
     DurabilityPolicy,
     HistoryPolicy,
@@ -80,6 +79,9 @@ from foznn_planner.interfaces import (  # noqa: E402
     SIM_BRIDGE_NODE,
     STATUS_FIELDS,
     STATUS_TOPIC,
+)
+from foznn_planner.params_file import (  # noqa: E402
+    coerce_integer_overrides,
 )
 from foznn_planner.params_file import (  # noqa: E402
     unmatched_params_file_sections as _unmatched_sections,
@@ -113,26 +115,10 @@ _ROS_TYPES = {"double": ParameterType.PARAMETER_DOUBLE,
               "string_array": ParameterType.PARAMETER_STRING_ARRAY}
 
 
-def _coerce_overrides(node: Node) -> None:
-    """Let a params file write ``1000`` for a double (and ``[0, 1]`` for a double array)."""
-    overrides = getattr(node, "_parameter_overrides", None)
-    if not isinstance(overrides, dict):
-        return
-    for spec in PARAMETERS:
-        param = overrides.get(spec.name)
-        if param is None:
-            continue
-        if spec.type == "double" and param.type_ == Parameter.Type.INTEGER:
-            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE, float(param.value))
-        elif spec.type == "double_array" and param.type_ == Parameter.Type.INTEGER_ARRAY:
-            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
-                                             [float(x) for x in param.value])
-
-
 def declare_parameters(node: Node) -> dict[str, Any]:
     """Declare every parameter of :data:`sim_bridge.params.PARAMETERS` with its descriptor,
     read them back and validate; :class:`ParameterError` names the first bad one."""
-    _coerce_overrides(node)
+    coerce_integer_overrides(getattr(node, "_parameter_overrides", None), PARAMETERS)
     overrides = getattr(node, "_parameter_overrides", {}) or {}
     known = {spec.name for spec in PARAMETERS} | {"use_sim_time"}
     for name in overrides:
