@@ -216,3 +216,17 @@ def test_invalid_theta_raises(bounds: JointVelocityBounds) -> None:
         bounds.evaluate(np.zeros(6))
     with pytest.raises(ValueError):
         bounds.evaluate(np.array([0, 0, 0, np.nan, 0, 0, 0.0]))
+
+
+def test_is_flat_marks_exactly_the_region_outside_both_buffers() -> None:
+    bounds = JointVelocityBounds()
+    q = np.radians([0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0])
+    assert bounds.is_flat(q)
+    b = bounds.evaluate(q)
+    np.testing.assert_array_equal(b.upper, bounds.velocity_upper)
+    np.testing.assert_array_equal(b.upper_slope, 0.0)
+    q_buffer = q.copy()
+    q_buffer[3] = 0.5 * (bounds.eta2[3] + bounds.theta_upper[3])
+    assert not bounds.is_flat(q_buffer)
+    assert bounds.evaluate(q_buffer).upper[3] < bounds.velocity_upper[3]
+    assert not bounds.is_flat(np.full(7, np.nan)) and not bounds.is_flat(q[:6])

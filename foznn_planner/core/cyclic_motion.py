@@ -217,10 +217,10 @@ class CyclicMotionTVQP(TVQP):
             self._jdot = fk.jacobian_dot
         else:
             fk = self.kinematics.evaluate(theta)
-        sb = self.bounds.evaluate(theta)
-        if sb.flat:  # away from every limit buffer: the shared constant d, zero slope
+        if self.bounds.is_flat(theta):  # away from every limit buffer: the shared constant d
             d, slope = self._d_flat, self._zero_l
         else:
+            sb = self.bounds.evaluate(theta)
             d = np.concatenate((sb.upper, -sb.lower))  # d = [d^+; -d^-]
             slope = np.concatenate((sb.upper_slope, -sb.lower_slope))  # dd/dtheta (diagonal)
         slot = _Slot(key, fk.position, fk.jacobian, d, slope)

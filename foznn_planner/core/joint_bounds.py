@@ -88,15 +88,12 @@ class SmoothedBounds:
         upper: d^+ [rad/s], shape (7,), in [0, theta_dot^+].
         lower_slope: d(d^-)/d(theta) [1/s], shape (7,) (diagonal of the Jacobian).
         upper_slope: d(d^+)/d(theta) [1/s], shape (7,).
-        flat: True when every joint lies outside both buffers (d^- = theta_dot^-,
-            d^+ = theta_dot^+, zero slopes).
     """
 
     lower: Array
     upper: Array
     lower_slope: Array
     upper_slope: Array
-    flat: bool = False
 
 
 def _vector(values: ArrayLike, size: int | None, name: str) -> Array:
@@ -168,16 +165,21 @@ class JointVelocityBounds:
         self._buffer_width = np.vstack((self.eta3, self.eta4))
         self._velocity = np.vstack((self.velocity_lower, self.velocity_upper))
 
+    def is_flat(self, theta: ArrayLike) -> bool:
+        """True when every joint of ``theta`` [rad] (n,) lies outside both buffers
+        (eta1 <= theta <= eta2): there d^- = theta_dot^-, d^+ = theta_dot^+ and the slopes are
+        0.  False for a mis-shaped or non-finite theta (NaN fails the comparisons)."""
+        q = np.asarray(theta, dtype=np.float64)
+        return q.shape == (self.n,) and bool((q >= self.eta1).all() and (q <= self.eta2).all())
+
     def evaluate(self, theta: ArrayLike) -> SmoothedBounds:
         """d^-, d^+ and their slopes with respect to theta at joint angles ``theta`` [rad] (n,).
 
         Finite theta outside the limits is allowed: the bound on that side is then 0.
         """
-        q = np.asarray(theta, dtype=np.float64)
-        if q.shape == (self.n,) and (q >= self.eta1).all() and (q <= self.eta2).all():
-            # every joint outside both buffers (NaN fails the comparisons): the flat bounds
+        if self.is_flat(theta):
             return SmoothedBounds(self.velocity_lower.copy(), self.velocity_upper.copy(),
-                                  np.zeros(self.n), np.zeros(self.n), flat=True)
+                                  np.zeros(self.n), np.zeros(self.n))
         theta = _vector(theta, self.n, "theta")
         # row 0: lower side (eta1, eta3, theta_dot^-), row 1: upper side (eta2, eta4, theta_dot^+)
         s_raw = (theta - self._buffer_start) / self._buffer_width  # 0 at eta, 1 at the limit
