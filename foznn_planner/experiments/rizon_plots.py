@@ -34,6 +34,19 @@ __all__ = ["plot_joint_angles", "plot_joint_velocities", "plot_path_3d",
 _FLOOR = 1e-12  # values plotted on log axes are clipped to this
 
 
+def _finish_joint_grid(fig, axes, note: str, path: Path) -> Path:
+    """The legend note in the spare eighth panel, x labels on the bottom row, save, close."""
+    axes[7].axis("off")
+    axes[7].text(0.05, 0.5, note, transform=axes[7].transAxes)
+    for ax in axes[5:7]:
+        ax.set_xlabel("t [s]")
+        ax.xaxis.set_tick_params(labelbottom=True)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def _joint_grid(title: str):  # -> (figure, axes (8,))
     fig, axes = plt.subplots(4, 2, figsize=(10, 9), sharex=True)
     fig.suptitle(title)
@@ -51,15 +64,7 @@ def plot_joint_angles(result: RizonResult, path: Path) -> Path:
         ax.axhline(math.degrees(PAPER_LOWER_LIMITS[i]), color="r", ls="--", lw=0.8)
         ax.set_ylabel(f"θ{i + 1} [deg]")
         ax.grid(alpha=0.3)
-    axes[7].axis("off")
-    axes[7].text(0.05, 0.5, "dashed: θ± (paper limits)", transform=axes[7].transAxes)
-    for ax in axes[5:7]:
-        ax.set_xlabel("t [s]")
-        ax.xaxis.set_tick_params(labelbottom=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _finish_joint_grid(fig, axes, "dashed: θ± (paper limits)", path)
 
 
 def plot_joint_velocities(result: RizonResult, path: Path) -> Path:
@@ -75,16 +80,7 @@ def plot_joint_velocities(result: RizonResult, path: Path) -> Path:
         ax.plot(t, result.d_lower[:, i], color="k", ls=":", lw=0.8)
         ax.set_ylabel(f"θ̇{i + 1} [rad/s]")
         ax.grid(alpha=0.3)
-    axes[7].axis("off")
-    axes[7].text(0.05, 0.5, "dashed: ±θ̇ bounds\ndotted: smoothed d±(θ)",
-                 transform=axes[7].transAxes)
-    for ax in axes[5:7]:
-        ax.set_xlabel("t [s]")
-        ax.xaxis.set_tick_params(labelbottom=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _finish_joint_grid(fig, axes, "dashed: ±θ̇ bounds\ndotted: smoothed d±(θ)", path)
 
 
 def plot_tracking_error(result: RizonResult, path: Path) -> Path:
