@@ -10,8 +10,9 @@ package_name = "foznn_planner"
 setup(
     name=package_name,
     version="0.1.0",
-    packages=find_packages(include=[package_name, f"{package_name}.*", "sim_bridge",
-                                    "sim_bridge.*"]),
+    packages=find_packages(
+        include=[package_name, f"{package_name}.*", "sim_bridge", "sim_bridge.*"]
+    ),
     package_data={f"{package_name}.description": ["rizon4.urdf"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),

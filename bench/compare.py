@@ -41,24 +41,32 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # compare_* modules next to this file
 
-from compare_entries import Entry, Scenario, make_entry  # noqa: E402
-from compare_scaling import (  # noqa: E402
+from compare_entries import Entry, Scenario, make_entry
+from compare_scaling import (
     chain_scaling,
     fit_exponent,
     profile_step,
     random_tvqp_scaling,
 )
 
-from foznn_planner.core.joint_bounds import (  # noqa: E402
+from foznn_planner.core.joint_bounds import (
     PAPER_LOWER_LIMITS,
     PAPER_UPPER_LIMITS,
 )
-from foznn_planner.core.kinematics import ArmKinematics  # noqa: E402
+from foznn_planner.core.kinematics import ArmKinematics
 
 Array = NDArray[np.float64]
 
-__all__ = ["BenchConfig", "EntryRun", "default_entries", "main", "metrics", "run_benchmark",
-           "run_scenario", "write_report"]
+__all__ = [
+    "BenchConfig",
+    "EntryRun",
+    "default_entries",
+    "main",
+    "metrics",
+    "run_benchmark",
+    "run_scenario",
+    "write_report",
+]
 
 #: The reference row every ratio is taken against.
 OURS = "FOZNN PTC"
@@ -67,8 +75,10 @@ TIE = 0.05
 #: A command counts as violating the velocity bound when |y| > bound (1 + VEL_TOL).
 VEL_TOL = 1e-6
 _PAPER_NOISE = "paper-robot"
-_NOISE_NA = ("n/a: the paper's noise delta(t) perturbs the network dynamics (eq. 8); a "
-             "per-tick QP/IK solve has no such state")
+_NOISE_NA = (
+    "n/a: the paper's noise delta(t) perturbs the network dynamics (eq. 8); a "
+    "per-tick QP/IK solve has no such state"
+)
 
 
 # ---------------------------------------------------------------------------- configuration
@@ -137,8 +147,12 @@ class EntryRun:
     error: str | None = None
 
 
-def run_scenario(scenario: Scenario, entries: Sequence[Entry],
-                 log: Callable[[str], None] = print, block: int = 1) -> list[EntryRun]:
+def run_scenario(
+    scenario: Scenario,
+    entries: Sequence[Entry],
+    log: Callable[[str], None] = print,
+    block: int = 1,
+) -> list[EntryRun]:
     """Run all entries through the scenario, interleaved in blocks of ``block`` ticks.
 
     Each entry has its own plant, so the order does not change any trajectory: block b runs
@@ -160,8 +174,16 @@ def run_scenario(scenario: Scenario, entries: Sequence[Entry],
         q, qd = np.full((count, 7), np.nan), np.full((count, 7), np.nan)
         q[0] = theta0
         qd[0] = e.start(theta0.copy())
-        state.append({"q": q, "qd": qd, "us": np.full(count - 1, np.nan), "theta": theta0.copy(),
-                      "y": qd[0].copy(), "error": None})
+        state.append(
+            {
+                "q": q,
+                "qd": qd,
+                "us": np.full(count - 1, np.nan),
+                "theta": theta0.copy(),
+                "y": qd[0].copy(),
+                "error": None,
+            }
+        )
     clock = time.perf_counter_ns
     order = list(range(len(entries)))
     gc_was = gc.isenabled()
@@ -184,7 +206,7 @@ def run_scenario(scenario: Scenario, entries: Sequence[Entry],
                         y = np.array(y, dtype=float)
                         if y.shape != (7,) or not np.isfinite(y).all():
                             raise FloatingPointError(f"non-finite or mis-shaped command {y}")
-                    except Exception as err:  # noqa: BLE001 - a crash must not stop the others
+                    except Exception as err:
                         s["error"] = f"crashed at t = {tk:.3f} s: {type(err).__name__}: {err}"
                         log(f"  {entries[i].name}: {s['error']}")
                         break
@@ -195,9 +217,21 @@ def run_scenario(scenario: Scenario, entries: Sequence[Entry],
             gc.enable()
     runs = []
     for e, s in zip(entries, state, strict=True):
-        runs.append(EntryRun(e.name, e.family, e.noise, t, s["q"], s["qd"], s["us"],
-                             int(e.failures), int(getattr(e, "recoveries", 0)),
-                             int(getattr(e, "guard_clips", 0)), s["error"]))
+        runs.append(
+            EntryRun(
+                e.name,
+                e.family,
+                e.noise,
+                t,
+                s["q"],
+                s["qd"],
+                s["us"],
+                int(e.failures),
+                int(getattr(e, "recoveries", 0)),
+                int(getattr(e, "guard_clips", 0)),
+                s["error"],
+            )
+        )
     return runs
 
 
@@ -214,6 +248,7 @@ def tracking_errors(run: EntryRun, scenario: Scenario, kin: ArmKinematics) -> Ar
 def scenario_path(scenario: Scenario, kin: ArmKinematics):  # -> DesiredPath
     """The desired path of a scenario (as built by experiments/rizon.py build_problem)."""
     from foznn_planner.experiments.rizon import build_problem
+
     return build_problem(scenario.spec(), kin)[1]
 
 
@@ -228,26 +263,33 @@ def metrics(run: EntryRun, scenario: Scenario, err: Array) -> dict:
     vel_viol = int(np.sum(np.any(np.abs(qd) > vb * (1.0 + VEL_TOL), axis=1)))
     e = err[ok]
     return {
-        "entry": run.name, "family": run.family, "noise": run.noise,
-        "ticks": int(len(us)), "completed": run.error is None, "error": run.error,
+        "entry": run.name,
+        "family": run.family,
+        "noise": run.noise,
+        "ticks": len(us),
+        "completed": run.error is None,
+        "error": run.error,
         "step_median_us": float(np.median(us)) if len(us) else math.nan,
         "step_p99_us": float(np.percentile(us, 99)) if len(us) else math.nan,
-        "tracking_rms_m": float(np.sqrt(np.mean(e ** 2))),
+        "tracking_rms_m": float(np.sqrt(np.mean(e**2))),
         "tracking_max_m": float(np.max(e)),
         "angle_limit_violations": angle_viol,
         "min_angle_margin_rad": float(np.min(margin)),
         "velocity_limit_violations": vel_viol,
         "max_velocity_ratio": float(np.max(np.abs(qd)) / vb),
-        "max_velocity_step_rad_s": float(np.max(np.abs(np.diff(qd, axis=0)))) if len(qd) > 1
+        "max_velocity_step_rad_s": float(np.max(np.abs(np.diff(qd, axis=0))))
+        if len(qd) > 1
         else 0.0,
-        "solve_failures": run.failures, "recoveries": run.recoveries,
+        "solve_failures": run.failures,
+        "recoveries": run.recoveries,
         "guard_clips": run.guard_clips,
     }
 
 
 # ---------------------------------------------------------------------------- entry building
-def _calibrate_pink(scenario: Scenario, seconds: float,
-                    log: Callable[[str], None]) -> tuple[str | None, dict]:
+def _calibrate_pink(
+    scenario: Scenario, seconds: float, log: Callable[[str], None]
+) -> tuple[str | None, dict]:
     """pink's fastest non-DAQP qpsolvers backend on a short clover run (median step [us])."""
     try:
         import qpsolvers
@@ -276,24 +318,36 @@ def _calibrate_pink(scenario: Scenario, seconds: float,
     return best, timings
 
 
-def build_entries(config: BenchConfig, scenario: Scenario, pink_best: str | None
-                  ) -> tuple[list[Entry], list[dict]]:
+def build_entries(
+    config: BenchConfig, scenario: Scenario, pink_best: str | None
+) -> tuple[list[Entry], list[dict]]:
     """The live entries and the ``n/a`` rows for one scenario."""
     live, missing = [], []
     for kind, options in config.entries:
         if kind == "pink-best":
             if pink_best is None:
-                missing.append({"entry": "pink (best other solver)", "family": "pink",
-                                "error": "n/a: no other qpsolvers backend available"})
+                missing.append(
+                    {
+                        "entry": "pink (best other solver)",
+                        "family": "pink",
+                        "error": "n/a: no other qpsolvers backend available",
+                    }
+                )
                 continue
             kind, options = "pink", {"solver": pink_best}
         e = make_entry(kind, scenario, **options)
         if isinstance(e, str):
-            label = {"znn": "FOZNN", "qp": "QP per tick", "pink": "pink", "mink": "mink",
-                     "oink": "OInK (roboplan)"}[kind]
+            label = {
+                "znn": "FOZNN",
+                "qp": "QP per tick",
+                "pink": "pink",
+                "mink": "mink",
+                "oink": "OInK (roboplan)",
+            }[kind]
             detail = ", ".join(str(v) for v in options.values())
-            missing.append({"entry": f"{label} ({detail})" if detail else label,
-                            "family": kind, "error": e})
+            missing.append(
+                {"entry": f"{label} ({detail})" if detail else label, "family": kind, "error": e}
+            )
         else:
             live.append(e)
     return live, missing
@@ -311,39 +365,61 @@ def machine_info() -> dict:
     except OSError:
         pass
     versions = {}
-    for pkg in ("numpy", "pin", "mujoco", "daqp", "numba", "quadprog", "qpsolvers", "pin-pink",
-                "mink", "roboplan", "proxsuite", "osqp", "clarabel", "piqp"):
+    for pkg in (
+        "numpy",
+        "pin",
+        "mujoco",
+        "daqp",
+        "numba",
+        "quadprog",
+        "qpsolvers",
+        "pin-pink",
+        "mink",
+        "roboplan",
+        "proxsuite",
+        "osqp",
+        "clarabel",
+        "piqp",
+    ):
         try:
             versions[pkg] = importlib.metadata.version(pkg)
         except importlib.metadata.PackageNotFoundError:
             versions[pkg] = "not installed"
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "load_average": list(os.getloadavg()),
-            "packages": versions}
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "load_average": list(os.getloadavg()),
+        "packages": versions,
+    }
 
 
-def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print
-                  ) -> tuple[dict, dict]:
+def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict, dict]:
     """Run the closed-loop comparison, the scaling runs and the profile.
 
     Returns (results, traces): results is JSON-ready; traces holds tracking-error series
     (per scenario label: {entry: (t, err)}) for the figures.
     """
     start = time.perf_counter()
-    results: dict = {"machine": machine_info(), "config": asdict(config), "scenarios": [],
-                     "generated_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime())}
+    results: dict = {
+        "machine": machine_info(),
+        "config": asdict(config),
+        "scenarios": [],
+        "generated_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
+    }
     kin = ArmKinematics()
     traces: dict = {}
     pink_best, calibration = None, {}
     if any(kind == "pink-best" for kind, _ in config.entries):
-        pink_best, calibration = _calibrate_pink(Scenario(rate=max(config.rates)),
-                                                 config.calibration_seconds, log)
+        pink_best, calibration = _calibrate_pink(
+            Scenario(rate=max(config.rates)), config.calibration_seconds, log
+        )
     results["pink_solver_calibration"] = calibration
     results["pink_best_solver"] = pink_best
     for name, kind, size, period, duration in config.paths:
         for rate in config.rates:
-            scenario = Scenario(path=kind, rate=rate, duration=duration, size=size,
-                                period=period)
+            scenario = Scenario(path=kind, rate=rate, duration=duration, size=size, period=period)
             label = f"{name}@{rate:g}Hz"
             live, missing = build_entries(config, scenario, pink_best)
             tic = time.perf_counter()
@@ -357,11 +433,20 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print
             ours = next((r["step_median_us"] for r in rows if r["entry"] == OURS), math.nan)
             for r in rows:
                 r["ours_over_entry"] = ours / r["step_median_us"]
-            results["scenarios"].append({"label": label, "path": name, "rate_hz": rate,
-                                         "scenario": asdict(scenario), "rows": rows,
-                                         "missing": missing})
-            log(f"{label}: {len(live)} entries, {scenario.steps} ticks "
-                f"({time.perf_counter() - tic:.1f} s)")
+            results["scenarios"].append(
+                {
+                    "label": label,
+                    "path": name,
+                    "rate_hz": rate,
+                    "scenario": asdict(scenario),
+                    "rows": rows,
+                    "missing": missing,
+                }
+            )
+            log(
+                f"{label}: {len(live)} entries, {scenario.steps} ticks "
+                f"({time.perf_counter() - tic:.1f} s)"
+            )
             log(format_table(rows, missing))
     if config.cold_check and config.paths:
         name, kind, size, period, duration = config.paths[0]
@@ -372,22 +457,34 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print
         cold = {r.name: float(np.nanmedian(r.step_us)) for r in runs}
         warm = next(sc for sc in results["scenarios"] if sc["label"] == f"{name}@{rate:g}Hz")
         results["cold_cache"] = {
-            "label": f"{name}@{rate:g}Hz", "rows": [
-                {"entry": r["entry"], "warm_median_us": r["step_median_us"],
-                 "cold_median_us": cold.get(r["entry"], math.nan)} for r in warm["rows"]]}
-        log("cold-cache check (block = 1): " + ", ".join(f"{k} {v:.1f} us"
-                                                          for k, v in cold.items()))
+            "label": f"{name}@{rate:g}Hz",
+            "rows": [
+                {
+                    "entry": r["entry"],
+                    "warm_median_us": r["step_median_us"],
+                    "cold_median_us": cold.get(r["entry"], math.nan),
+                }
+                for r in warm["rows"]
+            ],
+        }
+        log(
+            "cold-cache check (block = 1): "
+            + ", ".join(f"{k} {v:.1f} us" for k, v in cold.items())
+        )
     log("scaling: random TVQPs ...")
-    results["scaling_random"] = random_tvqp_scaling(config.random_sizes, config.scaling_budget,
-                                                    log)
+    results["scaling_random"] = random_tvqp_scaling(
+        config.random_sizes, config.scaling_budget, log
+    )
     log("scaling: serial chains ...")
-    results["scaling_chains"] = chain_scaling(config.chain_sizes, config.chain_ticks,
-                                              config.scaling_budget, log)
+    results["scaling_chains"] = chain_scaling(
+        config.chain_sizes, config.chain_ticks, config.scaling_budget, log
+    )
     for key in ("scaling_random", "scaling_chains"):
         rows = results[key]["rows"]
         results[key]["fits"] = {
             col: fit_exponent([r["size"] for r in rows], [r[col] for r in rows])
-            for col in results[key]["timed"]}
+            for col in results[key]["timed"]
+        }
     log("profile of our step ...")
     results["profile"] = profile_step(config.profile_seconds)
     results["machine"]["load_average_end"] = list(os.getloadavg())
@@ -397,14 +494,18 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print
 
 # ---------------------------------------------------------------------------- tables
 _COLUMNS = (
-    ("entry", "entry", "{}"), ("step_median_us", "median [µs]", "{:.1f}"),
-    ("step_p99_us", "p99 [µs]", "{:.1f}"), ("ours_over_entry", "ours ÷ entry", "{:.2f}"),
-    ("tracking_rms_m", "RMS err [m]", "{:.2e}"), ("tracking_max_m", "max err [m]", "{:.2e}"),
+    ("entry", "entry", "{}"),
+    ("step_median_us", "median [µs]", "{:.1f}"),
+    ("step_p99_us", "p99 [µs]", "{:.1f}"),
+    ("ours_over_entry", "ours ÷ entry", "{:.2f}"),
+    ("tracking_rms_m", "RMS err [m]", "{:.2e}"),
+    ("tracking_max_m", "max err [m]", "{:.2e}"),
     ("angle_limit_violations", "angle viol.", "{}"),
     ("velocity_limit_violations", "vel. viol.", "{}"),
     ("max_velocity_ratio", "max |θ̇|/θ̇max", "{:.6f}"),
     ("max_velocity_step_rad_s", "max Δθ̇/step [rad/s]", "{:.2e}"),
-    ("solve_failures", "failed solves", "{}"), ("recoveries", "ZNN re-inits", "{}"),
+    ("solve_failures", "failed solves", "{}"),
+    ("recoveries", "ZNN re-inits", "{}"),
     ("guard_clips", "ZNN guard clips", "{}"),
 )
 
@@ -419,8 +520,10 @@ def _cell(value: object, fmt: str) -> str:
 
 def format_table(rows: Sequence[dict], missing: Sequence[dict] = ()) -> str:
     """Markdown table of one scenario (rows of :func:`metrics`, then the n/a rows)."""
-    lines = ["| " + " | ".join(c[1] for c in _COLUMNS) + " |",
-             "|" + "|".join("---" for _ in _COLUMNS) + "|"]
+    lines = [
+        "| " + " | ".join(c[1] for c in _COLUMNS) + " |",
+        "|" + "|".join("---" for _ in _COLUMNS) + "|",
+    ]
     for r in rows:
         cells = [_cell(r.get(key), fmt) for key, _, fmt in _COLUMNS]
         if not r.get("completed", True):
@@ -440,10 +543,12 @@ def _load_note(machine: dict) -> str:
     load = max(machine["load_average"][0], machine.get("load_average_end", [0.0])[0])
     if load <= 0.75 * (machine["cores"] or 1):
         return ""
-    return (f"- **The machine was shared** (load average up to {load:.1f} on {machine['cores']} "
-            "cores): the medians are robust and all entries were slowed alike (interleaved), "
-            "but the p99 figures include preemptions by other jobs (scheduler time slices of "
-            "a few ms) and say little about the methods' own tails.")
+    return (
+        f"- **The machine was shared** (load average up to {load:.1f} on {machine['cores']} "
+        "cores): the medians are robust and all entries were slowed alike (interleaved), "
+        "but the p99 figures include preemptions by other jobs (scheduler time slices of "
+        "a few ms) and say little about the methods' own tails."
+    )
 
 
 def _verdict(results: dict) -> list[str]:
@@ -464,8 +569,11 @@ def _verdict(results: dict) -> list[str]:
                 par.append(text)
             else:
                 (faster if ratio < 1.0 else slower).append(text)
-        worse_err = [r["entry"] for r in sc["rows"] if r["family"] != "ours"
-                     and r["tracking_rms_m"] < 0.9 * ours["tracking_rms_m"]]
+        worse_err = [
+            r["entry"]
+            for r in sc["rows"]
+            if r["family"] != "ours" and r["tracking_rms_m"] < 0.9 * ours["tracking_rms_m"]
+        ]
         viol = ours["angle_limit_violations"] + ours["velocity_limit_violations"]
         qp = rows.get("QP per tick (daqp)")
         soft = [r for r in sc["rows"] if r["family"] in ("pink", "mink", "oink")]
@@ -478,16 +586,22 @@ def _verdict(results: dict) -> list[str]:
                 f"both the FOZNN and the QP baseline lose the path (max error "
                 f"{ours['tracking_max_m']:.2f} m, and k (w_d − w) keeps it infeasible), while the "
                 f"soft-task tools lag by at most {best_soft:.1e} m and catch up; such paths "
-                "need a slack on the task in eq. 21.")
+                "need a slack on the task in eq. 21."
+            )
         out.append(
             f"- **{sc['label']}**: FOZNN PTC median {ours['step_median_us']:.1f} µs. "
             f"Faster than: {', '.join(faster) or 'none'}. "
             f"On par (within ±{100 * TIE:.0f} %): {', '.join(par) or 'none'}. "
             f"**Not yet faster than**: {', '.join(slower) or 'none'}. "
             f"Tracking RMS {ours['tracking_rms_m']:.2e} m"
-            + (f"; entries with a lower RMS (by >10 %): {', '.join(worse_err)}" if worse_err
-               else "; no entry tracks better by more than 10 %")
-            + f"; limit violations: {viol}." + infeasible)
+            + (
+                f"; entries with a lower RMS (by >10 %): {', '.join(worse_err)}"
+                if worse_err
+                else "; no entry tracks better by more than 10 %"
+            )
+            + f"; limit violations: {viol}."
+            + infeasible
+        )
     return out
 
 
@@ -508,34 +622,44 @@ def _ratio_table(results: dict) -> str:
 
 
 def _noise_table(results: dict) -> str:
-    lines = ["| scenario | entry | noise | RMS err [m] | max err [m] | vel. viol. | "
-             "median [µs] |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| scenario | entry | noise | RMS err [m] | max err [m] | vel. viol. | median [µs] |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for sc in results["scenarios"]:
         for r in sc["rows"]:
             if r["family"] == "ours":
-                lines.append(f"| {sc['label']} | {r['entry']} | {r['noise']} | "
-                             f"{r['tracking_rms_m']:.2e} | {r['tracking_max_m']:.2e} | "
-                             f"{r['velocity_limit_violations']} | {r['step_median_us']:.1f} |")
+                lines.append(
+                    f"| {sc['label']} | {r['entry']} | {r['noise']} | "
+                    f"{r['tracking_rms_m']:.2e} | {r['tracking_max_m']:.2e} | "
+                    f"{r['velocity_limit_violations']} | {r['step_median_us']:.1f} |"
+                )
     lines.append(f"| all | QP per tick, pink, mink, OInK | paper-robot | {_NOISE_NA} | | | |")
     return "\n".join(lines)
 
 
 def _scaling_table(block: dict) -> str:
     cols = block["timed"]
-    lines = ["| size | dim | " + " | ".join(f"{c} median [µs]" for c in cols) + " | notes |",
-             "|---|---|" + "---|" * len(cols) + "---|"]
+    lines = [
+        "| size | dim | " + " | ".join(f"{c} median [µs]" for c in cols) + " | notes |",
+        "|---|---|" + "---|" * len(cols) + "---|",
+    ]
     for r in block["rows"]:
-        lines.append(f"| {r['size']} | {r['dim']} | "
-                     + " | ".join(_cell(r[c], "{:.1f}") for c in cols)
-                     + f" | {r.get('notes', '')} |")
+        lines.append(
+            f"| {r['size']} | {r['dim']} | "
+            + " | ".join(_cell(r[c], "{:.1f}") for c in cols)
+            + f" | {r.get('notes', '')} |"
+        )
     fits = block["fits"]
     lines.append("")
     if block.get("missing"):
         lines.append(f"- OInK: {block['missing']}.")
     for c in cols:
         f = fits[c]
-        lines.append(f"- {c}: fitted exponent {f['exponent_all']:.2f} over all sizes, "
-                     f"{f['exponent_upper']:.2f} over the upper half (t ∝ size^p).")
+        lines.append(
+            f"- {c}: fitted exponent {f['exponent_all']:.2f} over all sizes, "
+            f"{f['exponent_upper']:.2f} over the upper half (t ∝ size^p)."
+        )
     return "\n".join(lines)
 
 
@@ -544,28 +668,38 @@ def _profile_text(profile: dict) -> str:
     for p in profile["parts"]:
         lines.append(f"| {p['part']} | {p['us_per_step']:.1f} | {100 * p['share']:.0f} % |")
     top = max((p for p in profile["parts"] if p["top_level"]), key=lambda p: p["share"])
-    groups = {"problem callbacks (set_measurement, data, rates, guard bounds)":
-              ("CyclicMotionTVQP", "command guard"),
-              "solver numerics (flow, compiled kernels)": ("scheme.flow", "compiled"),
-              "Python glue and noise": ("rest of", "noise")}
+    groups = {
+        "problem callbacks (set_measurement, data, rates, guard bounds)": (
+            "CyclicMotionTVQP",
+            "command guard",
+        ),
+        "solver numerics (flow, compiled kernels)": ("scheme.flow", "compiled"),
+        "Python glue and noise": ("rest of", "noise"),
+    }
     lines.append("")
     summary = []
     for label, prefixes in groups.items():
-        share = sum(p["share"] for p in profile["parts"]
-                    if p["top_level"] and p["part"].startswith(prefixes))
+        share = sum(
+            p["share"]
+            for p in profile["parts"]
+            if p["top_level"] and p["part"].startswith(prefixes)
+        )
         summary.append(f"{label} {100 * share:.0f} %")
     lines.append("By group: " + ", ".join(summary) + ".")
     lines.append("")
-    lines.append(f"Instrumented tick: {profile['step_us_instrumented']:.1f} µs mean "
-                 f"(uninstrumented {profile['step_us_plain']:.1f} µs; best of "
-                 f"{profile['repeats']} repeats of {profile['steps']} ticks of "
-                 f"{profile['scenario']}). **Dominant part: "
-                 f"{top['part']} ({100 * top['share']:.0f} % of the step).**")
+    lines.append(
+        f"Instrumented tick: {profile['step_us_instrumented']:.1f} µs mean "
+        f"(uninstrumented {profile['step_us_plain']:.1f} µs; best of "
+        f"{profile['repeats']} repeats of {profile['steps']} ticks of "
+        f"{profile['scenario']}). **Dominant part: "
+        f"{top['part']} ({100 * top['share']:.0f} % of the step).**"
+    )
     return "\n".join(lines)
 
 
-def write_report(results: dict, out: Path, md_path: Path, command: str,
-                 figures: Sequence[Path]) -> Path:
+def write_report(
+    results: dict, out: Path, md_path: Path, command: str, figures: Sequence[Path]
+) -> Path:
     """Write docs/benchmarks.md (generated; never edited by hand)."""
     m = results["machine"]
     pk = ", ".join(f"{k} {v}" for k, v in m["packages"].items())
@@ -643,30 +777,51 @@ def write_report(results: dict, out: Path, md_path: Path, command: str,
         cc = results["cold_cache"]
         ours_w = next((r["warm_median_us"] for r in cc["rows"] if r["entry"] == OURS), math.nan)
         ours_c = next((r["cold_median_us"] for r in cc["rows"] if r["entry"] == OURS), math.nan)
-        lines += [f"### Cache sensitivity ({cc['label']})", "",
-                  f"The tables above interleave the entries in blocks of "
-                  f"{results['config']['block']} ticks (each entry runs with warm caches). "
-                  "Interleaved tick by tick instead (every entry finds the caches used by the "
-                  "others, closer to a planner sharing its core), the medians become:", "",
-                  "| entry | median, blocks [µs] | median, tick by tick [µs] | "
-                  "tick by tick / ours |", "|---|---|---|---|"]
+        lines += [
+            f"### Cache sensitivity ({cc['label']})",
+            "",
+            f"The tables above interleave the entries in blocks of "
+            f"{results['config']['block']} ticks (each entry runs with warm caches). "
+            "Interleaved tick by tick instead (every entry finds the caches used by the "
+            "others, closer to a planner sharing its core), the medians become:",
+            "",
+            "| entry | median, blocks [µs] | median, tick by tick [µs] | tick by tick / ours |",
+            "|---|---|---|---|",
+        ]
         for r in cc["rows"]:
-            lines.append(f"| {r['entry']} | {r['warm_median_us']:.1f} | "
-                         f"{r['cold_median_us']:.1f} | {r['cold_median_us'] / ours_c:.2f} |")
+            lines.append(
+                f"| {r['entry']} | {r['warm_median_us']:.1f} | "
+                f"{r['cold_median_us']:.1f} | {r['cold_median_us'] / ours_c:.2f} |"
+            )
         lines += ["", f"(ours: {ours_w:.1f} µs in blocks, {ours_c:.1f} µs tick by tick)", ""]
-    lines += ["## Under the paper's noise", "",
-              "ZNN rows with the paper's robot noise (sin t + cos t + white |n| ≤ 2 in every "
-              "component of the network dynamics, ζ = 5 × its bound):", "",
-              _noise_table(results), "",
-              "## Scaling", "",
-              "Random TVQPs (`RandomTVQP(n, m = round(3n/7), l = 2n)`, the solver's own cost: the "
-              "data are computed outside the timed region, 1 kHz steps):", "",
-              _scaling_table(results["scaling_random"]), "",
-              "Serial chains of N revolute joints (generated URDFs, alternating z/y axes, "
-              "total length 1 m, flange circle r = 5 cm): full closed-loop tick incl. "
-              "kinematics:", "", _scaling_table(results["scaling_chains"]), "",
-              "## Profile of our step", "", _profile_text(results["profile"]), "",
-              "## Figures", ""]
+    lines += [
+        "## Under the paper's noise",
+        "",
+        "ZNN rows with the paper's robot noise (sin t + cos t + white |n| ≤ 2 in every "
+        "component of the network dynamics, ζ = 5 × its bound):",
+        "",
+        _noise_table(results),
+        "",
+        "## Scaling",
+        "",
+        "Random TVQPs (`RandomTVQP(n, m = round(3n/7), l = 2n)`, the solver's own cost: the "
+        "data are computed outside the timed region, 1 kHz steps):",
+        "",
+        _scaling_table(results["scaling_random"]),
+        "",
+        "Serial chains of N revolute joints (generated URDFs, alternating z/y axes, "
+        "total length 1 m, flange circle r = 5 cm): full closed-loop tick incl. "
+        "kinematics:",
+        "",
+        _scaling_table(results["scaling_chains"]),
+        "",
+        "## Profile of our step",
+        "",
+        _profile_text(results["profile"]),
+        "",
+        "## Figures",
+        "",
+    ]
     for fig in figures:
         lines.append(f"![{fig.stem}]({rel}/{fig.name})")
         lines.append("")
@@ -678,26 +833,31 @@ def write_report(results: dict, out: Path, md_path: Path, command: str,
 def write_figures(results: dict, traces: dict, out: Path) -> list[Path]:
     """step_times.png, tracking_<path>.png, scaling.png."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     written = []
-    paths = sorted({sc["path"] for sc in results["scenarios"]},
-                   key=[sc["path"] for sc in results["scenarios"]].index)
+    paths = sorted(
+        {sc["path"] for sc in results["scenarios"]},
+        key=[sc["path"] for sc in results["scenarios"]].index,
+    )
     # step times: grouped bars per entry, one bar per rate (first path)
     first = [sc for sc in results["scenarios"] if sc["path"] == paths[0]]
     names = [r["entry"] for r in first[0]["rows"]]
     fig, ax = plt.subplots(figsize=(11, 4.5))
     width = 0.8 / max(1, len(first))
     for j, sc in enumerate(first):
-        med = [next((r["step_median_us"] for r in sc["rows"] if r["entry"] == n), np.nan)
-               for n in names]
-        p99 = [next((r["step_p99_us"] for r in sc["rows"] if r["entry"] == n), np.nan)
-               for n in names]
+        med = [
+            next((r["step_median_us"] for r in sc["rows"] if r["entry"] == n), np.nan)
+            for n in names
+        ]
+        p99 = [
+            next((r["step_p99_us"] for r in sc["rows"] if r["entry"] == n), np.nan) for n in names
+        ]
         x = np.arange(len(names)) + j * width
         ax.bar(x, med, width, label=f"{sc['rate_hz']:g} Hz median")
-        ax.scatter(x, p99, marker="_", color="k", s=80, zorder=3,
-                   label="p99" if j == 0 else None)
+        ax.scatter(x, p99, marker="_", color="k", s=80, zorder=3, label="p99" if j == 0 else None)
     ax.set_xticks(np.arange(len(names)) + 0.4 - width / 2, names, rotation=30, ha="right")
     ax.set_yscale("log")
     ax.set_ylabel("step compute time [µs]")
@@ -726,8 +886,10 @@ def write_figures(results: dict, traces: dict, out: Path) -> list[Path]:
         plt.close(fig)
     # scaling
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    for ax, key, xlabel in ((axes[0], "scaling_random", "n (variables)"),
-                            (axes[1], "scaling_chains", "N (joints)")):
+    for ax, key, xlabel in (
+        (axes[0], "scaling_random", "n (variables)"),
+        (axes[1], "scaling_chains", "N (joints)"),
+    ):
         block = results[key]
         sizes = np.array([r["size"] for r in block["rows"]], dtype=float)
         for col in block["timed"]:
@@ -758,24 +920,42 @@ def _json_default(value: object) -> object:
 def main(argv: Sequence[str] | None = None) -> int:
     """``python bench/compare.py --out docs/benchmarks [--quick]``; 0 on success."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True,
-                        help="directory for results.json and the figures; the report goes to "
-                             "OUT.md (e.g. docs/benchmarks -> docs/benchmarks.md)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="directory for results.json and the figures; the report goes to "
+        "OUT.md (e.g. docs/benchmarks -> docs/benchmarks.md)",
+    )
     parser.add_argument("--rates", type=float, nargs="+", default=None, help="loop rates [Hz]")
-    parser.add_argument("--time-scale", type=float, default=1.0,
-                        help="scale every path duration (e.g. 0.1 for a quick run)")
-    parser.add_argument("--entries", nargs="+", default=None,
-                        help="only entries of these kinds: znn qp pink pink-best mink oink")
+    parser.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        help="scale every path duration (e.g. 0.1 for a quick run)",
+    )
+    parser.add_argument(
+        "--entries",
+        nargs="+",
+        default=None,
+        help="only entries of these kinds: znn qp pink pink-best mink oink",
+    )
     parser.add_argument("--random-sizes", type=int, nargs="+", default=None)
     parser.add_argument("--chain-sizes", type=int, nargs="+", default=None)
-    parser.add_argument("--scaling-budget", type=float, default=None,
-                        help="wall time per size and method in the scaling runs [s]")
+    parser.add_argument(
+        "--scaling-budget",
+        type=float,
+        default=None,
+        help="wall time per size and method in the scaling runs [s]",
+    )
     parser.add_argument("--chain-ticks", type=int, default=None)
     parser.add_argument("--profile-seconds", type=float, default=None)
-    parser.add_argument("--block", type=int, default=None,
-                        help="ticks per interleaving block (default 100)")
-    parser.add_argument("--no-cold-check", action="store_true",
-                        help="skip the tick-by-tick interleaved rerun")
+    parser.add_argument(
+        "--block", type=int, default=None, help="ticks per interleaving block (default 100)"
+    )
+    parser.add_argument(
+        "--no-cold-check", action="store_true", help="skip the tick-by-tick interleaved rerun"
+    )
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
@@ -791,8 +971,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.entries:
         config.entries = tuple(e for e in config.entries if e[0] in args.entries)
     config.cold_check = not args.no_cold_check
-    for name in ("random_sizes", "chain_sizes", "scaling_budget", "chain_ticks",
-                 "profile_seconds", "block"):
+    for name in (
+        "random_sizes",
+        "chain_sizes",
+        "scaling_budget",
+        "chain_ticks",
+        "profile_seconds",
+        "block",
+    ):
         value = getattr(args, name)
         if value is not None:
             setattr(config, name, tuple(value) if isinstance(value, list) else value)
@@ -814,8 +1000,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     shown = [a for a in (argv if argv is not None else sys.argv[1:])]
     command = "python bench/compare.py " + " ".join(shown)
     write_report(results, out, md_path, command.strip(), figures)
-    log(f"wrote {json_path}, {md_path} and {len(figures)} figures "
-        f"({results['wall_time_s']:.0f} s)")
+    log(
+        f"wrote {json_path}, {md_path} and {len(figures)} figures ({results['wall_time_s']:.0f} s)"
+    )
     return 0
 
 

@@ -47,8 +47,17 @@ from foznn_planner.experiments.rizon import RizonSpec, build_problem
 Array = NDArray[np.float64]
 
 __all__ = [
-    "BENCH_TASK_GAIN", "TASK_COST", "Entry", "MinkEntry", "OinkEntry", "PinkEntry", "QPEntry",
-    "Scenario", "ZNNEntry", "limited_urdf_text", "make_entry",
+    "BENCH_TASK_GAIN",
+    "TASK_COST",
+    "Entry",
+    "MinkEntry",
+    "OinkEntry",
+    "PinkEntry",
+    "QPEntry",
+    "Scenario",
+    "ZNNEntry",
+    "limited_urdf_text",
+    "make_entry",
 ]
 
 #: Position-task cost over posture cost for the weighted tools (makes the task nearly hard).
@@ -96,15 +105,29 @@ class Scenario:
 
     def spec(self, scheme: str = "ptc", noise: str = "none") -> RizonSpec:
         """The :class:`RizonSpec` of this scenario (for build_problem and the solver config)."""
-        return replace(RizonSpec(), scheme=scheme, noise=noise, rate=self.rate, path=self.path,
-                       size=self.size, period=self.period, tilt=self.tilt,
-                       task_gain=self.task_gain, mu=self.mu,
-                       velocity_bound=self.velocity_bound, start_pose=self.start_pose,
-                       duration=self.duration).validated()
+        return replace(
+            RizonSpec(),
+            scheme=scheme,
+            noise=noise,
+            rate=self.rate,
+            path=self.path,
+            size=self.size,
+            period=self.period,
+            tilt=self.tilt,
+            task_gain=self.task_gain,
+            mu=self.mu,
+            velocity_bound=self.velocity_bound,
+            start_pose=self.start_pose,
+            duration=self.duration,
+        ).validated()
 
 
-def limited_urdf_text(velocity_bound: float = 0.65, lower: Array = PAPER_LOWER_LIMITS,
-                      upper: Array = PAPER_UPPER_LIMITS, urdf: Path | None = None) -> str:
+def limited_urdf_text(
+    velocity_bound: float = 0.65,
+    lower: Array = PAPER_LOWER_LIMITS,
+    upper: Array = PAPER_UPPER_LIMITS,
+    urdf: Path | None = None,
+) -> str:
     """Our URDF with the paper's limits written into the ``<limit>`` tags of joint1..joint7.
 
     The kinematics are untouched; only lower/upper [rad] and velocity [rad/s] change, so the
@@ -117,10 +140,12 @@ def limited_urdf_text(velocity_bound: float = 0.65, lower: Array = PAPER_LOWER_L
         if match is None:
             raise ValueError(f"joint{i + 1} limit tag not found in the URDF")
         effort = re.search(r'effort="([^"]+)"', match.group(2))
-        attrs = (f'lower="{float(lower[i])!r}" upper="{float(upper[i])!r}" '
-                 f'velocity="{float(velocity_bound)!r}" '
-                 f'effort="{effort.group(1) if effort else "100"}"')
-        text = text[: match.start(2)] + attrs + text[match.end(2):]
+        attrs = (
+            f'lower="{float(lower[i])!r}" upper="{float(upper[i])!r}" '
+            f'velocity="{float(velocity_bound)!r}" '
+            f'effort="{effort.group(1) if effort else "100"}"'
+        )
+        text = text[: match.start(2)] + attrs + text[match.end(2) :]
     return text
 
 
@@ -175,13 +200,17 @@ class ZNNEntry(Entry):
 
     family = "ours"
 
-    def __init__(self, scenario: Scenario, scheme: str = "ptc", noise: str = "none",
-                 guard: bool = True) -> None:
+    def __init__(
+        self, scenario: Scenario, scheme: str = "ptc", noise: str = "none", guard: bool = True
+    ) -> None:
         super().__init__(scenario)
         self.scheme, self.noise, self.guard = scheme, noise, guard
         self.guard_clips = 0
-        self.name = ("FOZNN " + ("PTC" if scheme == "ptc" else scheme)
-                     + ("" if noise == "none" else f" + {noise} noise"))
+        self.name = (
+            "FOZNN "
+            + ("PTC" if scheme == "ptc" else scheme)
+            + ("" if noise == "none" else f" + {noise} noise")
+        )
         spec = scenario.spec(scheme, noise)
         self.problem, self._desired = build_problem(spec, ArmKinematics())
         self.solver = ZNNSolver(self.problem, spec.solver_config(), parse_noise(noise))
@@ -230,6 +259,7 @@ class QPEntry(Entry):
         self._H = np.empty((n, n))  # the solvers want writable buffers
         if backend == "daqp":
             import daqp
+
             self._daqp = daqp
             self._sense = np.zeros(n + 3, dtype=np.intc)
             self._sense[n:] = 5  # equality rows
@@ -238,10 +268,11 @@ class QPEntry(Entry):
             self._A = np.empty((3, n))
         elif backend == "quadprog":
             import quadprog
+
             self._quadprog = quadprog
             self._Cqp = np.empty((n, 3 + 2 * n))
-            self._Cqp[:, 3:3 + n] = np.eye(n)
-            self._Cqp[:, 3 + n:] = -np.eye(n)
+            self._Cqp[:, 3 : 3 + n] = np.eye(n)
+            self._Cqp[:, 3 + n :] = -np.eye(n)
             self._bqp = np.empty(3 + 2 * n)
         else:
             raise ValueError(f"unknown QP backend {backend!r}")
@@ -269,8 +300,8 @@ class QPEntry(Entry):
         C, b = self._Cqp, self._bqp
         C[:, :3] = d.A.T
         b[:3] = d.b
-        b[3:3 + n] = -d.d[n:]  # y >= d^-
-        b[3 + n:] = -d.d[:n]  # -y >= -d^+
+        b[3 : 3 + n] = -d.d[n:]  # y >= d^-
+        b[3 + n :] = -d.d[:n]  # -y >= -d^+
         try:
             self._y = self._quadprog.solve_qp(self._H, -d.p, C, b, 3)[0]
         except ValueError:
@@ -298,8 +329,9 @@ class PinkEntry(Entry):
         _, self._desired = build_problem(scenario.spec(), ArmKinematics())
         self.model = pin.buildModelFromXML(limited_urdf_text(scenario.velocity_bound))
         self.data = self.model.createData()
-        self.frame_task = FrameTask(_FLANGE, position_cost=TASK_COST, orientation_cost=0.0,
-                                    gain=1.0)
+        self.frame_task = FrameTask(
+            _FLANGE, position_cost=TASK_COST, orientation_cost=0.0, gain=1.0
+        )
         self.posture = PostureTask(cost=1.0, gain=scenario.mu * self.h)
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
         self.configuration = None
@@ -314,14 +346,20 @@ class PinkEntry(Entry):
         pin, conf = self._pin, self.configuration
         conf.update(theta)
         pose = conf.get_transform_frame_to_world(_FLANGE)
-        target = pin.SE3(pose.rotation, pose.translation + self.h * self._task_velocity(
-            t, pose.translation))
+        target = pin.SE3(
+            pose.rotation, pose.translation + self.h * self._task_velocity(t, pose.translation)
+        )
         self.frame_task.set_target(target)
         try:
-            self._y = self._pink.solve_ik(conf, [self.frame_task, self.posture], self.h,
-                                          solver=self.qp_solver, limits=self.limits,
-                                          safety_break=False)
-        except Exception:  # noqa: BLE001 - pink raises NoSolutionFound and qpsolvers errors
+            self._y = self._pink.solve_ik(
+                conf,
+                [self.frame_task, self.posture],
+                self.h,
+                solver=self.qp_solver,
+                limits=self.limits,
+                safety_break=False,
+            )
+        except Exception:
             self._y = self._fallback()
         return self._y
 
@@ -348,12 +386,14 @@ class MinkEntry(Entry):
             joint.range = [float(PAPER_LOWER_LIMITS[i]), float(PAPER_UPPER_LIMITS[i])]
             joint.limited = 1  # mjLIMITED_TRUE
         self.model = spec.compile()
-        self.frame_task = mink.FrameTask("flange_site", "site", position_cost=TASK_COST,
-                                         orientation_cost=0.0, gain=1.0)
+        self.frame_task = mink.FrameTask(
+            "flange_site", "site", position_cost=TASK_COST, orientation_cost=0.0, gain=1.0
+        )
         self.posture = mink.PostureTask(self.model, cost=1.0, gain=scenario.mu * self.h)
-        self.limits = [mink.ConfigurationLimit(self.model),
-                       mink.VelocityLimit(self.model, {n: scenario.velocity_bound
-                                                       for n in JOINT_NAMES})]
+        self.limits = [
+            mink.ConfigurationLimit(self.model),
+            mink.VelocityLimit(self.model, {n: scenario.velocity_bound for n in JOINT_NAMES}),
+        ]
         self.configuration = mink.Configuration(self.model)
         qadr = [self.model.jnt_qposadr[self.model.joint(n).id] for n in JOINT_NAMES]
         if qadr != list(range(7)) or self.model.nq != 7:
@@ -371,12 +411,18 @@ class MinkEntry(Entry):
         pose = conf.get_transform_frame_to_world("flange_site", "site")
         p = pose.translation()
         target = mink.SE3.from_rotation_and_translation(
-            pose.rotation(), p + self.h * self._task_velocity(t, p))
+            pose.rotation(), p + self.h * self._task_velocity(t, p)
+        )
         self.frame_task.set_target(target)
         try:
-            self._y = mink.solve_ik(conf, [self.frame_task, self.posture], self.h,
-                                    solver=self.qp_solver, limits=self.limits)
-        except Exception:  # noqa: BLE001 - mink raises NoSolutionFound and qpsolvers errors
+            self._y = mink.solve_ik(
+                conf,
+                [self.frame_task, self.posture],
+                self.h,
+                solver=self.qp_solver,
+                limits=self.limits,
+            )
+        except Exception:
             self._y = self._fallback()
         return self._y
 
@@ -402,15 +448,23 @@ class OinkEntry(Entry):
         theta0 = np.asarray(scenario.start_pose, dtype=float)
         pose0 = self.scene.forwardKinematics(theta0, _FLANGE)
         self.frame_task = oi.FrameTask(
-            self.oink, self.scene, rc.CartesianConfiguration("", _FLANGE, pose0),
-            oi.FrameTaskOptions(position_cost=TASK_COST, orientation_cost=0.0, task_gain=1.0,
-                                lm_damping=0.0))
+            self.oink,
+            self.scene,
+            rc.CartesianConfiguration("", _FLANGE, pose0),
+            oi.FrameTaskOptions(
+                position_cost=TASK_COST, orientation_cost=0.0, task_gain=1.0, lm_damping=0.0
+            ),
+        )
         self.posture = oi.ConfigurationTask(
-            self.oink, theta0, np.ones(7),
-            oi.ConfigurationTaskOptions(task_gain=scenario.mu * self.h, lm_damping=0.0))
-        self.constraints = [oi.PositionLimit(self.oink),
-                            oi.VelocityLimit(self.oink, self.h,
-                                             np.full(7, scenario.velocity_bound))]
+            self.oink,
+            theta0,
+            np.ones(7),
+            oi.ConfigurationTaskOptions(task_gain=scenario.mu * self.h, lm_damping=0.0),
+        )
+        self.constraints = [
+            oi.PositionLimit(self.oink),
+            oi.VelocityLimit(self.oink, self.h, np.full(7, scenario.velocity_bound)),
+        ]
         self.tasks = [self.frame_task, self.posture]
         self._dq = np.zeros(7)
 
@@ -436,11 +490,16 @@ def make_entry(kind: str, scenario: Scenario, **options: str) -> Entry | str:
     """Build an entry, or return ``"n/a: reason"`` when its tool is missing or cannot load the
     robot.  kind: ``znn`` (scheme=, noise=), ``qp`` (backend=), ``pink`` / ``mink``
     (solver=), ``oink``."""
-    classes = {"znn": ZNNEntry, "qp": QPEntry, "pink": PinkEntry, "mink": MinkEntry,
-               "oink": OinkEntry}
+    classes = {
+        "znn": ZNNEntry,
+        "qp": QPEntry,
+        "pink": PinkEntry,
+        "mink": MinkEntry,
+        "oink": OinkEntry,
+    }
     try:
         return classes[kind](scenario, **options)
     except ImportError as err:
         return f"n/a: {err.name or err} not importable"
-    except Exception as err:  # noqa: BLE001 - any load failure becomes the table's reason
+    except Exception as err:
         return f"n/a: {type(err).__name__}: {err}"

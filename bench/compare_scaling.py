@@ -50,7 +50,8 @@ _CHAIN_MIN_TICKS = 300  # run at least this many ticks per chain (when asked for
 def _daqp_general(data: QPData) -> tuple[Array, int]:
     """DAQP on eq. 2 with A y = b as equality rows and C y <= d as general rows."""
     import daqp
-    m, l = data.b.shape[0], data.d.shape[0]  # noqa: E741
+
+    m, l = data.b.shape[0], data.d.shape[0]
     H = np.array(data.Omega)
     A_all = np.vstack((data.A, data.C))
     upper = np.concatenate((data.b, data.d))
@@ -83,8 +84,9 @@ class _Prepared(TVQP):
         return self._rates if t == self._t else self.problem.rates(t, y)
 
 
-def random_tvqp_scaling(sizes: Sequence[int], budget: float,
-                        log: Callable[[str], None] = print) -> dict:
+def random_tvqp_scaling(
+    sizes: Sequence[int], budget: float, log: Callable[[str], None] = print
+) -> dict:
     """Median cost [µs] of one ZNN step and one DAQP solve against n (see module doc).
 
     Args:
@@ -97,7 +99,7 @@ def random_tvqp_scaling(sizes: Sequence[int], budget: float,
     rows = []
     cols = ["FOZNN PTC step", "QP per tick (daqp)"]
     for n in sizes:
-        m, l = max(1, round(3 * n / 7)), 2 * n  # noqa: E741
+        m, l = max(1, round(3 * n / 7)), 2 * n
         prep = _Prepared(RandomTVQP(n, m, l, seed=1))
         solver = ZNNSolver(prep, SolverConfig(scheme="ptc", params=SchemeParameters(alpha=0.5)))
         prep.prepare(0.0)
@@ -120,13 +122,20 @@ def random_tvqp_scaling(sizes: Sequence[int], budget: float,
             recover += rep.recovered
             fails += flag < 1
             k += 1
-        row = {"size": n, "dim": n + m + l, cols[0]: float(np.median(znn_us)),
-               cols[1]: float(np.median(qp_us)), "ticks": len(znn_us),
-               "notes": f"m={m}, l={l}, {len(znn_us)} ticks, ZNN re-inits {recover}, "
-                        f"DAQP failures {fails}"}
+        row = {
+            "size": n,
+            "dim": n + m + l,
+            cols[0]: float(np.median(znn_us)),
+            cols[1]: float(np.median(qp_us)),
+            "ticks": len(znn_us),
+            "notes": f"m={m}, l={l}, {len(znn_us)} ticks, ZNN re-inits {recover}, "
+            f"DAQP failures {fails}",
+        }
         rows.append(row)
-        log(f"  random n={n}: ZNN {row[cols[0]]:.1f} us, DAQP {row[cols[1]]:.1f} us "
-            f"({len(znn_us)} ticks, re-inits {recover})")
+        log(
+            f"  random n={n}: ZNN {row[cols[0]]:.1f} us, DAQP {row[cols[1]]:.1f} us "
+            f"({len(znn_us)} ticks, re-inits {recover})"
+        )
     return {"timed": cols, "rows": rows}
 
 
@@ -138,8 +147,10 @@ def chain_urdf(n_joints: int, length: float = 1.0) -> str:
         raise ValueError("need at least 3 joints")
     seg = length / n_joints
     parts = ['<?xml version="1.0"?>', f'<robot name="chain{n_joints}">', '  <link name="base"/>']
-    inertial = ('<inertial><mass value="0.5"/><origin xyz="0 0 {c}"/><inertia ixx="1e-3" '
-                'iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>')
+    inertial = (
+        '<inertial><mass value="0.5"/><origin xyz="0 0 {c}"/><inertia ixx="1e-3" '
+        'iyy="1e-3" izz="1e-3" ixy="0" ixz="0" iyz="0"/></inertial>'
+    )
     parent = "base"
     for i in range(1, n_joints + 1):
         axis = "0 0 1" if i % 2 == 1 else "0 1 0"
@@ -152,9 +163,12 @@ def chain_urdf(n_joints: int, length: float = 1.0) -> str:
             f'  <link name="link{i}">{inertial.format(c=seg / 2)}</link>',
         ]
         parent = f"link{i}"
-    parts += [f'  <joint name="flange_joint" type="fixed"><parent link="{parent}"/>'
-              f'<child link="flange"/><origin xyz="0 0 {seg!r}" rpy="0 0 0"/></joint>',
-              '  <link name="flange"/>', '</robot>']
+    parts += [
+        f'  <joint name="flange_joint" type="fixed"><parent link="{parent}"/>'
+        f'<child link="flange"/><origin xyz="0 0 {seg!r}" rpy="0 0 0"/></joint>',
+        '  <link name="flange"/>',
+        "</robot>",
+    ]
     return "\n".join(parts) + "\n"
 
 
@@ -167,8 +181,9 @@ def _chain_pose(n_joints: int) -> Array:
     return q
 
 
-def _oink_chain(urdf_text: str, theta0: Array, h: float, path: CirclePath, task_gain: float,
-                mu: float) -> Callable[[float, Array], Array] | str:
+def _oink_chain(
+    urdf_text: str, theta0: Array, h: float, path: CirclePath, task_gain: float, mu: float
+) -> Callable[[float, Array], Array] | str:
     """OInK on a chain (as compare_entries.OinkEntry): command(t, theta) -> y, or "n/a: ..."."""
     try:
         import roboplan.core as rc
@@ -181,11 +196,17 @@ def _oink_chain(urdf_text: str, theta0: Array, h: float, path: CirclePath, task_
     scene = rc.Scene("chain", rc.loadUrdfSceneDescriptionFromXml(urdf_text, []))
     oink = oi.Oink(scene)
     pose0 = scene.forwardKinematics(theta0, "flange")
-    frame = oi.FrameTask(oink, scene, rc.CartesianConfiguration("", "flange", pose0),
-                         oi.FrameTaskOptions(position_cost=TASK_COST, orientation_cost=0.0,
-                                             task_gain=1.0, lm_damping=0.0))
-    posture = oi.ConfigurationTask(oink, theta0, np.ones(n),
-                                   oi.ConfigurationTaskOptions(task_gain=mu * h, lm_damping=0.0))
+    frame = oi.FrameTask(
+        oink,
+        scene,
+        rc.CartesianConfiguration("", "flange", pose0),
+        oi.FrameTaskOptions(
+            position_cost=TASK_COST, orientation_cost=0.0, task_gain=1.0, lm_damping=0.0
+        ),
+    )
+    posture = oi.ConfigurationTask(
+        oink, theta0, np.ones(n), oi.ConfigurationTaskOptions(task_gain=mu * h, lm_damping=0.0)
+    )
     constraints = [oi.PositionLimit(oink), oi.VelocityLimit(oink, h, np.full(n, 0.65))]
     tasks = [frame, posture]
     dq = np.zeros(n)
@@ -202,8 +223,9 @@ def _oink_chain(urdf_text: str, theta0: Array, h: float, path: CirclePath, task_
     return command
 
 
-def chain_scaling(sizes: Sequence[int], ticks: int, budget: float,
-                  log: Callable[[str], None] = print) -> dict:
+def chain_scaling(
+    sizes: Sequence[int], ticks: int, budget: float, log: Callable[[str], None] = print
+) -> dict:
     """Median closed-loop tick [µs] of our step and the DAQP QP per tick on N-joint chains.
 
     Each chain tracks a 5 cm circle (T = 5 s) at 1 kHz from :func:`_chain_pose`; up to
@@ -226,8 +248,11 @@ def chain_scaling(sizes: Sequence[int], ticks: int, budget: float,
                 kin = ArmKinematics(urdf, joint_names=names)
                 path = CirclePath(kin.evaluate(theta0).position, radius=0.05, period=5.0)
                 bounds = JointVelocityBounds(np.full(n, -2.8), np.full(n, 2.8), -0.65, 0.65)
-                problems.append(CyclicMotionTVQP(kin, path, theta0, bounds=bounds, mu=spec.mu,
-                                                 task_gain=spec.task_gain))
+                problems.append(
+                    CyclicMotionTVQP(
+                        kin, path, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
+                    )
+                )
             znn_p, qp_p = problems
             znn_p.set_measurement(0.0, theta0, np.zeros(n))
             solver = ZNNSolver(znn_p, spec.solver_config())
@@ -238,24 +263,38 @@ def chain_scaling(sizes: Sequence[int], ticks: int, budget: float,
                 oink = None
             counts = {"recov": 0, "fails": 0}
 
-            def znn_cmd(t: float, theta: Array, y: Array, znn_p: CyclicMotionTVQP = znn_p,
-                        solver: ZNNSolver = solver, counts: dict = counts) -> Array:
+            def znn_cmd(
+                t: float,
+                theta: Array,
+                y: Array,
+                znn_p: CyclicMotionTVQP = znn_p,
+                solver: ZNNSolver = solver,
+                counts: dict = counts,
+            ) -> Array:
                 znn_p.set_measurement(solver.t + h, theta, y)
                 counts["recov"] += solver.step(h).recovered
                 return solver.y.copy()
 
-            def qp_cmd(t: float, theta: Array, y: Array, qp_p: CyclicMotionTVQP = qp_p,
-                       counts: dict = counts) -> Array:
+            def qp_cmd(
+                t: float,
+                theta: Array,
+                y: Array,
+                qp_p: CyclicMotionTVQP = qp_p,
+                counts: dict = counts,
+            ) -> Array:
                 qp_p.set_measurement(t, theta, y)
                 x, flag = _daqp_general(qp_p.data(t))
                 counts["fails"] += flag < 1
                 return x if flag >= 1 else np.clip(y, -0.65, 0.65)
 
-            runners = [{"name": "ZNN", "cmd": znn_cmd, "y": solver.y.copy()},
-                       {"name": "QP", "cmd": qp_cmd, "y": np.zeros(n)}]
+            runners = [
+                {"name": "ZNN", "cmd": znn_cmd, "y": solver.y.copy()},
+                {"name": "QP", "cmd": qp_cmd, "y": np.zeros(n)},
+            ]
             if oink is not None:
-                runners.append({"name": "OInK", "cmd": lambda t, th, y, f=oink: f(t, th),
-                                "y": np.zeros(n)})
+                runners.append(
+                    {"name": "OInK", "cmd": lambda t, th, y, f=oink: f(t, th), "y": np.zeros(n)}
+                )
             check = ArmKinematics(urdf, joint_names=names)
             for r in runners:
                 r.update(theta=theta0.copy(), us=[], err=0.0)
@@ -276,19 +315,28 @@ def chain_scaling(sizes: Sequence[int], ticks: int, budget: float,
                         y = cmd(t, theta, y)
                         r["us"].append((clock() - tic) * 1e-3)
                         w_d = znn_p.desired(t).position
-                        r["err"] = max(r["err"], float(np.linalg.norm(
-                            check.flange_position(theta) - w_d)))
+                        r["err"] = max(
+                            r["err"], float(np.linalg.norm(check.flange_position(theta) - w_d))
+                        )
                     r["theta"], r["y"] = theta, y
                 done = k1 - 1
             med = {r["name"]: float(np.median(r["us"][1:])) for r in runners}
             errs = " / ".join(f"{r['name']} {r['err']:.1e} m" for r in runners)
-            row = {"size": n, "dim": 3 * n + 3, cols[0]: med["ZNN"], cols[1]: med["QP"],
-                   cols[2]: med.get("OInK", math.nan), "ticks": done,
-                   "notes": f"{done} ticks, max err {errs}, ZNN re-inits {counts['recov']}, "
-                            f"QP failures {counts['fails']}"}
+            row = {
+                "size": n,
+                "dim": 3 * n + 3,
+                cols[0]: med["ZNN"],
+                cols[1]: med["QP"],
+                cols[2]: med.get("OInK", math.nan),
+                "ticks": done,
+                "notes": f"{done} ticks, max err {errs}, ZNN re-inits {counts['recov']}, "
+                f"QP failures {counts['fails']}",
+            }
             rows.append(row)
-            log(f"  chain N={n}: ZNN {row[cols[0]]:.1f} us, QP {row[cols[1]]:.1f} us, OInK "
-                f"{row[cols[2]]:.1f} us ({row['notes']})")
+            log(
+                f"  chain N={n}: ZNN {row[cols[0]]:.1f} us, QP {row[cols[1]]:.1f} us, OInK "
+                f"{row[cols[2]]:.1f} us ({row['notes']})"
+            )
     if oink_note:  # OInK missing: drop its column, say why
         cols = cols[:2]
         for r in rows:
@@ -305,8 +353,10 @@ def fit_exponent(sizes: Sequence[float], values: Sequence[float]) -> dict:
     if len(x) < 2:
         return {"exponent_all": math.nan, "exponent_upper": math.nan}
     half = max(2, math.ceil(len(x) / 2))
-    return {"exponent_all": float(np.polyfit(x, y, 1)[0]),
-            "exponent_upper": float(np.polyfit(x[-half:], y[-half:], 1)[0])}
+    return {
+        "exponent_all": float(np.polyfit(x, y, 1)[0]),
+        "exponent_upper": float(np.polyfit(x[-half:], y[-half:], 1)[0]),
+    }
 
 
 class _Timers:
@@ -322,7 +372,7 @@ class _Timers:
         clock = time.perf_counter_ns
         acc = self.ns
 
-        def timed(*args, **kwargs):  # noqa: ANN002, ANN003
+        def timed(*args, **kwargs):
             t0 = clock()
             try:
                 return orig(*args, **kwargs)
@@ -370,18 +420,21 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
 
     timers = _Timers()
     problem, solver = entry.problem, entry.solver
-    top = [(problem, "set_measurement", "CyclicMotionTVQP.set_measurement", True),
-           (problem, "data", "CyclicMotionTVQP.data (QP data at t_k+1)", True),
-           (problem, "rates", "CyclicMotionTVQP.rates (data rates, J_dot)", True),
-           (problem, "velocity_bounds", "command guard: CyclicMotionTVQP.velocity_bounds", True),
-           (solver.scheme, "flow", "scheme.flow (exact design-formula flow, numpy)", True),
-           (solver.noise, "sample", "noise.sample", True),
-           (_kernels, "exact_step", "compiled predictor + corrector kernel (numba)", False),
-           (_kernels, "rates", "compiled Q z + rho kernel (numba)", False)]
-    nested = [(problem.kinematics, "evaluate", "  of which ArmKinematics.evaluate (Pinocchio)",
-               True),
-              (problem.bounds, "evaluate", "  of which JointVelocityBounds.evaluate", True),
-              (problem.path, "sample", "  of which DesiredPath.sample (clover)", True)]
+    top = [
+        (problem, "set_measurement", "CyclicMotionTVQP.set_measurement", True),
+        (problem, "data", "CyclicMotionTVQP.data (QP data at t_k+1)", True),
+        (problem, "rates", "CyclicMotionTVQP.rates (data rates, J_dot)", True),
+        (problem, "velocity_bounds", "command guard: CyclicMotionTVQP.velocity_bounds", True),
+        (solver.scheme, "flow", "scheme.flow (exact design-formula flow, numpy)", True),
+        (solver.noise, "sample", "noise.sample", True),
+        (_kernels, "exact_step", "compiled predictor + corrector kernel (numba)", False),
+        (_kernels, "rates", "compiled Q z + rho kernel (numba)", False),
+    ]
+    nested = [
+        (problem.kinematics, "evaluate", "  of which ArmKinematics.evaluate (Pinocchio)", True),
+        (problem.bounds, "evaluate", "  of which JointVelocityBounds.evaluate", True),
+        (problem.path, "sample", "  of which DesiredPath.sample (clover)", True),
+    ]
     best: dict[str, int] = {}
     plain = instrumented = math.inf
     run(1)  # warm-up
@@ -406,11 +459,28 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
         us = ns * 1e-3 / steps
         if key in top_keys:
             covered += us
-        parts.append({"part": key, "us_per_step": us, "share": us / instrumented,
-                      "top_level": key in top_keys})
+        parts.append(
+            {
+                "part": key,
+                "us_per_step": us,
+                "share": us / instrumented,
+                "top_level": key in top_keys,
+            }
+        )
     glue = max(0.0, instrumented - covered)
-    parts.append({"part": "rest of ZNNSolver.step + entry glue (Python)", "us_per_step": glue,
-                  "share": glue / instrumented, "top_level": True})
-    return {"scenario": scenario.label, "steps": steps, "repeats": repeats,
-            "step_us_plain": plain,
-            "step_us_instrumented": instrumented, "parts": parts}
+    parts.append(
+        {
+            "part": "rest of ZNNSolver.step + entry glue (Python)",
+            "us_per_step": glue,
+            "share": glue / instrumented,
+            "top_level": True,
+        }
+    )
+    return {
+        "scenario": scenario.label,
+        "steps": steps,
+        "repeats": repeats,
+        "step_us_plain": plain,
+        "step_us_instrumented": instrumented,
+        "parts": parts,
+    }

@@ -25,15 +25,15 @@ import numpy as np
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
-from geometry_msgs.msg import PointStamped  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-from trajectory_msgs.msg import JointTrajectoryPoint  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectoryPoint
 
-from foznn_planner.interfaces import (  # noqa: E402
+from foznn_planner.interfaces import (
     CLOCK_TOPIC,
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -43,8 +43,8 @@ from foznn_planner.interfaces import (  # noqa: E402
     STATUS_FIELDS,
     STATUS_TOPIC,
 )
-from sim_bridge.mcap_log import RunLogger, serialize_exact, type_name_of  # noqa: E402
-from sim_bridge.simulator import Simulator  # noqa: E402
+from sim_bridge.mcap_log import RunLogger, serialize_exact, type_name_of
+from sim_bridge.simulator import Simulator
 
 
 def joint_state(k: int) -> JointState:
@@ -60,15 +60,15 @@ def joint_state(k: int) -> JointState:
 
 def pct(values: list[float] | np.ndarray, unit: float = 1e6) -> str:
     arr = np.asarray(values) * unit
-    return (f"median {np.median(arr):7.2f}  p99 {np.percentile(arr, 99):7.2f}  "
-            f"max {arr.max():8.2f}")
+    return f"median {np.median(arr):7.2f}  p99 {np.percentile(arr, 99):7.2f}  max {arr.max():8.2f}"
 
 
 def producer_and_writer(tmp: Path, count: int = 20000) -> None:
     messages = [joint_state(k) for k in range(count)]
-    for label, payloads in (("JointState object", messages),
-                            ("serialised bytes (what the node passes)",
-                             [serialize_exact(m) for m in messages])):
+    for label, payloads in (
+        ("JointState object", messages),
+        ("serialised bytes (what the node passes)", [serialize_exact(m) for m in messages]),
+    ):
         logger = RunLogger(tmp / "a.mcap", flush_period=0.5)  # zstd
         logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState))
         costs = []
@@ -78,8 +78,10 @@ def producer_and_writer(tmp: Path, count: int = 20000) -> None:
             costs.append(time.perf_counter() - begin)
         logger.close()
         print(f"1. RunLogger.write, {label} (producer) [us]: {pct(costs)}")
-        print(f"2.   writer thread CPU per message [us]: "
-              f"{logger.stats.write_time / logger.stats.messages * 1e6:.2f}")
+        print(
+            f"2.   writer thread CPU per message [us]: "
+            f"{logger.stats.write_time / logger.stats.messages * 1e6:.2f}"
+        )
     ser, plain = [], []
     for msg in messages[:5000]:
         begin = time.perf_counter()
@@ -88,18 +90,25 @@ def producer_and_writer(tmp: Path, count: int = 20000) -> None:
         begin = time.perf_counter()
         serialize_message(msg)
         plain.append(time.perf_counter() - begin)
-    print(f"   serialize_exact (node control thread; replaces publish's own serialisation) "
-          f"[us]: {pct(ser)}")
+    print(
+        f"   serialize_exact (node control thread; replaces publish's own serialisation) "
+        f"[us]: {pct(ser)}"
+    )
     print(f"   rclpy serialize_message alone [us]: {pct(plain)}")
 
 
 def paced_run(tmp: Path, seconds: float, compression: str) -> None:
     path = tmp / f"paced_{compression}.mcap"
     logger = RunLogger(path, flush_period=0.5, compression=compression)
-    topics = {JOINT_STATES_TOPIC: JointState, CLOCK_TOPIC: Clock,
-              COMMAND_TOPIC: JointTrajectoryPoint, STATUS_TOPIC: Float64MultiArray,
-              FLANGE_DESIRED_TOPIC: PointStamped, FLANGE_ACTUAL_TOPIC: PointStamped,
-              DIAGNOSTICS_TOPIC: DiagnosticArray}
+    topics = {
+        JOINT_STATES_TOPIC: JointState,
+        CLOCK_TOPIC: Clock,
+        COMMAND_TOPIC: JointTrajectoryPoint,
+        STATUS_TOPIC: Float64MultiArray,
+        FLANGE_DESIRED_TOPIC: PointStamped,
+        FLANGE_ACTUAL_TOPIC: PointStamped,
+        DIAGNOSTICS_TOPIC: DiagnosticArray,
+    }
     for topic, cls in topics.items():
         logger.add_topic(topic, type_name_of(cls))
     ticks = int(seconds * 1000)
@@ -139,14 +148,20 @@ def paced_run(tmp: Path, seconds: float, compression: str) -> None:
     logger.close()
     size = path.stat().st_size
     messages = logger.stats.messages
-    print(f"3. paced 1 kHz run, {compression}, {seconds:g} s, {messages} messages "
-          f"({messages / seconds:.0f}/s), {logger.stats.chunks_flushed} chunks:")
+    print(
+        f"3. paced 1 kHz run, {compression}, {seconds:g} s, {messages} messages "
+        f"({messages / seconds:.0f}/s), {logger.stats.chunks_flushed} chunks:"
+    )
     print(f"   producer cost per tick (2 serialisations + 6-7 writes) [us]: {pct(costs)}")
-    print(f"   writer thread CPU per message [us]: "
-          f"{logger.stats.write_time / messages * 1e6:.2f} "
-          f"(busy {logger.stats.write_time / seconds * 100:.1f} % of one core)")
-    print(f"   file: {size / 1e6:.2f} MB -> {size / seconds * 60 / 1e6:.1f} MB per minute "
-          f"({size / messages:.1f} B per message)")
+    print(
+        f"   writer thread CPU per message [us]: "
+        f"{logger.stats.write_time / messages * 1e6:.2f} "
+        f"(busy {logger.stats.write_time / seconds * 100:.1f} % of one core)"
+    )
+    print(
+        f"   file: {size / 1e6:.2f} MB -> {size / seconds * 60 / 1e6:.1f} MB per minute "
+        f"({size / messages:.1f} B per message)"
+    )
 
 
 def control_step_contention(tmp: Path, steps: int = 4000) -> None:
@@ -192,10 +207,16 @@ def lockstep_factor(tmp: Path, steps: int) -> None:
     print(f"5. lockstep bridge + fake planner, {steps} steps:")
     for log, executor in ((True, "events"), (False, "events"), (True, "single")):
         domain = random_domain_id()
-        params = {"pacing": "lockstep", "log_enabled": log, "log_dir": str(tmp / "runs"),
-                  "executor": executor}
-        with BridgeProcess(domain, tmp / f"lockstep_{log}_{executor}", params) as bridge, \
-                FakePlanner(domain, lambda s: [0.1] * 7, publish_planner_topics=False) as fake:
+        params = {
+            "pacing": "lockstep",
+            "log_enabled": log,
+            "log_dir": str(tmp / "runs"),
+            "executor": executor,
+        }
+        with (
+            BridgeProcess(domain, tmp / f"lockstep_{log}_{executor}", params) as bridge,
+            FakePlanner(domain, lambda s: [0.1] * 7, publish_planner_topics=False) as fake,
+        ):
             if not fake.wait_for_bridge():
                 print("   bridge did not start:", bridge.output()[-500:])
                 return
@@ -204,9 +225,11 @@ def lockstep_factor(tmp: Path, steps: int) -> None:
             bridge.stop(signal.SIGINT)
             match = re.search(r"real-time factor ([0-9.]+)", bridge.output())
         factor = float(match.group(1)) if match else float("nan")
-        print(f"   log {'on ' if log else 'off'}, {executor:6s} executor: real-time factor "
-              f"{factor:.2f} "
-              f"({1 / max(factor, 1e-9):.2f} ms wall per 1 ms control period)")
+        print(
+            f"   log {'on ' if log else 'off'}, {executor:6s} executor: real-time factor "
+            f"{factor:.2f} "
+            f"({1 / max(factor, 1e-9):.2f} ms wall per 1 ms control period)"
+        )
 
 
 def main() -> None:

@@ -43,38 +43,60 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="foznn_rt_"))
     load_before = os.getloadavg()
-    code, s = run_demo(args.cycles, out, pacing="realtime", period=args.period, size=args.size,
-                       log=lambda msg: print(msg, file=sys.stderr))
+    code, s = run_demo(
+        args.cycles,
+        out,
+        pacing="realtime",
+        period=args.period,
+        size=args.size,
+        log=lambda msg: print(msg, file=sys.stderr),
+    )
     load_after = os.getloadavg()
     if code != 0 or not s:
         print(f"realtime loop failed (exit {code}): {s.get('reason', '') if s else ''}")
         return 1
-    lat, step, err = s["state_to_command_latency_s"], s["step_time_s"], \
-        s["tracking_error_after_tc_m"]
+    lat, step, err = (
+        s["state_to_command_latency_s"],
+        s["step_time_s"],
+        s["tracking_error_after_tc_m"],
+    )
     rows = [
-        ("joint-state periods on time (±0.5 ms of 1 ms) [%]",
-         f"{100 * s['state_period_on_time_share']:.2f}"),
+        (
+            "joint-state periods on time (±0.5 ms of 1 ms) [%]",
+            f"{100 * s['state_period_on_time_share']:.2f}",
+        ),
         ("state -> command latency p50 / p99 [ms]", f"{_ms(lat, 'median')} / {_ms(lat, 'p99')}"),
         ("commands within 1 ms of their state [%]", f"{100 * s['commands_within_1ms_share']:.2f}"),
         ("planner step p50 / p99 [ms]", f"{_ms(step, 'median')} / {_ms(step, 'p99')}"),
         ("planner deadline misses [ticks]", f"{s['deadline_misses']:.0f}"),
-        ("tracking error after t_c max / RMS [mm]",
-         f"{1e3 * err['max']:.3f} / {1e3 * err['rms']:.3f}"),
-        ("min joint-angle / velocity margin", f"{s['min_joint_angle_margin_rad']:.3f} rad / "
-         f"{s['min_velocity_margin_rad_s']:.3f} rad/s"),
+        (
+            "tracking error after t_c max / RMS [mm]",
+            f"{1e3 * err['max']:.3f} / {1e3 * err['rms']:.3f}",
+        ),
+        (
+            "min joint-angle / velocity margin",
+            f"{s['min_joint_angle_margin_rad']:.3f} rad / "
+            f"{s['min_velocity_margin_rad_s']:.3f} rad/s",
+        ),
         ("cycle closure [rad]", f"{s['cycle_closure_rad']:.2e}"),
         ("simulated / wall time [s]", f"{s['sim_time_s']:.1f} / {s['wall_time_s']:.1f}"),
     ]
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, python "
-          f"{platform.python_version()}; load average {load_before[0]:.2f} before, "
-          f"{load_after[0]:.2f} after")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, python "
+        f"{platform.python_version()}; load average {load_before[0]:.2f} before, "
+        f"{load_after[0]:.2f} after"
+    )
     width = max(len(r[0]) for r in rows)
     for name, value in rows:
         print(f"{name:<{width}}  {value}")
     print(f"run kept in {out}")
     if args.json:
-        args.json.write_text(json.dumps({"load_average": [load_before, load_after],
-                                         "summary": s}, indent=2, default=str) + "\n")
+        args.json.write_text(
+            json.dumps(
+                {"load_average": [load_before, load_after], "summary": s}, indent=2, default=str
+            )
+            + "\n"
+        )
     return 0
 
 

@@ -24,6 +24,7 @@ Commands are checked on the client: non-finite or above the velocity bound are c
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import re
@@ -40,11 +41,13 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 PLANNER_PARAMS: dict[str, Any] = {
-    "use_sim_time": True, "path_period": 4.0, "path_size": 0.03, "path_cycles": 0,
+    "use_sim_time": True,
+    "path_period": 4.0,
+    "path_size": 0.03,
+    "path_cycles": 0,
     "task_gain": 5.0,
 }
-BRIDGE_PARAMS: dict[str, Any] = {"pacing": "realtime", "command_timeout": 0.1,
-                                 "log_dir": "runs"}
+BRIDGE_PARAMS: dict[str, Any] = {"pacing": "realtime", "command_timeout": 0.1, "log_dir": "runs"}
 VELOCITY_BOUND = 0.65  # the planner's default velocity bounds [rad/s]
 MB = 1024.0 * 1024.0
 
@@ -56,10 +59,8 @@ def _children(pid: int) -> list[int]:
         p = todo.pop()
         out.append(p)
         for task in Path(f"/proc/{p}/task").glob("*"):
-            try:
+            with contextlib.suppress(OSError):
                 todo += [int(c) for c in (task / "children").read_text().split()]
-            except OSError:
-                pass
     return out
 
 
@@ -79,22 +80,33 @@ def rss_bytes(pid: int) -> int:
 def _growth(samples: list[tuple[float, int]], warmup: float) -> dict[str, float]:
     """RSS figures of one process from (elapsed s, bytes) samples."""
     import numpy as np
+
     live = [(t, r) for t, r in samples if r > 0]
     if not live:
-        return {"rss_start_mb": math.nan, "rss_end_mb": math.nan, "growth_mb": math.nan,
-                "slope_mb_per_min": math.nan, "rss_max_mb": math.nan}
+        return {
+            "rss_start_mb": math.nan,
+            "rss_end_mb": math.nan,
+            "growth_mb": math.nan,
+            "slope_mb_per_min": math.nan,
+            "rss_max_mb": math.nan,
+        }
     after = [(t, r) for t, r in live if t >= warmup] or live[-1:]
     t = np.array([s[0] for s in after])
     r = np.array([s[1] for s in after]) / MB
     slope = float(np.polyfit(t, r, 1)[0] * 60.0) if len(after) >= 3 else math.nan
-    return {"rss_start_mb": float(r[0]), "rss_end_mb": float(r[-1]),
-            "growth_mb": float(r[-1] - r[0]), "slope_mb_per_min": slope,
-            "rss_max_mb": float(max(x[1] for x in live) / MB)}
+    return {
+        "rss_start_mb": float(r[0]),
+        "rss_end_mb": float(r[-1]),
+        "growth_mb": float(r[-1] - r[0]),
+        "slope_mb_per_min": slope,
+        "rss_max_mb": float(max(x[1] for x in live) / MB),
+    }
 
 
 def count_log(path: Path) -> dict[str, int]:
     """Messages per topic of a finished MCAP run log (every chunk decompressed)."""
     from mcap.reader import make_reader
+
     counts: dict[str, int] = {}
     with open(path, "rb") as stream:
         reader = make_reader(stream)
@@ -104,18 +116,35 @@ def count_log(path: Path) -> dict[str, int]:
 
 
 def _bridge_summary(text: str) -> dict[str, float]:
-    m = re.search(r"stopped: (\d+) steps, sim ([\d.]+) s in ([\d.]+) s wall \(real-time factor "
-                  r"([\d.]+)\), commands (\d+) \((\d+) rejected\), overruns (\d+), log (\d+) "
-                  r"messages, (\d+) errors", text)
+    m = re.search(
+        r"stopped: (\d+) steps, sim ([\d.]+) s in ([\d.]+) s wall \(real-time factor "
+        r"([\d.]+)\), commands (\d+) \((\d+) rejected\), overruns (\d+), log (\d+) "
+        r"messages, (\d+) errors",
+        text,
+    )
     if not m:
         return {}
-    keys = ("steps", "sim_time", "wall_time", "real_time_factor", "commands_received",
-            "commands_rejected", "overruns", "log_messages", "log_errors")
+    keys = (
+        "steps",
+        "sim_time",
+        "wall_time",
+        "real_time_factor",
+        "commands_received",
+        "commands_rejected",
+        "overruns",
+        "log_messages",
+        "log_errors",
+    )
     return {k: float(v) for k, v in zip(keys, m.groups(), strict=True)}
 
 
-def run_soak(duration: float, workdir: Path, sample_period: float = 1.0,
-             warmup: float | None = None, quiet: bool = False) -> dict[str, Any]:
+def run_soak(
+    duration: float,
+    workdir: Path,
+    sample_period: float = 1.0,
+    warmup: float | None = None,
+    quiet: bool = False,
+) -> dict[str, Any]:
     """Run the soak for ``duration`` s of wall time in ``workdir``; returns the report."""
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
@@ -135,9 +164,18 @@ def run_soak(duration: float, workdir: Path, sample_period: float = 1.0,
     workdir.mkdir(parents=True, exist_ok=True)
     domain = random_domain_id()
     env = isolated_env(domain)
-    stats = {"commands": 0, "commands_live": 0, "states": 0, "nonfinite": 0, "over_limit": 0,
-             "status": 0, "commanded": 0, "worst_step": 0.0, "deadline_misses": 0.0,
-             "step_times": []}
+    stats = {
+        "commands": 0,
+        "commands_live": 0,
+        "states": 0,
+        "nonfinite": 0,
+        "over_limit": 0,
+        "status": 0,
+        "commanded": 0,
+        "worst_step": 0.0,
+        "deadline_misses": 0.0,
+        "step_times": [],
+    }
 
     def on_command(msg: Any) -> None:
         stats["commands"] += 1
@@ -148,8 +186,9 @@ def run_soak(duration: float, workdir: Path, sample_period: float = 1.0,
         elif any(abs(x) > VELOCITY_BOUND + 1e-12 for x in v):
             stats["over_limit"] += 1
 
-    i_step, i_miss, i_cmd = (status_index(n) for n in ("step_time", "deadline_misses",
-                                                       "commanded"))
+    i_step, i_miss, i_cmd = (
+        status_index(n) for n in ("step_time", "deadline_misses", "commanded")
+    )
 
     def on_status(msg: Any) -> None:
         d = msg.data
@@ -164,8 +203,7 @@ def run_soak(duration: float, workdir: Path, sample_period: float = 1.0,
         stats["states"] += 1
 
     ros = RosClient(env, name="soak")
-    ros.node.create_subscription(JointState, JOINT_STATES_TOPIC, on_state,
-                                 qos_profile_sensor_data)
+    ros.node.create_subscription(JointState, JOINT_STATES_TOPIC, on_state, qos_profile_sensor_data)
     ros.node.create_subscription(JointTrajectoryPoint, COMMAND_TOPIC, on_command, 1000)
     ros.node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, 1000)
     bridge = BridgeProcess(domain, workdir / "bridge", BRIDGE_PARAMS)
@@ -180,24 +218,29 @@ def run_soak(duration: float, workdir: Path, sample_period: float = 1.0,
                 break
             time.sleep(0.1)
         if stats["commanded"] == 0:
-            raise RuntimeError("the loop did not start:\n" + planner.output()[-2000:]
-                               + bridge.output()[-2000:])
+            raise RuntimeError(
+                "the loop did not start:\n" + planner.output()[-2000:] + bridge.output()[-2000:]
+            )
         t0 = time.monotonic()
         next_print = t0
         while (elapsed := time.monotonic() - t0) < duration:
             samples["planner"].append((elapsed, rss_bytes(planner.pid)))
             samples["sim_bridge"].append((elapsed, rss_bytes(bridge.process.pid)))
-            for name, alive in (("planner", planner.running()),
-                                ("sim_bridge", bridge.process.poll() is None)):
+            for name, alive in (
+                ("planner", planner.running()),
+                ("sim_bridge", bridge.process.poll() is None),
+            ):
                 if not alive and name not in crashed:
                     crashed.append(name)
             if crashed:
                 break
             if not quiet and time.monotonic() >= next_print:
-                print(f"  {elapsed:7.1f} s  planner {samples['planner'][-1][1] / MB:7.1f} MB"
-                      f"  bridge {samples['sim_bridge'][-1][1] / MB:7.1f} MB  ticks "
-                      f"{stats['status']}  misses {stats['deadline_misses']:.0f}",
-                      flush=True)
+                print(
+                    f"  {elapsed:7.1f} s  planner {samples['planner'][-1][1] / MB:7.1f} MB"
+                    f"  bridge {samples['sim_bridge'][-1][1] / MB:7.1f} MB  ticks "
+                    f"{stats['status']}  misses {stats['deadline_misses']:.0f}",
+                    flush=True,
+                )
                 next_print += max(10.0, duration / 20)
             time.sleep(sample_period)
         wall = time.monotonic() - t0
@@ -214,77 +257,109 @@ def run_soak(duration: float, workdir: Path, sample_period: float = 1.0,
     logs = bridge.logs()
     counts = count_log(logs[0]) if logs else {}
     import numpy as np
+
     steps = np.array(stats["step_times"]) if stats["step_times"] else np.array([math.nan])
     report: dict[str, Any] = {
-        "duration_s": wall, "warmup_s": warmup, "crashed": crashed,
+        "duration_s": wall,
+        "warmup_s": warmup,
+        "crashed": crashed,
         "exit_codes": {"planner": code_planner, "sim_bridge": code_bridge},
         "memory": {name: _growth(s, warmup) for name, s in samples.items()},
-        "planner": {"ticks": stats["status"], "commanded_ticks": stats["commanded"],
-                    "tick_rate_hz": stats["status"] / max(wall, 1e-9),
-                    "deadline_misses": stats["deadline_misses"],
-                    "worst_step_ms": stats["worst_step"] * 1e3,
-                    "p99_step_ms": float(np.percentile(steps, 99) * 1e3),
-                    "median_step_ms": float(np.median(steps) * 1e3),
-                    "commands_nonfinite": stats["nonfinite"],
-                    "commands_over_limit": stats["over_limit"]},
+        "planner": {
+            "ticks": stats["status"],
+            "commanded_ticks": stats["commanded"],
+            "tick_rate_hz": stats["status"] / max(wall, 1e-9),
+            "deadline_misses": stats["deadline_misses"],
+            "worst_step_ms": stats["worst_step"] * 1e3,
+            "p99_step_ms": float(np.percentile(steps, 99) * 1e3),
+            "median_step_ms": float(np.median(steps) * 1e3),
+            "commands_nonfinite": stats["nonfinite"],
+            "commands_over_limit": stats["over_limit"],
+        },
         "bridge": summary,
-        "log": {"path": str(logs[0]) if logs else None, "messages_per_topic": counts,
-                "commands_received_by_client": stats["commands"],
-                "commands_received_by_client_after_first_state": stats["commands_live"],
-                "commands_received_by_bridge": int(summary.get("commands_received", -1)),
-                "commands_logged": counts.get(COMMAND_TOPIC, 0),
-                # the planner publishes one command and one status per tick (plus 3 zero
-                # commands when it stops): the status count the bridge logged is the number
-                # of commands it should have received
-                "status_logged": counts.get(STATUS_TOPIC, 0),
-                "joint_states_stepped": int(summary.get("steps", -1)) + 1,  # + initial
-                "joint_states_logged": counts.get(JOINT_STATES_TOPIC, 0),
-                "messages_logged": sum(counts.values()),
-                "messages_written": int(summary.get("log_messages", -1)),
-                "size_mb": logs[0].stat().st_size / MB if logs else 0.0},
+        "log": {
+            "path": str(logs[0]) if logs else None,
+            "messages_per_topic": counts,
+            "commands_received_by_client": stats["commands"],
+            "commands_received_by_client_after_first_state": stats["commands_live"],
+            "commands_received_by_bridge": int(summary.get("commands_received", -1)),
+            "commands_logged": counts.get(COMMAND_TOPIC, 0),
+            # the planner publishes one command and one status per tick (plus 3 zero
+            # commands when it stops): the status count the bridge logged is the number
+            # of commands it should have received
+            "status_logged": counts.get(STATUS_TOPIC, 0),
+            "joint_states_stepped": int(summary.get("steps", -1)) + 1,  # + initial
+            "joint_states_logged": counts.get(JOINT_STATES_TOPIC, 0),
+            "messages_logged": sum(counts.values()),
+            "messages_written": int(summary.get("log_messages", -1)),
+            "size_mb": logs[0].stat().st_size / MB if logs else 0.0,
+        },
         "samples": samples,
     }
     log = report["log"]
     log["nothing_lost"] = bool(
         log["commands_logged"] == log["commands_received_by_bridge"]
         and log["joint_states_logged"] == log["joint_states_stepped"]
-        and log["messages_logged"] == log["messages_written"])
+        and log["messages_logged"] == log["messages_written"]
+    )
     return report
 
 
 def format_table(report: dict[str, Any]) -> str:
     """The report as a markdown table."""
     mem, pl, br, log = (report[k] for k in ("memory", "planner", "bridge", "log"))
-    rows = [("wall time [s]", f"{report['duration_s']:.1f} (warm-up {report['warmup_s']:.0f})"),
-            ("crashed", ", ".join(report["crashed"]) or "none"),
-            ("exit codes planner / bridge",
-             f"{report['exit_codes']['planner']} / {report['exit_codes']['sim_bridge']}")]
+    rows = [
+        ("wall time [s]", f"{report['duration_s']:.1f} (warm-up {report['warmup_s']:.0f})"),
+        ("crashed", ", ".join(report["crashed"]) or "none"),
+        (
+            "exit codes planner / bridge",
+            f"{report['exit_codes']['planner']} / {report['exit_codes']['sim_bridge']}",
+        ),
+    ]
     for name in ("planner", "sim_bridge"):
         m = mem[name]
-        rows.append((f"{name} RSS start -> end [MB]",
-                     f"{m['rss_start_mb']:.1f} -> {m['rss_end_mb']:.1f} (growth "
-                     f"{m['growth_mb']:+.2f}, slope {m['slope_mb_per_min']:+.3f} MB/min, max "
-                     f"{m['rss_max_mb']:.1f})"))
+        rows.append(
+            (
+                f"{name} RSS start -> end [MB]",
+                f"{m['rss_start_mb']:.1f} -> {m['rss_end_mb']:.1f} (growth "
+                f"{m['growth_mb']:+.2f}, slope {m['slope_mb_per_min']:+.3f} MB/min, max "
+                f"{m['rss_max_mb']:.1f})",
+            )
+        )
     rows += [
-        ("planner ticks (commanded)",
-         f"{pl['ticks']} ({pl['commanded_ticks']}), {pl['tick_rate_hz']:.0f} Hz"),
+        (
+            "planner ticks (commanded)",
+            f"{pl['ticks']} ({pl['commanded_ticks']}), {pl['tick_rate_hz']:.0f} Hz",
+        ),
         ("planner deadline misses", f"{pl['deadline_misses']:.0f}"),
-        ("planner step time median / p99 / worst [ms]",
-         f"{pl['median_step_ms']:.3f} / {pl['p99_step_ms']:.3f} / {pl['worst_step_ms']:.2f}"),
-        ("commands non-finite / over the bound",
-         f"{pl['commands_nonfinite']} / {pl['commands_over_limit']}"),
-        ("bridge steps, real-time factor, overruns",
-         f"{br.get('steps', math.nan):.0f}, {br.get('real_time_factor', math.nan):.2f}, "
-         f"{br.get('overruns', math.nan):.0f}"),
-        ("commands: client (after 1st state) / bridge / logged",
-         f"{log['commands_received_by_client']} "
-         f"({log['commands_received_by_client_after_first_state']}) / "
-         f"{log['commands_received_by_bridge']} / {log['commands_logged']}"),
+        (
+            "planner step time median / p99 / worst [ms]",
+            f"{pl['median_step_ms']:.3f} / {pl['p99_step_ms']:.3f} / {pl['worst_step_ms']:.2f}",
+        ),
+        (
+            "commands non-finite / over the bound",
+            f"{pl['commands_nonfinite']} / {pl['commands_over_limit']}",
+        ),
+        (
+            "bridge steps, real-time factor, overruns",
+            f"{br.get('steps', math.nan):.0f}, {br.get('real_time_factor', math.nan):.2f}, "
+            f"{br.get('overruns', math.nan):.0f}",
+        ),
+        (
+            "commands: client (after 1st state) / bridge / logged",
+            f"{log['commands_received_by_client']} "
+            f"({log['commands_received_by_client_after_first_state']}) / "
+            f"{log['commands_received_by_bridge']} / {log['commands_logged']}",
+        ),
         ("planner status logged (= ticks, commands sent - 3)", f"{log['status_logged']}"),
-        ("joint states: stepped / logged",
-         f"{log['joint_states_stepped']} / {log['joint_states_logged']}"),
-        ("log messages: written / read back",
-         f"{log['messages_written']} / {log['messages_logged']} ({log['size_mb']:.1f} MB)"),
+        (
+            "joint states: stepped / logged",
+            f"{log['joint_states_stepped']} / {log['joint_states_logged']}",
+        ),
+        (
+            "log messages: written / read back",
+            f"{log['messages_written']} / {log['messages_logged']} ({log['size_mb']:.1f} MB)",
+        ),
         ("nothing lost", "yes" if log["nothing_lost"] else "NO"),
     ]
     width = max(len(r[0]) for r in rows)
@@ -297,15 +372,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=600.0, help="wall seconds (600)")
     parser.add_argument("--sample-period", type=float, default=1.0, help="RSS sampling [s]")
-    parser.add_argument("--warmup", type=float, default=None,
-                        help="RSS baseline after this many s (default min(30, 10%%))")
+    parser.add_argument(
+        "--warmup",
+        type=float,
+        default=None,
+        help="RSS baseline after this many s (default min(30, 10%%))",
+    )
     parser.add_argument("--workdir", type=Path, default=None, help="logs (default: temp)")
     parser.add_argument("--json", type=Path, default=None, help="write the report here")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="soak-"))
-    print(f"soak: {args.duration:g} s of planner + sim_bridge at 1 kHz in {workdir}",
-          flush=True)
+    print(f"soak: {args.duration:g} s of planner + sim_bridge at 1 kHz in {workdir}", flush=True)
     report = run_soak(args.duration, workdir, args.sample_period, args.warmup, args.quiet)
     print(format_table(report))
     if args.json is not None:

@@ -48,12 +48,10 @@ class Tabulated(TVQP):
         return self._rates[self._index(t)]
 
 
-def time_steps(problem: TVQP, steps: int, warmup: int = 1000,
-               use_jit: bool = True) -> np.ndarray:
+def time_steps(problem: TVQP, steps: int, warmup: int = 1000, use_jit: bool = True) -> np.ndarray:
     """Per-step wall times [us] of ZNNSolver.step at 1 kHz (after ``warmup`` steps)."""
     h = 1.0 / RATE
-    solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)),
-                       use_jit=use_jit)
+    solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)), use_jit=use_jit)
     for _ in range(warmup):
         solver.step(h)
     out = np.empty(steps)
@@ -96,8 +94,12 @@ def parts(problem: TVQP) -> dict[str, np.ndarray]:
 
 
 def _row(problem: str, what: str, us: np.ndarray) -> dict:
-    return {"problem": problem, "what": what, "median_us": float(np.median(us)),
-            "p99_us": float(np.percentile(us, 99))}
+    return {
+        "problem": problem,
+        "what": what,
+        "median_us": float(np.median(us)),
+        "p99_us": float(np.percentile(us, 99)),
+    }
 
 
 def main() -> int:
@@ -109,13 +111,18 @@ def main() -> int:
         "paper example (dim 7)": PaperExample(),
         "robot-sized (dim 24: n=7, m=3, l=14)": RandomTVQP(7, 3, 14, seed=1),
     }
-    print(f"machine: {platform.processor() or platform.machine()}, python "
-          f"{platform.python_version()}, numpy {np.__version__}; {args.steps} steps at 1 kHz")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, python "
+        f"{platform.python_version()}, numpy {np.__version__}; {args.steps} steps at 1 kHz"
+    )
     rows = []
     for name, problem in problems.items():
         tab = Tabulated(problem, args.steps + 1000, 1.0 / RATE)
-        runs = [("with data callbacks", problem, True), ("solver only (tabulated)", tab, True),
-                ("solver only, pure numpy path", tab, False)]
+        runs = [
+            ("with data callbacks", problem, True),
+            ("solver only (tabulated)", tab, True),
+            ("solver only, pure numpy path", tab, False),
+        ]
         for kind, prob, jit in runs:
             if jit and not _kernels.AVAILABLE:
                 kind += " (numba missing: numpy path)"

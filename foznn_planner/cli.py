@@ -43,44 +43,90 @@ def _scheme_help() -> str:
 
 def _add_tvqp(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "tvqp", help="the illustrative TVQP of section 4.1 (Figs. 1-2)",
+        "tvqp",
+        help="the illustrative TVQP of section 4.1 (Figs. 1-2)",
         description="Solve the paper's section 4.1 TVQP with a ZNN scheme and compare with the "
-                    "DAQP reference. One run writes DIR/trajectory.csv, DIR/summary.json and "
-                    "DIR/run.png; --all runs the Figs. 1-2 comparison grid.")
-    p.add_argument("--scheme", choices=list(SCHEMES), default="ptc", metavar="NAME",
-                   help=f"design formula ({_scheme_help()}); default ptc")
-    p.add_argument("--alpha", type=_positive, default=0.5,
-                   help="fractional order alpha in (0, 1] (ptc only); default 0.5")
-    p.add_argument("--noise", type=_noise, default="none",
-                   help=f"additive noise delta(t): {', '.join(NOISE_SPECS)}; default none")
+        "DAQP reference. One run writes DIR/trajectory.csv, DIR/summary.json and "
+        "DIR/run.png; --all runs the Figs. 1-2 comparison grid.",
+    )
+    p.add_argument(
+        "--scheme",
+        choices=list(SCHEMES),
+        default="ptc",
+        metavar="NAME",
+        help=f"design formula ({_scheme_help()}); default ptc",
+    )
+    p.add_argument(
+        "--alpha",
+        type=_positive,
+        default=0.5,
+        help="fractional order alpha in (0, 1] (ptc only); default 0.5",
+    )
+    p.add_argument(
+        "--noise",
+        type=_noise,
+        default="none",
+        help=f"additive noise delta(t): {', '.join(NOISE_SPECS)}; default none",
+    )
     mode = p.add_mutually_exclusive_group()
-    mode.add_argument("--rate", type=_positive, default=1000.0,
-                      help="fixed-step mode at this rate [Hz] (default 1000)")
-    mode.add_argument("--offline", action="store_true",
-                      help="accurate continuous-time mode (epsilon-space flow + Newton), "
-                           "sampled at 1 kHz")
+    mode.add_argument(
+        "--rate",
+        type=_positive,
+        default=1000.0,
+        help="fixed-step mode at this rate [Hz] (default 1000)",
+    )
+    mode.add_argument(
+        "--offline",
+        action="store_true",
+        help="accurate continuous-time mode (epsilon-space flow + Newton), sampled at 1 kHz",
+    )
     p.add_argument("--duration", type=_positive, default=10.0, help="[s], default 10")
     p.add_argument("--out", type=Path, required=True, help="output directory")
-    p.add_argument("--all", action="store_true",
-                   help="run the full comparison: six schemes + PTC at alpha 1, 0.75, 0.5, "
-                        "0.25 under none, sine:0.1, constant:0.5, sine:1")
+    p.add_argument(
+        "--all",
+        action="store_true",
+        help="run the full comparison: six schemes + PTC at alpha 1, 0.75, 0.5, "
+        "0.25 under none, sine:0.1, constant:0.5, sine:1",
+    )
     p.add_argument("--gamma", type=_positive, default=2.0, help="gain gamma, default 2")
     p.add_argument("--t-c", type=_positive, default=1.0, help="predefined time t_c [s], 1")
     p.add_argument("--r", type=_positive, default=0.5, help="power r in (0,1), default 0.5")
     p.add_argument("--kappa", type=_positive, default=0.5, help="kappa in (0,1), default 0.5")
-    p.add_argument("--zeta", type=float, default=None,
-                   help="noise-rejection gain zeta (default: 5 x the noise bound)")
-    p.add_argument("--eps-fb", type=_positive, default=1e-6,
-                   help="Fischer-Burmeister perturbation, default 1e-6")
-    p.add_argument("--discretisation", choices=DISCRETISATIONS, default="exact",
-                   help="exact: exact design-formula flow + predictor-corrector (default); "
-                        "euler: literal explicit Euler with a plain solve")
-    p.add_argument("--noise-observer", type=float, default=0.0, metavar="GAIN",
-                   help="our non-paper option: estimate and cancel slowly varying noise, "
-                        "observer gain in (0, 1] (default 0 = the paper's model)")
-    p.add_argument("--observer-rows", type=float, default=1.0, metavar="GAIN",
-                   help="with --all: also run PTC alpha=0.5 with the noise observer at this "
-                        "gain per noise (0 disables); default 1")
+    p.add_argument(
+        "--zeta",
+        type=float,
+        default=None,
+        help="noise-rejection gain zeta (default: 5 x the noise bound)",
+    )
+    p.add_argument(
+        "--eps-fb",
+        type=_positive,
+        default=1e-6,
+        help="Fischer-Burmeister perturbation, default 1e-6",
+    )
+    p.add_argument(
+        "--discretisation",
+        choices=DISCRETISATIONS,
+        default="exact",
+        help="exact: exact design-formula flow + predictor-corrector (default); "
+        "euler: literal explicit Euler with a plain solve",
+    )
+    p.add_argument(
+        "--noise-observer",
+        type=float,
+        default=0.0,
+        metavar="GAIN",
+        help="our non-paper option: estimate and cancel slowly varying noise, "
+        "observer gain in (0, 1] (default 0 = the paper's model)",
+    )
+    p.add_argument(
+        "--observer-rows",
+        type=float,
+        default=1.0,
+        metavar="GAIN",
+        help="with --all: also run PTC alpha=0.5 with the noise observer at this "
+        "gain per noise (0 disables); default 1",
+    )
     p.add_argument("--jobs", type=int, default=None, help="processes for --all (default: cores)")
     p.set_defaults(func=_run_tvqp)
 
@@ -89,10 +135,21 @@ def _run_tvqp(args: argparse.Namespace) -> int:
     from .experiments import tvqp, tvqp_plots
 
     base = tvqp.RunSpec(
-        scheme=args.scheme, alpha=args.alpha, noise=args.noise, rate=args.rate,
-        offline=args.offline, duration=args.duration, gamma=args.gamma, t_c=args.t_c, r=args.r,
-        kappa=args.kappa, zeta=args.zeta, eps_fb=args.eps_fb,
-        discretisation=args.discretisation, noise_observer_gain=args.noise_observer)
+        scheme=args.scheme,
+        alpha=args.alpha,
+        noise=args.noise,
+        rate=args.rate,
+        offline=args.offline,
+        duration=args.duration,
+        gamma=args.gamma,
+        t_c=args.t_c,
+        r=args.r,
+        kappa=args.kappa,
+        zeta=args.zeta,
+        eps_fb=args.eps_fb,
+        discretisation=args.discretisation,
+        noise_observer_gain=args.noise_observer,
+    )
     try:
         base.solver_config()
     except ValueError as err:
@@ -111,27 +168,38 @@ def _run_tvqp(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     specs = tvqp.comparison_grid(base)
     if args.observer_rows > 0:
-        specs += [replace(base, scheme="ptc", alpha=0.5, noise=noise,
-                          noise_observer_gain=args.observer_rows)
-                  for noise in tvqp.PAPER_NOISES]
+        specs += [
+            replace(
+                base, scheme="ptc", alpha=0.5, noise=noise, noise_observer_gain=args.observer_rows
+            )
+            for noise in tvqp.PAPER_NOISES
+        ]
     mode = "offline" if base.offline else f"fixed step at {base.rate:g} Hz"
-    print(f"running {len(specs)} runs of {base.duration:g} s ({mode}) on "
-          f"{args.jobs or 'all'} cores ...")
+    print(
+        f"running {len(specs)} runs of {base.duration:g} s ({mode}) on "
+        f"{args.jobs or 'all'} cores ..."
+    )
     results = tvqp.run_comparison(specs, out, jobs=args.jobs)
     paper = [r for r in results if r.spec.noise_observer_gain == 0.0]
-    by_noise = [(noise, [r for r in results if r.spec.noise == noise])
-                for noise in tvqp.PAPER_NOISES]
+    by_noise = [
+        (noise, [r for r in results if r.spec.noise == noise]) for noise in tvqp.PAPER_NOISES
+    ]
     figures = [
-        tvqp_plots.plot_states([r for r in paper if r.spec.noise == "sine:0.1"],
-                               out / "fig1_states_sine0.1.png",
-                               f"Fig. 1: states and errors, δ = 0.1 sin t ({mode})"),
-        tvqp_plots.plot_residuals(by_noise, out / "fig2_residuals.png",
-                                  f"Fig. 2: residual ‖ε‖ ({mode})"),
+        tvqp_plots.plot_states(
+            [r for r in paper if r.spec.noise == "sine:0.1"],
+            out / "fig1_states_sine0.1.png",
+            f"Fig. 1: states and errors, δ = 0.1 sin t ({mode})",
+        ),
+        tvqp_plots.plot_residuals(
+            by_noise, out / "fig2_residuals.png", f"Fig. 2: residual ‖ε‖ ({mode})"
+        ),
     ]
     json_path, md_path = tvqp.write_summary(results, out)
     print(md_path.read_text())
-    print(f"wrote {len(results)} CSVs under {out / 'runs'}, figures "
-          f"{', '.join(str(f) for f in figures)}, {md_path}, {json_path}")
+    print(
+        f"wrote {len(results)} CSVs under {out / 'runs'}, figures "
+        f"{', '.join(str(f) for f in figures)}, {md_path}, {json_path}"
+    )
     print(f"total wall time {time.perf_counter() - start:.1f} s")
     return 0
 
@@ -151,9 +219,11 @@ def _add_rizon(sub: argparse._SubParsersAction) -> None:
         p.set_defaults(func=lambda _args: _unavailable(reason))
         return
     p = sub.add_parser(
-        "rizon", help="cyclic motion planning of the 7-joint Rizon 4 (section 4.2, Fig. 3)",
+        "rizon",
+        help="cyclic motion planning of the 7-joint Rizon 4 (section 4.2, Fig. 3)",
         description="Closed-loop clover tracking with a kinematic plant; writes CSV, JSON and "
-                    "the Fig. 3(d)-(g) figures.")
+        "the Fig. 3(d)-(g) figures.",
+    )
     rizon.add_arguments(p)
     p.set_defaults(func=rizon.run_from_args)
 
@@ -166,8 +236,8 @@ def _unavailable(reason: str) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``foznn-experiment``."""
     parser = argparse.ArgumentParser(
-        prog="foznn-experiment",
-        description="Reproduce the PTC-NT-FOZNN paper's experiments.")
+        prog="foznn-experiment", description="Reproduce the PTC-NT-FOZNN paper's experiments."
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     _add_tvqp(sub)
     _add_rizon(sub)

@@ -57,9 +57,13 @@ def _stats(values: np.ndarray) -> dict[str, float]:
     values = values[np.isfinite(values)]
     if values.size == 0:
         return {"samples": 0}
-    return {"samples": int(values.size), "median": float(np.median(values)),
-            "p99": float(np.percentile(values, 99)), "max": float(values.max()),
-            "rms": float(np.sqrt(np.mean(values ** 2)))}
+    return {
+        "samples": int(values.size),
+        "median": float(np.median(values)),
+        "p99": float(np.percentile(values, 99)),
+        "max": float(values.max()),
+        "rms": float(np.sqrt(np.mean(values**2))),
+    }
 
 
 def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
@@ -70,8 +74,12 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
     to its velocity limits (measured and commanded); cycle closure [rad]: the largest joint
     difference between the first and the last joint state; loop timing [s].
     """
-    out: dict[str, Any] = {"cycles": config.path_cycles, "period_s": config.path_period,
-                           "path": config.path_kind, "size_m": config.path_size}
+    out: dict[str, Any] = {
+        "cycles": config.path_cycles,
+        "period_s": config.path_period,
+        "path": config.path_kind,
+        "size_m": config.path_size,
+    }
     status = run.status
     if status.shape[0]:
         t = run.status_column("t")
@@ -93,15 +101,15 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
         out["min_velocity_margin_rad_s"] = float(np.min(np.minimum(run.v - vlo, vhi - run.v)))
         if run.commands.shape[0]:
             out["min_command_margin_rad_s"] = float(
-                np.min(np.minimum(run.commands - vlo, vhi - run.commands)))
+                np.min(np.minimum(run.commands - vlo, vhi - run.commands))
+            )
         out["cycle_closure_rad"] = float(np.max(np.abs(run.q[-1] - run.q[0])))
         out["final_joint_speed_rad_s"] = float(np.max(np.abs(run.v[-1])))
         if run.state_log_t.size > 1:
             period = np.diff(run.state_log_t)
             out["joint_state_wall_period_s"] = _stats(period)
             nominal = float(np.median(period))
-            out["state_period_on_time_share"] = float(np.mean(np.abs(period - nominal)
-                                                              <= 0.5e-3))
+            out["state_period_on_time_share"] = float(np.mean(np.abs(period - nominal) <= 0.5e-3))
         if run.command_log_t.size and run.state_log_t.size:
             # each command against the newest joint state logged before it (wall clock)
             idx = np.searchsorted(run.state_log_t, run.command_log_t, side="right") - 1
@@ -122,63 +130,82 @@ def _markdown(s: dict[str, Any], mcap: Path, report_dir: Path) -> str:
             v = v.get(sub)
         return "n/a" if v is None else format(v * scale, fmt)
 
-    return "\n".join([
-        f"# foznn-demo: {s['cycles']} x {s['path']} ({s['size_m']:g} m, {s['period_s']:g} s)",
-        "",
-        "| figure | value |", "|---|---|",
-        f"| tracking error after t_c, max / RMS [mm] | "
-        f"{g('tracking_error_after_tc_m', 'max', 1e3)} / "
-        f"{g('tracking_error_after_tc_m', 'rms', 1e3)} |",
-        f"| min joint-angle margin to the limits [rad] | {g('min_joint_angle_margin_rad')} |",
-        f"| min joint-velocity margin, measured / commanded [rad/s] | "
-        f"{g('min_velocity_margin_rad_s')} / {g('min_command_margin_rad_s')} |",
-        f"| cycle closure, max abs joint change start -> end [rad] | "
-        f"{g('cycle_closure_rad')} |",
-        f"| planner step time p50 / p99 [us] | {g('step_time_s', 'median', 1e6, '.0f')} / "
-        f"{g('step_time_s', 'p99', 1e6, '.0f')} |",
-        f"| state age p50 / p99 [ms] | {g('state_age_s', 'median', 1e3)} / "
-        f"{g('state_age_s', 'p99', 1e3)} |",
-        f"| deadline misses (ticks) / QP re-initialisations | {g('deadline_misses')} / "
-        f"{g('recovered_ticks')} |",
-        f"| joint state -> command latency p50 / p99 [ms]; share <= 1 ms | "
-        f"{g('state_to_command_latency_s', 'median', 1e3)} / "
-        f"{g('state_to_command_latency_s', 'p99', 1e3)}; "
-        f"{g('commands_within_1ms_share', None, 100.0, '.2f')} % |",
-        f"| joint-state periods within 0.5 ms of schedule [%] | "
-        f"{g('state_period_on_time_share', None, 100.0, '.2f')} |",
-        f"| joint-state wall period p50 / p99 [ms] | "
-        f"{g('joint_state_wall_period_s', 'median', 1e3)} / "
-        f"{g('joint_state_wall_period_s', 'p99', 1e3)} |",
-        f"| simulated time [s] / wall time of the run [s] | {g('sim_time_s')} / "
-        f"{g('wall_time_s')} |",
-        "", f"Run log: `{mcap.name}`; figures and log summary: `{report_dir.name}/`.", ""])
+    return "\n".join(
+        [
+            f"# foznn-demo: {s['cycles']} x {s['path']} ({s['size_m']:g} m, {s['period_s']:g} s)",
+            "",
+            "| figure | value |",
+            "|---|---|",
+            f"| tracking error after t_c, max / RMS [mm] | "
+            f"{g('tracking_error_after_tc_m', 'max', 1e3)} / "
+            f"{g('tracking_error_after_tc_m', 'rms', 1e3)} |",
+            f"| min joint-angle margin to the limits [rad] | {g('min_joint_angle_margin_rad')} |",
+            f"| min joint-velocity margin, measured / commanded [rad/s] | "
+            f"{g('min_velocity_margin_rad_s')} / {g('min_command_margin_rad_s')} |",
+            f"| cycle closure, max abs joint change start -> end [rad] | "
+            f"{g('cycle_closure_rad')} |",
+            f"| planner step time p50 / p99 [us] | {g('step_time_s', 'median', 1e6, '.0f')} / "
+            f"{g('step_time_s', 'p99', 1e6, '.0f')} |",
+            f"| state age p50 / p99 [ms] | {g('state_age_s', 'median', 1e3)} / "
+            f"{g('state_age_s', 'p99', 1e3)} |",
+            f"| deadline misses (ticks) / QP re-initialisations | {g('deadline_misses')} / "
+            f"{g('recovered_ticks')} |",
+            f"| joint state -> command latency p50 / p99 [ms]; share <= 1 ms | "
+            f"{g('state_to_command_latency_s', 'median', 1e3)} / "
+            f"{g('state_to_command_latency_s', 'p99', 1e3)}; "
+            f"{g('commands_within_1ms_share', None, 100.0, '.2f')} % |",
+            f"| joint-state periods within 0.5 ms of schedule [%] | "
+            f"{g('state_period_on_time_share', None, 100.0, '.2f')} |",
+            f"| joint-state wall period p50 / p99 [ms] | "
+            f"{g('joint_state_wall_period_s', 'median', 1e3)} / "
+            f"{g('joint_state_wall_period_s', 'p99', 1e3)} |",
+            f"| simulated time [s] / wall time of the run [s] | {g('sim_time_s')} / "
+            f"{g('wall_time_s')} |",
+            "",
+            f"Run log: `{mcap.name}`; figures and log summary: `{report_dir.name}/`.",
+            "",
+        ]
+    )
 
 
-def run_demo(cycles: int, out: Path, pacing: str = "lockstep", period: float = 10.0,
-             size: float = 0.10, extra: dict[str, Any] | None = None,
-             log=print) -> tuple[int, dict[str, Any]]:
+def run_demo(
+    cycles: int,
+    out: Path,
+    pacing: str = "lockstep",
+    period: float = 10.0,
+    size: float = 0.10,
+    extra: dict[str, Any] | None = None,
+    log=print,
+) -> tuple[int, dict[str, Any]]:
     """Run the demo (see the module docstring); returns (exit status, summary)."""
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
 
     out = out.resolve()
     out.mkdir(parents=True, exist_ok=True)
-    planner_params: dict[str, Any] = {"use_sim_time": True, "path_cycles": int(cycles),
-                                      "path_period": float(period), "path_size": float(size),
-                                      # lockstep needs event-driven ticks; in real time the
-                                      # timer only ever uses the newest state
-                                      "trigger": "joint_state" if pacing == "lockstep"
-                                      else "timer"}
+    planner_params: dict[str, Any] = {
+        "use_sim_time": True,
+        "path_cycles": int(cycles),
+        "path_period": float(period),
+        "path_size": float(size),
+        # lockstep needs event-driven ticks; in real time the
+        # timer only ever uses the newest state
+        "trigger": "joint_state" if pacing == "lockstep" else "timer",
+    }
     planner_params.update(extra or {})
     from . import parameters as params
+
     config = params.build_config(planner_params)
     env = isolated_env()
-    log(f"foznn-demo: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {cycles} x {config.path_kind} "
-        f"{size:g} m / {period:g} s, pacing {pacing}; output in {out}")
+    log(
+        f"foznn-demo: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {cycles} x {config.path_kind} "
+        f"{size:g} m / {period:g} s, pacing {pacing}; output in {out}"
+    )
     started = time.monotonic()
     before = set(out.glob("*.mcap"))
-    bridge = start_sim_bridge({"pacing": pacing, "log_dir": str(out)}, env=env,
-                              log_path=out / "sim_bridge.log")
+    bridge = start_sim_bridge(
+        {"pacing": pacing, "log_dir": str(out)}, env=env, log_path=out / "sim_bridge.log"
+    )
     planner = None
     code, reason = 1, ""
     try:
@@ -186,8 +213,10 @@ def run_demo(cycles: int, out: Path, pacing: str = "lockstep", period: float = 1
             status = ros.subscribe(STATUS_TOPIC, Float64MultiArray, maxlen=1000)
             diagnostics = ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray, maxlen=10)
             if not ros.wait_for_topic(JOINT_STATES_TOPIC, 60.0):
-                raise RuntimeError("the sim_bridge published no joint states within 60 s:\n"
-                                   + bridge.output()[-2000:])
+                raise RuntimeError(
+                    "the sim_bridge published no joint states within 60 s:\n"
+                    + bridge.output()[-2000:]
+                )
             planner = start_planner(planner_params, env=env, log_path=out / "planner.log")
             total = config.path_duration
             budget = 60.0 + (3.0 if pacing == "realtime" else 30.0) * total
@@ -198,19 +227,29 @@ def run_demo(cycles: int, out: Path, pacing: str = "lockstep", period: float = 1
                 if msg is not None and msg.data[_CMD] == 0.0 and msg.data[_T] >= total - 1e-3:
                     break
                 diag = diagnostics.latest()
-                if diag is not None and diag.status and diag.status[0].message.startswith(
-                        "tracking_fault"):
+                if (
+                    diag is not None
+                    and diag.status
+                    and diag.status[0].message.startswith("tracking_fault")
+                ):
                     raise RuntimeError(f"the planner stopped: {diag.status[0].message}")
                 if not planner.running() or not bridge.running():
-                    raise RuntimeError("a node exited early:\n" + planner.output()[-1500:]
-                                       + bridge.output()[-1500:])
+                    raise RuntimeError(
+                        "a node exited early:\n"
+                        + planner.output()[-1500:]
+                        + bridge.output()[-1500:]
+                    )
                 if time.monotonic() > deadline:
-                    raise RuntimeError(f"the run did not finish within {budget:.0f} s "
-                                       f"(planner time {msg.data[_T] if msg else 0:.2f} s)")
+                    raise RuntimeError(
+                        f"the run did not finish within {budget:.0f} s "
+                        f"(planner time {msg.data[_T] if msg else 0:.2f} s)"
+                    )
                 if msg is not None and time.monotonic() - last_print > 2.0:
                     last_print = time.monotonic()
-                    log(f"  planner time {msg.data[_T]:6.2f} / {total:g} s, tracking error "
-                        f"{msg.data[status_index('tracking_error')] * 1e3:.3f} mm")
+                    log(
+                        f"  planner time {msg.data[_T]:6.2f} / {total:g} s, tracking error "
+                        f"{msg.data[status_index('tracking_error')] * 1e3:.3f} mm"
+                    )
                 time.sleep(0.05)
             time.sleep(0.5)  # the stopped arm's final states into the log
             code = 0
@@ -227,19 +266,30 @@ def run_demo(cycles: int, out: Path, pacing: str = "lockstep", period: float = 1
         return 1, {}
     mcap = logs[-1]
     from sim_bridge.replay import load_run, make_report
+
     report_dir = out / "report"
     make_report(mcap, report_dir)
     summary = demo_summary(load_run(mcap), config)
-    summary.update({"finished": code == 0, "reason": reason, "pacing": pacing,
-                    "wall_time_s": wall, "mcap": str(mcap), "report": str(report_dir)})
+    summary.update(
+        {
+            "finished": code == 0,
+            "reason": reason,
+            "pacing": pacing,
+            "wall_time_s": wall,
+            "mcap": str(mcap),
+            "report": str(report_dir),
+        }
+    )
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "summary.md").write_text(_markdown(summary, mcap, report_dir))
     if code != 0:
         log(f"foznn-demo: the run did not finish: {reason}")
     log((out / "summary.md").read_text())
-    log(f"foznn-demo: log {mcap}\n  figures {report_dir}/*.png\n  summary {out / 'summary.md'}"
+    log(
+        f"foznn-demo: log {mcap}\n  figures {report_dir}/*.png\n  summary {out / 'summary.md'}"
         f" and summary.json\n  node output {out / 'planner.log'}, {out / 'sim_bridge.log'}\n"
-        f"  ({wall:.1f} s wall)")
+        f"  ({wall:.1f} s wall)"
+    )
     return code, summary
 
 
@@ -248,6 +298,7 @@ def _param(text: str) -> tuple[str, Any]:
     if not sep or not name:
         raise argparse.ArgumentTypeError(f"expected name:=value, got {text!r}")
     import yaml
+
     return name, yaml.safe_load(raw)
 
 
@@ -256,17 +307,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="foznn-demo", description=__doc__.split("\n")[0])
     parser.add_argument("--cycles", type=int, default=1, help="clover cycles (default 1)")
     parser.add_argument("--out", type=Path, required=True, help="output directory")
-    parser.add_argument("--pacing", choices=("lockstep", "realtime"), default="lockstep",
-                        help="lockstep (default: deterministic) or wall-clock realtime")
+    parser.add_argument(
+        "--pacing",
+        choices=("lockstep", "realtime"),
+        default="lockstep",
+        help="lockstep (default: deterministic) or wall-clock realtime",
+    )
     parser.add_argument("--period", type=float, default=10.0, help="cycle period [s]")
     parser.add_argument("--size", type=float, default=0.10, help="clover size iota [m]")
-    parser.add_argument("--param", type=_param, action="append", default=[],
-                        metavar="NAME:=VALUE", help="extra planner parameter (repeatable)")
+    parser.add_argument(
+        "--param",
+        type=_param,
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="extra planner parameter (repeatable)",
+    )
     args = parser.parse_args(argv)
     from . import parameters as params
+
     extra = dict(args.param)
-    values = {"path_cycles": args.cycles, "path_period": args.period, "path_size": args.size,
-              **extra}
+    values = {
+        "path_cycles": args.cycles,
+        "path_period": args.period,
+        "path_size": args.size,
+        **extra,
+    }
     if args.cycles < 1 or not math.isfinite(args.period):
         print("foznn-demo: error: --cycles must be >= 1", file=sys.stderr)
         return 2

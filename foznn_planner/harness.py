@@ -46,12 +46,22 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["FakeArm", "MessageQueue", "NodeProcess", "RosClient", "isolated_env",
-           "node_command", "param_arg", "start_planner", "start_sim_bridge"]
+__all__ = [
+    "FakeArm",
+    "MessageQueue",
+    "NodeProcess",
+    "RosClient",
+    "isolated_env",
+    "node_command",
+    "param_arg",
+    "start_planner",
+    "start_sim_bridge",
+]
 
 
-def isolated_env(domain_id: int | None = None,
-                 base: Mapping[str, str] | None = None) -> dict[str, str]:
+def isolated_env(
+    domain_id: int | None = None, base: Mapping[str, str] | None = None
+) -> dict[str, str]:
     """Environment for an isolated ROS graph: ROS_DOMAIN_ID (random 1..100 unless given),
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (unless set), AMENT_PREFIX_PATH (sys.prefix unless
     set), unbuffered Python output."""
@@ -65,6 +75,7 @@ def isolated_env(domain_id: int | None = None,
 
 def param_arg(name: str, value: Any) -> str:
     """A ``name:=value`` override for ``--ros-args -p`` (YAML syntax: floats keep a '.')."""
+
     def show(v: Any) -> str:
         if isinstance(v, bool):
             return "true" if v else "false"
@@ -77,13 +88,17 @@ def param_arg(name: str, value: Any) -> str:
         if isinstance(v, (list, tuple)):
             return "[" + ",".join(show(x) for x in v) + "]"
         return str(v)
+
     return f"{name}:={show(value)}"
 
 
-def node_command(module: str, params: Mapping[str, Any] | None = None,
-                 params_file: str | Path | None = None,
-                 remap: Mapping[str, str] | None = None,
-                 executable: Sequence[str] | None = None) -> list[str]:
+def node_command(
+    module: str,
+    params: Mapping[str, Any] | None = None,
+    params_file: str | Path | None = None,
+    remap: Mapping[str, str] | None = None,
+    executable: Sequence[str] | None = None,
+) -> list[str]:
     """Command line that runs ``python -m module --ros-args ...`` (or ``executable``)."""
     cmd = list(executable) if executable else [sys.executable, "-m", module]
     ros_args: list[str] = []
@@ -104,17 +119,28 @@ class NodeProcess:
         log_path: where output goes (default: a temporary file); cwd: working directory.
     """
 
-    def __init__(self, cmd: Sequence[str], env: Mapping[str, str], name: str = "node",
-                 log_path: str | Path | None = None, cwd: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        cmd: Sequence[str],
+        env: Mapping[str, str],
+        name: str = "node",
+        log_path: str | Path | None = None,
+        cwd: str | Path | None = None,
+    ) -> None:
         self.cmd, self.env, self.name = list(cmd), dict(env), name
         if log_path is None:
             fd, log_path = tempfile.mkstemp(prefix=f"{name}-", suffix=".log")
             os.close(fd)
         self.log_path = Path(log_path)
         self._log = open(self.log_path, "wb")  # noqa: SIM115 - closed in stop()
-        self.proc = subprocess.Popen(self.cmd, env=self.env, stdout=self._log,
-                                     stderr=subprocess.STDOUT, cwd=cwd,
-                                     start_new_session=True)
+        self.proc = subprocess.Popen(
+            self.cmd,
+            env=self.env,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            cwd=cwd,
+            start_new_session=True,
+        )
 
     @property
     def pid(self) -> int:
@@ -170,18 +196,26 @@ class NodeProcess:
         self.stop()
 
 
-def start_planner(params: Mapping[str, Any] | None = None, *, env: Mapping[str, str],
-                  params_file: str | Path | None = None, log_path: str | Path | None = None,
-                  executable: Sequence[str] | None = None) -> NodeProcess:
+def start_planner(
+    params: Mapping[str, Any] | None = None,
+    *,
+    env: Mapping[str, str],
+    params_file: str | Path | None = None,
+    log_path: str | Path | None = None,
+    executable: Sequence[str] | None = None,
+) -> NodeProcess:
     """Start the planner node (``python -m foznn_planner.planner_node``) as a subprocess."""
-    cmd = node_command("foznn_planner.planner_node", params, params_file,
-                       executable=executable)
+    cmd = node_command("foznn_planner.planner_node", params, params_file, executable=executable)
     return NodeProcess(cmd, env, "planner", log_path)
 
 
-def start_sim_bridge(params: Mapping[str, Any] | None = None, *, env: Mapping[str, str],
-                     params_file: str | Path | None = None,
-                     log_path: str | Path | None = None) -> NodeProcess:
+def start_sim_bridge(
+    params: Mapping[str, Any] | None = None,
+    *,
+    env: Mapping[str, str],
+    params_file: str | Path | None = None,
+    log_path: str | Path | None = None,
+) -> NodeProcess:
     """Start the sim_bridge node (``python -m sim_bridge.node``) as a subprocess."""
     cmd = node_command("sim_bridge.node", params, params_file)
     return NodeProcess(cmd, env, "sim_bridge", log_path)
@@ -222,8 +256,9 @@ class MessageQueue:
             self.messages.clear()
             self.times.clear()
 
-    def wait_for(self, predicate: Callable[[Any], bool] = lambda m: True,
-                 timeout: float = 10.0) -> Any:
+    def wait_for(
+        self, predicate: Callable[[Any], bool] = lambda m: True, timeout: float = 10.0
+    ) -> Any:
         """The first stored or arriving message with ``predicate(msg)``; TimeoutError."""
         deadline = time.monotonic() + timeout
         checked = self.count - len(self.messages)  # every stored message is still unchecked
@@ -237,8 +272,9 @@ class MessageQueue:
                 checked = self.count
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise TimeoutError(f"no matching message within {timeout} s "
-                                       f"({self.count} received)")
+                    raise TimeoutError(
+                        f"no matching message within {timeout} s ({self.count} received)"
+                    )
                 self._cond.wait(min(left, 0.1))
 
 
@@ -256,13 +292,15 @@ class RosClient:
         from rclpy.executors import SingleThreadedExecutor
 
         env = os.environ if env is None else env
-        os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                              env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"))
+        os.environ.setdefault(
+            "ROS_AUTOMATIC_DISCOVERY_RANGE", env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        )
         self.domain_id = int(env.get("ROS_DOMAIN_ID", "0"))
         self.context = Context()
         rclpy.init(context=self.context, domain_id=self.domain_id)
-        self.node = rclpy.create_node(f"{name}_{os.getpid()}_{random.randint(0, 99999)}",
-                                      context=self.context)
+        self.node = rclpy.create_node(
+            f"{name}_{os.getpid()}_{random.randint(0, 99999)}", context=self.context
+        )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._extra: list[Any] = []
@@ -272,10 +310,11 @@ class RosClient:
 
     def _spin(self) -> None:
         from rclpy.executors import ExternalShutdownException
+
         try:
             while self.context.ok():
                 self.executor.spin_once(timeout_sec=0.05)
-        except (ExternalShutdownException, Exception):  # noqa: BLE001 - shutting down
+        except (ExternalShutdownException, Exception):
             pass
 
     def add_node(self, node: Any) -> None:
@@ -299,8 +338,9 @@ class RosClient:
         self.close()
 
     # ------------------------------------------------------------------ topics
-    def subscribe(self, topic: str, msg_type: Any, qos: Any = 10,
-                  maxlen: int = 100_000) -> MessageQueue:
+    def subscribe(
+        self, topic: str, msg_type: Any, qos: Any = 10, maxlen: int = 100_000
+    ) -> MessageQueue:
         """Subscribe ``topic``; messages collect in the returned :class:`MessageQueue`."""
         queue = MessageQueue(maxlen)
         self.node.create_subscription(msg_type, topic, queue._push, qos)
@@ -331,11 +371,15 @@ class RosClient:
         parameter service type its name ends with (``.../get_parameters`` -> GetParameters)."""
         if srv_type is None:
             from rcl_interfaces import srv
-            kinds = {"get_parameters": srv.GetParameters, "set_parameters": srv.SetParameters,
-                     "list_parameters": srv.ListParameters,
-                     "describe_parameters": srv.DescribeParameters,
-                     "get_parameter_types": srv.GetParameterTypes,
-                     "set_parameters_atomically": srv.SetParametersAtomically}
+
+            kinds = {
+                "get_parameters": srv.GetParameters,
+                "set_parameters": srv.SetParameters,
+                "list_parameters": srv.ListParameters,
+                "describe_parameters": srv.DescribeParameters,
+                "get_parameter_types": srv.GetParameterTypes,
+                "set_parameters_atomically": srv.SetParametersAtomically,
+            }
             srv_type = kinds.get(name.rsplit("/", 1)[-1])
             if srv_type is None:
                 raise ValueError(f"give srv_type for service {name}")
@@ -353,56 +397,73 @@ class RosClient:
             raise TimeoutError(f"service {name} did not answer within {timeout} s")
         return future.result()
 
-    def set_parameters(self, node: str, values: Mapping[str, Any],
-                       timeout: float = 10.0) -> list[tuple[bool, str]]:
+    def set_parameters(
+        self, node: str, values: Mapping[str, Any], timeout: float = 10.0
+    ) -> list[tuple[bool, str]]:
         """``ros2 param set`` for each value (one SetParameters call): [(successful, reason)]."""
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
+
         request = SetParameters.Request()
-        request.parameters = [Parameter(n, value=v).to_parameter_msg()
-                              for n, v in values.items()]
+        request.parameters = [Parameter(n, value=v).to_parameter_msg() for n, v in values.items()]
         response = self.call(SetParameters, f"{node}/set_parameters", request, timeout)
         return [(r.successful, r.reason) for r in response.results]
 
-    def get_parameters(self, node: str, names: Iterable[str],
-                       timeout: float = 10.0) -> dict[str, Any]:
+    def get_parameters(
+        self, node: str, names: Iterable[str], timeout: float = 10.0
+    ) -> dict[str, Any]:
         """``ros2 param get``: {name: value} (None for an undeclared name)."""
         from rcl_interfaces.msg import ParameterType
         from rcl_interfaces.srv import GetParameters
         from rclpy.parameter import parameter_value_to_python
+
         names = list(names)
-        response = self.call(GetParameters, f"{node}/get_parameters",
-                             GetParameters.Request(names=names), timeout)
+        response = self.call(
+            GetParameters, f"{node}/get_parameters", GetParameters.Request(names=names), timeout
+        )
         out = {}
         for n, v in zip(names, response.values, strict=True):
-            out[n] = None if v.type == ParameterType.PARAMETER_NOT_SET \
+            out[n] = (
+                None
+                if v.type == ParameterType.PARAMETER_NOT_SET
                 else _plain(parameter_value_to_python(v))
+            )
         return out
 
     def list_parameters(self, node: str, timeout: float = 10.0) -> list[str]:
         """``ros2 param list``: the declared parameter names, sorted."""
         from rcl_interfaces.srv import ListParameters
-        response = self.call(ListParameters, f"{node}/list_parameters",
-                             ListParameters.Request(), timeout)
+
+        response = self.call(
+            ListParameters, f"{node}/list_parameters", ListParameters.Request(), timeout
+        )
         return sorted(response.result.names)
 
-    def describe_parameters(self, node: str, names: Iterable[str],
-                            timeout: float = 10.0) -> dict[str, Any]:
+    def describe_parameters(
+        self, node: str, names: Iterable[str], timeout: float = 10.0
+    ) -> dict[str, Any]:
         """``ros2 param describe``: {name: ParameterDescriptor}."""
         from rcl_interfaces.srv import DescribeParameters
+
         names = list(names)
-        response = self.call(DescribeParameters, f"{node}/describe_parameters",
-                             DescribeParameters.Request(names=names), timeout)
+        response = self.call(
+            DescribeParameters,
+            f"{node}/describe_parameters",
+            DescribeParameters.Request(names=names),
+            timeout,
+        )
         return dict(zip(names, response.descriptors, strict=True))
 
     def dump_parameters(self, node: str, timeout: float = 10.0) -> str:
         """``ros2 param dump``: YAML ``{node: {ros__parameters: {...}}}`` of every parameter."""
         import yaml
+
         names = self.list_parameters(node, timeout)
         values = self.get_parameters(node, names, timeout)
         key = node if node.startswith("/") else "/" + node
-        return yaml.safe_dump({key: {"ros__parameters": values}}, default_flow_style=None,
-                              sort_keys=True)
+        return yaml.safe_dump(
+            {key: {"ros__parameters": values}}, default_flow_style=None, sort_keys=True
+        )
 
 
 def _plain(value: Any) -> Any:
@@ -432,9 +493,15 @@ class FakeArm:
         paused: while True no joint state is published (the arm keeps integrating).
     """
 
-    def __init__(self, env: Mapping[str, str], q0: Sequence[float], rate: float = 500.0,
-                 joint_names: Sequence[str] | None = None,
-                 order: Sequence[str] | None = None, command_timeout: float = 0.02) -> None:
+    def __init__(
+        self,
+        env: Mapping[str, str],
+        q0: Sequence[float],
+        rate: float = 500.0,
+        joint_names: Sequence[str] | None = None,
+        order: Sequence[str] | None = None,
+        command_timeout: float = 0.02,
+    ) -> None:
         from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
         from sensor_msgs.msg import JointState
         from trajectory_msgs.msg import JointTrajectoryPoint
@@ -453,11 +520,15 @@ class FakeArm:
         self._JointState = JointState
         self.client = RosClient(env, name="fake_arm")
         self.node = self.client.node
-        self._pub = self.node.create_publisher(JointState, JOINT_STATES_TOPIC,
-                                               qos_profile_sensor_data)
+        self._pub = self.node.create_publisher(
+            JointState, JOINT_STATES_TOPIC, qos_profile_sensor_data
+        )
         self.node.create_subscription(
-            JointTrajectoryPoint, COMMAND_TOPIC, self._on_command,
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+            JointTrajectoryPoint,
+            COMMAND_TOPIC,
+            self._on_command,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE),
+        )
         self.command_timeout = float(command_timeout)
         self._last = self._t_cmd = time.perf_counter()
         self.node.create_timer(1.0 / rate, self._on_tick)

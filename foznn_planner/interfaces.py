@@ -9,9 +9,18 @@ All names are absolute; use ROS remapping (``--ros-args -r old:=new``) to change
 from __future__ import annotations
 
 __all__ = [
-    "CLOCK_TOPIC", "COMMAND_TOPIC", "DIAGNOSTICS_TOPIC", "FLANGE_ACTUAL_TOPIC",
-    "FLANGE_DESIRED_TOPIC", "JOINT_STATES_TOPIC", "PLANNER_NODE", "ROBOT_DESCRIPTION_TOPIC",
-    "SIM_BRIDGE_NODE", "STATUS_FIELDS", "STATUS_TOPIC", "status_index",
+    "CLOCK_TOPIC",
+    "COMMAND_TOPIC",
+    "DIAGNOSTICS_TOPIC",
+    "FLANGE_ACTUAL_TOPIC",
+    "FLANGE_DESIRED_TOPIC",
+    "JOINT_STATES_TOPIC",
+    "PLANNER_NODE",
+    "ROBOT_DESCRIPTION_TOPIC",
+    "SIM_BRIDGE_NODE",
+    "STATUS_FIELDS",
+    "STATUS_TOPIC",
+    "status_index",
 ]
 
 #: Node names (also the top-level keys of ``config/<node>.yaml``).
@@ -44,8 +53,15 @@ ROBOT_DESCRIPTION_TOPIC = "/robot_description"
 #: from the QP reference this tick); state_age [s] age of the joint state used; commanded
 #: (1 if a FOZNN command was published, 0 if zero/hold).
 STATUS_FIELDS: tuple[str, ...] = (
-    "t", "residual_norm", "tracking_error", "step_time", "deadline_misses",
-    "active_constraints", "recovered", "state_age", "commanded",
+    "t",
+    "residual_norm",
+    "tracking_error",
+    "step_time",
+    "deadline_misses",
+    "active_constraints",
+    "recovered",
+    "state_age",
+    "commanded",
 )
 
 

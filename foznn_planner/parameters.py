@@ -31,8 +31,17 @@ from .core.schemes import scheme_names
 from .interfaces import PLANNER_NODE
 
 __all__ = [
-    "PARAMETERS", "TYPES", "ParamSpec", "build_config", "by_name", "check_rules",
-    "defaults", "render_markdown", "render_yaml", "validate", "validate_value",
+    "PARAMETERS",
+    "TYPES",
+    "ParamSpec",
+    "build_config",
+    "by_name",
+    "check_rules",
+    "defaults",
+    "render_markdown",
+    "render_yaml",
+    "validate",
+    "validate_value",
 ]
 
 #: Parameter types (the ROS ParameterType names in lower case).
@@ -71,107 +80,359 @@ _D = PlannerConfig()
 _TWO_PI = 6.3  # joint-angle range bound [rad] (the Rizon's joint 6 reaches 265 deg = 4.6 rad)
 
 
-def _p(name: str, type_: str, description: str, *, unit: str = "", group: str,
-       minimum: float | None = None, maximum: float | None = None, step: float = 0.0,
-       read_only: bool = False, choices: tuple[str, ...] | None = None,
-       length: int | None = None, default: Any = None, node_only: bool = False) -> ParamSpec:
+def _p(
+    name: str,
+    type_: str,
+    description: str,
+    *,
+    unit: str = "",
+    group: str,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    step: float = 0.0,
+    read_only: bool = False,
+    choices: tuple[str, ...] | None = None,
+    length: int | None = None,
+    default: Any = None,
+    node_only: bool = False,
+) -> ParamSpec:
     value = default if node_only else getattr(_D, name)
     if isinstance(value, tuple) and type_ == "double_array":
         value = tuple(float(v) for v in value)
-    return ParamSpec(name, type_, value, description, unit, group, minimum, maximum, step,
-                     read_only, choices, length, None if node_only else name)
+    return ParamSpec(
+        name,
+        type_,
+        value,
+        description,
+        unit,
+        group,
+        minimum,
+        maximum,
+        step,
+        read_only,
+        choices,
+        length,
+        None if node_only else name,
+    )
 
 
 #: The table: every setting of the planner node, in documentation order.
 PARAMETERS: tuple[ParamSpec, ...] = (
     # solver (eq. 12 and Table 2)
-    _p("scheme", "string", "ZNN design formula: ptc (PTC-NT-FOZNN, eq. 12) or a comparison "
-       "scheme of Table 2", group="solver", choices=tuple(scheme_names())),
-    _p("alpha", "double", "fractional order alpha of the PTC gain gamma t^(alpha-1)",
-       group="solver", minimum=0.01, maximum=1.0),
-    _p("gamma", "double", "gain factor gamma", unit="1/s", group="solver", minimum=0.01,
-       maximum=1000.0),
-    _p("t_c", "double", "predefined convergence time t_c", unit="s", group="solver",
-       minimum=0.001, maximum=100.0),
-    _p("r", "double", "activation power r, 0 < r < 1", group="solver", minimum=0.01,
-       maximum=0.99),
-    _p("kappa", "double", "PTC stabiliser exponent kappa, 0 < kappa < 1", group="solver",
-       minimum=0.01, maximum=0.99),
-    _p("zeta", "double", "noise-rejection gain zeta (paper: 5 x the noise bound)",
-       group="solver", minimum=0.0, maximum=1000.0),
-    _p("eps_fb", "double", "perturbation epsilon of the Fischer-Burmeister function (eq. 4)",
-       group="solver", minimum=1e-12, maximum=1e-2),
-    _p("noise_observer_gain", "double", "not in the paper: gain of the residual noise "
-       "observer (0 = off)", group="solver", minimum=0.0, maximum=1.0),
+    _p(
+        "scheme",
+        "string",
+        "ZNN design formula: ptc (PTC-NT-FOZNN, eq. 12) or a comparison scheme of Table 2",
+        group="solver",
+        choices=tuple(scheme_names()),
+    ),
+    _p(
+        "alpha",
+        "double",
+        "fractional order alpha of the PTC gain gamma t^(alpha-1)",
+        group="solver",
+        minimum=0.01,
+        maximum=1.0,
+    ),
+    _p(
+        "gamma",
+        "double",
+        "gain factor gamma",
+        unit="1/s",
+        group="solver",
+        minimum=0.01,
+        maximum=1000.0,
+    ),
+    _p(
+        "t_c",
+        "double",
+        "predefined convergence time t_c",
+        unit="s",
+        group="solver",
+        minimum=0.001,
+        maximum=100.0,
+    ),
+    _p("r", "double", "activation power r, 0 < r < 1", group="solver", minimum=0.01, maximum=0.99),
+    _p(
+        "kappa",
+        "double",
+        "PTC stabiliser exponent kappa, 0 < kappa < 1",
+        group="solver",
+        minimum=0.01,
+        maximum=0.99,
+    ),
+    _p(
+        "zeta",
+        "double",
+        "noise-rejection gain zeta (paper: 5 x the noise bound)",
+        group="solver",
+        minimum=0.0,
+        maximum=1000.0,
+    ),
+    _p(
+        "eps_fb",
+        "double",
+        "perturbation epsilon of the Fischer-Burmeister function (eq. 4)",
+        group="solver",
+        minimum=1e-12,
+        maximum=1e-2,
+    ),
+    _p(
+        "noise_observer_gain",
+        "double",
+        "not in the paper: gain of the residual noise observer (0 = off)",
+        group="solver",
+        minimum=0.0,
+        maximum=1.0,
+    ),
     # task (eq. 21)
-    _p("mu", "double", "weight mu of the drift-free term psi = mu (theta - theta0)",
-       unit="1/s", group="task", minimum=0.0, maximum=100.0),
-    _p("task_gain", "double", "position feedback gain k of w_dot = w_d_dot + k (w_d - w); "
-       "k / rate < 2", unit="1/s", group="task", minimum=0.0, maximum=10000.0),
+    _p(
+        "mu",
+        "double",
+        "weight mu of the drift-free term psi = mu (theta - theta0)",
+        unit="1/s",
+        group="task",
+        minimum=0.0,
+        maximum=100.0,
+    ),
+    _p(
+        "task_gain",
+        "double",
+        "position feedback gain k of w_dot = w_d_dot + k (w_d - w); k / rate < 2",
+        unit="1/s",
+        group="task",
+        minimum=0.0,
+        maximum=10000.0,
+    ),
     # path
-    _p("path_kind", "string", "desired flange path (a new shape starts at the next cycle)",
-       group="path", choices=PATH_KINDS),
-    _p("path_size", "double", "clover iota / circle radius / p2p distance along +x", unit="m",
-       group="path", minimum=0.001, maximum=0.5),
-    _p("path_period", "double", "cycle period (p2p: move time); a change keeps the phase",
-       unit="s", group="path", minimum=0.5, maximum=3600.0),
-    _p("path_tilt_deg", "double", "tilt of the path plane about the base x axis", unit="deg",
-       group="path", minimum=-90.0, maximum=90.0),
-    _p("path_cycles", "integer", "cycles to run, then stop with zero velocity (0 = forever)",
-       group="path", minimum=0, maximum=1_000_000, step=1),
-    _p("start_from", "string", "start pose theta0: the measured joint angles or start_pose",
-       group="path", choices=START_MODES),
-    _p("start_pose", "double_array", "configured start pose (start_from: configured), "
-       "joint1..joint7", unit="rad", group="path", minimum=-_TWO_PI, maximum=_TWO_PI,
-       length=7),
+    _p(
+        "path_kind",
+        "string",
+        "desired flange path (a new shape starts at the next cycle)",
+        group="path",
+        choices=PATH_KINDS,
+    ),
+    _p(
+        "path_size",
+        "double",
+        "clover iota / circle radius / p2p distance along +x",
+        unit="m",
+        group="path",
+        minimum=0.001,
+        maximum=0.5,
+    ),
+    _p(
+        "path_period",
+        "double",
+        "cycle period (p2p: move time); a change keeps the phase",
+        unit="s",
+        group="path",
+        minimum=0.5,
+        maximum=3600.0,
+    ),
+    _p(
+        "path_tilt_deg",
+        "double",
+        "tilt of the path plane about the base x axis",
+        unit="deg",
+        group="path",
+        minimum=-90.0,
+        maximum=90.0,
+    ),
+    _p(
+        "path_cycles",
+        "integer",
+        "cycles to run, then stop with zero velocity (0 = forever)",
+        group="path",
+        minimum=0,
+        maximum=1_000_000,
+        step=1,
+    ),
+    _p(
+        "start_from",
+        "string",
+        "start pose theta0: the measured joint angles or start_pose",
+        group="path",
+        choices=START_MODES,
+    ),
+    _p(
+        "start_pose",
+        "double_array",
+        "configured start pose (start_from: configured), joint1..joint7",
+        unit="rad",
+        group="path",
+        minimum=-_TWO_PI,
+        maximum=_TWO_PI,
+        length=7,
+    ),
     # limits
-    _p("joint_lower_limits", "double_array", "joint-angle lower limits theta^-", unit="rad",
-       group="limits", minimum=-_TWO_PI, maximum=_TWO_PI, length=7),
-    _p("joint_upper_limits", "double_array", "joint-angle upper limits theta^+ (> lower)",
-       unit="rad", group="limits", minimum=-_TWO_PI, maximum=_TWO_PI, length=7),
-    _p("velocity_lower", "double_array", "joint-velocity lower bounds (<= 0); also the "
-       "last-guard clamp", unit="rad/s", group="limits", minimum=-10.0, maximum=0.0, length=7),
-    _p("velocity_upper", "double_array", "joint-velocity upper bounds (> 0); also the "
-       "last-guard clamp", unit="rad/s", group="limits", minimum=0.0, maximum=10.0, length=7),
-    _p("bound_kappa", "double", "kappa1 = kappa2 of the smoothed joint-limit buffer",
-       group="limits", minimum=0.01, maximum=0.99),
+    _p(
+        "joint_lower_limits",
+        "double_array",
+        "joint-angle lower limits theta^-",
+        unit="rad",
+        group="limits",
+        minimum=-_TWO_PI,
+        maximum=_TWO_PI,
+        length=7,
+    ),
+    _p(
+        "joint_upper_limits",
+        "double_array",
+        "joint-angle upper limits theta^+ (> lower)",
+        unit="rad",
+        group="limits",
+        minimum=-_TWO_PI,
+        maximum=_TWO_PI,
+        length=7,
+    ),
+    _p(
+        "velocity_lower",
+        "double_array",
+        "joint-velocity lower bounds (<= 0); also the last-guard clamp",
+        unit="rad/s",
+        group="limits",
+        minimum=-10.0,
+        maximum=0.0,
+        length=7,
+    ),
+    _p(
+        "velocity_upper",
+        "double_array",
+        "joint-velocity upper bounds (> 0); also the last-guard clamp",
+        unit="rad/s",
+        group="limits",
+        minimum=0.0,
+        maximum=10.0,
+        length=7,
+    ),
+    _p(
+        "bound_kappa",
+        "double",
+        "kappa1 = kappa2 of the smoothed joint-limit buffer",
+        group="limits",
+        minimum=0.01,
+        maximum=0.99,
+    ),
     # safety
-    _p("state_timeout", "double", "joint state older than this: zero velocity and hold",
-       unit="s", group="safety", minimum=0.001, maximum=10.0),
-    _p("max_tracking_error", "double", "flange error that latches a zero-command fault "
-       "(0 = off)", unit="m", group="safety", minimum=0.0, maximum=10.0),
-    _p("feedback", "string", "joint angles the TVQP uses: the integrated command (the arm's "
-       "servo tracks it) or the measured state", group="task", choices=FEEDBACK_MODES),
-    _p("latency_compensation", "bool", "predict the measured joint angles over the state's "
-       "age with the commands published meanwhile (feedback: measured)", group="task"),
+    _p(
+        "state_timeout",
+        "double",
+        "joint state older than this: zero velocity and hold",
+        unit="s",
+        group="safety",
+        minimum=0.001,
+        maximum=10.0,
+    ),
+    _p(
+        "max_tracking_error",
+        "double",
+        "flange error that latches a zero-command fault (0 = off)",
+        unit="m",
+        group="safety",
+        minimum=0.0,
+        maximum=10.0,
+    ),
+    _p(
+        "feedback",
+        "string",
+        "joint angles the TVQP uses: the integrated command (the arm's "
+        "servo tracks it) or the measured state",
+        group="task",
+        choices=FEEDBACK_MODES,
+    ),
+    _p(
+        "latency_compensation",
+        "bool",
+        "predict the measured joint angles over the state's "
+        "age with the commands published meanwhile (feedback: measured)",
+        group="task",
+    ),
     # loop (structural)
-    _p("rate", "double", "control rate: one solver step per timer tick", unit="Hz",
-       group="loop", minimum=1.0, maximum=10000.0, read_only=True),
-    _p("joint_names", "string_array", "joint names of /joint_states and the command, mapped "
-       "to URDF joint1..joint7", group="loop", read_only=True, length=7),
-    _p("use_events_executor", "bool", "spin with rclpy's EventsExecutor (lower latency)",
-       group="loop", read_only=True, default=True, node_only=True),
-    _p("trigger", "string", "what starts a tick: the timer at rate, or each joint state "
-       "(event-driven; needed for a lockstep simulator)", group="loop", read_only=True,
-       choices=("timer", "joint_state"), default="timer", node_only=True),
-    _p("diagnostics_rate", "double", "rate of /diagnostics", unit="Hz", group="loop",
-       minimum=0.1, maximum=50.0, read_only=True, default=2.0, node_only=True),
+    _p(
+        "rate",
+        "double",
+        "control rate: one solver step per timer tick",
+        unit="Hz",
+        group="loop",
+        minimum=1.0,
+        maximum=10000.0,
+        read_only=True,
+    ),
+    _p(
+        "joint_names",
+        "string_array",
+        "joint names of /joint_states and the command, mapped to URDF joint1..joint7",
+        group="loop",
+        read_only=True,
+        length=7,
+    ),
+    _p(
+        "use_events_executor",
+        "bool",
+        "spin with rclpy's EventsExecutor (lower latency)",
+        group="loop",
+        read_only=True,
+        default=True,
+        node_only=True,
+    ),
+    _p(
+        "trigger",
+        "string",
+        "what starts a tick: the timer at rate, or each joint state "
+        "(event-driven; needed for a lockstep simulator)",
+        group="loop",
+        read_only=True,
+        choices=("timer", "joint_state"),
+        default="timer",
+        node_only=True,
+    ),
+    _p(
+        "diagnostics_rate",
+        "double",
+        "rate of /diagnostics",
+        unit="Hz",
+        group="loop",
+        minimum=0.1,
+        maximum=50.0,
+        read_only=True,
+        default=2.0,
+        node_only=True,
+    ),
     # output adapters
-    _p("velocity_controller_topic", "string", "also publish std_msgs/Float64MultiArray "
-       "velocities here (JointGroupVelocityController commands; empty = off)",
-       group="output", read_only=True, default="", node_only=True),
-    _p("trajectory_controller_topic", "string", "also publish trajectory_msgs/JointTrajectory "
-       "here (joint_trajectory_controller; empty = off)", group="output", read_only=True,
-       default="", node_only=True),
+    _p(
+        "velocity_controller_topic",
+        "string",
+        "also publish std_msgs/Float64MultiArray "
+        "velocities here (JointGroupVelocityController commands; empty = off)",
+        group="output",
+        read_only=True,
+        default="",
+        node_only=True,
+    ),
+    _p(
+        "trajectory_controller_topic",
+        "string",
+        "also publish trajectory_msgs/JointTrajectory "
+        "here (joint_trajectory_controller; empty = off)",
+        group="output",
+        read_only=True,
+        default="",
+        node_only=True,
+    ),
     # experiments
-    _p("noise", "string", "noise injected into the ZNN dynamics (experiments; "
-       + ", ".join(NOISE_SPECS) + ")", group="experiments"),
+    _p(
+        "noise",
+        "string",
+        "noise injected into the ZNN dynamics (experiments; " + ", ".join(NOISE_SPECS) + ")",
+        group="experiments",
+    ),
 )
 
 _BY_NAME = {p.name: p for p in PARAMETERS}
 _CONFIG_FIELDS = {f.name for f in fields(PlannerConfig)}
 assert {p.field for p in PARAMETERS if p.field} == _CONFIG_FIELDS, "table != PlannerConfig"
-assert JOINT_NAMES == _D.joint_names
+assert _D.joint_names == JOINT_NAMES
 
 
 def by_name(name: str) -> ParamSpec:
@@ -181,8 +442,9 @@ def by_name(name: str) -> ParamSpec:
 
 def defaults() -> dict[str, Any]:
     """{name: default} for every parameter (arrays as lists)."""
-    return {p.name: list(p.default) if isinstance(p.default, tuple) else p.default
-            for p in PARAMETERS}
+    return {
+        p.name: list(p.default) if isinstance(p.default, tuple) else p.default for p in PARAMETERS
+    }
 
 
 def _type_ok(spec: ParamSpec, value: Any) -> bool:
@@ -195,8 +457,7 @@ def _type_ok(spec: ParamSpec, value: Any) -> bool:
     if spec.type == "string":
         return isinstance(value, str)
     if spec.type == "double_array":
-        return isinstance(value, (list, tuple)) and all(
-            isinstance(v, float) for v in value)
+        return isinstance(value, (list, tuple)) and all(isinstance(v, float) for v in value)
     if spec.type == "string_array":
         return isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)
     return False
@@ -308,11 +569,15 @@ def _range(spec: ParamSpec) -> str:
 
 def render_markdown() -> str:
     """The table as markdown (name, type, default, unit, range/choices, read-only, meaning)."""
-    lines = ["| parameter | type | default | unit | range / choices | read-only | meaning |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| parameter | type | default | unit | range / choices | read-only | meaning |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for s in PARAMETERS:
-        lines.append(f"| `{s.name}` | {s.type} | `{_show(s.default)}` | {s.unit} | "
-                     f"{_range(s)} | {'yes' if s.read_only else ''} | {s.description} |")
+        lines.append(
+            f"| `{s.name}` | {s.type} | `{_show(s.default)}` | {s.unit} | "
+            f"{_range(s)} | {'yes' if s.read_only else ''} | {s.description} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -329,24 +594,27 @@ def _yaml_value(value: Any) -> str:
 
 def render_yaml() -> str:
     """``config/planner.yaml``: every default under ``planner: ros__parameters:``."""
-    lines = ["# SPDX-License-Identifier: Apache-2.0",
-             "# Defaults of the planner node (generated from foznn_planner/parameters.py;",
-             "# a test keeps them equal).  Use: --ros-args --params-file planner.yaml",
-             f"{PLANNER_NODE}:", "  ros__parameters:"]
+    lines = [
+        "# SPDX-License-Identifier: Apache-2.0",
+        "# Defaults of the planner node (generated from foznn_planner/parameters.py;",
+        "# a test keeps them equal).  Use: --ros-args --params-file planner.yaml",
+        f"{PLANNER_NODE}:",
+        "  ros__parameters:",
+    ]
     group = None
     for s in PARAMETERS:
         if s.group != group:
             group = s.group
             lines.append(f"    # {group}")
         unit = f" [{s.unit}]" if s.unit else ""
-        lines.append(f"    {s.name}: {_yaml_value(s.default)}  #{unit} {s.description}"
-                     .rstrip())
+        lines.append(f"    {s.name}: {_yaml_value(s.default)}  #{unit} {s.description}".rstrip())
     return "\n".join(lines) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m foznn_planner.parameters --yaml | --markdown``: print a rendering."""
     import sys
+
     args = sys.argv[1:] if argv is None else argv
     if args == ["--yaml"]:
         print(render_yaml(), end="")

@@ -15,8 +15,9 @@ from typing import Any
 __all__ = ["coerce_integer_overrides", "unmatched_params_file_sections"]
 
 
-def unmatched_params_file_sections(args: list[str], node_name: str,
-                                   namespace: str = "/") -> list[tuple[str, str]]:
+def unmatched_params_file_sections(
+    args: list[str], node_name: str, namespace: str = "/"
+) -> list[tuple[str, str]]:
     """``(file, section)`` for each top-level key of a ``--params-file`` in ``args`` that
     matches no node called ``node_name``.
 
@@ -43,7 +44,8 @@ def unmatched_params_file_sections(args: list[str], node_name: str,
             pattern = ("/" + text.lstrip("/")).replace("**", "*")
             patterns = (pattern, pattern.replace("/*/", "/"))  # /** also matches no namespace
             if text.lstrip("/") != node_name and not any(
-                    fnmatch.fnmatchcase(full, p) for p in patterns):
+                fnmatch.fnmatchcase(full, p) for p in patterns
+            ):
                 found.append((args[i + 1], text))
     return found
 
@@ -66,5 +68,6 @@ def coerce_integer_overrides(overrides: Any, specs: Iterable[Any]) -> None:
         if spec.type == "double" and given.type_ == Parameter.Type.INTEGER:
             overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE, float(given.value))
         elif spec.type == "double_array" and given.type_ == Parameter.Type.INTEGER_ARRAY:
-            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY,
-                                             [float(v) for v in given.value])
+            overrides[spec.name] = Parameter(
+                spec.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in given.value]
+            )

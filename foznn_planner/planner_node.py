@@ -80,8 +80,10 @@ __all__ = ["PlannerNode", "descriptor_for", "main"]
 
 BASE_FRAME = "base_link"
 _ROS_TYPES = {
-    "bool": ParameterType.PARAMETER_BOOL, "integer": ParameterType.PARAMETER_INTEGER,
-    "double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
+    "bool": ParameterType.PARAMETER_BOOL,
+    "integer": ParameterType.PARAMETER_INTEGER,
+    "double": ParameterType.PARAMETER_DOUBLE,
+    "string": ParameterType.PARAMETER_STRING,
     "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
     "string_array": ParameterType.PARAMETER_STRING_ARRAY,
 }
@@ -97,16 +99,28 @@ def descriptor_for(spec: params.ParamSpec) -> ParameterDescriptor:
     if spec.choices is not None:
         extra = "one of: " + ", ".join(spec.choices)
     elif spec.length is not None:
-        extra = f"{spec.length} values" + (f" in [{spec.minimum:g}, {spec.maximum:g}]"
-                                           if spec.minimum is not None else "")
-    d = ParameterDescriptor(name=spec.name, type=_ROS_TYPES[spec.type], description=text,
-                            additional_constraints=extra, read_only=spec.read_only)
+        extra = f"{spec.length} values" + (
+            f" in [{spec.minimum:g}, {spec.maximum:g}]" if spec.minimum is not None else ""
+        )
+    d = ParameterDescriptor(
+        name=spec.name,
+        type=_ROS_TYPES[spec.type],
+        description=text,
+        additional_constraints=extra,
+        read_only=spec.read_only,
+    )
     if spec.type == "double" and spec.minimum is not None and spec.maximum is not None:
-        d.floating_point_range = [FloatingPointRange(
-            from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)]
+        d.floating_point_range = [
+            FloatingPointRange(
+                from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0
+            )
+        ]
     elif spec.type == "integer" and spec.minimum is not None and spec.maximum is not None:
-        d.integer_range = [IntegerRange(from_value=int(spec.minimum),
-                                        to_value=int(spec.maximum), step=int(spec.step or 1))]
+        d.integer_range = [
+            IntegerRange(
+                from_value=int(spec.minimum), to_value=int(spec.maximum), step=int(spec.step or 1)
+            )
+        ]
     return d
 
 
@@ -142,8 +156,9 @@ class PlannerNode(Node):
         overrides = getattr(self, "_parameter_overrides", None) or {}
         known = {spec.name for spec in params.PARAMETERS} | {"use_sim_time"}
         for name in sorted(set(overrides) - known):
-            self.get_logger().warning(f"parameter '{name}' matches no declared parameter of "
-                                      f"the planner (ignored)")
+            self.get_logger().warning(
+                f"parameter '{name}' matches no declared parameter of the planner (ignored)"
+            )
         values = {s.name: _plain(self.get_parameter(s.name).value) for s in params.PARAMETERS}
         reason = params.validate(values)
         if reason is not None:
@@ -172,18 +187,24 @@ class PlannerNode(Node):
         self._act_pub = self.create_publisher(PointStamped, FLANGE_ACTUAL_TOPIC, reliable)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         vtopic, ttopic = values["velocity_controller_topic"], values["trajectory_controller_topic"]
-        self._vel_pub = (self.create_publisher(Float64MultiArray, vtopic, reliable)
-                         if vtopic else None)
-        self._traj_pub = (self.create_publisher(JointTrajectory, ttopic, reliable)
-                          if ttopic else None)
-        self.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_joint_state,
-                                 qos_profile_sensor_data)
+        self._vel_pub = (
+            self.create_publisher(Float64MultiArray, vtopic, reliable) if vtopic else None
+        )
+        self._traj_pub = (
+            self.create_publisher(JointTrajectory, ttopic, reliable) if ttopic else None
+        )
+        self.create_subscription(
+            JointState, JOINT_STATES_TOPIC, self._on_joint_state, qos_profile_sensor_data
+        )
         self.create_service(Trigger, "~/restart", self._on_restart)
         # preallocated messages, refilled every tick
         self._cmd_msg = JointTrajectoryPoint()
         self._status_msg = Float64MultiArray()
-        self._status_msg.layout.dim = [MultiArrayDimension(
-            label=",".join(STATUS_FIELDS), size=len(STATUS_FIELDS), stride=len(STATUS_FIELDS))]
+        self._status_msg.layout.dim = [
+            MultiArrayDimension(
+                label=",".join(STATUS_FIELDS), size=len(STATUS_FIELDS), stride=len(STATUS_FIELDS)
+            )
+        ]
         self._vel_msg = Float64MultiArray()
         self._des_msg = PointStamped()
         self._act_msg = PointStamped()
@@ -194,14 +215,17 @@ class PlannerNode(Node):
         # /clock, so a dead simulator would leave the last command standing
         self._wall_last_state = time.monotonic()
         self._watchdog_fired = False
-        self._watchdog = self.create_timer(_WATCHDOG_PERIOD_S, self._on_watchdog,
-                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._diag_timer = self.create_timer(1.0 / float(values["diagnostics_rate"]),
-                                             self._on_diagnostics)
+        self._watchdog = self.create_timer(
+            _WATCHDOG_PERIOD_S, self._on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME)
+        )
+        self._diag_timer = self.create_timer(
+            1.0 / float(values["diagnostics_rate"]), self._on_diagnostics
+        )
         self.get_logger().info(
             f"planner up: {values['scheme']} alpha={values['alpha']} at {values['rate']:g} Hz, "
             f"path {values['path_kind']} {values['path_size']:g} m / {values['path_period']:g} s"
-            f" x {values['path_cycles']}; command on {COMMAND_TOPIC}")
+            f" x {values['path_cycles']}; command on {COMMAND_TOPIC}"
+        )
 
     # ------------------------------------------------------------------ helpers
     def _warm_up(self, config) -> None:
@@ -212,7 +236,7 @@ class PlannerNode(Node):
             pose = list(config.start_pose)
             for k in range(3):
                 warm.step(k * config.period, pose, None, 0.0)
-        except Exception as err:  # noqa: BLE001 - only an optimisation
+        except Exception as err:
             self.get_logger().warning(f"warm-up failed: {err!r}")
 
     def _now(self) -> float:
@@ -244,12 +268,14 @@ class PlannerNode(Node):
                 if spec is None:
                     if p.name == "use_sim_time":
                         continue
-                    return SetParametersResult(successful=False,
-                                               reason=f"unknown parameter {p.name!r}")
+                    return SetParametersResult(
+                        successful=False, reason=f"unknown parameter {p.name!r}"
+                    )
                 value = _plain(p.value)
                 if spec.read_only and value != self._values[p.name]:
                     return SetParametersResult(
-                        successful=False, reason=f"{p.name} is read-only (structural)")
+                        successful=False, reason=f"{p.name} is read-only (structural)"
+                    )
                 new[p.name] = value
             reason = params.validate(new)
             if reason is not None:
@@ -260,21 +286,23 @@ class PlannerNode(Node):
             changed = ", ".join(f"{p.name}={_plain(p.value)}" for p in parameters)
             self.get_logger().info(f"parameters accepted (next tick): {changed}")
             return SetParametersResult(successful=True, reason="")
-        except Exception as err:  # noqa: BLE001 - never raise out of a callback
+        except Exception as err:
             return SetParametersResult(successful=False, reason=f"{type(err).__name__}: {err}")
 
-    def _on_restart(self, request: Trigger.Request, response: Trigger.Response
-                    ) -> Trigger.Response:
+    def _on_restart(
+        self, request: Trigger.Request, response: Trigger.Response
+    ) -> Trigger.Response:
         """``~/restart`` (std_srvs/Trigger): clear a latched fault or a finished path; the path
         starts again from the measured pose at the next tick."""
         try:
             previous = self.planner.out.reason
             self.planner.restart()
             response.success = True
-            response.message = (f"restarting the path from the measured pose at the next tick "
-                                f"(was: {previous})")
+            response.message = (
+                f"restarting the path from the measured pose at the next tick (was: {previous})"
+            )
             self.get_logger().info(response.message)
-        except Exception as err:  # noqa: BLE001 - never raise out of a callback
+        except Exception as err:
             response.success = False
             response.message = f"{type(err).__name__}: {err}"
         return response
@@ -290,9 +318,11 @@ class PlannerNode(Node):
             duplicate = sorted({n for n in key if key.count(n) > 1})
             if missing or unknown or duplicate:
                 self._map = None
-                self._map_error = (f"joint state rejected: missing joints {missing}, unknown "
-                                   f"joints {unknown}, duplicate joints {duplicate} (expected "
-                                   f"{list(self._joint_names)})")
+                self._map_error = (
+                    f"joint state rejected: missing joints {missing}, unknown "
+                    f"joints {unknown}, duplicate joints {duplicate} (expected "
+                    f"{list(self._joint_names)})"
+                )
             else:
                 self._map = [index[n] for n in self._joint_names]
                 self._map_error = ""
@@ -305,12 +335,18 @@ class PlannerNode(Node):
                 self._log_throttled("map", self._map_error)
                 return
             if len(msg.position) != len(msg.name):
-                self._log_throttled("len", f"joint state rejected: {len(msg.position)} "
-                                    f"positions for {len(msg.name)} names")
+                self._log_throttled(
+                    "len",
+                    f"joint state rejected: {len(msg.position)} "
+                    f"positions for {len(msg.name)} names",
+                )
                 return
             q = [float(msg.position[i]) for i in mapping]
-            qd = ([float(msg.velocity[i]) for i in mapping]
-                  if len(msg.velocity) == len(msg.name) else None)
+            qd = (
+                [float(msg.velocity[i]) for i in mapping]
+                if len(msg.velocity) == len(msg.name)
+                else None
+            )
             stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
             now = self._now()
             if stamp <= 0.0 or stamp > now + 0.01:  # unset or from a clock ahead of ours
@@ -321,7 +357,7 @@ class PlannerNode(Node):
                 self._watchdog_fired = False
             if self._event_driven:  # tick at the state's own time (lockstep simulators):
                 self._tick(stamp, q, qd, 0.0)  # fresh by definition, nothing to compensate
-        except Exception as err:  # noqa: BLE001
+        except Exception as err:
             self._log_throttled("js", f"joint state callback failed: {err!r}", "error")
 
     # ------------------------------------------------------------------ tick
@@ -331,12 +367,15 @@ class PlannerNode(Node):
             now = self._now()
             with self._lock:
                 q, qd, stamp = self._q, self._qd, self._stamp
-            if self._event_driven and q is not None and now - stamp <= \
-                    self.planner.config.state_timeout:
+            if (
+                self._event_driven
+                and q is not None
+                and now - stamp <= self.planner.config.state_timeout
+            ):
                 return  # joint states drive the ticks; the timer only catches a silent arm
             age = now - stamp if q is not None else math.inf
             self._tick(now, q, qd, age)
-        except Exception as err:  # noqa: BLE001 - never raise out of the timer
+        except Exception as err:
             self._log_throttled("tick", f"tick failed: {err!r}; publishing zero", "error")
             self.publish_zero()
 
@@ -355,14 +394,16 @@ class PlannerNode(Node):
             if fired or silent <= self.watchdog_timeout() or not self.planner.out.commanded:
                 return
             self._watchdog_fired = True
-            self._log(f"no joint state for {silent:.2f} s of wall time: zero velocity, holding "
-                      "(the simulation clock may have stopped)", "warning")
+            self._log(
+                f"no joint state for {silent:.2f} s of wall time: zero velocity, holding "
+                "(the simulation clock may have stopped)",
+                "warning",
+            )
             self._tick(self._now(), q, qd, silent)  # older than state_timeout: a stale hold
             if self.planner.out.commanded:  # never leave a moving command standing
                 self.publish_zero()
-        except Exception as err:  # noqa: BLE001 - never raise out of the timer
-            self._log_throttled("watchdog", f"watchdog failed: {err!r}; publishing zero",
-                                "error")
+        except Exception as err:
+            self._log_throttled("watchdog", f"watchdog failed: {err!r}; publishing zero", "error")
             self.publish_zero()
 
     def _tick(self, now: float, q, qd, age: float) -> None:
@@ -373,12 +414,14 @@ class PlannerNode(Node):
             self.ticks += 1
             if out.reason != self._last_reason:
                 self._last_reason = out.reason
-                level = "info" if out.reason in ("ok", "clamped", "finished", "waiting") \
-                    else "warning"
+                level = (
+                    "info" if out.reason in ("ok", "clamped", "finished", "waiting") else "warning"
+                )
                 detail = f" ({out.detail})" if out.detail else ""
-                self._log_throttled(f"state:{out.reason}", f"planner state: {out.reason}{detail}",
-                                    level)
-        except Exception as err:  # noqa: BLE001 - never raise out of the timer
+                self._log_throttled(
+                    f"state:{out.reason}", f"planner state: {out.reason}{detail}", level
+                )
+        except Exception as err:
             self._log_throttled("tick", f"tick failed: {err!r}; publishing zero", "error")
             self.publish_zero()
 
@@ -396,8 +439,11 @@ class PlannerNode(Node):
             traj = JointTrajectory()
             traj.header.stamp = self.get_clock().now().to_msg()
             traj.joint_names = list(self._joint_names)
-            point = JointTrajectoryPoint(positions=cmd.positions, velocities=vel,
-                                         time_from_start=_duration(1.0 / self._values["rate"]))
+            point = JointTrajectoryPoint(
+                positions=cmd.positions,
+                velocities=vel,
+                time_from_start=_duration(1.0 / self._values["rate"]),
+            )
             traj.points = [point]
             self._traj_pub.publish(traj)
         self._status_msg.data = out.status.tolist()
@@ -405,8 +451,10 @@ class PlannerNode(Node):
         # both flange points carry the tick's own time (in event-driven ticks several ticks
         # can share one node-clock reading): a log pairs desired and actual by stamp
         stamp = _stamp(now)
-        for msg, pub, xyz in ((self._des_msg, self._des_pub, out.flange_desired),
-                              (self._act_msg, self._act_pub, out.flange_actual)):
+        for msg, pub, xyz in (
+            (self._des_msg, self._des_pub, out.flange_desired),
+            (self._act_msg, self._act_pub, out.flange_actual),
+        ):
             if math.isfinite(xyz[0]):
                 msg.header.stamp = stamp
                 msg.point.x, msg.point.y, msg.point.z = (float(v) for v in xyz)
@@ -422,7 +470,7 @@ class PlannerNode(Node):
             self._cmd_pub.publish(cmd)
             if self._vel_pub is not None:
                 self._vel_pub.publish(Float64MultiArray(data=[0.0] * 7))
-        except Exception as err:  # noqa: BLE001
+        except Exception as err:
             self._log_throttled("zero", f"zero command failed: {err!r}", "error")
 
     def _on_diagnostics(self) -> None:
@@ -434,23 +482,29 @@ class PlannerNode(Node):
                 level = DiagnosticStatus.WARN
             elif out.reason not in ("ok",):
                 level = DiagnosticStatus.ERROR
-            values = [KeyValue(key=name, value=f"{s[status_index(name)]:.6g}")
-                      for name in STATUS_FIELDS]
+            values = [
+                KeyValue(key=name, value=f"{s[status_index(name)]:.6g}") for name in STATUS_FIELDS
+            ]
             values.append(KeyValue(key="reason", value=out.reason))
             cfg = self.planner.config
-            values += [KeyValue(key="scheme", value=cfg.scheme),
-                       KeyValue(key="alpha", value=f"{cfg.alpha:g}"),
-                       KeyValue(key="t_c", value=f"{cfg.t_c:g}"),
-                       KeyValue(key="path_period", value=f"{cfg.path_period:g}"),
-                       KeyValue(key="path_time", value=f"{self.planner.path_time:.3f}")]
-            status = DiagnosticStatus(level=level, name=f"{PLANNER_NODE}: FOZNN planner",
-                                      message=out.reason + (f": {out.detail}"
-                                                            if out.detail else ""),
-                                      hardware_id="foznn_planner", values=values)
+            values += [
+                KeyValue(key="scheme", value=cfg.scheme),
+                KeyValue(key="alpha", value=f"{cfg.alpha:g}"),
+                KeyValue(key="t_c", value=f"{cfg.t_c:g}"),
+                KeyValue(key="path_period", value=f"{cfg.path_period:g}"),
+                KeyValue(key="path_time", value=f"{self.planner.path_time:.3f}"),
+            ]
+            status = DiagnosticStatus(
+                level=level,
+                name=f"{PLANNER_NODE}: FOZNN planner",
+                message=out.reason + (f": {out.detail}" if out.detail else ""),
+                hardware_id="foznn_planner",
+                values=values,
+            )
             msg = DiagnosticArray(status=[status])
             msg.header.stamp = self.get_clock().now().to_msg()
             self._diag_pub.publish(msg)
-        except Exception as err:  # noqa: BLE001
+        except Exception as err:
             self._log_throttled("diag", f"diagnostics failed: {err!r}", "error")
 
 
@@ -458,29 +512,36 @@ def _make_executor(use_events: bool):
     if use_events:
         try:
             from rclpy.experimental import EventsExecutor
+
             return EventsExecutor()
-        except Exception:  # noqa: BLE001 - fall back to the standard executor
+        except Exception:
             pass
     from rclpy.executors import SingleThreadedExecutor
+
     return SingleThreadedExecutor()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The ``planner`` console script: spin until SIGINT/SIGTERM, then publish zero and exit."""
     import os
+
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     args = list(sys.argv if argv is None else argv)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
-    def _handler(signum, frame):  # noqa: ARG001
+    def _handler(signum, frame):
         stop.set()
 
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
     for path, section in unmatched_params_file_sections(args, PLANNER_NODE):
-        print(f"[WARN] planner: params file {path}: section '{section}' matches no node named "
-              f"'{PLANNER_NODE}' (ignored)", file=sys.stderr, flush=True)
+        print(
+            f"[WARN] planner: params file {path}: section '{section}' matches no node named "
+            f"'{PLANNER_NODE}' (ignored)",
+            file=sys.stderr,
+            flush=True,
+        )
     node = None
     code = 0
     try:
@@ -489,8 +550,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-    except (ValueError, ParameterException, InvalidParameterTypeException,
-            InvalidParameterValueException) as err:
+    except (
+        ValueError,
+        ParameterException,
+        InvalidParameterTypeException,
+        InvalidParameterValueException,
+    ) as err:
         print(f"planner: bad parameter: {err}", file=sys.stderr)
         code = 2
     finally:

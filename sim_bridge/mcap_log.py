@@ -47,19 +47,45 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 __all__ = [
-    "RUN_METADATA_NAME", "RecoveryReport", "RunLogger", "git_revision", "message_definition",
-    "cdr_length", "qos_to_dict", "recover", "serialize_exact", "type_name_of",
+    "RUN_METADATA_NAME",
+    "RecoveryReport",
+    "RunLogger",
+    "cdr_length",
+    "git_revision",
+    "message_definition",
+    "qos_to_dict",
+    "recover",
+    "serialize_exact",
+    "type_name_of",
 ]
 
 RUN_METADATA_NAME = "foznn_run"
 #: Chunk compressions (``mcap`` brings both ``lz4`` and ``zstandard``).
-COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}
+COMPRESSIONS = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
 ROSBAG2_METADATA_NAME = "rosbag2"
 BAG_VERSION = 9
 _DELIMITER = "=" * 80 + "\n"
-_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
-               "int32", "uint32", "int64", "uint64", "string", "wstring"}
+_PRIMITIVES = {
+    "bool",
+    "byte",
+    "char",
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+    "string",
+    "wstring",
+}
 _FIELD_RE = re.compile(r"^\s*([A-Za-z][A-Za-z0-9_/]*)")
 
 
@@ -132,9 +158,12 @@ def qos_to_dict(qos: Any) -> dict[str, Any]:
         return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
     return {
-        "history": qos.history.name.lower(), "depth": int(qos.depth),
-        "reliability": qos.reliability.name.lower(), "durability": qos.durability.name.lower(),
-        "deadline": duration(qos.deadline), "lifespan": duration(qos.lifespan),
+        "history": qos.history.name.lower(),
+        "depth": int(qos.depth),
+        "reliability": qos.reliability.name.lower(),
+        "durability": qos.durability.name.lower(),
+        "deadline": duration(qos.deadline),
+        "lifespan": duration(qos.lifespan),
         "liveliness": qos.liveliness.name.lower(),
         "liveliness_lease_duration": duration(qos.liveliness_lease_duration),
         "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions),
@@ -145,17 +174,36 @@ def git_revision(path: str | Path | None = None) -> str:
     """``git describe --always --dirty`` of the source tree, or ``""`` when unavailable."""
     where = Path(path) if path is not None else Path(__file__).resolve().parents[1]
     try:
-        out = subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=12"],
-                             cwd=where, capture_output=True, text=True, timeout=5)
+        out = subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--abbrev=12"],
+            cwd=where,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
     except (OSError, subprocess.SubprocessError):
         return ""
     return out.stdout.strip() if out.returncode == 0 else ""
 
 
 # ---------------------------------------------------------------------------- CDR length
-_BASIC_SIZES = {"boolean": 1, "octet": 1, "char": 1, "int8": 1, "uint8": 1, "int16": 2,
-                "uint16": 2, "int32": 4, "uint32": 4, "float": 4, "int64": 8, "uint64": 8,
-                "double": 8, "long double": 16, "wchar": 2}
+_BASIC_SIZES = {
+    "boolean": 1,
+    "octet": 1,
+    "char": 1,
+    "int8": 1,
+    "uint8": 1,
+    "int16": 2,
+    "uint16": 2,
+    "int32": 4,
+    "uint32": 4,
+    "float": 4,
+    "int64": 8,
+    "uint64": 8,
+    "double": 8,
+    "long double": 16,
+    "wchar": 2,
+}
 
 
 _Sizer = Callable[[Any, int], int]
@@ -192,6 +240,7 @@ def _make_sizer(slot: Any) -> _Sizer:
                 if count == 0:
                     return pos
                 return pos + (-pos) % align + size * count
+
             return basic_items
         item_sizer = _make_sizer(inner)
 
@@ -201,6 +250,7 @@ def _make_sizer(slot: Any) -> _Sizer:
             for item in value:
                 pos = item_sizer(item, pos)
             return pos
+
         return items
     raise TypeError(f"unsupported rosidl type {slot!r}")
 
@@ -208,13 +258,16 @@ def _make_sizer(slot: Any) -> _Sizer:
 def _class_sizer(cls: type) -> _Sizer:
     sizer = _CLASS_SIZERS.get(cls)
     if sizer is None:
-        fields = [(name, _make_sizer(slot)) for name, slot in
-                  zip(cls.__slots__, cls.SLOT_TYPES, strict=False)]
+        fields = [
+            (name, _make_sizer(slot))
+            for name, slot in zip(cls.__slots__, cls.SLOT_TYPES, strict=False)
+        ]
 
         def sizer(value: Any, pos: int) -> int:
             for name, field_sizer in fields:
                 pos = field_sizer(getattr(value, name), pos)
             return pos
+
         _CLASS_SIZERS[cls] = sizer
     return sizer
 
@@ -249,23 +302,42 @@ class _Topic:
     count: int = 0
 
 
-def _bag_metadata_yaml(path: Path, topics: Sequence[_Topic], start: int, end: int,
-                       compression: str) -> str:
+def _bag_metadata_yaml(
+    path: Path, topics: Sequence[_Topic], start: int, end: int, compression: str
+) -> str:
     count = sum(t.count for t in topics)
     start = start if count else 0
     duration = max(0, end - start) if count else 0
     info = {
-        "version": BAG_VERSION, "storage_identifier": "mcap",
-        "duration": {"nanoseconds": duration}, "starting_time": {"nanoseconds_since_epoch": start},
+        "version": BAG_VERSION,
+        "storage_identifier": "mcap",
+        "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start},
         "message_count": count,
         "topics_with_message_count": [
-            {"topic_metadata": {"name": t.name, "type": t.type, "serialization_format": "cdr",
-                                "offered_qos_profiles": t.qos, "type_description_hash": ""},
-             "message_count": t.count} for t in topics],
-        "compression_format": "", "compression_mode": "",
+            {
+                "topic_metadata": {
+                    "name": t.name,
+                    "type": t.type,
+                    "serialization_format": "cdr",
+                    "offered_qos_profiles": t.qos,
+                    "type_description_hash": "",
+                },
+                "message_count": t.count,
+            }
+            for t in topics
+        ],
+        "compression_format": "",
+        "compression_mode": "",
         "relative_file_paths": [path.name],
-        "files": [{"path": path.name, "starting_time": {"nanoseconds_since_epoch": start},
-                   "duration": {"nanoseconds": duration}, "message_count": count}],
+        "files": [
+            {
+                "path": path.name,
+                "starting_time": {"nanoseconds_since_epoch": start},
+                "duration": {"nanoseconds": duration},
+                "message_count": count,
+            }
+        ],
         "custom_data": {"chunk_compression": compression},
         "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
     }
@@ -300,9 +372,13 @@ class RunLogger:
     Call :meth:`add_topic` before the first :meth:`write` of a topic (both only enqueue).
     """
 
-    def __init__(self, path: str | Path, flush_period: float = 0.5,
-                 run_metadata: Mapping[str, str] | None = None,
-                 compression: str = "zstd") -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        flush_period: float = 0.5,
+        run_metadata: Mapping[str, str] | None = None,
+        compression: str = "zstd",
+    ) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_period = float(flush_period)
@@ -324,8 +400,9 @@ class RunLogger:
         self._start = 0
         self._end = 0
         if run_metadata:
-            self._writer.add_metadata(RUN_METADATA_NAME, {k: str(v) for k, v in
-                                                          run_metadata.items()})
+            self._writer.add_metadata(
+                RUN_METADATA_NAME, {k: str(v) for k, v in run_metadata.items()}
+            )
         self._file.flush()
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
         self._thread.start()
@@ -344,8 +421,13 @@ class RunLogger:
         """True once :meth:`add_topic` was called for ``topic``."""
         return topic in self._known
 
-    def write(self, topic: str, message: Any, log_time_ns: int | None = None,
-              publish_time_ns: int | None = None) -> None:
+    def write(
+        self,
+        topic: str,
+        message: Any,
+        log_time_ns: int | None = None,
+        publish_time_ns: int | None = None,
+    ) -> None:
         """Enqueue one message: an rclpy message (serialised on the writer thread) or CDR bytes.
 
         Args:
@@ -357,8 +439,9 @@ class RunLogger:
         if self._closed:
             return
         now = time.time_ns() if log_time_ns is None else int(log_time_ns)
-        self._queue.put(("msg", topic, message, now,
-                         now if publish_time_ns is None else int(publish_time_ns)))
+        self._queue.put(
+            ("msg", topic, message, now, now if publish_time_ns is None else int(publish_time_ns))
+        )
 
     def close(self, timeout: float = 10.0) -> None:
         """Drain the queue, write the ``rosbag2`` record, the summary and the footer."""
@@ -376,11 +459,19 @@ class RunLogger:
             if type_name not in self._schemas:
                 text = message_definition(type_name)
                 self._schemas[type_name] = self._writer.register_schema(
-                    type_name, "ros2msg", text.encode())
+                    type_name, "ros2msg", text.encode()
+                )
             channel_id = self._writer.register_channel(
-                topic, "cdr", self._schemas[type_name],
-                {"offered_qos_profiles": yaml.safe_dump(profiles, sort_keys=False)
-                 if profiles else "", "topic_type_hash": ""})
+                topic,
+                "cdr",
+                self._schemas[type_name],
+                {
+                    "offered_qos_profiles": yaml.safe_dump(profiles, sort_keys=False)
+                    if profiles
+                    else "",
+                    "topic_type_hash": "",
+                },
+            )
             self._topics[topic] = _Topic(topic, type_name, profiles, channel_id)
             self.stats.per_topic[topic] = 0
             return
@@ -392,8 +483,9 @@ class RunLogger:
             data = bytes(message)
         else:
             data = serialize_exact(message)
-        self._writer.add_message(entry.channel_id, log_time, data, publish_time,
-                                 sequence=entry.count)
+        self._writer.add_message(
+            entry.channel_id, log_time, data, publish_time, sequence=entry.count
+        )
         if self.stats.messages == 0 or log_time < self._start:
             self._start = log_time
         self._end = max(self._end, log_time)
@@ -451,8 +543,9 @@ class RunLogger:
                 except Exception as exc:
                     self.stats.errors += 1
                     self.stats.last_error = repr(exc)
-        bag = _bag_metadata_yaml(self.path, list(self._topics.values()), self._start, self._end,
-                                 self.compression)
+        bag = _bag_metadata_yaml(
+            self.path, list(self._topics.values()), self._start, self._end, self.compression
+        )
         self._writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": bag})
         self._writer.finish()
         self._file.close()
@@ -489,21 +582,32 @@ def recover(source: str | Path, destination: str | Path) -> RecoveryReport:
             for record in reader.records:
                 if isinstance(record, Schema):
                     if record.id not in schemas:
-                        schemas[record.id] = writer.register_schema(record.name, record.encoding,
-                                                                    record.data)
+                        schemas[record.id] = writer.register_schema(
+                            record.name, record.encoding, record.data
+                        )
                         schema_names[record.id] = record.name
                 elif isinstance(record, Channel):
                     if record.id not in channels:
                         channels[record.id] = writer.register_channel(
-                            record.topic, record.message_encoding, schemas[record.schema_id],
-                            dict(record.metadata))
+                            record.topic,
+                            record.message_encoding,
+                            schemas[record.schema_id],
+                            dict(record.metadata),
+                        )
                         qos_text = record.metadata.get("offered_qos_profiles", "")
-                        topics[record.id] = _Topic(record.topic, schema_names[record.schema_id],
-                                                   yaml.safe_load(qos_text) or [] if qos_text
-                                                   else [])
+                        topics[record.id] = _Topic(
+                            record.topic,
+                            schema_names[record.schema_id],
+                            yaml.safe_load(qos_text) or [] if qos_text else [],
+                        )
                 elif isinstance(record, Message):
-                    writer.add_message(channels[record.channel_id], record.log_time, record.data,
-                                       record.publish_time, record.sequence)
+                    writer.add_message(
+                        channels[record.channel_id],
+                        record.log_time,
+                        record.data,
+                        record.publish_time,
+                        record.sequence,
+                    )
                     topics[record.channel_id].count += 1
                     start = record.log_time if count == 0 else min(start, record.log_time)
                     end = max(end, record.log_time)
@@ -513,8 +617,14 @@ def recover(source: str | Path, destination: str | Path) -> RecoveryReport:
             complete = True
         except (McapError, EOFError, OSError, ValueError, KeyError, struct_error()) as exc:
             error = repr(exc)
-        writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": _bag_metadata_yaml(
-            destination, list(topics.values()), start, end, "zstd")})
+        writer.add_metadata(
+            ROSBAG2_METADATA_NAME,
+            {
+                "serialized_metadata": _bag_metadata_yaml(
+                    destination, list(topics.values()), start, end, "zstd"
+                )
+            },
+        )
         writer.finish()
     return RecoveryReport(count, complete, end, error)
 

@@ -53,8 +53,9 @@ def load_spec(urdf: str | Path | None = None) -> mujoco.MjSpec:
         link7 = _find_body(spec, "link7")
         if link7 is None:
             raise ValueError(f"{path}: neither body {FLANGE_BODY!r} nor 'link7' found")
-        link7.add_site(name=FLANGE_SITE, pos=list(_FLANGE_IN_LINK7_POS),
-                       quat=list(_FLANGE_IN_LINK7_QUAT))
+        link7.add_site(
+            name=FLANGE_SITE, pos=list(_FLANGE_IN_LINK7_POS), quat=list(_FLANGE_IN_LINK7_QUAT)
+        )
     return spec
 
 

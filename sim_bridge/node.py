@@ -42,33 +42,33 @@ from typing import Any
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-import rclpy  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import PointStamped  # noqa: E402
-from rcl_interfaces.msg import (  # noqa: E402
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
     ParameterDescriptor,
     ParameterType,
 )
-from rclpy.executors import ExternalShutdownException  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import (  # noqa: E402
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
-from rclpy.serialization import deserialize_message  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray, String  # noqa: E402
-from trajectory_msgs.msg import JointTrajectoryPoint  # noqa: E402
+from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import JointTrajectoryPoint
 
-from foznn_planner.description import urdf_text  # noqa: E402
-from foznn_planner.interfaces import (  # noqa: E402
+from foznn_planner.description import urdf_text
+from foznn_planner.interfaces import (
     CLOCK_TOPIC,
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -80,16 +80,16 @@ from foznn_planner.interfaces import (  # noqa: E402
     STATUS_FIELDS,
     STATUS_TOPIC,
 )
-from foznn_planner.params_file import (  # noqa: E402
+from foznn_planner.params_file import (
     coerce_integer_overrides,
 )
-from foznn_planner.params_file import (  # noqa: E402
+from foznn_planner.params_file import (
     unmatched_params_file_sections as _unmatched_sections,
 )
 
-from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of  # noqa: E402
-from .params import PARAMETERS, ParameterError, publish_divider, sim_config, validate  # noqa: E402
-from .simulator import SimState, Simulator  # noqa: E402
+from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of
+from .params import PARAMETERS, ParameterError, publish_divider, sim_config, validate
+from .simulator import SimState, Simulator
 
 __all__ = ["COMMAND_QOS", "JOINT_STATES_QOS", "MONITORED_TOPICS", "SimBridge", "main"]
 
@@ -101,18 +101,24 @@ COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: while the executor is busy is not dropped (depth 10 lost ~2.5 % of the planner's commands
 #: in a 10-minute soak on a loaded machine; the log should hold every command sent).
 COMMAND_SUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+DESCRIPTION_QOS = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 #: Planner topics recorded in the run log (topic -> message type).
 MONITORED_TOPICS: dict[str, type] = {
-    STATUS_TOPIC: Float64MultiArray, DIAGNOSTICS_TOPIC: DiagnosticArray,
-    FLANGE_DESIRED_TOPIC: PointStamped, FLANGE_ACTUAL_TOPIC: PointStamped,
+    STATUS_TOPIC: Float64MultiArray,
+    DIAGNOSTICS_TOPIC: DiagnosticArray,
+    FLANGE_DESIRED_TOPIC: PointStamped,
+    FLANGE_ACTUAL_TOPIC: PointStamped,
 }
-_ROS_TYPES = {"double": ParameterType.PARAMETER_DOUBLE,
-              "integer": ParameterType.PARAMETER_INTEGER,
-              "bool": ParameterType.PARAMETER_BOOL, "string": ParameterType.PARAMETER_STRING,
-              "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
-              "string_array": ParameterType.PARAMETER_STRING_ARRAY}
+_ROS_TYPES = {
+    "double": ParameterType.PARAMETER_DOUBLE,
+    "integer": ParameterType.PARAMETER_INTEGER,
+    "bool": ParameterType.PARAMETER_BOOL,
+    "string": ParameterType.PARAMETER_STRING,
+    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
+}
 
 
 def declare_parameters(node: Node) -> dict[str, Any]:
@@ -125,14 +131,22 @@ def declare_parameters(node: Node) -> dict[str, Any]:
         if name not in known:
             raise ParameterError(name, "unknown parameter of sim_bridge")
     for spec in PARAMETERS:
-        descriptor = ParameterDescriptor(name=spec.name, type=_ROS_TYPES[spec.type],
-                                         description=spec.description, read_only=spec.read_only)
+        descriptor = ParameterDescriptor(
+            name=spec.name,
+            type=_ROS_TYPES[spec.type],
+            description=spec.description,
+            read_only=spec.read_only,
+        )
         if spec.range is not None and spec.type == "double":
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=float(spec.range[0]), to_value=float(spec.range[1]), step=0.0)]
+            descriptor.floating_point_range = [
+                FloatingPointRange(
+                    from_value=float(spec.range[0]), to_value=float(spec.range[1]), step=0.0
+                )
+            ]
         elif spec.range is not None and spec.type == "integer":
-            descriptor.integer_range = [IntegerRange(
-                from_value=int(spec.range[0]), to_value=int(spec.range[1]), step=1)]
+            descriptor.integer_range = [
+                IntegerRange(from_value=int(spec.range[0]), to_value=int(spec.range[1]), step=1)
+            ]
         if spec.choices:
             descriptor.additional_constraints = "one of: " + ", ".join(spec.choices)
         default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
@@ -141,9 +155,11 @@ def declare_parameters(node: Node) -> dict[str, Any]:
         except Exception as exc:  # rclpy's type / range exceptions
             given = overrides.get(spec.name)
             shown = f" (given {given.value!r})" if given is not None else ""
-            raise ParameterError(spec.name, f"{type(exc).__name__}: {exc}{shown}; expected "
-                                 f"{spec.type}" + (f" in {list(spec.range)}" if spec.range
-                                                   else "")) from None
+            raise ParameterError(
+                spec.name,
+                f"{type(exc).__name__}: {exc}{shown}; expected "
+                f"{spec.type}" + (f" in {list(spec.range)}" if spec.range else ""),
+            ) from None
     values = {}
     for spec in PARAMETERS:
         value = node.get_parameter(spec.name).value
@@ -204,11 +220,13 @@ class SimBridge(Node):
         self._last_step_wall = 0.0
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
-        self._description_pub = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC,
-                                                      DESCRIPTION_QOS)
+        self._description_pub = self.create_publisher(
+            String, ROBOT_DESCRIPTION_TOPIC, DESCRIPTION_QOS
+        )
         # raw: the bytes as received are logged, and decoded once here
         self._command_sub = self.create_subscription(
-            JointTrajectoryPoint, COMMAND_TOPIC, self._on_command, COMMAND_SUB_QOS, raw=True)
+            JointTrajectoryPoint, COMMAND_TOPIC, self._on_command, COMMAND_SUB_QOS, raw=True
+        )
         self._monitor_subs: dict[str, Any] = {}
         self.logger: RunLogger | None = None
         if self.values["log_enabled"]:
@@ -217,8 +235,7 @@ class SimBridge(Node):
             except OSError as exc:
                 raise ParameterError("log_dir", f"cannot write the run log: {exc}") from None
         self._discovery_timer = self.create_timer(0.25, self._discover)
-        self._thread = threading.Thread(target=self._control_loop, name="sim-control",
-                                        daemon=True)
+        self._thread = threading.Thread(target=self._control_loop, name="sim-control", daemon=True)
 
     # ------------------------------------------------------------------ log
     def _open_log(self) -> RunLogger:
@@ -229,8 +246,10 @@ class SimBridge(Node):
         except importlib_metadata.PackageNotFoundError:
             version = "unknown"
         meta = {
-            "parameters": json.dumps(self.values), "package_version": version,
-            "git_revision": git_revision(), "node": SIM_BRIDGE_NODE,
+            "parameters": json.dumps(self.values),
+            "package_version": version,
+            "git_revision": git_revision(),
+            "node": SIM_BRIDGE_NODE,
             "start_time_utc": datetime.now(timezone.utc).isoformat(),
             "joint_names": json.dumps(self.joint_names),
             "joint_lower_limits": json.dumps(self.sim.lower_limits.tolist()),
@@ -240,8 +259,12 @@ class SimBridge(Node):
             "status_fields": ",".join(STATUS_FIELDS),
             "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
         }
-        logger = RunLogger(path, flush_period=self.values["log_flush_period"], run_metadata=meta,
-                           compression=self.values["log_compression"])
+        logger = RunLogger(
+            path,
+            flush_period=self.values["log_flush_period"],
+            run_metadata=meta,
+            compression=self.values["log_compression"],
+        )
         logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState), [JOINT_STATES_QOS])
         logger.add_topic(CLOCK_TOPIC, type_name_of(Clock), [CLOCK_QOS])
         logger.add_topic(ROBOT_DESCRIPTION_TOPIC, type_name_of(String), [DESCRIPTION_QOS])
@@ -268,14 +291,19 @@ class SimBridge(Node):
                 reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
                 latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offers)
                 qos = QoSProfile(
-                    history=HistoryPolicy.KEEP_LAST, depth=1000,
-                    reliability=ReliabilityPolicy.RELIABLE if reliable
+                    history=HistoryPolicy.KEEP_LAST,
+                    depth=1000,
+                    reliability=ReliabilityPolicy.RELIABLE
+                    if reliable
                     else ReliabilityPolicy.BEST_EFFORT,
-                    durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
-                    else DurabilityPolicy.VOLATILE)
+                    durability=DurabilityPolicy.TRANSIENT_LOCAL
+                    if latched
+                    else DurabilityPolicy.VOLATILE,
+                )
                 self.logger.add_topic(topic, type_name_of(msg_type), offers)
                 self._monitor_subs[topic] = self.create_subscription(
-                    msg_type, topic, self._make_raw_logger(topic), qos, raw=True)
+                    msg_type, topic, self._make_raw_logger(topic), qos, raw=True
+                )
             if len(self._monitor_subs) == len(MONITORED_TOPICS):
                 self._discovery_timer.cancel()
         except Exception as exc:  # never raise out of a timer
@@ -287,8 +315,10 @@ class SimBridge(Node):
                 if self.logger is not None:
                     self.logger.write(topic, data)
             except Exception as exc:
-                self.get_logger().error(f"logging {topic} failed: {exc!r}",
-                                        throttle_duration_sec=1.0)
+                self.get_logger().error(
+                    f"logging {topic} failed: {exc!r}", throttle_duration_sec=1.0
+                )
+
         return callback
 
     # ------------------------------------------------------------------ commands
@@ -297,8 +327,11 @@ class SimBridge(Node):
             self.received += 1
             if self.logger is not None:
                 if not self.logger.has_topic(COMMAND_TOPIC):
-                    self.logger.add_topic(COMMAND_TOPIC, type_name_of(JointTrajectoryPoint),
-                                          self._offered(COMMAND_TOPIC) or [COMMAND_QOS])
+                    self.logger.add_topic(
+                        COMMAND_TOPIC,
+                        type_name_of(JointTrajectoryPoint),
+                        self._offered(COMMAND_TOPIC) or [COMMAND_QOS],
+                    )
                 self.logger.write(COMMAND_TOPIC, data)
             try:
                 msg = deserialize_message(data, JointTrajectoryPoint)
@@ -306,16 +339,14 @@ class SimBridge(Node):
             except ValueError as exc:
                 self.rejected += 1
                 if self._reject_throttle.ready():
-                    self.get_logger().warning(
-                        f"rejected command ({self.rejected} so far): {exc}")
+                    self.get_logger().warning(f"rejected command ({self.rejected} so far): {exc}")
                 return
             if self.lockstep:
                 self._lockstep_command(velocities)
             else:
                 self._commands.put(velocities)
         except Exception as exc:  # never raise out of a callback
-            self.get_logger().error(f"command callback failed: {exc!r}",
-                                    throttle_duration_sec=1.0)
+            self.get_logger().error(f"command callback failed: {exc!r}", throttle_duration_sec=1.0)
 
     # ------------------------------------------------------------------ publishing
     def _publish(self, state: SimState) -> None:
@@ -369,7 +400,8 @@ class SimBridge(Node):
         if state.holding and not self._holding:
             self.get_logger().warning(
                 f"no command for more than {self.sim.config.command_timeout} s: holding "
-                f"position (t = {state.time:.3f} s)")
+                f"position (t = {state.time:.3f} s)"
+            )
         elif self._holding and not state.holding:
             self.get_logger().info(f"command received: moving (t = {state.time:.3f} s)")
         self._holding = state.holding
@@ -400,8 +432,10 @@ class SimBridge(Node):
                 initial = self.sim.state()
                 self._publish(initial)
                 self._last_state = initial
-            self.get_logger().info(f"pacing {self.values['pacing']}: waiting for commands on "
-                                   f"{COMMAND_TOPIC} (holding)")
+            self.get_logger().info(
+                f"pacing {self.values['pacing']}: waiting for commands on "
+                f"{COMMAND_TOPIC} (holding)"
+            )
             if self.lockstep:
                 self._lockstep_watch()
             else:
@@ -461,20 +495,33 @@ class SimBridge(Node):
             factor = (steps - 1) * self.sim.config.control_period / stepping
         else:
             factor = 0.0
-        return {"steps": steps, "sim_time": self.sim.time, "wall_time": wall,
-                "real_time_factor": factor, "commands_received": self.received,
-                "commands_rejected": self.rejected, "hold_events": self.sim.hold_events,
-                "overruns": self.overruns}
+        return {
+            "steps": steps,
+            "sim_time": self.sim.time,
+            "wall_time": wall,
+            "real_time_factor": factor,
+            "commands_received": self.received,
+            "commands_rejected": self.rejected,
+            "hold_events": self.sim.hold_events,
+            "overruns": self.overruns,
+        }
 
     def _report(self, logger: RunLogger | None) -> None:
         """One summary line on stderr (the ROS context may already be shut down)."""
         s = self.summary()
-        log = (f"log {logger.stats.messages} messages, {logger.stats.errors} errors -> "
-               f"{logger.path}" if logger is not None else "no log")
-        print(f"[sim_bridge] stopped: {s['steps']} steps, sim {s['sim_time']:.3f} s in "
-              f"{s['wall_time']:.3f} s wall (real-time factor {s['real_time_factor']:.2f}), "
-              f"commands {s['commands_received']} ({s['commands_rejected']} rejected), "
-              f"overruns {s['overruns']}, {log}", file=sys.stderr, flush=True)
+        log = (
+            f"log {logger.stats.messages} messages, {logger.stats.errors} errors -> {logger.path}"
+            if logger is not None
+            else "no log"
+        )
+        print(
+            f"[sim_bridge] stopped: {s['steps']} steps, sim {s['sim_time']:.3f} s in "
+            f"{s['wall_time']:.3f} s wall (real-time factor {s['real_time_factor']:.2f}), "
+            f"commands {s['commands_received']} ({s['commands_rejected']} rejected), "
+            f"overruns {s['overruns']}, {log}",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def _make_executor(context: Any, kind: str) -> Any:
@@ -490,8 +537,9 @@ def _make_executor(context: Any, kind: str) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
-def unmatched_params_file_sections(args: list[str], node_name: str = SIM_BRIDGE_NODE,
-                                   namespace: str = "/") -> list[tuple[str, str]]:
+def unmatched_params_file_sections(
+    args: list[str], node_name: str = SIM_BRIDGE_NODE, namespace: str = "/"
+) -> list[tuple[str, str]]:
     """``(file, section)`` for each ``--params-file`` section matching no node ``node_name``
     (see :func:`foznn_planner.params_file.unmatched_params_file_sections`)."""
     return _unmatched_sections(args, node_name, namespace)
@@ -506,14 +554,18 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
-    def _on_signal(signum: int, frame: Any) -> None:  # noqa: ARG001
+    def _on_signal(signum: int, frame: Any) -> None:
         stop.set()
 
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
     for path, section in unmatched_params_file_sections(list(args)):
-        print(f"[WARN] sim_bridge: params file {path}: section '{section}' matches no node "
-              f"named '{SIM_BRIDGE_NODE}' (ignored)", file=sys.stderr, flush=True)
+        print(
+            f"[WARN] sim_bridge: params file {path}: section '{section}' matches no node "
+            f"named '{SIM_BRIDGE_NODE}' (ignored)",
+            file=sys.stderr,
+            flush=True,
+        )
     node: SimBridge | None = None
     status = 0
     try:
@@ -525,8 +577,7 @@ def main(argv: list[str] | None = None) -> int:
         executor = _make_executor(node.context, node.values["executor"])
         executor.add_node(node)
         node.start()
-        while rclpy.ok(context=node.context) and not node.done.is_set() \
-                and not stop.is_set():
+        while rclpy.ok(context=node.context) and not node.done.is_set() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

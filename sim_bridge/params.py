@@ -28,8 +28,15 @@ from .simulator import (
 )
 
 __all__ = [
-    "PARAMETERS", "PACING_MODES", "ParamSpec", "ParameterError", "defaults", "render_yaml",
-    "render_markdown_table", "sim_config", "validate",
+    "PACING_MODES",
+    "PARAMETERS",
+    "ParamSpec",
+    "ParameterError",
+    "defaults",
+    "render_markdown_table",
+    "render_yaml",
+    "sim_config",
+    "validate",
 ]
 
 PACING_MODES: tuple[str, ...] = ("realtime", "lockstep")
@@ -73,61 +80,153 @@ class ParamSpec:
 _R7 = tuple(round(x, 12) for x in INITIAL_POSE)
 
 PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec("timestep", "double", 0.0005, "MuJoCo physics step = servo period [s]",
-              (1e-5, 0.01)),
-    ParamSpec("control_period", "double", 0.001,
-              "command/state period [s]; a whole multiple of timestep", (1e-4, 0.1)),
-    ParamSpec("publish_rate", "double", 1000.0,
-              "joint_states and /clock rate [Hz]; 1/(publish_rate*control_period) must be a "
-              "whole number of control periods", (1.0, 10000.0)),
-    ParamSpec("pacing", "string", "realtime",
-              "'realtime': wall-clock paced; 'lockstep': one control period per received "
-              "command", choices=PACING_MODES),
-    ParamSpec("executor", "string", "events",
-              "'events': rclpy.experimental.EventsExecutor (falls back to 'single' if "
-              "unavailable); 'single': SingleThreadedExecutor", choices=("events", "single")),
-    ParamSpec("duration", "double", 0.0,
-              "stop cleanly after this much simulation time [s]; 0 runs until shut down",
-              (0.0, 1e7)),
-    ParamSpec("joint_names", "string_array", tuple(f"joint{i}" for i in range(1, 8)),
-              "joint names of joint_states and of the command order (URDF order)",
-              length=NUM_JOINTS),
-    ParamSpec("initial_pose", "double_array", _R7,
-              "joint angles at start [rad] (default Flexiv's ROS initial pose "
-              "[0,-40,0,90,0,40,0] deg)", (-2 * math.pi, 2 * math.pi), length=NUM_JOINTS),
-    ParamSpec("kp", "double_array", MENAGERIE_KP, "servo position gains [N m/rad] (Menagerie)",
-              (1e-6, 1e5), length=NUM_JOINTS),
-    ParamSpec("kv", "double_array", MENAGERIE_KV, "servo velocity gains [N m s/rad] (Menagerie)",
-              (0.0, 1e4), length=NUM_JOINTS),
-    ParamSpec("armature", "double_array", ARMATURE, "rotor armature [kg m^2] (Menagerie)",
-              (0.0, 100.0), length=NUM_JOINTS),
-    ParamSpec("effort_limits", "double_array", EFFORT_LIMITS,
-              "total actuator torque limits [N m] (fact sheet)", (1e-3, 1e4),
-              length=NUM_JOINTS),
-    ParamSpec("velocity_limits", "double_array", VELOCITY_LIMITS,
-              "commanded velocities are clipped to +-these [rad/s] (fact sheet)", (1e-3, 100.0),
-              length=NUM_JOINTS),
+    ParamSpec(
+        "timestep", "double", 0.0005, "MuJoCo physics step = servo period [s]", (1e-5, 0.01)
+    ),
+    ParamSpec(
+        "control_period",
+        "double",
+        0.001,
+        "command/state period [s]; a whole multiple of timestep",
+        (1e-4, 0.1),
+    ),
+    ParamSpec(
+        "publish_rate",
+        "double",
+        1000.0,
+        "joint_states and /clock rate [Hz]; 1/(publish_rate*control_period) must be a "
+        "whole number of control periods",
+        (1.0, 10000.0),
+    ),
+    ParamSpec(
+        "pacing",
+        "string",
+        "realtime",
+        "'realtime': wall-clock paced; 'lockstep': one control period per received command",
+        choices=PACING_MODES,
+    ),
+    ParamSpec(
+        "executor",
+        "string",
+        "events",
+        "'events': rclpy.experimental.EventsExecutor (falls back to 'single' if "
+        "unavailable); 'single': SingleThreadedExecutor",
+        choices=("events", "single"),
+    ),
+    ParamSpec(
+        "duration",
+        "double",
+        0.0,
+        "stop cleanly after this much simulation time [s]; 0 runs until shut down",
+        (0.0, 1e7),
+    ),
+    ParamSpec(
+        "joint_names",
+        "string_array",
+        tuple(f"joint{i}" for i in range(1, 8)),
+        "joint names of joint_states and of the command order (URDF order)",
+        length=NUM_JOINTS,
+    ),
+    ParamSpec(
+        "initial_pose",
+        "double_array",
+        _R7,
+        "joint angles at start [rad] (default Flexiv's ROS initial pose [0,-40,0,90,0,40,0] deg)",
+        (-2 * math.pi, 2 * math.pi),
+        length=NUM_JOINTS,
+    ),
+    ParamSpec(
+        "kp",
+        "double_array",
+        MENAGERIE_KP,
+        "servo position gains [N m/rad] (Menagerie)",
+        (1e-6, 1e5),
+        length=NUM_JOINTS,
+    ),
+    ParamSpec(
+        "kv",
+        "double_array",
+        MENAGERIE_KV,
+        "servo velocity gains [N m s/rad] (Menagerie)",
+        (0.0, 1e4),
+        length=NUM_JOINTS,
+    ),
+    ParamSpec(
+        "armature",
+        "double_array",
+        ARMATURE,
+        "rotor armature [kg m^2] (Menagerie)",
+        (0.0, 100.0),
+        length=NUM_JOINTS,
+    ),
+    ParamSpec(
+        "effort_limits",
+        "double_array",
+        EFFORT_LIMITS,
+        "total actuator torque limits [N m] (fact sheet)",
+        (1e-3, 1e4),
+        length=NUM_JOINTS,
+    ),
+    ParamSpec(
+        "velocity_limits",
+        "double_array",
+        VELOCITY_LIMITS,
+        "commanded velocities are clipped to +-these [rad/s] (fact sheet)",
+        (1e-3, 100.0),
+        length=NUM_JOINTS,
+    ),
     ParamSpec("gravity_compensation", "bool", True, "servo adds gravity compensation"),
-    ParamSpec("sensor_noise_std", "double", 0.0,
-              "Gaussian noise std on reported positions [rad] and velocities [rad/s]",
-              (0.0, 0.1)),
+    ParamSpec(
+        "sensor_noise_std",
+        "double",
+        0.0,
+        "Gaussian noise std on reported positions [rad] and velocities [rad/s]",
+        (0.0, 0.1),
+    ),
     ParamSpec("noise_seed", "integer", 0, "seed of the measurement noise", (0, 2**31 - 1)),
-    ParamSpec("command_latency_steps", "integer", 0,
-              "a command becomes active this many control periods after it is received",
-              (0, 1000)),
-    ParamSpec("command_timeout", "double", 0.1,
-              "hold (zero velocity, reference frozen) after this long without a command [s]",
-              (1e-3, 3600.0)),
-    ParamSpec("lockstep_resend", "double", 0.2,
-              "lockstep: re-publish the latest state when no command came for this long "
-              "[s, wall] (covers a lost best-effort state)", (0.01, 60.0)),
+    ParamSpec(
+        "command_latency_steps",
+        "integer",
+        0,
+        "a command becomes active this many control periods after it is received",
+        (0, 1000),
+    ),
+    ParamSpec(
+        "command_timeout",
+        "double",
+        0.1,
+        "hold (zero velocity, reference frozen) after this long without a command [s]",
+        (1e-3, 3600.0),
+    ),
+    ParamSpec(
+        "lockstep_resend",
+        "double",
+        0.2,
+        "lockstep: re-publish the latest state when no command came for this long "
+        "[s, wall] (covers a lost best-effort state)",
+        (0.01, 60.0),
+    ),
     ParamSpec("log_enabled", "bool", True, "write an MCAP run log"),
-    ParamSpec("log_dir", "string", "runs",
-              "directory of the MCAP run logs (created; relative to the working directory)"),
-    ParamSpec("log_compression", "string", "zstd", "MCAP chunk compression",
-              choices=("zstd", "lz4", "none")),
-    ParamSpec("log_flush_period", "double", 0.5,
-              "close the MCAP chunk and flush at least this often [s, wall]", (0.01, 1.0)),
+    ParamSpec(
+        "log_dir",
+        "string",
+        "runs",
+        "directory of the MCAP run logs (created; relative to the working directory)",
+    ),
+    ParamSpec(
+        "log_compression",
+        "string",
+        "zstd",
+        "MCAP chunk compression",
+        choices=("zstd", "lz4", "none"),
+    ),
+    ParamSpec(
+        "log_flush_period",
+        "double",
+        0.5,
+        "close the MCAP chunk and flush at least this often [s, wall]",
+        (0.01, 1.0),
+    ),
 )
 
 _BY_NAME = {spec.name: spec for spec in PARAMETERS}
@@ -201,12 +300,17 @@ def validate(values: Mapping[str, Any]) -> dict[str, Any]:
     out = {spec.name: _check(spec, values.get(spec.name, spec.default)) for spec in PARAMETERS}
     ratio = out["control_period"] / out["timestep"]
     if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-        raise ParameterError("control_period", f"{out['control_period']} s is not a whole "
-                             f"multiple of timestep {out['timestep']} s")
+        raise ParameterError(
+            "control_period",
+            f"{out['control_period']} s is not a whole multiple of timestep {out['timestep']} s",
+        )
     divider = 1.0 / (out["publish_rate"] * out["control_period"])
     if abs(divider - round(divider)) > 1e-6 or round(divider) < 1:
-        raise ParameterError("publish_rate", f"{out['publish_rate']} Hz is not the control rate"
-                             f" {1.0 / out['control_period']:g} Hz divided by a whole number")
+        raise ParameterError(
+            "publish_rate",
+            f"{out['publish_rate']} Hz is not the control rate"
+            f" {1.0 / out['control_period']:g} Hz divided by a whole number",
+        )
     return out
 
 
@@ -219,14 +323,20 @@ def sim_config(values: Mapping[str, Any]) -> SimConfig:
     """The :class:`SimConfig` of validated parameter values (ParameterError on failure)."""
     try:
         return SimConfig(
-            timestep=values["timestep"], control_period=values["control_period"],
-            initial_pose=values["initial_pose"], kp=values["kp"], kv=values["kv"],
-            armature=values["armature"], effort_limits=values["effort_limits"],
+            timestep=values["timestep"],
+            control_period=values["control_period"],
+            initial_pose=values["initial_pose"],
+            kp=values["kp"],
+            kv=values["kv"],
+            armature=values["armature"],
+            effort_limits=values["effort_limits"],
             velocity_limits=values["velocity_limits"],
-            sensor_noise_std=values["sensor_noise_std"], seed=values["noise_seed"],
+            sensor_noise_std=values["sensor_noise_std"],
+            seed=values["noise_seed"],
             command_latency_steps=values["command_latency_steps"],
             command_timeout=values["command_timeout"],
-            gravity_compensation=values["gravity_compensation"])
+            gravity_compensation=values["gravity_compensation"],
+        )
     except ValueError as exc:
         name = str(exc).split(":", 1)[0]
         raise ParameterError(name if name in _BY_NAME else "sim", str(exc)) from None
@@ -247,10 +357,13 @@ def _yaml_value(value: Any) -> str:
 def render_yaml(values: Mapping[str, Any] | None = None) -> str:
     """``config/sim_bridge.yaml`` text in the ROS params-file format (defaults if ``None``)."""
     values = defaults() if values is None else values
-    lines = ["# SPDX-License-Identifier: Apache-2.0",
-             "# sim_bridge parameters (generated from sim_bridge/params.py: python -m "
-             "sim_bridge.params --yaml)",
-             f"{SIM_BRIDGE_NODE}:", "  ros__parameters:"]
+    lines = [
+        "# SPDX-License-Identifier: Apache-2.0",
+        "# sim_bridge parameters (generated from sim_bridge/params.py: python -m "
+        "sim_bridge.params --yaml)",
+        f"{SIM_BRIDGE_NODE}:",
+        "  ros__parameters:",
+    ]
     for spec in PARAMETERS:
         lines.append(f"    # {spec.description}")
         lines.append(f"    {spec.name}: {_yaml_value(values[spec.name])}")
@@ -268,8 +381,10 @@ def _md_value(spec: ParamSpec) -> str:
 
 def render_markdown_table() -> str:
     """The parameters as a markdown table (name, type, default, range, description)."""
-    rows = ["| parameter | type | default | range / choices | description |",
-            "|---|---|---|---|---|"]
+    rows = [
+        "| parameter | type | default | range / choices | description |",
+        "|---|---|---|---|---|",
+    ]
     for spec in PARAMETERS:
         if spec.choices:
             allowed = ", ".join(f"`{c}`" for c in spec.choices)
@@ -277,8 +392,10 @@ def render_markdown_table() -> str:
             allowed = f"[{spec.range[0]:g}, {spec.range[1]:g}]"
         else:
             allowed = ""
-        rows.append(f"| `{spec.name}` | {spec.type} | `{_md_value(spec)}` | {allowed} | "
-                    f"{spec.description} |")
+        rows.append(
+            f"| `{spec.name}` | {spec.type} | `{_md_value(spec)}` | {allowed} | "
+            f"{spec.description} |"
+        )
     return "\n".join(rows) + "\n"
 
 

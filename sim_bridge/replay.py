@@ -73,8 +73,11 @@ def _readable(path: Path) -> Path:
         pass
     fixed = path.with_name(path.stem + ".recovered.mcap")
     report = recover(path, fixed)
-    print(f"foznn-replay: {path.name} was cut short; recovered {report.messages} messages "
-          f"into {fixed}", file=sys.stderr)
+    print(
+        f"foznn-replay: {path.name} was cut short; recovered {report.messages} messages "
+        f"into {fixed}",
+        file=sys.stderr,
+    )
     return fixed
 
 
@@ -154,9 +157,15 @@ def load_run(path: str | Path) -> RunData:
             name, count = run.topics.get(channel.topic, (type_name, 0))
             run.topics[channel.topic] = (name, count + 1)
             topic = channel.topic
-            if topic not in (JOINT_STATES_TOPIC, COMMAND_TOPIC, STATUS_TOPIC,
-                             FLANGE_DESIRED_TOPIC, FLANGE_ACTUAL_TOPIC, ROBOT_DESCRIPTION_TOPIC,
-                             DIAGNOSTICS_TOPIC):
+            if topic not in (
+                JOINT_STATES_TOPIC,
+                COMMAND_TOPIC,
+                STATUS_TOPIC,
+                FLANGE_DESIRED_TOPIC,
+                FLANGE_ACTUAL_TOPIC,
+                ROBOT_DESCRIPTION_TOPIC,
+                DIAGNOSTICS_TOPIC,
+            ):
                 continue
             msg = deserialize_message(message.data, cls)
             log_t = message.log_time * 1e-9
@@ -180,8 +189,9 @@ def load_run(path: str | Path) -> RunData:
                 desired[_stamp(msg.header.stamp)] = point
                 desired_order.append(point)
             elif topic == FLANGE_ACTUAL_TOPIC:
-                actual.append((_stamp(msg.header.stamp),
-                               np.array([msg.point.x, msg.point.y, msg.point.z])))
+                actual.append(
+                    (_stamp(msg.header.stamp), np.array([msg.point.x, msg.point.y, msg.point.z]))
+                )
             elif topic == ROBOT_DESCRIPTION_TOPIC:
                 run.urdf = msg.data
             elif topic == DIAGNOSTICS_TOPIC:
@@ -207,7 +217,7 @@ def load_run(path: str | Path) -> RunData:
             if stamp in desired:
                 pairs.append((stamp, float(np.linalg.norm(desired[stamp] - point))))
     else:
-        for i, (_, point) in enumerate(actual[:len(desired_order)]):
+        for i, (_, point) in enumerate(actual[: len(desired_order)]):
             pairs.append((float(i), float(np.linalg.norm(desired_order[i] - point))))
     if pairs:
         run.flange_t = np.array([p[0] for p in pairs])
@@ -230,8 +240,7 @@ def _limits_from_urdf(text: str, names: list[str]) -> tuple[Array, Array, Array,
         limit = joints.get(name)
         if limit is None:
             return None
-        rows.append([float(limit.get(k, "nan")) for k in ("lower", "upper", "velocity",
-                                                           "effort")])
+        rows.append([float(limit.get(k, "nan")) for k in ("lower", "upper", "velocity", "effort")])
     arr = np.array(rows)
     return arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3]
 
@@ -240,13 +249,17 @@ def run_limits(run: RunData) -> dict[str, Any]:
     """Joint limits of the run [rad, rad/s, N m] (7,) each, and where they came from."""
     names = run.joint_names or [f"joint{i}" for i in range(1, 8)]
     meta = run.metadata
-    if all(k in meta for k in ("joint_lower_limits", "joint_upper_limits", "velocity_limits",
-                               "effort_limits")):
-        return {"source": "run metadata",
-                "lower": np.array(json.loads(meta["joint_lower_limits"])),
-                "upper": np.array(json.loads(meta["joint_upper_limits"])),
-                "velocity": np.array(json.loads(meta["velocity_limits"])),
-                "effort": np.array(json.loads(meta["effort_limits"]))}
+    if all(
+        k in meta
+        for k in ("joint_lower_limits", "joint_upper_limits", "velocity_limits", "effort_limits")
+    ):
+        return {
+            "source": "run metadata",
+            "lower": np.array(json.loads(meta["joint_lower_limits"])),
+            "upper": np.array(json.loads(meta["joint_upper_limits"])),
+            "velocity": np.array(json.loads(meta["velocity_limits"])),
+            "effort": np.array(json.loads(meta["effort_limits"])),
+        }
     source, text = "logged URDF", run.urdf
     if not text:
         from foznn_planner.description import urdf_text
@@ -257,8 +270,13 @@ def run_limits(run: RunData) -> dict[str, Any]:
         nan = np.full(len(names), np.nan)
         return {"source": "none", "lower": nan, "upper": nan, "velocity": nan, "effort": nan}
     lower, upper, velocity, effort = found
-    return {"source": source, "lower": lower, "upper": upper, "velocity": velocity,
-            "effort": effort}
+    return {
+        "source": source,
+        "lower": lower,
+        "upper": upper,
+        "velocity": velocity,
+        "effort": effort,
+    }
 
 
 # ---------------------------------------------------------------------------- report
@@ -267,17 +285,23 @@ def _stats(values: Array) -> dict[str, float]:
     values = values[np.isfinite(values)]
     if values.size == 0:
         return {"samples": 0}
-    return {"samples": int(values.size), "min": float(values.min()),
-            "median": float(np.median(values)), "p99": float(np.percentile(values, 99)),
-            "max": float(values.max()), "rms": float(np.sqrt(np.mean(values ** 2))),
-            "final": float(values[-1])}
+    return {
+        "samples": int(values.size),
+        "min": float(values.min()),
+        "median": float(np.median(values)),
+        "p99": float(np.percentile(values, 99)),
+        "max": float(values.max()),
+        "rms": float(np.sqrt(np.mean(values**2))),
+        "final": float(values[-1]),
+    }
 
 
 def summarize(run: RunData) -> dict[str, Any]:
     """The numbers of ``summary.json`` (see :func:`make_report`)."""
     limits = run_limits(run)
     out: dict[str, Any] = {
-        "file": str(run.path), "size_bytes": run.path.stat().st_size,
+        "file": str(run.path),
+        "size_bytes": run.path.stat().st_size,
         "topics": {t: {"type": ty, "count": n} for t, (ty, n) in sorted(run.topics.items())},
         "limits_source": limits["source"],
         "package_version": run.metadata.get("package_version", ""),
@@ -285,31 +309,38 @@ def summarize(run: RunData) -> dict[str, Any]:
         "parameters": json.loads(run.metadata.get("parameters", "{}") or "{}"),
     }
     n = run.t.size
-    out["joint_states"] = {"count": int(n), "sim_time": float(run.t[-1] - run.t[0]) if n
-                           else 0.0,
-                           "wall_time": float(run.state_log_t[-1] - run.state_log_t[0]) if n
-                           else 0.0}
+    out["joint_states"] = {
+        "count": int(n),
+        "sim_time": float(run.t[-1] - run.t[0]) if n else 0.0,
+        "wall_time": float(run.state_log_t[-1] - run.state_log_t[0]) if n else 0.0,
+    }
     if n:
         period = np.diff(run.state_log_t)
         out["joint_states"]["wall_period"] = _stats(period)
         margin_low = run.q.min(axis=0) - limits["lower"]
         margin_high = limits["upper"] - run.q.max(axis=0)
         out["joints"] = {
-            name: {"min": float(run.q[:, j].min()), "max": float(run.q[:, j].max()),
-                   "lower": float(limits["lower"][j]), "upper": float(limits["upper"][j]),
-                   "min_margin": float(min(margin_low[j], margin_high[j])),
-                   "max_abs_velocity": float(np.abs(run.v[:, j]).max()),
-                   "velocity_limit": float(limits["velocity"][j]),
-                   "max_abs_effort": float(np.abs(run.effort[:, j]).max()),
-                   "effort_limit": float(limits["effort"][j])}
-            for j, name in enumerate(run.joint_names)}
+            name: {
+                "min": float(run.q[:, j].min()),
+                "max": float(run.q[:, j].max()),
+                "lower": float(limits["lower"][j]),
+                "upper": float(limits["upper"][j]),
+                "min_margin": float(min(margin_low[j], margin_high[j])),
+                "max_abs_velocity": float(np.abs(run.v[:, j]).max()),
+                "velocity_limit": float(limits["velocity"][j]),
+                "max_abs_effort": float(np.abs(run.effort[:, j]).max()),
+                "effort_limit": float(limits["effort"][j]),
+            }
+            for j, name in enumerate(run.joint_names)
+        }
         out["within_joint_limits"] = bool((margin_low >= 0).all() and (margin_high >= 0).all())
-        out["within_effort_limits"] = bool(
-            (np.abs(run.effort) <= limits["effort"] + 1e-9).all())
-    out["commands"] = {"count": int(run.commands.shape[0] + run.bad_commands),
-                       "well_formed": int(run.commands.shape[0]), "bad": run.bad_commands,
-                       "max_abs_velocity": float(np.abs(run.commands).max())
-                       if run.commands.size else 0.0}
+        out["within_effort_limits"] = bool((np.abs(run.effort) <= limits["effort"] + 1e-9).all())
+    out["commands"] = {
+        "count": int(run.commands.shape[0] + run.bad_commands),
+        "well_formed": int(run.commands.shape[0]),
+        "bad": run.bad_commands,
+        "max_abs_velocity": float(np.abs(run.commands).max()) if run.commands.size else 0.0,
+    }
     out["tracking_error_m"] = _stats(run.flange_error)
     out["status"] = {"count": int(run.status.shape[0])}
     for name in ("residual_norm", "step_time", "state_age", "tracking_error"):
@@ -348,9 +379,16 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
     files: list[str] = []
     names = run.joint_names or [f"joint{i}" for i in range(1, 8)]
 
-    def joint_figure(filename: str, data: Array, limit_low: Array | None, limit_high: Array,
-                     unit: str, title: str, extra: Array | None = None,
-                     extra_t: Array | None = None) -> None:
+    def joint_figure(
+        filename: str,
+        data: Array,
+        limit_low: Array | None,
+        limit_high: Array,
+        unit: str,
+        title: str,
+        extra: Array | None = None,
+        extra_t: Array | None = None,
+    ) -> None:
         fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.6 * len(names)), sharex=True)
         for j, ax in enumerate(np.atleast_1d(axes)):
             if data.size:
@@ -371,12 +409,22 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
         plt.close(fig)
         files.append(filename)
 
-    joint_figure("joint_angles.png", run.q, limits["lower"], limits["upper"], "rad",
-                 "joint angles")
-    joint_figure("joint_velocities.png", run.v, -limits["velocity"], limits["velocity"],
-                 "rad/s", "joint velocities", run.commands, _command_sim_time(run))
-    joint_figure("efforts.png", run.effort, -limits["effort"], limits["effort"], "N m",
-                 "actuator torques")
+    joint_figure(
+        "joint_angles.png", run.q, limits["lower"], limits["upper"], "rad", "joint angles"
+    )
+    joint_figure(
+        "joint_velocities.png",
+        run.v,
+        -limits["velocity"],
+        limits["velocity"],
+        "rad/s",
+        "joint velocities",
+        run.commands,
+        _command_sim_time(run),
+    )
+    joint_figure(
+        "efforts.png", run.effort, -limits["effort"], limits["effort"], "N m", "actuator torques"
+    )
 
     fig, ax = plt.subplots(figsize=(9, 3.5))
     if run.flange_error.size:
@@ -411,8 +459,9 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6))
     step_time = run.status_column("step_time")
     if step_time.size and t_status.size:
-        ax1.semilogy(t_status, np.maximum(step_time * 1e3, 1e-6), lw=0.7,
-                     label="planner step_time")
+        ax1.semilogy(
+            t_status, np.maximum(step_time * 1e3, 1e-6), lw=0.7, label="planner step_time"
+        )
     age = run.status_column("state_age")
     if age.size and t_status.size and float(np.nanmax(age)) > 0.0:  # 0 in event-driven ticks
         ax1.semilogy(t_status, np.maximum(age * 1e3, 1e-3), lw=0.7, label="state_age")
@@ -441,43 +490,68 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
 
 
 def _markdown(summary: dict[str, Any], figures: list[str]) -> str:
-    lines = [f"# Run report: `{Path(summary['file']).name}`", "",
-             f"package {summary['package_version'] or '?'}, git "
-             f"`{summary['git_revision'] or '?'}`, limits from {summary['limits_source']}", "",
-             "| topic | type | messages |", "|---|---|---|"]
+    lines = [
+        f"# Run report: `{Path(summary['file']).name}`",
+        "",
+        f"package {summary['package_version'] or '?'}, git "
+        f"`{summary['git_revision'] or '?'}`, limits from {summary['limits_source']}",
+        "",
+        "| topic | type | messages |",
+        "|---|---|---|",
+    ]
     lines += [f"| `{t}` | {v['type']} | {v['count']} |" for t, v in summary["topics"].items()]
     js = summary["joint_states"]
-    lines += ["", f"Joint states: {js['count']} over {js['sim_time']:.3f} s of simulation time "
-              f"({js['wall_time']:.3f} s wall).", ""]
+    lines += [
+        "",
+        f"Joint states: {js['count']} over {js['sim_time']:.3f} s of simulation time "
+        f"({js['wall_time']:.3f} s wall).",
+        "",
+    ]
     if "joints" in summary:
-        lines += ["| joint | min [rad] | max [rad] | limits [rad] | margin [rad] | "
-                  "max abs v [rad/s] (limit) | max abs effort [N m] (limit) |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += [
+            "| joint | min [rad] | max [rad] | limits [rad] | margin [rad] | "
+            "max abs v [rad/s] (limit) | max abs effort [N m] (limit) |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for name, j in summary["joints"].items():
-            lines.append(f"| {name} | {j['min']:.4f} | {j['max']:.4f} | [{j['lower']:.3f}, "
-                         f"{j['upper']:.3f}] | {j['min_margin']:.4f} | "
-                         f"{j['max_abs_velocity']:.4f} ({j['velocity_limit']:.3f}) | "
-                         f"{j['max_abs_effort']:.2f} ({j['effort_limit']:.0f}) |")
-        lines += ["", f"Within joint limits: {summary['within_joint_limits']}; within effort "
-                  f"limits: {summary['within_effort_limits']}."]
+            lines.append(
+                f"| {name} | {j['min']:.4f} | {j['max']:.4f} | [{j['lower']:.3f}, "
+                f"{j['upper']:.3f}] | {j['min_margin']:.4f} | "
+                f"{j['max_abs_velocity']:.4f} ({j['velocity_limit']:.3f}) | "
+                f"{j['max_abs_effort']:.2f} ({j['effort_limit']:.0f}) |"
+            )
+        lines += [
+            "",
+            f"Within joint limits: {summary['within_joint_limits']}; within effort "
+            f"limits: {summary['within_effort_limits']}.",
+        ]
     c = summary["commands"]
-    lines += ["", f"Commands: {c['count']} ({c['bad']} malformed), max |v| "
-              f"{c['max_abs_velocity']:.4f} rad/s."]
+    lines += [
+        "",
+        f"Commands: {c['count']} ({c['bad']} malformed), max |v| "
+        f"{c['max_abs_velocity']:.4f} rad/s.",
+    ]
     te = summary["tracking_error_m"]
     if te.get("samples"):
-        lines.append(f"Tracking error |w_d - w|: max {te['max'] * 1e3:.3f} mm, rms "
-                     f"{te['rms'] * 1e3:.3f} mm, final {te['final'] * 1e3:.3f} mm "
-                     f"({te['samples']} samples).")
+        lines.append(
+            f"Tracking error |w_d - w|: max {te['max'] * 1e3:.3f} mm, rms "
+            f"{te['rms'] * 1e3:.3f} mm, final {te['final'] * 1e3:.3f} mm "
+            f"({te['samples']} samples)."
+        )
     st = summary["status"]
     if st.get("residual_norm", {}).get("samples"):
         r = st["residual_norm"]
-        lines.append(f"Residual ||eps||: median {r['median']:.3e}, max {r['max']:.3e}, final "
-                     f"{r['final']:.3e} ({st['count']} ticks).")
+        lines.append(
+            f"Residual ||eps||: median {r['median']:.3e}, max {r['max']:.3e}, final "
+            f"{r['final']:.3e} ({st['count']} ticks)."
+        )
     if st.get("step_time", {}).get("samples"):
         s = st["step_time"]
-        lines.append(f"Planner step time: median {s['median'] * 1e6:.1f} us, p99 "
-                     f"{s['p99'] * 1e6:.1f} us, max {s['max'] * 1e6:.1f} us; deadline misses "
-                     f"{st.get('deadline_misses', 0):.0f}.")
+        lines.append(
+            f"Planner step time: median {s['median'] * 1e6:.1f} us, p99 "
+            f"{s['p99'] * 1e6:.1f} us, max {s['max'] * 1e6:.1f} us; deadline misses "
+            f"{st.get('deadline_misses', 0):.0f}."
+        )
     lines += ["", "Figures: " + ", ".join(f"[{f}]({f})" for f in figures), ""]
     return "\n".join(lines)
 
@@ -504,18 +578,33 @@ def _qos_from_metadata(text: str) -> Any:
 
     profiles = yaml.safe_load(text) if text else None
     first = profiles[0] if profiles else {}
-    reliability = ReliabilityPolicy.BEST_EFFORT if str(first.get("reliability")) in (
-        "best_effort", "2") else ReliabilityPolicy.RELIABLE
-    durability = DurabilityPolicy.TRANSIENT_LOCAL if str(first.get("durability")) in (
-        "transient_local", "1") else DurabilityPolicy.VOLATILE
+    reliability = (
+        ReliabilityPolicy.BEST_EFFORT
+        if str(first.get("reliability")) in ("best_effort", "2")
+        else ReliabilityPolicy.RELIABLE
+    )
+    durability = (
+        DurabilityPolicy.TRANSIENT_LOCAL
+        if str(first.get("durability")) in ("transient_local", "1")
+        else DurabilityPolicy.VOLATILE
+    )
     depth = int(first.get("depth") or 10)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(depth, 1),
-                      reliability=reliability, durability=durability)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=max(depth, 1),
+        reliability=reliability,
+        durability=durability,
+    )
 
 
-def play(path: str | Path, rate: float = 1.0, start_offset: float = 0.0,
-         topics: list[str] | None = None, loop: bool = False,
-         max_loops: int | None = None) -> int:
+def play(
+    path: str | Path,
+    rate: float = 1.0,
+    start_offset: float = 0.0,
+    topics: list[str] | None = None,
+    loop: bool = False,
+    max_loops: int | None = None,
+) -> int:
     """Republish a run log with its original timing (see the module docstring).
 
     Args:
@@ -547,8 +636,10 @@ def play(path: str | Path, rate: float = 1.0, start_offset: float = 0.0,
                     continue
                 schema = summary.schemas[channel.schema_id]
                 publishers[channel.topic] = node.create_publisher(
-                    message_class(schema.name), channel.topic,
-                    _qos_from_metadata(channel.metadata.get("offered_qos_profiles", "")))
+                    message_class(schema.name),
+                    channel.topic,
+                    _qos_from_metadata(channel.metadata.get("offered_qos_profiles", "")),
+                )
             if not publishers:
                 print("foznn-replay: no topic to play", file=sys.stderr)
                 return 0
@@ -558,7 +649,8 @@ def play(path: str | Path, rate: float = 1.0, start_offset: float = 0.0,
             while True:
                 wall0 = time.perf_counter()
                 for _, channel, message in reader.iter_messages(
-                        topics=list(publishers), start_time=first_time, log_time_order=True):
+                    topics=list(publishers), start_time=first_time, log_time_order=True
+                ):
                     target = wall0 + (message.log_time - first_time) * 1e-9 / rate
                     delay = target - time.perf_counter()
                     if delay > 0:
@@ -591,24 +683,27 @@ def info(path: str | Path) -> str:
     start = stats.message_start_time if stats else 0
     duration = (stats.message_end_time - start) * 1e-9 if stats else 0.0
     compression = sorted({c.compression or "none" for c in summary.chunk_indexes})
-    lines = [f"Files:             {path.name}",
-             f"Bag size:          {path.stat().st_size / 1e6:.2f} MB",
-             f"Storage id:        mcap ({', '.join(compression)} chunks, "
-             f"{len(summary.chunk_indexes)})",
-             f"Duration:          {duration:.3f} s",
-             f"Start:             {time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(start * 1e-9))}"
-             " UTC",
-             f"Messages:          {stats.message_count if stats else 0}",
-             "Topic information:"]
+    lines = [
+        f"Files:             {path.name}",
+        f"Bag size:          {path.stat().st_size / 1e6:.2f} MB",
+        f"Storage id:        mcap ({', '.join(compression)} chunks, {len(summary.chunk_indexes)})",
+        f"Duration:          {duration:.3f} s",
+        f"Start:             {time.strftime('%Y-%m-%d %H:%M:%S', time.gmtime(start * 1e-9))} UTC",
+        f"Messages:          {stats.message_count if stats else 0}",
+        "Topic information:",
+    ]
     for cid, channel in sorted(summary.channels.items()):
         schema = summary.schemas.get(channel.schema_id)
-        lines.append(f"  {channel.topic}  ({schema.name if schema else '?'}, "
-                     f"{counts.get(cid, 0)} messages)")
+        lines.append(
+            f"  {channel.topic}  ({schema.name if schema else '?'}, {counts.get(cid, 0)} messages)"
+        )
     run = metadata.get(RUN_METADATA_NAME, {})
     if run:
-        lines.append(f"Run:               package {run.get('package_version', '?')}, git "
-                     f"{run.get('git_revision', '') or '?'}, started "
-                     f"{run.get('start_time_utc', '?')}")
+        lines.append(
+            f"Run:               package {run.get('package_version', '?')}, git "
+            f"{run.get('git_revision', '') or '?'}, started "
+            f"{run.get('start_time_utc', '?')}"
+        )
     return "\n".join(lines)
 
 
@@ -617,15 +712,27 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     parser = argparse.ArgumentParser(prog="foznn-replay", description=__doc__.split("\n\n")[0])
     parser.add_argument("log", type=Path, help="run log (.mcap)")
-    parser.add_argument("--report", type=Path, metavar="DIR",
-                        help="write figures and summary.{md,json} to DIR instead of playing")
+    parser.add_argument(
+        "--report",
+        type=Path,
+        metavar="DIR",
+        help="write figures and summary.{md,json} to DIR instead of playing",
+    )
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
-    parser.add_argument("--start-offset", type=float, default=0.0, metavar="S",
-                        help="start S seconds after the first message")
+    parser.add_argument(
+        "--start-offset",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="start S seconds after the first message",
+    )
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     parser.add_argument("--loop", action="store_true", help="start over at the end")
-    parser.add_argument("--info", action="store_true",
-                        help="print topics, counts and metadata (like ros2 bag info) and exit")
+    parser.add_argument(
+        "--info",
+        action="store_true",
+        help="print topics, counts and metadata (like ros2 bag info) and exit",
+    )
     args = parser.parse_args(argv)
     if not args.log.is_file():
         parser.error(f"{args.log}: no such file")
@@ -634,13 +741,20 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.report is not None:
         summary = make_report(args.log, args.report)
-        print(f"foznn-replay: report of {summary['joint_states']['count']} joint states in "
-              f"{args.report}")
+        print(
+            f"foznn-replay: report of {summary['joint_states']['count']} joint states in "
+            f"{args.report}"
+        )
         return 0
     if not args.rate > 0:
         parser.error("--rate must be > 0")
-    count = play(args.log, rate=args.rate, start_offset=args.start_offset, topics=args.topics,
-                 loop=args.loop)
+    count = play(
+        args.log,
+        rate=args.rate,
+        start_offset=args.start_offset,
+        topics=args.topics,
+        loop=args.loop,
+    )
     print(f"foznn-replay: published {count} messages")
     return 0
 

@@ -41,8 +41,15 @@ from .mujoco_model import FLANGE_SITE, JOINT_NAMES, load_spec
 Array = NDArray[np.float64]
 
 __all__ = [
-    "ARMATURE", "EFFORT_LIMITS", "INITIAL_POSE", "MENAGERIE_KP", "MENAGERIE_KV",
-    "VELOCITY_LIMITS", "SimConfig", "SimState", "Simulator",
+    "ARMATURE",
+    "EFFORT_LIMITS",
+    "INITIAL_POSE",
+    "MENAGERIE_KP",
+    "MENAGERIE_KV",
+    "VELOCITY_LIMITS",
+    "SimConfig",
+    "SimState",
+    "Simulator",
 ]
 
 NUM_JOINTS = len(JOINT_NAMES)  # 7
@@ -58,8 +65,9 @@ EFFORT_LIMITS: tuple[float, ...] = (123.0, 123.0, 64.0, 64.0, 39.0, 39.0, 39.0)
 VELOCITY_LIMITS: tuple[float, ...] = (2.0944, 2.0944, 2.4435, 2.4435, 4.8869, 4.8869, 4.8869)
 
 
-def _tuple7(name: str, value: ArrayLike, positive: bool = False,
-            nonnegative: bool = False) -> tuple[float, ...]:
+def _tuple7(
+    name: str, value: ArrayLike, positive: bool = False, nonnegative: bool = False
+) -> tuple[float, ...]:
     arr = np.asarray(value, dtype=np.float64).reshape(-1)
     if arr.shape != (NUM_JOINTS,):
         raise ValueError(f"{name}: expected {NUM_JOINTS} values, got {arr.size}")
@@ -120,26 +128,34 @@ class SimConfig:
         ratio = self.control_period / self.timestep
         substeps = round(ratio)
         if substeps < 1 or abs(ratio - substeps) > 1e-9 * max(1.0, ratio):
-            raise ValueError(f"control_period: {self.control_period} s must be a whole multiple"
-                             f" of timestep {self.timestep} s")
+            raise ValueError(
+                f"control_period: {self.control_period} s must be a whole multiple"
+                f" of timestep {self.timestep} s"
+            )
         object.__setattr__(self, "substeps", int(substeps))
         object.__setattr__(self, "initial_pose", _tuple7("initial_pose", self.initial_pose))
         object.__setattr__(self, "kp", _tuple7("kp", self.kp, positive=True))
         object.__setattr__(self, "kv", _tuple7("kv", self.kv, nonnegative=True))
-        object.__setattr__(self, "armature", _tuple7("armature", self.armature,
-                                                     nonnegative=True))
-        object.__setattr__(self, "effort_limits", _tuple7("effort_limits", self.effort_limits,
-                                                          positive=True))
-        object.__setattr__(self, "velocity_limits",
-                           _tuple7("velocity_limits", self.velocity_limits, positive=True))
+        object.__setattr__(self, "armature", _tuple7("armature", self.armature, nonnegative=True))
+        object.__setattr__(
+            self, "effort_limits", _tuple7("effort_limits", self.effort_limits, positive=True)
+        )
+        object.__setattr__(
+            self,
+            "velocity_limits",
+            _tuple7("velocity_limits", self.velocity_limits, positive=True),
+        )
         noise = float(self.sensor_noise_std)
         if not (math.isfinite(noise) and noise >= 0):
             raise ValueError(f"sensor_noise_std: must be finite and >= 0, got {noise}")
         object.__setattr__(self, "sensor_noise_std", noise)
-        if int(self.command_latency_steps) != self.command_latency_steps or \
-                self.command_latency_steps < 0:
-            raise ValueError("command_latency_steps: must be an integer >= 0, got "
-                             f"{self.command_latency_steps}")
+        if (
+            int(self.command_latency_steps) != self.command_latency_steps
+            or self.command_latency_steps < 0
+        ):
+            raise ValueError(
+                f"command_latency_steps: must be an integer >= 0, got {self.command_latency_steps}"
+            )
         object.__setattr__(self, "command_latency_steps", int(self.command_latency_steps))
         object.__setattr__(self, "seed", int(self.seed))
 
@@ -191,8 +207,9 @@ class Simulator:
             joint.actfrcrange = [-cfg.effort_limits[index], cfg.effort_limits[index]]
             joint.actgravcomp = bool(cfg.gravity_compensation)
             joint.frictionloss = 0.0
-            actuator = spec.add_actuator(name=f"{name}_motor", target=name,
-                                         trntype=mujoco.mjtTrn.mjTRN_JOINT)
+            actuator = spec.add_actuator(
+                name=f"{name}_motor", target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT
+            )
             actuator.gainprm[0] = 1.0
             actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
         if cfg.gravity_compensation:
@@ -287,9 +304,11 @@ class Simulator:
             _, command = self._pending.popleft()
             self._active[:] = command
             self._last_command_step = self._step
-        timed_out = (self._last_command_step is None or
-                     (self._step - self._last_command_step) * cfg.control_period
-                     > cfg.command_timeout + 1e-12)
+        timed_out = (
+            self._last_command_step is None
+            or (self._step - self._last_command_step) * cfg.control_period
+            > cfg.command_timeout + 1e-12
+        )
         if timed_out and not self._holding:
             self.hold_events += 1
         self._holding = timed_out
@@ -322,8 +341,14 @@ class Simulator:
         if std > 0.0:
             positions += self._rng.normal(0.0, std, NUM_JOINTS)
             velocities += self._rng.normal(0.0, std, NUM_JOINTS)
-        return SimState(time=self.time, positions=positions, velocities=velocities,
-                        efforts=self._efforts.copy(), holding=self._holding, step=self._step)
+        return SimState(
+            time=self.time,
+            positions=positions,
+            velocities=velocities,
+            efforts=self._efforts.copy(),
+            holding=self._holding,
+            step=self._step,
+        )
 
     def true_positions(self) -> Array:
         """Noise-free joint angles [rad], shape (7,)."""

@@ -60,8 +60,14 @@ class BridgeProcess:
         params_file: optional ``--params-file``.
     """
 
-    def __init__(self, domain_id: int, workdir: Path, params: dict[str, Any] | None = None,
-                 params_file: Path | None = None, extra_args: Sequence[str] = ()) -> None:
+    def __init__(
+        self,
+        domain_id: int,
+        workdir: Path,
+        params: dict[str, Any] | None = None,
+        params_file: Path | None = None,
+        extra_args: Sequence[str] = (),
+    ) -> None:
         self.workdir = Path(workdir)
         self.workdir.mkdir(parents=True, exist_ok=True)
         args = [sys.executable, "-m", "sim_bridge.node", *extra_args, "--ros-args"]
@@ -88,8 +94,9 @@ class BridgeProcess:
         self.err_path = self.workdir / "bridge.err"
         self._out = open(self.out_path, "wb")  # noqa: SIM115 (closed in stop)
         self._err = open(self.err_path, "wb")  # noqa: SIM115
-        self.process = subprocess.Popen(args, cwd=self.workdir, env=env, stdout=self._out,
-                                        stderr=self._err)
+        self.process = subprocess.Popen(
+            args, cwd=self.workdir, env=env, stdout=self._out, stderr=self._err
+        )
 
     def output(self) -> str:
         """stdout + stderr so far (ROS logs go to stderr)."""
@@ -97,7 +104,8 @@ class BridgeProcess:
             if not stream.closed:
                 stream.flush()
         return self.out_path.read_text(errors="replace") + self.err_path.read_text(
-            errors="replace")
+            errors="replace"
+        )
 
     def wait(self, timeout: float) -> int | None:
         """Exit status, or ``None`` if still running after ``timeout`` [s]."""
@@ -139,9 +147,13 @@ class FakePlanner:
         publish_planner_topics: also publish status / flange / diagnostics per command.
     """
 
-    def __init__(self, domain_id: int,
-                 command: Callable[[JointState], Sequence[float] | None] | None = None,
-                 lockstep: bool = True, publish_planner_topics: bool = True) -> None:
+    def __init__(
+        self,
+        domain_id: int,
+        command: Callable[[JointState], Sequence[float] | None] | None = None,
+        lockstep: bool = True,
+        publish_planner_topics: bool = True,
+    ) -> None:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node("fake_planner", context=self.context)
@@ -154,19 +166,18 @@ class FakePlanner:
         self.sent: list[list[float]] = []
         self.description: str | None = None
         self._last_stamp: tuple[int, int] | None = None
-        self.cmd_pub = self.node.create_publisher(JointTrajectoryPoint, COMMAND_TOPIC,
-                                                  COMMAND_QOS)
+        self.cmd_pub = self.node.create_publisher(JointTrajectoryPoint, COMMAND_TOPIC, COMMAND_QOS)
         reliable = QoSProfile(depth=100)
         self.status_pub = self.node.create_publisher(Float64MultiArray, STATUS_TOPIC, reliable)
-        self.desired_pub = self.node.create_publisher(PointStamped, FLANGE_DESIRED_TOPIC,
-                                                      reliable)
-        self.actual_pub = self.node.create_publisher(PointStamped, FLANGE_ACTUAL_TOPIC,
-                                                     reliable)
+        self.desired_pub = self.node.create_publisher(PointStamped, FLANGE_DESIRED_TOPIC, reliable)
+        self.actual_pub = self.node.create_publisher(PointStamped, FLANGE_ACTUAL_TOPIC, reliable)
         self.diag_pub = self.node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, reliable)
-        self.node.create_subscription(JointState, JOINT_STATES_TOPIC, self._on_state,
-                                      JOINT_STATES_QOS)
-        self.node.create_subscription(String, ROBOT_DESCRIPTION_TOPIC, self._on_description,
-                                      DESCRIPTION_QOS)
+        self.node.create_subscription(
+            JointState, JOINT_STATES_TOPIC, self._on_state, JOINT_STATES_QOS
+        )
+        self.node.create_subscription(
+            String, ROBOT_DESCRIPTION_TOPIC, self._on_description, DESCRIPTION_QOS
+        )
 
     def _on_description(self, msg: String) -> None:
         self.description = msg.data
@@ -193,9 +204,11 @@ class FakePlanner:
             return
         index = len(self.sent)
         status = Float64MultiArray()
-        status.layout.dim = [MultiArrayDimension(label=",".join(STATUS_FIELDS),
-                                                 size=len(STATUS_FIELDS),
-                                                 stride=len(STATUS_FIELDS))]
+        status.layout.dim = [
+            MultiArrayDimension(
+                label=",".join(STATUS_FIELDS), size=len(STATUS_FIELDS), stride=len(STATUS_FIELDS)
+            )
+        ]
         values = [0.0] * len(STATUS_FIELDS)
         values[0] = index * 1e-3
         values[1] = 1.0 / index

@@ -30,9 +30,29 @@ from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMI
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path, Path]:
     out = tmp_path_factory.mktemp("bench") / "benchmarks"
-    argv = ["--out", str(out), "--rates", "100", "--time-scale", "0.08", "--random-sizes", "7",
-            "14", "--chain-sizes", "7", "9", "--scaling-budget", "0.05", "--chain-ticks", "60",
-            "--profile-seconds", "0.05", "--block", "10", "--quiet"]
+    argv = [
+        "--out",
+        str(out),
+        "--rates",
+        "100",
+        "--time-scale",
+        "0.08",
+        "--random-sizes",
+        "7",
+        "14",
+        "--chain-sizes",
+        "7",
+        "9",
+        "--scaling-budget",
+        "0.05",
+        "--chain-ticks",
+        "60",
+        "--profile-seconds",
+        "0.05",
+        "--block",
+        "10",
+        "--quiet",
+    ]
     assert compare.main(argv) == 0
     results = json.loads((out / "results.json").read_text())
     return results, out, out.with_name("benchmarks.md")
@@ -97,8 +117,9 @@ def test_scaling_and_profile_figures_are_sane(tiny_run):
     results, _, _ = tiny_run
     for key in ("scaling_random", "scaling_chains"):
         block = results[key]
-        assert [r["size"] for r in block["rows"]] == ([7, 14] if key == "scaling_random"
-                                                       else [7, 9])
+        assert [r["size"] for r in block["rows"]] == (
+            [7, 14] if key == "scaling_random" else [7, 9]
+        )
         for r in block["rows"]:
             assert all(r[c] > 0 and math.isfinite(r[c]) for c in block["timed"])
         assert all(math.isfinite(f["exponent_all"]) for f in block["fits"].values())
@@ -110,7 +131,7 @@ def test_scaling_and_profile_figures_are_sane(tiny_run):
 
 def test_fit_exponent_recovers_a_power_law():
     sizes = [7, 14, 28, 56, 112]
-    fit = compare_scaling.fit_exponent(sizes, [3.0 * n ** 2.5 for n in sizes])
+    fit = compare_scaling.fit_exponent(sizes, [3.0 * n**2.5 for n in sizes])
     assert fit["exponent_all"] == pytest.approx(2.5)
     assert fit["exponent_upper"] == pytest.approx(2.5)
 

@@ -15,8 +15,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_script(*args: str, timeout: float = 240.0) -> str:
-    proc = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=timeout)
+    proc = subprocess.run(
+        [sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout
+    )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     return proc.stdout
 
@@ -41,8 +42,17 @@ def test_mcap_cost_reports_cost_and_size(tmp_path) -> None:
 
 def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     out = tmp_path / "rt.json"
-    text = run_script("bench/realtime_loop.py", "--period", "2.0", "--size", "0.02", "--out",
-                      str(tmp_path / "run"), "--json", str(out))
+    text = run_script(
+        "bench/realtime_loop.py",
+        "--period",
+        "2.0",
+        "--size",
+        "0.02",
+        "--out",
+        str(tmp_path / "run"),
+        "--json",
+        str(out),
+    )
     summary = json.loads(out.read_text())["summary"]
     assert summary["finished"] and summary["pacing"] == "realtime"
     assert 0.0 <= summary["state_period_on_time_share"] <= 1.0

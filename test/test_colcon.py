@@ -16,11 +16,20 @@ import pytest
 from foznn_planner.harness import NodeProcess, RosClient, isolated_env
 
 ROOT = Path(__file__).resolve().parents[1]
-SOURCES = ("package.xml", "setup.py", "setup.cfg", "resource", "foznn_planner", "sim_bridge",
-           "config")
+SOURCES = (
+    "package.xml",
+    "setup.py",
+    "setup.cfg",
+    "resource",
+    "foznn_planner",
+    "sim_bridge",
+    "config",
+)
 COLCON = Path(sys.prefix) / "bin" / "colcon"
-SHARE_CHECK = ("from ament_index_python.packages import get_package_share_directory as g; "
-               "import foznn_planner; print(g('foznn_planner')); print(foznn_planner.__file__)")
+SHARE_CHECK = (
+    "from ament_index_python.packages import get_package_share_directory as g; "
+    "import foznn_planner; print(g('foznn_planner')); print(foznn_planner.__file__)"
+)
 
 
 def _copy_source(dest: Path) -> Path:
@@ -40,9 +49,14 @@ def workspace(tmp_path_factory):
         pytest.skip("colcon is not installed in this environment")
     ws = tmp_path_factory.mktemp("colcon_ws")
     _copy_source(ws / "src" / "foznn_planner")
-    out = subprocess.run([str(COLCON), "build", "--event-handlers", "console_direct-"],
-                         cwd=ws, capture_output=True, text=True, timeout=300,
-                         env=isolated_env())
+    out = subprocess.run(
+        [str(COLCON), "build", "--event-handlers", "console_direct-"],
+        cwd=ws,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=isolated_env(),
+    )
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     return ws
 
@@ -57,16 +71,23 @@ def test_install_tree_has_the_executables_and_share_files(workspace):
         assert (prefix / "lib" / "foznn_planner" / exe).is_file(), exe
     share = prefix / "share" / "foznn_planner"
     assert (share / "package.xml").is_file()
-    assert (share / "config" / "planner.yaml").read_text() == \
-        (ROOT / "config" / "planner.yaml").read_text()
-    assert (prefix / "share" / "ament_index" / "resource_index" / "packages"
-            / "foznn_planner").is_file()
+    assert (share / "config" / "planner.yaml").read_text() == (
+        ROOT / "config" / "planner.yaml"
+    ).read_text()
+    assert (
+        prefix / "share" / "ament_index" / "resource_index" / "packages" / "foznn_planner"
+    ).is_file()
 
 
 def test_sourced_workspace_resolves_the_package_from_the_install(workspace):
-    out = subprocess.run(_sourced(workspace, f"'{sys.executable}' -c \"{SHARE_CHECK}\""),
-                         capture_output=True, text=True, timeout=60, env=isolated_env(),
-                         cwd=workspace)
+    out = subprocess.run(
+        _sourced(workspace, f"'{sys.executable}' -c \"{SHARE_CHECK}\""),
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=isolated_env(),
+        cwd=workspace,
+    )
     assert out.returncode == 0, out.stderr
     share, module = out.stdout.split()[-2:]
     install = workspace / "install" / "foznn_planner"
@@ -79,14 +100,16 @@ def test_installed_planner_executable_serves_its_parameters(workspace, tmp_path)
     install = workspace / "install" / "foznn_planner"
     exe = install / "lib" / "foznn_planner" / "planner"
     yaml_file = install / "share" / "foznn_planner" / "config" / "planner.yaml"
-    cmd = _sourced(workspace, f"exec '{exe}' --ros-args --params-file '{yaml_file}' "
-                              "-p alpha:=0.75")
+    cmd = _sourced(
+        workspace, f"exec '{exe}' --ros-args --params-file '{yaml_file}' -p alpha:=0.75"
+    )
     node = NodeProcess(cmd, env, "planner", tmp_path / "planner.log")
     try:
         with RosClient(env) as ros:
             assert ros.wait_for_service("/planner/get_parameters", 60), node.output()
-            values = ros.get_parameters("/planner", ["alpha", "rate", "path_kind"],
-                                        timeout=30.0)  # a loaded machine
+            values = ros.get_parameters(
+                "/planner", ["alpha", "rate", "path_kind"], timeout=30.0
+            )  # a loaded machine
             assert values == {"alpha": 0.75, "rate": 1000.0, "path_kind": "clover"}
     finally:
         code = node.stop()
@@ -97,8 +120,12 @@ def test_installed_planner_executable_serves_its_parameters(workspace, tmp_path)
 def _unpack_wheel(wheel: Path, prefix: Path) -> Path:
     """Install a pure wheel by hand into ``prefix`` (site-packages + its data/ tree), so the
     shared environment's own installation is never touched (pip would replace it)."""
-    site = prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" \
+    site = (
+        prefix
+        / "lib"
+        / f"python{sys.version_info.major}.{sys.version_info.minor}"
         / "site-packages"
+    )
     with zipfile.ZipFile(wheel) as zf:
         for name in zf.namelist():
             parts = Path(name).parts
@@ -117,17 +144,27 @@ def test_wheel_install_resolves_the_share_directory(tmp_path):
     src = _copy_source(tmp_path / "src")
     wheels = tmp_path / "wheels"
     # build isolation fetches setuptools and wheel from the package index (PyPI)
-    out = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w",
-                          str(wheels), str(src)],
-                         capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    out = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels), str(src)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     prefix = tmp_path / "prefix"
     site = _unpack_wheel(next(wheels.glob("foznn_planner-*.whl")), prefix)
     env = isolated_env()
     env["AMENT_PREFIX_PATH"] = f"{prefix}:{sys.prefix}"
     env["PYTHONPATH"] = str(site)
-    out = subprocess.run([sys.executable, "-c", SHARE_CHECK], capture_output=True, text=True,
-                         timeout=60, env=env, cwd=tmp_path)
+    out = subprocess.run(
+        [sys.executable, "-c", SHARE_CHECK],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+        cwd=tmp_path,
+    )
     assert out.returncode == 0, out.stderr
     share, module = out.stdout.split()[-2:]
     assert Path(share) == prefix / "share" / "foznn_planner"

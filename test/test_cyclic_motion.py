@@ -64,8 +64,9 @@ def test_rates_match_finite_differences_along_the_command(kinematics: ArmKinemat
         plus, minus = problem.data(t0 + dt), problem.data(t0 - dt)
         for name in ("Omega", "p", "A", "b", "C", "d"):
             fd = (getattr(plus, name) - getattr(minus, name)) / (2 * dt)
-            np.testing.assert_allclose(getattr(rates, name), fd, rtol=1e-5, atol=1e-6,
-                                       err_msg=name)
+            np.testing.assert_allclose(
+                getattr(rates, name), fd, rtol=1e-5, atol=1e-6, err_msg=name
+            )
 
 
 def test_kkt_linearisation_is_consistent_with_the_problem(kinematics: ArmKinematics) -> None:
@@ -121,8 +122,7 @@ def test_closed_loop_clover_with_the_paper_noise() -> None:
 def test_velocity_bounds_hold_when_the_path_asks_for_too_much() -> None:
     """A fast circle needs more than 0.65 rad/s: commands saturate at the bounds (never
     beyond) and the tracking error grows instead."""
-    result = run_rizon(RizonSpec(path="circle", size=0.15, period=1.5, noise="none",
-                                 duration=1.5))
+    result = run_rizon(RizonSpec(path="circle", size=0.15, period=1.5, noise="none", duration=1.5))
     assert np.abs(result.qd).max() <= 0.65 + 1e-6
     assert np.abs(result.qd).max() > 0.6
     assert np.isfinite(result.q).all()
@@ -130,21 +130,39 @@ def test_velocity_bounds_hold_when_the_path_asks_for_too_much() -> None:
 
 def test_experiment_cli_writes_the_documented_outputs(tmp_path) -> None:
     out = tmp_path / "run"
-    code = cli_main(["rizon", "--scheme", "ptc", "--alpha", "1.0", "--noise", "paper-robot",
-                     "--rate", "1000", "--duration", "0.5", "--out", str(out), "--quiet"])
+    code = cli_main(
+        [
+            "rizon",
+            "--scheme",
+            "ptc",
+            "--alpha",
+            "1.0",
+            "--noise",
+            "paper-robot",
+            "--rate",
+            "1000",
+            "--duration",
+            "0.5",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert code == 0
     with open(out / "trajectory.csv") as fh:
         rows = list(csv.reader(fh))
     header = rows[0]
-    for col in (["t"] + [f"q_{i}" for i in range(1, 8)] + [f"qd_{i}" for i in range(1, 8)]
-                + ["ee_x", "ee_y", "ee_z", "ee_des_x", "ee_des_y", "ee_des_z",
-                   "residual_norm"]):
+    for col in (
+        ["t"]
+        + [f"q_{i}" for i in range(1, 8)]
+        + [f"qd_{i}" for i in range(1, 8)]
+        + ["ee_x", "ee_y", "ee_z", "ee_des_x", "ee_des_y", "ee_des_z", "residual_norm"]
+    ):
         assert col in header
     assert len(rows) == 1 + 501
     summary = json.loads((out / "summary.json").read_text())["summary"]
     assert summary["alpha"] == 1.0 and summary["rate_hz"] == 1000.0
-    for name in ("joint_angles.png", "joint_velocities.png", "tracking_error.png",
-                 "path_3d.png"):
+    for name in ("joint_angles.png", "joint_velocities.png", "tracking_error.png", "path_3d.png"):
         assert (out / name).stat().st_size > 10_000
     assert cli_main(["rizon", "--alpha", "1.5", "--out", str(out), "--quiet"]) == 2
     assert cli_main(["rizon", "--k", "5000", "--out", str(out), "--quiet"]) == 2
@@ -152,16 +170,20 @@ def test_experiment_cli_writes_the_documented_outputs(tmp_path) -> None:
 
 def test_build_problem_paths(kinematics: ArmKinematics) -> None:
     for kind in ("clover", "circle", "p2p"):
-        problem, path = build_problem(RizonSpec(path=kind), kinematics)
-        np.testing.assert_allclose(path.sample(0.0).position,
-                                   kinematics.evaluate(THETA0).position, atol=1e-12)
+        _problem, path = build_problem(RizonSpec(path=kind), kinematics)
+        np.testing.assert_allclose(
+            path.sample(0.0).position, kinematics.evaluate(THETA0).position, atol=1e-12
+        )
 
 
-@pytest.mark.parametrize("pose_deg,tracks", [
-    ((0.0, -40.0, 0.0, 150.0, 0.0, 40.0, 0.0), True),  # joint 4 five degrees from its limit
-    ((0.0, -5.0, 0.0, 10.0, 0.0, 5.0, 0.0), True),  # near the stretched-out singularity
-    ((0.0, 0.0, 0.0, 2.0, 0.0, 2.0, 0.0), False),  # at it: the task is out of reach
-])
+@pytest.mark.parametrize(
+    "pose_deg,tracks",
+    [
+        ((0.0, -40.0, 0.0, 150.0, 0.0, 40.0, 0.0), True),  # joint 4 five degrees from its limit
+        ((0.0, -5.0, 0.0, 10.0, 0.0, 5.0, 0.0), True),  # near the stretched-out singularity
+        ((0.0, 0.0, 0.0, 2.0, 0.0, 2.0, 0.0), False),  # at it: the task is out of reach
+    ],
+)
 def test_near_limits_and_singularities_commands_stay_bounded(pose_deg, tracks) -> None:
     spec = RizonSpec(start_pose=tuple(math.radians(a) for a in pose_deg), duration=2.0)
     result = run_rizon(spec)

@@ -20,8 +20,15 @@ pytest.importorskip("sim_bridge.node")
 def test_one_lockstep_clover_cycle_tracks_within_limits_and_closes(tmp_path):
     out = tmp_path / "demo"
     # lockstep has no timing jitter: the kinematic experiment's gain k = 200 1/s
-    code, s = run_demo(1, out, pacing="lockstep", period=3.0, size=0.03,
-                       extra={"task_gain": 200.0}, log=lambda _m: None)
+    code, s = run_demo(
+        1,
+        out,
+        pacing="lockstep",
+        period=3.0,
+        size=0.03,
+        extra={"task_gain": 200.0},
+        log=lambda _m: None,
+    )
     assert code == 0, s.get("reason")
     assert s["finished"]
     assert s["planner_time_end_s"] == pytest.approx(3.0, abs=0.01)

@@ -33,8 +33,13 @@ from sim_bridge.mcap_log import recover
 from sim_bridge.testing import BridgeProcess, random_domain_id
 
 T, CMD, ERR = status_index("t"), status_index("commanded"), status_index("tracking_error")
-PLANNER = {"use_sim_time": True, "path_period": 4.0, "path_size": 0.03, "path_cycles": 0,
-           "task_gain": 5.0}
+PLANNER = {
+    "use_sim_time": True,
+    "path_period": 4.0,
+    "path_size": 0.03,
+    "path_cycles": 0,
+    "task_gain": 5.0,
+}
 BRIDGE = {"pacing": "realtime", "command_timeout": 0.1, "log_dir": "runs"}
 VMAX = 0.65
 
@@ -49,8 +54,7 @@ class Loop:
         self.ros = RosClient(self.env)
         self.commands = self.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
         self.status = self.ros.subscribe(STATUS_TOPIC, Float64MultiArray)
-        self.states = self.ros.subscribe(JOINT_STATES_TOPIC, JointState,
-                                         qos_profile_sensor_data)
+        self.states = self.ros.subscribe(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
 
     def since(self, queue, t0: float) -> list:
         return [m for m, t in zip(queue.snapshot(), list(queue.times), strict=False) if t > t0]
@@ -64,6 +68,7 @@ class Loop:
                 return False
             first.setdefault("t", m.data[T])
             return m.data[T] > first["t"] + seconds
+
         self.status.wait_for(ok, timeout)
 
     def check_commands(self) -> None:
@@ -81,16 +86,25 @@ def _read_log(path: Path) -> dict[str, list]:
     with AnyReader([path]) as reader:
         for connection, _, raw in reader.messages():
             out.setdefault(connection.topic, []).append(
-                reader.deserialize(raw, connection.msgtype))
+                reader.deserialize(raw, connection.msgtype)
+            )
     return out
 
 
 def _summary(bridge_output: str) -> dict[str, int]:
-    m = re.search(r"stopped: (\d+) steps.*commands (\d+) \((\d+) rejected\).*log (\d+) "
-                  r"messages, (\d+) errors", bridge_output)
+    m = re.search(
+        r"stopped: (\d+) steps.*commands (\d+) \((\d+) rejected\).*log (\d+) "
+        r"messages, (\d+) errors",
+        bridge_output,
+    )
     assert m, bridge_output[-3000:]
-    return dict(zip(("steps", "commands", "rejected", "messages", "errors"),
-                    (int(g) for g in m.groups()), strict=True))
+    return dict(
+        zip(
+            ("steps", "commands", "rejected", "messages", "errors"),
+            (int(g) for g in m.groups()),
+            strict=True,
+        )
+    )
 
 
 @pytest.fixture()
@@ -117,8 +131,11 @@ def bridge_kill_run(tmp_path_factory) -> dict:
         bridge.stop(signal.SIGKILL)
         time.sleep(1.0)
         run["after_kill"] = loop.since(loop.commands, killed)
-        zeros = [t - killed for m, t in zip(loop.commands.snapshot(), list(loop.commands.times),
-                                            strict=False) if t > killed and not any(m.velocities)]
+        zeros = [
+            t - killed
+            for m, t in zip(loop.commands.snapshot(), list(loop.commands.times), strict=False)
+            if t > killed and not any(m.velocities)
+        ]
         run["zero_delay"] = zeros[0] if zeros else math.inf
         run["last_after_kill"] = loop.commands.latest()
         run["planner_alive"] = planner.running()
@@ -151,7 +168,8 @@ def test_bridge_killed_planner_publishes_zero_within_its_timeout(bridge_kill_run
     assert any(abs(v) > 1e-4 for v in run["moving"])
     last = run["last_after_kill"]
     assert last is not None and not any(last.velocities), (
-        f"{len(run['after_kill'])} commands after the kill, last {list(last.velocities)}")
+        f"{len(run['after_kill'])} commands after the kill, last {list(last.velocities)}"
+    )
     # the watchdog's wall-clock timeout is max(state_timeout, 0.2 s); margin for the load
     print(f"\nfirst zero command {run['zero_delay']:.3f} s after the bridge was killed")
     assert run["zero_delay"] < 0.6, run["zero_delay"]
@@ -202,8 +220,11 @@ def test_planner_killed_bridge_holds_log_readable_restart_resumes(tmp_path, loop
         first.stop(sig=signal.SIGKILL)
         time.sleep(2.0)
         held = loop.since(loop.states, killed + 1.5)  # after the 0.1 s timeout and settling
-        assert len(held) > 20, (len(held), len(loop.since(loop.states, killed)),
-                                bridge.output()[-1500:])
+        assert len(held) > 20, (
+            len(held),
+            len(loop.since(loop.states, killed)),
+            bridge.output()[-1500:],
+        )
         q = np.array([m.position for m in held])
         v = np.array([m.velocity for m in held])
         assert np.abs(q - q[0]).max() < 1e-3, np.abs(q - q[0]).max()  # position held

@@ -39,19 +39,33 @@ def test_param_overrides_keep_their_ros_types():
     assert param_arg("start_pose", [0.0, 1]) == "start_pose:=[0.0,1]"
     cmd = node_command("foznn_planner.planner_node", {"alpha": 0.5}, "p.yaml", {"/a": "/b"})
     assert cmd[:3] == [sys.executable, "-m", "foznn_planner.planner_node"]
-    assert cmd[3:] == ["--ros-args", "--params-file", "p.yaml", "-p", "alpha:=0.5",
-                       "-r", "/a:=/b"]
+    assert cmd[3:] == ["--ros-args", "--params-file", "p.yaml", "-p", "alpha:=0.5", "-r", "/a:=/b"]
 
 
 def test_stop_sends_sigint_then_kills(tmp_path):
     env = isolated_env()
-    polite = NodeProcess([sys.executable, "-c", "import time\ntry:\n    time.sleep(60)\n"
-                          "except KeyboardInterrupt:\n    print('bye')\n"], env, "polite",
-                         tmp_path / "polite.log")
-    stubborn = NodeProcess([sys.executable, "-c", "import signal, time\n"
-                            "signal.signal(signal.SIGINT, signal.SIG_IGN)\nprint('ready', "
-                            "flush=True)\ntime.sleep(60)\n"], env, "stubborn",
-                           tmp_path / "stubborn.log")
+    polite = NodeProcess(
+        [
+            sys.executable,
+            "-c",
+            "import time\ntry:\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')\n",
+        ],
+        env,
+        "polite",
+        tmp_path / "polite.log",
+    )
+    stubborn = NodeProcess(
+        [
+            sys.executable,
+            "-c",
+            "import signal, time\n"
+            "signal.signal(signal.SIGINT, signal.SIG_IGN)\nprint('ready', "
+            "flush=True)\ntime.sleep(60)\n",
+        ],
+        env,
+        "stubborn",
+        tmp_path / "stubborn.log",
+    )
     assert stubborn.wait_for_output("ready", 20)
     time.sleep(0.3)
     assert polite.stop(timeout=10) == 0 and "bye" in polite.output()

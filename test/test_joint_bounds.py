@@ -116,9 +116,11 @@ def test_slopes_match_finite_differences(bounds: JointVelocityBounds) -> None:
         # sample inside both buffers (and a few flat points) for every joint
         choice = rng.integers(0, 3, 7)
         theta = np.where(
-            choice == 0, rng.uniform(LOW, bounds.eta1),
-            np.where(choice == 1, rng.uniform(bounds.eta2, HIGH),
-                     rng.uniform(bounds.eta1, bounds.eta2)),
+            choice == 0,
+            rng.uniform(LOW, bounds.eta1),
+            np.where(
+                choice == 1, rng.uniform(bounds.eta2, HIGH), rng.uniform(bounds.eta1, bounds.eta2)
+            ),
         )
         result = bounds.evaluate(theta)
         plus, minus = bounds.evaluate(theta + step), bounds.evaluate(theta - step)
@@ -201,9 +203,13 @@ def test_limits_not_straddling_zero_use_mid_range() -> None:
 @pytest.mark.parametrize(
     "kwargs",
     [
-        {"kappa1": 0.0}, {"kappa2": 1.0}, {"velocity_lower": 0.1},
-        {"velocity_upper": -0.1}, {"theta_upper": PAPER_LOWER_LIMITS},
-        {"theta_upper": np.zeros(6)}, {"reference": PAPER_UPPER_LIMITS},
+        {"kappa1": 0.0},
+        {"kappa2": 1.0},
+        {"velocity_lower": 0.1},
+        {"velocity_upper": -0.1},
+        {"theta_upper": PAPER_LOWER_LIMITS},
+        {"theta_upper": np.zeros(6)},
+        {"reference": PAPER_UPPER_LIMITS},
     ],
 )
 def test_invalid_parameters_raise(kwargs: dict[str, object]) -> None:

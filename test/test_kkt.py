@@ -32,14 +32,14 @@ def small_data() -> QPData:
 def eq5_residual(z: np.ndarray, data: QPData, eps_fb: float) -> np.ndarray:
     """epsilon = E z + f written out block by block as in eq. 5 (independent of kkt.py)."""
     n, m, l = data.sizes
-    y, lam2 = z[:n], z[n + m:]
+    y, lam2 = z[:n], z[n + m :]
     E = np.zeros((n + m + l, n + m + l))
     E[:n, :n] = data.Omega
-    E[:n, n:n + m] = data.A.T
-    E[:n, n + m:] = data.C.T
-    E[n:n + m, :n] = data.A
-    E[n + m:, :n] = -data.C
-    E[n + m:, n + m:] = np.eye(l)
+    E[:n, n : n + m] = data.A.T
+    E[:n, n + m :] = data.C.T
+    E[n : n + m, :n] = data.A
+    E[n + m :, :n] = -data.C
+    E[n + m :, n + m :] = np.eye(l)
     slack = data.d - data.C @ y
     mm = np.sqrt(slack**2 + lam2**2 + eps_fb)
     f = np.concatenate([data.p, -data.b, data.d - mm])
@@ -58,8 +58,9 @@ def test_residual_matches_hand_computation() -> None:
     np.testing.assert_allclose(eps, [6.75, -1.0, -1.5, 2.0, -2.0], rtol=0, atol=1e-15)
     # with the perturbation the last block is a + b - sqrt(a^2 + b^2 + eps_fb)
     eps = kkt_residual(z, data, 0.01)
-    np.testing.assert_allclose(eps[3:], [7.0 - math.sqrt(25.01), -1.0 - math.sqrt(1.01)],
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        eps[3:], [7.0 - math.sqrt(25.01), -1.0 - math.sqrt(1.01)], rtol=0, atol=1e-15
+    )
     np.testing.assert_allclose(eps[:3], [6.75, -1.0, -1.5], rtol=0, atol=1e-15)
 
 
@@ -70,8 +71,9 @@ def test_residual_matches_block_form_of_eq5(seed: int) -> None:
     for t in (0.0, 0.37, 2.9):
         data = prob.data(t)
         z = rng.normal(size=prob.dim)
-        np.testing.assert_allclose(kkt_residual(z, data, EPS_FB), eq5_residual(z, data, EPS_FB),
-                                   rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(
+            kkt_residual(z, data, EPS_FB), eq5_residual(z, data, EPS_FB), rtol=1e-13, atol=1e-13
+        )
 
 
 def test_workspace_reuse_overwrites_and_kkt_residual_returns_copy() -> None:
@@ -89,6 +91,7 @@ def test_workspace_reuse_overwrites_and_kkt_residual_returns_copy() -> None:
 
 # ------------------------------------------------------------------ FB function (eq. 4)
 
+
 def test_fischer_burmeister_zero_set() -> None:
     eps = 1e-6
     # phi(a, b) = 0  <=>  a > 0, b > 0, a b = eps / 2
@@ -102,7 +105,8 @@ def test_fischer_burmeister_zero_set() -> None:
     assert np.all(np.abs(fischer_burmeister(bad_a, bad_b, eps)) > 1e-8)
     # exact complementarity at eps = 0: zero iff a >= 0, b >= 0, a b = 0
     np.testing.assert_allclose(
-        fischer_burmeister(np.array([0.0, 3.0, 0.0]), np.array([2.0, 0.0, 0.0]), 0.0), 0.0)
+        fischer_burmeister(np.array([0.0, 3.0, 0.0]), np.array([2.0, 0.0, 0.0]), 0.0), 0.0
+    )
     assert fischer_burmeister(np.array([-1.0]), np.array([0.0]), 0.0)[0] == -2.0
     # sign: positive when ab > eps/2 (both positive), negative when 0 < ab < eps/2
     assert fischer_burmeister(np.array([1.0]), np.array([1.0]), eps)[0] > 0.0
@@ -111,11 +115,15 @@ def test_fischer_burmeister_zero_set() -> None:
 
 # ------------------------------------------------------------------ P and Q z + rho (eq. 7)
 
-def central_eps_rate(prob: TVQP, z0: np.ndarray, zdot: np.ndarray, t: float, eps_fb: float,
-                     h: float = 1e-5) -> np.ndarray:
+
+def central_eps_rate(
+    prob: TVQP, z0: np.ndarray, zdot: np.ndarray, t: float, eps_fb: float, h: float = 1e-5
+) -> np.ndarray:
     """d/dt epsilon(z0 + (s - t) zdot, s) at s = t by a fourth-order central difference."""
+
     def e(s: float) -> np.ndarray:
         return kkt_residual(z0 + (s - t) * zdot, prob.data(s), eps_fb)
+
     return (8 * (e(t + h) - e(t - h)) - (e(t + 2 * h) - e(t - 2 * h))) / (12 * h)
 
 
@@ -138,9 +146,9 @@ def test_linearisation_matches_finite_differences(name: str, prob: TVQP, eps_fb:
     ws = KKTWorkspace(prob.n, prob.m, prob.l)
     for t in rng.uniform(0.0, 6.0, size=4):
         z = rng.normal(size=prob.dim)
-        z[prob.n + prob.m:] = rng.uniform(0.2, 2.0, size=prob.l)  # away from the FB kink
+        z[prob.n + prob.m :] = rng.uniform(0.2, 2.0, size=prob.l)  # away from the FB kink
         zdot = rng.normal(size=prob.dim)
-        ws.evaluate(z, prob.data(t), eps_fb, prob.rates(t, z[:prob.n]))
+        ws.evaluate(z, prob.data(t), eps_fb, prob.rates(t, z[: prob.n]))
         # combined: d epsilon/dt = P z_dot + Q z + rho
         fd = central_eps_rate(prob, z, zdot, t, eps_fb)
         lin = ws.P @ zdot + ws.qz_rho
@@ -154,8 +162,9 @@ def test_linearisation_matches_finite_differences(name: str, prob: TVQP, eps_fb:
         for j in range(prob.dim):
             dz = np.zeros(prob.dim)
             dz[j] = h
-            jac[:, j] = (kkt_residual(z + dz, data, eps_fb)
-                         - kkt_residual(z - dz, data, eps_fb)) / (2 * h)
+            jac[:, j] = (
+                kkt_residual(z + dz, data, eps_fb) - kkt_residual(z - dz, data, eps_fb)
+            ) / (2 * h)
         np.testing.assert_allclose(ws.P, jac, rtol=0, atol=1e-7 * _scale(jac))
 
 
@@ -184,6 +193,7 @@ def test_jacobian_false_leaves_fb_rows_of_p_untouched() -> None:
 
 # ------------------------------------------------------------------ FunctionTVQP
 
+
 def paper_as_functions(analytic: tuple[str, ...] = ()) -> FunctionTVQP:
     pe = PaperExample()
     names = ("Omega", "p", "A", "b", "C", "d")
@@ -200,8 +210,13 @@ def test_function_tvqp_finite_difference_rates_match_analytic(analytic: tuple[st
     for t in np.linspace(0.0, 7.0, 23):
         got, want = prob.rates(t, np.zeros(2)), pe.rates(t, np.zeros(2))
         for name in ("Omega", "p", "A", "b", "C", "d"):
-            np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=0,
-                                       atol=1e-8, err_msg=f"{name} at t={t}")
+            np.testing.assert_allclose(
+                getattr(got, name),
+                getattr(want, name),
+                rtol=0,
+                atol=1e-8,
+                err_msg=f"{name} at t={t}",
+            )
         d_got, d_want = prob.data(t), pe.data(t)
         for name in ("Omega", "p", "A", "b", "C", "d"):
             np.testing.assert_array_equal(getattr(d_got, name), getattr(d_want, name))
@@ -233,12 +248,17 @@ def test_function_tvqp_rejects_bad_input() -> None:
 
 # ------------------------------------------------------------------ shapes
 
+
 def test_check_shapes_names_the_offending_array() -> None:
     good = small_data()
     check_shapes(good, 2, 1, 2)  # fits: no exception
     cases = {
-        "Omega": np.eye(3), "p": np.ones(3), "A": np.ones((2, 2)), "b": np.ones(2),
-        "C": np.ones((2, 3)), "d": np.ones((2, 1)),
+        "Omega": np.eye(3),
+        "p": np.ones(3),
+        "A": np.ones((2, 2)),
+        "b": np.ones(2),
+        "C": np.ones((2, 3)),
+        "d": np.ones((2, 1)),
     }
     for name, wrong in cases.items():
         arrays = {k: getattr(good, k) for k in ("Omega", "p", "A", "b", "C", "d")}
@@ -270,8 +290,9 @@ def test_workspace_rejects_bad_sizes(sizes: tuple[int, int, int]) -> None:
 
 def test_workspace_accepts_problems_without_constraints() -> None:
     ws = KKTWorkspace(3, 0, 0)
-    data = QPData(np.eye(3), np.ones(3), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
-                  np.zeros(0))
+    data = QPData(
+        np.eye(3), np.ones(3), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros(0)
+    )
     eps = ws.evaluate(np.array([1.0, 2.0, 3.0]), data, EPS_FB)
     np.testing.assert_allclose(eps, [2.0, 3.0, 4.0])
     np.testing.assert_allclose(ws.P, np.eye(3))

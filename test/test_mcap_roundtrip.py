@@ -4,6 +4,7 @@ counts, types and timestamps are right, and the rosbag2 / run metadata records a
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 import signal
@@ -29,7 +30,8 @@ from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
 
 VELOCITY = [0.1, -0.1, 0.2, 0.1, -0.2, 0.2, 0.3]
 TYPES = {
-    JOINT_STATES_TOPIC: "sensor_msgs/msg/JointState", CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+    JOINT_STATES_TOPIC: "sensor_msgs/msg/JointState",
+    CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
     ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String",
     COMMAND_TOPIC: "trajectory_msgs/msg/JointTrajectoryPoint",
     STATUS_TOPIC: "std_msgs/msg/Float64MultiArray",
@@ -53,13 +55,15 @@ def lockstep_run(tmp_path_factory):
     domain = random_domain_id()
     started = {"on": False}
     params = {"pacing": "lockstep", "log_dir": str(workdir / "runs"), "log_flush_period": 0.2}
-    with BridgeProcess(domain, workdir, params) as bridge, \
-            FakePlanner(domain, lambda s: VELOCITY if started["on"] else None) as planner:
+    with (
+        BridgeProcess(domain, workdir, params) as bridge,
+        FakePlanner(domain, lambda s: VELOCITY if started["on"] else None) as planner,
+    ):
         assert planner.wait_for_bridge(), bridge.output()
         # the bridge subscribes the planner topics once it sees their publishers
-        assert planner.spin_until(lambda: all(
-            planner.node.count_subscribers(t) > 0 for t in PLANNER_TOPICS), 10.0), \
-            bridge.output()
+        assert planner.spin_until(
+            lambda: all(planner.node.count_subscribers(t) > 0 for t in PLANNER_TOPICS), 10.0
+        ), bridge.output()
         started["on"] = True
         planner.send(VELOCITY)  # kick off: every new state is answered from now on
         done = planner.spin_until(lambda: len(planner.sent) >= STEPS, 60.0)
@@ -69,9 +73,10 @@ def lockstep_run(tmp_path_factory):
         output = bridge.output()
         assert done and rc == 0, output
         logs = bridge.logs()
-        record = {"sent": list(planner.sent),
-                  "diagnostics": sum(1 for i in range(1, len(planner.sent) + 1)
-                                     if i % 500 == 1)}
+        record = {
+            "sent": list(planner.sent),
+            "diagnostics": sum(1 for i in range(1, len(planner.sent) + 1) if i % 500 == 1),
+        }
     assert len(logs) == 1
     return logs[0], record, output
 
@@ -99,17 +104,17 @@ def test_every_message_decodes_with_right_counts_types_and_times(lockstep_run):
         assert counts[topic] == len(sent), topic
     assert counts[DIAGNOSTICS_TOPIC] == record["diagnostics"]
     assert counts[ROBOT_DESCRIPTION_TOPIC] == 1
-    assert "<robot name=\"rizon4\"" in decoded[ROBOT_DESCRIPTION_TOPIC][0].data
+    assert '<robot name="rizon4"' in decoded[ROBOT_DESCRIPTION_TOPIC][0].data
     # one state per control period: stamps 0..steps ms (a few re-sends may repeat one)
     stamps = [stamp_ns(m.header.stamp) for m in decoded[JOINT_STATES_TOPIC]]
     steps = len(sent)  # each good command advanced one period
     assert sorted(set(stamps)) == [k * 1_000_000 for k in range(steps + 1)]
-    assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False))
+    assert all(b >= a for a, b in itertools.pairwise(stamps))
     assert counts[CLOCK_TOPIC] == counts[JOINT_STATES_TOPIC]
     assert [stamp_ns(m.clock) for m in decoded[CLOCK_TOPIC]] == stamps
     # log times: wall-clock ns, non-decreasing per topic, within the run
     for topic, times in log_times.items():
-        assert all(b >= a for a, b in zip(times, times[1:], strict=False)), topic
+        assert all(b >= a for a, b in itertools.pairwise(times)), topic
     first = min(t[0] for t in log_times.values())
     last = max(t[-1] for t in log_times.values())
     assert 0 < last - first < 120e9 and first > 1.5e18
@@ -122,8 +127,10 @@ def test_every_message_decodes_with_right_counts_types_and_times(lockstep_run):
     assert qos[ROBOT_DESCRIPTION_TOPIC][0].durability.name.lower() == "transient_local"
     match = re.search(r"real-time factor ([0-9.]+)", output)
     assert match, output
-    print(f"\nlockstep real-time factor {float(match.group(1)):.2f}, "
-          f"{path.stat().st_size / 1e3:.0f} kB for {steps} periods")
+    print(
+        f"\nlockstep real-time factor {float(match.group(1)):.2f}, "
+        f"{path.stat().st_size / 1e3:.0f} kB for {steps} periods"
+    )
 
 
 def test_rosbag2_and_run_metadata_records(lockstep_run):
@@ -141,15 +148,19 @@ def test_rosbag2_and_run_metadata_records(lockstep_run):
     assert all(s.encoding == "ros2msg" for s in schemas.values())
     joint_state = schemas["sensor_msgs/msg/JointState"].data.decode()
     assert "MSG: std_msgs/Header" in joint_state and "MSG: builtin_interfaces/Time" in joint_state
-    assert all(c.message_encoding == "cdr" and "offered_qos_profiles" in c.metadata
-               for c in channels)
+    assert all(
+        c.message_encoding == "cdr" and "offered_qos_profiles" in c.metadata for c in channels
+    )
     bag = yaml.safe_load(metadata["rosbag2"]["serialized_metadata"])
     assert bag["version"] == 9 and bag["storage_identifier"] == "mcap"
     assert bag["message_count"] == summary.statistics.message_count
-    per_topic = {t["topic_metadata"]["name"]: t["message_count"]
-                 for t in bag["topics_with_message_count"]}
-    counted = {summary.channels[cid].topic: n
-               for cid, n in summary.statistics.channel_message_counts.items()}
+    per_topic = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in bag["topics_with_message_count"]
+    }
+    counted = {
+        summary.channels[cid].topic: n
+        for cid, n in summary.statistics.channel_message_counts.items()
+    }
     assert per_topic == counted
     assert per_topic[COMMAND_TOPIC] == len(record["sent"])
     run = metadata["foznn_run"]

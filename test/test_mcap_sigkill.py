@@ -19,9 +19,12 @@ VELOCITY = [0.1, 0.0, 0.0, 0.1, 0.0, 0.0, 0.2]
 def test_sigkill_loses_at_most_the_last_second(tmp_path):
     domain = random_domain_id()
     params = {"pacing": "realtime", "log_dir": str(tmp_path / "runs")}  # flush period 0.5 s
-    with BridgeProcess(domain, tmp_path, params) as bridge, \
-            FakePlanner(domain, lambda s: VELOCITY, lockstep=False,
-                        publish_planner_topics=False) as planner:
+    with (
+        BridgeProcess(domain, tmp_path, params) as bridge,
+        FakePlanner(
+            domain, lambda s: VELOCITY, lockstep=False, publish_planner_topics=False
+        ) as planner,
+    ):
         assert planner.wait_for_bridge(), bridge.output()
         planner.spin_for(2.5)
         kill_ns = time.time_ns()
@@ -29,9 +32,9 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path):
         sent = len(planner.sent)
     assert rc == -signal.SIGKILL
     [log] = bridge.logs()
-    with pytest.raises(Exception):  # noqa: B017 -- no footer/summary: not readable as is
-        with AnyReader([log]) as reader:
-            list(reader.messages())
+    # no footer/summary: not readable as is
+    with pytest.raises(Exception), AnyReader([log]) as reader:  # noqa: B017
+        list(reader.messages())
     report = recover(log, tmp_path / "recovered.mcap")
     assert not report.complete and report.messages > 0
     last: dict[str, int] = {}
@@ -42,7 +45,9 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path):
             last[connection.topic] = max(last.get(connection.topic, 0), timestamp)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
     lost = (kill_ns - last[JOINT_STATES_TOPIC]) / 1e9
-    print(f"\nSIGKILL: {lost:.3f} s of joint states lost, {counts[JOINT_STATES_TOPIC]} kept; "
-          f"{counts.get(COMMAND_TOPIC, 0)} of {sent} commands kept")
+    print(
+        f"\nSIGKILL: {lost:.3f} s of joint states lost, {counts[JOINT_STATES_TOPIC]} kept; "
+        f"{counts.get(COMMAND_TOPIC, 0)} of {sent} commands kept"
+    )
     assert 0 <= lost <= 1.0
     assert counts[COMMAND_TOPIC] >= 0.5 * sent  # ~2.5 s of commands, at most 1 s lost

@@ -36,17 +36,32 @@ def test_paper_robot_noise_is_bounded_seeded_and_rate_independent() -> None:
     again = parse_noise("paper-robot")
     np.testing.assert_array_equal(again.sample(12.3456, 7), noise.sample(12.3456, 7))
     # held over 1 ms: a 10 kHz caller sees the same white part as a 1 kHz caller
-    np.testing.assert_allclose(noise.sample(0.0051, 7) - (math.sin(0.0051) + math.cos(0.0051)),
-                               noise.sample(0.0050, 7) - (math.sin(0.005) + math.cos(0.005)),
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        noise.sample(0.0051, 7) - (math.sin(0.0051) + math.cos(0.0051)),
+        noise.sample(0.0050, 7) - (math.sin(0.005) + math.cos(0.005)),
+        rtol=0,
+        atol=1e-15,
+    )
     other = parse_noise("paper-robot:3")
     assert not np.array_equal(other.sample(1.0, 7), noise.sample(1.0, 7))
 
 
-@pytest.mark.parametrize("bad", [
-    "", "gauss", "constant", "constant:", "constant:abc", "sine:inf", "constant:nan",
-    "paper-robot:x", "__import__('os').system('true')", "sine:1+1", "none:3",
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        "",
+        "gauss",
+        "constant",
+        "constant:",
+        "constant:abc",
+        "sine:inf",
+        "constant:nan",
+        "paper-robot:x",
+        "__import__('os').system('true')",
+        "sine:1+1",
+        "none:3",
+    ],
+)
 def test_bad_specs_are_rejected_without_evaluation(bad: str) -> None:
     with pytest.raises(ValueError, match="noise spec"):
         parse_noise(bad)

@@ -32,14 +32,18 @@ def test_core_module_imports_no_ros_or_simulator(path):
 
 
 def test_importing_the_core_loads_neither_rclpy_nor_mujoco():
-    modules = [f"foznn_planner.core.{p.stem}" for p in sorted(CORE.glob("*.py"))
-               if p.stem != "__init__"]
-    code = ("import importlib, sys\n"
-            f"for m in {modules!r}: importlib.import_module(m)\n"
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'mujoco'))\n"
-            "print(','.join(bad))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=ROOT, check=True)
+    modules = [
+        f"foznn_planner.core.{p.stem}" for p in sorted(CORE.glob("*.py")) if p.stem != "__init__"
+    ]
+    code = (
+        "import importlib, sys\n"
+        f"for m in {modules!r}: importlib.import_module(m)\n"
+        "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', 'mujoco'))\n"
+        "print(','.join(bad))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True
+    )
     assert out.stdout.strip().splitlines()[-1:] in ([], [""]), out.stdout
 
 
@@ -48,11 +52,21 @@ def test_simulator_wrapper_imports_no_rclpy():
         assert "rclpy" not in _imported_roots(path), path.name
 
 
-def test_ruff_is_clean():
-    cmd = [sys.executable, "-m", "ruff", "check", "--line-length", "99",
-           "--select", "E,F,W,B,I,UP", "--ignore", "E741", "--target-version", "py310",
-           "foznn_planner", "sim_bridge", "test", "bench", "setup.py"]
-    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+def test_ruff_config_lives_in_pyproject():
+    text = (ROOT / "pyproject.toml").read_text()
+    assert "[tool.ruff]" in text and "line-length = 99" in text
+    for rule in ('"B"', '"UP"', '"I"'):  # bugbear, pyupgrade, import sorting at least
+        assert rule in text
+
+
+@pytest.mark.parametrize(
+    "args", [["check", "."], ["format", "--check", "."]], ids=["check", "format"]
+)
+def test_ruff_is_clean(args):
+    """ruff with the project's own configuration (pyproject.toml), no flags of its own."""
+    out = subprocess.run(
+        [sys.executable, "-m", "ruff", *args], capture_output=True, text=True, cwd=ROOT
+    )
     assert out.returncode == 0, out.stdout + out.stderr
 
 
@@ -72,8 +86,12 @@ def test_setup_cfg_installs_scripts_where_ros2_run_looks():
 
 
 def test_every_source_file_has_a_licence_header():
-    for path in list(ROOT.glob("foznn_planner/**/*.py")) + list(ROOT.glob("sim_bridge/**/*.py")) \
-            + list(ROOT.glob("test/*.py")) + list(ROOT.glob("bench/*.py")):
+    for path in (
+        list(ROOT.glob("foznn_planner/**/*.py"))
+        + list(ROOT.glob("sim_bridge/**/*.py"))
+        + list(ROOT.glob("test/*.py"))
+        + list(ROOT.glob("bench/*.py"))
+    ):
         first = path.read_text().splitlines()[:2]
         assert any("SPDX-License-Identifier: Apache-2.0" in line for line in first), path
 

@@ -21,12 +21,34 @@ def test_table_covers_every_planner_setting_once():
     names = [p.name for p in P.PARAMETERS]
     assert len(names) == len(set(names))
     assert {p.field for p in P.PARAMETERS if p.field} == {f.name for f in fields(PlannerConfig)}
-    for required in ("scheme", "alpha", "gamma", "t_c", "kappa", "r", "zeta", "eps_fb", "mu",
-                     "task_gain", "path_kind", "path_size", "path_period", "path_tilt_deg",
-                     "path_cycles", "rate", "joint_names", "joint_lower_limits",
-                     "joint_upper_limits", "velocity_lower", "velocity_upper", "state_timeout",
-                     "noise", "velocity_controller_topic", "trajectory_controller_topic",
-                     "use_events_executor"):
+    for required in (
+        "scheme",
+        "alpha",
+        "gamma",
+        "t_c",
+        "kappa",
+        "r",
+        "zeta",
+        "eps_fb",
+        "mu",
+        "task_gain",
+        "path_kind",
+        "path_size",
+        "path_period",
+        "path_tilt_deg",
+        "path_cycles",
+        "rate",
+        "joint_names",
+        "joint_lower_limits",
+        "joint_upper_limits",
+        "velocity_lower",
+        "velocity_upper",
+        "state_timeout",
+        "noise",
+        "velocity_controller_topic",
+        "trajectory_controller_topic",
+        "use_events_executor",
+    ):
         assert required in names
     assert P.by_name("rate").read_only and P.by_name("joint_names").read_only
     assert not P.by_name("alpha").read_only and not P.by_name("path_period").read_only
@@ -41,37 +63,45 @@ def test_defaults_build_the_default_config():
     assert P.validate(P.defaults()) is None
 
 
-@pytest.mark.parametrize("name, value, words", [
-    ("alpha", 1.5, "above the maximum 1"),
-    ("alpha", 0.0, "below the minimum"),
-    ("alpha", 1, "type double"),            # an int is not a double (as in ROS)
-    ("alpha", "0.5", "type double"),
-    ("alpha", math.nan, "finite"),
-    ("path_cycles", 2.0, "type integer"),
-    ("path_cycles", True, "type integer"),
-    ("path_cycles", -1, "below the minimum"),
-    ("scheme", "pid", "one of ptc"),
-    ("path_kind", "square", "one of clover"),
-    ("noise", "gauss:1", "bad noise spec"),
-    ("start_pose", [0.0] * 6, "7 elements"),
-    ("velocity_upper", [0.65] * 6 + [11.0], "above the maximum"),
-    ("joint_names", ["a"] * 7, "distinct"),
-    ("use_events_executor", 1, "type bool"),
-    ("no_such", 1.0, "unknown parameter"),
-])
+@pytest.mark.parametrize(
+    "name, value, words",
+    [
+        ("alpha", 1.5, "above the maximum 1"),
+        ("alpha", 0.0, "below the minimum"),
+        ("alpha", 1, "type double"),  # an int is not a double (as in ROS)
+        ("alpha", "0.5", "type double"),
+        ("alpha", math.nan, "finite"),
+        ("path_cycles", 2.0, "type integer"),
+        ("path_cycles", True, "type integer"),
+        ("path_cycles", -1, "below the minimum"),
+        ("scheme", "pid", "one of ptc"),
+        ("path_kind", "square", "one of clover"),
+        ("noise", "gauss:1", "bad noise spec"),
+        ("start_pose", [0.0] * 6, "7 elements"),
+        ("velocity_upper", [0.65] * 6 + [11.0], "above the maximum"),
+        ("joint_names", ["a"] * 7, "distinct"),
+        ("use_events_executor", 1, "type bool"),
+        ("no_such", 1.0, "unknown parameter"),
+    ],
+)
 def test_validate_value_rejects_with_a_reason(name, value, words):
     reason = P.validate_value(name, value)
     assert reason is not None and words in reason, reason
 
 
-@pytest.mark.parametrize("change, words", [
-    ({"joint_lower_limits": [1.0] * 7, "joint_upper_limits": [0.5] * 7},
-     "joint_lower_limits must be < joint_upper_limits"),
-    ({"task_gain": 2000.0}, "task_gain / rate"),
-    ({"task_gain": 300.0, "rate": 100.0}, "task_gain / rate"),
-    ({"start_pose": [3.0] * 7}, "start_pose joints"),
-    ({"velocity_upper": [0.0] * 7}, "velocity_upper"),
-])
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        (
+            {"joint_lower_limits": [1.0] * 7, "joint_upper_limits": [0.5] * 7},
+            "joint_lower_limits must be < joint_upper_limits",
+        ),
+        ({"task_gain": 2000.0}, "task_gain / rate"),
+        ({"task_gain": 300.0, "rate": 100.0}, "task_gain / rate"),
+        ({"start_pose": [3.0] * 7}, "start_pose joints"),
+        ({"velocity_upper": [0.0] * 7}, "velocity_upper"),
+    ],
+)
 def test_cross_rules(change, words):
     values = P.defaults() | change
     for name, value in change.items():
@@ -84,9 +114,15 @@ def test_cross_rules(change, words):
 
 
 def test_build_config_maps_values():
-    cfg = P.build_config({"alpha": 0.75, "path_period": 20.0, "start_pose": [0.1] * 7,
-                          "joint_names": [f"arm_j{i}" for i in range(7)],
-                          "use_events_executor": False})
+    cfg = P.build_config(
+        {
+            "alpha": 0.75,
+            "path_period": 20.0,
+            "start_pose": [0.1] * 7,
+            "joint_names": [f"arm_j{i}" for i in range(7)],
+            "use_events_executor": False,
+        }
+    )
     assert cfg.alpha == 0.75 and cfg.path_period == 20.0
     assert cfg.start_pose == (0.1,) * 7 and cfg.joint_names[0] == "arm_j0"
     assert cfg.solver_config().params.alpha == 0.75

@@ -75,19 +75,27 @@ def test_clover_matches_fact_sheet_formula() -> None:
     for t in np.linspace(0.0, period, 17):
         phi = 2 * math.pi * math.sin(math.pi * t / (2 * period)) ** 2
         phi_dot = math.pi**2 / period * math.sin(math.pi * t / period)
-        expected = P0 + size * np.array([
-            math.cos(2 * phi) * math.cos(phi) - 1.0,
-            math.cos(math.pi / 6) * math.cos(2 * phi) * math.sin(phi),
-            math.sin(math.pi / 6) * math.cos(2 * phi) * math.sin(phi),
-        ])
-        u_dot = size * phi_dot * (-2 * math.sin(2 * phi) * math.sin(phi)
-                                  + math.cos(2 * phi) * math.cos(phi))
-        expected_velocity = np.array([
-            size * phi_dot * (-2 * math.sin(2 * phi) * math.cos(phi)
-                              - math.cos(2 * phi) * math.sin(phi)),
-            math.cos(math.pi / 6) * u_dot,
-            math.sin(math.pi / 6) * u_dot,
-        ])
+        expected = P0 + size * np.array(
+            [
+                math.cos(2 * phi) * math.cos(phi) - 1.0,
+                math.cos(math.pi / 6) * math.cos(2 * phi) * math.sin(phi),
+                math.sin(math.pi / 6) * math.cos(2 * phi) * math.sin(phi),
+            ]
+        )
+        u_dot = (
+            size
+            * phi_dot
+            * (-2 * math.sin(2 * phi) * math.sin(phi) + math.cos(2 * phi) * math.cos(phi))
+        )
+        expected_velocity = np.array(
+            [
+                size
+                * phi_dot
+                * (-2 * math.sin(2 * phi) * math.cos(phi) - math.cos(2 * phi) * math.sin(phi)),
+                math.cos(math.pi / 6) * u_dot,
+                math.sin(math.pi / 6) * u_dot,
+            ]
+        )
         sample = path.sample(t)
         np.testing.assert_allclose(sample.position, expected, atol=1e-12)
         np.testing.assert_allclose(sample.velocity, expected_velocity, atol=1e-12)
@@ -170,9 +178,15 @@ def test_make_path_builds_every_kind_from_p0() -> None:
     for kind in PATH_KINDS:
         path = make_path(kind, p0, 0.05, 4.0, math.pi / 6)
         np.testing.assert_allclose(path.sample(0.0).position, p0, atol=1e-15)
-    np.testing.assert_allclose(make_path("p2p", p0, 0.05, 4.0, 0.0).sample(4.0).position,
-                               p0 + [0.05, 0.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(make_path("p2p", p0, 0.05, 4.0, 0.0, goal=[0, 0, 1])
-                               .sample(9.0).position, [0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(
+        make_path("p2p", p0, 0.05, 4.0, 0.0).sample(4.0).position,
+        p0 + [0.05, 0.0, 0.0],
+        atol=1e-12,
+    )
+    np.testing.assert_allclose(
+        make_path("p2p", p0, 0.05, 4.0, 0.0, goal=[0, 0, 1]).sample(9.0).position,
+        [0, 0, 1],
+        atol=1e-12,
+    )
     with pytest.raises(ValueError, match="path kind"):
         make_path("spiral", p0, 0.05, 4.0, 0.0)

@@ -29,8 +29,7 @@ def _run(planner: Planner, ticks: int, q: np.ndarray, k0: int = 0):
     rows = []
     for k in range(k0, k0 + ticks):
         out = planner.step(k * H, q, None, 0.0)
-        rows.append((out.status.copy(), out.velocities.copy(), out.reason,
-                     out.positions.copy()))
+        rows.append((out.status.copy(), out.velocities.copy(), out.reason, out.positions.copy()))
         q = q + H * out.velocities
     return q, rows
 
@@ -231,7 +230,7 @@ def test_period_change_keeps_the_path_phase_and_moves_the_end(kinematics):
 def test_a_path_too_fast_for_the_limits_latches_a_tracking_fault(kinematics):
     # 10 cm clover in 3 s needs more than 0.65 rad/s: the flange falls behind
     planner = Planner(PlannerConfig(path_period=3.0, max_tracking_error=0.02), kinematics)
-    q, rows = _run(planner, 3000, Q0.copy())
+    _q, rows = _run(planner, 3000, Q0.copy())
     reasons = [r[2] for r in rows]
     assert "tracking_fault" in reasons
     first = reasons.index("tracking_fault")
@@ -241,8 +240,7 @@ def test_a_path_too_fast_for_the_limits_latches_a_tracking_fault(kinematics):
 
 
 def test_shape_change_waits_for_the_next_cycle(kinematics):
-    planner = Planner(PlannerConfig(path_period=2.0, path_size=0.02, path_cycles=2),
-                      kinematics)
+    planner = Planner(PlannerConfig(path_period=2.0, path_size=0.02, path_cycles=2), kinematics)
     q, _ = _run(planner, 500, Q0.copy())
     planner.reconfigure(replace(planner.config, path_kind="circle"))
     q, _ = _run(planner, 1000, q, k0=500)
@@ -253,12 +251,18 @@ def test_shape_change_waits_for_the_next_cycle(kinematics):
     assert errs.max() < 1e-3  # no jump at the switch
 
 
-def _delayed_loop(kinematics, compensate: bool, state_delay: int = 8, cmd_delay: int = 2,
-                  ticks: int = 3000) -> float:
+def _delayed_loop(
+    kinematics, compensate: bool, state_delay: int = 8, cmd_delay: int = 2, ticks: int = 3000
+) -> float:
     """Max flange error after t_c when the state arrives state_delay ticks late (age given)
     and the arm applies each command cmd_delay ticks late."""
-    cfg = PlannerConfig(path_period=4.0, path_size=0.03, latency_compensation=compensate,
-                        feedback="measured", task_gain=200.0)
+    cfg = PlannerConfig(
+        path_period=4.0,
+        path_size=0.03,
+        latency_compensation=compensate,
+        feedback="measured",
+        task_gain=200.0,
+    )
     planner = Planner(cfg, kinematics)
     q = Q0.copy()
     states = [q.copy()] * (state_delay + 1)
@@ -284,8 +288,9 @@ def test_reference_feedback_plans_on_the_integrated_command(kinematics):
     """feedback="reference": the TVQP sees q_ref, the measured state only the report."""
     runs = []
     for offset in (0.0, 0.002):
-        planner = Planner(PlannerConfig(path_period=4.0, path_size=0.05,
-                                        feedback="reference"), kinematics)
+        planner = Planner(
+            PlannerConfig(path_period=4.0, path_size=0.05, feedback="reference"), kinematics
+        )
         q_ref, vel, err = Q0.copy(), [], []
         for k in range(1500):
             measured = q_ref + (offset if k > 0 else 0.0)  # an arm that lags by a constant

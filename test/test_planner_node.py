@@ -36,9 +36,13 @@ from foznn_planner.interfaces import (
 
 NODE = "/planner"
 T, ERR, CMD = status_index("t"), status_index("tracking_error"), status_index("commanded")
-START = {"path_period": 4.0, "path_size": 0.03, "path_cycles": 0,
-         "velocity_controller_topic": "/forward_velocity_controller/commands",
-         "trajectory_controller_topic": "/joint_trajectory_controller/joint_trajectory"}
+START = {
+    "path_period": 4.0,
+    "path_size": 0.03,
+    "path_cycles": 0,
+    "velocity_controller_topic": "/forward_velocity_controller/commands",
+    "trajectory_controller_topic": "/joint_trajectory_controller/joint_trajectory",
+}
 
 
 @pytest.fixture(scope="module")
@@ -60,8 +64,10 @@ def graph(tmp_path_factory):
             queues["status"].wait_for(lambda m: m.data[T] > 1.0 and m.data[CMD] == 1.0, 30)
         except TimeoutError:
             last = queues["status"].latest()
-            pytest.fail(f"planner not tracking: last status {last and list(last.data)}\n"
-                        + planner.output()[-3000:])
+            pytest.fail(
+                f"planner not tracking: last status {last and list(last.data)}\n"
+                + planner.output()[-3000:]
+            )
         yield planner, ros, arm, queues
     finally:
         if arm is not None:
@@ -88,12 +94,15 @@ def test_parameters_are_declared_with_descriptors(graph):
     assert desc["path_cycles"].integer_range[0].from_value == 0
     assert "ptc" in desc["scheme"].additional_constraints
     values = ros.get_parameters(NODE, ["path_period", "rate", "joint_names"])
-    assert values == {"path_period": 4.0, "rate": 1000.0,
-                      "joint_names": [f"joint{i}" for i in range(1, 8)]}
+    assert values == {
+        "path_period": 4.0,
+        "rate": 1000.0,
+        "joint_names": [f"joint{i}" for i in range(1, 8)],
+    }
 
 
 def test_tracks_the_path_and_publishes_every_output(graph):
-    planner, ros, arm, q = graph
+    planner, _ros, arm, q = graph
     first = q["status"].latest().data[T]
     q["status"].wait_for(lambda m: m.data[T] > first + 1.0, 20)
     status = np.array([m.data for m in q["status"].snapshot()])
@@ -121,8 +130,7 @@ def test_tracks_the_path_and_publishes_every_output(graph):
         assert len(t.points) == 1 and len(t.points[0].velocities) == 7
         f = flange.wait_for(timeout=10)
         assert f.header.frame_id == "base_link" and 0.3 < f.point.x < 0.9
-    diag = q["diagnostics"].wait_for(lambda m: _diag_value(m, "reason") in ("ok", "clamped"),
-                                     5)
+    diag = q["diagnostics"].wait_for(lambda m: _diag_value(m, "reason") in ("ok", "clamped"), 5)
     assert diag.status[0].name.startswith("planner")
     assert diag.status[0].level == DiagnosticStatus.OK or _diag_value(diag, "reason") != "ok"
 
@@ -135,38 +143,54 @@ def test_accepted_changes_take_effect_at_the_next_ticks(graph):
     assert _diag_value(d, "t_c") == "0.5"
     # a tight velocity limit is visible in the very next commands
     t_set = time.perf_counter()
-    assert ros.set_parameters(NODE, {"velocity_lower": [-0.002] * 7,
-                                     "velocity_upper": [0.002] * 7}) == [(True, ""),
-                                                                          (True, "")]
+    assert ros.set_parameters(
+        NODE, {"velocity_lower": [-0.002] * 7, "velocity_upper": [0.002] * 7}
+    ) == [(True, ""), (True, "")]
     time.sleep(0.3)
-    cmds = [m for m, t in zip(q["command"].snapshot(), list(q["command"].times), strict=False)
-            if t > t_set + 0.05]
+    cmds = [
+        m
+        for m, t in zip(q["command"].snapshot(), list(q["command"].times), strict=False)
+        if t > t_set + 0.05
+    ]
     assert len(cmds) > 50
     assert all(max(abs(v) for v in m.velocities) <= 0.002 + 1e-12 for m in cmds)
-    assert ros.set_parameters(NODE, {"velocity_lower": [-0.65] * 7,
-                                     "velocity_upper": [0.65] * 7,
-                                     "alpha": 0.5, "t_c": 0.1}) == [(True, "")] * 4
+    assert (
+        ros.set_parameters(
+            NODE,
+            {
+                "velocity_lower": [-0.65] * 7,
+                "velocity_upper": [0.65] * 7,
+                "alpha": 0.5,
+                "t_c": 0.1,
+            },
+        )
+        == [(True, "")] * 4
+    )
     # a new path period: applied with the phase kept, and the node keeps tracking
     assert ros.set_parameters(NODE, {"path_period": 6.0}) == [(True, "")]
     q["diagnostics"].wait_for(lambda m: _diag_value(m, "path_period") == "6", 5)
     t_now = q["status"].latest().data[T]
-    q["status"].wait_for(lambda m: m.data[T] > t_now + 0.5 and m.data[CMD] == 1.0
-                         and m.data[ERR] < 2e-3, 10)  # caught up after the tight limits
+    q["status"].wait_for(
+        lambda m: m.data[T] > t_now + 0.5 and m.data[CMD] == 1.0 and m.data[ERR] < 2e-3, 10
+    )  # caught up after the tight limits
     assert ros.set_parameters(NODE, {"path_period": 4.0}) == [(True, "")]
 
 
-@pytest.mark.parametrize("values, words", [
-    ({"alpha": 1.5}, "out of range"),
-    ({"alpha": 1}, "Wrong parameter type"),
-    ({"alpha": "0.5"}, "Wrong parameter type"),
-    ({"scheme": "pid"}, "one of ptc"),
-    ({"task_gain": 2500.0}, "task_gain / rate"),
-    ({"joint_lower_limits": [3.0] * 7}, "joint_lower_limits must be < joint_upper_limits"),
-    ({"start_pose": [0.0] * 6}, "7 elements"),
-    ({"noise": "gauss"}, "bad noise spec"),
-    ({"rate": 500.0}, "read-only"),
-    ({"joint_names": ["a", "b", "c", "d", "e", "f", "g"]}, "read-only"),
-])
+@pytest.mark.parametrize(
+    "values, words",
+    [
+        ({"alpha": 1.5}, "out of range"),
+        ({"alpha": 1}, "Wrong parameter type"),
+        ({"alpha": "0.5"}, "Wrong parameter type"),
+        ({"scheme": "pid"}, "one of ptc"),
+        ({"task_gain": 2500.0}, "task_gain / rate"),
+        ({"joint_lower_limits": [3.0] * 7}, "joint_lower_limits must be < joint_upper_limits"),
+        ({"start_pose": [0.0] * 6}, "7 elements"),
+        ({"noise": "gauss"}, "bad noise spec"),
+        ({"rate": 500.0}, "read-only"),
+        ({"joint_names": ["a", "b", "c", "d", "e", "f", "g"]}, "read-only"),
+    ],
+)
 def test_invalid_sets_are_rejected_with_a_reason_and_old_values_kept(graph, values, words):
     _, ros, _, _ = graph
     names = list(values)
@@ -180,13 +204,13 @@ def test_invalid_sets_are_rejected_with_a_reason_and_old_values_kept(graph, valu
 def test_joint_states_with_unknown_or_missing_joints_are_rejected(graph):
     planner, ros, _, _ = graph
     pub = ros.publisher(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
-    bad = JointState(name=[f"joint{i}" for i in range(1, 7)] + ["gripper"],
-                     position=[0.0] * 7)
+    bad = JointState(name=[f"joint{i}" for i in range(1, 7)] + ["gripper"], position=[0.0] * 7)
     for _ in range(20):
         pub.publish(bad)
         time.sleep(0.01)
-    assert planner.wait_for_output("joint state rejected: missing joints ['joint7'], "
-                                   "unknown joints ['gripper']", 5), planner.output()[-2000:]
+    assert planner.wait_for_output(
+        "joint state rejected: missing joints ['joint7'], unknown joints ['gripper']", 5
+    ), planner.output()[-2000:]
 
 
 def test_stale_joint_states_give_a_zero_hold_then_resume(graph):
@@ -225,8 +249,9 @@ def test_shutdown_signal_publishes_zero_and_exits_cleanly(tmp_path, sig):
     with RosClient(env) as ros:
         commands = ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
         status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
-        planner = start_planner({"path_period": 4.0, "path_size": 0.03}, env=env,
-                                log_path=tmp_path / "p.log")
+        planner = start_planner(
+            {"path_period": 4.0, "path_size": 0.03}, env=env, log_path=tmp_path / "p.log"
+        )
         try:
             with FakeArm(env, ROS_INITIAL_POSE):
                 status.wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > 0.5, 30)

@@ -26,7 +26,7 @@ def brute_force(data: QPData) -> np.ndarray:
                 sol = np.linalg.solve(K, rhs)
             except np.linalg.LinAlgError:
                 continue
-            y, lam = sol[:n], sol[n + m:]
+            y, lam = sol[:n], sol[n + m :]
             if np.all(data.C @ y <= data.d + 1e-9) and np.all(lam >= -1e-9):
                 cost = 0.5 * y @ data.Omega @ y + data.p @ y
                 if cost < best_cost:
@@ -42,8 +42,9 @@ def test_matches_enumeration_and_satisfies_kkt_to_round_off(seed: int) -> None:
         data = problem.data(t)
         sol = solve_qp(data)
         np.testing.assert_allclose(sol.y, brute_force(data), atol=1e-9)
-        stationarity = (data.Omega @ sol.y + data.p + data.A.T @ sol.lambda1
-                        + data.C.T @ sol.lambda2)
+        stationarity = (
+            data.Omega @ sol.y + data.p + data.A.T @ sol.lambda1 + data.C.T @ sol.lambda2
+        )
         assert np.abs(stationarity).max() < 1e-10
         assert np.abs(data.A @ sol.y - data.b).max() < 1e-10
         assert np.all(data.C @ sol.y <= data.d + 1e-10)
@@ -63,7 +64,13 @@ def test_paper_example_solution_on_the_box() -> None:
 
 
 def test_infeasible_problem_raises() -> None:
-    data = QPData(Omega=np.eye(1), p=np.zeros(1), A=np.ones((1, 1)), b=np.array([5.0]),
-                  C=np.ones((1, 1)), d=np.array([1.0]))  # y = 5 and y <= 1
+    data = QPData(
+        Omega=np.eye(1),
+        p=np.zeros(1),
+        A=np.ones((1, 1)),
+        b=np.array([5.0]),
+        C=np.ones((1, 1)),
+        d=np.array([1.0]),
+    )  # y = 5 and y <= 1
     with pytest.raises(RuntimeError, match="reference QP"):
         solve_qp(data)

@@ -29,8 +29,15 @@ from sim_bridge.simulator import VELOCITY_LIMITS, SimConfig, Simulator
 
 PERIOD = 1e-3
 BASE = PlannerConfig(path_period=4.0, path_size=0.03, path_cycles=0)
-HOLD_REASONS = {"waiting", "stale_state", "nonfinite_state", "solver_error",
-                "nonfinite_command", "tracking_fault", "finished"}
+HOLD_REASONS = {
+    "waiting",
+    "stale_state",
+    "nonfinite_state",
+    "solver_error",
+    "nonfinite_command",
+    "tracking_fault",
+    "finished",
+}
 # status fields that must always be finite: t, step_time, deadline_misses, active, recovered,
 # commanded (residual/tracking error are NaN without a valid state; state_age inf without one)
 ALWAYS_FINITE = [0, 3, 4, 5, 6, 8]
@@ -43,7 +50,8 @@ def check_output(planner: Planner, label: str) -> None:
     assert v.shape == (7,), label
     assert np.isfinite(v).all(), f"{label}: non-finite command {v}"
     assert np.all(v >= np.array(cfg.velocity_lower)) and np.all(
-        v <= np.array(cfg.velocity_upper)), f"{label}: {v} outside the velocity limits"
+        v <= np.array(cfg.velocity_upper)
+    ), f"{label}: {v} outside the velocity limits"
     assert np.isfinite(out.positions).all(), f"{label}: non-finite positions {out.positions}"
     assert np.isfinite(out.status[ALWAYS_FINITE]).all(), f"{label}: status {out.status}"
     assert out.reason in REASONS, label
@@ -55,13 +63,31 @@ def check_output(planner: Planner, label: str) -> None:
 
 
 # ---------------------------------------------------------------------------- tick fuzz
-FAULTS = ("nan", "inf", "short", "long", "matrix", "none", "huge", "text", "qd_nan",
-          "qd_short", "t_nan", "t_inf", "t_back", "age_nan", "age_stale", "age_inf",
-          "age_negative", "burst")
+FAULTS = (
+    "nan",
+    "inf",
+    "short",
+    "long",
+    "matrix",
+    "none",
+    "huge",
+    "text",
+    "qd_nan",
+    "qd_short",
+    "t_nan",
+    "t_inf",
+    "t_back",
+    "age_nan",
+    "age_stale",
+    "age_inf",
+    "age_negative",
+    "burst",
+)
 
 
-def malformed(rng: np.random.Generator, kind: str, q: np.ndarray, t: float, age: float,
-              timeout: float) -> tuple[float, Any, Any, float, str | None]:
+def malformed(
+    rng: np.random.Generator, kind: str, q: np.ndarray, t: float, age: float, timeout: float
+) -> tuple[float, Any, Any, float, str | None]:
     """One malformed tick input: (t, q, qd, age, the reason it must give or None)."""
     bad_q: Any = q.copy()
     qd: Any = np.zeros(7)
@@ -206,8 +232,9 @@ def test_stale_age_exactly_at_and_beyond_the_timeout():
 
 def test_never_started_planner_waits_on_bad_input():
     planner = Planner(BASE)
-    for k, (q, age) in enumerate([(None, 0.0), (np.array(ROS_INITIAL_POSE), 1.0),
-                                  (np.full(7, math.nan), 0.0)]):
+    for k, (q, age) in enumerate(
+        [(None, 0.0), (np.array(ROS_INITIAL_POSE), 1.0), (np.full(7, math.nan), 0.0)]
+    ):
         out = planner.step((k + 1) * PERIOD, q, None, age)
         check_output(planner, str(k))
         assert not planner.started
@@ -255,8 +282,16 @@ def _bad_value(rng: np.random.Generator, spec: P.ParamSpec) -> Any:
     lo = spec.minimum if spec.minimum is not None else -1e6
     hi = spec.maximum if spec.maximum is not None else 1e6
     if spec.type in ("double", "integer"):
-        options: list[Any] = [math.nan, math.inf, -math.inf, lo - 1.0 - abs(lo),
-                              hi + 1.0 + abs(hi), "0.5", None, float(rng.uniform(lo, hi))]
+        options: list[Any] = [
+            math.nan,
+            math.inf,
+            -math.inf,
+            lo - 1.0 - abs(lo),
+            hi + 1.0 + abs(hi),
+            "0.5",
+            None,
+            float(rng.uniform(lo, hi)),
+        ]
         if spec.type == "integer":
             options[-1] = int(rng.integers(int(lo), int(min(hi, 1e6)) + 1))
             options[0] = 1.5
@@ -266,16 +301,40 @@ def _bad_value(rng: np.random.Generator, spec: P.ParamSpec) -> Any:
     if spec.type == "double_array":
         n = spec.length or 7
         good = [float(v) for v in rng.uniform(lo, hi, n)]
-        options = [good[: n - 1], good + [0.0], [math.nan] * n, [hi + 1.0] * n,
-                   ["x"] * n, [0] * n, [], good]
+        options = [
+            good[: n - 1],
+            good + [0.0],
+            [math.nan] * n,
+            [hi + 1.0] * n,
+            ["x"] * n,
+            [0] * n,
+            [],
+            good,
+        ]
         return options[kind]
     if spec.type == "string":
-        options = ["", "PTC", "nonsense", 3, None, "sine:", "constant:nan",
-                   (spec.choices or ("none",))[0]]
+        options = [
+            "",
+            "PTC",
+            "nonsense",
+            3,
+            None,
+            "sine:",
+            "constant:nan",
+            (spec.choices or ("none",))[0],
+        ]
         return options[kind]
     if spec.type == "string_array":
-        options = [["joint1"] * 7, ["a"], [], [""] * 7, [1] * 7, None,
-                   [f"j{i}" for i in range(7)], list(spec.default)]
+        options = [
+            ["joint1"] * 7,
+            ["a"],
+            [],
+            [""] * 7,
+            [1] * 7,
+            None,
+            [f"j{i}" for i in range(7)],
+            list(spec.default),
+        ]
         return options[kind]
     options = ["yes", 1, 0, None, True, False, 2.0, "true"]  # bool
     return options[kind]
@@ -310,8 +369,11 @@ def test_fuzz_parameter_sets_are_validated_with_a_reason():
             assert mentioned, (changed, reason)
             rejected += 1
             # the same values straight into the core: rejected, active config kept
-            kwargs = {n: tuple(v) if isinstance(v, list) else v for n, v in values.items()
-                      if P.by_name(n).field is not None}
+            kwargs = {
+                n: tuple(v) if isinstance(v, list) else v
+                for n, v in values.items()
+                if P.by_name(n).field is not None
+            }
             before = planner.config
             try:
                 planner.reconfigure(PlannerConfig(**kwargs))
@@ -334,10 +396,18 @@ def test_rejected_reconfigure_keeps_the_old_config_and_the_planner_runs():
     for k in range(1, 100):
         planner.step(k * PERIOD, q, None, 0.0)
     active = planner.config
-    for bad in (dict(alpha=0.0), dict(task_gain=5000.0), dict(rate=500.0),
-                dict(velocity_upper=(-1.0,) * 7), dict(joint_names=("a",) * 7),
-                dict(start_pose=(9.0,) * 7), dict(noise="gauss"), dict(path_cycles=-1),
-                dict(state_timeout=math.nan), dict(scheme="pid")):
+    for bad in (
+        dict(alpha=0.0),
+        dict(task_gain=5000.0),
+        dict(rate=500.0),
+        dict(velocity_upper=(-1.0,) * 7),
+        dict(joint_names=("a",) * 7),
+        dict(start_pose=(9.0,) * 7),
+        dict(noise="gauss"),
+        dict(path_cycles=-1),
+        dict(state_timeout=math.nan),
+        dict(scheme="pid"),
+    ):
         with pytest.raises(ValueError):
             planner.reconfigure(replace(active, **bad))
         out = planner.step(planner._t_last + PERIOD, q, None, 0.0)
@@ -345,9 +415,16 @@ def test_rejected_reconfigure_keeps_the_old_config_and_the_planner_runs():
         assert out.commanded, (bad, out.reason)
 
 
-@pytest.mark.parametrize("bad", [dict(alpha="0.5"), dict(path_cycles=math.inf),
-                                 dict(noise=3), dict(latency_compensation="yes")],
-                         ids=["alpha_str", "cycles_inf", "noise_int", "latency_str"])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        dict(alpha="0.5"),
+        dict(path_cycles=math.inf),
+        dict(noise=3),
+        dict(latency_compensation="yes"),
+    ],
+    ids=["alpha_str", "cycles_inf", "noise_int", "latency_str"],
+)
 def test_core_config_rejects_wrong_types_with_a_named_value_error(bad):
     """Wrong-typed values straight into the core: a ValueError naming the field (these were
     TypeError / OverflowError / AttributeError, and the string flag was accepted)."""

@@ -64,8 +64,12 @@ class Graph:
     def now(self):
         return self.ros.node.get_clock().now()
 
-    def state(self, q: list[float] | None = None, names: list[str] | None = None,
-              stamp_offset: float = 0.0) -> JointState:
+    def state(
+        self,
+        q: list[float] | None = None,
+        names: list[str] | None = None,
+        stamp_offset: float = 0.0,
+    ) -> JointState:
         """A joint state of the arm's current pose in joint1..7 order (editable)."""
         msg = JointState()
         t = self.now().nanoseconds * 1e-9 + stamp_offset
@@ -76,9 +80,15 @@ class Graph:
         msg.velocity = [0.0] * 7
         return msg
 
-    def inject(self, make: Callable[[], JointState | None], until: Callable[[], bool],
-               timeout: float = 6.0, bad: float = 0.6, good: float = 0.3,
-               rate: float = 200.0) -> bool:
+    def inject(
+        self,
+        make: Callable[[], JointState | None],
+        until: Callable[[], bool],
+        timeout: float = 6.0,
+        bad: float = 0.6,
+        good: float = 0.3,
+        rate: float = 200.0,
+    ) -> bool:
         """Pause the arm and publish ``make()`` at ``rate`` for ``bad`` s, then let the arm
         publish for ``good`` s, and repeat until ``until()`` (True) or ``timeout`` (False).
         Alternating re-creates the transition into the fault, so the planner's throttled
@@ -106,10 +116,10 @@ class Graph:
 
     def saw_reason(self, reason: str, since: float) -> bool:
         """A /diagnostics message received after ``since`` (perf_counter) gives ``reason``."""
-        for msg, t in zip(self.diagnostics.snapshot(), list(self.diagnostics.times),
-                          strict=False):
-            if t > since and any(kv.key == "reason" and kv.value == reason
-                                 for kv in msg.status[0].values):
+        for msg, t in zip(self.diagnostics.snapshot(), list(self.diagnostics.times), strict=False):
+            if t > since and any(
+                kv.key == "reason" and kv.value == reason for kv in msg.status[0].values
+            ):
                 return True
         return False
 
@@ -189,9 +199,14 @@ def _nan_velocity(g: Graph) -> JointState:
 @pytest.mark.parametrize("make", [_nan, _inf, _nan_velocity], ids=["nan", "inf", "qd_nan"])
 def test_nonfinite_joint_states_give_zero_and_a_log_line(graph, make):
     offset, t0 = len(graph.planner.output()), time.perf_counter()
-    seen = graph.inject(lambda: make(graph), lambda: graph.saw_reason("nonfinite_state", t0)
-                        and "planner state: nonfinite_state" in graph.log_since(offset),
-                        timeout=8.0)
+    seen = graph.inject(
+        lambda: make(graph),
+        lambda: (
+            graph.saw_reason("nonfinite_state", t0)
+            and "planner state: nonfinite_state" in graph.log_since(offset)
+        ),
+        timeout=8.0,
+    )
     assert seen, graph.log_since(offset)[-2000:]
     graph.wait_commanding()
     graph.alive()
@@ -205,21 +220,32 @@ def _names(names: list[str], n_pos: int | None = None) -> Callable[[Graph], Join
         msg.position = [q.get(n, 0.1) for n in names][: n_pos or len(names)]
         msg.velocity = [0.0] * len(msg.position)
         return msg
+
     return make
 
 
-@pytest.mark.parametrize(("make", "text"), [
-    (_names(NAMES[:6]), "missing joints ['joint7'], unknown joints []"),
-    (_names(NAMES + ["gripper"]), "unknown joints ['gripper']"),
-    (_names(["shoulder"] + NAMES[1:]), "missing joints ['joint1'], unknown joints ['shoulder']"),
-    (_names(NAMES, n_pos=6), "joint state rejected: 6 positions for 7 names"),
-    (_names(NAMES[:6] + ["joint1"]), "missing joints ['joint7']"),
-    (lambda g: JointState(), "missing joints ['joint1'"),
-], ids=["too_few", "too_many", "unknown", "short_positions", "duplicate", "empty"])
+@pytest.mark.parametrize(
+    ("make", "text"),
+    [
+        (_names(NAMES[:6]), "missing joints ['joint7'], unknown joints []"),
+        (_names(NAMES + ["gripper"]), "unknown joints ['gripper']"),
+        (
+            _names(["shoulder"] + NAMES[1:]),
+            "missing joints ['joint1'], unknown joints ['shoulder']",
+        ),
+        (_names(NAMES, n_pos=6), "joint state rejected: 6 positions for 7 names"),
+        (_names(NAMES[:6] + ["joint1"]), "missing joints ['joint7']"),
+        (lambda g: JointState(), "missing joints ['joint1'"),
+    ],
+    ids=["too_few", "too_many", "unknown", "short_positions", "duplicate", "empty"],
+)
 def test_rejected_joint_states_log_the_reason_and_go_stale(graph, make, text):
     offset, t0 = len(graph.planner.output()), time.perf_counter()
-    seen = graph.inject(lambda: make(graph), lambda: text in graph.log_since(offset)
-                        and graph.saw_reason("stale_state", t0), timeout=8.0)
+    seen = graph.inject(
+        lambda: make(graph),
+        lambda: text in graph.log_since(offset) and graph.saw_reason("stale_state", t0),
+        timeout=8.0,
+    )
     assert seen, graph.log_since(offset)[-2000:]
     graph.wait_commanding()
     graph.alive()
@@ -229,8 +255,11 @@ def test_rejected_joint_states_log_the_reason_and_go_stale(graph, make, text):
 def test_duplicate_joint_names_are_named_in_the_log(graph):
     offset = len(graph.planner.output())
     make = _names(NAMES + ["joint3"])
-    seen = graph.inject(lambda: make(graph), lambda: "duplicate joints ['joint3']" in
-                        graph.log_since(offset), timeout=6.0)  # the line is throttled (2 s)
+    seen = graph.inject(
+        lambda: make(graph),
+        lambda: "duplicate joints ['joint3']" in graph.log_since(offset),
+        timeout=6.0,
+    )  # the line is throttled (2 s)
     assert seen, graph.log_since(offset)[-1000:]
 
 
@@ -239,6 +268,7 @@ def test_empty_velocity_arrays_and_unset_or_future_stamps_are_accepted(graph):
     the receive time): the planner keeps commanding from these states."""
     kinds = [("empty_velocity", {}), ("unset_stamp", {}), ("future_stamp", {})]
     for kind, _ in kinds:
+
         def make(kind=kind) -> JointState:
             if kind == "future_stamp":
                 return graph.state(stamp_offset=5.0)
@@ -248,20 +278,38 @@ def test_empty_velocity_arrays_and_unset_or_future_stamps_are_accepted(graph):
             else:
                 msg.header.stamp.sec = msg.header.stamp.nanosec = 0
             return msg
+
         t0 = time.perf_counter()
-        ok = graph.inject(make, lambda t0=t0: sum(
-            1 for m, t in zip(graph.status.snapshot()[-200:], list(graph.status.times)[-200:],
-                              strict=False) if t > t0 + 0.1 and m.data[CMD] == 1.0) > 50,
-            timeout=4.0, bad=1.0)
+        ok = graph.inject(
+            make,
+            lambda t0=t0: (
+                sum(
+                    1
+                    for m, t in zip(
+                        graph.status.snapshot()[-200:],
+                        list(graph.status.times)[-200:],
+                        strict=False,
+                    )
+                    if t > t0 + 0.1 and m.data[CMD] == 1.0
+                )
+                > 50
+            ),
+            timeout=4.0,
+            bad=1.0,
+        )
         assert ok, (kind, graph.planner.output()[-2000:])
     graph.check_commands()
 
 
 def test_stamps_in_the_past_give_a_stale_hold(graph):
     offset, t0 = len(graph.planner.output()), time.perf_counter()
-    seen = graph.inject(lambda: graph.state(stamp_offset=-1.0),
-                        lambda: "planner state: stale_state (joint state" in
-                        graph.log_since(offset) and graph.saw_reason("stale_state", t0))
+    seen = graph.inject(
+        lambda: graph.state(stamp_offset=-1.0),
+        lambda: (
+            "planner state: stale_state (joint state" in graph.log_since(offset)
+            and graph.saw_reason("stale_state", t0)
+        ),
+    )
     assert seen, graph.log_since(offset)[-2000:]
     graph.wait_commanding()
     graph.check_commands()
@@ -274,10 +322,14 @@ def test_stamps_jumping_backwards_keep_commands_bounded(graph):
     def make() -> JointState:
         flip["n"] += 1
         return graph.state(stamp_offset=-0.5 if flip["n"] % 4 == 0 else 0.0)
+
     t0 = time.perf_counter()
     graph.inject(make, lambda: False, timeout=1.5, bad=1.5)
-    window = [m.data for m, t in zip(graph.status.snapshot(), list(graph.status.times),
-                                     strict=False) if t > t0]
+    window = [
+        m.data
+        for m, t in zip(graph.status.snapshot(), list(graph.status.times), strict=False)
+        if t > t0
+    ]
     assert window and all(math.isfinite(d[T]) for d in window)
     graph.wait_commanding()
     graph.alive()
@@ -315,8 +367,9 @@ def _random_state(g: Graph, rng: np.random.Generator) -> JointState:
         if rng.random() < 0.15:
             msg.position[i] = float(rng.choice(values)) + (msg.position[i] if i % 2 else 0.0)
     n = len(msg.position)
-    msg.position = msg.position[: int(rng.integers(0, n + 1))] if rng.random() < 0.2 \
-        else msg.position
+    msg.position = (
+        msg.position[: int(rng.integers(0, n + 1))] if rng.random() < 0.2 else msg.position
+    )
     msg.velocity = [float(rng.choice([0.0, math.nan]))] * int(rng.choice([0, n, 3]))
     return msg
 
@@ -329,8 +382,7 @@ def test_fuzz_random_joint_states_keep_the_node_up_and_commands_bounded(graph):
     # meanwhile the planner acts on the garbage it accepts (finite random angles): slow bounds
     # keep the fake arm (which integrates every command) near the path, so that the restored
     # fault limit does not latch on a drift the fuzz itself caused
-    slow = {"max_tracking_error": 0.0, "velocity_lower": [-1e-3] * 7,
-            "velocity_upper": [1e-3] * 7}
+    slow = {"max_tracking_error": 0.0, "velocity_lower": [-1e-3] * 7, "velocity_upper": [1e-3] * 7}
     assert graph.ros.set_parameters(NODE, slow) == [(True, "")] * 3
     graph.arm.paused = True
     try:
@@ -340,8 +392,11 @@ def test_fuzz_random_joint_states_keep_the_node_up_and_commands_bounded(graph):
     finally:
         graph.arm.paused = False
         time.sleep(0.2)  # true states again before the latch is back on
-        restore = {"velocity_lower": [-VMAX] * 7, "velocity_upper": [VMAX] * 7,
-                   "max_tracking_error": 0.1}
+        restore = {
+            "velocity_lower": [-VMAX] * 7,
+            "velocity_upper": [VMAX] * 7,
+            "max_tracking_error": 0.1,
+        }
         assert graph.ros.set_parameters(NODE, restore) == [(True, "")] * 3
     # should the fuzz have latched a fault anyway (a drift beyond the restored limit), the
     # operator's restart clears it; the node must then command again
@@ -352,21 +407,24 @@ def test_fuzz_random_joint_states_keep_the_node_up_and_commands_bounded(graph):
 
 
 # ---------------------------------------------------------------------------- parameters
-@pytest.mark.parametrize("values, words", [
-    ({"alpha": math.nan}, "out of range"),
-    ({"gamma": math.inf}, "out of range"),
-    ({"start_pose": []}, "Wrong parameter type"),  # rclpy types an empty list as bytes
-    ({"start_pose": [0.1] * 6}, "7 elements"),
-    ({"velocity_upper": [1, 1, 1, 1, 1, 1, 1]}, "Wrong parameter type"),
-    ({"velocity_upper": [math.nan] * 7}, "finite"),
-    ({"latency_compensation": "yes"}, "Wrong parameter type"),
-    ({"path_cycles": 1.5}, "Wrong parameter type"),
-    ({"state_timeout": 0.0}, "out of range"),
-    ({"joint_upper_limits": [-3.0] * 7}, "joint_lower_limits must be < joint_upper_limits"),
-    ({"joint_upper_limits": [0.0] * 7}, "start_pose joints"),  # the start pose now outside
-    ({"start_pose": [3.0] * 7}, "outside the joint limits"),
-    ({"no_such_parameter": 1.0}, ""),
-])
+@pytest.mark.parametrize(
+    "values, words",
+    [
+        ({"alpha": math.nan}, "out of range"),
+        ({"gamma": math.inf}, "out of range"),
+        ({"start_pose": []}, "Wrong parameter type"),  # rclpy types an empty list as bytes
+        ({"start_pose": [0.1] * 6}, "7 elements"),
+        ({"velocity_upper": [1, 1, 1, 1, 1, 1, 1]}, "Wrong parameter type"),
+        ({"velocity_upper": [math.nan] * 7}, "finite"),
+        ({"latency_compensation": "yes"}, "Wrong parameter type"),
+        ({"path_cycles": 1.5}, "Wrong parameter type"),
+        ({"state_timeout": 0.0}, "out of range"),
+        ({"joint_upper_limits": [-3.0] * 7}, "joint_lower_limits must be < joint_upper_limits"),
+        ({"joint_upper_limits": [0.0] * 7}, "start_pose joints"),  # the start pose now outside
+        ({"start_pose": [3.0] * 7}, "outside the joint limits"),
+        ({"no_such_parameter": 1.0}, ""),
+    ],
+)
 def test_bad_parameter_sets_are_rejected_and_the_node_runs_on(graph, values, words):
     names = [n for n in values if n != "no_such_parameter"]
     before = graph.ros.get_parameters(NODE, names) if names else {}
@@ -382,21 +440,45 @@ def test_bad_parameter_sets_are_rejected_and_the_node_runs_on(graph, values, wor
 def test_inconsistent_atomic_parameter_set_is_rejected_as_a_whole(graph):
     from rcl_interfaces.srv import SetParametersAtomically
     from rclpy.parameter import Parameter
+
     names = ["joint_lower_limits", "joint_upper_limits", "alpha"]
     before = graph.ros.get_parameters(NODE, names)
     request = SetParametersAtomically.Request()
-    request.parameters = [Parameter(n, value=v).to_parameter_msg() for n, v in (
-        ("joint_lower_limits", [1.0] * 7), ("joint_upper_limits", [0.5] * 7), ("alpha", 0.9))]
-    response = graph.ros.call(SetParametersAtomically, f"{NODE}/set_parameters_atomically",
-                              request)
+    request.parameters = [
+        Parameter(n, value=v).to_parameter_msg()
+        for n, v in (
+            ("joint_lower_limits", [1.0] * 7),
+            ("joint_upper_limits", [0.5] * 7),
+            ("alpha", 0.9),
+        )
+    ]
+    response = graph.ros.call(
+        SetParametersAtomically, f"{NODE}/set_parameters_atomically", request
+    )
     assert not response.result.successful and response.result.reason
     assert graph.ros.get_parameters(NODE, names) == before
     graph.wait_commanding()
 
 
-SAFE_FUZZ = ["alpha", "gamma", "t_c", "r", "kappa", "zeta", "eps_fb", "noise_observer_gain",
-             "bound_kappa", "state_timeout", "scheme", "rate", "joint_names", "start_from",
-             "start_pose", "latency_compensation", "diagnostics_rate"]
+SAFE_FUZZ = [
+    "alpha",
+    "gamma",
+    "t_c",
+    "r",
+    "kappa",
+    "zeta",
+    "eps_fb",
+    "noise_observer_gain",
+    "bound_kappa",
+    "state_timeout",
+    "scheme",
+    "rate",
+    "joint_names",
+    "start_from",
+    "start_pose",
+    "latency_compensation",
+    "diagnostics_rate",
+]
 
 
 def test_fuzz_parameter_sets_through_the_service(graph):
@@ -443,14 +525,19 @@ def test_zz_one_radian_jump_latches_zero_velocity(graph):
         q = list(graph.arm.q)
         q[1] += 1.0
         return graph.state(q=q)
-    seen = graph.inject(make, lambda: "planner state: tracking_fault" in
-                        graph.log_since(offset), timeout=5.0)
+
+    seen = graph.inject(
+        make, lambda: "planner state: tracking_fault" in graph.log_since(offset), timeout=5.0
+    )
     assert seen, graph.log_since(offset)[-2000:]
     time.sleep(0.5)  # the arm publishes its true pose again: the fault stays latched
     t0 = time.perf_counter()
     time.sleep(0.3)
-    late = [m for m, t in zip(graph.commands.snapshot(), list(graph.commands.times),
-                              strict=False) if t > t0]
+    late = [
+        m
+        for m, t in zip(graph.commands.snapshot(), list(graph.commands.times), strict=False)
+        if t > t0
+    ]
     assert len(late) > 20 and all(not any(m.velocities) for m in late)
     graph.alive()
     assert graph.check_commands() > 1000
@@ -478,14 +565,24 @@ def _bad_prefix(tmp_path: Path) -> str:
     (share / "foznn_planner" / "urdf").mkdir(parents=True)
     (share / "foznn_planner" / "urdf" / "rizon4.urdf").write_text('<robot name="rizon4"><link')
     import sys
+
     return f"{tmp_path / 'prefix'}:{sys.prefix}"
 
 
-def _start_bridge(env: dict[str, str], tmp_path: Path, params: dict | None = None,
-                  params_file: Path | None = None):
+def _start_bridge(
+    env: dict[str, str],
+    tmp_path: Path,
+    params: dict | None = None,
+    params_file: Path | None = None,
+):
     from foznn_planner.harness import start_sim_bridge
-    return start_sim_bridge(params, env=env, params_file=params_file,
-                            log_path=tmp_path / f"bridge-{random.randint(0, 1 << 30)}.log")
+
+    return start_sim_bridge(
+        params,
+        env=env,
+        params_file=params_file,
+        log_path=tmp_path / f"bridge-{random.randint(0, 1 << 30)}.log",
+    )
 
 
 def test_malformed_urdf_gives_a_clear_error_and_exit_2(tmp_path):
@@ -510,8 +607,9 @@ def test_params_file_wrong_type_or_range_exits_nonzero_naming_the_parameter(tmp_
     runs = []
     for i, line in enumerate(["alpha: fast", "path_cycles: -3"]):
         f = _yaml(tmp_path, f"bad{i}.yaml", f"planner:\n  ros__parameters:\n    {line}\n")
-        runs.append((line, start_planner(None, env=env, params_file=f,
-                                         log_path=tmp_path / f"bad{i}.log")))
+        runs.append(
+            (line, start_planner(None, env=env, params_file=f, log_path=tmp_path / f"bad{i}.log"))
+        )
     for line, proc in runs:
         code, out = _run_until(proc, "planner up")
         assert code not in (None, 0), (line, out[-2000:])
@@ -520,29 +618,44 @@ def test_params_file_wrong_type_or_range_exits_nonzero_naming_the_parameter(tmp_
 
 def test_params_file_wrong_type_gives_one_clear_line_and_exit_2(tmp_path):
     f = _yaml(tmp_path, "bad.yaml", "planner:\n  ros__parameters:\n    alpha: fast\n")
-    code, out = _run_until(start_planner(None, env=isolated_env(), params_file=f,
-                                         log_path=tmp_path / "bad.log"), "planner up")
+    code, out = _run_until(
+        start_planner(None, env=isolated_env(), params_file=f, log_path=tmp_path / "bad.log"),
+        "planner up",
+    )
     assert code == 2 and "Traceback" not in out and "planner: " in out, out[-2000:]
 
 
-@pytest.mark.parametrize("text", [
-    "planner:\n  ros__parameters:\n    alpha: 0.7\n    no_such_key: 3\n",
-    "planer:\n  ros__parameters:\n    alpha: 0.7\n",
-], ids=["unknown_key", "wrong_node_name"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "planner:\n  ros__parameters:\n    alpha: 0.7\n    no_such_key: 3\n",
+        "planer:\n  ros__parameters:\n    alpha: 0.7\n",
+    ],
+    ids=["unknown_key", "wrong_node_name"],
+)
 def test_params_file_keys_that_match_nothing_are_warned_about(tmp_path, text):
     f = _yaml(tmp_path, "p.yaml", text)
-    code, out = _run_until(start_planner(None, env=isolated_env(), params_file=f,
-                                         log_path=tmp_path / "p.log"), "planner state")
+    code, out = _run_until(
+        start_planner(None, env=isolated_env(), params_file=f, log_path=tmp_path / "p.log"),
+        "planner state",
+    )
     assert code is None, out  # it starts
     assert ("no_such_key" in out or "planer" in out) and "WARN" in out, out[-2000:]
 
 
 def test_bridge_params_file_unknown_key_is_an_error_wrong_node_a_warning(tmp_path):
     env = isolated_env()
-    unknown = _yaml(tmp_path, "u.yaml", "sim_bridge:\n  ros__parameters:\n"
-                    "    log_enabled: false\n    no_such_key: 3\n")
-    wrong = _yaml(tmp_path, "w.yaml", "simbridge:\n  ros__parameters:\n    duration: 0.2\n"
-                  "sim_bridge:\n  ros__parameters:\n    log_enabled: false\n")
+    unknown = _yaml(
+        tmp_path,
+        "u.yaml",
+        "sim_bridge:\n  ros__parameters:\n    log_enabled: false\n    no_such_key: 3\n",
+    )
+    wrong = _yaml(
+        tmp_path,
+        "w.yaml",
+        "simbridge:\n  ros__parameters:\n    duration: 0.2\n"
+        "sim_bridge:\n  ros__parameters:\n    log_enabled: false\n",
+    )
     a = _start_bridge(env, tmp_path, params_file=unknown)
     b = _start_bridge(isolated_env(), tmp_path, params_file=wrong)
     a_code, a_out = _run_until(a, "pacing")
@@ -560,8 +673,10 @@ def test_bridge_rejects_bad_commands_and_clips_absurd_ones(tmp_path):
     params = {"pacing": "realtime", "log_enabled": False, "command_timeout": 0.05}
     bad = [[math.nan] * 7, [0.1] * 6, [0.1] * 8, [], [math.inf] + [0.0] * 6]
     vmax = np.array(VELOCITY_LIMITS)
-    with BridgeProcess(domain, tmp_path, params) as bridge, \
-            FakePlanner(domain, None, lockstep=False, publish_planner_topics=False) as fake:
+    with (
+        BridgeProcess(domain, tmp_path, params) as bridge,
+        FakePlanner(domain, None, lockstep=False, publish_planner_topics=False) as fake,
+    ):
         assert fake.wait_for_bridge(), bridge.output()
         fake.spin_for(0.3)
         start = np.array(fake.states[-1][1].position)

@@ -40,9 +40,11 @@ BASE_NS = 1_700_000_000_000_000_000
 def synthetic(t: np.ndarray) -> dict[str, np.ndarray]:
     q = 0.3 * np.sin(np.outer(t, np.arange(1, 8)) * 0.5)
     return {
-        "q": q, "v": np.gradient(q, t, axis=0), "effort": 10 * np.cos(np.outer(t, np.ones(7))),
-        "residual": 1e-3 * np.exp(-5 * t) + 1e-9, "step_time": 2e-5 + 1e-6 * (np.arange(t.size)
-                                                                              % 7),
+        "q": q,
+        "v": np.gradient(q, t, axis=0),
+        "effort": 10 * np.cos(np.outer(t, np.ones(7))),
+        "residual": 1e-3 * np.exp(-5 * t) + 1e-9,
+        "step_time": 2e-5 + 1e-6 * (np.arange(t.size) % 7),
         "error": 1e-3 * (1 + np.sin(t)),
     }
 
@@ -52,9 +54,15 @@ def log(tmp_path_factory):
     path = tmp_path_factory.mktemp("replay") / "run.mcap"
     t = np.arange(N) * PERIOD_NS * 1e-9
     data = synthetic(t)
-    logger = RunLogger(path, flush_period=0.1, run_metadata={
-        "parameters": json.dumps({"pacing": "realtime"}), "package_version": "test",
-        "git_revision": "abc"})
+    logger = RunLogger(
+        path,
+        flush_period=0.1,
+        run_metadata={
+            "parameters": json.dumps({"pacing": "realtime"}),
+            "package_version": "test",
+            "git_revision": "abc",
+        },
+    )
     logger.add_topic(JOINT_STATES_TOPIC, "sensor_msgs/msg/JointState", [JOINT_STATES_QOS])
     logger.add_topic(CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", [CLOCK_QOS])
     logger.add_topic(COMMAND_TOPIC, "trajectory_msgs/msg/JointTrajectoryPoint", [COMMAND_QOS])
@@ -76,15 +84,16 @@ def log(tmp_path_factory):
         command.velocities = data["v"][k].tolist() if k != 50 else [0.1] * 6  # one malformed
         logger.write(COMMAND_TOPIC, command, log_ns + 100_000)
         status = Float64MultiArray()
-        status.layout.dim = [MultiArrayDimension(label=",".join(STATUS_FIELDS), size=9,
-                                                 stride=9)]
+        status.layout.dim = [MultiArrayDimension(label=",".join(STATUS_FIELDS), size=9, stride=9)]
         row = [0.0] * len(STATUS_FIELDS)
         row[0], row[1], row[3] = t[k], data["residual"][k], data["step_time"][k]
         row[4] = k // 100  # deadline_misses, cumulative
         status.data = row
         logger.write(STATUS_TOPIC, status, log_ns + 200_000)
-        for topic, offset in ((FLANGE_DESIRED_TOPIC, 0.0), (FLANGE_ACTUAL_TOPIC,
-                                                            data["error"][k])):
+        for topic, offset in (
+            (FLANGE_DESIRED_TOPIC, 0.0),
+            (FLANGE_ACTUAL_TOPIC, data["error"][k]),
+        ):
             point = PointStamped()
             point.header.stamp = state.header.stamp
             point.point.x, point.point.y, point.point.z = 0.5, -0.1 + offset, 0.3
@@ -99,8 +108,15 @@ def log(tmp_path_factory):
 def test_report_numbers_match_the_logged_data(log, tmp_path):
     path, t, data = log
     summary = make_report(path, tmp_path / "report")
-    for name in ("joint_angles.png", "joint_velocities.png", "efforts.png",
-                 "tracking_error.png", "residual.png", "loop_timing.png", "summary.md"):
+    for name in (
+        "joint_angles.png",
+        "joint_velocities.png",
+        "efforts.png",
+        "tracking_error.png",
+        "residual.png",
+        "loop_timing.png",
+        "summary.md",
+    ):
         assert (tmp_path / "report" / name).stat().st_size > 1000, name
     on_disk = json.loads((tmp_path / "report" / "summary.json").read_text())
     assert on_disk["joint_states"] == summary["joint_states"]
@@ -117,9 +133,12 @@ def test_report_numbers_match_the_logged_data(log, tmp_path):
     assert summary["limits_source"] == "package URDF"
     assert summary["joints"]["joint4"]["upper"] == pytest.approx(np.radians(159))
     assert summary["within_joint_limits"] and summary["within_effort_limits"]
-    assert summary["commands"] == {"count": N, "well_formed": N - 1, "bad": 1,
-                                   "max_abs_velocity": pytest.approx(np.abs(np.delete(
-                                       data["v"], 50, axis=0)).max())}
+    assert summary["commands"] == {
+        "count": N,
+        "well_formed": N - 1,
+        "bad": 1,
+        "max_abs_velocity": pytest.approx(np.abs(np.delete(data["v"], 50, axis=0)).max()),
+    }
     error = summary["tracking_error_m"]
     assert error["samples"] == N
     assert error["max"] == pytest.approx(data["error"].max(), rel=1e-9)
@@ -145,8 +164,12 @@ def test_cli_report_and_truncated_log(log, tmp_path):
     last = max(chunks, key=lambda c: c.chunk_start_offset)
     cut = tmp_path / "cut.mcap"  # as if killed while writing the last chunk
     cut.write_bytes(path.read_bytes()[: last.chunk_start_offset + last.chunk_length // 2])
-    out = subprocess.run([sys.executable, "-m", "sim_bridge.replay", str(cut), "--report",
-                          str(tmp_path / "r")], capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "sim_bridge.replay", str(cut), "--report", str(tmp_path / "r")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr
     assert "cut short" in out.stderr
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
@@ -159,12 +182,27 @@ def test_republish_keeps_timing_rate_offset_filter_and_loop(log):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
     clocks: list[float] = []
     with FakePlanner(domain, None, publish_planner_topics=False) as listener:
-        listener.node.create_subscription(Clock, CLOCK_TOPIC,
-                                          lambda m: clocks.append(time.monotonic()), 10)
+        listener.node.create_subscription(
+            Clock, CLOCK_TOPIC, lambda m: clocks.append(time.monotonic()), 10
+        )
         player = subprocess.Popen(
-            [sys.executable, "-m", "sim_bridge.replay", str(path), "--rate", "2",
-             "--start-offset", "1.0", "--topics", JOINT_STATES_TOPIC, "--loop"],
-            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+            [
+                sys.executable,
+                "-m",
+                "sim_bridge.replay",
+                str(path),
+                "--rate",
+                "2",
+                "--start-offset",
+                "1.0",
+                "--topics",
+                JOINT_STATES_TOPIC,
+                "--loop",
+            ],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
         try:
             listener.spin_until(lambda: len(listener.states) >= 200, 30.0)
         finally:
@@ -176,8 +214,7 @@ def test_republish_keeps_timing_rate_offset_filter_and_loop(log):
                 player.wait(5)
     received = listener.states
     assert len(received) >= 200, player.stderr.read().decode() if player.stderr else ""
-    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
-                       for _, m in received])
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in received])
     arrivals = np.array([w for w, _ in received])
     assert stamps.min() >= 1.0 - 1e-9  # --start-offset 1.0 s
     wraps = np.nonzero(np.diff(stamps) < 0)[0]

@@ -28,8 +28,14 @@ FACT_SHEET_POSES = [
     ([0, 0, 0, 90, 0, 0, 0], (0.515, -0.113, 0.684)),  # Menagerie "home"
 ]
 LINK_MASSES = {
-    "base_link": 3.8, "link1": 3.596, "link2": 2.69, "link3": 2.354, "link4": 2.354,
-    "link5": 2.31, "link6": 2.223, "link7": 0.768,
+    "base_link": 3.8,
+    "link1": 3.596,
+    "link2": 2.69,
+    "link3": 2.354,
+    "link4": 2.354,
+    "link5": 2.31,
+    "link6": 2.223,
+    "link7": 0.768,
 }
 
 
@@ -79,7 +85,8 @@ def test_urdf_text_limits_and_masses() -> None:
     assert joints["flange_joint"].get("type") == "fixed"
     masses = {
         link.get("name"): float(link.find("inertial/mass").get("value"))
-        for link in root.findall("link") if link.find("inertial") is not None
+        for link in root.findall("link")
+        if link.find("inertial") is not None
     }
     assert masses == LINK_MASSES
     assert root.find(".//mesh") is None
@@ -156,8 +163,13 @@ def test_zero_configuration_jacobian_geometry(kinematics: ArmKinematics) -> None
 
 
 @pytest.mark.parametrize(
-    "bad", [np.zeros(6), np.zeros((7, 1)), np.array([0, 0, np.nan, 0, 0, 0, 0.0]),
-            np.array([0, 0, 0, np.inf, 0, 0, 0.0])],
+    "bad",
+    [
+        np.zeros(6),
+        np.zeros((7, 1)),
+        np.array([0, 0, np.nan, 0, 0, 0, 0.0]),
+        np.array([0, 0, 0, np.inf, 0, 0, 0.0]),
+    ],
 )
 def test_invalid_inputs_raise(kinematics: ArmKinematics, bad: np.ndarray) -> None:
     with pytest.raises(ValueError):
@@ -208,9 +220,11 @@ def test_pinocchio_and_mujoco_agree() -> None:
     kinematics = ArmKinematics()
     sim = RizonMujocoModel()
     assert sim.joint_names == kinematics.joint_names
-    np.testing.assert_allclose(sim.model.jnt_range[sim.joint_ids],
-                               np.column_stack([HARD_LOWER_LIMITS, HARD_UPPER_LIMITS]),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        sim.model.jnt_range[sim.joint_ids],
+        np.column_stack([HARD_LOWER_LIMITS, HARD_UPPER_LIMITS]),
+        atol=1e-12,
+    )
     assert float(sim.model.body_mass.sum()) == pytest.approx(20.095, abs=1e-9)
     for q in random_configurations(50, seed=5):
         np.testing.assert_allclose(
@@ -234,7 +248,9 @@ def test_mujoco_site_survives_fused_flange(tmp_path: Path) -> None:
     assert "flange" not in [sim_fused.model.body(i).name for i in range(sim_fused.model.nbody)]
     sim = RizonMujocoModel()
     for q in random_configurations(5, seed=6):
-        np.testing.assert_allclose(sim_fused.flange_position(q), sim.flange_position(q),
-                                   atol=1e-12)
-        np.testing.assert_allclose(sim_fused.flange_rotation(q), sim.flange_rotation(q),
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            sim_fused.flange_position(q), sim.flange_position(q), atol=1e-12
+        )
+        np.testing.assert_allclose(
+            sim_fused.flange_rotation(q), sim.flange_rotation(q), atol=1e-12
+        )

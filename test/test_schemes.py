@@ -37,8 +37,14 @@ def table2_rate(name: str, p: SchemeParameters, e: np.ndarray, t: float) -> np.n
     if name == "ptc":
         v = math.sqrt(float(e @ e))
         unit = e / v
-        return (math.pi / (2 * p.kappa * p.t_c**p.alpha) * t ** (p.alpha - 1)
-                * (v ** (1 - p.kappa) + v ** (1 + p.kappa)) * unit + p.zeta * unit)
+        return (
+            math.pi
+            / (2 * p.kappa * p.t_c**p.alpha)
+            * t ** (p.alpha - 1)
+            * (v ** (1 - p.kappa) + v ** (1 + p.kappa))
+            * unit
+            + p.zeta * unit
+        )
     if name == "ref11":
         return g * np.exp(ax**r) * ax ** (1 - r) * sgn(e) / r
     if name == "ref18":
@@ -77,8 +83,13 @@ def test_rate_matches_table2(name: str, params: SchemeParameters) -> None:
     times = (0.2, 0.9 * params.t_c, params.t_c, params.t_c + 0.5, 3.7)
     for e in EPS_VECTORS:
         for t in times:
-            np.testing.assert_allclose(s.rate(e, t), table2_rate(name, params, e, t),
-                                       rtol=1e-13, atol=1e-13, err_msg=f"t={t}")
+            np.testing.assert_allclose(
+                s.rate(e, t),
+                table2_rate(name, params, e, t),
+                rtol=1e-13,
+                atol=1e-13,
+                err_msg=f"t={t}",
+            )
 
 
 def test_rate_hand_values() -> None:
@@ -89,8 +100,9 @@ def test_rate_hand_values() -> None:
     # ref19: 2 (e + sqrt|e| sign e + e^2 sign e) = (2 (4 + 2 + 16), 2 (-1 - 1 - 1))
     np.testing.assert_allclose(make_scheme("ref19").rate(e, 0.0), [44.0, -6.0])
     # ref11: 2 exp(sqrt|e|) sqrt|e| sign e / 0.5 = (4 e^2 2, -4 e^1)
-    np.testing.assert_allclose(make_scheme("ref11").rate(e, 0.0),
-                               [8 * math.exp(2.0), -4 * math.exp(1.0)])
+    np.testing.assert_allclose(
+        make_scheme("ref11").rate(e, 0.0), [8 * math.exp(2.0), -4 * math.exp(1.0)]
+    )
     # ref39 before t_c at t = 0.5: 2 e / 0.5;  after, with zeta = 1 -> xi = 0.5
     np.testing.assert_allclose(make_scheme("ref39").rate(e, 0.5), [16.0, -4.0])
     s39 = make_scheme("ref39", SchemeParameters(zeta=1.0))
@@ -119,8 +131,10 @@ def test_rate_of_zero_is_zero() -> None:
 
 # ------------------------------------------------------------------ flows vs RK4
 
-def rk4(f: Callable[[np.ndarray, float], np.ndarray], y: np.ndarray, t0: float, t1: float,
-        steps: int) -> np.ndarray:
+
+def rk4(
+    f: Callable[[np.ndarray, float], np.ndarray], y: np.ndarray, t0: float, t1: float, steps: int
+) -> np.ndarray:
     h = (t1 - t0) / steps
     t = t0
     for _ in range(steps):
@@ -133,8 +147,9 @@ def rk4(f: Callable[[np.ndarray, float], np.ndarray], y: np.ndarray, t0: float, 
     return y
 
 
-def rk4_design_formula(name: str, p: SchemeParameters, e: np.ndarray, t0: float, t1: float,
-                       steps: int = 100) -> np.ndarray:
+def rk4_design_formula(
+    name: str, p: SchemeParameters, e: np.ndarray, t0: float, t1: float, steps: int = 100
+) -> np.ndarray:
     return rk4(lambda y, t: -table2_rate(name, p, y, t), e, t0, t1, steps)
 
 
@@ -150,8 +165,11 @@ def is_split(name: str, p: SchemeParameters, t0: float) -> bool:
 
 
 @pytest.mark.parametrize("name", ALL)
-@pytest.mark.parametrize("params", [DEFAULT, ODD, SchemeParameters(alpha=0.5, zeta=0.3)],
-                         ids=["default", "odd", "ptc-half"])
+@pytest.mark.parametrize(
+    "params",
+    [DEFAULT, ODD, SchemeParameters(alpha=0.5, zeta=0.3)],
+    ids=["default", "odd", "ptc-half"],
+)
 def test_flow_matches_rk4_over_one_step(name: str, params: SchemeParameters) -> None:
     s = make_scheme(name, params)
     e0 = EPS_VECTORS[0]
@@ -190,8 +208,9 @@ def test_composed_flow_follows_rk4_over_long_windows(name: str) -> None:
         np.testing.assert_allclose(e, ref, rtol=0, atol=tol * np.abs(e0).max())
 
 
-def ptc_norm_rk4_in_s(p: SchemeParameters, v0: float, t0: float, t1: float,
-                      steps: int = 2000) -> float:
+def ptc_norm_rk4_in_s(
+    p: SchemeParameters, v0: float, t0: float, t1: float, steps: int = 2000
+) -> float:
     """||epsilon|| of the PTC flow integrated in s = t^alpha, where the t^(alpha-1) gain is
     smooth: dV/ds = -(pi / (2 kappa alpha t_c^alpha)) (V^(1-k) + V^(1+k)) - zeta s^(1/a-1)/a."""
     a, k = p.alpha, p.kappa
@@ -207,8 +226,9 @@ def ptc_norm_rk4_in_s(p: SchemeParameters, v0: float, t0: float, t1: float,
 @pytest.mark.parametrize("alpha", [0.25, 0.5, 0.8])
 @pytest.mark.parametrize("zeta", [0.0, 0.5])
 @pytest.mark.parametrize("t0", [0.0, 0.01, 0.4])
-def test_ptc_flow_matches_integration_in_t_to_the_alpha(alpha: float, zeta: float,
-                                                        t0: float) -> None:
+def test_ptc_flow_matches_integration_in_t_to_the_alpha(
+    alpha: float, zeta: float, t0: float
+) -> None:
     """Windows starting at t = 0, where t^(alpha-1) is infinite: the flow stays finite."""
     p = SchemeParameters(alpha=alpha, zeta=zeta, kappa=0.5)
     s = make_scheme("ptc", p)
@@ -240,7 +260,7 @@ def test_flow_straddling_tc_reaches_zero_there(name: str, gamma: float) -> None:
     # e^e - 1): a thousand times closer, gamma*3 orders of magnitude smaller
     near = np.abs(s.flow(e0, 0.5, 1.0 - 1e-3))
     nearer = np.abs(s.flow(e0, 0.5, 1.0 - 1e-6))
-    assert np.all(nearer <= near * 1e-3 ** gamma * 10.0)
+    assert np.all(nearer <= near * 1e-3**gamma * 10.0)
     # a window ending just before t_c is exact against RK4
     got = s.flow(e0, 0.997, 0.999)
     ref = rk4_design_formula(name, p, e0, 0.997, 0.999, steps=2000)
@@ -248,6 +268,7 @@ def test_flow_straddling_tc_reaches_zero_there(name: str, gamma: float) -> None:
 
 
 # ------------------------------------------------------------------ qualitative properties
+
 
 def random_eps(rng: np.random.Generator, size: int = 6) -> np.ndarray:
     mags = 10.0 ** rng.uniform(-300, 6, size=size)
@@ -317,10 +338,12 @@ SETTLING_CASES = [
 ]
 
 
-@pytest.mark.parametrize("name,params", SETTLING_CASES,
-                         ids=[f"{n}-{i}" for i, (n, _) in enumerate(SETTLING_CASES)])
-def test_noise_free_flow_is_exactly_zero_at_the_settling_bound(name: str,
-                                                               params: SchemeParameters) -> None:
+@pytest.mark.parametrize(
+    "name,params", SETTLING_CASES, ids=[f"{n}-{i}" for i, (n, _) in enumerate(SETTLING_CASES)]
+)
+def test_noise_free_flow_is_exactly_zero_at_the_settling_bound(
+    name: str, params: SchemeParameters
+) -> None:
     s = make_scheme(name, params)
     bound = s.settling_time_bound()
     assert math.isfinite(bound) and bound > 0.0
@@ -363,6 +386,7 @@ def test_infinite_settling_bound_for_asymptotic_schemes() -> None:
 
 # ------------------------------------------------------------------ validation
 
+
 def test_make_scheme_rejects_unknown_names() -> None:
     for bad in ("PTC", "ref12", "", "ptc ", "__init__"):
         with pytest.raises(ValueError, match="unknown scheme"):
@@ -370,12 +394,27 @@ def test_make_scheme_rejects_unknown_names() -> None:
 
 
 BAD_PARAMS = [
-    {"alpha": 0.0}, {"alpha": -0.5}, {"alpha": 1.0000001}, {"alpha": math.nan},
-    {"kappa": 1.0}, {"kappa": 0.0}, {"kappa": math.nan},
-    {"r": 0.0}, {"r": 1.0}, {"r": math.nan},
-    {"gamma": 0.0}, {"gamma": -1.0}, {"gamma": math.nan}, {"gamma": math.inf},
-    {"t_c": 0.0}, {"t_c": -1.0}, {"t_c": math.nan}, {"t_c": math.inf},
-    {"zeta": -0.1}, {"zeta": math.nan}, {"zeta": math.inf},
+    {"alpha": 0.0},
+    {"alpha": -0.5},
+    {"alpha": 1.0000001},
+    {"alpha": math.nan},
+    {"kappa": 1.0},
+    {"kappa": 0.0},
+    {"kappa": math.nan},
+    {"r": 0.0},
+    {"r": 1.0},
+    {"r": math.nan},
+    {"gamma": 0.0},
+    {"gamma": -1.0},
+    {"gamma": math.nan},
+    {"gamma": math.inf},
+    {"t_c": 0.0},
+    {"t_c": -1.0},
+    {"t_c": math.nan},
+    {"t_c": math.inf},
+    {"zeta": -0.1},
+    {"zeta": math.nan},
+    {"zeta": math.inf},
 ]
 
 

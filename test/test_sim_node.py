@@ -31,8 +31,10 @@ def test_lockstep_one_period_per_command_and_bad_commands_never_step(tmp_path):
             return None
         return VELOCITY
 
-    with BridgeProcess(domain, tmp_path, {"pacing": "lockstep", "log_enabled": False}) as bridge, \
-            FakePlanner(domain, command) as planner:
+    with (
+        BridgeProcess(domain, tmp_path, {"pacing": "lockstep", "log_enabled": False}) as bridge,
+        FakePlanner(domain, command) as planner,
+    ):
         assert planner.wait_for_bridge(), bridge.output()
         assert planner.spin_until(lambda: bad_sent["n"] == 3, 20.0), bridge.output()
         for bad in ([math.nan] * 7, [0.1] * 6, [math.inf] + [0.0] * 6):
@@ -64,9 +66,15 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
     domain = random_domain_id()
     phase = {"send": True}
     params = {"pacing": "realtime", "command_timeout": 0.1, "log_enabled": False}
-    with BridgeProcess(domain, tmp_path, params) as bridge, \
-            FakePlanner(domain, lambda s: VELOCITY if phase["send"] else None,
-                        lockstep=False, publish_planner_topics=False) as planner:
+    with (
+        BridgeProcess(domain, tmp_path, params) as bridge,
+        FakePlanner(
+            domain,
+            lambda s: VELOCITY if phase["send"] else None,
+            lockstep=False,
+            publish_planner_topics=False,
+        ) as planner,
+    ):
         assert planner.wait_for_bridge(), bridge.output()
         planner.spin_for(0.6)
         moving = [m for _, m in planner.states[-50:]]
@@ -86,7 +94,7 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
     assert np.abs(np.array(resumed[-1].velocity) - VELOCITY).max() < 0.05
     assert out.count("holding position") == 1, out
     assert "command received: moving" in out
-    assert planner.description is not None and "<robot name=\"rizon4\"" in planner.description
+    assert planner.description is not None and '<robot name="rizon4"' in planner.description
     # ~1 kHz: stamps of received states are 1 ms apart (best effort may drop some)
     times = np.array([stamp(m) for _, m in planner.states])
     steps = np.diff(times)
@@ -96,12 +104,17 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
     assert 500 < rate < 1100, rate  # loaded shared cores: real-time factor ~0.75-1
 
 
-@pytest.mark.parametrize(("params", "name"), [
-    ({"pacing": "fast"}, "pacing"), ({"timestep": 0.5}, "timestep"),
-    ({"kp": [1.0, 2.0]}, "kp"), ({"publish_rate": 300.0}, "publish_rate"),
-    ({"initial_pose": [0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0]}, "initial_pose"),
-    ({"log_dir": "/proc/no_such_dir"}, "log_dir"),
-])
+@pytest.mark.parametrize(
+    ("params", "name"),
+    [
+        ({"pacing": "fast"}, "pacing"),
+        ({"timestep": 0.5}, "timestep"),
+        ({"kp": [1.0, 2.0]}, "kp"),
+        ({"publish_rate": 300.0}, "publish_rate"),
+        ({"initial_pose": [0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0]}, "initial_pose"),
+        ({"log_dir": "/proc/no_such_dir"}, "log_dir"),
+    ],
+)
 def test_bad_parameter_gives_clear_error_and_nonzero_exit(tmp_path, params, name):
     with BridgeProcess(random_domain_id(), tmp_path, params) as bridge:
         rc = bridge.wait(30.0)
@@ -112,8 +125,10 @@ def test_bad_parameter_gives_clear_error_and_nonzero_exit(tmp_path, params, name
 
 def test_params_file_is_honoured(tmp_path):
     config = tmp_path / "bridge.yaml"
-    config.write_text("sim_bridge:\n  ros__parameters:\n    publish_rate: 500\n"
-                      "    duration: 0.2\n    log_enabled: false\n    command_timeout: 7\n")
+    config.write_text(
+        "sim_bridge:\n  ros__parameters:\n    publish_rate: 500\n"
+        "    duration: 0.2\n    log_enabled: false\n    command_timeout: 7\n"
+    )
     with BridgeProcess(random_domain_id(), tmp_path, params_file=config) as bridge:
         rc = bridge.wait(30.0)
         out = bridge.output()
@@ -136,13 +151,16 @@ def _closed_loop_run(tmp_path, steps: int) -> tuple[dict[int, tuple[float, ...]]
     def command(state):
         return list(np.clip(2.0 * (target - np.array(state.position)), -0.5, 0.5))
 
-    with BridgeProcess(domain, tmp_path, {"pacing": "lockstep", "log_enabled": False}) as bridge, \
-            FakePlanner(domain, command, publish_planner_topics=False) as planner:
+    with (
+        BridgeProcess(domain, tmp_path, {"pacing": "lockstep", "log_enabled": False}) as bridge,
+        FakePlanner(domain, command, publish_planner_topics=False) as planner,
+    ):
         assert planner.wait_for_bridge(), bridge.output()
         assert planner.spin_until(lambda: len(planner.sent) >= steps, 60.0), bridge.output()
         bridge.stop(signal.SIGINT)
-    states = {round(stamp(m) * 1e3): tuple(m.position) + tuple(m.effort)
-              for _, m in planner.states}
+    states = {
+        round(stamp(m) * 1e3): tuple(m.position) + tuple(m.effort) for _, m in planner.states
+    }
     return {k: v for k, v in states.items() if k <= steps - 1}, target
 
 

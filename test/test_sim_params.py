@@ -41,15 +41,23 @@ def test_docs_table_is_generated_from_the_table():
     assert render_markdown_table() in doc, "regenerate: python -m sim_bridge.params --markdown"
 
 
-@pytest.mark.parametrize(("values", "name"), [
-    ({"timestep": "fast"}, "timestep"), ({"timestep": 1.0}, "timestep"),
-    ({"pacing": "fast"}, "pacing"), ({"initial_pose": [0.0] * 6}, "initial_pose"),
-    ({"kp": [1.0] * 6 + [float("nan")]}, "kp"), ({"joint_names": ["a"] * 7}, "joint_names"),
-    ({"command_latency_steps": 1.5}, "command_latency_steps"),
-    ({"log_enabled": "yes"}, "log_enabled"), ({"control_period": 0.00075}, "control_period"),
-    ({"publish_rate": 300.0}, "publish_rate"), ({"no_such": 1}, "no_such"),
-    ({"sensor_noise_std": -0.1}, "sensor_noise_std"),
-])
+@pytest.mark.parametrize(
+    ("values", "name"),
+    [
+        ({"timestep": "fast"}, "timestep"),
+        ({"timestep": 1.0}, "timestep"),
+        ({"pacing": "fast"}, "pacing"),
+        ({"initial_pose": [0.0] * 6}, "initial_pose"),
+        ({"kp": [1.0] * 6 + [float("nan")]}, "kp"),
+        ({"joint_names": ["a"] * 7}, "joint_names"),
+        ({"command_latency_steps": 1.5}, "command_latency_steps"),
+        ({"log_enabled": "yes"}, "log_enabled"),
+        ({"control_period": 0.00075}, "control_period"),
+        ({"publish_rate": 300.0}, "publish_rate"),
+        ({"no_such": 1}, "no_such"),
+        ({"sensor_noise_std": -0.1}, "sensor_noise_std"),
+    ],
+)
 def test_bad_values_name_the_parameter(values, name):
     with pytest.raises(ParameterError, match=f"parameter '{name}'") as info:
         validate(values)
@@ -73,6 +81,12 @@ def test_every_parameter_is_documented_with_a_type():
     names = [spec.name for spec in PARAMETERS]
     assert len(names) == len(set(names))
     for spec in PARAMETERS:
-        assert spec.description and spec.type in {"double", "integer", "bool", "string",
-                                                  "double_array", "string_array"}
+        assert spec.description and spec.type in {
+            "double",
+            "integer",
+            "bool",
+            "string",
+            "double_array",
+            "string_array",
+        }
     assert set(defaults()) == set(names)

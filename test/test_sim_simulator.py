@@ -97,10 +97,17 @@ def test_effort_limit_binds_gravity_wins_over_a_weak_arm():
     assert sim.true_positions()[1] < sim.config.initial_pose[1] - 0.3  # the arm sags
 
 
-@pytest.mark.parametrize("bad", [
-    [np.nan, 0, 0, 0, 0, 0, 0], [0, 0, np.inf, 0, 0, 0, 0], [0.1] * 6, [0.1] * 8, ["a"] * 7,
-    None,
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        [np.nan, 0, 0, 0, 0, 0, 0],
+        [0, 0, np.inf, 0, 0, 0, 0],
+        [0.1] * 6,
+        [0.1] * 8,
+        ["a"] * 7,
+        None,
+    ],
+)
 def test_bad_commands_are_rejected_and_never_touch_the_physics(bad):
     sim, reference = Simulator(), Simulator()
     run(sim, STEP_COMMAND, 10)
@@ -124,8 +131,9 @@ def test_determinism_with_noise_and_reset():
     c = run(first, STEP_COMMAND, 200)
     np.testing.assert_array_equal(a[-1].positions, c[-1].positions)
     # the noise is there, with the configured size
-    noise = np.array([s.positions for s in a]) - np.array([s.positions for s in run(
-        Simulator(), STEP_COMMAND, 200)])
+    noise = np.array([s.positions for s in a]) - np.array(
+        [s.positions for s in run(Simulator(), STEP_COMMAND, 200)]
+    )
     assert 0.5e-3 < noise.std() < 2e-3
 
 
@@ -141,14 +149,19 @@ def test_command_latency_delays_the_command():
     assert not sim.step_control_period().holding
 
 
-@pytest.mark.parametrize(("kwargs", "name"), [
-    ({"timestep": 0.0}, "timestep"), ({"control_period": 0.0007}, "control_period"),
-    ({"kp": (1.0,) * 6}, "kp"), ({"kv": (-1.0,) * 7}, "kv"),
-    ({"sensor_noise_std": -1.0}, "sensor_noise_std"),
-    ({"command_latency_steps": -1}, "command_latency_steps"),
-    ({"command_timeout": float("nan")}, "command_timeout"),
-    ({"effort_limits": (0.0,) * 7}, "effort_limits"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"timestep": 0.0}, "timestep"),
+        ({"control_period": 0.0007}, "control_period"),
+        ({"kp": (1.0,) * 6}, "kp"),
+        ({"kv": (-1.0,) * 7}, "kv"),
+        ({"sensor_noise_std": -1.0}, "sensor_noise_std"),
+        ({"command_latency_steps": -1}, "command_latency_steps"),
+        ({"command_timeout": float("nan")}, "command_timeout"),
+        ({"effort_limits": (0.0,) * 7}, "effort_limits"),
+    ],
+)
 def test_bad_config_names_the_field(kwargs, name):
     with pytest.raises(ValueError, match=name):
         SimConfig(**kwargs)

@@ -41,13 +41,14 @@ def run(solver: ZNNSolver, duration: float, every: int = 0):
 
 # ------------------------------------------------------------------ convergence
 
+
 @pytest.mark.parametrize("alpha", [1.0, 0.5, 0.25])
 def test_noise_free_residual_vanishes_by_the_predefined_time(alpha: float) -> None:
     solver = make_solver(PaperExample(), alpha=alpha)
     assert solver.report.residual > 0.5  # z0 = 0 is far from the solution
     bound = solver.scheme.settling_time_bound()  # t_c alpha^(1/alpha) <= t_c = 1 s
     res, _, errs = run(solver, 1.5, every=50)
-    settled = res[int(math.ceil(bound / H)) + 1:]
+    settled = res[int(math.ceil(bound / H)) + 1 :]
     assert np.median(settled) < 1e-12
     # the primal state is then the QP solution (up to the eps_FB smoothing of the kinks)
     assert max(e for t, e in errs if t >= 1.0) < 1e-3
@@ -99,6 +100,7 @@ def test_starting_on_the_solution_keeps_epsilon_zero() -> None:
 
 # ------------------------------------------------------------------ noise
 
+
 def test_noise_tolerant_schemes_reject_sine_noise() -> None:
     """Under delta = 0.1 sin t: PTC (and [20], [39]) sit at the discrete floor h |delta|;
     [38] (no noise term) settles where gamma Pi(eps) balances delta, 20x higher."""
@@ -127,8 +129,9 @@ def test_offline_mode_reproduces_the_continuous_time_sliding_on_zero() -> None:
     out = {}
     for name in ("ptc", "ref39"):
         cfg = SolverConfig(scheme=name, params=SchemeParameters(alpha=0.5, zeta=0.5))
-        out[name] = integrate_offline(problem, cfg, noise, t_end=1.3, sample_step=1e-2,
-                                      inner_step=1e-4)
+        out[name] = integrate_offline(
+            problem, cfg, noise, t_end=1.3, sample_step=1e-2, inner_step=1e-4
+        )
     ptc, r39 = out["ptc"], out["ref39"]
     half = int(np.argmin(np.abs(ptc.t - 0.5)))
     assert ptc.residual[half] < 1e-9
@@ -139,6 +142,7 @@ def test_offline_mode_reproduces_the_continuous_time_sliding_on_zero() -> None:
 
 
 # ------------------------------------------------------------------ robustness
+
 
 def test_literal_euler_blows_up_where_the_exact_step_does_not() -> None:
     """The measured pitfall: explicit Euler with a plain solve on the paper's example passes a
@@ -157,12 +161,12 @@ def test_recovery_after_jumps_of_the_solution_is_immediate() -> None:
     """y* jumps between faces of the box (t ~ pi/2, 3 pi/2): the solver re-initialises from the
     QP reference and is back on the solution at the next sample."""
     solver = make_solver(PaperExample())
-    res, rec, errs = run(solver, 6.5, every=1)
+    _res, rec, errs = run(solver, 6.5, every=1)
     jumps = np.flatnonzero(rec[1100:]) + 1100
     assert 1 <= len(jumps) <= 6
     err = np.array([e for _, e in errs])
     for k in jumps:
-        assert err[k + 1: k + 4].max() < 1e-3  # back within 1 ms
+        assert err[k + 1 : k + 4].max() < 1e-3  # back within 1 ms
     assert np.mean(err[1000:] > 1e-3) < 0.005
 
 

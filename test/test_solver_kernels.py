@@ -53,10 +53,10 @@ def test_kernel_evaluate_matches_the_numpy_workspace():
     ref.evaluate(z, data, 1e-6, rates)
     eps, P = np.zeros(problem.dim), np.zeros((problem.dim, problem.dim))
     lam1, lam2, qzr = np.zeros(8), np.zeros(8), np.zeros(problem.dim)
-    _kernels.evaluate(z, data.Omega, data.p, data.A, data.b, data.C, data.d, 1e-6, 5, 2, 8,
-                      eps, P, lam1, lam2)
-    _kernels.rates(z, rates.Omega, rates.p, rates.A, rates.b, rates.C, rates.d, 5, 2, 8, lam1,
-                   qzr)
+    _kernels.evaluate(
+        z, data.Omega, data.p, data.A, data.b, data.C, data.d, 1e-6, 5, 2, 8, eps, P, lam1, lam2
+    )
+    _kernels.rates(z, rates.Omega, rates.p, rates.A, rates.b, rates.C, rates.d, 5, 2, 8, lam1, qzr)
     np.testing.assert_allclose(eps, ref.eps, atol=1e-14)
     np.testing.assert_allclose(P, ref.P, atol=1e-14)
     np.testing.assert_allclose(qzr, ref.qz_rho, atol=1e-14)
@@ -77,10 +77,13 @@ def test_lu_solve_reports_a_singular_matrix_and_solves_a_regular_one():
 def test_singular_kkt_matrix_falls_back_and_stays_finite():
     # two identical equality rows: A is rank deficient, so P is exactly singular
     problem = FunctionTVQP(
-        Omega=lambda t: np.eye(2), p=lambda t: np.array([math.cos(t), 1.0]),
+        Omega=lambda t: np.eye(2),
+        p=lambda t: np.array([math.cos(t), 1.0]),
         A=lambda t: np.array([[1.0, 1.0], [1.0, 1.0]]),
         b=lambda t: np.array([math.sin(t), math.sin(t)]),
-        C=lambda t: np.zeros((0, 2)), d=lambda t: np.zeros(0))
+        C=lambda t: np.zeros((0, 2)),
+        d=lambda t: np.zeros(0),
+    )
     solver = ZNNSolver(problem, SolverConfig(), use_jit=True)
     for _ in range(200):
         solver.step(1e-3)

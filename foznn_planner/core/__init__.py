@@ -17,6 +17,19 @@ from .reference import QPSolution, solve_qp
 from .schemes import SchemeParameters, make_scheme, scheme_names
 from .solver import SolverConfig, StepReport, ZNNSolver, integrate_offline
 
-__all__ = ["TVQP", "FunctionTVQP", "QPData", "NoiseModel", "parse_noise", "QPSolution",
-           "solve_qp", "SchemeParameters", "make_scheme", "scheme_names", "SolverConfig",
-           "StepReport", "ZNNSolver", "integrate_offline"]
+__all__ = [
+    "TVQP",
+    "FunctionTVQP",
+    "NoiseModel",
+    "QPData",
+    "QPSolution",
+    "SchemeParameters",
+    "SolverConfig",
+    "StepReport",
+    "ZNNSolver",
+    "integrate_offline",
+    "make_scheme",
+    "parse_noise",
+    "scheme_names",
+    "solve_qp",
+]

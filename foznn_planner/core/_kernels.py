@@ -20,6 +20,7 @@ try:  # pragma: no cover - exercised through AVAILABLE
     if os.environ.get("FOZNN_PURE_NUMPY", "") not in ("", "0"):
         raise ImportError("disabled by FOZNN_PURE_NUMPY")
     from numba import njit
+
     AVAILABLE = True
 except ImportError:  # pragma: no cover
     AVAILABLE = False
@@ -27,15 +28,17 @@ except ImportError:  # pragma: no cover
     def njit(*args, **kwargs):  # type: ignore[no-redef]
         def wrap(fn):
             return fn
+
         return wrap if not args or not callable(args[0]) else args[0]
 
-__all__ = ["AVAILABLE", "evaluate", "rates", "exact_step", "lu_solve"]
+
+__all__ = ["AVAILABLE", "evaluate", "exact_step", "lu_solve", "rates"]
 
 _PIVOT_TOL = 1e-300
 
 
 @njit(cache=True, fastmath=False)
-def evaluate(z, Om, p, A, b, C, d, eps_fb, n, m, l, eps, P, lam1, lam2):  # noqa: E741
+def evaluate(z, Om, p, A, b, C, d, eps_fb, n, m, l, eps, P, lam1, lam2):
     """epsilon (eq. 5) into eps and P (eq. 7) into P at z; lam1/lam2 get diag(Lambda_1/2)."""
     for i in range(n):
         s = p[i]
@@ -71,7 +74,7 @@ def evaluate(z, Om, p, A, b, C, d, eps_fb, n, m, l, eps, P, lam1, lam2):  # noqa
 
 
 @njit(cache=True, fastmath=False)
-def rates(z, dOm, dp, dA, db, dC, dd, n, m, l, lam1, out):  # noqa: E741
+def rates(z, dOm, dp, dA, db, dC, dd, n, m, l, lam1, out):
     """Q z + rho of eq. 7 at z (lam1 from the last :func:`evaluate` at the same z)."""
     for i in range(n):
         s = dp[i]
@@ -137,7 +140,7 @@ def lu_solve(P, rhs, LU, piv, out):
         for j in range(i + 1, N):
             s -= LU[i, j] * out[j]
         out[i] = s / LU[i, i]
-    for i in range(N):
+    for i in range(N):  # noqa: SIM110 - a plain loop compiles under numba
         if not math.isfinite(out[i]):
             return False
     return True
@@ -154,9 +157,40 @@ def _miss(eps, goal):
 
 
 @njit(cache=True, fastmath=False)
-def exact_step(z, P0, rhs, correction, Om, p, A, b, C, d, eps_fb, n, m, l,  # noqa: E741
-               goal, iterations, tol, z_out, z_lin, eps, P, lam1, lam2, LU, piv, work,
-               trial, eps_trial, P_trial, lam1_t, lam2_t, stats):
+def exact_step(
+    z,
+    P0,
+    rhs,
+    correction,
+    Om,
+    p,
+    A,
+    b,
+    C,
+    d,
+    eps_fb,
+    n,
+    m,
+    l,
+    goal,
+    iterations,
+    tol,
+    z_out,
+    z_lin,
+    eps,
+    P,
+    lam1,
+    lam2,
+    LU,
+    piv,
+    work,
+    trial,
+    eps_trial,
+    P_trial,
+    lam1_t,
+    lam2_t,
+    stats,
+):
     """Predictor, extrapolated fix and damped Newton corrector of one step.
 
     Fills z_out (final z), z_lin (predictor), eps/P/lam1/lam2 at z_out.  stats[0] = miss
@@ -190,8 +224,7 @@ def exact_step(z, P0, rhs, correction, Om, p, A, b, C, d, eps_fb, n, m, l,  # no
         for _ in range(6):
             for i in range(N):
                 trial[i] = z_out[i] + step * work[i]
-            evaluate(trial, Om, p, A, b, C, d, eps_fb, n, m, l, eps_trial, P_trial, lam1_t,
-                     lam2_t)
+            evaluate(trial, Om, p, A, b, C, d, eps_fb, n, m, l, eps_trial, P_trial, lam1_t, lam2_t)
             trial_miss = _miss(eps_trial, goal)
             if trial_miss < miss:
                 z_out[:] = trial

@@ -49,8 +49,13 @@ from .kinematics import FlangeKinematics
 from .paths import DesiredPath, PathSample
 from .problem import TVQP, Array, QPData
 
-__all__ = ["DEFAULT_MU", "DEFAULT_TASK_GAIN", "FEEDBACK_STABILITY_LIMIT", "CyclicMotionTVQP",
-           "KinematicsModel"]
+__all__ = [
+    "DEFAULT_MU",
+    "DEFAULT_TASK_GAIN",
+    "FEEDBACK_STABILITY_LIMIT",
+    "CyclicMotionTVQP",
+    "KinematicsModel",
+]
 
 #: Default position feedback gain k of w_dot = w_d_dot + k (w_d - w) [1/s] (not given in the
 #: paper).  With the paper's noise at 1 kHz the flange error is dominated by the O(h) noise the
@@ -139,8 +144,9 @@ class CyclicMotionTVQP(TVQP):
         self._zero_nn = _readonly(np.zeros((n, n)))  # Omega_dot
         self._zero_C = _readonly(np.zeros((2 * n, n)))  # C_dot
         self._zero_l = _readonly(np.zeros(2 * n))
-        self._d_flat = _readonly(np.concatenate((self.bounds.velocity_upper,
-                                                 -self.bounds.velocity_lower)))
+        self._d_flat = _readonly(
+            np.concatenate((self.bounds.velocity_upper, -self.bounds.velocity_lower))
+        )
         # measurement state
         self._t_meas = 0.0
         self._theta_meas = theta0.copy()
@@ -156,8 +162,9 @@ class CyclicMotionTVQP(TVQP):
         self.kinematics_calls = 0  # number of kinematics passes (for profiling)
 
     # ------------------------------------------------------------------ measurement
-    def set_measurement(self, t_meas: float, theta: ArrayLike,
-                        theta_dot_cmd: ArrayLike | None = None) -> None:
+    def set_measurement(
+        self, t_meas: float, theta: ArrayLike, theta_dot_cmd: ArrayLike | None = None
+    ) -> None:
         """Store the measured joint angles theta [rad] (n,) at t_meas [s] and the command.
 
         theta_dot_cmd [rad/s] (n,) is the joint velocity applied from t_meas on (normally the
@@ -258,17 +265,25 @@ class CyclicMotionTVQP(TVQP):
         y = np.asarray(y, dtype=float)
         if not np.isfinite(y).all():  # never raise inside the solver loop: NaN rates instead
             nan_n, nan_l = np.full(self.n, math.nan), np.full(self.l, math.nan)
-            return QPData(self._zero_nn, nan_n, np.full((3, self.n), math.nan),
-                          np.full(3, math.nan), self._zero_C, nan_l)
+            return QPData(
+                self._zero_nn,
+                nan_n,
+                np.full((3, self.n), math.nan),
+                np.full(3, math.nan),
+                self._zero_C,
+                nan_l,
+            )
         theta = self.theta_at(t)
         slot = self._slot(theta, y)
         jdot = self._jdot_at(theta, y, slot.key)
         ref = self._path(t)
-        d_dot = (self._zero_l if slot.slope is self._zero_l  # flat bounds: d_dot = 0
-                 else slot.slope * np.concatenate((y, y)))
+        d_dot = (
+            self._zero_l
+            if slot.slope is self._zero_l  # flat bounds: d_dot = 0
+            else slot.slope * np.concatenate((y, y))
+        )
         b_dot = ref.acceleration + self.task_gain * (ref.velocity - slot.J @ y)
-        return QPData(Omega=self._zero_nn, p=self.mu * y, A=jdot, b=b_dot, C=self._zero_C,
-                      d=d_dot)
+        return QPData(Omega=self._zero_nn, p=self.mu * y, A=jdot, b=b_dot, C=self._zero_C, d=d_dot)
 
     # ------------------------------------------------------------------ helpers
     def flange_position(self, theta: ArrayLike) -> Array:
@@ -283,4 +298,4 @@ class CyclicMotionTVQP(TVQP):
     def velocity_bounds(self, theta: ArrayLike) -> tuple[Array, Array]:
         """The smoothed bounds (d^-, d^+) [rad/s], each (n,), at theta [rad] (n,)."""
         slot = self._slot(np.asarray(theta, dtype=float))
-        return -slot.d[self.n:], slot.d[: self.n].copy()
+        return -slot.d[self.n :], slot.d[: self.n].copy()

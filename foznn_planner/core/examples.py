@@ -62,8 +62,16 @@ class RandomTVQP(TVQP):
     through y_f (weakly active, LICQ-violating vertices) and repeats rows of C.
     """
 
-    def __init__(self, n: int, m: int, l: int, seed: int = 0,  # noqa: E741 (paper symbol)
-                 degenerate: bool = False, slack: float = 0.5, omega: float = 1.0) -> None:
+    def __init__(
+        self,
+        n: int,
+        m: int,
+        l: int,
+        seed: int = 0,
+        degenerate: bool = False,
+        slack: float = 0.5,
+        omega: float = 1.0,
+    ) -> None:
         if m > n:
             raise ValueError("need m <= n for a full-row-rank A")
         self.n, self.m, self.l = n, m, l
@@ -93,12 +101,11 @@ class RandomTVQP(TVQP):
 
     def data(self, t: float) -> QPData:
         R, A, C, p, yf = self._parts(t)
-        return QPData(R @ R.T + self._w * np.eye(self.n), p, A, A @ yf, C,
-                      C @ yf + self._margin)
+        return QPData(R @ R.T + self._w * np.eye(self.n), p, A, A @ yf, C, C @ yf + self._margin)
 
     def rates(self, t: float, y: Array) -> QPData:
         f = self._freq
-        R, A, C, p, yf = self._parts(t)
+        R, A, C, _p, yf = self._parts(t)
         dR = self._R1 * f[0] * math.cos(f[0] * t)
         dA = self._A1 * f[1] * math.cos(f[1] * t)
         dC = -self._C1 * f[2] * math.sin(f[2] * t)

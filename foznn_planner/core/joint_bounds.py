@@ -148,9 +148,7 @@ class JointVelocityBounds:
                 raise ValueError(f"{name} must lie in (0, 1), got {kappa}")
         if reference is None:
             straddles = (self.theta_lower < 0.0) & (self.theta_upper > 0.0)
-            self.reference = np.where(
-                straddles, 0.0, 0.5 * (self.theta_lower + self.theta_upper)
-            )
+            self.reference = np.where(straddles, 0.0, 0.5 * (self.theta_lower + self.theta_upper))
         else:
             self.reference = _vector(reference, n, "reference")
             inside = (self.reference > self.theta_lower) & (self.reference < self.theta_upper)
@@ -178,8 +176,12 @@ class JointVelocityBounds:
         Finite theta outside the limits is allowed: the bound on that side is then 0.
         """
         if self.is_flat(theta):
-            return SmoothedBounds(self.velocity_lower.copy(), self.velocity_upper.copy(),
-                                  np.zeros(self.n), np.zeros(self.n))
+            return SmoothedBounds(
+                self.velocity_lower.copy(),
+                self.velocity_upper.copy(),
+                np.zeros(self.n),
+                np.zeros(self.n),
+            )
         theta = _vector(theta, self.n, "theta")
         # row 0: lower side (eta1, eta3, theta_dot^-), row 1: upper side (eta2, eta4, theta_dot^+)
         s_raw = (theta - self._buffer_start) / self._buffer_width  # 0 at eta, 1 at the limit
@@ -209,9 +211,7 @@ class JointVelocityBounds:
         theta_dot = _vector(theta_dot, self.n, "theta_dot")
         bounds = self.evaluate(theta)
         d = np.concatenate((bounds.upper, -bounds.lower))
-        d_dot = np.concatenate(
-            (bounds.upper_slope * theta_dot, -bounds.lower_slope * theta_dot)
-        )
+        d_dot = np.concatenate((bounds.upper_slope * theta_dot, -bounds.lower_slope * theta_dot))
         return d, d_dot
 
 

@@ -27,13 +27,13 @@ from foznn_planner.description import urdf_path
 Array = NDArray[np.float64]
 
 __all__ = [
-    "ROS_INITIAL_POSE",
-    "ROS_INITIAL_POSE_DEG",
     "EFFORT_LIMITS",
     "FLANGE_FRAME",
     "HARD_LOWER_LIMITS",
     "HARD_UPPER_LIMITS",
     "JOINT_NAMES",
+    "ROS_INITIAL_POSE",
+    "ROS_INITIAL_POSE_DEG",
     "VELOCITY_LIMITS",
     "ArmKinematics",
     "FlangeKinematics",

@@ -50,7 +50,7 @@ class KKTWorkspace:
     The constant blocks of P (the zeros) are written once; :meth:`evaluate` refills the rest.
     """
 
-    def __init__(self, n: int, m: int, l: int) -> None:  # noqa: E741 (paper symbol)
+    def __init__(self, n: int, m: int, l: int) -> None:
         if n < 1 or m < 0 or l < 0:
             raise ValueError(f"invalid TVQP sizes n={n}, m={m}, l={l}")
         self.n, self.m, self.l = n, m, l
@@ -85,10 +85,10 @@ class KKTWorkspace:
         P, eps = self.P, self.eps
         # the first n + m rows of P are [Omega A^T C^T; A 0 0]: fill them, then one product
         P[:n, :n] = data.Omega
-        P[:n, n:n + m] = data.A.T
-        P[:n, n + m:] = data.C.T
-        P[n:n + m, :n] = data.A
-        np.dot(P[:n + m], z, out=eps[:n + m])
+        P[:n, n : n + m] = data.A.T
+        P[:n, n + m :] = data.C.T
+        P[n : n + m, :n] = data.A
+        np.dot(P[: n + m], z, out=eps[: n + m])
         eps[self.sy] += data.p
         eps[self.s1] -= data.b
         slack = data.d - data.C @ y  # n(t) of eq. 5
@@ -97,7 +97,7 @@ class KKTWorkspace:
         np.divide(slack, root, out=self.lambda1)
         np.divide(lam2, root, out=self.lambda2)
         if jacobian:  # last block row of P (eq. 7)
-            np.multiply((self.lambda1 - 1.0)[:, None], data.C, out=P[n + m:, :n])
+            np.multiply((self.lambda1 - 1.0)[:, None], data.C, out=P[n + m :, :n])
             P[self._diag3] = 1.0 - self.lambda2
         if rates is not None:
             self.evaluate_rates(z, rates)

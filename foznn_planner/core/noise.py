@@ -19,8 +19,15 @@ import numpy as np
 
 from .problem import Array
 
-__all__ = ["NoiseModel", "NoNoise", "ConstantNoise", "SineNoise", "PaperRobotNoise",
-           "parse_noise", "NOISE_SPECS"]
+__all__ = [
+    "NOISE_SPECS",
+    "ConstantNoise",
+    "NoNoise",
+    "NoiseModel",
+    "PaperRobotNoise",
+    "SineNoise",
+    "parse_noise",
+]
 
 NOISE_SPECS = ("none", "constant:C", "sine:A", "paper-robot[:SEED]")
 

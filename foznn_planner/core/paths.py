@@ -32,12 +32,12 @@ Array = NDArray[np.float64]
 
 __all__ = [
     "PATH_KINDS",
-    "make_path",
     "CirclePath",
     "CloverPath",
     "DesiredPath",
     "PathSample",
     "PointToPointPath",
+    "make_path",
     "tilted_plane_axes",
 ]
 
@@ -175,7 +175,8 @@ class _CyclicPlanarPath(DesiredPath):
         return PathSample(
             np.array((px + c1 * ax + c2 * bx, py + c1 * ay + c2 * by, pz + c1 * az + c2 * bz)),
             np.array((ta * ax + tb * bx, ta * ay + tb * by, ta * az + tb * bz)),
-            np.array((qa * ax + qb * bx, qa * ay + qb * by, qa * az + qb * bz)))
+            np.array((qa * ax + qb * bx, qa * ay + qb * by, qa * az + qb * bz)),
+        )
 
 
 class CloverPath(_CyclicPlanarPath):
@@ -280,8 +281,14 @@ class PointToPointPath(DesiredPath):
 PATH_KINDS: tuple[str, ...] = ("clover", "circle", "p2p")
 
 
-def make_path(kind: str, p0: ArrayLike, size: float, period: float, tilt: float,
-              goal: ArrayLike | None = None) -> DesiredPath:
+def make_path(
+    kind: str,
+    p0: ArrayLike,
+    size: float,
+    period: float,
+    tilt: float,
+    goal: ArrayLike | None = None,
+) -> DesiredPath:
     """A desired path by name, starting at p0 [m] (3,).
 
     ``clover``: :class:`CloverPath` of size iota; ``circle``: :class:`CirclePath` of radius

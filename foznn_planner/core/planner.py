@@ -82,15 +82,32 @@ from .schemes import SchemeParameters, scheme_names
 from .solver import SolverConfig, ZNNSolver
 
 __all__ = [
-    "FEEDBACK_MODES", "PATH_KINDS", "REASONS", "START_MODES", "STATUS_SIZE", "Planner",
-    "NODE_TASK_GAIN", "PlannerConfig", "PlannerOutput", "ROS_INITIAL_POSE",
+    "FEEDBACK_MODES",
+    "NODE_TASK_GAIN",
+    "PATH_KINDS",
+    "REASONS",
+    "ROS_INITIAL_POSE",
+    "START_MODES",
+    "STATUS_SIZE",
+    "Planner",
+    "PlannerConfig",
+    "PlannerOutput",
 ]
 
 START_MODES: tuple[str, ...] = ("measured", "configured")
 FEEDBACK_MODES: tuple[str, ...] = ("reference", "measured")
 #: Reason codes of :attr:`PlannerOutput.reason`.
-REASONS: tuple[str, ...] = ("ok", "clamped", "waiting", "stale_state", "nonfinite_state",
-                            "solver_error", "nonfinite_command", "tracking_fault", "finished")
+REASONS: tuple[str, ...] = (
+    "ok",
+    "clamped",
+    "waiting",
+    "stale_state",
+    "nonfinite_state",
+    "solver_error",
+    "nonfinite_command",
+    "tracking_fault",
+    "finished",
+)
 #: Length of the status vector (interfaces.STATUS_FIELDS).
 STATUS_SIZE = 9
 #: Default task gain k of the planner [1/s].  Lower than the kinematic experiment's
@@ -106,10 +123,19 @@ _HISTORY = 512  # published commands kept for the latency compensation
 
 #: Field kinds checked by :meth:`PlannerConfig.validated` (unlisted fields are floats).
 _FIELD_KINDS: dict[str, str] = {
-    "scheme": "str", "path_kind": "str", "feedback": "str", "start_from": "str",
-    "noise": "str", "path_cycles": "int", "latency_compensation": "bool",
-    "joint_names": "names", "joint_lower_limits": "vector", "joint_upper_limits": "vector",
-    "velocity_lower": "vector", "velocity_upper": "vector", "start_pose": "vector",
+    "scheme": "str",
+    "path_kind": "str",
+    "feedback": "str",
+    "start_from": "str",
+    "noise": "str",
+    "path_cycles": "int",
+    "latency_compensation": "bool",
+    "joint_names": "names",
+    "joint_lower_limits": "vector",
+    "joint_upper_limits": "vector",
+    "velocity_lower": "vector",
+    "velocity_upper": "vector",
+    "start_pose": "vector",
 }
 
 
@@ -194,10 +220,20 @@ class PlannerConfig:
 
     def solver_config(self) -> SolverConfig:
         """The validated :class:`SolverConfig` of these settings (ValueError on bad values)."""
-        params = SchemeParameters(gamma=self.gamma, t_c=self.t_c, r=self.r, kappa=self.kappa,
-                                  alpha=self.alpha, zeta=self.zeta).validated()
-        return SolverConfig(scheme=self.scheme, params=params, eps_fb=self.eps_fb,
-                            noise_observer_gain=self.noise_observer_gain).validated()
+        params = SchemeParameters(
+            gamma=self.gamma,
+            t_c=self.t_c,
+            r=self.r,
+            kappa=self.kappa,
+            alpha=self.alpha,
+            zeta=self.zeta,
+        ).validated()
+        return SolverConfig(
+            scheme=self.scheme,
+            params=params,
+            eps_fb=self.eps_fb,
+            noise_observer_gain=self.noise_observer_gain,
+        ).validated()
 
     def noise_model(self) -> NoiseModel:
         """The injected noise model (ValueError on a bad spec)."""
@@ -205,9 +241,14 @@ class PlannerConfig:
 
     def velocity_bounds(self) -> JointVelocityBounds:
         """The smoothed joint-velocity bounds of these limits (ValueError on bad limits)."""
-        return JointVelocityBounds(self.joint_lower_limits, self.joint_upper_limits,
-                                   self.velocity_lower, self.velocity_upper,
-                                   self.bound_kappa, self.bound_kappa)
+        return JointVelocityBounds(
+            self.joint_lower_limits,
+            self.joint_upper_limits,
+            self.velocity_lower,
+            self.velocity_upper,
+            self.bound_kappa,
+            self.bound_kappa,
+        )
 
     def _check_types(self) -> None:
         """ValueError naming the first field whose value has the wrong type."""
@@ -227,47 +268,60 @@ class PlannerConfig:
             else:  # a vector of numbers
                 ok = isinstance(value, (tuple, list, np.ndarray)) and all(
                     isinstance(v, (int, float, np.floating, np.integer))
-                    and not isinstance(v, bool) for v in value)
+                    and not isinstance(v, bool)
+                    for v in value
+                )
             if not ok:
-                raise ValueError(f"{f.name} has the wrong type: expected {kind}, got "
-                                 f"{type(value).__name__} {value!r}")
+                raise ValueError(
+                    f"{f.name} has the wrong type: expected {kind}, got "
+                    f"{type(value).__name__} {value!r}"
+                )
 
     def validated(self) -> PlannerConfig:
         """Return self after checking every field and the cross-field rules.
 
         Raises ValueError with a message naming the offending setting(s).
         """
-        def finite(name: str, value: float, low: float = -math.inf,
-                   strict: bool = False) -> None:
+
+        def finite(name: str, value: float, low: float = -math.inf, strict: bool = False) -> None:
             ok = math.isfinite(value) and (value > low if strict else value >= low)
             if not ok:
-                raise ValueError(f"{name} must be finite and {'>' if strict else '>='} "
-                                 f"{low:g}, got {value}")
+                raise ValueError(
+                    f"{name} must be finite and {'>' if strict else '>='} {low:g}, got {value}"
+                )
 
         self._check_types()
         if self.scheme not in scheme_names():
-            raise ValueError(f"scheme must be one of {', '.join(scheme_names())}, "
-                             f"got {self.scheme!r}")
+            raise ValueError(
+                f"scheme must be one of {', '.join(scheme_names())}, got {self.scheme!r}"
+            )
         self.solver_config()
         self.noise_model()
         finite("rate", self.rate, 0.0, strict=True)
         finite("mu", self.mu, 0.0)
         finite("task_gain", self.task_gain, 0.0)
         if self.task_gain / self.rate >= FEEDBACK_STABILITY_LIMIT:
-            raise ValueError(f"task_gain / rate = {self.task_gain / self.rate:g} must be < 2 "
-                             "(the sampled task feedback is unstable otherwise)")
+            raise ValueError(
+                f"task_gain / rate = {self.task_gain / self.rate:g} must be < 2 "
+                "(the sampled task feedback is unstable otherwise)"
+            )
         if self.path_kind not in PATH_KINDS:
-            raise ValueError(f"path_kind must be one of {', '.join(PATH_KINDS)}, "
-                             f"got {self.path_kind!r}")
+            raise ValueError(
+                f"path_kind must be one of {', '.join(PATH_KINDS)}, got {self.path_kind!r}"
+            )
         finite("path_size", self.path_size, 0.0, strict=True)
         finite("path_period", self.path_period, 0.0, strict=True)
         finite("path_tilt_deg", self.path_tilt_deg)
         if int(self.path_cycles) != self.path_cycles or self.path_cycles < 0:
             raise ValueError(f"path_cycles must be an integer >= 0, got {self.path_cycles}")
-        if len(self.joint_names) != 7 or len(set(self.joint_names)) != 7 \
-                or not all(isinstance(s, str) and s for s in self.joint_names):
-            raise ValueError(f"joint_names must be 7 distinct non-empty names, "
-                             f"got {list(self.joint_names)}")
+        if (
+            len(self.joint_names) != 7
+            or len(set(self.joint_names)) != 7
+            or not all(isinstance(s, str) and s for s in self.joint_names)
+        ):
+            raise ValueError(
+                f"joint_names must be 7 distinct non-empty names, got {list(self.joint_names)}"
+            )
         lower = _vec(self.joint_lower_limits, "joint_lower_limits", 7)
         upper = _vec(self.joint_upper_limits, "joint_upper_limits", 7)
         if not np.all(lower < upper):
@@ -282,11 +336,13 @@ class PlannerConfig:
         finite("state_timeout", self.state_timeout, 0.0, strict=True)
         finite("max_tracking_error", self.max_tracking_error, 0.0)
         if self.feedback not in FEEDBACK_MODES:
-            raise ValueError(f"feedback must be one of {', '.join(FEEDBACK_MODES)}, "
-                             f"got {self.feedback!r}")
+            raise ValueError(
+                f"feedback must be one of {', '.join(FEEDBACK_MODES)}, got {self.feedback!r}"
+            )
         if self.start_from not in START_MODES:
-            raise ValueError(f"start_from must be one of {', '.join(START_MODES)}, "
-                             f"got {self.start_from!r}")
+            raise ValueError(
+                f"start_from must be one of {', '.join(START_MODES)}, got {self.start_from!r}"
+            )
         pose = _vec(self.start_pose, "start_pose", 7)
         if np.any(pose <= lower) or np.any(pose >= upper):
             bad = [int(i) + 1 for i in np.flatnonzero((pose <= lower) | (pose >= upper))]
@@ -335,14 +391,35 @@ class _RetimedPath(DesiredPath):
 
 
 def _make_path(config: PlannerConfig, p0: Array) -> DesiredPath:
-    return make_path(config.path_kind, p0, config.path_size, config.path_period,
-                     math.radians(config.path_tilt_deg))
+    return make_path(
+        config.path_kind,
+        p0,
+        config.path_size,
+        config.path_period,
+        math.radians(config.path_tilt_deg),
+    )
 
 
-_SOLVER_FIELDS = ("scheme", "alpha", "gamma", "t_c", "r", "kappa", "zeta", "eps_fb",
-                  "noise_observer_gain")
-_PROBLEM_FIELDS = ("mu", "task_gain", "joint_lower_limits", "joint_upper_limits",
-                   "velocity_lower", "velocity_upper", "bound_kappa")
+_SOLVER_FIELDS = (
+    "scheme",
+    "alpha",
+    "gamma",
+    "t_c",
+    "r",
+    "kappa",
+    "zeta",
+    "eps_fb",
+    "noise_observer_gain",
+)
+_PROBLEM_FIELDS = (
+    "mu",
+    "task_gain",
+    "joint_lower_limits",
+    "joint_upper_limits",
+    "velocity_lower",
+    "velocity_upper",
+    "bound_kappa",
+)
 _SHAPE_FIELDS = ("path_kind", "path_size", "path_tilt_deg")
 _STRUCTURAL_FIELDS = ("joint_names", "rate")
 
@@ -362,8 +439,12 @@ class Planner:
         1.5 periods late; solver, problem: the core objects (after :meth:`start`).
     """
 
-    def __init__(self, config: PlannerConfig | None = None,
-                 kinematics: ArmKinematics | None = None, clock=time.perf_counter) -> None:
+    def __init__(
+        self,
+        config: PlannerConfig | None = None,
+        kinematics: ArmKinematics | None = None,
+        clock=time.perf_counter,
+    ) -> None:
         self.config = (config or PlannerConfig()).validated()
         self.kinematics = kinematics if kinematics is not None else ArmKinematics()
         self._clock = clock
@@ -448,9 +529,14 @@ class Planner:
         old_problem, solver = self.problem, self.solver
         assert old_problem is not None and solver is not None
         self._path = _RetimedPath(_make_path(config, self._path.p0), shift)
-        problem = CyclicMotionTVQP(self.kinematics, self._path, self._theta0,
-                                   bounds=self._bounds, mu=config.mu,
-                                   task_gain=config.task_gain)
+        problem = CyclicMotionTVQP(
+            self.kinematics,
+            self._path,
+            self._theta0,
+            bounds=self._bounds,
+            mu=config.mu,
+            task_gain=config.task_gain,
+        )
         problem.set_measurement(old_problem.t_meas, old_problem.theta_meas, old_problem.command)
         self.problem = problem
         solver.problem = problem
@@ -495,8 +581,14 @@ class Planner:
         self._theta0 = theta0
         p0 = self.kinematics.evaluate(theta0).position
         self._path = _RetimedPath(_make_path(cfg, p0), 0.0)
-        problem = CyclicMotionTVQP(self.kinematics, self._path, theta0, bounds=self._bounds,
-                                   mu=cfg.mu, task_gain=cfg.task_gain)
+        problem = CyclicMotionTVQP(
+            self.kinematics,
+            self._path,
+            theta0,
+            bounds=self._bounds,
+            mu=cfg.mu,
+            task_gain=cfg.task_gain,
+        )
         problem.set_measurement(0.0, q, np.zeros(7))
         z0 = None
         try:
@@ -535,8 +627,9 @@ class Planner:
         return self._path.sample(self.tau if tau is None else float(tau))
 
     # ------------------------------------------------------------------ tick
-    def step(self, t: float, q_meas: ArrayLike, qd_meas: ArrayLike | None = None,
-             state_age: float = 0.0) -> PlannerOutput:
+    def step(
+        self, t: float, q_meas: ArrayLike, qd_meas: ArrayLike | None = None, state_age: float = 0.0
+    ) -> PlannerOutput:
         """One control tick at clock time t [s] with the measured joint angles q_meas [rad]
         (7,) (``None``: no state received yet), velocities qd_meas [rad/s] (7,) (optional, only
         checked for finiteness) and the age of that state [s].  Never raises; returns
@@ -547,7 +640,7 @@ class Planner:
         out.detail = ""
         try:
             self._tick(float(t), q_meas, qd_meas, float(state_age))
-        except Exception as err:  # noqa: BLE001 - the control loop must never raise
+        except Exception as err:
             self._zero("solver_error", f"{type(err).__name__}: {err}")
             self._needs_reset = True
         self._record(float(t))
@@ -573,16 +666,21 @@ class Planner:
         out.status[5:7] = 0.0
         self._cmd[:] = 0.0
 
-    def _tick(self, t: float, q_meas: ArrayLike, qd_meas: ArrayLike | None,
-              state_age: float) -> None:
+    def _tick(
+        self, t: float, q_meas: ArrayLike, qd_meas: ArrayLike | None, state_age: float
+    ) -> None:
         out = self.out
         self._apply_pending()
         if q_meas is None:  # no joint state received yet
             self._zero("stale_state" if self.started else "waiting", "no joint state")
             return
         q = np.asarray(q_meas, dtype=float)
-        valid = (q.shape == (7,) and bool(np.isfinite(q).all()) and math.isfinite(t)
-                 and math.isfinite(state_age))
+        valid = (
+            q.shape == (7,)
+            and bool(np.isfinite(q).all())
+            and math.isfinite(t)
+            and math.isfinite(state_age)
+        )
         if valid and qd_meas is not None:
             qd = np.asarray(qd_meas, dtype=float)
             valid = qd.shape == (7,) and bool(np.isfinite(qd).all())

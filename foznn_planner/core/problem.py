@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-__all__ = ["Array", "QPData", "TVQP", "FunctionTVQP", "check_shapes"]
+__all__ = ["TVQP", "Array", "FunctionTVQP", "QPData", "check_shapes"]
 
 
 @dataclass
@@ -55,10 +55,15 @@ class QPData:
         )
 
 
-def check_shapes(data: QPData, n: int, m: int, l: int) -> None:  # noqa: E741 (paper symbol)
+def check_shapes(data: QPData, n: int, m: int, l: int) -> None:
     """Raise ``ValueError`` naming the first array whose shape does not fit ``(n, m, l)``."""
     expected = {
-        "Omega": (n, n), "p": (n,), "A": (m, n), "b": (m,), "C": (l, n), "d": (l,),
+        "Omega": (n, n),
+        "p": (n,),
+        "A": (m, n),
+        "b": (m,),
+        "C": (l, n),
+        "d": (l,),
     }
     for name, shape in expected.items():
         got = getattr(data, name).shape
@@ -74,7 +79,7 @@ class TVQP(ABC):
 
     n: int
     m: int
-    l: int  # noqa: E741 (paper symbol)
+    l: int
 
     @abstractmethod
     def data(self, t: float) -> QPData:
@@ -103,11 +108,19 @@ class FunctionTVQP(TVQP):
 
     def __init__(
         self,
-        Omega: DataFn, p: DataFn, A: DataFn, b: DataFn, C: DataFn, d: DataFn,
+        Omega: DataFn,
+        p: DataFn,
+        A: DataFn,
+        b: DataFn,
+        C: DataFn,
+        d: DataFn,
         *,
-        Omega_dot: DataFn | None = None, p_dot: DataFn | None = None,
-        A_dot: DataFn | None = None, b_dot: DataFn | None = None,
-        C_dot: DataFn | None = None, d_dot: DataFn | None = None,
+        Omega_dot: DataFn | None = None,
+        p_dot: DataFn | None = None,
+        A_dot: DataFn | None = None,
+        b_dot: DataFn | None = None,
+        C_dot: DataFn | None = None,
+        d_dot: DataFn | None = None,
         fd_step: float = 1e-6,
     ) -> None:
         if not fd_step > 0.0:

@@ -16,7 +16,7 @@ import numpy as np
 
 from .problem import Array, QPData
 
-__all__ = ["QPSolution", "solve_qp", "reference_state"]
+__all__ = ["QPSolution", "reference_state", "solve_qp"]
 
 _EQUALITY = 5  # DAQP "sense" flag for an equality row
 
@@ -39,7 +39,7 @@ def solve_qp(data: QPData, active_tol: float = 1e-9) -> QPSolution:
     """Solve eq. 2 at one instant; raises RuntimeError if the QP is infeasible or fails."""
     import daqp  # imported here so the rest of the core does not need it
 
-    n, m, l = data.sizes
+    _n, m, l = data.sizes
     H = np.ascontiguousarray(data.Omega, dtype=float)
     H = 0.5 * (H + H.T)
     A_all = np.ascontiguousarray(np.vstack([data.A, data.C]), dtype=float)
@@ -47,8 +47,9 @@ def solve_qp(data: QPData, active_tol: float = 1e-9) -> QPSolution:
     lower = np.concatenate([data.b, np.full(l, -1e30)]).astype(float)
     sense = np.zeros(m + l, dtype=np.intc)
     sense[:m] = _EQUALITY
-    x, _, exitflag, info = daqp.solve(H, np.asarray(data.p, float), A_all, upper, lower, sense,
-                                      primal_tol=1e-12, dual_tol=1e-12)
+    x, _, exitflag, info = daqp.solve(
+        H, np.asarray(data.p, float), A_all, upper, lower, sense, primal_tol=1e-12, dual_tol=1e-12
+    )
     if exitflag < 1:
         raise RuntimeError(f"reference QP failed (DAQP exit flag {exitflag})")
     lam = np.asarray(info["lam"], dtype=float)
@@ -68,9 +69,9 @@ def _polish(data: QPData, active: Array, x: Array, lam: Array) -> QPSolution:
     K[n:, :n] = rows
     sol = np.linalg.lstsq(K, np.concatenate([-data.p, rhs_rows]), rcond=None)[0]
     y = sol[:n]
-    lam1 = sol[n:n + m]
+    lam1 = sol[n : n + m]
     lam2 = np.zeros(l)
-    lam2[active] = np.maximum(sol[n + m:], 0.0)
+    lam2[active] = np.maximum(sol[n + m :], 0.0)
     fallback = QPSolution(x.copy(), lam[:m].copy(), np.maximum(lam[m:], 0.0), active)
     polished = QPSolution(y, lam1, lam2, active)
     if _kkt_error(data, polished) <= _kkt_error(data, fallback):
@@ -82,8 +83,13 @@ def _kkt_error(data: QPData, s: QPSolution) -> float:
     stationarity = data.Omega @ s.y + data.p + data.A.T @ s.lambda1 + data.C.T @ s.lambda2
     feasibility = np.concatenate([data.A @ s.y - data.b, np.maximum(data.C @ s.y - data.d, 0.0)])
     comp = s.lambda2 * (data.d - data.C @ s.y)
-    return float(max(np.abs(stationarity).max(initial=0.0), np.abs(feasibility).max(initial=0.0),
-                     np.abs(comp).max(initial=0.0)))
+    return float(
+        max(
+            np.abs(stationarity).max(initial=0.0),
+            np.abs(feasibility).max(initial=0.0),
+            np.abs(comp).max(initial=0.0),
+        )
+    )
 
 
 def reference_state(data: QPData) -> Array:

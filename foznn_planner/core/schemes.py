@@ -30,7 +30,7 @@ import numpy as np
 
 from .problem import Array
 
-__all__ = ["SCHEMES", "SchemeParameters", "Scheme", "make_scheme", "scheme_names"]
+__all__ = ["SCHEMES", "Scheme", "SchemeParameters", "make_scheme", "scheme_names"]
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,7 @@ class SchemeParameters:
 # ---------------------------------------------------------------- exact scalar flows of |e|
 # Each takes magnitudes x >= 0 and an integrated gain a = int g dt >= 0 and returns x(t1).
 
+
 def _linear(x: Array, a: float) -> Array:
     """x_dot = -g x."""
     return x * math.exp(-a)
@@ -98,7 +99,7 @@ def _power_above_one(x: Array, a: float, q: float) -> Array:
 
 def _exp_power(x: Array, a: float, r: float) -> Array:
     """x_dot = -g exp(x^r) x^(1-r) / r: exp(-x^r) grows linearly (refs [11], [20])."""
-    grown = np.minimum(np.exp(-(x ** r)) + a, 1.0)
+    grown = np.minimum(np.exp(-(x**r)) + a, 1.0)
     return (-np.log(grown)) ** (1.0 / r)
 
 
@@ -179,7 +180,7 @@ class PTC(Scheme):
             return np.zeros_like(eps)
         with np.errstate(divide="ignore"):
             time_gain = t ** (p.alpha - 1.0) if t > 0.0 or p.alpha == 1.0 else math.inf
-        c = math.pi * time_gain / (2.0 * p.kappa * p.t_c ** p.alpha)
+        c = math.pi * time_gain / (2.0 * p.kappa * p.t_c**p.alpha)
         return (c * (v ** (1 - p.kappa) + v ** (1 + p.kappa)) + p.zeta) * (eps / v)
 
     def flow(self, eps: Array, t0: float, t1: float) -> Array:
@@ -189,9 +190,12 @@ class PTC(Scheme):
             return np.zeros_like(eps)
         v1 = max(v - p.zeta * (t1 - t0), 0.0)
         if v1 > 0.0:
-            drop = (math.pi / (2.0 * p.t_c ** p.alpha)) * (
-                max(t1, 0.0) ** p.alpha - max(t0, 0.0) ** p.alpha) / p.alpha
-            angle = math.atan(v1 ** p.kappa) - drop
+            drop = (
+                (math.pi / (2.0 * p.t_c**p.alpha))
+                * (max(t1, 0.0) ** p.alpha - max(t0, 0.0) ** p.alpha)
+                / p.alpha
+            )
+            angle = math.atan(v1**p.kappa) - drop
             v1 = math.tan(angle) ** (1.0 / p.kappa) if angle > 0.0 else 0.0
         return eps * (v1 / v)
 
@@ -210,7 +214,7 @@ class Ref11(Scheme):
 
     def rate(self, eps: Array, t: float) -> Array:
         p, x = self.params, np.abs(eps)
-        return p.gamma * np.exp(x ** p.r) * _signed_power(eps, 1.0 - p.r) / p.r
+        return p.gamma * np.exp(x**p.r) * _signed_power(eps, 1.0 - p.r) / p.r
 
     def flow(self, eps: Array, t0: float, t1: float) -> Array:
         p = self.params
@@ -267,11 +271,12 @@ class Ref18(Scheme):
                 out = np.zeros_like(eps)
             else:  # e1 = log(1 + (e^eps - 1) s^gamma): log1p/expm1 (exact sign, 0 -> 0);
                 # for large eps the same with logaddexp (no overflow)
-                sg = s ** p.gamma
+                sg = s**p.gamma
                 with np.errstate(divide="ignore", over="ignore"):
                     small = np.log1p(np.expm1(np.minimum(eps, 30.0)) * sg)
-                    large = np.logaddexp(math.log1p(-sg) if sg < 1.0 else -math.inf,
-                                         eps + p.gamma * math.log(s))
+                    large = np.logaddexp(
+                        math.log1p(-sg) if sg < 1.0 else -math.inf, eps + p.gamma * math.log(s)
+                    )
                 out = np.where(eps > 30.0, large, small)
             t0 = t_mid
         if t1 > t0:
@@ -370,6 +375,5 @@ def make_scheme(name: str, params: SchemeParameters | None = None) -> Scheme:
     try:
         cls = SCHEMES[name]
     except KeyError:
-        raise ValueError(
-            f"unknown scheme {name!r}; choose one of {', '.join(SCHEMES)}") from None
+        raise ValueError(f"unknown scheme {name!r}; choose one of {', '.join(SCHEMES)}") from None
     return cls(params or SchemeParameters())

@@ -47,8 +47,14 @@ from .noise import NoiseModel, NoNoise
 from .problem import TVQP, Array, QPData
 from .schemes import Scheme, SchemeParameters, make_scheme
 
-__all__ = ["SolverConfig", "StepReport", "ZNNSolver", "OfflineResult", "integrate_offline",
-           "DISCRETISATIONS"]
+__all__ = [
+    "DISCRETISATIONS",
+    "OfflineResult",
+    "SolverConfig",
+    "StepReport",
+    "ZNNSolver",
+    "integrate_offline",
+]
 
 DISCRETISATIONS = ("exact", "euler")
 
@@ -83,11 +89,16 @@ class SolverConfig:
         """Return self after checking ranges; raises ValueError naming the field."""
         make_scheme(self.scheme, self.params)
         if self.discretisation not in DISCRETISATIONS:
-            raise ValueError(f"discretisation must be one of {DISCRETISATIONS}, "
-                             f"got {self.discretisation!r}")
-        positive = {"eps_fb": self.eps_fb, "corrector_tol": self.corrector_tol,
-                    "recovery_threshold": self.recovery_threshold, "max_state": self.max_state,
-                    "noise_observer_limit": self.noise_observer_limit}
+            raise ValueError(
+                f"discretisation must be one of {DISCRETISATIONS}, got {self.discretisation!r}"
+            )
+        positive = {
+            "eps_fb": self.eps_fb,
+            "corrector_tol": self.corrector_tol,
+            "recovery_threshold": self.recovery_threshold,
+            "max_state": self.max_state,
+            "noise_observer_limit": self.noise_observer_limit,
+        }
         for name, value in positive.items():
             if not (value > 0.0 and math.isfinite(value)):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
@@ -127,15 +138,25 @@ def _as_float64(a: Array) -> Array:
 
 def _kernel_buffers(ws: KKTWorkspace) -> dict[str, Array]:
     """Scratch arrays of the compiled step, allocated once per solver."""
-    dim, l = ws.dim, ws.l  # noqa: E741
-    return {"z_out": np.zeros(dim), "z_lin": np.zeros(dim), "work": np.zeros(dim),
-            "trial": np.zeros(dim), "eps_trial": np.zeros(dim), "P_trial": np.zeros((dim, dim)),
-            "lam1_t": np.zeros(l), "lam2_t": np.zeros(l), "LU": np.zeros((dim, dim)),
-            "piv": np.zeros(dim, dtype=np.int64), "stats": np.zeros(4)}
+    dim, l = ws.dim, ws.l
+    return {
+        "z_out": np.zeros(dim),
+        "z_lin": np.zeros(dim),
+        "work": np.zeros(dim),
+        "trial": np.zeros(dim),
+        "eps_trial": np.zeros(dim),
+        "P_trial": np.zeros((dim, dim)),
+        "lam1_t": np.zeros(l),
+        "lam2_t": np.zeros(l),
+        "LU": np.zeros((dim, dim)),
+        "piv": np.zeros(dim, dtype=np.int64),
+        "stats": np.zeros(4),
+    }
 
 
 def _default_recover(data: QPData) -> Array:
     from .reference import reference_state
+
     return reference_state(data)
 
 
@@ -147,9 +168,14 @@ class ZNNSolver:
     use_jit: use the compiled kernel of :mod:`._kernels` when numba is installed (same maths).
     """
 
-    def __init__(self, problem: TVQP, config: SolverConfig | None = None,
-                 noise: NoiseModel | None = None, recover: RecoverFn | None = None,
-                 use_jit: bool = True) -> None:
+    def __init__(
+        self,
+        problem: TVQP,
+        config: SolverConfig | None = None,
+        noise: NoiseModel | None = None,
+        recover: RecoverFn | None = None,
+        use_jit: bool = True,
+    ) -> None:
         self.problem = problem
         self.noise = noise or NoNoise()
         self._recover = recover or _default_recover
@@ -247,12 +273,17 @@ class ZNNSolver:
         if cfg.noise_observer_gain > 0.0 and not rep.recovered:
             raw = (eps1 - target) / h + self.delta_hat
             self.delta_hat += cfg.noise_observer_gain * (raw - self.delta_hat)
-            np.clip(self.delta_hat, -cfg.noise_observer_limit, cfg.noise_observer_limit,
-                    out=self.delta_hat)
+            np.clip(
+                self.delta_hat,
+                -cfg.noise_observer_limit,
+                cfg.noise_observer_limit,
+                out=self.delta_hat,
+            )
         return rep
 
-    def _predict_correct(self, rhs: Array, data: QPData, goal: Array
-                         ) -> tuple[Array, Array, float]:
+    def _predict_correct(
+        self, rhs: Array, data: QPData, goal: Array
+    ) -> tuple[Array, Array, float]:
         """Steps 3-4: z_lin = z + P^-1 rhs; z = z_lin + last fix, then the Newton corrector.
 
         Uses the compiled kernel when available (falling back to numpy for a singular P).
@@ -263,11 +294,39 @@ class ZNNSolver:
             k = self._jit
             f64 = _as_float64
             _kernels.exact_step(
-                self.z, ws.P, rhs, self._correction, f64(data.Omega), f64(data.p), f64(data.A),
-                f64(data.b), f64(data.C), f64(data.d), cfg.eps_fb, ws.n, ws.m, ws.l, goal,
-                cfg.corrector_iterations, cfg.corrector_tol, k["z_out"], k["z_lin"], ws.eps,
-                ws.P, ws.lambda1, ws.lambda2, k["LU"], k["piv"], k["work"], k["trial"],
-                k["eps_trial"], k["P_trial"], k["lam1_t"], k["lam2_t"], k["stats"])
+                self.z,
+                ws.P,
+                rhs,
+                self._correction,
+                f64(data.Omega),
+                f64(data.p),
+                f64(data.A),
+                f64(data.b),
+                f64(data.C),
+                f64(data.d),
+                cfg.eps_fb,
+                ws.n,
+                ws.m,
+                ws.l,
+                goal,
+                cfg.corrector_iterations,
+                cfg.corrector_tol,
+                k["z_out"],
+                k["z_lin"],
+                ws.eps,
+                ws.P,
+                ws.lambda1,
+                ws.lambda2,
+                k["LU"],
+                k["piv"],
+                k["work"],
+                k["trial"],
+                k["eps_trial"],
+                k["P_trial"],
+                k["lam1_t"],
+                k["lam2_t"],
+                k["stats"],
+            )
             stats = k["stats"]
             if stats[2] == 0.0:
                 self.report.corrector_iterations = int(stats[1])
@@ -275,22 +334,39 @@ class ZNNSolver:
             self.report.fallback_solves += 1
             if stats[3] == 2.0:  # the predictor went through: P there is the old one
                 z_lin = k["z_lin"].copy()
-                z, miss = self._correct(z_lin + self._correction, data, goal,
-                                        cfg.corrector_iterations, cfg.corrector_tol)
+                z, miss = self._correct(
+                    z_lin + self._correction,
+                    data,
+                    goal,
+                    cfg.corrector_iterations,
+                    cfg.corrector_tol,
+                )
                 return z_lin, z, miss
         z_lin = self.z + self._solve(ws.P, rhs)
         # the corrector's last fix repeats along a smooth solution: adding it leaves O(h^3)
-        z, miss = self._correct(z_lin + self._correction, data, goal,
-                                cfg.corrector_iterations, cfg.corrector_tol)
+        z, miss = self._correct(
+            z_lin + self._correction, data, goal, cfg.corrector_iterations, cfg.corrector_tol
+        )
         return z_lin, z, miss
 
     def _evaluate_rates(self, z: Array, rates: QPData) -> None:
         ws = self.ws
         if self._jit is not None:
             f64 = _as_float64
-            _kernels.rates(z, f64(rates.Omega), f64(rates.p), f64(rates.A), f64(rates.b),
-                           f64(rates.C), f64(rates.d), ws.n, ws.m, ws.l, ws.lambda1,
-                           ws.qz_rho)
+            _kernels.rates(
+                z,
+                f64(rates.Omega),
+                f64(rates.p),
+                f64(rates.A),
+                f64(rates.b),
+                f64(rates.C),
+                f64(rates.d),
+                ws.n,
+                ws.m,
+                ws.l,
+                ws.lambda1,
+                ws.qz_rho,
+            )
         else:
             ws.evaluate_rates(z, rates)
 
@@ -303,8 +379,9 @@ class ZNNSolver:
         """Finite and |z|_inf <= max_state (a NaN anywhere fails the comparison)."""
         return float(np.abs(z).max()) <= self.config.max_state
 
-    def _correct(self, z: Array, data: QPData, goal: Array, iterations: int,
-                 tol: float) -> tuple[Array, float]:
+    def _correct(
+        self, z: Array, data: QPData, goal: Array, iterations: int, tol: float
+    ) -> tuple[Array, float]:
         """Damped Newton on epsilon(z, t) = goal; returns (z, |miss|_inf)."""
         ws, eps_fb = self.ws, self.config.eps_fb
         rep = self.report
@@ -337,7 +414,7 @@ class ZNNSolver:
             z = np.asarray(self._recover(data), dtype=float)
             if z.shape == (self.ws.dim,) and np.isfinite(z).all():
                 return z
-        except Exception:  # noqa: BLE001 - a failed reference must not stop the loop
+        except Exception:
             pass
         return self.z.copy() if np.isfinite(self.z).all() else np.zeros(self.ws.dim)
 
@@ -383,10 +460,17 @@ class OfflineResult:
         return int(self.recovered.sum())
 
 
-def integrate_offline(problem: TVQP, config: SolverConfig, noise: NoiseModel | None,
-                      t_end: float, sample_step: float = 1e-3, inner_step: float = 1e-5,
-                      z0: Array | None = None, tol: float = 1e-12,
-                      progress: Callable[[float], None] | None = None) -> OfflineResult:
+def integrate_offline(
+    problem: TVQP,
+    config: SolverConfig,
+    noise: NoiseModel | None,
+    t_end: float,
+    sample_step: float = 1e-3,
+    inner_step: float = 1e-5,
+    z0: Array | None = None,
+    tol: float = 1e-12,
+    progress: Callable[[float], None] | None = None,
+) -> OfflineResult:
     """Accurate continuous-time solution of the noise-polluted ZNN on [0, t_end] [s].
 
     epsilon(t) is integrated with the exact scheme flow in steps of ``inner_step`` (noise added

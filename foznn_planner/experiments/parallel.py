@@ -15,8 +15,12 @@ R = TypeVar("R")
 __all__ = ["run_parallel"]
 
 
-def run_parallel(run: Callable[[S], R], specs: Sequence[S], jobs: int | None,
-                 on_done: Callable[[int, R, float], None]) -> list[R]:
+def run_parallel(
+    run: Callable[[S], R],
+    specs: Sequence[S],
+    jobs: int | None,
+    on_done: Callable[[int, R, float], None],
+) -> list[R]:
     """``run(spec)`` for every spec on ``jobs`` processes (default: all cores).
 
     ``run`` must be a picklable module-level function.  ``on_done(count, result, elapsed_s)``

@@ -64,16 +64,36 @@ from ..core.solver import SolverConfig, ZNNSolver
 from .parallel import run_parallel
 
 __all__ = [
-    "ALL_RUNS", "DIVERGENCE_THRESHOLD", "PATH_KINDS", "ROS_INITIAL_POSE_DEG", "RizonResult",
-    "RizonSpec", "add_arguments", "all_specs", "build_problem", "main", "run_all", "run_from_args",
-    "run_rizon", "spec_from_args", "summarise", "write_summary_table", "write_trajectory_csv",
+    "ALL_RUNS",
+    "DIVERGENCE_THRESHOLD",
+    "PATH_KINDS",
+    "ROS_INITIAL_POSE_DEG",
+    "RizonResult",
+    "RizonSpec",
+    "add_arguments",
+    "all_specs",
+    "build_problem",
+    "main",
+    "run_all",
+    "run_from_args",
+    "run_rizon",
+    "spec_from_args",
+    "summarise",
+    "write_summary_table",
+    "write_trajectory_csv",
 ]
 
 INIT_KINDS = ("reference", "zero")
 #: The seven runs of Fig. 3(g): (scheme, alpha); alpha only matters for PTC.
 ALL_RUNS: tuple[tuple[str, float], ...] = (
-    ("ptc", 0.5), ("ptc", 1.0), ("ref11", 1.0), ("ref18", 1.0), ("ref19", 1.0), ("ref20", 1.0),
-    ("ref38", 1.0), ("ref39", 1.0),
+    ("ptc", 0.5),
+    ("ptc", 1.0),
+    ("ref11", 1.0),
+    ("ref18", 1.0),
+    ("ref19", 1.0),
+    ("ref20", 1.0),
+    ("ref38", 1.0),
+    ("ref39", 1.0),
 )
 #: A run whose flange error exceeds this [m] (or is not finite) counts as diverged.
 DIVERGENCE_THRESHOLD = 0.05
@@ -141,6 +161,7 @@ class RizonSpec:
 
     def validated(self) -> RizonSpec:
         """Return self after checking every field; raises ValueError naming the problem."""
+
         def finite(name: str, value: float, low: float = -math.inf, strict: bool = False) -> None:
             ok = math.isfinite(value) and (value > low if strict else value >= low)
             if not ok:
@@ -148,8 +169,9 @@ class RizonSpec:
                 raise ValueError(f"{name} must be finite and {op} {low:g}, got {value}")
 
         if self.scheme not in scheme_names():
-            raise ValueError(f"unknown scheme {self.scheme!r}; choose one of "
-                             f"{', '.join(scheme_names())}")
+            raise ValueError(
+                f"unknown scheme {self.scheme!r}; choose one of {', '.join(scheme_names())}"
+            )
         if not (0.0 < self.alpha <= 1.0):
             raise ValueError(f"alpha must lie in (0, 1], got {self.alpha}")
         parse_noise(self.noise)
@@ -168,20 +190,25 @@ class RizonSpec:
                 raise ValueError(f"p2p_goal must be 3 finite numbers [m], got {self.p2p_goal}")
         finite("task gain k [1/s]", self.task_gain, 0.0)
         if self.task_gain / self.rate >= FEEDBACK_STABILITY_LIMIT:
-            raise ValueError(f"task gain k = {self.task_gain:g} 1/s at {self.rate:g} Hz gives "
-                             f"h k = {self.task_gain / self.rate:g} >= 2: the sampled position "
-                             "feedback is unstable; lower k or raise the rate")
+            raise ValueError(
+                f"task gain k = {self.task_gain:g} 1/s at {self.rate:g} Hz gives "
+                f"h k = {self.task_gain / self.rate:g} >= 2: the sampled position "
+                "feedback is unstable; lower k or raise the rate"
+            )
         finite("mu", self.mu, 0.0)
         if not 0.0 <= self.noise_observer_gain <= 1.0:
-            raise ValueError(f"noise_observer_gain must lie in [0, 1], got "
-                             f"{self.noise_observer_gain}")
+            raise ValueError(
+                f"noise_observer_gain must lie in [0, 1], got {self.noise_observer_gain}"
+            )
         pose = np.asarray(self.start_pose, dtype=float)
         if pose.shape != (7,) or not np.isfinite(pose).all():
             raise ValueError(f"start pose must be 7 finite joint angles, got {self.start_pose}")
         if np.any(pose <= PAPER_LOWER_LIMITS) or np.any(pose >= PAPER_UPPER_LIMITS):
             bad = np.flatnonzero((pose <= PAPER_LOWER_LIMITS) | (pose >= PAPER_UPPER_LIMITS))
-            raise ValueError(f"start pose joints {[int(i) + 1 for i in bad]} lie outside the "
-                             "paper's joint-angle limits")
+            raise ValueError(
+                f"start pose joints {[int(i) + 1 for i in bad]} lie outside the "
+                "paper's joint-angle limits"
+            )
         finite("velocity bound [rad/s]", self.velocity_bound, 0.0, strict=True)
         if not 0.0 < self.bound_kappa < 1.0:
             raise ValueError(f"bound_kappa must lie in (0, 1), got {self.bound_kappa}")
@@ -196,10 +223,15 @@ class RizonSpec:
         """The solver configuration (zeta = 5 x noise bound unless given)."""
         bound = parse_noise(self.noise).bound
         zeta = 5.0 * bound if self.zeta is None else self.zeta
-        params = SchemeParameters(gamma=self.gamma, t_c=self.t_c, r=self.r, kappa=self.kappa,
-                                  alpha=self.alpha, zeta=zeta)
-        return SolverConfig(scheme=self.scheme, params=params, eps_fb=self.eps_fb,
-                            noise_observer_gain=self.noise_observer_gain).validated()
+        params = SchemeParameters(
+            gamma=self.gamma, t_c=self.t_c, r=self.r, kappa=self.kappa, alpha=self.alpha, zeta=zeta
+        )
+        return SolverConfig(
+            scheme=self.scheme,
+            params=params,
+            eps_fb=self.eps_fb,
+            noise_observer_gain=self.noise_observer_gain,
+        ).validated()
 
 
 @dataclass
@@ -238,17 +270,25 @@ class RizonResult:
         return np.linalg.norm(self.ee - self.ee_des, axis=1)
 
 
-def build_problem(spec: RizonSpec,
-                  kinematics: ArmKinematics | None = None) -> tuple[CyclicMotionTVQP, DesiredPath]:
+def build_problem(
+    spec: RizonSpec, kinematics: ArmKinematics | None = None
+) -> tuple[CyclicMotionTVQP, DesiredPath]:
     """The cyclic-motion TVQP and the desired path of a spec (start pose, limits, path)."""
     kin = kinematics or ArmKinematics()
     theta0 = np.asarray(spec.start_pose, dtype=float)
     p0 = kin.evaluate(theta0).position
     path = make_path(spec.path, p0, spec.size, spec.period, spec.tilt, spec.p2p_goal)
-    bounds = JointVelocityBounds(PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS, -spec.velocity_bound,
-                                 spec.velocity_bound, spec.bound_kappa, spec.bound_kappa)
-    problem = CyclicMotionTVQP(kin, path, theta0, bounds=bounds, mu=spec.mu,
-                               task_gain=spec.task_gain)
+    bounds = JointVelocityBounds(
+        PAPER_LOWER_LIMITS,
+        PAPER_UPPER_LIMITS,
+        -spec.velocity_bound,
+        spec.velocity_bound,
+        spec.bound_kappa,
+        spec.bound_kappa,
+    )
+    problem = CyclicMotionTVQP(
+        kin, path, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
+    )
     return problem, path
 
 
@@ -311,8 +351,9 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
             progress(t[k])
     qd[count - 1] = applied(solver.y, theta)
     wall = clock() - start
-    ee = np.array([kin.evaluate(qk).position if np.isfinite(qk).all() else np.full(3, np.nan)
-                   for qk in q])
+    ee = np.array(
+        [kin.evaluate(qk).position if np.isfinite(qk).all() else np.full(3, np.nan) for qk in q]
+    )
     ee_des = np.array([path.sample(tk).position for tk in t])
     d_lower, d_upper = np.empty((count, 7)), np.empty((count, 7))
     for k in range(count):
@@ -321,9 +362,24 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
             d_lower[k], d_upper[k] = b.lower, b.upper
         else:
             d_lower[k] = d_upper[k] = np.nan
-    result = RizonResult(spec, t, q, qd, ee, ee_des, d_lower, d_upper, residual, recovered,
-                         step_time, int(solver.report.fallback_solves), init_used, wall,
-                         guard_count, guard_max)
+    result = RizonResult(
+        spec,
+        t,
+        q,
+        qd,
+        ee,
+        ee_des,
+        d_lower,
+        d_upper,
+        residual,
+        recovered,
+        step_time,
+        int(solver.report.fallback_solves),
+        init_used,
+        wall,
+        guard_count,
+        guard_max,
+    )
     result.summary = summarise(result)
     return result
 
@@ -337,8 +393,11 @@ def summarise(result: RizonResult) -> dict:
     spec = result.spec
     err = result.tracking_error
     after = result.t >= spec.t_c - 1e-12
-    finite = bool(np.isfinite(result.q).all() and np.isfinite(result.qd).all()
-                  and np.isfinite(result.residual).all())
+    finite = bool(
+        np.isfinite(result.q).all()
+        and np.isfinite(result.qd).all()
+        and np.isfinite(result.residual).all()
+    )
     low, high = PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
     angle_margin = np.minimum(result.q - low, high - result.q)  # (K, 7) [rad]
     vb = spec.velocity_bound
@@ -364,8 +423,9 @@ def summarise(result: RizonResult) -> dict:
         "zeta": spec.solver_config().params.zeta,
         "init": result.init_used,
         "max_tracking_error_after_tc_m": max_err,
-        "rms_tracking_error_after_tc_m": (float(np.sqrt(np.mean(err[after] ** 2)))
-                                          if finite else math.nan),
+        "rms_tracking_error_after_tc_m": (
+            float(np.sqrt(np.mean(err[after] ** 2))) if finite else math.nan
+        ),
         "max_tracking_error_m": float(np.max(err)) if finite else math.nan,
         "median_residual_after_tc": float(np.median(result.residual[after])),
         "max_residual_after_tc": float(np.max(result.residual[after])),
@@ -394,20 +454,31 @@ def write_trajectory_csv(result: RizonResult, path: Path) -> None:
     """CSV: t, q_1..q_7, qd_1..qd_7, ee_x.._z, ee_des_x.._z, tracking_error, residual_norm,
     recovered (SI units: s, rad, rad/s, m)."""
     axes = ("x", "y", "z")
-    header = (["t"] + [f"q_{i}" for i in range(1, 8)] + [f"qd_{i}" for i in range(1, 8)]
-              + [f"ee_{a}" for a in axes] + [f"ee_des_{a}" for a in axes]
-              + ["tracking_error", "residual_norm", "recovered"])
+    header = (
+        ["t"]
+        + [f"q_{i}" for i in range(1, 8)]
+        + [f"qd_{i}" for i in range(1, 8)]
+        + [f"ee_{a}" for a in axes]
+        + [f"ee_des_{a}" for a in axes]
+        + ["tracking_error", "residual_norm", "recovered"]
+    )
     err = result.tracking_error
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(header)
         for k in range(len(result.t)):
-            writer.writerow([f"{result.t[k]:.6f}", *(f"{v:.12e}" for v in result.q[k]),
-                             *(f"{v:.12e}" for v in result.qd[k]),
-                             *(f"{v:.12e}" for v in result.ee[k]),
-                             *(f"{v:.12e}" for v in result.ee_des[k]),
-                             f"{err[k]:.6e}", f"{result.residual[k]:.6e}",
-                             int(result.recovered[k])])
+            writer.writerow(
+                [
+                    f"{result.t[k]:.6f}",
+                    *(f"{v:.12e}" for v in result.q[k]),
+                    *(f"{v:.12e}" for v in result.qd[k]),
+                    *(f"{v:.12e}" for v in result.ee[k]),
+                    *(f"{v:.12e}" for v in result.ee_des[k]),
+                    f"{err[k]:.6e}",
+                    f"{result.residual[k]:.6e}",
+                    int(result.recovered[k]),
+                ]
+            )
 
 
 def _json_default(value: object) -> object:
@@ -426,6 +497,7 @@ def write_single(result: RizonResult, out: Path, plots: bool = True) -> list[Pat
     written = [csv_path, json_path]
     if plots:
         from .rizon_plots import plot_run
+
         written += plot_run(result, out)
     return written
 
@@ -436,8 +508,13 @@ def all_specs(base: RizonSpec) -> list[RizonSpec]:
     return [replace(base, scheme=s, alpha=a) for s, a in ALL_RUNS]
 
 
-def run_all(specs: Sequence[RizonSpec], out: Path, jobs: int | None = None,
-            plots: bool = True, log: Callable[[str], None] = print) -> list[RizonResult]:
+def run_all(
+    specs: Sequence[RizonSpec],
+    out: Path,
+    jobs: int | None = None,
+    plots: bool = True,
+    log: Callable[[str], None] = print,
+) -> list[RizonResult]:
     """Run specs on ``jobs`` processes (default: all cores); one CSV per run, the residual
     comparison figure and the summary table (markdown + JSON)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -447,14 +524,17 @@ def run_all(specs: Sequence[RizonSpec], out: Path, jobs: int | None = None,
     def done(count: int, res: RizonResult, elapsed: float) -> None:
         write_trajectory_csv(res, runs_dir / f"{res.spec.label}.csv")
         s = res.summary
-        log(f"[{count}/{len(specs)}] {res.spec.label:24s} max err {s[_ERR]:.2e} m, "
+        log(
+            f"[{count}/{len(specs)}] {res.spec.label:24s} max err {s[_ERR]:.2e} m, "
             f"median residual {s['median_residual_after_tc']:.2e}, "
-            f"recoveries {s['recoveries']} ({res.wall_time:.1f} s run, {elapsed:.0f} s elapsed)")
+            f"recoveries {s['recoveries']} ({res.wall_time:.1f} s run, {elapsed:.0f} s elapsed)"
+        )
 
     results = run_parallel(run_rizon, specs, jobs, done)
     write_summary_table(results, out)
     if plots:
         from .rizon_plots import plot_residual_comparison, plot_tracking_comparison
+
         plot_residual_comparison(results, out / "residuals.png")
         plot_tracking_comparison(results, out / "tracking_errors.png")
     return results
@@ -462,14 +542,19 @@ def run_all(specs: Sequence[RizonSpec], out: Path, jobs: int | None = None,
 
 _ERR = "max_tracking_error_after_tc_m"
 _TABLE = (
-    ("label", "run"), (_ERR, "max err > t_c [m]"),
+    ("label", "run"),
+    (_ERR, "max err > t_c [m]"),
     ("rms_tracking_error_after_tc_m", "RMS err > t_c [m]"),
-    ("median_residual_after_tc", "median ‖ε‖ > t_c"), ("max_residual_after_tc", "max ‖ε‖ > t_c"),
+    ("median_residual_after_tc", "median ‖ε‖ > t_c"),
+    ("max_residual_after_tc", "max ‖ε‖ > t_c"),
     ("min_angle_margin_rad", "angle margin [rad]"),
     ("min_velocity_margin_rad_s", "vel. margin [rad/s]"),
-    ("cycle_closure_inf_rad", "closure [rad]"), ("recoveries", "QP re-inits"),
+    ("cycle_closure_inf_rad", "closure [rad]"),
+    ("recoveries", "QP re-inits"),
     ("guard_activations", "guard clips"),
-    ("nan", "NaN"), ("diverged", "diverged"), ("step_time_median_us", "step median [µs]"),
+    ("nan", "NaN"),
+    ("diverged", "diverged"),
+    ("step_time_median_us", "step median [µs]"),
 )
 
 
@@ -478,8 +563,10 @@ def write_summary_table(results: Sequence[RizonResult], out: Path) -> tuple[Path
     rows = [r.summary for r in results]
     json_path, md_path = out / "summary.json", out / "summary.md"
     json_path.write_text(json.dumps(rows, indent=2, default=_json_default) + "\n")
-    lines = ["| " + " | ".join(c[1] for c in _TABLE) + " |",
-             "|" + "|".join("---" for _ in _TABLE) + "|"]
+    lines = [
+        "| " + " | ".join(c[1] for c in _TABLE) + " |",
+        "|" + "|".join("---" for _ in _TABLE) + "|",
+    ]
     for row in rows:
         cells = []
         for key, _ in _TABLE:
@@ -500,8 +587,9 @@ def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
     try:
         values = tuple(float(v) for v in text.replace(",", " ").split())
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{what}: expected {count} numbers, got {text!r}") \
-            from None
+        raise argparse.ArgumentTypeError(
+            f"{what}: expected {count} numbers, got {text!r}"
+        ) from None
     if len(values) != count or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"{what}: expected {count} finite numbers, got {text!r}")
     return values
@@ -519,44 +607,94 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``foznn-experiment rizon`` options to ``parser``."""
     d = RizonSpec()
     parser.add_argument("--out", type=Path, required=True, help="output directory")
-    parser.add_argument("--all", action="store_true",
-                        help="run PTC (alpha 0.5, 1.0) and the six comparison schemes")
+    parser.add_argument(
+        "--all",
+        action="store_true",
+        help="run PTC (alpha 0.5, 1.0) and the six comparison schemes",
+    )
     parser.add_argument("--scheme", default=d.scheme, choices=scheme_names())
-    parser.add_argument("--alpha", type=float, default=d.alpha,
-                        help="PTC fractional order in (0, 1] (default %(default)s)")
-    parser.add_argument("--noise", default=d.noise,
-                        help=f"noise spec: {', '.join(NOISE_SPECS)} (default %(default)s)")
+    parser.add_argument(
+        "--alpha",
+        type=float,
+        default=d.alpha,
+        help="PTC fractional order in (0, 1] (default %(default)s)",
+    )
+    parser.add_argument(
+        "--noise",
+        default=d.noise,
+        help=f"noise spec: {', '.join(NOISE_SPECS)} (default %(default)s)",
+    )
     parser.add_argument("--rate", type=float, default=d.rate, help="loop rate [Hz]")
     parser.add_argument("--cycles", type=int, default=d.cycles, help="path cycles to run")
-    parser.add_argument("--duration", type=float, default=None,
-                        help="simulated time [s] (default cycles x period)")
+    parser.add_argument(
+        "--duration", type=float, default=None, help="simulated time [s] (default cycles x period)"
+    )
     parser.add_argument("--path", default=d.path, choices=PATH_KINDS)
-    parser.add_argument("--path-size", type=float, default=d.size,
-                        help="clover iota / circle radius / p2p distance along +x [m]")
-    parser.add_argument("--period", type=float, default=d.period,
-                        help="path period or p2p move time [s]")
-    parser.add_argument("--tilt-deg", type=float, default=math.degrees(d.tilt),
-                        help="path plane tilt about x [deg]")
-    parser.add_argument("--p2p-goal", type=_point_m, default=None,
-                        help="absolute p2p goal 'x,y,z' [m] (path p2p only)")
-    parser.add_argument("--k", "--task-gain", dest="task_gain", type=float, default=d.task_gain,
-                        help="task feedback gain k of w_dot = w_d_dot + k (w_d - w) [1/s]")
+    parser.add_argument(
+        "--path-size",
+        type=float,
+        default=d.size,
+        help="clover iota / circle radius / p2p distance along +x [m]",
+    )
+    parser.add_argument(
+        "--period", type=float, default=d.period, help="path period or p2p move time [s]"
+    )
+    parser.add_argument(
+        "--tilt-deg",
+        type=float,
+        default=math.degrees(d.tilt),
+        help="path plane tilt about x [deg]",
+    )
+    parser.add_argument(
+        "--p2p-goal",
+        type=_point_m,
+        default=None,
+        help="absolute p2p goal 'x,y,z' [m] (path p2p only)",
+    )
+    parser.add_argument(
+        "--k",
+        "--task-gain",
+        dest="task_gain",
+        type=float,
+        default=d.task_gain,
+        help="task feedback gain k of w_dot = w_d_dot + k (w_d - w) [1/s]",
+    )
     parser.add_argument("--mu", type=float, default=d.mu, help="psi weight mu (paper 1)")
-    parser.add_argument("--noise-observer-gain", type=float, default=d.noise_observer_gain,
-                        help="non-paper noise observer gain in [0, 1] (0 = paper model)")
-    parser.add_argument("--start-pose", type=_pose_deg, default=ROS_INITIAL_POSE_DEG,
-                        help="theta0, 7 joint angles 'q1,...,q7' [deg]")
-    parser.add_argument("--velocity-bound", type=float, default=d.velocity_bound,
-                        help="joint-velocity bound [rad/s]")
+    parser.add_argument(
+        "--noise-observer-gain",
+        type=float,
+        default=d.noise_observer_gain,
+        help="non-paper noise observer gain in [0, 1] (0 = paper model)",
+    )
+    parser.add_argument(
+        "--start-pose",
+        type=_pose_deg,
+        default=ROS_INITIAL_POSE_DEG,
+        help="theta0, 7 joint angles 'q1,...,q7' [deg]",
+    )
+    parser.add_argument(
+        "--velocity-bound",
+        type=float,
+        default=d.velocity_bound,
+        help="joint-velocity bound [rad/s]",
+    )
     parser.add_argument("--gamma", type=float, default=d.gamma)
     parser.add_argument("--t-c", type=float, default=d.t_c, help="predefined time [s]")
-    parser.add_argument("--zeta", type=float, default=None,
-                        help="noise-rejection gain (default 5 x noise bound)")
-    parser.add_argument("--init", default=d.init, choices=INIT_KINDS,
-                        help="initial z: QP reference at t=0 or zeros")
-    parser.add_argument("--no-guard", action="store_true",
-                        help="apply the network's y unclipped (default: clip to d-(q) <= y <= "
-                             "d+(q), as the planner node does)")
+    parser.add_argument(
+        "--zeta", type=float, default=None, help="noise-rejection gain (default 5 x noise bound)"
+    )
+    parser.add_argument(
+        "--init",
+        default=d.init,
+        choices=INIT_KINDS,
+        help="initial z: QP reference at t=0 or zeros",
+    )
+    parser.add_argument(
+        "--no-guard",
+        action="store_true",
+        help="apply the network's y unclipped (default: clip to d-(q) <= y <= "
+        "d+(q), as the planner node does)",
+    )
     parser.add_argument("--jobs", type=int, default=None, help="processes for --all")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
@@ -565,14 +703,27 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def spec_from_args(args: argparse.Namespace) -> RizonSpec:
     """The validated spec an argument namespace describes (ValueError on bad values)."""
     spec = RizonSpec(
-        scheme=args.scheme, alpha=args.alpha, noise=args.noise, rate=args.rate,
-        cycles=args.cycles, path=args.path, size=args.path_size, period=args.period,
+        scheme=args.scheme,
+        alpha=args.alpha,
+        noise=args.noise,
+        rate=args.rate,
+        cycles=args.cycles,
+        path=args.path,
+        size=args.path_size,
+        period=args.period,
         tilt=math.radians(args.tilt_deg),
         p2p_goal=tuple(args.p2p_goal) if args.p2p_goal is not None else None,
-        task_gain=args.task_gain, mu=args.mu, noise_observer_gain=args.noise_observer_gain,
+        task_gain=args.task_gain,
+        mu=args.mu,
+        noise_observer_gain=args.noise_observer_gain,
         start_pose=tuple(math.radians(v) for v in args.start_pose),
-        velocity_bound=args.velocity_bound, gamma=args.gamma, t_c=args.t_c, zeta=args.zeta,
-        init=args.init, duration=args.duration, guard=not args.no_guard,
+        velocity_bound=args.velocity_bound,
+        gamma=args.gamma,
+        t_c=args.t_c,
+        zeta=args.zeta,
+        init=args.init,
+        duration=args.duration,
+        guard=not args.no_guard,
     )
     return spec.validated()
 
@@ -595,8 +746,10 @@ def run_from_args(args: argparse.Namespace) -> int:
     plots = not args.no_plots
     if args.all:
         specs = all_specs(spec)
-        log(f"rizon --all: {len(specs)} runs of {spec.total_duration:g} s at {spec.rate:g} Hz, "
-            f"noise {spec.noise}, on {args.jobs or os.cpu_count()} processes")
+        log(
+            f"rizon --all: {len(specs)} runs of {spec.total_duration:g} s at {spec.rate:g} Hz, "
+            f"noise {spec.noise}, on {args.jobs or os.cpu_count()} processes"
+        )
         run_all(specs, args.out, args.jobs, plots, log)
         log(f"wrote {args.out / 'summary.md'}")
         log((args.out / "summary.md").read_text())
@@ -604,28 +757,34 @@ def run_from_args(args: argparse.Namespace) -> int:
 
     def progress(t: float) -> None:
         if not args.quiet:
-            print(f"  {spec.label}: t = {t:.1f} / {spec.total_duration:g} s", file=sys.stderr,
-                  flush=True)
+            print(
+                f"  {spec.label}: t = {t:.1f} / {spec.total_duration:g} s",
+                file=sys.stderr,
+                flush=True,
+            )
 
     result = run_rizon(spec, progress)
     write_single(result, args.out, plots)
     s = result.summary
     closure = s["cycle_closure_inf_rad"]
-    log(f"{spec.label}: max err after t_c {s[_ERR]:.3e} m, RMS "
+    log(
+        f"{spec.label}: max err after t_c {s[_ERR]:.3e} m, RMS "
         f"{s['rms_tracking_error_after_tc_m']:.3e} m; margins angle "
         f"{s['min_angle_margin_rad']:.3e} rad, velocity {s['min_velocity_margin_rad_s']:.3e} "
         f"rad/s; closure {'n/a' if closure is None else f'{closure:.3e} rad'}; recoveries "
         f"{s['recoveries']}; guard clips {s['guard_activations']} (max "
         f"{s['guard_max_correction_rad_s']:.1e} rad/s); step median "
         f"{s['step_time_median_us']:.0f} us, p99 "
-        f"{s['step_time_p99_us']:.0f} us; wrote {args.out}")
+        f"{s['step_time_p99_us']:.0f} us; wrote {args.out}"
+    )
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m foznn_planner.experiments.rizon ...``."""
-    parser = argparse.ArgumentParser(prog="foznn-experiment rizon", description=__doc__.split(
-        "\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="foznn-experiment rizon", description=__doc__.split("\n")[0]
+    )
     add_arguments(parser)
     return run_from_args(parser.parse_args(argv))
 

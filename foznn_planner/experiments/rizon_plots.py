@@ -27,9 +27,15 @@ from ..core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
 if TYPE_CHECKING:
     from .rizon import RizonResult
 
-__all__ = ["plot_joint_angles", "plot_joint_velocities", "plot_path_3d",
-           "plot_residual_comparison", "plot_run", "plot_tracking_comparison",
-           "plot_tracking_error"]
+__all__ = [
+    "plot_joint_angles",
+    "plot_joint_velocities",
+    "plot_path_3d",
+    "plot_residual_comparison",
+    "plot_run",
+    "plot_tracking_comparison",
+    "plot_tracking_error",
+]
 
 _FLOOR = 1e-12  # values plotted on log axes are clipped to this
 
@@ -130,8 +136,9 @@ def plot_run(result: RizonResult, out: Path) -> list[Path]:
     ]
 
 
-def _comparison(results: Sequence[RizonResult], values, ylabel: str, title: str,
-                path: Path) -> Path:
+def _comparison(
+    results: Sequence[RizonResult], values, ylabel: str, title: str, path: Path
+) -> Path:
     fig, ax = plt.subplots(figsize=(9, 5))
     for res in results:
         ax.semilogy(res.t, np.maximum(values(res), _FLOOR), lw=0.8, label=res.spec.label)
@@ -150,11 +157,21 @@ def _comparison(results: Sequence[RizonResult], values, ylabel: str, title: str,
 
 def plot_residual_comparison(results: Sequence[RizonResult], path: Path) -> Path:
     """Fig. 3(g): ||epsilon(t)||_2 of every run, log scale."""
-    return _comparison(results, lambda r: r.residual, "‖ε(t)‖₂",
-                       "Residual errors of the neural models (Fig. 3g)", path)
+    return _comparison(
+        results,
+        lambda r: r.residual,
+        "‖ε(t)‖₂",
+        "Residual errors of the neural models (Fig. 3g)",
+        path,
+    )
 
 
 def plot_tracking_comparison(results: Sequence[RizonResult], path: Path) -> Path:
     """||w - w_d|| [m] of every run, log scale."""
-    return _comparison(results, lambda r: r.tracking_error, "tracking error [m]",
-                       "Flange tracking error of the neural models", path)
+    return _comparison(
+        results,
+        lambda r: r.tracking_error,
+        "tracking error [m]",
+        "Flange tracking error of the neural models",
+        path,
+    )

@@ -23,8 +23,16 @@ from ..core.schemes import SchemeParameters, scheme_names
 from ..core.solver import SolverConfig, ZNNSolver, integrate_offline
 from .parallel import run_parallel
 
-__all__ = ["RunSpec", "RunResult", "run_tvqp", "summarise", "write_trajectory_csv",
-           "comparison_grid", "run_comparison", "ERROR_THRESHOLD"]
+__all__ = [
+    "ERROR_THRESHOLD",
+    "RunResult",
+    "RunSpec",
+    "comparison_grid",
+    "run_comparison",
+    "run_tvqp",
+    "summarise",
+    "write_trajectory_csv",
+]
 
 ERROR_THRESHOLD = 1e-3  # |y - y*|_inf above this counts as "off" in the summaries
 PAPER_ALPHAS = (1.0, 0.75, 0.5, 0.25)
@@ -68,11 +76,16 @@ class RunSpec:
         """The solver configuration this spec describes (zeta resolved)."""
         bound = parse_noise(self.noise).bound
         zeta = 5.0 * bound if self.zeta is None else self.zeta
-        params = SchemeParameters(gamma=self.gamma, t_c=self.t_c, r=self.r, kappa=self.kappa,
-                                  alpha=self.alpha, zeta=zeta)
-        return SolverConfig(scheme=self.scheme, params=params, eps_fb=self.eps_fb,
-                            discretisation=self.discretisation,
-                            noise_observer_gain=self.noise_observer_gain).validated()
+        params = SchemeParameters(
+            gamma=self.gamma, t_c=self.t_c, r=self.r, kappa=self.kappa, alpha=self.alpha, zeta=zeta
+        )
+        return SolverConfig(
+            scheme=self.scheme,
+            params=params,
+            eps_fb=self.eps_fb,
+            discretisation=self.discretisation,
+            noise_observer_gain=self.noise_observer_gain,
+        ).validated()
 
 
 @dataclass
@@ -106,8 +119,9 @@ def run_tvqp(spec: RunSpec, progress: Callable[[float], None] | None = None) -> 
     h = 1.0 / spec.rate
     start = time.perf_counter()
     if spec.offline:
-        off = integrate_offline(problem, config, noise, spec.duration, h,
-                                spec.offline_inner_step, progress=progress)
+        off = integrate_offline(
+            problem, config, noise, spec.duration, h, spec.offline_inner_step, progress=progress
+        )
         t, y, residual, recovered = off.t, off.z[:, : problem.n], off.residual, off.recovered
     else:
         solver = ZNNSolver(problem, config, noise)
@@ -123,8 +137,9 @@ def run_tvqp(spec: RunSpec, progress: Callable[[float], None] | None = None) -> 
             if progress is not None and k % 2000 == 0:
                 progress(t[k])
     wall = time.perf_counter() - start
-    result = RunResult(spec, t, y, _reference(spec.duration, h)[: len(t)], residual, recovered,
-                       wall)
+    result = RunResult(
+        spec, t, y, _reference(spec.duration, h)[: len(t)], residual, recovered, wall
+    )
     result.summary = summarise(result)
     return result
 
@@ -172,15 +187,26 @@ def write_trajectory_csv(result: RunResult, path: Path) -> None:
     """CSV with header t, y_1..y_n, ystar_1..ystar_n, abs_error, residual_norm, recovered."""
     n = result.y.shape[1]
     err = np.abs(result.y - result.y_ref).max(axis=1)
-    header = (["t"] + [f"y_{i + 1}" for i in range(n)] + [f"ystar_{i + 1}" for i in range(n)]
-              + ["abs_error", "residual_norm", "recovered"])
+    header = (
+        ["t"]
+        + [f"y_{i + 1}" for i in range(n)]
+        + [f"ystar_{i + 1}" for i in range(n)]
+        + ["abs_error", "residual_norm", "recovered"]
+    )
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(header)
         for k in range(len(result.t)):
-            writer.writerow([f"{result.t[k]:.6f}", *(f"{v:.12e}" for v in result.y[k]),
-                             *(f"{v:.12e}" for v in result.y_ref[k]), f"{err[k]:.6e}",
-                             f"{result.residual[k]:.6e}", int(result.recovered[k])])
+            writer.writerow(
+                [
+                    f"{result.t[k]:.6f}",
+                    *(f"{v:.12e}" for v in result.y[k]),
+                    *(f"{v:.12e}" for v in result.y_ref[k]),
+                    f"{err[k]:.6e}",
+                    f"{result.residual[k]:.6e}",
+                    int(result.recovered[k]),
+                ]
+            )
 
 
 def comparison_grid(base: RunSpec, noises: Sequence[str] = PAPER_NOISES) -> list[RunSpec]:
@@ -190,8 +216,9 @@ def comparison_grid(base: RunSpec, noises: Sequence[str] = PAPER_NOISES) -> list
         for name in scheme_names():
             alphas = PAPER_ALPHAS if name == "ptc" else (1.0,)
             for alpha in alphas:
-                specs.append(RunSpec(**{**asdict(base), "scheme": name, "alpha": alpha,
-                                        "noise": noise}))
+                specs.append(
+                    RunSpec(**{**asdict(base), "scheme": name, "alpha": alpha, "noise": noise})
+                )
     return specs
 
 
@@ -199,8 +226,12 @@ def _run_one(spec: RunSpec) -> RunResult:
     return run_tvqp(spec)
 
 
-def run_comparison(specs: Sequence[RunSpec], out: Path, jobs: int | None = None,
-                   log: Callable[[str], None] = print) -> list[RunResult]:
+def run_comparison(
+    specs: Sequence[RunSpec],
+    out: Path,
+    jobs: int | None = None,
+    log: Callable[[str], None] = print,
+) -> list[RunResult]:
     """Run specs on ``jobs`` processes (default: all cores), writing one CSV per run."""
     out.mkdir(parents=True, exist_ok=True)
     runs_dir = out / "runs"
@@ -208,9 +239,11 @@ def run_comparison(specs: Sequence[RunSpec], out: Path, jobs: int | None = None,
 
     def done(count: int, res: RunResult, elapsed: float) -> None:
         write_trajectory_csv(res, runs_dir / f"{res.spec.label}.csv")
-        log(f"[{count:3d}/{len(specs)}] {res.spec.label:28s} "
+        log(
+            f"[{count:3d}/{len(specs)}] {res.spec.label:28s} "
             f"max|y-y*| after t_c {res.summary['max_abs_error_after_tc']:.2e}  "
-            f"({res.wall_time:.1f} s run, {elapsed:.0f} s elapsed)")
+            f"({res.wall_time:.1f} s run, {elapsed:.0f} s elapsed)"
+        )
 
     results = run_parallel(_run_one, specs, jobs, done)
     return results
@@ -221,15 +254,22 @@ def write_summary(results: Sequence[RunResult], out: Path) -> tuple[Path, Path]:
     rows = [r.summary for r in results]
     json_path, md_path = out / "summary.json", out / "summary.md"
     json_path.write_text(json.dumps(rows, indent=2) + "\n")
-    cols = [("label", "run"), ("residual_at_tc", "‖ε‖ at t_c"),
-            ("median_residual_after_tc", "median ‖ε‖ > t_c"),
-            ("max_residual_after_tc", "max ‖ε‖ > t_c"),
-            ("median_abs_error_after_tc", "median |y−y*|"),
-            ("max_abs_error_after_tc", "max |y−y*|"),
-            ("fraction_error_above_1e-3", "time |y−y*|>1e-3"),
-            ("recoveries", "QP re-inits"), ("all_finite", "finite"), ("wall_time_s", "wall [s]")]
-    lines = ["| " + " | ".join(c[1] for c in cols) + " |",
-             "|" + "|".join("---" for _ in cols) + "|"]
+    cols = [
+        ("label", "run"),
+        ("residual_at_tc", "‖ε‖ at t_c"),
+        ("median_residual_after_tc", "median ‖ε‖ > t_c"),
+        ("max_residual_after_tc", "max ‖ε‖ > t_c"),
+        ("median_abs_error_after_tc", "median |y−y*|"),
+        ("max_abs_error_after_tc", "max |y−y*|"),
+        ("fraction_error_above_1e-3", "time |y−y*|>1e-3"),
+        ("recoveries", "QP re-inits"),
+        ("all_finite", "finite"),
+        ("wall_time_s", "wall [s]"),
+    ]
+    lines = [
+        "| " + " | ".join(c[1] for c in cols) + " |",
+        "|" + "|".join("---" for _ in cols) + "|",
+    ]
     for row in rows:
         cells = []
         for key, _ in cols:
@@ -237,8 +277,13 @@ def write_summary(results: Sequence[RunResult], out: Path) -> tuple[Path, Path]:
             if isinstance(v, bool) or v is None:
                 cells.append(str(v))
             elif isinstance(v, float):
-                cells.append(f"{v:.2f}" if key == "wall_time_s" else
-                             f"{100 * v:.2f} %" if key.startswith("fraction") else f"{v:.2e}")
+                cells.append(
+                    f"{v:.2f}"
+                    if key == "wall_time_s"
+                    else f"{100 * v:.2f} %"
+                    if key.startswith("fraction")
+                    else f"{v:.2e}"
+                )
             else:
                 cells.append(str(v))
         lines.append("| " + " | ".join(cells) + " |")
@@ -248,6 +293,8 @@ def write_summary(results: Sequence[RunResult], out: Path) -> tuple[Path, Path]:
 
 def stderr_progress(label: str) -> Callable[[float], None]:
     """A progress callback printing the simulated time to stderr."""
+
     def report(t: float) -> None:
         print(f"  {label}: t = {t:.1f} s", file=sys.stderr, flush=True)
+
     return report

@@ -9,10 +9,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .tvqp import RunResult  # noqa: E402
+from .tvqp import RunResult
 
 _FLOOR = 1e-17  # log-scale floor for exact zeros
 
@@ -26,8 +26,10 @@ def _legend(result: RunResult) -> str:
 def _style(result: RunResult) -> dict:
     if result.spec.noise_observer_gain > 0:
         return {"lw": 1.2, "ls": ":", "color": "k"}
-    return {"lw": 1.6 if result.spec.scheme == "ptc" else 1.0,
-            "ls": "-" if result.spec.scheme == "ptc" else "--"}
+    return {
+        "lw": 1.6 if result.spec.scheme == "ptc" else 1.0,
+        "ls": "-" if result.spec.scheme == "ptc" else "--",
+    }
 
 
 def plot_states(results: Sequence[RunResult], path: Path, title: str) -> Path:
@@ -54,23 +56,23 @@ def plot_states(results: Sequence[RunResult], path: Path, title: str) -> Path:
     return path
 
 
-def plot_residuals(groups: Sequence[tuple[str, Sequence[RunResult]]], path: Path,
-                   title: str) -> Path:
+def plot_residuals(
+    groups: Sequence[tuple[str, Sequence[RunResult]]], path: Path, title: str
+) -> Path:
     """Fig. 2: ||epsilon(t)||_2 on a log scale, one panel per noise condition."""
     cols = 2
     rows = (len(groups) + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(12, 4 * rows), sharex=True, squeeze=False)
     for ax, (name, results) in zip(axes.flat, groups, strict=False):
         for res in results:
-            ax.semilogy(res.t, np.maximum(res.residual, _FLOOR), label=_legend(res),
-                        **_style(res))
+            ax.semilogy(res.t, np.maximum(res.residual, _FLOOR), label=_legend(res), **_style(res))
         ax.axvline(results[0].spec.t_c, color="grey", lw=0.8, ls=":")
         ax.set_title(f"noise: {name}")
         ax.set_ylabel("‖ε(t)‖₂")
         ax.set_xlabel("t [s]")
         ax.set_ylim(1e-17, 1e2)
         ax.grid(True, which="both", alpha=0.3)
-    for ax in list(axes.flat)[len(groups):]:
+    for ax in list(axes.flat)[len(groups) :]:
         ax.set_visible(False)
     axes.flat[0].legend(fontsize=7, ncol=2)
     fig.suptitle(title)
