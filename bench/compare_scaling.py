@@ -249,7 +249,7 @@ def chain_scaling(
                 path = CirclePath(kin.evaluate(theta0).position, radius=0.05, period=5.0)
                 bounds = JointVelocityBounds(np.full(n, -2.8), np.full(n, 2.8), -0.65, 0.65)
                 problems.append(
-                    CyclicMotionTVQP(
+                    CyclicMotionTVQP.from_path(
                         kin, path, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
                     )
                 )

@@ -27,7 +27,7 @@ def kinematics() -> ArmKinematics:
 
 def make_problem(kin: ArmKinematics, k: float = 50.0, mu: float = 1.0) -> CyclicMotionTVQP:
     path = CloverPath(kin.evaluate(THETA0).position, size=0.1, period=10.0)
-    return CyclicMotionTVQP(kin, path, THETA0, mu=mu, task_gain=k)
+    return CyclicMotionTVQP.from_path(kin, path, THETA0, mu=mu, task_gain=k)
 
 
 def test_data_is_eq21_in_the_form_of_eq2(kinematics: ArmKinematics) -> None:
@@ -90,10 +90,10 @@ def test_kkt_linearisation_is_consistent_with_the_problem(kinematics: ArmKinemat
 def test_bad_input_is_rejected(kinematics: ArmKinematics) -> None:
     path = CloverPath(kinematics.evaluate(THETA0).position)
     with pytest.raises(ValueError, match="theta0"):
-        CyclicMotionTVQP(kinematics, path, THETA0[:6])
+        CyclicMotionTVQP.from_path(kinematics, path, THETA0[:6])
     with pytest.raises(ValueError, match="mu"):
-        CyclicMotionTVQP(kinematics, path, THETA0, mu=-1.0)
-    problem = CyclicMotionTVQP(kinematics, path, THETA0)
+        CyclicMotionTVQP.from_path(kinematics, path, THETA0, mu=-1.0)
+    problem = CyclicMotionTVQP.from_path(kinematics, path, THETA0)
     with pytest.raises(ValueError, match="theta"):
         problem.set_measurement(0.0, np.full(7, np.nan))
     with pytest.raises(ValueError, match="t_meas"):

@@ -30,6 +30,10 @@ the command).  The rates are the time derivatives along theta_dot = y (the y pas
 
 consistent with the P, Q, rho of :mod:`.kkt` (eq. 7).
 
+Composition: the equality rows come from a :class:`~.tasks.FlangePositionTask`, the inequality
+rows from a :class:`~.tasks.JointVelocityLimit`; this class owns the measurement, the caches and
+the drift-free term, and assembles the six arrays.
+
 Real-time notes: Omega, C and the zero rates are shared read-only arrays; the flange position,
 J and the bounds are cached per theta (the solver asks for the data and then the rates at the
 same instant), J_dot per (theta, y), and the path sample per t.  Each tick therefore costs one
@@ -48,6 +52,7 @@ from .joint_bounds import JointVelocityBounds
 from .kinematics import FlangeKinematics
 from .paths import DesiredPath, PathSample
 from .problem import TVQP, Array, QPData
+from .tasks import FlangePositionTask, JointVelocityLimit
 
 __all__ = [
     "DEFAULT_MU",
@@ -97,20 +102,64 @@ class CyclicMotionTVQP(TVQP):
 
     Args:
         kinematics: arm model with ``evaluate(q, qd)`` (e.g. ``ArmKinematics()``), n joints.
-        path: desired flange path w_d(t) [m] (base frame), e.g. a :class:`.paths.CloverPath`.
+        task: the equality rows (:class:`~.tasks.FlangePositionTask`: path and gain k).
+        limit: the inequality rows (:class:`~.tasks.JointVelocityLimit` of n joints).
         theta0: initial joint angles theta0 [rad], shape (n,): the pose the motion returns to
             (psi = mu (theta - theta0)) and the first measurement (at t = 0, at rest).
-        bounds: smoothed velocity bounds (default: the paper's limits, +-0.65 rad/s).
         mu: weight mu >= 0 of psi [1/s] (paper: 1).
-        task_gain: k >= 0 of b = w_d_dot + k (w_d - w) [1/s].
         cache_size: number of theta's whose kinematics and bounds are kept (>= 2).
 
+    :meth:`from_path` builds the task and the limit from a path, bounds and a gain.
+
     Attributes:
-        n, m, l: 7, 3, 14 for the Rizon; theta0 (n,); mu; task_gain; bounds.
+        n, m, l: 7, 3, 14 for the Rizon; theta0 (n,); mu; task; limit.
     """
 
     def __init__(
         self,
+        kinematics: KinematicsModel,
+        task: FlangePositionTask,
+        limit: JointVelocityLimit,
+        theta0: ArrayLike,
+        *,
+        mu: float = DEFAULT_MU,
+        cache_size: int = 4,
+    ) -> None:
+        n = int(kinematics.n_joints)
+        theta0 = np.array(theta0, dtype=float)
+        if theta0.shape != (n,) or not np.isfinite(theta0).all():
+            raise ValueError(f"theta0 must be a finite array of shape ({n},)")
+        if not (math.isfinite(mu) and mu >= 0.0):
+            raise ValueError(f"mu must be finite and >= 0, got {mu}")
+        if cache_size < 2:
+            raise ValueError("cache_size must be >= 2")
+        if limit.n != n:
+            raise ValueError(f"bounds are for {limit.n} joints, the arm has {n}")
+        self.kinematics = kinematics
+        self.task = task
+        self.limit = limit
+        self.n, self.m, self.l = n, task.m, limit.l
+        self.theta0 = _readonly(theta0)
+        self.mu = float(mu)
+        # constant blocks (shared, read-only)
+        self._Omega = _readonly(np.eye(n))  # Omega = I
+        self._zero_nn = _readonly(np.zeros((n, n)))  # Omega_dot
+        # measurement state
+        self._t_meas = 0.0
+        self._theta_meas = theta0.copy()
+        self._cmd = np.zeros(n)
+        # caches
+        self._cache_size = int(cache_size)
+        self._slots: list[_Slot] = []
+        self._jdot_key: bytes = b""
+        self._jdot: Array = np.zeros((task.m, n))
+        self._sample_t = math.nan
+        self._sample: PathSample | None = None
+        self.kinematics_calls = 0  # number of kinematics passes (for profiling)
+
+    @classmethod
+    def from_path(
+        cls,
         kinematics: KinematicsModel,
         path: DesiredPath,
         theta0: ArrayLike,
@@ -119,47 +168,32 @@ class CyclicMotionTVQP(TVQP):
         mu: float = DEFAULT_MU,
         task_gain: float = DEFAULT_TASK_GAIN,
         cache_size: int = 4,
-    ) -> None:
-        n = int(kinematics.n_joints)
-        theta0 = np.array(theta0, dtype=float)
-        if theta0.shape != (n,) or not np.isfinite(theta0).all():
-            raise ValueError(f"theta0 must be a finite array of shape ({n},)")
-        for name, value in (("mu", mu), ("task_gain", task_gain)):
-            if not (math.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{name} must be finite and >= 0, got {value}")
-        if cache_size < 2:
-            raise ValueError("cache_size must be >= 2")
-        self.kinematics = kinematics
-        self.path = path
-        self.bounds = bounds if bounds is not None else JointVelocityBounds()
-        if self.bounds.n != n:
-            raise ValueError(f"bounds are for {self.bounds.n} joints, the arm has {n}")
-        self.n, self.m, self.l = n, 3, 2 * n
-        self.theta0 = _readonly(theta0)
-        self.mu = float(mu)
-        self.task_gain = float(task_gain)
-        # constant blocks (shared, read-only)
-        self._Omega = _readonly(np.eye(n))  # Omega = I
-        self._C = _readonly(np.vstack((np.eye(n), -np.eye(n))))  # C = [I; -I]
-        self._zero_nn = _readonly(np.zeros((n, n)))  # Omega_dot
-        self._zero_C = _readonly(np.zeros((2 * n, n)))  # C_dot
-        self._zero_l = _readonly(np.zeros(2 * n))
-        self._d_flat = _readonly(
-            np.concatenate((self.bounds.velocity_upper, -self.bounds.velocity_lower))
-        )
-        # measurement state
-        self._t_meas = 0.0
-        self._theta_meas = theta0.copy()
-        self._cmd = np.zeros(n)
-        self._theta_buf = np.empty(n)
-        # caches
-        self._cache_size = int(cache_size)
-        self._slots: list[_Slot] = []
-        self._jdot_key: bytes = b""
-        self._jdot: Array = np.zeros((3, n))
-        self._sample_t = math.nan
-        self._sample: PathSample | None = None
-        self.kinematics_calls = 0  # number of kinematics passes (for profiling)
+    ) -> CyclicMotionTVQP:
+        """Eq. 21 for ``path`` with the smoothed ``bounds`` (default: the paper's limits,
+        +-0.65 rad/s), feedback gain k = ``task_gain`` [1/s] and psi weight ``mu`` [1/s]."""
+        task = FlangePositionTask(path, task_gain)
+        limit = JointVelocityLimit(bounds if bounds is not None else JointVelocityBounds())
+        return cls(kinematics, task, limit, theta0, mu=mu, cache_size=cache_size)
+
+    @property
+    def path(self) -> DesiredPath:
+        """The desired path of the task."""
+        return self.task.path
+
+    @property
+    def bounds(self) -> JointVelocityBounds:
+        """The smoothed velocity bounds of the limit."""
+        return self.limit.bounds
+
+    @property
+    def task_gain(self) -> float:
+        """The task's feedback gain k [1/s]."""
+        return self.task.gain
+
+    def set_task_gain(self, gain: float) -> None:
+        """Feedback gain k [1/s] for the next evaluations (the planner lowers it on late
+        ticks); ValueError unless finite and >= 0."""
+        self.task.set_gain(gain)
 
     # ------------------------------------------------------------------ measurement
     def set_measurement(
@@ -224,12 +258,7 @@ class CyclicMotionTVQP(TVQP):
             self._jdot = fk.jacobian_dot
         else:
             fk = self.kinematics.evaluate(theta)
-        if self.bounds.is_flat(theta):  # away from every limit buffer: the shared constant d
-            d, slope = self._d_flat, self._zero_l
-        else:
-            sb = self.bounds.evaluate(theta)
-            d = np.concatenate((sb.upper, -sb.lower))  # d = [d^+; -d^-]
-            slope = np.concatenate((sb.upper_slope, -sb.lower_slope))  # dd/dtheta (diagonal)
+        d, slope = self.limit.inequality(theta)
         slot = _Slot(key, fk.position, fk.jacobian, d, slope)
         if len(self._slots) >= self._cache_size:
             self._slots.pop(0)
@@ -246,7 +275,7 @@ class CyclicMotionTVQP(TVQP):
 
     def _path(self, t: float) -> PathSample:
         if t != self._sample_t or self._sample is None:
-            self._sample = self.path.sample(t)
+            self._sample = self.task.path.sample(t)
             self._sample_t = t
         return self._sample
 
@@ -255,10 +284,9 @@ class CyclicMotionTVQP(TVQP):
         """Omega, p, A, b, C, d of eq. 2/21 at t [s], on the predicted theta(t)."""
         theta = self.theta_at(t)
         slot = self._slot(theta)
-        ref = self._path(t)
+        A, b = self.task.equality(slot.w, slot.J, self._path(t))  # w_dot = w_d_dot + k e
         p = self.mu * (theta - self.theta0)  # psi = mu (theta - theta0)
-        b = ref.velocity + self.task_gain * (ref.position - slot.w)  # w_dot = w_d_dot + k e
-        return QPData(Omega=self._Omega, p=p, A=slot.J, b=b, C=self._C, d=slot.d)
+        return QPData(Omega=self._Omega, p=p, A=A, b=b, C=self.limit.C, d=slot.d)
 
     def rates(self, t: float, y: Array) -> QPData:
         """Time derivatives of the data at t [s] along theta_dot = y [rad/s] (n,)."""
@@ -268,22 +296,19 @@ class CyclicMotionTVQP(TVQP):
             return QPData(
                 self._zero_nn,
                 nan_n,
-                np.full((3, self.n), math.nan),
-                np.full(3, math.nan),
-                self._zero_C,
+                np.full((self.m, self.n), math.nan),
+                np.full(self.m, math.nan),
+                self.limit.C_dot,
                 nan_l,
             )
         theta = self.theta_at(t)
         slot = self._slot(theta, y)
         jdot = self._jdot_at(theta, y, slot.key)
-        ref = self._path(t)
-        d_dot = (
-            self._zero_l
-            if slot.slope is self._zero_l  # flat bounds: d_dot = 0
-            else slot.slope * np.concatenate((y, y))
+        A_dot, b_dot = self.task.equality_rate(slot.J, jdot, self._path(t), y)
+        d_dot = self.limit.inequality_rate(slot.slope, y)
+        return QPData(
+            Omega=self._zero_nn, p=self.mu * y, A=A_dot, b=b_dot, C=self.limit.C_dot, d=d_dot
         )
-        b_dot = ref.acceleration + self.task_gain * (ref.velocity - slot.J @ y)
-        return QPData(Omega=self._zero_nn, p=self.mu * y, A=jdot, b=b_dot, C=self._zero_C, d=d_dot)
 
     # ------------------------------------------------------------------ helpers
     def flange_position(self, theta: ArrayLike) -> Array:
@@ -297,5 +322,4 @@ class CyclicMotionTVQP(TVQP):
 
     def velocity_bounds(self, theta: ArrayLike) -> tuple[Array, Array]:
         """The smoothed bounds (d^-, d^+) [rad/s], each (n,), at theta [rad] (n,)."""
-        slot = self._slot(np.asarray(theta, dtype=float))
-        return -slot.d[self.n :], slot.d[: self.n].copy()
+        return self.limit.box(self._slot(np.asarray(theta, dtype=float)).d)

@@ -529,7 +529,7 @@ class Planner:
         old_problem, solver = self.problem, self.solver
         assert old_problem is not None and solver is not None
         self._path = _RetimedPath(_make_path(config, self._path.p0), shift)
-        problem = CyclicMotionTVQP(
+        problem = CyclicMotionTVQP.from_path(
             self.kinematics,
             self._path,
             self._theta0,
@@ -581,7 +581,7 @@ class Planner:
         self._theta0 = theta0
         p0 = self.kinematics.evaluate(theta0).position
         self._path = _RetimedPath(_make_path(cfg, p0), 0.0)
-        problem = CyclicMotionTVQP(
+        problem = CyclicMotionTVQP.from_path(
             self.kinematics,
             self._path,
             theta0,
@@ -745,7 +745,7 @@ class Planner:
         # just elapsed (the best guess of the next one), at least 1 / rate; on late ticks the
         # task gain drops to 1 / h so the sampled feedback stays stable (h k <= 1 < 2)
         h = max(dt, self.config.period)
-        problem.task_gain = min(self.config.task_gain, 1.0 / h)
+        problem.set_task_gain(min(self.config.task_gain, 1.0 / h))
         p_old = self.path_time
         problem.set_measurement(solver.t, q, v)
         report = solver.step(h)

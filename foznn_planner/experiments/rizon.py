@@ -286,7 +286,7 @@ def build_problem(
         spec.bound_kappa,
         spec.bound_kappa,
     )
-    problem = CyclicMotionTVQP(
+    problem = CyclicMotionTVQP.from_path(
         kin, path, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
     )
     return problem, path
