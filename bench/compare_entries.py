@@ -40,6 +40,7 @@ from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMI
 from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.noise import parse_noise
 from foznn_planner.core.reference import solve_qp
+from foznn_planner.core.robot import RIZON4
 from foznn_planner.core.solver import ZNNSolver
 from foznn_planner.description import urdf_path
 from foznn_planner.experiments.rizon import RizonSpec, build_problem
@@ -442,7 +443,7 @@ class OinkEntry(Entry):
         _, self._desired = build_problem(scenario.spec(), ArmKinematics())
         desc = rc.loadUrdfSceneDescriptionFromXml(limited_urdf_text(scenario.velocity_bound), [])
         self.scene = rc.Scene("rizon4", desc)
-        if list(self.scene.getJointNames()) != [f"joint{i}" for i in range(1, 8)]:
+        if list(self.scene.getJointNames()) != list(RIZON4.joint_names):
             raise ValueError("OInK scene joint order differs from joint1..joint7")
         self.oink = oi.Oink(self.scene)
         theta0 = np.asarray(scenario.start_pose, dtype=float)

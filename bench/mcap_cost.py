@@ -33,6 +33,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from foznn_planner.core.robot import RIZON4
 from foznn_planner.interfaces import (
     CLOCK_TOPIC,
     COMMAND_TOPIC,
@@ -51,7 +52,7 @@ def joint_state(k: int) -> JointState:
     """A JointState like the bridge's, at tick k."""
     msg = JointState()
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 10**9)
-    msg.name = [f"joint{i}" for i in range(1, 8)]
+    msg.name = list(RIZON4.joint_names)
     msg.position = list(np.sin(k * 1e-3 + np.arange(7)))
     msg.velocity = list(np.cos(k * 1e-3 + np.arange(7)))
     msg.effort = list(10 * np.sin(k * 1e-3 + np.arange(7)))

@@ -16,14 +16,15 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from foznn_planner.core.robot import RIZON4
 from foznn_planner.description import urdf_path
 
 Array = NDArray[np.float64]
 
 __all__ = ["FLANGE_BODY", "FLANGE_SITE", "JOINT_NAMES", "RizonMujocoModel", "load_spec"]
 
-JOINT_NAMES: tuple[str, ...] = tuple(f"joint{i}" for i in range(1, 8))
-FLANGE_BODY = "flange"
+JOINT_NAMES: tuple[str, ...] = RIZON4.joint_names
+FLANGE_BODY = RIZON4.flange_frame
 FLANGE_SITE = "flange_site"
 # link7 -> flange of the URDF (used only if the flange body was fused away):
 # xyz [m], quat (w, x, y, z)

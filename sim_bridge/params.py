@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from foznn_planner.core.robot import RIZON4
 from foznn_planner.interfaces import SIM_BRIDGE_NODE
 
 from .simulator import (
@@ -123,7 +124,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec(
         "joint_names",
         "string_array",
-        tuple(f"joint{i}" for i in range(1, 8)),
+        RIZON4.joint_names,
         "joint names of joint_states and of the command order (URDF order)",
         length=NUM_JOINTS,
     ),

@@ -39,6 +39,7 @@ import numpy as np
 import yaml
 from mcap.reader import make_reader
 
+from foznn_planner.core.robot import RIZON4
 from foznn_planner.interfaces import (
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -247,7 +248,7 @@ def _limits_from_urdf(text: str, names: list[str]) -> tuple[Array, Array, Array,
 
 def run_limits(run: RunData) -> dict[str, Any]:
     """Joint limits of the run [rad, rad/s, N m] (7,) each, and where they came from."""
-    names = run.joint_names or [f"joint{i}" for i in range(1, 8)]
+    names = run.joint_names or list(RIZON4.joint_names)
     meta = run.metadata
     if all(
         k in meta
@@ -377,7 +378,7 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
     import matplotlib.pyplot as plt
 
     files: list[str] = []
-    names = run.joint_names or [f"joint{i}" for i in range(1, 8)]
+    names = run.joint_names or list(RIZON4.joint_names)
 
     def joint_figure(
         filename: str,

@@ -36,6 +36,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from foznn_planner.core.robot import RIZON4
+
 from .mujoco_model import FLANGE_SITE, JOINT_NAMES, load_spec
 
 Array = NDArray[np.float64]
@@ -52,17 +54,14 @@ __all__ = [
     "Simulator",
 ]
 
-NUM_JOINTS = len(JOINT_NAMES)  # 7
-#: Flexiv's ROS initial pose [rad]: [0, -40, 0, 90, 0, 40, 0] deg.
-INITIAL_POSE: tuple[float, ...] = tuple(math.radians(d) for d in (0, -40, 0, 90, 0, 40, 0))
-#: Menagerie's servo gains (fact sheet): kp [N m / rad], kv [N m s / rad].
-MENAGERIE_KP: tuple[float, ...] = (289.0, 673.0, 224.0, 373.0, 237.0, 232.0, 186.0)
-MENAGERIE_KV: tuple[float, ...] = (61.0, 143.0, 36.0, 59.0, 13.0, 12.0, 9.9)
-#: Rotor armature [kg m^2] (fact sheet).
-ARMATURE: tuple[float, ...] = (3.17, 3.17, 1.38, 1.38, 0.13, 0.13, 0.13)
-#: Effort limits [N m] and velocity limits [rad/s] (fact sheet).
-EFFORT_LIMITS: tuple[float, ...] = (123.0, 123.0, 64.0, 64.0, 39.0, 39.0, 39.0)
-VELOCITY_LIMITS: tuple[float, ...] = (2.0944, 2.0944, 2.4435, 2.4435, 4.8869, 4.8869, 4.8869)
+NUM_JOINTS = RIZON4.n  # 7
+#: Aliases of the one robot-facts table (foznn_planner.core.robot).
+INITIAL_POSE: tuple[float, ...] = RIZON4.initial_pose
+MENAGERIE_KP: tuple[float, ...] = RIZON4.servo_kp
+MENAGERIE_KV: tuple[float, ...] = RIZON4.servo_kv
+ARMATURE: tuple[float, ...] = RIZON4.armature
+EFFORT_LIMITS: tuple[float, ...] = RIZON4.effort
+VELOCITY_LIMITS: tuple[float, ...] = RIZON4.hardware_velocity
 
 
 def _tuple7(

@@ -39,6 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .robot import RIZON4
+
 Array = NDArray[np.float64]
 
 __all__ = [
@@ -54,12 +56,12 @@ __all__ = [
     "smoothed_velocity_bounds",
 ]
 
-#: Joint-angle limits used in the paper's Rizon experiment [rad], shape (7,).
-PAPER_LOWER_LIMITS: Array = np.radians([-161.0, -131.5, -172.5, -107.0, -172.5, -82.5, -172.5])
-PAPER_UPPER_LIMITS: Array = np.radians([161.0, 131.5, 172.5, 155.0, 172.5, 262.5, 172.5])
-#: Joint-velocity bounds of the paper [rad/s], shape (7,).
-PAPER_VELOCITY_LOWER: Array = np.full(7, -0.65)
-PAPER_VELOCITY_UPPER: Array = np.full(7, 0.65)
+#: The paper's joint-angle limits [rad] and joint-velocity bounds [rad/s], shape (7,), from the
+#: one robot-facts table (:mod:`.robot`).
+PAPER_LOWER_LIMITS: Array = np.array(RIZON4.paper_lower)
+PAPER_UPPER_LIMITS: Array = np.array(RIZON4.paper_upper)
+PAPER_VELOCITY_LOWER: Array = np.full(RIZON4.n, -RIZON4.paper_velocity_bound)
+PAPER_VELOCITY_UPPER: Array = np.full(RIZON4.n, RIZON4.paper_velocity_bound)
 #: Default kappa1 = kappa2 (the paper gives no value): the buffer is the outer 10 % of the
 #: distance from the reference angle to each limit.
 DEFAULT_KAPPA = 0.9

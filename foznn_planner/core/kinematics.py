@@ -24,6 +24,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from foznn_planner.description import urdf_path
 
+from .robot import RIZON4
+
 Array = NDArray[np.float64]
 
 __all__ = [
@@ -39,21 +41,15 @@ __all__ = [
     "FlangeKinematics",
 ]
 
-#: Actuated joints in the order of the configuration vector q (7,).
-JOINT_NAMES: tuple[str, ...] = tuple(f"joint{i}" for i in range(1, 8))
-#: Flexiv's ROS initial pose [deg] (flange at (0.687, -0.113, 0.327) m, tool pointing down) and
-#: the same in rad, shape (7,).
-ROS_INITIAL_POSE_DEG: tuple[float, ...] = (0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0)
-ROS_INITIAL_POSE: tuple[float, ...] = tuple(math.radians(a) for a in ROS_INITIAL_POSE_DEG)
-#: Name of the tool-mounting frame (fixed to link7) in the URDF.
-FLANGE_FRAME = "flange"
-
-#: Hard joint limits of the Rizon 4 from the fact sheet [rad], shape (7,).
-HARD_LOWER_LIMITS: Array = np.radians([-165.0, -135.0, -175.0, -112.0, -175.0, -85.0, -175.0])
-HARD_UPPER_LIMITS: Array = np.radians([165.0, 135.0, 175.0, 159.0, 175.0, 265.0, 175.0])
-#: Joint velocity limits [rad/s] and effort limits [N m] from the fact sheet, shape (7,).
-VELOCITY_LIMITS: Array = np.array([2.0944, 2.0944, 2.4435, 2.4435, 4.8869, 4.8869, 4.8869])
-EFFORT_LIMITS: Array = np.array([123.0, 123.0, 64.0, 64.0, 39.0, 39.0, 39.0])
+#: Aliases of the one robot-facts table (:mod:`.robot`); arrays where the maths wants them.
+JOINT_NAMES: tuple[str, ...] = RIZON4.joint_names
+ROS_INITIAL_POSE_DEG: tuple[float, ...] = RIZON4.initial_pose_deg
+ROS_INITIAL_POSE: tuple[float, ...] = RIZON4.initial_pose
+FLANGE_FRAME = RIZON4.flange_frame
+HARD_LOWER_LIMITS: Array = np.array(RIZON4.hard_lower)
+HARD_UPPER_LIMITS: Array = np.array(RIZON4.hard_upper)
+VELOCITY_LIMITS: Array = np.array(RIZON4.hardware_velocity)
+EFFORT_LIMITS: Array = np.array(RIZON4.effort)
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
