@@ -54,6 +54,7 @@ from foznn_planner.core.joint_bounds import (
     PAPER_UPPER_LIMITS,
 )
 from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.core.plant import KinematicPlant
 
 Array = NDArray[np.float64]
 
@@ -167,8 +168,8 @@ def run_scenario(
     h = scenario.h
     if not entries:
         return []
-    t = np.arange(count) * h
     theta0 = np.asarray(scenario.start_pose, dtype=float)
+    t = np.arange(count) * h  # the report's time axis (each plant's clock agrees to 1e-12)
     state = []
     for e in entries:
         q, qd = np.full((count, 7), np.nan), np.full((count, 7), np.nan)
@@ -179,7 +180,7 @@ def run_scenario(
                 "q": q,
                 "qd": qd,
                 "us": np.full(count - 1, np.nan),
-                "theta": theta0.copy(),
+                "plant": KinematicPlant(theta0, h),
                 "y": qd[0].copy(),
                 "error": None,
             }
@@ -196,9 +197,8 @@ def run_scenario(
                 for k in range(k0, min(k0 + block, count)):
                     if s["error"] is not None:
                         break
-                    tk = t[k]
-                    theta = s["theta"] + h * s["y"]  # the ideal kinematic plant
-                    s["theta"] = theta
+                    theta = s["plant"].step(s["y"])  # the shared ideal kinematic plant
+                    tk = s["plant"].t
                     try:
                         tic = clock()
                         y = entries[i].command(tk, theta)

@@ -38,10 +38,9 @@ from numpy.typing import NDArray
 
 from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
 from foznn_planner.core.kinematics import ArmKinematics
-from foznn_planner.core.noise import parse_noise
-from foznn_planner.core.reference import solve_qp
+from foznn_planner.core.planner import Planner
 from foznn_planner.core.robot import RIZON4
-from foznn_planner.core.solver import ZNNSolver
+from foznn_planner.core.status import Status
 from foznn_planner.description import urdf_path
 from foznn_planner.experiments.rizon import RizonSpec, build_problem
 
@@ -106,9 +105,10 @@ class Scenario:
 
     def spec(self, scheme: str = "ptc", noise: str = "none") -> RizonSpec:
         """The :class:`RizonSpec` of this scenario (for build_problem and the solver config)."""
+        base = RizonSpec()
         return replace(
-            RizonSpec(),
-            scheme=scheme,
+            base,
+            znn=replace(base.znn, scheme=scheme),
             noise=noise,
             rate=self.rate,
             path=self.path,
@@ -191,12 +191,13 @@ class Entry(ABC):
 
 # ---------------------------------------------------------------------------- ours
 class ZNNEntry(Entry):
-    """ZNNSolver on CyclicMotionTVQP, driven as in experiments/rizon.py.
+    """The planner's own tick (:class:`~foznn_planner.core.planner.Planner`, the package's one
+    robot tick) with the configuration of experiments/rizon.py for this scenario.
 
-    Tick k: set_measurement(t_k, theta_k, y_k-1), then one solver step t_k-1 -> t_k; y_k is the
-    solver's new primal state, passed through the command guard of experiments/rizon.py (clip to
-    the smoothed bounds d^-(theta_k) <= y <= d^+(theta_k); ``guard=False`` applies y as is, the
-    paper's model).  Starts from the QP reference z*(0).
+    Tick k: ``planner.step(t_k, theta_k)`` returns the command for [t_k, t_k+1] (computed at
+    the previous tick for the predicted theta_k) and steps the network one period ahead; the
+    command guard clips to the smoothed bounds d^-(theta_k) <= y <= d^+(theta_k)
+    (``guard=False``: y as is, the paper's model).  Starts from the QP reference z*(0).
     """
 
     family = "ours"
@@ -212,31 +213,20 @@ class ZNNEntry(Entry):
             + ("PTC" if scheme == "ptc" else scheme)
             + ("" if noise == "none" else f" + {noise} noise")
         )
-        spec = scenario.spec(scheme, noise)
-        self.problem, self._desired = build_problem(spec, ArmKinematics())
-        self.solver = ZNNSolver(self.problem, spec.solver_config(), parse_noise(noise))
+        spec = replace(scenario.spec(scheme, noise), guard=guard)
+        self.planner = Planner(spec.planner_config(), ArmKinematics())
         self.recoveries = 0
 
     def start(self, theta0: Array) -> Array:
-        self.problem.set_measurement(0.0, theta0, np.zeros(7))
-        self.solver.reset(0.0, solve_qp(self.problem.data(0.0)).state())
-        self._y = self.solver.y.copy()
+        self.planner.start(0.0, theta0)
+        self._y = self.planner.step(0.0, theta0).velocities.copy()
         return self._y
 
     def command(self, t: float, theta: Array) -> Array:
-        solver = self.solver
-        self.problem.set_measurement(solver.t + self.h, theta, self._y)
-        report = solver.step(self.h)
-        self.recoveries += report.recovered
-        y = solver.y
-        if self.guard:
-            lower, upper = self.problem.velocity_bounds(theta)
-            cmd = np.clip(y, lower, upper)
-            if np.any(cmd != y):
-                self.guard_clips += 1
-            self._y = cmd
-        else:
-            self._y = y.copy()
+        out = self.planner.step(t, theta)
+        self.recoveries += out.status[Status.RECOVERED] > 0.0
+        self.guard_clips += out.guard_correction > 0.0
+        self._y = out.velocities
         return self._y
 
 

@@ -419,7 +419,7 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
         return total * 1e-3 / steps
 
     timers = _Timers()
-    problem, solver = entry.problem, entry.solver
+    problem, solver = entry.planner.problem, entry.planner.solver
     top = [
         (problem, "set_measurement", "CyclicMotionTVQP.set_measurement", True),
         (problem, "data", "CyclicMotionTVQP.data (QP data at t_k+1)", True),

@@ -203,7 +203,8 @@ def lockstep_factor(tmp: Path, steps: int) -> None:
     import re
     import signal
 
-    from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
+    from foznn_planner.harness import isolated_env, random_domain_id, start_sim_bridge
+    from sim_bridge.testing import FakePlanner
 
     print(f"5. lockstep bridge + fake planner, {steps} steps:")
     for log, executor in ((True, "events"), (False, "events"), (True, "single")):
@@ -215,7 +216,9 @@ def lockstep_factor(tmp: Path, steps: int) -> None:
             "executor": executor,
         }
         with (
-            BridgeProcess(domain, tmp / f"lockstep_{log}_{executor}", params) as bridge,
+            start_sim_bridge(
+                params, env=isolated_env(domain), cwd=tmp / f"lockstep_{log}_{executor}"
+            ) as bridge,
             FakePlanner(domain, lambda s: [0.1] * 7, publish_planner_topics=False) as fake,
         ):
             if not fake.wait_for_bridge():
@@ -223,7 +226,7 @@ def lockstep_factor(tmp: Path, steps: int) -> None:
                 return
             fake.send([0.1] * 7)
             fake.spin_until(lambda: len(fake.sent) >= steps, 300.0)
-            bridge.stop(signal.SIGINT)
+            bridge.stop(sig=signal.SIGINT)
             match = re.search(r"real-time factor ([0-9.]+)", bridge.output())
         factor = float(match.group(1)) if match else float("nan")
         print(

@@ -151,14 +151,19 @@ def run_soak(
     from std_msgs.msg import Float64MultiArray
     from trajectory_msgs.msg import JointTrajectoryPoint
 
-    from foznn_planner.harness import RosClient, isolated_env, start_planner
+    from foznn_planner.harness import (
+        RosClient,
+        isolated_env,
+        random_domain_id,
+        start_planner,
+        start_sim_bridge,
+    )
     from foznn_planner.interfaces import (
         COMMAND_TOPIC,
         JOINT_STATES_TOPIC,
         STATUS_TOPIC,
         status_index,
     )
-    from sim_bridge.testing import BridgeProcess, random_domain_id
 
     warmup = min(30.0, 0.1 * duration) if warmup is None else warmup
     workdir.mkdir(parents=True, exist_ok=True)
@@ -206,7 +211,7 @@ def run_soak(
     ros.node.create_subscription(JointState, JOINT_STATES_TOPIC, on_state, qos_profile_sensor_data)
     ros.node.create_subscription(JointTrajectoryPoint, COMMAND_TOPIC, on_command, 1000)
     ros.node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, 1000)
-    bridge = BridgeProcess(domain, workdir / "bridge", BRIDGE_PARAMS)
+    bridge = start_sim_bridge(BRIDGE_PARAMS, env=isolated_env(domain), cwd=workdir / "bridge")
     planner = start_planner(PLANNER_PARAMS, env=env, log_path=workdir / "planner.log")
     samples: dict[str, list[tuple[float, int]]] = {"planner": [], "sim_bridge": []}
     crashed: list[str] = []
@@ -214,7 +219,7 @@ def run_soak(
         t_start = time.monotonic()
         deadline = t_start + 60.0
         while stats["commanded"] == 0 and time.monotonic() < deadline:  # start-up
-            if not planner.running() or bridge.process.poll() is not None:
+            if not planner.running() or bridge.proc.poll() is not None:
                 break
             time.sleep(0.1)
         if stats["commanded"] == 0:
@@ -225,10 +230,10 @@ def run_soak(
         next_print = t0
         while (elapsed := time.monotonic() - t0) < duration:
             samples["planner"].append((elapsed, rss_bytes(planner.pid)))
-            samples["sim_bridge"].append((elapsed, rss_bytes(bridge.process.pid)))
+            samples["sim_bridge"].append((elapsed, rss_bytes(bridge.proc.pid)))
             for name, alive in (
                 ("planner", planner.running()),
-                ("sim_bridge", bridge.process.poll() is None),
+                ("sim_bridge", bridge.proc.poll() is None),
             ):
                 if not alive and name not in crashed:
                     crashed.append(name)
@@ -246,7 +251,7 @@ def run_soak(
         wall = time.monotonic() - t0
         code_planner = planner.stop(sig=signal.SIGINT)
         time.sleep(0.5)  # the final zero command reaches the bridge (and its log)
-        code_bridge = bridge.stop(signal.SIGINT)
+        code_bridge = bridge.stop(sig=signal.SIGINT)
     finally:
         planner.stop()
         bridge.stop()

@@ -1,12 +1,10 @@
 # SPDX-License-Identifier: Apache-2.0
-# Defaults of the planner node (generated from foznn_planner/parameters.py;
-# a test keeps them equal).  Use: --ros-args --params-file planner.yaml
 planner:
   ros__parameters:
     # solver
     scheme: "ptc"  # ZNN design formula: ptc (PTC-NT-FOZNN, eq. 12) or a comparison scheme of Table 2
-    alpha: 0.5  # fractional order alpha of the PTC gain gamma t^(alpha-1)
-    gamma: 2.0  # [1/s] gain factor gamma
+    alpha: 0.5  # fractional order alpha of the PTC-NT-FOZNN (eq. 12)
+    gamma: 2.0  # [1/s] gain factor gamma of the comparison schemes; cancels out of ptc (eq. 12) and has no effect there
     t_c: 0.1  # [s] predefined convergence time t_c
     r: 0.5  # activation power r, 0 < r < 1
     kappa: 0.5  # PTC stabiliser exponent kappa, 0 < kappa < 1
@@ -47,3 +45,7 @@ planner:
     trajectory_controller_topic: ""  # also publish trajectory_msgs/JointTrajectory here (joint_trajectory_controller; empty = off)
     # experiments
     noise: "none"  # noise injected into the ZNN dynamics (experiments; none, constant:C, sine:A, paper-robot[:SEED])
+    # limits
+    command_guard: "flat"  # last clamp of the solver's command: the flat velocity limits, the smoothed bounds of the TVQP, or none
+    # experiments
+    init: "reference"  # initial network state z(0): the QP reference or zeros

@@ -132,26 +132,29 @@ def _add_tvqp(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_tvqp(args: argparse.Namespace) -> int:
+    from .core.config import ZNNSettings
     from .experiments import tvqp, tvqp_plots
 
-    base = tvqp.RunSpec(
-        scheme=args.scheme,
-        alpha=args.alpha,
-        noise=args.noise,
-        rate=args.rate,
-        offline=args.offline,
-        duration=args.duration,
-        gamma=args.gamma,
-        t_c=args.t_c,
-        r=args.r,
-        kappa=args.kappa,
-        zeta=args.zeta,
-        eps_fb=args.eps_fb,
-        discretisation=args.discretisation,
-        noise_observer_gain=args.noise_observer,
-    )
     try:
-        base.solver_config()
+        znn = ZNNSettings(
+            scheme=args.scheme,
+            alpha=args.alpha,
+            gamma=args.gamma,
+            t_c=args.t_c,
+            r=args.r,
+            kappa=args.kappa,
+            zeta=args.zeta,
+            eps_fb=args.eps_fb,
+            discretisation=args.discretisation,
+            noise_observer_gain=args.noise_observer,
+        )
+        base = tvqp.RunSpec(
+            znn=znn,
+            noise=args.noise,
+            rate=args.rate,
+            offline=args.offline,
+            duration=args.duration,
+        )
     except ValueError as err:
         print(f"foznn-experiment: error: {err}", file=sys.stderr)
         return 2
@@ -170,7 +173,11 @@ def _run_tvqp(args: argparse.Namespace) -> int:
     if args.observer_rows > 0:
         specs += [
             replace(
-                base, scheme="ptc", alpha=0.5, noise=noise, noise_observer_gain=args.observer_rows
+                base,
+                znn=replace(
+                    base.znn, scheme="ptc", alpha=0.5, noise_observer_gain=args.observer_rows
+                ),
+                noise=noise,
             )
             for noise in tvqp.PAPER_NOISES
         ]
@@ -180,7 +187,7 @@ def _run_tvqp(args: argparse.Namespace) -> int:
         f"{args.jobs or 'all'} cores ..."
     )
     results = tvqp.run_comparison(specs, out, jobs=args.jobs)
-    paper = [r for r in results if r.spec.noise_observer_gain == 0.0]
+    paper = [r for r in results if r.spec.znn.noise_observer_gain == 0.0]
     by_noise = [
         (noise, [r for r in results if r.spec.noise == noise]) for noise in tvqp.PAPER_NOISES
     ]

@@ -75,16 +75,16 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
     difference between the first and the last joint state; loop timing [s].
     """
     out: dict[str, Any] = {
-        "cycles": config.path_cycles,
-        "period_s": config.path_period,
-        "path": config.path_kind,
-        "size_m": config.path_size,
+        "cycles": config.path.cycles,
+        "period_s": config.path.period,
+        "path": config.path.kind,
+        "size_m": config.path.size,
     }
     status = run.status
     if status.shape[0]:
         t = run.status_column("t")
         active = run.status_column("commanded") == 1.0
-        after = active & (t >= config.t_c)
+        after = active & (t >= config.znn.t_c)
         err = run.status_column("tracking_error")
         out["tracking_error_after_tc_m"] = _stats(err[after])
         out["commanded_ticks"] = int(active.sum())
@@ -94,10 +94,13 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
         out["deadline_misses"] = float(np.nanmax(run.status_column("deadline_misses")))
         out["recovered_ticks"] = int(np.nansum(run.status_column("recovered")))
     if run.q.shape[0]:
-        low = np.asarray(config.joint_lower_limits)
-        high = np.asarray(config.joint_upper_limits)
+        low = np.asarray(config.limits.joint_lower)
+        high = np.asarray(config.limits.joint_upper)
         out["min_joint_angle_margin_rad"] = float(np.min(np.minimum(run.q - low, high - run.q)))
-        vlo, vhi = np.asarray(config.velocity_lower), np.asarray(config.velocity_upper)
+        vlo, vhi = (
+            np.asarray(config.limits.velocity_lower),
+            np.asarray(config.limits.velocity_upper),
+        )
         out["min_velocity_margin_rad_s"] = float(np.min(np.minimum(run.v - vlo, vhi - run.v)))
         if run.commands.shape[0]:
             out["min_command_margin_rad_s"] = float(
@@ -198,7 +201,7 @@ def run_demo(
     config = params.build_config(planner_params)
     env = isolated_env()
     log(
-        f"foznn-demo: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {cycles} x {config.path_kind} "
+        f"foznn-demo: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {cycles} x {config.path.kind} "
         f"{size:g} m / {period:g} s, pacing {pacing}; output in {out}"
     )
     started = time.monotonic()
@@ -218,7 +221,7 @@ def run_demo(
                     + bridge.output()[-2000:]
                 )
             planner = start_planner(planner_params, env=env, log_path=out / "planner.log")
-            total = config.path_duration
+            total = config.path.duration
             budget = 60.0 + (3.0 if pacing == "realtime" else 30.0) * total
             deadline = time.monotonic() + budget
             last_print = 0.0

@@ -59,6 +59,14 @@ __all__ = [
 ]
 
 
+_ROOT = str(Path(__file__).resolve().parents[1])
+
+
+def random_domain_id() -> int:
+    """A ROS domain id in 1..100 (other workers may run tests at the same time)."""
+    return random.SystemRandom().randint(1, 100)
+
+
 def isolated_env(
     domain_id: int | None = None, base: Mapping[str, str] | None = None
 ) -> dict[str, str]:
@@ -66,10 +74,14 @@ def isolated_env(
     ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (unless set), AMENT_PREFIX_PATH (sys.prefix unless
     set), unbuffered Python output."""
     env = dict(os.environ if base is None else base)
-    env["ROS_DOMAIN_ID"] = str(domain_id if domain_id is not None else random.randint(1, 100))
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["ROS_DOMAIN_ID"] = str(domain_id if domain_id is not None else random_domain_id())
+    if not env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):  # unset or empty: stay on this machine
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env["PYTHONUNBUFFERED"] = "1"
+    # children run in other directories: this source tree stays importable without an install
+    paths = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+    env["PYTHONPATH"] = os.pathsep.join([_ROOT, *(p for p in paths if p != _ROOT)])
     return env
 
 
@@ -128,6 +140,8 @@ class NodeProcess:
         cwd: str | Path | None = None,
     ) -> None:
         self.cmd, self.env, self.name = list(cmd), dict(env), name
+        self.cwd = Path(cwd) if cwd is not None else Path.cwd()
+        self.cwd.mkdir(parents=True, exist_ok=True)
         if log_path is None:
             fd, log_path = tempfile.mkstemp(prefix=f"{name}-", suffix=".log")
             os.close(fd)
@@ -161,6 +175,17 @@ class NodeProcess:
         if not self._log.closed:
             self._log.flush()
         return self.log_path.read_text(errors="replace")
+
+    def wait(self, timeout: float) -> int | None:
+        """Exit status, or ``None`` if still running after ``timeout`` [s]."""
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def logs(self) -> list[Path]:
+        """MCAP run logs written under the working directory, oldest name first."""
+        return sorted(self.cwd.rglob("*.mcap"))
 
     def wait_for_output(self, text: str, timeout: float = 20.0) -> bool:
         """Wait until ``text`` appears in the output (False on timeout or exit)."""
@@ -215,10 +240,14 @@ def start_sim_bridge(
     env: Mapping[str, str],
     params_file: str | Path | None = None,
     log_path: str | Path | None = None,
+    cwd: str | Path | None = None,
 ) -> NodeProcess:
-    """Start the sim_bridge node (``python -m sim_bridge.node``) as a subprocess."""
+    """Start the sim_bridge node (``python -m sim_bridge.node``) as a subprocess, in ``cwd``
+    (its relative ``log_dir`` lands there; output in ``cwd/sim_bridge.log`` by default)."""
     cmd = node_command("sim_bridge.node", params, params_file)
-    return NodeProcess(cmd, env, "sim_bridge", log_path)
+    if log_path is None and cwd is not None:
+        log_path = Path(cwd) / "sim_bridge.log"
+    return NodeProcess(cmd, env, "sim_bridge", log_path, cwd)
 
 
 class MessageQueue:

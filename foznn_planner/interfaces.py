@@ -8,6 +8,9 @@ All names are absolute; use ROS remapping (``--ros-args -r old:=new``) to change
 
 from __future__ import annotations
 
+from .core.status import STATUS_FIELDS as _STATUS_FIELDS
+from .core.status import status_index as _status_index
+
 __all__ = [
     "CLOCK_TOPIC",
     "COMMAND_TOPIC",
@@ -46,25 +49,6 @@ CLOCK_TOPIC = "/clock"
 #: ``std_msgs/String`` with the URDF, transient-local QoS (as robot_state_publisher).
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"
 
-#: Fields of the status vector, in order (``layout.dim[0].label`` carries them comma-joined):
-#: t [s] planner time since start; residual_norm ||epsilon||_2; tracking_error [m];
-#: step_time [s] wall time of the solver step; deadline_misses (cumulative count);
-#: active_constraints (count of active inequality rows); recovered (1 if the solver restarted
-#: from the QP reference this tick); state_age [s] age of the joint state used; commanded
-#: (1 if a FOZNN command was published, 0 if zero/hold).
-STATUS_FIELDS: tuple[str, ...] = (
-    "t",
-    "residual_norm",
-    "tracking_error",
-    "step_time",
-    "deadline_misses",
-    "active_constraints",
-    "recovered",
-    "state_age",
-    "commanded",
-)
-
-
-def status_index(name: str) -> int:
-    """Index of a status field by name (ValueError for an unknown name)."""
-    return STATUS_FIELDS.index(name)
+#: Fields of the status vector (defined once, in :mod:`foznn_planner.core.status`).
+STATUS_FIELDS = _STATUS_FIELDS
+status_index = _status_index

@@ -1,83 +1,111 @@
 # SPDX-License-Identifier: Apache-2.0
 """The planner's parameters: ONE declarative table (pure: no rclpy import).
 
-:data:`PARAMETERS` lists every solver, task, path, safety, loop and output setting of the
-``planner`` node with its type, default, unit, description, range (min/max/step), choices and
-whether it is read-only (structural: fixed at start-up, settable only by ``--params-file`` or
-``-p``).  Everything else derives from it:
-
-* :mod:`foznn_planner.planner_node` declares each entry as a ROS parameter with a
-  ``ParameterDescriptor`` (description, ``FloatingPointRange`` / ``IntegerRange``, read_only);
-* :func:`validate_value` checks one value (type, finiteness, array length, range, choices) and
-  :func:`check_rules` the cross-parameter rules (lower < upper limits, k / rate < 2, the start
-  pose inside the limits, ...), each returning a reason string or ``None``;
-* :func:`build_config` turns a dict of values into a :class:`~.core.planner.PlannerConfig`;
-* :func:`render_markdown` renders the table for ``docs/planner.md`` and :func:`render_yaml` the
-  defaults file ``config/planner.yaml`` (``planner: ros__parameters:``); tests keep both equal to
-  the table.
+:data:`TABLE` (a :class:`~foznn_planner.paramspec.ParameterTable`) lists every solver, task,
+path, limit, safety, loop and output setting of the ``planner`` node with its type, default,
+unit, description, range, choices, whether it is read-only, and the field of
+:class:`~foznn_planner.core.config.PlannerConfig` it sets (a dotted path such as
+``znn.alpha``).  Everything else derives from it: the node declares the parameters
+(:mod:`foznn_planner.ros_params`), :func:`build_config` turns a flat set of values into the
+nested config (validated once, by its construction), and ``config/planner.yaml`` and the table
+of ``docs/planner.md`` are its renderings (tests keep them equal).  The robot experiment uses
+the same names (:func:`planner_config`).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import replace
 from typing import Any
 
-from .core.kinematics import JOINT_NAMES
-from .core.noise import NOISE_SPECS, parse_noise
-from .core.planner import FEEDBACK_MODES, PATH_KINDS, START_MODES, PlannerConfig
+from .core.config import (
+    COMMAND_GUARDS,
+    FEEDBACK_MODES,
+    INIT_MODES,
+    START_MODES,
+    LimitsConfig,
+    PathConfig,
+    PlannerConfig,
+    SafetyConfig,
+    TaskConfig,
+    ZNNSettings,
+)
+from .core.noise import NOISE_SPECS
+from .core.paths import PATH_KINDS
+from .core.robot import RIZON4
 from .core.schemes import scheme_names
 from .interfaces import PLANNER_NODE
+from .paramspec import TYPES, ParameterError, ParameterTable, ParamSpec
 
 __all__ = [
     "PARAMETERS",
+    "TABLE",
     "TYPES",
     "ParamSpec",
     "build_config",
     "by_name",
     "check_rules",
+    "config_values",
     "defaults",
+    "planner_config",
     "render_markdown",
     "render_yaml",
+    "updated",
     "validate",
     "validate_value",
 ]
 
-#: Parameter types (the ROS ParameterType names in lower case).
-TYPES = ("bool", "integer", "double", "string", "double_array", "string_array")
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter of the table.
-
-    name: ROS parameter name; type: one of :data:`TYPES`; default: the default value (tuples
-    for arrays); description: one line for people; unit: SI unit ('' if none); group: heading
-    (solver, task, path, limits, safety, loop, output, experiments); minimum / maximum: closed
-    range (per element for arrays; ``None`` = unbounded); step: 0 (continuous) or the integer
-    step; read_only: structural (fixed at start-up); choices: allowed strings (``None`` = any);
-    length: required array length (``None`` = any); field: the PlannerConfig field it sets
-    (``None`` for node-only settings).
-    """
-
-    name: str
-    type: str
-    default: Any
-    description: str
-    unit: str = ""
-    group: str = "solver"
-    minimum: float | None = None
-    maximum: float | None = None
-    step: float = 0.0
-    read_only: bool = False
-    choices: tuple[str, ...] | None = None
-    length: int | None = None
-    field: str | None = None
-
-
 _D = PlannerConfig()
 _TWO_PI = 6.3  # joint-angle range bound [rad] (the Rizon's joint 6 reaches 265 deg = 4.6 rad)
+#: Parameter name -> the PlannerConfig field it sets (sub-config, field).
+_FIELDS: dict[str, tuple[str, str]] = {
+    **{
+        n: ("znn", n)
+        for n in (
+            "scheme",
+            "alpha",
+            "gamma",
+            "t_c",
+            "r",
+            "kappa",
+            "zeta",
+            "eps_fb",
+            "noise_observer_gain",
+        )
+    },
+    **{n: ("task", n) for n in ("mu", "task_gain", "feedback", "latency_compensation")},
+    "path_kind": ("path", "kind"),
+    "path_size": ("path", "size"),
+    "path_period": ("path", "period"),
+    "path_tilt_deg": ("path", "tilt_deg"),
+    "path_cycles": ("path", "cycles"),
+    "start_from": ("path", "start_from"),
+    "start_pose": ("path", "start_pose"),
+    "joint_lower_limits": ("limits", "joint_lower"),
+    "joint_upper_limits": ("limits", "joint_upper"),
+    "velocity_lower": ("limits", "velocity_lower"),
+    "velocity_upper": ("limits", "velocity_upper"),
+    "bound_kappa": ("limits", "bound_kappa"),
+    "command_guard": ("limits", "command_guard"),
+    "state_timeout": ("safety", "state_timeout"),
+    "max_tracking_error": ("safety", "max_tracking_error"),
+    "rate": ("", "rate"),
+    "joint_names": ("", "joint_names"),
+    "noise": ("", "noise"),
+    "init": ("", "init"),
+}
+_SUBCONFIGS = {
+    "znn": ZNNSettings,
+    "task": TaskConfig,
+    "path": PathConfig,
+    "limits": LimitsConfig,
+    "safety": SafetyConfig,
+}
+
+
+def _config_default(name: str) -> Any:
+    sub, attr = _FIELDS[name]
+    return getattr(getattr(_D, sub) if sub else _D, attr)
 
 
 def _p(
@@ -96,9 +124,10 @@ def _p(
     default: Any = None,
     node_only: bool = False,
 ) -> ParamSpec:
-    value = default if node_only else getattr(_D, name)
+    value = default if node_only else _config_default(name)
     if isinstance(value, tuple) and type_ == "double_array":
         value = tuple(float(v) for v in value)
+    field = None if node_only else ".".join(x for x in _FIELDS[name] if x)
     return ParamSpec(
         name,
         type_,
@@ -112,7 +141,7 @@ def _p(
         read_only,
         choices,
         length,
-        None if node_only else name,
+        field,
     )
 
 
@@ -129,7 +158,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _p(
         "alpha",
         "double",
-        "fractional order alpha of the PTC gain gamma t^(alpha-1)",
+        "fractional order alpha of the PTC-NT-FOZNN (eq. 12)",
         group="solver",
         minimum=0.01,
         maximum=1.0,
@@ -137,7 +166,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _p(
         "gamma",
         "double",
-        "gain factor gamma",
+        "gain factor gamma of the comparison schemes; cancels out of ptc (eq. 12) and has no "
+        "effect there",
         unit="1/s",
         group="solver",
         minimum=0.01,
@@ -429,202 +459,139 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ),
 )
 
-_BY_NAME = {p.name: p for p in PARAMETERS}
-_CONFIG_FIELDS = {f.name for f in fields(PlannerConfig)}
-assert {p.field for p in PARAMETERS if p.field} == _CONFIG_FIELDS, "table != PlannerConfig"
-assert _D.joint_names == JOINT_NAMES
+_EXTRA = (
+    _p(
+        "command_guard",
+        "string",
+        "last clamp of the solver's command: the flat velocity "
+        "limits, the smoothed bounds of the TVQP, or none",
+        group="limits",
+        choices=COMMAND_GUARDS,
+    ),
+    _p(
+        "init",
+        "string",
+        "initial network state z(0): the QP reference or zeros",
+        group="experiments",
+        choices=INIT_MODES,
+        read_only=True,
+    ),
+)
+PARAMETERS = PARAMETERS + _EXTRA
+assert {n for n in _FIELDS} == {p.name for p in PARAMETERS if p.field}, "table != _FIELDS"
+assert RIZON4.joint_names == _D.joint_names
+
+
+def build_config(values: Mapping[str, Any]) -> PlannerConfig:
+    """The PlannerConfig of {name: value} (missing names take the defaults; node-only names
+    are ignored).  Raises ParameterError naming the parameter for a bad value or rule."""
+    groups: dict[str, dict[str, Any]] = {k: {} for k in _SUBCONFIGS}
+    top: dict[str, Any] = {}
+    for name, value in values.items():
+        if name not in _FIELDS:
+            continue
+        if isinstance(value, list):
+            value = tuple(value)
+        sub, attr = _FIELDS[name]
+        (groups[sub] if sub else top)[attr] = value
+    try:
+        parts = {
+            k: replace(getattr(_D, k), **v) if v else getattr(_D, k) for k, v in groups.items()
+        }
+        return PlannerConfig(**parts, **top)
+    except (ValueError, TypeError) as err:
+        text = str(err)
+        names = [n for n in _FIELDS if n in text] or ["planner"]
+        raise ParameterError(min(names, key=text.index), text) from None
+
+
+def _rules(values: dict[str, Any]) -> None:
+    build_config(values)
+
+
+TABLE = ParameterTable(
+    PLANNER_NODE,
+    PARAMETERS,
+    _rules,
+    header=(
+        "Defaults of the planner node (generated from foznn_planner/parameters.py:",
+        "python -m foznn_planner.parameters --yaml; a test keeps them equal).",
+        "Use: --ros-args --params-file planner.yaml",
+    ),
+)
+
+
+def planner_config(**values: Any) -> PlannerConfig:
+    """:func:`build_config` of keyword values, e.g. ``planner_config(alpha=1.0)``."""
+    return build_config(values)
+
+
+def config_values(config: PlannerConfig) -> dict[str, Any]:
+    """The flat {parameter name: value} of a config (the inverse of :func:`build_config` for
+    every parameter that sets a config field; arrays as lists)."""
+    out: dict[str, Any] = {}
+    for name, (sub, attr) in _FIELDS.items():
+        value = getattr(getattr(config, sub) if sub else config, attr)
+        out[name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def updated(config: PlannerConfig, **changes: Any) -> PlannerConfig:
+    """A copy of ``config`` with some parameters changed by name, e.g.
+    ``updated(cfg, alpha=1.0, path_period=7.0)`` (ParameterError naming a bad one)."""
+    for name in changes:
+        if name not in _FIELDS:
+            raise ParameterError(name, "not a configuration parameter of the planner")
+    return build_config(config_values(config) | changes)
 
 
 def by_name(name: str) -> ParamSpec:
     """The spec of a parameter (KeyError for an unknown name)."""
-    return _BY_NAME[name]
+    return TABLE.by_name(name)
 
 
 def defaults() -> dict[str, Any]:
     """{name: default} for every parameter (arrays as lists)."""
-    return {
-        p.name: list(p.default) if isinstance(p.default, tuple) else p.default for p in PARAMETERS
-    }
-
-
-def _type_ok(spec: ParamSpec, value: Any) -> bool:
-    if spec.type == "bool":
-        return isinstance(value, bool)
-    if spec.type == "integer":
-        return isinstance(value, int) and not isinstance(value, bool)
-    if spec.type == "double":
-        return isinstance(value, float)
-    if spec.type == "string":
-        return isinstance(value, str)
-    if spec.type == "double_array":
-        return isinstance(value, (list, tuple)) and all(isinstance(v, float) for v in value)
-    if spec.type == "string_array":
-        return isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)
-    return False
-
-
-def _fmt(v: float) -> str:
-    return f"{v:g}"
+    return TABLE.defaults()
 
 
 def validate_value(name: str, value: Any) -> str | None:
-    """Check one value against the table: None if valid, else the reason.
-
-    Type (a double parameter takes a float, not an int; integer takes an int, not a bool),
-    finiteness, array length, range (per element for arrays) and choices.  Noise specs are
-    parsed.  Read-only-ness is the node's business (a start-up value may set them).
-    """
-    spec = _BY_NAME.get(name)
-    if spec is None:
-        return f"unknown parameter {name!r}"
-    if not _type_ok(spec, value):
-        return f"{name} must be of type {spec.type}, got {type(value).__name__} {value!r}"
-    items = list(value) if spec.type.endswith("_array") else [value]
-    if spec.length is not None and len(items) != spec.length:
-        return f"{name} must have {spec.length} elements, got {len(items)}"
-    if spec.type in ("double", "double_array", "integer"):
-        for v in items:
-            if not math.isfinite(v):
-                return f"{name} must be finite, got {v}"
-            if spec.minimum is not None and v < spec.minimum:
-                return f"{name} = {_fmt(v)} is below the minimum {_fmt(spec.minimum)}"
-            if spec.maximum is not None and v > spec.maximum:
-                return f"{name} = {_fmt(v)} is above the maximum {_fmt(spec.maximum)}"
-    if spec.choices is not None and value not in spec.choices:
-        return f"{name} must be one of {', '.join(spec.choices)}, got {value!r}"
-    if name == "noise":
-        try:
-            parse_noise(value)
-        except ValueError as err:
-            return str(err)
-    if spec.type == "string_array" and (len(set(items)) != len(items) or not all(items)):
-        return f"{name} must be distinct non-empty names"
+    """Check one value against the table: None if valid, else the reason."""
+    try:
+        TABLE.check_value(name, value)
+    except ParameterError as err:
+        return str(err)
     return None
 
 
-def build_config(values: Mapping[str, Any]) -> PlannerConfig:
-    """A validated PlannerConfig from {name: value} (missing names take the defaults).
-
-    Raises ValueError (the reason) for an invalid value or a broken cross-parameter rule.
-    """
-    kwargs: dict[str, Any] = {}
-    for spec in PARAMETERS:
-        if spec.field is None or spec.name not in values:
-            continue
-        value = values[spec.name]
-        if isinstance(value, list):
-            value = tuple(value)
-        kwargs[spec.field] = value
-    return PlannerConfig(**kwargs).validated()
-
-
 def check_rules(values: Mapping[str, Any]) -> str | None:
-    """Cross-parameter rules on a complete or partial set of values: None or the reason.
-
-    The rules are PlannerConfig.validated's: joint_lower_limits < joint_upper_limits,
-    velocity_lower <= 0 < velocity_upper, task_gain / rate < 2, start_pose strictly inside the
-    limits, the open ranges of r, kappa, bound_kappa, and every single value.
-    """
+    """The cross-parameter rules (PlannerConfig's construction) on a complete or partial set:
+    None or the reason (joint_lower_limits < joint_upper_limits, velocity_lower <= 0 <
+    velocity_upper, task_gain / rate < 2, start_pose strictly inside the limits, the open
+    ranges of r, kappa, bound_kappa, the noise spec)."""
     try:
         build_config(values)
-    except (ValueError, TypeError) as err:
+    except ParameterError as err:
         return str(err)
     return None
 
 
 def validate(values: Mapping[str, Any]) -> str | None:
-    """Every value (:func:`validate_value`) and then the cross rules: None or the reason."""
-    for name, value in values.items():
-        reason = validate_value(name, value)
-        if reason is not None:
-            return reason
-    return check_rules(values)
-
-
-# ---------------------------------------------------------------------------- rendering
-def _show(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_show(v) for v in value) + "]"
-    if isinstance(value, str):
-        return f'"{value}"'
-    return str(value)
-
-
-def _range(spec: ParamSpec) -> str:
-    if spec.choices is not None:
-        return " \\| ".join(spec.choices)
-    if spec.minimum is None and spec.maximum is None:
-        return ""
-    lo = "-inf" if spec.minimum is None else f"{spec.minimum:g}"
-    hi = "inf" if spec.maximum is None else f"{spec.maximum:g}"
-    text = f"[{lo}, {hi}]"
-    if spec.length:
-        text += f" x {spec.length}"
-    return text
+    """Every value and then the rules, once: None or the reason."""
+    return TABLE.reason(values)
 
 
 def render_markdown() -> str:
-    """The table as markdown (name, type, default, unit, range/choices, read-only, meaning)."""
-    lines = [
-        "| parameter | type | default | unit | range / choices | read-only | meaning |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for s in PARAMETERS:
-        lines.append(
-            f"| `{s.name}` | {s.type} | `{_show(s.default)}` | {s.unit} | "
-            f"{_range(s)} | {'yes' if s.read_only else ''} | {s.description} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def _yaml_value(value: Any) -> str:
-    if isinstance(value, float):  # always with a '.', so YAML 1.1 readers see a float
-        mantissa, e, exponent = repr(value).partition("e")
-        if "." not in mantissa:
-            mantissa += ".0"
-        return mantissa + e + exponent
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_yaml_value(v) for v in value) + "]"
-    return _show(value)
+    """The table as markdown for ``docs/planner.md``."""
+    return TABLE.render_markdown()
 
 
 def render_yaml() -> str:
     """``config/planner.yaml``: every default under ``planner: ros__parameters:``."""
-    lines = [
-        "# SPDX-License-Identifier: Apache-2.0",
-        "# Defaults of the planner node (generated from foznn_planner/parameters.py;",
-        "# a test keeps them equal).  Use: --ros-args --params-file planner.yaml",
-        f"{PLANNER_NODE}:",
-        "  ros__parameters:",
-    ]
-    group = None
-    for s in PARAMETERS:
-        if s.group != group:
-            group = s.group
-            lines.append(f"    # {group}")
-        unit = f" [{s.unit}]" if s.unit else ""
-        lines.append(f"    {s.name}: {_yaml_value(s.default)}  #{unit} {s.description}".rstrip())
-    return "\n".join(lines) + "\n"
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m foznn_planner.parameters --yaml | --markdown``: print a rendering."""
-    import sys
-
-    args = sys.argv[1:] if argv is None else argv
-    if args == ["--yaml"]:
-        print(render_yaml(), end="")
-    elif args == ["--markdown"]:
-        print(render_markdown(), end="")
-    else:
-        print("usage: python -m foznn_planner.parameters --yaml | --markdown", file=sys.stderr)
-        return 2
-    return 0
+    return TABLE.render_yaml()
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    import sys
+
+    raise SystemExit(TABLE.main(sys.argv[1:]))

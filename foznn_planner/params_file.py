@@ -9,10 +9,8 @@ at start-up to warn about sections that match nothing.
 from __future__ import annotations
 
 import fnmatch
-from collections.abc import Iterable
-from typing import Any
 
-__all__ = ["coerce_integer_overrides", "unmatched_params_file_sections"]
+__all__ = ["unmatched_params_file_sections"]
 
 
 def unmatched_params_file_sections(
@@ -48,26 +46,3 @@ def unmatched_params_file_sections(
             ):
                 found.append((args[i + 1], text))
     return found
-
-
-def coerce_integer_overrides(overrides: Any, specs: Iterable[Any]) -> None:
-    """Let a params file or ``-p`` write ``1`` for a double (``[0, 1]`` for a double array).
-
-    ``overrides`` is a node's ``_parameter_overrides`` dict (name -> rclpy Parameter), edited
-    in place before the parameters are declared; ``specs`` have ``name`` and ``type``
-    (``"double"``, ``"double_array"``, ...).  Every other type mismatch stays an error.
-    """
-    if not isinstance(overrides, dict):
-        return
-    from rclpy.parameter import Parameter  # ROS-side helper: rclpy only when called
-
-    for spec in specs:
-        given = overrides.get(spec.name)
-        if given is None:
-            continue
-        if spec.type == "double" and given.type_ == Parameter.Type.INTEGER:
-            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE, float(given.value))
-        elif spec.type == "double_array" and given.type_ == Parameter.Type.INTEGER_ARRAY:
-            overrides[spec.name] = Parameter(
-                spec.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in given.value]
-            )

@@ -40,10 +40,6 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
     SetParametersResult,
 )
 from rclpy.clock import Clock, ClockType
@@ -74,61 +70,16 @@ from .interfaces import (
     STATUS_TOPIC,
     status_index,
 )
-from .params_file import coerce_integer_overrides, unmatched_params_file_sections
+from .params_file import unmatched_params_file_sections
+from .paramspec import ParameterError
+from .ros_params import declare_table, plain
 
-__all__ = ["PlannerNode", "descriptor_for", "main"]
+__all__ = ["PlannerNode", "main"]
 
 BASE_FRAME = "base_link"
-_ROS_TYPES = {
-    "bool": ParameterType.PARAMETER_BOOL,
-    "integer": ParameterType.PARAMETER_INTEGER,
-    "double": ParameterType.PARAMETER_DOUBLE,
-    "string": ParameterType.PARAMETER_STRING,
-    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
-    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
-}
 _LOG_THROTTLE_S = 2.0
 _WATCHDOG_PERIOD_S = 0.05  # wall-clock watchdog period [s]
 _WATCHDOG_MIN_TIMEOUT_S = 0.2  # at least this much wall time without a state [s]
-
-
-def descriptor_for(spec: params.ParamSpec) -> ParameterDescriptor:
-    """The ROS ParameterDescriptor of a table entry (type, description, range, read-only)."""
-    text = spec.description + (f" [{spec.unit}]" if spec.unit else "")
-    extra = ""
-    if spec.choices is not None:
-        extra = "one of: " + ", ".join(spec.choices)
-    elif spec.length is not None:
-        extra = f"{spec.length} values" + (
-            f" in [{spec.minimum:g}, {spec.maximum:g}]" if spec.minimum is not None else ""
-        )
-    d = ParameterDescriptor(
-        name=spec.name,
-        type=_ROS_TYPES[spec.type],
-        description=text,
-        additional_constraints=extra,
-        read_only=spec.read_only,
-    )
-    if spec.type == "double" and spec.minimum is not None and spec.maximum is not None:
-        d.floating_point_range = [
-            FloatingPointRange(
-                from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0
-            )
-        ]
-    elif spec.type == "integer" and spec.minimum is not None and spec.maximum is not None:
-        d.integer_range = [
-            IntegerRange(
-                from_value=int(spec.minimum), to_value=int(spec.maximum), step=int(spec.step or 1)
-            )
-        ]
-    return d
-
-
-def _plain(value: Any) -> Any:
-    """A parameter value as plain Python (arrays as lists)."""
-    if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
-        return list(value)
-    return value
 
 
 def _stamp(seconds: float) -> TimeMsg:
@@ -149,22 +100,10 @@ class PlannerNode(Node):
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(PLANNER_NODE, **node_kwargs)
-        coerce_integer_overrides(getattr(self, "_parameter_overrides", None), params.PARAMETERS)
-        for spec in params.PARAMETERS:
-            default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-            self.declare_parameter(spec.name, default, descriptor_for(spec))
-        overrides = getattr(self, "_parameter_overrides", None) or {}
-        known = {spec.name for spec in params.PARAMETERS} | {"use_sim_time"}
-        for name in sorted(set(overrides) - known):
-            self.get_logger().warning(
-                f"parameter '{name}' matches no declared parameter of the planner (ignored)"
-            )
-        values = {s.name: _plain(self.get_parameter(s.name).value) for s in params.PARAMETERS}
-        reason = params.validate(values)
-        if reason is not None:
-            raise ValueError(f"invalid start-up parameters: {reason}")
-        self._values = values
+        # one validation: the table checks each value, building the config checks the rules
+        values = declare_table(self, params.TABLE, rules=False)
         config = params.build_config(values)
+        self._values = values
         self.planner = Planner(config)
         self._warm_up(config)
         self._joint_names = tuple(values["joint_names"])
@@ -206,6 +145,10 @@ class PlannerNode(Node):
             )
         ]
         self._vel_msg = Float64MultiArray()
+        self._traj_msg = JointTrajectory(joint_names=list(self._joint_names))
+        self._traj_msg.points = [
+            JointTrajectoryPoint(time_from_start=_duration(1.0 / float(values["rate"])))
+        ]
         self._des_msg = PointStamped()
         self._act_msg = PointStamped()
         self._des_msg.header.frame_id = self._act_msg.header.frame_id = BASE_FRAME
@@ -233,7 +176,7 @@ class PlannerNode(Node):
         ready before the first real tick (the first step compiles for about 0.5 s)."""
         try:
             warm = Planner(config, self.planner.kinematics)
-            pose = list(config.start_pose)
+            pose = list(config.path.start_pose)
             for k in range(3):
                 warm.step(k * config.period, pose, None, 0.0)
         except Exception as err:
@@ -271,21 +214,22 @@ class PlannerNode(Node):
                     return SetParametersResult(
                         successful=False, reason=f"unknown parameter {p.name!r}"
                     )
-                value = _plain(p.value)
+                value = plain(p.value)
                 if spec.read_only and value != self._values[p.name]:
                     return SetParametersResult(
                         successful=False, reason=f"{p.name} is read-only (structural)"
                     )
                 new[p.name] = value
-            reason = params.validate(new)
-            if reason is not None:
-                return SetParametersResult(successful=False, reason=reason)
-            config = params.build_config(new)
+            # one validation per set: each value against the table, then the config's own
+            # construction checks the cross-parameter rules
+            config = params.build_config(params.TABLE.normalise(new, rules=False))
             self.planner.reconfigure(config)
             self._values = new
-            changed = ", ".join(f"{p.name}={_plain(p.value)}" for p in parameters)
+            changed = ", ".join(f"{p.name}={plain(p.value)}" for p in parameters)
             self.get_logger().info(f"parameters accepted (next tick): {changed}")
             return SetParametersResult(successful=True, reason="")
+        except ParameterError as err:
+            return SetParametersResult(successful=False, reason=str(err))
         except Exception as err:
             return SetParametersResult(successful=False, reason=f"{type(err).__name__}: {err}")
 
@@ -370,7 +314,7 @@ class PlannerNode(Node):
             if (
                 self._event_driven
                 and q is not None
-                and now - stamp <= self.planner.config.state_timeout
+                and now - stamp <= self.planner.config.safety.state_timeout
             ):
                 return  # joint states drive the ticks; the timer only catches a silent arm
             age = now - stamp if q is not None else math.inf
@@ -381,7 +325,7 @@ class PlannerNode(Node):
 
     def watchdog_timeout(self) -> float:
         """Wall time without a joint state after which the watchdog stops the arm [s]."""
-        return max(self.planner.config.state_timeout, _WATCHDOG_MIN_TIMEOUT_S)
+        return max(self.planner.config.safety.state_timeout, _WATCHDOG_MIN_TIMEOUT_S)
 
     def _on_watchdog(self) -> None:
         """Steady-clock check: no joint state for watchdog_timeout() of wall time while the
@@ -436,15 +380,10 @@ class PlannerNode(Node):
             self._vel_msg.data = vel
             self._vel_pub.publish(self._vel_msg)
         if self._traj_pub is not None:
-            traj = JointTrajectory()
+            traj, point = self._traj_msg, self._traj_msg.points[0]
             traj.header.stamp = self.get_clock().now().to_msg()
-            traj.joint_names = list(self._joint_names)
-            point = JointTrajectoryPoint(
-                positions=cmd.positions,
-                velocities=vel,
-                time_from_start=_duration(1.0 / self._values["rate"]),
-            )
-            traj.points = [point]
+            point.positions = cmd.positions
+            point.velocities = vel
             self._traj_pub.publish(traj)
         self._status_msg.data = out.status.tolist()
         self._status_pub.publish(self._status_msg)
@@ -488,10 +427,10 @@ class PlannerNode(Node):
             values.append(KeyValue(key="reason", value=out.reason))
             cfg = self.planner.config
             values += [
-                KeyValue(key="scheme", value=cfg.scheme),
-                KeyValue(key="alpha", value=f"{cfg.alpha:g}"),
-                KeyValue(key="t_c", value=f"{cfg.t_c:g}"),
-                KeyValue(key="path_period", value=f"{cfg.path_period:g}"),
+                KeyValue(key="scheme", value=cfg.znn.scheme),
+                KeyValue(key="alpha", value=f"{cfg.znn.alpha:g}"),
+                KeyValue(key="t_c", value=f"{cfg.znn.t_c:g}"),
+                KeyValue(key="path_period", value=f"{cfg.path.period:g}"),
                 KeyValue(key="path_time", value=f"{self.planner.path_time:.3f}"),
             ]
             status = DiagnosticStatus(

@@ -45,12 +45,6 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-)
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (
@@ -81,14 +75,12 @@ from foznn_planner.interfaces import (
     STATUS_TOPIC,
 )
 from foznn_planner.params_file import (
-    coerce_integer_overrides,
-)
-from foznn_planner.params_file import (
     unmatched_params_file_sections as _unmatched_sections,
 )
+from foznn_planner.ros_params import declare_table
 
 from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of
-from .params import PARAMETERS, ParameterError, publish_divider, sim_config, validate
+from .params import TABLE, ParameterError, publish_divider, sim_config
 from .simulator import SimState, Simulator
 
 __all__ = ["COMMAND_QOS", "JOINT_STATES_QOS", "MONITORED_TOPICS", "SimBridge", "main"]
@@ -111,62 +103,18 @@ MONITORED_TOPICS: dict[str, type] = {
     FLANGE_DESIRED_TOPIC: PointStamped,
     FLANGE_ACTUAL_TOPIC: PointStamped,
 }
-_ROS_TYPES = {
-    "double": ParameterType.PARAMETER_DOUBLE,
-    "integer": ParameterType.PARAMETER_INTEGER,
-    "bool": ParameterType.PARAMETER_BOOL,
-    "string": ParameterType.PARAMETER_STRING,
-    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
-    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
-}
 
 
 def declare_parameters(node: Node) -> dict[str, Any]:
-    """Declare every parameter of :data:`sim_bridge.params.PARAMETERS` with its descriptor,
-    read them back and validate; :class:`ParameterError` names the first bad one."""
-    coerce_integer_overrides(getattr(node, "_parameter_overrides", None), PARAMETERS)
+    """Declare every parameter of :data:`sim_bridge.params.TABLE` (the shared parameter layer,
+    :func:`foznn_planner.ros_params.declare_table`) and validate them;
+    :class:`ParameterError` names the first bad one, also an override that matches no
+    parameter of the bridge."""
     overrides = getattr(node, "_parameter_overrides", {}) or {}
-    known = {spec.name for spec in PARAMETERS} | {"use_sim_time"}
     for name in overrides:
-        if name not in known:
+        if name not in TABLE and name not in ("use_sim_time", "start_type_description_service"):
             raise ParameterError(name, "unknown parameter of sim_bridge")
-    for spec in PARAMETERS:
-        descriptor = ParameterDescriptor(
-            name=spec.name,
-            type=_ROS_TYPES[spec.type],
-            description=spec.description,
-            read_only=spec.read_only,
-        )
-        if spec.range is not None and spec.type == "double":
-            descriptor.floating_point_range = [
-                FloatingPointRange(
-                    from_value=float(spec.range[0]), to_value=float(spec.range[1]), step=0.0
-                )
-            ]
-        elif spec.range is not None and spec.type == "integer":
-            descriptor.integer_range = [
-                IntegerRange(from_value=int(spec.range[0]), to_value=int(spec.range[1]), step=1)
-            ]
-        if spec.choices:
-            descriptor.additional_constraints = "one of: " + ", ".join(spec.choices)
-        default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
-        try:
-            node.declare_parameter(spec.name, default, descriptor)
-        except Exception as exc:  # rclpy's type / range exceptions
-            given = overrides.get(spec.name)
-            shown = f" (given {given.value!r})" if given is not None else ""
-            raise ParameterError(
-                spec.name,
-                f"{type(exc).__name__}: {exc}{shown}; expected "
-                f"{spec.type}" + (f" in {list(spec.range)}" if spec.range else ""),
-            ) from None
-    values = {}
-    for spec in PARAMETERS:
-        value = node.get_parameter(spec.name).value
-        if spec.type.endswith("_array"):
-            value = list(value)
-        values[spec.name] = value
-    return validate(values)
+    return declare_table(node, TABLE)
 
 
 class _Throttle:
@@ -199,8 +147,7 @@ class SimBridge(Node):
             raise
         except ValueError as exc:  # e.g. the initial pose outside the model's joint limits
             name = str(exc).split(":", 1)[0]
-            known = {spec.name for spec in PARAMETERS}
-            raise ParameterError(name if name in known else "model", str(exc)) from None
+            raise ParameterError(name if name in TABLE else "model", str(exc)) from None
         self.joint_names = list(self.values["joint_names"])
         self.lockstep = self.values["pacing"] == "lockstep"
         self.divider = 1 if self.lockstep else publish_divider(self.values)

@@ -1,23 +1,16 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Launch-free helpers for tests and benchmarks: the bridge as a subprocess, a fake planner.
+"""A test double for the bridge's tests and benchmarks: a fake planner.
 
-:class:`BridgeProcess` starts ``python -m sim_bridge.node`` with its own ``ROS_DOMAIN_ID`` and
-``LOCALHOST`` discovery and always tears it down (SIGINT, then SIGKILL after a timeout).
-:class:`FakePlanner` is an in-process rclpy node on the same domain that answers each new joint
+:class:`FakePlanner` is an in-process rclpy node on a given domain that answers each new joint
 state with a velocity command and publishes planner-like status/flange/diagnostics messages.
+The bridge itself runs as a subprocess through the one launch-free harness,
+:func:`foznn_planner.harness.start_sim_bridge` (with :func:`~foznn_planner.harness.isolated_env`).
 """
 
 from __future__ import annotations
 
-import os
-import random
-import signal
-import subprocess
-import sys
 import time
 from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -42,99 +35,7 @@ from foznn_planner.interfaces import (
 
 from .node import COMMAND_QOS, DESCRIPTION_QOS, JOINT_STATES_QOS
 
-__all__ = ["BridgeProcess", "FakePlanner", "random_domain_id"]
-
-
-def random_domain_id() -> int:
-    """A ROS domain id in 1..100 (other workers may run tests at the same time)."""
-    return random.SystemRandom().randint(1, 100)
-
-
-class BridgeProcess:
-    """``python -m sim_bridge.node --ros-args -p name:=value ...`` as a child process.
-
-    Args:
-        domain_id: ``ROS_DOMAIN_ID`` of the child.
-        workdir: working directory; stdout/stderr go to ``bridge.out`` / ``bridge.err`` there.
-        params: ``name -> value`` (``-p name:=value``; lists as YAML flow lists).
-        params_file: optional ``--params-file``.
-    """
-
-    def __init__(
-        self,
-        domain_id: int,
-        workdir: Path,
-        params: dict[str, Any] | None = None,
-        params_file: Path | None = None,
-        extra_args: Sequence[str] = (),
-    ) -> None:
-        self.workdir = Path(workdir)
-        self.workdir.mkdir(parents=True, exist_ok=True)
-        args = [sys.executable, "-m", "sim_bridge.node", *extra_args, "--ros-args"]
-        if params_file is not None:
-            args += ["--params-file", str(params_file)]
-        for name, value in (params or {}).items():
-            if isinstance(value, bool):
-                text = "true" if value else "false"
-            elif isinstance(value, list | tuple):
-                text = "[" + ",".join(str(x) for x in value) + "]"
-            else:
-                text = str(value)
-            args += ["-p", f"{name}:={text}"]
-        env = dict(os.environ)
-        env["ROS_DOMAIN_ID"] = str(domain_id)
-        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-        env["PYTHONUNBUFFERED"] = "1"
-        # the child runs in workdir: make this source tree importable without an install
-        root = str(Path(__file__).resolve().parents[1])
-        paths = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
-        env["PYTHONPATH"] = os.pathsep.join([root] + [p for p in paths if p != root])
-        self.out_path = self.workdir / "bridge.out"
-        self.err_path = self.workdir / "bridge.err"
-        self._out = open(self.out_path, "wb")  # noqa: SIM115 (closed in stop)
-        self._err = open(self.err_path, "wb")  # noqa: SIM115
-        self.process = subprocess.Popen(
-            args, cwd=self.workdir, env=env, stdout=self._out, stderr=self._err
-        )
-
-    def output(self) -> str:
-        """stdout + stderr so far (ROS logs go to stderr)."""
-        for stream in (self._out, self._err):
-            if not stream.closed:
-                stream.flush()
-        return self.out_path.read_text(errors="replace") + self.err_path.read_text(
-            errors="replace"
-        )
-
-    def wait(self, timeout: float) -> int | None:
-        """Exit status, or ``None`` if still running after ``timeout`` [s]."""
-        try:
-            return self.process.wait(timeout)
-        except subprocess.TimeoutExpired:
-            return None
-
-    def stop(self, sig: int = signal.SIGINT, timeout: float = 10.0) -> int:
-        """Send ``sig``, wait ``timeout`` [s], SIGKILL if needed; returns the exit status."""
-        if self.process.poll() is None:
-            self.process.send_signal(sig)
-            if self.wait(timeout) is None:
-                self.process.kill()
-                self.process.wait(5.0)
-        self._out.close()
-        self._err.close()
-        return int(self.process.returncode)
-
-    def logs(self) -> list[Path]:
-        """MCAP files written under the working directory."""
-        return sorted(self.workdir.rglob("*.mcap"))
-
-    def __enter__(self) -> BridgeProcess:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self.process.poll() is None:
-            self.stop()
+__all__ = ["FakePlanner"]
 
 
 class FakePlanner:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from foznn_planner.cli import main as cli_main
+from foznn_planner.core.config import ZNNSettings
 from foznn_planner.core.cyclic_motion import DEFAULT_TASK_GAIN, CyclicMotionTVQP
 from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.kkt import KKTWorkspace
@@ -115,7 +116,7 @@ def test_closed_loop_clover_with_the_paper_noise() -> None:
     assert s["min_velocity_margin_rad_s"] > 0.0
     assert s["min_smoothed_bound_margin_rad_s"] > -1e-9
     # without the network's noise rejection ([38]) the same loop tracks far worse
-    worse = run_rizon(RizonSpec(duration=3.0, scheme="ref38")).summary
+    worse = run_rizon(RizonSpec(znn=ZNNSettings(scheme="ref38", zeta=None), duration=3.0)).summary
     assert worse["median_residual_after_tc"] > 5 * s["median_residual_after_tc"]
 
 

@@ -22,7 +22,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from foznn_planner.harness import RosClient, isolated_env, start_planner
+from foznn_planner.harness import (
+    RosClient,
+    isolated_env,
+    random_domain_id,
+    start_planner,
+    start_sim_bridge,
+)
 from foznn_planner.interfaces import (
     COMMAND_TOPIC,
     JOINT_STATES_TOPIC,
@@ -30,7 +36,6 @@ from foznn_planner.interfaces import (
     status_index,
 )
 from sim_bridge.mcap_log import recover
-from sim_bridge.testing import BridgeProcess, random_domain_id
 
 T, CMD, ERR = status_index("t"), status_index("commanded"), status_index("tracking_error")
 PLANNER = {
@@ -120,7 +125,7 @@ def bridge_kill_run(tmp_path_factory) -> dict:
     planner for 1 s, start a new bridge, then SIGINT the planner and the bridge."""
     tmp_path = tmp_path_factory.mktemp("bridge_kill")
     loop = Loop(random_domain_id())
-    bridge = BridgeProcess(loop.domain, tmp_path / "a", BRIDGE)
+    bridge = start_sim_bridge(BRIDGE, env=isolated_env(loop.domain), cwd=tmp_path / "a")
     planner = start_planner(PLANNER, env=loop.env, log_path=tmp_path / "planner.log")
     second = None
     run: dict = {"loop": loop, "planner": planner, "tmp": tmp_path}
@@ -128,7 +133,7 @@ def bridge_kill_run(tmp_path_factory) -> dict:
         loop.wait_tracking(0.0, 1.0)
         run["moving"] = list(loop.commands.latest().velocities)
         killed = time.perf_counter()
-        bridge.stop(signal.SIGKILL)
+        bridge.stop(sig=signal.SIGKILL)
         time.sleep(1.0)
         run["after_kill"] = loop.since(loop.commands, killed)
         zeros = [
@@ -141,7 +146,7 @@ def bridge_kill_run(tmp_path_factory) -> dict:
         run["planner_alive"] = planner.running()
         [run["log_a"]] = bridge.logs()
         restarted = time.perf_counter()
-        second = BridgeProcess(loop.domain, tmp_path / "b", BRIDGE)
+        second = start_sim_bridge(BRIDGE, env=isolated_env(loop.domain), cwd=tmp_path / "b")
         try:
             loop.wait_tracking(restarted, 0.5)
             run["resumed"] = True
@@ -150,14 +155,14 @@ def bridge_kill_run(tmp_path_factory) -> dict:
             run["resumed"] = False
         run["code_p"] = planner.stop(sig=signal.SIGINT)
         time.sleep(0.3)
-        run["code_b"] = second.stop(signal.SIGINT)
+        run["code_b"] = second.stop(sig=signal.SIGINT)
         run["out_b"] = second.output()
         [run["log_b"]] = second.logs()
         run["final"] = loop.commands.latest()
         yield run
     finally:
         planner.stop()
-        bridge.stop(signal.SIGKILL)
+        bridge.stop(sig=signal.SIGKILL)
         if second is not None:
             second.stop()
         loop.close()
@@ -211,7 +216,7 @@ def test_planner_killed_bridge_holds_log_readable_restart_resumes(tmp_path, loop
     """SIGKILL the planner: the bridge holds position after command_timeout (logged once);
     a new planner resumes control; SIGTERM to both: exit 0, final zero, complete log that
     holds every command the bridge received."""
-    bridge = BridgeProcess(loop.domain, tmp_path, BRIDGE)
+    bridge = start_sim_bridge(BRIDGE, env=isolated_env(loop.domain), cwd=tmp_path)
     first = start_planner(PLANNER, env=loop.env, log_path=tmp_path / "p1.log")
     second = None
     try:
@@ -229,7 +234,7 @@ def test_planner_killed_bridge_holds_log_readable_restart_resumes(tmp_path, loop
         v = np.array([m.velocity for m in held])
         assert np.abs(q - q[0]).max() < 1e-3, np.abs(q - q[0]).max()  # position held
         assert np.abs(v).max() < 0.01
-        assert bridge.process.poll() is None, bridge.output()[-2000:]
+        assert bridge.proc.poll() is None, bridge.output()[-2000:]
         assert "holding position" in bridge.output()
         restarted = time.perf_counter()
         second = start_planner(PLANNER, env=loop.env, log_path=tmp_path / "p2.log")

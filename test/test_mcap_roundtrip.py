@@ -16,6 +16,7 @@ import yaml
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
+from foznn_planner.harness import isolated_env, random_domain_id, start_sim_bridge
 from foznn_planner.interfaces import (
     CLOCK_TOPIC,
     COMMAND_TOPIC,
@@ -26,7 +27,7 @@ from foznn_planner.interfaces import (
     ROBOT_DESCRIPTION_TOPIC,
     STATUS_TOPIC,
 )
-from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
+from sim_bridge.testing import FakePlanner
 
 VELOCITY = [0.1, -0.1, 0.2, 0.1, -0.2, 0.2, 0.3]
 TYPES = {
@@ -56,7 +57,7 @@ def lockstep_run(tmp_path_factory):
     started = {"on": False}
     params = {"pacing": "lockstep", "log_dir": str(workdir / "runs"), "log_flush_period": 0.2}
     with (
-        BridgeProcess(domain, workdir, params) as bridge,
+        start_sim_bridge(params, env=isolated_env(domain), cwd=workdir) as bridge,
         FakePlanner(domain, lambda s: VELOCITY if started["on"] else None) as planner,
     ):
         assert planner.wait_for_bridge(), bridge.output()
@@ -69,7 +70,7 @@ def lockstep_run(tmp_path_factory):
         done = planner.spin_until(lambda: len(planner.sent) >= STEPS, 60.0)
         started["on"] = False
         planner.spin_for(0.3)
-        rc = bridge.stop(signal.SIGINT)
+        rc = bridge.stop(sig=signal.SIGINT)
         output = bridge.output()
         assert done and rc == 0, output
         logs = bridge.logs()

@@ -9,9 +9,10 @@ import time
 import pytest
 from rosbags.highlevel import AnyReader
 
+from foznn_planner.harness import isolated_env, random_domain_id, start_sim_bridge
 from foznn_planner.interfaces import COMMAND_TOPIC, JOINT_STATES_TOPIC
 from sim_bridge.mcap_log import recover
-from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
+from sim_bridge.testing import FakePlanner
 
 VELOCITY = [0.1, 0.0, 0.0, 0.1, 0.0, 0.0, 0.2]
 
@@ -20,7 +21,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path):
     domain = random_domain_id()
     params = {"pacing": "realtime", "log_dir": str(tmp_path / "runs")}  # flush period 0.5 s
     with (
-        BridgeProcess(domain, tmp_path, params) as bridge,
+        start_sim_bridge(params, env=isolated_env(domain), cwd=tmp_path) as bridge,
         FakePlanner(
             domain, lambda s: VELOCITY, lockstep=False, publish_planner_topics=False
         ) as planner,
@@ -28,7 +29,7 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path):
         assert planner.wait_for_bridge(), bridge.output()
         planner.spin_for(2.5)
         kill_ns = time.time_ns()
-        rc = bridge.stop(signal.SIGKILL)
+        rc = bridge.stop(sig=signal.SIGKILL)
         sent = len(planner.sent)
     assert rc == -signal.SIGKILL
     [log] = bridge.logs()

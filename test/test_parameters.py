@@ -4,14 +4,13 @@
 from __future__ import annotations
 
 import math
-from dataclasses import fields
 from pathlib import Path
 
 import pytest
 import yaml
 
 from foznn_planner import parameters as P
-from foznn_planner.core.planner import PlannerConfig
+from foznn_planner.core.config import PlannerConfig
 from foznn_planner.interfaces import PLANNER_NODE
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -20,7 +19,14 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_table_covers_every_planner_setting_once():
     names = [p.name for p in P.PARAMETERS]
     assert len(names) == len(set(names))
-    assert {p.field for p in P.PARAMETERS if p.field} == {f.name for f in fields(PlannerConfig)}
+    # every field a parameter sets exists in the nested config
+    cfg = PlannerConfig()
+    for spec in P.PARAMETERS:
+        if spec.field:
+            obj = cfg
+            for part in spec.field.split("."):
+                assert hasattr(obj, part), spec.field
+                obj = getattr(obj, part)
     for required in (
         "scheme",
         "alpha",
@@ -68,7 +74,7 @@ def test_defaults_build_the_default_config():
     [
         ("alpha", 1.5, "above the maximum 1"),
         ("alpha", 0.0, "below the minimum"),
-        ("alpha", 1, "type double"),  # an int is not a double (as in ROS)
+        ("alpha", True, "type double"),  # a bool is no number
         ("alpha", "0.5", "type double"),
         ("alpha", math.nan, "finite"),
         ("path_cycles", 2.0, "type integer"),
@@ -76,7 +82,6 @@ def test_defaults_build_the_default_config():
         ("path_cycles", -1, "below the minimum"),
         ("scheme", "pid", "one of ptc"),
         ("path_kind", "square", "one of clover"),
-        ("noise", "gauss:1", "bad noise spec"),
         ("start_pose", [0.0] * 6, "7 elements"),
         ("velocity_upper", [0.65] * 6 + [11.0], "above the maximum"),
         ("joint_names", ["a"] * 7, "distinct"),
@@ -87,6 +92,17 @@ def test_defaults_build_the_default_config():
 def test_validate_value_rejects_with_a_reason(name, value, words):
     reason = P.validate_value(name, value)
     assert reason is not None and words in reason, reason
+
+
+def test_an_integer_is_accepted_for_a_double():
+    """A params file writes 1 for 1.0: the one validator takes it, as start-up always did."""
+    assert P.validate_value("alpha", 1) is None
+    assert P.build_config({"alpha": 1}).znn.alpha == 1.0
+
+
+def test_a_bad_noise_spec_is_a_rule_with_a_reason():
+    reason = P.validate(P.defaults() | {"noise": "gauss:1"})
+    assert reason is not None and "noise" in reason and "gauss" in reason
 
 
 @pytest.mark.parametrize(
@@ -123,8 +139,8 @@ def test_build_config_maps_values():
             "use_events_executor": False,
         }
     )
-    assert cfg.alpha == 0.75 and cfg.path_period == 20.0
-    assert cfg.start_pose == (0.1,) * 7 and cfg.joint_names[0] == "arm_j0"
+    assert cfg.znn.alpha == 0.75 and cfg.path.period == 20.0
+    assert cfg.path.start_pose == (0.1,) * 7 and cfg.joint_names[0] == "arm_j0"
     assert cfg.solver_config().params.alpha == 0.75
 
 

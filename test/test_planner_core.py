@@ -4,14 +4,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from foznn_planner.core.kinematics import ArmKinematics
-from foznn_planner.core.planner import ROS_INITIAL_POSE, Planner, PlannerConfig
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
+from foznn_planner.core.planner import Planner
 from foznn_planner.interfaces import STATUS_FIELDS, status_index
+from foznn_planner.parameters import planner_config, updated
 
 H = 1e-3
 Q0 = np.array(ROS_INITIAL_POSE)
@@ -37,7 +37,7 @@ def _run(planner: Planner, ticks: int, q: np.ndarray, k0: int = 0):
 @pytest.fixture(scope="module")
 def clover_run(kinematics):
     """One full clover cycle (10 s) plus 0.2 s after the end, from the ROS initial pose."""
-    planner = Planner(PlannerConfig(), kinematics)
+    planner = Planner(planner_config(), kinematics)
     q, rows = _run(planner, 10_201, Q0.copy())
     return planner, q, rows
 
@@ -48,7 +48,7 @@ def test_tracks_the_clover_like_the_kinematic_experiment(clover_run):
     assert status.shape[1] == len(STATUS_FIELDS)
     assert np.isfinite(status[:, :3]).all()
     active = status[:, status_index("commanded")] == 1.0
-    after = active & (status[:, status_index("t")] >= planner.config.t_c)
+    after = active & (status[:, status_index("t")] >= planner.config.znn.t_c)
     assert after.sum() >= 9800
     assert status[after, ERR].max() <= 1e-3  # experiments/rizon.py accuracy after t_c
     assert status[after, RES].max() < 1e-3
@@ -71,7 +71,7 @@ def test_clean_stop_at_the_end_of_the_path(clover_run):
 
 
 def test_first_tick_without_state_waits_and_never_raises(kinematics):
-    planner = Planner(PlannerConfig(), kinematics)
+    planner = Planner(planner_config(), kinematics)
     out = planner.step(0.0, None)
     assert out.reason == "waiting" and not out.velocities.any() and not planner.started
     out = planner.step(0.001, [1.0, 2.0])  # wrong shape
@@ -81,7 +81,7 @@ def test_first_tick_without_state_waits_and_never_raises(kinematics):
 
 
 def test_stale_state_holds_with_zero_velocity_and_pauses_the_path(kinematics):
-    planner = Planner(PlannerConfig(), kinematics)
+    planner = Planner(planner_config(), kinematics)
     q, rows = _run(planner, 500, Q0.copy())
     assert rows[-1][2] == "ok" and np.abs(rows[-1][1]).max() > 1e-4
     tau = planner.tau
@@ -101,7 +101,7 @@ def test_stale_state_holds_with_zero_velocity_and_pauses_the_path(kinematics):
 
 
 def test_nonfinite_state_gives_a_zero_command(kinematics):
-    planner = Planner(PlannerConfig(), kinematics)
+    planner = Planner(planner_config(), kinematics)
     q, _ = _run(planner, 200, Q0.copy())
     bad = q.copy()
     bad[3] = math.nan
@@ -117,7 +117,7 @@ def test_nonfinite_state_gives_a_zero_command(kinematics):
 
 
 def test_commands_are_clamped_to_the_velocity_limits(kinematics):
-    planner = Planner(PlannerConfig(), kinematics)
+    planner = Planner(planner_config(), kinematics)
     q, _ = _run(planner, 100, Q0.copy())
     solver = planner.solver
     real_step = solver.step
@@ -136,7 +136,7 @@ def test_commands_are_clamped_to_the_velocity_limits(kinematics):
 
 
 def test_solver_failure_gives_zero_then_recovers(kinematics):
-    planner = Planner(PlannerConfig(), kinematics)
+    planner = Planner(planner_config(), kinematics)
     q, _ = _run(planner, 100, Q0.copy())
     solver = planner.solver
     real_step = solver.step
@@ -168,13 +168,13 @@ def test_solver_failure_gives_zero_then_recovers(kinematics):
 
 def _kicked_residuals(kinematics, change: dict, at: int = 2000, ticks: int = 2500):
     """Run alpha = 1; at tick ``at`` reconfigure with ``change`` and kick the arm by 0.02 rad."""
-    base = PlannerConfig(alpha=1.0, feedback="measured")
+    base = planner_config(alpha=1.0, feedback="measured")
     planner = Planner(base, kinematics)
     q = Q0.copy()
     res, configs = [], []
     for k in range(ticks):
         if k == at:
-            planner.reconfigure(replace(base, **change))
+            planner.reconfigure(updated(base, **change))
             q = q + 0.02
         out = planner.step(k * H, q, None, 0.0)
         res.append(out.status[RES])
@@ -196,26 +196,26 @@ def test_reconfigure_alpha_mid_run_takes_effect_at_the_next_tick(kinematics):
 
 
 def test_reconfigure_validates_now_and_rejects_structural_changes(kinematics):
-    planner = Planner(PlannerConfig(), kinematics)
+    planner = Planner(planner_config(), kinematics)
     with pytest.raises(ValueError, match="alpha"):
-        planner.reconfigure(replace(planner.config, alpha=1.5))
+        planner.reconfigure(updated(planner.config, alpha=1.5))
     with pytest.raises(ValueError, match="rate"):
-        planner.reconfigure(replace(planner.config, rate=500.0))
+        planner.reconfigure(updated(planner.config, rate=500.0))
     with pytest.raises(ValueError, match="joint_lower_limits must be < joint_upper"):
-        planner.reconfigure(replace(planner.config, joint_lower_limits=(3.0,) * 7))
+        planner.reconfigure(updated(planner.config, joint_lower_limits=(3.0,) * 7))
     with pytest.raises(ValueError, match="task_gain / rate"):
-        planner.reconfigure(replace(planner.config, task_gain=2500.0))
-    assert planner.config == PlannerConfig()
+        planner.reconfigure(updated(planner.config, task_gain=2500.0))
+    assert planner.config == planner_config()
 
 
 def test_period_change_keeps_the_path_phase_and_moves_the_end(kinematics):
-    planner = Planner(PlannerConfig(path_period=10.0), kinematics)
+    planner = Planner(planner_config(path_period=10.0), kinematics)
     q, rows = _run(planner, 3000, Q0.copy())
     before = planner.desired().position.copy()
     p_before = planner.path_time
-    planner.reconfigure(replace(planner.config, path_period=7.0))
+    planner.reconfigure(updated(planner.config, path_period=7.0))
     q, rows = _run(planner, 1, q, k0=3000)
-    assert planner.config.path_period == 7.0
+    assert planner.config.path.period == 7.0
     # the path time was rescaled (3 s of 10 -> 2.1 s of 7): desired position continuous
     assert p_before == pytest.approx(3.0, abs=2e-3)
     assert planner.path_time == pytest.approx(0.7 * p_before + H, abs=1e-9)
@@ -229,7 +229,7 @@ def test_period_change_keeps_the_path_phase_and_moves_the_end(kinematics):
 
 def test_a_path_too_fast_for_the_limits_latches_a_tracking_fault(kinematics):
     # 10 cm clover in 3 s needs more than 0.65 rad/s: the flange falls behind
-    planner = Planner(PlannerConfig(path_period=3.0, max_tracking_error=0.02), kinematics)
+    planner = Planner(planner_config(path_period=3.0, max_tracking_error=0.02), kinematics)
     _q, rows = _run(planner, 3000, Q0.copy())
     reasons = [r[2] for r in rows]
     assert "tracking_fault" in reasons
@@ -240,13 +240,13 @@ def test_a_path_too_fast_for_the_limits_latches_a_tracking_fault(kinematics):
 
 
 def test_shape_change_waits_for_the_next_cycle(kinematics):
-    planner = Planner(PlannerConfig(path_period=2.0, path_size=0.02, path_cycles=2), kinematics)
+    planner = Planner(planner_config(path_period=2.0, path_size=0.02, path_cycles=2), kinematics)
     q, _ = _run(planner, 500, Q0.copy())
-    planner.reconfigure(replace(planner.config, path_kind="circle"))
+    planner.reconfigure(updated(planner.config, path_kind="circle"))
     q, _ = _run(planner, 1000, q, k0=500)
-    assert planner.config.path_kind == "clover"  # still in cycle 1
+    assert planner.config.path.kind == "clover"  # still in cycle 1
     q, rows = _run(planner, 1000, q, k0=1500)
-    assert planner.config.path_kind == "circle"
+    assert planner.config.path.kind == "circle"
     errs = np.array([r[0][ERR] for r in rows if r[2] == "ok"])
     assert errs.max() < 1e-3  # no jump at the switch
 
@@ -256,7 +256,7 @@ def _delayed_loop(
 ) -> float:
     """Max flange error after t_c when the state arrives state_delay ticks late (age given)
     and the arm applies each command cmd_delay ticks late."""
-    cfg = PlannerConfig(
+    cfg = planner_config(
         path_period=4.0,
         path_size=0.03,
         latency_compensation=compensate,
@@ -270,7 +270,7 @@ def _delayed_loop(
     errs = []
     for k in range(ticks):
         out = planner.step(k * H, states[0], None, state_delay * H)
-        if out.status[0] > cfg.t_c:  # the true error: the arm now against the desired now
+        if out.status[0] > cfg.znn.t_c:  # the true error: the arm now against the desired now
             errs.append(np.linalg.norm(kinematics.flange_position(q) - out.flange_desired))
         cmds = cmds[1:] + [out.velocities.copy()]
         q = q + H * cmds[0]
@@ -289,7 +289,7 @@ def test_reference_feedback_plans_on_the_integrated_command(kinematics):
     runs = []
     for offset in (0.0, 0.002):
         planner = Planner(
-            PlannerConfig(path_period=4.0, path_size=0.05, feedback="reference"), kinematics
+            planner_config(path_period=4.0, path_size=0.05, feedback="reference"), kinematics
         )
         q_ref, vel, err = Q0.copy(), [], []
         for k in range(1500):

@@ -22,7 +22,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from foznn_planner import parameters as P
-from foznn_planner.core.planner import ROS_INITIAL_POSE
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE
 from foznn_planner.harness import FakeArm, RosClient, isolated_env, start_planner
 from foznn_planner.interfaces import (
     COMMAND_TOPIC,

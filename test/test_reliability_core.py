@@ -17,18 +17,19 @@ Invariants checked on every tick (issue 7):
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import pytest
 
 from foznn_planner import parameters as P
-from foznn_planner.core.planner import REASONS, ROS_INITIAL_POSE, Planner, PlannerConfig
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE
+from foznn_planner.core.planner import REASONS, Planner
+from foznn_planner.parameters import planner_config, updated
 from sim_bridge.simulator import VELOCITY_LIMITS, SimConfig, Simulator
 
 PERIOD = 1e-3
-BASE = PlannerConfig(path_period=4.0, path_size=0.03, path_cycles=0)
+BASE = planner_config(path_period=4.0, path_size=0.03, path_cycles=0)
 HOLD_REASONS = {
     "waiting",
     "stale_state",
@@ -49,8 +50,8 @@ def check_output(planner: Planner, label: str) -> None:
     v = out.velocities
     assert v.shape == (7,), label
     assert np.isfinite(v).all(), f"{label}: non-finite command {v}"
-    assert np.all(v >= np.array(cfg.velocity_lower)) and np.all(
-        v <= np.array(cfg.velocity_upper)
+    assert np.all(v >= np.array(cfg.limits.velocity_lower)) and np.all(
+        v <= np.array(cfg.limits.velocity_upper)
     ), f"{label}: {v} outside the velocity limits"
     assert np.isfinite(out.positions).all(), f"{label}: non-finite positions {out.positions}"
     assert np.isfinite(out.status[ALWAYS_FINITE]).all(), f"{label}: status {out.status}"
@@ -152,7 +153,7 @@ def test_fuzz_malformed_joint_states_keep_the_invariants(seed):
         label = f"seed {seed} tick {k}"
         if k > 20 and rng.random() < 0.25:
             kind = str(rng.choice(FAULTS))
-            tt, qq, qd, age, expect = malformed(rng, kind, q, t, 0.0, BASE.state_timeout)
+            tt, qq, qd, age, expect = malformed(rng, kind, q, t, 0.0, BASE.safety.state_timeout)
             label += f" ({kind})"
             if kind == "burst":
                 for _ in range(int(rng.integers(2, 6))):
@@ -222,9 +223,9 @@ def test_stale_age_exactly_at_and_beyond_the_timeout():
     q = np.array(ROS_INITIAL_POSE)
     for k in range(1, 50):
         planner.step(k * PERIOD, q, None, 0.0)
-    out = planner.step(50 * PERIOD, q, None, BASE.state_timeout)
+    out = planner.step(50 * PERIOD, q, None, BASE.safety.state_timeout)
     assert out.commanded  # "older than" the timeout: at the timeout it is still fresh
-    out = planner.step(51 * PERIOD, q, None, BASE.state_timeout * 1.001)
+    out = planner.step(51 * PERIOD, q, None, BASE.safety.state_timeout * 1.001)
     assert out.reason == "stale_state" and not out.velocities.any()
     out = planner.step(52 * PERIOD, q, None, 0.0)
     assert out.commanded
@@ -248,13 +249,13 @@ def test_hard_numerics_give_bounded_commands_and_a_reason(case):
     q0 = np.array(ROS_INITIAL_POSE)
     cfg = BASE
     if case == "too_fast":  # 0.5 m clover in 0.5 s: far beyond 0.65 rad/s
-        cfg = replace(BASE, path_size=0.5, path_period=0.5)
+        cfg = updated(BASE, path_size=0.5, path_period=0.5)
     elif case == "singular":  # elbow almost straight (2 deg): the arm stretched out
         q0[3] = math.radians(2.0)
     elif case == "infeasible_bounds":  # 1 mrad/s cannot follow the path
-        cfg = replace(BASE, velocity_lower=(-0.001,) * 7, velocity_upper=(0.001,) * 7)
+        cfg = updated(BASE, velocity_lower=(-0.001,) * 7, velocity_upper=(0.001,) * 7)
     elif case == "at_limit":  # joint 4 a hair inside its upper limit, the path pushing on
-        q0[3] = BASE.joint_upper_limits[3] - 1e-4
+        q0[3] = BASE.limits.joint_upper[3] - 1e-4
     planner = Planner(cfg)
     q = q0.copy()
     reasons: dict[str, int] = {}
@@ -263,10 +264,10 @@ def test_hard_numerics_give_bounded_commands_and_a_reason(case):
         out = planner.step(k * PERIOD, q, None, 0.0)
         check_output(planner, f"{case} tick {k}")
         reasons[out.reason] = reasons.get(out.reason, 0) + 1
-        saturated += int(np.abs(out.velocities).max() >= 0.99 * cfg.velocity_upper[0])
+        saturated += int(np.abs(out.velocities).max() >= 0.99 * cfg.limits.velocity_upper[0])
         q = q + PERIOD * out.velocities
     assert np.isfinite(q).all()
-    lower, upper = np.array(cfg.joint_lower_limits), np.array(cfg.joint_upper_limits)
+    lower, upper = np.array(cfg.limits.joint_lower), np.array(cfg.limits.joint_upper)
     assert np.all(q >= lower - 1e-3) and np.all(q <= upper + 1e-3), (case, q)
     if case == "too_fast":  # reported: the flange-error fault latches
         assert reasons.get("tracking_fault", 0) > 0, reasons
@@ -376,7 +377,7 @@ def test_fuzz_parameter_sets_are_validated_with_a_reason():
             }
             before = planner.config
             try:
-                planner.reconfigure(PlannerConfig(**kwargs))
+                planner.reconfigure(planner_config(**kwargs))
             except ValueError:
                 core_rejected += 1
                 assert planner.config is before
@@ -409,7 +410,7 @@ def test_rejected_reconfigure_keeps_the_old_config_and_the_planner_runs():
         dict(scheme="pid"),
     ):
         with pytest.raises(ValueError):
-            planner.reconfigure(replace(active, **bad))
+            planner.reconfigure(updated(active, **bad))
         out = planner.step(planner._t_last + PERIOD, q, None, 0.0)
         assert planner.config == active, bad
         assert out.commanded, (bad, out.reason)
@@ -429,7 +430,7 @@ def test_core_config_rejects_wrong_types_with_a_named_value_error(bad):
     """Wrong-typed values straight into the core: a ValueError naming the field (these were
     TypeError / OverflowError / AttributeError, and the string flag was accepted)."""
     with pytest.raises(ValueError, match=next(iter(bad))):
-        replace(BASE, **bad).validated()
+        updated(BASE, **bad)
 
 
 # ---------------------------------------------------------------------------- simulator

@@ -31,8 +31,15 @@ from test_reliability_core import _bad_value
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from foznn_planner import parameters as P
-from foznn_planner.core.planner import ROS_INITIAL_POSE
-from foznn_planner.harness import FakeArm, RosClient, isolated_env, start_planner
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE
+from foznn_planner.harness import (
+    FakeArm,
+    RosClient,
+    isolated_env,
+    random_domain_id,
+    start_planner,
+    start_sim_bridge,
+)
 from foznn_planner.interfaces import (
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -41,7 +48,7 @@ from foznn_planner.interfaces import (
     status_index,
 )
 from sim_bridge.simulator import VELOCITY_LIMITS
-from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
+from sim_bridge.testing import FakePlanner
 
 NODE = "/planner"
 NAMES = [f"joint{i}" for i in range(1, 8)]
@@ -674,7 +681,7 @@ def test_bridge_rejects_bad_commands_and_clips_absurd_ones(tmp_path):
     bad = [[math.nan] * 7, [0.1] * 6, [0.1] * 8, [], [math.inf] + [0.0] * 6]
     vmax = np.array(VELOCITY_LIMITS)
     with (
-        BridgeProcess(domain, tmp_path, params) as bridge,
+        start_sim_bridge(params, env=isolated_env(domain), cwd=tmp_path) as bridge,
         FakePlanner(domain, None, lockstep=False, publish_planner_topics=False) as fake,
     ):
         assert fake.wait_for_bridge(), bridge.output()
@@ -692,7 +699,7 @@ def test_bridge_rejects_bad_commands_and_clips_absurd_ones(tmp_path):
             fake.send([1e300, -1e300, 1e300, -1e300, 1e300, -1e300, 1e300])
             fake.spin_for(0.005)
         moving = [m for _, m in fake.states[n_before:]]
-        rc = bridge.stop(signal.SIGINT)
+        rc = bridge.stop(sig=signal.SIGINT)
         out = bridge.output()
     assert rc == 0, out
     assert "rejected command" in out and "non-finite" in out, out

@@ -18,6 +18,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from foznn_planner.harness import random_domain_id
 from foznn_planner.interfaces import (
     CLOCK_TOPIC,
     COMMAND_TOPIC,
@@ -30,7 +31,7 @@ from foznn_planner.interfaces import (
 from sim_bridge.mcap_log import RunLogger
 from sim_bridge.node import CLOCK_QOS, COMMAND_QOS, JOINT_STATES_QOS
 from sim_bridge.replay import make_report
-from sim_bridge.testing import FakePlanner, random_domain_id
+from sim_bridge.testing import FakePlanner
 
 N = 200  # states at 100 Hz: 2 s
 PERIOD_NS = 10_000_000

@@ -10,8 +10,9 @@ import signal
 import numpy as np
 import pytest
 
+from foznn_planner.harness import isolated_env, random_domain_id, start_sim_bridge
 from sim_bridge.simulator import INITIAL_POSE
-from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
+from sim_bridge.testing import FakePlanner
 
 VELOCITY = [0.2, -0.1, 0.1, 0.2, -0.2, 0.3, 0.5]
 
@@ -32,7 +33,9 @@ def test_lockstep_one_period_per_command_and_bad_commands_never_step(tmp_path):
         return VELOCITY
 
     with (
-        BridgeProcess(domain, tmp_path, {"pacing": "lockstep", "log_enabled": False}) as bridge,
+        start_sim_bridge(
+            {"pacing": "lockstep", "log_enabled": False}, env=isolated_env(domain), cwd=tmp_path
+        ) as bridge,
         FakePlanner(domain, command) as planner,
     ):
         assert planner.wait_for_bridge(), bridge.output()
@@ -44,7 +47,7 @@ def test_lockstep_one_period_per_command_and_bad_commands_never_step(tmp_path):
         assert max(stamps_before) == pytest.approx(0.1, abs=1e-9)
         planner.send(VELOCITY)  # resume
         assert planner.spin_until(lambda: stamp(planner.states[-1][1]) >= 0.3, 20.0)
-        rc = bridge.stop(signal.SIGINT)
+        rc = bridge.stop(sig=signal.SIGINT)
         out = bridge.output()
     assert rc == 0, out
     stamps = np.array(sorted({round(stamp(m) * 1e3) for _, m in planner.states}))
@@ -67,7 +70,7 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
     phase = {"send": True}
     params = {"pacing": "realtime", "command_timeout": 0.1, "log_enabled": False}
     with (
-        BridgeProcess(domain, tmp_path, params) as bridge,
+        start_sim_bridge(params, env=isolated_env(domain), cwd=tmp_path) as bridge,
         FakePlanner(
             domain,
             lambda s: VELOCITY if phase["send"] else None,
@@ -85,7 +88,7 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
         planner.spin_for(0.6)
         resumed = [m for _, m in planner.states[-50:]]
         assert planner.spin_until(lambda: planner.description is not None, 5.0)
-        rc = bridge.stop(signal.SIGTERM)
+        rc = bridge.stop(sig=signal.SIGTERM)
         out = bridge.output()
     assert rc == 0, out
     assert np.abs(np.array(moving[-1].velocity) - VELOCITY).max() < 0.05
@@ -116,7 +119,7 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
     ],
 )
 def test_bad_parameter_gives_clear_error_and_nonzero_exit(tmp_path, params, name):
-    with BridgeProcess(random_domain_id(), tmp_path, params) as bridge:
+    with start_sim_bridge(params, env=isolated_env(random_domain_id()), cwd=tmp_path) as bridge:
         rc = bridge.wait(30.0)
         out = bridge.output()
     assert rc == 2, out
@@ -129,14 +132,18 @@ def test_params_file_is_honoured(tmp_path):
         "sim_bridge:\n  ros__parameters:\n    publish_rate: 500\n"
         "    duration: 0.2\n    log_enabled: false\n    command_timeout: 7\n"
     )
-    with BridgeProcess(random_domain_id(), tmp_path, params_file=config) as bridge:
+    with start_sim_bridge(
+        None, env=isolated_env(random_domain_id()), cwd=tmp_path, params_file=config
+    ) as bridge:
         rc = bridge.wait(30.0)
         out = bridge.output()
     assert rc == 0, out  # integer values for doubles are accepted; duration stops the run
     assert "200 steps" in out, out
     bad = tmp_path / "bad.yaml"
     bad.write_text("sim_bridge:\n  ros__parameters:\n    kv: [1.0, 2.0, 3.0]\n")
-    with BridgeProcess(random_domain_id(), tmp_path / "b", params_file=bad) as bridge:
+    with start_sim_bridge(
+        None, env=isolated_env(random_domain_id()), cwd=tmp_path / "b", params_file=bad
+    ) as bridge:
         rc = bridge.wait(30.0)
         out = bridge.output()
     assert rc == 2 and "parameter 'kv'" in out, out
@@ -152,12 +159,14 @@ def _closed_loop_run(tmp_path, steps: int) -> tuple[dict[int, tuple[float, ...]]
         return list(np.clip(2.0 * (target - np.array(state.position)), -0.5, 0.5))
 
     with (
-        BridgeProcess(domain, tmp_path, {"pacing": "lockstep", "log_enabled": False}) as bridge,
+        start_sim_bridge(
+            {"pacing": "lockstep", "log_enabled": False}, env=isolated_env(domain), cwd=tmp_path
+        ) as bridge,
         FakePlanner(domain, command, publish_planner_topics=False) as planner,
     ):
         assert planner.wait_for_bridge(), bridge.output()
         assert planner.spin_until(lambda: len(planner.sent) >= steps, 60.0), bridge.output()
-        bridge.stop(signal.SIGINT)
+        bridge.stop(sig=signal.SIGINT)
     states = {
         round(stamp(m) * 1e3): tuple(m.position) + tuple(m.effort) for _, m in planner.states
     }

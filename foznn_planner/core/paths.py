@@ -37,6 +37,7 @@ __all__ = [
     "DesiredPath",
     "PathSample",
     "PointToPointPath",
+    "RetimedPath",
     "make_path",
     "tilted_plane_axes",
 ]
@@ -305,3 +306,26 @@ def make_path(
         end = _point(goal, "goal") if goal is not None else start + np.array([size, 0.0, 0.0])
         return PointToPointPath(start, end, duration=period)
     raise ValueError(f"path kind must be one of {', '.join(PATH_KINDS)}, got {kind!r}")
+
+
+class RetimedPath(DesiredPath):
+    """``inner`` sampled at path time t - shift [s] (the planner re-times a path on a period
+    change, so the desired position stays continuous).
+
+    Args:
+        inner: the path; shift: time offset [s].
+    """
+
+    def __init__(self, inner: DesiredPath, shift: float) -> None:
+        self.inner, self.shift, self.p0 = inner, float(shift), inner.p0
+
+    @property
+    def duration(self) -> float:
+        return self.inner.duration
+
+    @property
+    def is_cyclic(self) -> bool:
+        return self.inner.is_cyclic
+
+    def sample(self, t: float) -> PathSample:
+        return self.inner.sample(t - self.shift)

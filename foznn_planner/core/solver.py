@@ -221,6 +221,11 @@ class ZNNSolver:
         """epsilon(z, t) at the current state, (n+m+l,)."""
         return self.ws.eps
 
+    def active_constraints(self) -> int:
+        """Inequality rows active at the current state: the FB derivative lambda1 < 1/2
+        (slack s small against the multiplier)."""
+        return int(np.count_nonzero(self.ws.lambda1 < 0.5))
+
     # ------------------------------------------------------------------ stepping
     def step(self, h: float) -> StepReport:
         """Advance the state from t to t + h [s]; never raises for numerical trouble."""

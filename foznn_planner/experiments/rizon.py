@@ -5,9 +5,10 @@ The paper's simulation without CoppeliaSim: a pure kinematic plant
 
     theta_{k+1} = theta_k + h theta_dot_cmd,k                          (h = 1 / rate [s])
 
-driven by the FOZNN (:class:`~foznn_planner.core.solver.ZNNSolver`) on the cyclic-motion TVQP of
-eq. 21 (:class:`~foznn_planner.core.cyclic_motion.CyclicMotionTVQP`).  Tick k: the command
-y_k = solver.y is applied over [t_k, t_k+1]; the problem receives the measurement theta_k and the
+driven by the planner's own tick (:meth:`foznn_planner.core.planner.Planner.step`, the one robot
+tick of the package: the FOZNN on the cyclic-motion TVQP of eq. 21) on the shared plant
+:class:`foznn_planner.core.plant.KinematicPlant`.  Tick k: the command y_k computed at the
+previous tick is applied over [t_k, t_k+1]; the problem receives the measurement theta_k and the
 command, and the solver steps to t_k+1 with the data at the predicted theta_k + h y_k (exact for
 this plant), producing the command for the next interval.
 
@@ -42,25 +43,26 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.cyclic_motion import (
-    DEFAULT_MU,
-    DEFAULT_TASK_GAIN,
-    FEEDBACK_STABILITY_LIMIT,
-    CyclicMotionTVQP,
+from ..core.config import (
+    LimitsConfig,
+    PathConfig,
+    PlannerConfig,
+    SafetyConfig,
+    TaskConfig,
+    ZNNSettings,
 )
-from ..core.joint_bounds import (
-    DEFAULT_KAPPA,
-    PAPER_LOWER_LIMITS,
-    PAPER_UPPER_LIMITS,
-    JointVelocityBounds,
-)
+from ..core.cyclic_motion import DEFAULT_MU, DEFAULT_TASK_GAIN, CyclicMotionTVQP
+from ..core.joint_bounds import DEFAULT_KAPPA, PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
 from ..core.kinematics import ROS_INITIAL_POSE, ROS_INITIAL_POSE_DEG, ArmKinematics
 from ..core.noise import NOISE_SPECS, parse_noise
-from ..core.paths import PATH_KINDS, DesiredPath, make_path
+from ..core.paths import PATH_KINDS, DesiredPath
+from ..core.planner import Planner
+from ..core.plant import KinematicPlant
 from ..core.problem import Array
-from ..core.reference import solve_qp
-from ..core.schemes import SchemeParameters, scheme_names
-from ..core.solver import SolverConfig, ZNNSolver
+from ..core.robot import RIZON4
+from ..core.schemes import scheme_names
+from ..core.solver import SolverConfig
+from ..core.status import Status
 from .parallel import run_parallel
 
 __all__ = [
@@ -103,21 +105,21 @@ DIVERGENCE_THRESHOLD = 0.05
 class RizonSpec:
     """One closed-loop run.
 
-    scheme / alpha: ZNN design formula (alpha only for ``ptc``); noise: spec of
-    :func:`parse_noise`; rate: solver and plant rate [Hz]; cycles: path periods to run;
-    path: ``clover`` | ``circle`` | ``p2p``; size: clover iota, circle radius or (p2p without
-    ``p2p_goal``) the distance along +x [m]; period: path period / p2p move time [s]; tilt: path
-    plane tilt about x [rad]; p2p_goal: absolute p2p goal [m] (3,); task_gain: k [1/s]; mu [1/s];
-    noise_observer_gain: 0 (paper) or (0, 1]; start_pose: theta0 [rad] (7,); velocity_bound:
-    symmetric joint-velocity bound [rad/s]; bound_kappa: kappa1 = kappa2 of the smoothing;
-    gamma, t_c [s], r, kappa, zeta (None: 5 x noise bound), eps_fb: solver parameters;
-    init: ``reference`` | ``zero``; duration: overrides cycles x period [s]; guard: clip the
-    applied command to the smoothed bounds d-(theta) <= y <= d+(theta) (the planner node's last
-    guard; ``False`` applies the network's y unchanged, the paper's model).
+    znn: the design formula and its parameters (:class:`~..core.config.ZNNSettings`; zeta
+    ``None`` = 5 x the noise bound, the paper's rule); noise: spec of :func:`parse_noise`;
+    rate: solver and plant rate [Hz]; cycles: path periods to run; path: ``clover`` |
+    ``circle`` | ``p2p``; size: clover iota, circle radius or (p2p without ``p2p_goal``) the
+    distance along +x [m]; period: path period / p2p move time [s]; tilt: path plane tilt about
+    x [rad]; p2p_goal: absolute p2p goal [m] (3,); task_gain: k [1/s]; mu [1/s]; start_pose:
+    theta0 [rad] (7,); velocity_bound: symmetric joint-velocity bound [rad/s]; bound_kappa:
+    kappa1 = kappa2 of the smoothing; init: ``reference`` | ``zero``; duration: overrides
+    cycles x period [s]; guard: the planner's command guard ``smoothed`` (clip the applied
+    command to d-(theta) <= y <= d+(theta)) when True, ``none`` (the network's y unchanged, the
+    paper's model) when False.  :meth:`planner_config` is the one configuration the run's
+    :class:`~..core.planner.Planner` gets.
     """
 
-    scheme: str = "ptc"
-    alpha: float = 0.5
+    znn: ZNNSettings = field(default_factory=lambda: ZNNSettings(zeta=None))
     noise: str = "paper-robot"
     rate: float = 1000.0
     cycles: int = 1
@@ -128,16 +130,9 @@ class RizonSpec:
     p2p_goal: tuple[float, float, float] | None = None
     task_gain: float = DEFAULT_TASK_GAIN
     mu: float = DEFAULT_MU
-    noise_observer_gain: float = 0.0
     start_pose: tuple[float, ...] = ROS_INITIAL_POSE
-    velocity_bound: float = 0.65
+    velocity_bound: float = RIZON4.paper_velocity_bound
     bound_kappa: float = DEFAULT_KAPPA
-    gamma: float = 2.0
-    t_c: float = 0.1
-    r: float = 0.5
-    kappa: float = 0.5
-    zeta: float | None = None
-    eps_fb: float = 1e-6
     init: str = "reference"
     duration: float | None = None
     guard: bool = True
@@ -145,8 +140,9 @@ class RizonSpec:
     @property
     def label(self) -> str:
         """Short name for files and legends, e.g. ``ptc-a0.5_paper-robot``."""
-        name = f"ptc-a{self.alpha:g}" if self.scheme == "ptc" else self.scheme
-        extra = f"-obs{self.noise_observer_gain:g}" if self.noise_observer_gain > 0 else ""
+        z = self.znn
+        name = f"ptc-a{z.alpha:g}" if z.scheme == "ptc" else z.scheme
+        extra = f"-obs{z.noise_observer_gain:g}" if z.noise_observer_gain > 0 else ""
         return f"{name}_{self.noise.replace(':', '')}{extra}"
 
     @property
@@ -159,79 +155,60 @@ class RizonSpec:
         """Number of solver steps."""
         return max(1, round(self.total_duration * self.rate))
 
+    def planner_config(self) -> PlannerConfig:
+        """The planner's configuration of this run (ValueError naming a bad setting): the
+        measured kinematic state as feedback (no latency on this plant), no tracking fault
+        (a diverging run is reported, not stopped), the path repeated when ``duration`` asks
+        for more than ``cycles``."""
+        vb = float(self.velocity_bound)
+        return PlannerConfig(
+            znn=self.znn,
+            task=TaskConfig(
+                mu=self.mu,
+                task_gain=self.task_gain,
+                feedback="measured",
+                latency_compensation=False,
+            ),
+            path=PathConfig(
+                kind=self.path,
+                size=self.size,
+                period=self.period,
+                tilt_deg=math.degrees(self.tilt),
+                cycles=self.cycles if self.duration is None else 0,
+                goal=self.p2p_goal,
+                start_from="measured",
+                start_pose=self.start_pose,
+            ),
+            limits=LimitsConfig(
+                velocity_lower=(-vb,) * 7,
+                velocity_upper=(vb,) * 7,
+                bound_kappa=self.bound_kappa,
+                command_guard="smoothed" if self.guard else "none",
+            ),
+            safety=SafetyConfig(state_timeout=1.0, max_tracking_error=0.0),
+            rate=self.rate,
+            noise=self.noise,
+            init=self.init,
+        )
+
     def validated(self) -> RizonSpec:
         """Return self after checking every field; raises ValueError naming the problem."""
-
-        def finite(name: str, value: float, low: float = -math.inf, strict: bool = False) -> None:
-            ok = math.isfinite(value) and (value > low if strict else value >= low)
-            if not ok:
-                op = ">" if strict else ">="
-                raise ValueError(f"{name} must be finite and {op} {low:g}, got {value}")
-
-        if self.scheme not in scheme_names():
-            raise ValueError(
-                f"unknown scheme {self.scheme!r}; choose one of {', '.join(scheme_names())}"
-            )
-        if not (0.0 < self.alpha <= 1.0):
-            raise ValueError(f"alpha must lie in (0, 1], got {self.alpha}")
-        parse_noise(self.noise)
-        finite("rate [Hz]", self.rate, 0.0, strict=True)
-        if int(self.cycles) != self.cycles or self.cycles < 1:
+        if isinstance(self.cycles, bool) or int(self.cycles) != self.cycles or self.cycles < 1:
             raise ValueError(f"cycles must be an integer >= 1, got {self.cycles}")
-        if self.path not in PATH_KINDS:
-            raise ValueError(f"path must be one of {', '.join(PATH_KINDS)}, got {self.path!r}")
-        finite("path size [m]", self.size, 0.0, strict=True)
-        finite("period [s]", self.period, 0.0, strict=True)
-        finite("tilt [rad]", self.tilt)
-        if self.p2p_goal is not None:
-            if self.path != "p2p":
-                raise ValueError("p2p_goal is only meaningful with path 'p2p'")
-            if len(self.p2p_goal) != 3 or not all(math.isfinite(v) for v in self.p2p_goal):
-                raise ValueError(f"p2p_goal must be 3 finite numbers [m], got {self.p2p_goal}")
-        finite("task gain k [1/s]", self.task_gain, 0.0)
-        if self.task_gain / self.rate >= FEEDBACK_STABILITY_LIMIT:
+        if self.duration is not None and not (
+            math.isfinite(self.duration) and self.duration > 0.0
+        ):
+            raise ValueError(f"duration [s] must be finite and > 0, got {self.duration}")
+        if not (math.isfinite(self.velocity_bound) and self.velocity_bound > 0.0):
             raise ValueError(
-                f"task gain k = {self.task_gain:g} 1/s at {self.rate:g} Hz gives "
-                f"h k = {self.task_gain / self.rate:g} >= 2: the sampled position "
-                "feedback is unstable; lower k or raise the rate"
+                f"velocity bound [rad/s] must be finite and > 0, got {self.velocity_bound}"
             )
-        finite("mu", self.mu, 0.0)
-        if not 0.0 <= self.noise_observer_gain <= 1.0:
-            raise ValueError(
-                f"noise_observer_gain must lie in [0, 1], got {self.noise_observer_gain}"
-            )
-        pose = np.asarray(self.start_pose, dtype=float)
-        if pose.shape != (7,) or not np.isfinite(pose).all():
-            raise ValueError(f"start pose must be 7 finite joint angles, got {self.start_pose}")
-        if np.any(pose <= PAPER_LOWER_LIMITS) or np.any(pose >= PAPER_UPPER_LIMITS):
-            bad = np.flatnonzero((pose <= PAPER_LOWER_LIMITS) | (pose >= PAPER_UPPER_LIMITS))
-            raise ValueError(
-                f"start pose joints {[int(i) + 1 for i in bad]} lie outside the "
-                "paper's joint-angle limits"
-            )
-        finite("velocity bound [rad/s]", self.velocity_bound, 0.0, strict=True)
-        if not 0.0 < self.bound_kappa < 1.0:
-            raise ValueError(f"bound_kappa must lie in (0, 1), got {self.bound_kappa}")
-        if self.init not in INIT_KINDS:
-            raise ValueError(f"init must be one of {', '.join(INIT_KINDS)}, got {self.init!r}")
-        if self.duration is not None:
-            finite("duration [s]", self.duration, 0.0, strict=True)
-        self.solver_config()  # checks gamma, t_c, r, kappa, zeta, eps_fb
+        self.planner_config()  # every other setting, checked once by the config itself
         return self
 
     def solver_config(self) -> SolverConfig:
         """The solver configuration (zeta = 5 x noise bound unless given)."""
-        bound = parse_noise(self.noise).bound
-        zeta = 5.0 * bound if self.zeta is None else self.zeta
-        params = SchemeParameters(
-            gamma=self.gamma, t_c=self.t_c, r=self.r, kappa=self.kappa, alpha=self.alpha, zeta=zeta
-        )
-        return SolverConfig(
-            scheme=self.scheme,
-            params=params,
-            eps_fb=self.eps_fb,
-            noise_observer_gain=self.noise_observer_gain,
-        ).validated()
+        return self.znn.solver_config(parse_noise(self.noise).bound)
 
 
 @dataclass
@@ -273,95 +250,73 @@ class RizonResult:
 def build_problem(
     spec: RizonSpec, kinematics: ArmKinematics | None = None
 ) -> tuple[CyclicMotionTVQP, DesiredPath]:
-    """The cyclic-motion TVQP and the desired path of a spec (start pose, limits, path)."""
+    """The cyclic-motion TVQP and the desired path of a spec (start pose, limits, path), as
+    the run's planner builds them (for tests and the QP-per-tick benchmark entry)."""
     kin = kinematics or ArmKinematics()
+    config = spec.planner_config()
     theta0 = np.asarray(spec.start_pose, dtype=float)
-    p0 = kin.evaluate(theta0).position
-    path = make_path(spec.path, p0, spec.size, spec.period, spec.tilt, spec.p2p_goal)
-    bounds = JointVelocityBounds(
-        PAPER_LOWER_LIMITS,
-        PAPER_UPPER_LIMITS,
-        -spec.velocity_bound,
-        spec.velocity_bound,
-        spec.bound_kappa,
-        spec.bound_kappa,
-    )
+    path = config.path.make(kin.evaluate(theta0).position)
     problem = CyclicMotionTVQP.from_path(
-        kin, path, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
+        kin,
+        path,
+        theta0,
+        bounds=config.limits.velocity_bounds(),
+        mu=spec.mu,
+        task_gain=spec.task_gain,
     )
     return problem, path
 
 
 def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) -> RizonResult:
-    """Run the closed loop once (see the module docstring) and summarise it."""
+    """Run the closed loop once (see the module docstring) and summarise it.
+
+    The loop is the planner's own tick (:meth:`~..core.planner.Planner.step`) on the shared
+    ideal kinematic plant (:class:`~..core.plant.KinematicPlant`): tick k at t_k gets theta_k
+    and returns the command applied over [t_k, t_k+1].
+    """
     spec = spec.validated()
+    config = spec.planner_config()
     kin = ArmKinematics()
-    problem, path = build_problem(spec, kin)
-    noise = parse_noise(spec.noise)
-    solver = ZNNSolver(problem, spec.solver_config(), noise)
-    theta = np.array(spec.start_pose, dtype=float)
-    init_used = spec.init
-    problem.set_measurement(0.0, theta, np.zeros(7))
-    z0 = None
-    if spec.init == "reference":
-        try:
-            z0 = solve_qp(problem.data(0.0)).state()
-        except RuntimeError:
-            init_used = "zero (reference QP failed)"
-    solver.reset(0.0, z0)
-    h = 1.0 / spec.rate
+    planner = Planner(config, kin)
+    plant = KinematicPlant(spec.start_pose, config.period)
+    planner.start(plant.t, plant.theta)
     count = spec.steps + 1
-    t = np.arange(count) * h
+    t = np.empty(count)
     q, qd = np.empty((count, 7)), np.empty((count, 7))
+    ee, ee_des = np.empty((count, 3)), np.empty((count, 3))
     residual = np.empty(count)
     recovered = np.zeros(count, dtype=bool)
     step_time = np.empty(count - 1)
-    q[0], residual[0] = theta, solver.report.residual
+    residual[0] = planner.residual
     guard_count, guard_max = 0, 0.0
-
-    def applied(y: Array, theta: Array) -> Array:
-        """The command guard: y clipped to the smoothed bounds d-(theta) <= y <= d+(theta)."""
-        nonlocal guard_count, guard_max
-        if not spec.guard:
-            return y.copy()
-        lower, upper = problem.velocity_bounds(theta)
-        cmd = np.clip(y, lower, upper) if np.isfinite(y).all() else np.zeros(7)
-        fix = float(np.max(np.abs(cmd - y))) if np.isfinite(y).all() else math.inf
-        if fix > 0.0:
-            guard_count += 1
-            guard_max = max(guard_max, fix)
-        return cmd
-
     clock = time.perf_counter
     start = clock()
     every = max(1, round(spec.rate))
-    for k in range(1, count):
-        tic = clock()
-        cmd = applied(solver.y, theta)  # applied over [t_k-1, t_k]
-        problem.set_measurement(solver.t, theta, cmd)
-        report = solver.step(h)
-        step_time[k - 1] = clock() - tic
-        qd[k - 1] = cmd
-        # the kinematic plant theta_k = theta_k-1 + h cmd, written as the problem's own
-        # prediction so the kinematics cached for data(t_k) are reused bit for bit
-        theta = problem.theta_at(solver.t)
-        q[k] = theta
-        residual[k], recovered[k] = report.residual, report.recovered
-        if progress is not None and k % every == 0:
+    for k in range(count):
+        t[k], q[k] = plant.t, plant.theta
+        out = planner.step(plant.t, plant.theta)
+        qd[k] = out.velocities
+        ee[k], ee_des[k] = out.flange_actual, out.flange_desired
+        if out.guard_correction > 0.0:
+            guard_count += 1
+            guard_max = max(guard_max, out.guard_correction)
+        if k + 1 < count:
+            step_time[k] = out.status[Status.STEP_TIME]
+            residual[k + 1] = out.status[Status.RESIDUAL_NORM]
+            recovered[k + 1] = out.status[Status.RECOVERED] > 0.0
+            plant.step(out.velocities)
+        if progress is not None and k > 0 and k % every == 0:
             progress(t[k])
-    qd[count - 1] = applied(solver.y, theta)
     wall = clock() - start
-    ee = np.array(
-        [kin.evaluate(qk).position if np.isfinite(qk).all() else np.full(3, np.nan) for qk in q]
-    )
-    ee_des = np.array([path.sample(tk).position for tk in t])
+    bounds = config.limits.velocity_bounds()
     d_lower, d_upper = np.empty((count, 7)), np.empty((count, 7))
     for k in range(count):
         if np.isfinite(q[k]).all():
-            b = problem.bounds.evaluate(q[k])
+            b = bounds.evaluate(q[k])
             d_lower[k], d_upper[k] = b.lower, b.upper
         else:
             d_lower[k] = d_upper[k] = np.nan
+    report = planner.solver_report
     result = RizonResult(
         spec,
         t,
@@ -374,8 +329,8 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
         residual,
         recovered,
         step_time,
-        int(solver.report.fallback_solves),
-        init_used,
+        int(report.fallback_solves) if report is not None else 0,
+        planner.init_used,
         wall,
         guard_count,
         guard_max,
@@ -392,7 +347,7 @@ def summarise(result: RizonResult) -> dict:
     """Figures of merit: flange error after t_c, limit margins, closure, timing, health."""
     spec = result.spec
     err = result.tracking_error
-    after = result.t >= spec.t_c - 1e-12
+    after = result.t >= spec.znn.t_c - 1e-12
     finite = bool(
         np.isfinite(result.q).all()
         and np.isfinite(result.qd).all()
@@ -411,15 +366,15 @@ def summarise(result: RizonResult) -> dict:
     steps_us = 1e6 * result.step_time
     return {
         "label": spec.label,
-        "scheme": spec.scheme,
-        "alpha": spec.alpha if spec.scheme == "ptc" else None,
+        "scheme": spec.znn.scheme,
+        "alpha": spec.znn.alpha if spec.znn.scheme == "ptc" else None,
         "noise": spec.noise,
         "rate_hz": spec.rate,
         "path": spec.path,
         "duration_s": spec.total_duration,
         "task_gain": spec.task_gain,
         "mu": spec.mu,
-        "noise_observer_gain": spec.noise_observer_gain,
+        "noise_observer_gain": spec.znn.noise_observer_gain,
         "zeta": spec.solver_config().params.zeta,
         "init": result.init_used,
         "max_tracking_error_after_tc_m": max_err,
@@ -505,7 +460,7 @@ def write_single(result: RizonResult, out: Path, plots: bool = True) -> list[Pat
 # ---------------------------------------------------------------------------- comparison
 def all_specs(base: RizonSpec) -> list[RizonSpec]:
     """The Fig. 3(g) runs: PTC at alpha 0.5 and 1.0 and the six comparison schemes."""
-    return [replace(base, scheme=s, alpha=a) for s, a in ALL_RUNS]
+    return [replace(base, znn=replace(base.znn, scheme=s, alpha=a)) for s, a in ALL_RUNS]
 
 
 def run_all(
@@ -606,17 +561,18 @@ def _point_m(text: str) -> tuple[float, ...]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the ``foznn-experiment rizon`` options to ``parser``."""
     d = RizonSpec()
+    z = d.znn
     parser.add_argument("--out", type=Path, required=True, help="output directory")
     parser.add_argument(
         "--all",
         action="store_true",
         help="run PTC (alpha 0.5, 1.0) and the six comparison schemes",
     )
-    parser.add_argument("--scheme", default=d.scheme, choices=scheme_names())
+    parser.add_argument("--scheme", default=z.scheme, choices=scheme_names())
     parser.add_argument(
         "--alpha",
         type=float,
-        default=d.alpha,
+        default=z.alpha,
         help="PTC fractional order in (0, 1] (default %(default)s)",
     )
     parser.add_argument(
@@ -663,7 +619,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--noise-observer-gain",
         type=float,
-        default=d.noise_observer_gain,
+        default=z.noise_observer_gain,
         help="non-paper noise observer gain in [0, 1] (0 = paper model)",
     )
     parser.add_argument(
@@ -678,8 +634,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=d.velocity_bound,
         help="joint-velocity bound [rad/s]",
     )
-    parser.add_argument("--gamma", type=float, default=d.gamma)
-    parser.add_argument("--t-c", type=float, default=d.t_c, help="predefined time [s]")
+    parser.add_argument("--gamma", type=float, default=z.gamma)
+    parser.add_argument("--t-c", type=float, default=z.t_c, help="predefined time [s]")
     parser.add_argument(
         "--zeta", type=float, default=None, help="noise-rejection gain (default 5 x noise bound)"
     )
@@ -702,9 +658,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def spec_from_args(args: argparse.Namespace) -> RizonSpec:
     """The validated spec an argument namespace describes (ValueError on bad values)."""
-    spec = RizonSpec(
+    znn = ZNNSettings(
         scheme=args.scheme,
         alpha=args.alpha,
+        gamma=args.gamma,
+        t_c=args.t_c,
+        zeta=args.zeta,
+        noise_observer_gain=args.noise_observer_gain,
+    )
+    spec = RizonSpec(
+        znn=znn,
         noise=args.noise,
         rate=args.rate,
         cycles=args.cycles,
@@ -715,12 +678,8 @@ def spec_from_args(args: argparse.Namespace) -> RizonSpec:
         p2p_goal=tuple(args.p2p_goal) if args.p2p_goal is not None else None,
         task_gain=args.task_gain,
         mu=args.mu,
-        noise_observer_gain=args.noise_observer_gain,
         start_pose=tuple(math.radians(v) for v in args.start_pose),
         velocity_bound=args.velocity_bound,
-        gamma=args.gamma,
-        t_c=args.t_c,
-        zeta=args.zeta,
         init=args.init,
         duration=args.duration,
         guard=not args.no_guard,

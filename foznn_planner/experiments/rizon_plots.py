@@ -96,7 +96,7 @@ def plot_tracking_error(result: RizonResult, path: Path) -> Path:
     for j, name in enumerate("xyz"):
         ax.semilogy(result.t, np.maximum(diff[:, j], _FLOOR), lw=0.8, label=f"|e_{name}|")
     ax.semilogy(result.t, np.maximum(result.tracking_error, _FLOOR), "k", lw=1.0, label="‖e‖")
-    ax.axvline(result.spec.t_c, color="gray", ls=":", lw=0.8)
+    ax.axvline(result.spec.znn.t_c, color="gray", ls=":", lw=0.8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("tracking error [m]")
     ax.set_title(f"Flange tracking error, {result.spec.label} (Fig. 3f)")
@@ -143,7 +143,7 @@ def _comparison(
     for res in results:
         ax.semilogy(res.t, np.maximum(values(res), _FLOOR), lw=0.8, label=res.spec.label)
     if results:
-        ax.axvline(results[0].spec.t_c, color="gray", ls=":", lw=0.8)
+        ax.axvline(results[0].spec.znn.t_c, color="gray", ls=":", lw=0.8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)

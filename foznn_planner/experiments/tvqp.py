@@ -9,17 +9,18 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
+from ..core.config import ZNNSettings
 from ..core.examples import PaperExample
 from ..core.noise import parse_noise
 from ..core.problem import Array
 from ..core.reference import solve_qp
-from ..core.schemes import SchemeParameters, scheme_names
+from ..core.schemes import scheme_names
 from ..core.solver import SolverConfig, ZNNSolver, integrate_offline
 from .parallel import run_parallel
 
@@ -41,51 +42,31 @@ PAPER_NOISES = ("none", "sine:0.1", "constant:0.5", "sine:1")
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run: scheme and alpha, noise spec, fixed-step rate [Hz] or offline, duration [s].
+    """One run: the design formula and its parameters (``znn``; section 4.1 defaults t_c = 1 s,
+    zeta ``None`` = the paper's 5 x the noise bound; noise_observer_gain > 0 enables the
+    non-paper noise observer), noise spec, fixed-step rate [Hz] or offline, duration [s];
+    offline_inner_step [s] is the epsilon-space step offline."""
 
-    zeta None means the paper's rule, 5 x the noise bound.  noise_observer_gain > 0 enables the
-    (non-paper) noise observer.  offline_inner_step [s] is the epsilon-space step offline.
-    """
-
-    scheme: str = "ptc"
-    alpha: float = 0.5
+    znn: ZNNSettings = field(default_factory=lambda: ZNNSettings(t_c=1.0, zeta=None))
     noise: str = "none"
     rate: float = 1000.0
     offline: bool = False
     duration: float = 10.0
-    gamma: float = 2.0
-    t_c: float = 1.0
-    r: float = 0.5
-    kappa: float = 0.5
-    zeta: float | None = None
-    eps_fb: float = 1e-6
-    discretisation: str = "exact"
-    noise_observer_gain: float = 0.0
     offline_inner_step: float = 1e-5
 
     @property
     def label(self) -> str:
         """Short name for files and legends."""
-        name = f"ptc-a{self.alpha:g}" if self.scheme == "ptc" else self.scheme
+        z = self.znn
+        name = f"ptc-a{z.alpha:g}" if z.scheme == "ptc" else z.scheme
         noise = self.noise.replace(":", "")
-        extra = "-obs" if self.noise_observer_gain > 0 else ""
-        extra += "-euler" if self.discretisation == "euler" else ""
+        extra = "-obs" if z.noise_observer_gain > 0 else ""
+        extra += "-euler" if z.discretisation == "euler" else ""
         return f"{name}_{noise}{extra}"
 
     def solver_config(self) -> SolverConfig:
         """The solver configuration this spec describes (zeta resolved)."""
-        bound = parse_noise(self.noise).bound
-        zeta = 5.0 * bound if self.zeta is None else self.zeta
-        params = SchemeParameters(
-            gamma=self.gamma, t_c=self.t_c, r=self.r, kappa=self.kappa, alpha=self.alpha, zeta=zeta
-        )
-        return SolverConfig(
-            scheme=self.scheme,
-            params=params,
-            eps_fb=self.eps_fb,
-            discretisation=self.discretisation,
-            noise_observer_gain=self.noise_observer_gain,
-        ).validated()
+        return self.znn.solver_config(parse_noise(self.noise).bound)
 
 
 @dataclass
@@ -155,7 +136,7 @@ def _longest_run(mask: Array) -> int:
 def summarise(result: RunResult) -> dict:
     """Figures of merit after t_c: residual and |y - y*|_inf statistics, time off, NaN."""
     spec = result.spec
-    t_c = spec.t_c
+    t_c = spec.znn.t_c
     err = np.abs(result.y - result.y_ref).max(axis=1)
     after = result.t >= t_c - 1e-12
     i_tc = int(np.argmax(after))
@@ -164,12 +145,12 @@ def summarise(result: RunResult) -> dict:
     off = err[after] > ERROR_THRESHOLD
     return {
         "label": spec.label,
-        "scheme": spec.scheme,
-        "alpha": spec.alpha if spec.scheme == "ptc" else None,
+        "scheme": spec.znn.scheme,
+        "alpha": spec.znn.alpha if spec.znn.scheme == "ptc" else None,
         "noise": spec.noise,
         "mode": "offline" if spec.offline else f"fixed-step {spec.rate:g} Hz",
-        "discretisation": "offline" if spec.offline else spec.discretisation,
-        "noise_observer_gain": spec.noise_observer_gain,
+        "discretisation": "offline" if spec.offline else spec.znn.discretisation,
+        "noise_observer_gain": spec.znn.noise_observer_gain,
         "residual_at_tc": float(result.residual[i_tc]),
         "median_residual_after_tc": float(np.median(result.residual[after])),
         "max_residual_after_tc": float(np.max(result.residual[after])),
@@ -217,7 +198,7 @@ def comparison_grid(base: RunSpec, noises: Sequence[str] = PAPER_NOISES) -> list
             alphas = PAPER_ALPHAS if name == "ptc" else (1.0,)
             for alpha in alphas:
                 specs.append(
-                    RunSpec(**{**asdict(base), "scheme": name, "alpha": alpha, "noise": noise})
+                    replace(base, znn=replace(base.znn, scheme=name, alpha=alpha), noise=noise)
                 )
     return specs
 

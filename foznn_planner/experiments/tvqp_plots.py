@@ -19,16 +19,20 @@ _FLOOR = 1e-17  # log-scale floor for exact zeros
 
 def _legend(result: RunResult) -> str:
     spec = result.spec
-    name = f"PTC-NT-FOZNN α={spec.alpha:g}" if spec.scheme == "ptc" else f"[{spec.scheme[3:]}]"
-    return name + (" + noise observer" if spec.noise_observer_gain > 0 else "")
+    name = (
+        f"PTC-NT-FOZNN α={spec.znn.alpha:g}"
+        if spec.znn.scheme == "ptc"
+        else f"[{spec.znn.scheme[3:]}]"
+    )
+    return name + (" + noise observer" if spec.znn.noise_observer_gain > 0 else "")
 
 
 def _style(result: RunResult) -> dict:
-    if result.spec.noise_observer_gain > 0:
+    if result.spec.znn.noise_observer_gain > 0:
         return {"lw": 1.2, "ls": ":", "color": "k"}
     return {
-        "lw": 1.6 if result.spec.scheme == "ptc" else 1.0,
-        "ls": "-" if result.spec.scheme == "ptc" else "--",
+        "lw": 1.6 if result.spec.znn.scheme == "ptc" else 1.0,
+        "ls": "-" if result.spec.znn.scheme == "ptc" else "--",
     }
 
 
@@ -66,7 +70,7 @@ def plot_residuals(
     for ax, (name, results) in zip(axes.flat, groups, strict=False):
         for res in results:
             ax.semilogy(res.t, np.maximum(res.residual, _FLOOR), label=_legend(res), **_style(res))
-        ax.axvline(results[0].spec.t_c, color="grey", lw=0.8, ls=":")
+        ax.axvline(results[0].spec.znn.t_c, color="grey", lw=0.8, ls=":")
         ax.set_title(f"noise: {name}")
         ax.set_ylabel("‖ε(t)‖₂")
         ax.set_xlabel("t [s]")
@@ -97,7 +101,7 @@ def plot_single(result: RunResult, path: Path) -> Path:
     axes[2].set_ylabel("‖ε‖₂")
     axes[2].set_xlabel("t [s]")
     for ax in axes:
-        ax.axvline(result.spec.t_c, color="grey", lw=0.8, ls=":")
+        ax.axvline(result.spec.znn.t_c, color="grey", lw=0.8, ls=":")
         ax.grid(True, which="both", alpha=0.3)
     fig.suptitle(f"{result.spec.label} ({result.summary.get('mode', '')})")
     fig.tight_layout()

@@ -1,0 +1,62 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The commands the planner published, kept for its latency compensation (pure, preallocated).
+
+A ring buffer of (clock time [s], joint-velocity command [rad/s] (n,)); :meth:`integral` is how
+far an arm that applies each command until the next one moved over a time interval -- the
+Smith-predictor term that brings a joint state of age a forward to now.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .problem import Array
+
+__all__ = ["CommandHistory"]
+
+
+class CommandHistory:
+    """The last ``size`` commands of n joints (no allocation after construction)."""
+
+    def __init__(self, n: int, size: int = 512) -> None:
+        self._t = np.full(size, -math.inf)
+        self._v = np.zeros((size, n))
+        self._i = 0
+        self._size = size
+        self._out = np.zeros(n)
+
+    def clear(self) -> None:
+        """Forget every command."""
+        self._t[:] = -math.inf
+        self._v[:] = 0.0
+
+    def record(self, t: float, velocities: ArrayLike) -> None:
+        """Remember the command published at clock time t [s] (ignored for non-finite t)."""
+        if not math.isfinite(t):
+            return
+        i = self._i = (self._i + 1) % self._size
+        self._t[i] = t
+        self._v[i] = velocities
+
+    def integral(self, t0: float, t1: float) -> Array:
+        """Integral of the published command over [t0, t1] [rad] (n,), each command holding
+        until the next one; a view refilled by the next call."""
+        out = self._out
+        out[:] = 0.0
+        end = t1
+        i = self._i
+        for _ in range(self._size):
+            ti = self._t[i]
+            if not math.isfinite(ti):
+                break
+            start = max(ti, t0)
+            if end > start:
+                out += (end - start) * self._v[i]
+            if ti <= t0:
+                break
+            end = min(end, ti)
+            i = (i - 1) % self._size
+        return out

@@ -1,0 +1,50 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The planner's per-tick status vector: its fields, named once (pure).
+
+The core fills it (:class:`~.planner.PlannerOutput`), the node publishes it
+(``std_msgs/Float64MultiArray``, ``layout.dim[0].label`` = the names comma-joined), the replay
+reads it back and the docs list it, all from :data:`STATUS_FIELDS` / :class:`Status`.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+__all__ = ["STATUS_FIELDS", "STATUS_UNITS", "Status", "status_index"]
+
+
+class Status(IntEnum):
+    """Index of each status field.
+
+    T: planner time since the path started [s]; RESIDUAL_NORM: ||epsilon||_2; TRACKING_ERROR:
+    flange error [m]; STEP_TIME: wall time of the tick [s]; DEADLINE_MISSES: cumulative count;
+    ACTIVE_CONSTRAINTS: active inequality rows; RECOVERED: 1 if the solver restarted from the QP
+    reference this tick; STATE_AGE: age of the joint state used [s]; COMMANDED: 1 if a FOZNN
+    command was published, 0 for a zero/hold.
+    """
+
+    T = 0
+    RESIDUAL_NORM = 1
+    TRACKING_ERROR = 2
+    STEP_TIME = 3
+    DEADLINE_MISSES = 4
+    ACTIVE_CONSTRAINTS = 5
+    RECOVERED = 6
+    STATE_AGE = 7
+    COMMANDED = 8
+
+
+#: Field names in order (the message label).
+STATUS_FIELDS: tuple[str, ...] = tuple(s.name.lower() for s in Status)
+#: Unit of each field ('' for counts and flags).
+STATUS_UNITS: dict[str, str] = {
+    "t": "s",
+    "tracking_error": "m",
+    "step_time": "s",
+    "state_age": "s",
+}
+
+
+def status_index(name: str) -> int:
+    """Index of a status field by name (ValueError for an unknown name)."""
+    return STATUS_FIELDS.index(name)
