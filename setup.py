@@ -38,7 +38,7 @@ setup(
             "foznn-experiment = foznn_planner.cli:main",
             "planner = foznn_planner.planner_node:main",
             "sim_bridge = sim_bridge.node:main",
-            "foznn-demo = foznn_planner.demo:main",
+            "foznn-demo = sim_bridge.demo:main",
             "foznn-replay = sim_bridge.replay:main",
         ],
     },

@@ -26,7 +26,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from foznn_planner.demo import run_demo
+from sim_bridge.demo import run_demo
 
 
 def _ms(stats: dict, key: str) -> str:

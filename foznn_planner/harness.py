@@ -33,6 +33,7 @@ For users and for the tests (no ``launch``, no ``ros2`` CLI needed)::
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
 import os
 import random
@@ -42,7 +43,8 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -50,10 +52,13 @@ __all__ = [
     "FakeArm",
     "MessageQueue",
     "NodeProcess",
+    "PlannerGraph",
     "RosClient",
     "isolated_env",
     "node_command",
     "param_arg",
+    "planner_on_fake_arm",
+    "random_domain_id",
     "start_planner",
     "start_sim_bridge",
 ]
@@ -600,3 +605,64 @@ class FakeArm:
         msg.position = [q[i] for i in self._perm]
         msg.velocity = [v[i] for i in self._perm]
         self._pub.publish(msg)
+
+
+@dataclass
+class PlannerGraph:
+    """What :func:`planner_on_fake_arm` yields: the planner process, the client, the arm and
+    the client's status queue (subscribed before the arm moved)."""
+
+    planner: NodeProcess
+    ros: RosClient
+    arm: FakeArm
+    status: MessageQueue
+
+
+@contextlib.contextmanager
+def planner_on_fake_arm(
+    params: Mapping[str, Any] | None = None,
+    *,
+    env: Mapping[str, str] | None = None,
+    log_path: str | Path | None = None,
+    q0: Sequence[float] | None = None,
+    arm_rate: float = 500.0,
+    order: Sequence[str] | None = None,
+    timeout: float = 30.0,
+) -> Iterator[PlannerGraph]:
+    """A planner subprocess driving a :class:`FakeArm` on one isolated graph, yielded once it
+    tracks (a status with planner time > 1 s and a FOZNN command); everything is stopped on
+    exit.  RuntimeError (with the planner's output) when it does not track within ``timeout``
+    [s]."""
+    from std_msgs.msg import Float64MultiArray
+
+    from .core.robot import RIZON4
+    from .core.status import Status
+    from .interfaces import PLANNER_NODE, STATUS_TOPIC
+
+    env = isolated_env() if env is None else dict(env)
+    planner = start_planner(params, env=env, log_path=log_path)
+    ros = RosClient(env)
+    arm = None
+    try:
+        if not ros.wait_for_service(f"/{PLANNER_NODE}/list_parameters", timeout):
+            raise RuntimeError("the planner offers no parameter services:\n" + planner.output())
+        status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
+        arm = FakeArm(
+            env, q0 if q0 is not None else RIZON4.initial_pose, rate=arm_rate, order=order
+        )
+        try:
+            status.wait_for(
+                lambda m: m.data[Status.T] > 1.0 and m.data[Status.COMMANDED] == 1.0, timeout
+            )
+        except TimeoutError:
+            last = status.latest()
+            raise RuntimeError(
+                f"the planner is not tracking: last status {last and list(last.data)}\n"
+                + planner.output()[-3000:]
+            ) from None
+        yield PlannerGraph(planner, ros, arm, status)
+    finally:
+        if arm is not None:
+            arm.close()
+        ros.close()
+        planner.stop()

@@ -1,11 +1,46 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Test-session defaults: DDS discovery stays on loopback, a per-run ROS domain, and the ament
-index pointed at this environment (the ROS wheels install their share/ tree into sys.prefix)."""
+"""Test-session defaults and shared fixtures.
+
+DDS discovery stays on loopback (LOCALHOST also when the variable is set but empty), a
+per-run ROS domain, and the ament index pointed at this environment (the ROS wheels install
+their share/ tree into sys.prefix).  Fixtures shared by the modules: ``kinematics`` (the Rizon 4
+Pinocchio model, one per session), ``simulator`` (a factory of MuJoCo Rizons) and ``plant`` (a
+factory of the ideal kinematic plant every closed-loop test uses).  Markers: ``ros`` (starts
+ROS nodes, subprocesses or an rclpy context) and ``slow``; ``pytest -m "not ros"`` runs the
+pure tests alone.
+"""
 
 import os
 import sys
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+import pytest
+
+if not os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):  # unset or empty
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+@pytest.fixture(scope="session")
+def kinematics():
+    """The package's Rizon 4 kinematics (Pinocchio), shared by the session: read-only use."""
+    from foznn_planner.core.kinematics import ArmKinematics
+
+    return ArmKinematics()
+
+
+@pytest.fixture(scope="session")
+def plant():
+    """Factory of :class:`~foznn_planner.core.plant.KinematicPlant` (theta0, period[, t0])."""
+    from foznn_planner.core.plant import KinematicPlant
+
+    return KinematicPlant
+
+
+@pytest.fixture(scope="session")
+def simulator():
+    """Factory of MuJoCo Rizons: ``simulator(**SimConfig fields)``."""
+    from sim_bridge.simulator import SimConfig, Simulator
+
+    return lambda **config: Simulator(SimConfig(**config))

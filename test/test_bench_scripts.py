@@ -11,6 +11,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -57,6 +61,9 @@ def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     assert summary["finished"] and summary["pacing"] == "realtime"
     assert 0.0 <= summary["state_period_on_time_share"] <= 1.0
     assert summary["state_to_command_latency_s"]["median"] > 0.0
-    assert summary["tracking_error_after_tc_m"]["max"] < 0.1  # under the planner's fault limit
+    # tracking, not just running: a 2 cm clover (4 cm extent) followed to well under 1 cm in
+    # real time on a shared machine (about 1.5 mm on a quiet one)
+    assert summary["tracking_error_after_tc_m"]["max"] < 1e-2
+    assert summary["tracking_error_after_tc_m"]["median"] < 3e-3
     assert "state -> command latency" in text
     assert list((tmp_path / "run").glob("*.mcap"))

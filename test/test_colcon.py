@@ -15,6 +15,8 @@ import pytest
 
 from foznn_planner.harness import NodeProcess, RosClient, isolated_env
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = (
     "package.xml",

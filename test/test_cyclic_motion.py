@@ -21,11 +21,6 @@ from foznn_planner.experiments.rizon import RizonSpec, build_problem, run_rizon
 THETA0 = np.radians([0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0])
 
 
-@pytest.fixture(scope="module")
-def kinematics() -> ArmKinematics:
-    return ArmKinematics()
-
-
 def make_problem(kin: ArmKinematics, k: float = 50.0, mu: float = 1.0) -> CyclicMotionTVQP:
     path = CloverPath(kin.evaluate(THETA0).position, size=0.1, period=10.0)
     return CyclicMotionTVQP.from_path(kin, path, THETA0, mu=mu, task_gain=k)

@@ -11,7 +11,9 @@ import json
 
 import pytest
 
-from foznn_planner.demo import main, run_demo
+from sim_bridge.demo import main, run_demo
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 pytest.importorskip("mujoco")
 pytest.importorskip("sim_bridge.node")

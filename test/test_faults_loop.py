@@ -37,6 +37,8 @@ from foznn_planner.interfaces import (
 )
 from sim_bridge.mcap_log import recover
 
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 T, CMD, ERR = status_index("t"), status_index("commanded"), status_index("tracking_error")
 PLANNER = {
     "use_sim_time": True,

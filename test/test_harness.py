@@ -20,6 +20,8 @@ from foznn_planner.harness import (
     param_arg,
 )
 
+pytestmark = pytest.mark.ros
+
 
 def test_isolated_env_picks_a_private_domain_and_localhost():
     env = isolated_env(base={"PATH": "/usr/bin"})

@@ -29,6 +29,8 @@ from foznn_planner.interfaces import (
 )
 from sim_bridge.testing import FakePlanner
 
+pytestmark = pytest.mark.ros
+
 VELOCITY = [0.1, -0.1, 0.2, 0.1, -0.2, 0.2, 0.3]
 TYPES = {
     JOINT_STATES_TOPIC: "sensor_msgs/msg/JointState",

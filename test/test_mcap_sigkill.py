@@ -14,6 +14,8 @@ from foznn_planner.interfaces import COMMAND_TOPIC, JOINT_STATES_TOPIC
 from sim_bridge.mcap_log import recover
 from sim_bridge.testing import FakePlanner
 
+pytestmark = pytest.mark.ros
+
 VELOCITY = [0.1, 0.0, 0.0, 0.1, 0.0, 0.0, 0.2]
 
 

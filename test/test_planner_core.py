@@ -8,8 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE
 from foznn_planner.core.planner import Planner
+from foznn_planner.core.plant import KinematicPlant
 from foznn_planner.interfaces import STATUS_FIELDS, status_index
 from foznn_planner.parameters import planner_config, updated
 
@@ -19,19 +20,16 @@ ERR = status_index("tracking_error")
 RES = status_index("residual_norm")
 
 
-@pytest.fixture(scope="module")
-def kinematics():
-    return ArmKinematics()
-
-
 def _run(planner: Planner, ticks: int, q: np.ndarray, k0: int = 0):
-    """Kinematic plant q <- q + h v; returns (q, list of (status, v, reason, positions))."""
+    """The planner on the shared kinematic plant from q at tick k0; returns (q, list of
+    (status, v, reason, positions))."""
     rows = []
-    for k in range(k0, k0 + ticks):
-        out = planner.step(k * H, q, None, 0.0)
+    plant = KinematicPlant(q, H, k0 * H)
+    for _ in range(ticks):
+        out = planner.step(plant.t, plant.theta, None, 0.0)
         rows.append((out.status.copy(), out.velocities.copy(), out.reason, out.positions.copy()))
-        q = q + H * out.velocities
-    return q, rows
+        plant.step(out.velocities)
+    return plant.theta, rows
 
 
 @pytest.fixture(scope="module")

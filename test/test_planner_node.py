@@ -22,8 +22,14 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from foznn_planner import parameters as P
-from foznn_planner.core.kinematics import ROS_INITIAL_POSE
-from foznn_planner.harness import FakeArm, RosClient, isolated_env, start_planner
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
+from foznn_planner.harness import (
+    FakeArm,
+    RosClient,
+    isolated_env,
+    planner_on_fake_arm,
+    start_planner,
+)
 from foznn_planner.interfaces import (
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -33,6 +39,8 @@ from foznn_planner.interfaces import (
     STATUS_TOPIC,
     status_index,
 )
+
+pytestmark = pytest.mark.ros
 
 NODE = "/planner"
 T, ERR, CMD = status_index("t"), status_index("tracking_error"), status_index("commanded")
@@ -47,33 +55,17 @@ START = {
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
-    env = isolated_env()
     log = tmp_path_factory.mktemp("planner") / "planner.log"
-    planner = start_planner(START, env=env, log_path=log)
-    ros = RosClient(env)
-    arm = None
     try:
-        assert ros.wait_for_service(f"{NODE}/list_parameters", 30), planner.output()
-        queues = {
-            "status": ros.subscribe(STATUS_TOPIC, Float64MultiArray),
-            "command": ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint),
-            "diagnostics": ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray),
-        }
-        arm = FakeArm(env, ROS_INITIAL_POSE, rate=500.0)
-        try:
-            queues["status"].wait_for(lambda m: m.data[T] > 1.0 and m.data[CMD] == 1.0, 30)
-        except TimeoutError:
-            last = queues["status"].latest()
-            pytest.fail(
-                f"planner not tracking: last status {last and list(last.data)}\n"
-                + planner.output()[-3000:]
-            )
-        yield planner, ros, arm, queues
-    finally:
-        if arm is not None:
-            arm.close()
-        ros.close()
-        planner.stop()
+        with planner_on_fake_arm(START, log_path=log) as g:
+            queues = {
+                "status": g.status,
+                "command": g.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint),
+                "diagnostics": g.ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray),
+            }
+            yield g.planner, g.ros, g.arm, queues
+    except RuntimeError as err:
+        pytest.fail(str(err))
 
 
 def _diag_value(msg: DiagnosticArray, key: str) -> str | None:
@@ -129,10 +121,18 @@ def test_tracks_the_path_and_publishes_every_output(graph):
         assert t.joint_names == [f"joint{i}" for i in range(1, 8)]
         assert len(t.points) == 1 and len(t.points[0].velocities) == 7
         f = flange.wait_for(timeout=10)
-        assert f.header.frame_id == "base_link" and 0.3 < f.point.x < 0.9
+        actual = ArmKinematics().flange_position(arm.q)  # where the arm is now
+        assert f.header.frame_id == "base_link"
+        # the measured flange of the arm's pose, a few ms old (the arm moves < 0.1 m/s)
+        assert (
+            np.linalg.norm([f.point.x - actual[0], f.point.y - actual[1], f.point.z - actual[2]])
+            < 5e-3
+        )
     diag = q["diagnostics"].wait_for(lambda m: _diag_value(m, "reason") in ("ok", "clamped"), 5)
     assert diag.status[0].name.startswith("planner")
-    assert diag.status[0].level == DiagnosticStatus.OK or _diag_value(diag, "reason") != "ok"
+    # tracking is healthy: OK while commanding normally, WARN only while the guard clamps
+    expected = {"ok": DiagnosticStatus.OK, "clamped": DiagnosticStatus.WARN}
+    assert diag.status[0].level == expected[_diag_value(diag, "reason")]
 
 
 def test_accepted_changes_take_effect_at_the_next_ticks(graph):

@@ -26,7 +26,7 @@ from foznn_planner import parameters as P
 from foznn_planner.core.kinematics import ROS_INITIAL_POSE
 from foznn_planner.core.planner import REASONS, Planner
 from foznn_planner.parameters import planner_config, updated
-from sim_bridge.simulator import VELOCITY_LIMITS, SimConfig, Simulator
+from sim_bridge.simulator import VELOCITY_LIMITS, Simulator
 
 PERIOD = 1e-3
 BASE = planner_config(path_period=4.0, path_size=0.03, path_cycles=0)
@@ -435,8 +435,8 @@ def test_core_config_rejects_wrong_types_with_a_named_value_error(bad):
 
 # ---------------------------------------------------------------------------- simulator
 @pytest.fixture(scope="module")
-def sim() -> Simulator:
-    return Simulator(SimConfig(command_timeout=0.05))
+def sim(simulator) -> Simulator:
+    return simulator(command_timeout=0.05)
 
 
 def test_fuzz_simulator_commands(sim):

@@ -31,11 +31,11 @@ from test_reliability_core import _bad_value
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from foznn_planner import parameters as P
-from foznn_planner.core.kinematics import ROS_INITIAL_POSE
 from foznn_planner.harness import (
     FakeArm,
     RosClient,
     isolated_env,
+    planner_on_fake_arm,
     random_domain_id,
     start_planner,
     start_sim_bridge,
@@ -50,6 +50,8 @@ from foznn_planner.interfaces import (
 from sim_bridge.simulator import VELOCITY_LIMITS
 from sim_bridge.testing import FakePlanner
 
+pytestmark = pytest.mark.ros
+
 NODE = "/planner"
 NAMES = [f"joint{i}" for i in range(1, 8)]
 T, CMD = status_index("t"), status_index("commanded")
@@ -61,9 +63,11 @@ SHUFFLED = ["joint3", "joint7", "joint1", "joint5", "joint2", "joint6", "joint4"
 class Graph:
     """The module's planner, client, fake arm and message queues."""
 
-    def __init__(self, planner, ros: RosClient, arm: FakeArm) -> None:
+    def __init__(self, planner, ros: RosClient, arm: FakeArm, status=None) -> None:
         self.planner, self.ros, self.arm = planner, ros, arm
-        self.status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
+        self.status = (
+            status if status is not None else ros.subscribe(STATUS_TOPIC, Float64MultiArray)
+        )
         self.commands = ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
         self.diagnostics = ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray)
         self.states = ros.publisher(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
@@ -154,25 +158,12 @@ class Graph:
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
-    env = isolated_env()
     log = tmp_path_factory.mktemp("planner") / "planner.log"
-    planner = start_planner(START, env=env, log_path=log)
-    ros = RosClient(env)
-    arm = None
     try:
-        assert ros.wait_for_service(f"{NODE}/list_parameters", 30), planner.output()
-        arm = FakeArm(env, ROS_INITIAL_POSE, rate=250.0, order=SHUFFLED)
-        g = Graph(planner, ros, arm)
-        try:
-            g.status.wait_for(lambda m: m.data[T] > 1.0 and m.data[CMD] == 1.0, 30)
-        except TimeoutError:
-            pytest.fail("planner not tracking\n" + planner.output()[-3000:])
-        yield g
-    finally:
-        if arm is not None:
-            arm.close()
-        ros.close()
-        planner.stop()
+        with planner_on_fake_arm(START, log_path=log, arm_rate=250.0, order=SHUFFLED) as g:
+            yield Graph(g.planner, g.ros, g.arm, g.status)
+    except RuntimeError as err:
+        pytest.fail(str(err))
 
 
 # ---------------------------------------------------------------------------- joint states

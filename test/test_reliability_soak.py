@@ -12,6 +12,10 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
 BENCH = Path(__file__).resolve().parents[1] / "bench" / "soak.py"
 
 

@@ -33,6 +33,8 @@ from sim_bridge.node import CLOCK_QOS, COMMAND_QOS, JOINT_STATES_QOS
 from sim_bridge.replay import make_report
 from sim_bridge.testing import FakePlanner
 
+pytestmark = pytest.mark.ros
+
 N = 200  # states at 100 Hz: 2 s
 PERIOD_NS = 10_000_000
 BASE_NS = 1_700_000_000_000_000_000

@@ -39,11 +39,6 @@ LINK_MASSES = {
 }
 
 
-@pytest.fixture(scope="module")
-def kinematics() -> ArmKinematics:
-    return ArmKinematics()
-
-
 def random_configurations(count: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     return rng.uniform(HARD_LOWER_LIMITS, HARD_UPPER_LIMITS, size=(count, 7))

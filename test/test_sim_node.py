@@ -14,6 +14,8 @@ from foznn_planner.harness import isolated_env, random_domain_id, start_sim_brid
 from sim_bridge.simulator import INITIAL_POSE
 from sim_bridge.testing import FakePlanner
 
+pytestmark = pytest.mark.ros
+
 VELOCITY = [0.2, -0.1, 0.1, 0.2, -0.2, 0.3, 0.5]
 
 
@@ -58,7 +60,11 @@ def test_lockstep_one_period_per_command_and_bad_commands_never_step(tmp_path):
     assert len(last.position) == len(last.velocity) == len(last.effort) == 7
     moved = np.array(last.position) - np.array(INITIAL_POSE)
     expected = np.array(VELOCITY) * stamp(last)
-    np.testing.assert_allclose(moved, expected, atol=0.02)  # servo lag of the Menagerie gains
+    # each joint moved its own command's way, by its share after the Menagerie servo's lag
+    # (0.80-1.00 of the integrated command at 0.3 s): a swapped, scaled or sign-flipped joint
+    # falls outside
+    ratio = moved / expected
+    assert np.all((ratio > 0.7) & (ratio < 1.05)), ratio
     assert abs(last.effort[1]) > 10.0  # gravity is held by real torque
     rejected = re.findall(r"rejected command", out)
     assert len(rejected) == 1, out  # throttled to one line per second

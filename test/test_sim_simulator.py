@@ -12,8 +12,8 @@ STEP_COMMAND = np.array([0.3, -0.3, 0.5, 0.3, 0.6, -0.6, 1.0])  # rad/s
 
 
 @pytest.fixture(scope="module")
-def sim() -> Simulator:
-    return Simulator()
+def sim(simulator) -> Simulator:
+    return simulator()
 
 
 def run(sim: Simulator, command: np.ndarray | None, periods: int):

@@ -43,9 +43,14 @@ from typing import Any
 
 import numpy as np
 
-from .core.planner import PlannerConfig
-from .harness import RosClient, isolated_env, start_planner, start_sim_bridge
-from .interfaces import DIAGNOSTICS_TOPIC, JOINT_STATES_TOPIC, STATUS_TOPIC, status_index
+from foznn_planner.core.config import PlannerConfig
+from foznn_planner.harness import RosClient, isolated_env, start_planner, start_sim_bridge
+from foznn_planner.interfaces import (
+    DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    STATUS_TOPIC,
+    status_index,
+)
 
 __all__ = ["demo_summary", "main", "run_demo"]
 
@@ -196,7 +201,7 @@ def run_demo(
         "trigger": "joint_state" if pacing == "lockstep" else "timer",
     }
     planner_params.update(extra or {})
-    from . import parameters as params
+    from foznn_planner import parameters as params
 
     config = params.build_config(planner_params)
     env = isolated_env()
@@ -268,7 +273,7 @@ def run_demo(
         log(f"foznn-demo: no MCAP log was written in {out}. {reason}")
         return 1, {}
     mcap = logs[-1]
-    from sim_bridge.replay import load_run, make_report
+    from .replay import load_run, make_report
 
     report_dir = out / "report"
     make_report(mcap, report_dir)
@@ -327,7 +332,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="extra planner parameter (repeatable)",
     )
     args = parser.parse_args(argv)
-    from . import parameters as params
+    from foznn_planner import parameters as params
 
     extra = dict(args.param)
     values = {
