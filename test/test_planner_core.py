@@ -187,7 +187,7 @@ def test_reconfigure_alpha_mid_run_takes_effect_at_the_next_tick(kinematics):
     assert cfg_slow[1999].params.alpha == 1.0 and cfg_slow[2000].params.alpha == 0.5
     assert cfg_same[2000].params.alpha == 1.0
     np.testing.assert_array_equal(same[:2001], slow[:2001])
-    # at t = 2 s the PTC gain gamma t^(alpha - 1) halves: the kick decays visibly slower
+    # at t = 2 s the PTC gain t^(alpha - 1) halves: the kick decays visibly slower
     assert slow[2001] > same[2001]
     assert same[2050] < 0.1 * slow[2050]
     assert slow[-1] < 1e-6  # and it still converges

@@ -436,3 +436,18 @@ def test_parameters_accept_edge_values_and_xi() -> None:
     assert SchemeParameters(gamma=4.0, zeta=2.0).xi == 0.5
     s = make_scheme("ref39").with_params(zeta=3.0)
     assert s.params.zeta == 3.0 and s.name == "ref39"
+
+
+def test_gamma_cancels_out_of_ptc_but_scales_the_others():
+    """Eq. 12 holds no gamma: PTC's rate and flow are identical for any gamma, while a
+    comparison scheme's ([20]) change with it."""
+    from foznn_planner.core.schemes import SchemeParameters, make_scheme
+
+    eps = np.array([0.3, -0.2, 0.05])
+    for name, same in (("ptc", True), ("ref20", False)):
+        low = make_scheme(name, SchemeParameters(gamma=0.5, alpha=0.5, zeta=0.1))
+        high = make_scheme(name, SchemeParameters(gamma=50.0, alpha=0.5, zeta=0.1))
+        rates = low.rate(eps, 0.3), high.rate(eps, 0.3)
+        flows = low.flow(eps, 0.3, 0.31), high.flow(eps, 0.3, 0.31)
+        assert np.array_equal(rates[0], rates[1]) == same, name
+        assert np.array_equal(flows[0], flows[1]) == same, name

@@ -5,8 +5,8 @@ Every scheme prescribes how the KKT residual must decay,
 
     d epsilon / dt = -g(t) Pi(epsilon, t) + delta(t)                        (eqs. 6, 8, 11)
 
-with a gain g(t) (constant gamma, or gamma t^(alpha-1) for the PTC-NT-FOZNN) and an activation
-Pi.  Each scheme offers two views of that right-hand side:
+with a gain g(t) (constant gamma, or t^(alpha-1) for the PTC-NT-FOZNN, where gamma cancels)
+and an activation Pi.  Each scheme offers two views of that right-hand side:
 
 * :meth:`Scheme.rate` returns g(t) Pi(epsilon, t) at one instant (what explicit Euler uses);
 * :meth:`Scheme.flow` returns the *exact* solution epsilon(t1) of d epsilon/dt = -g Pi(epsilon)
@@ -161,16 +161,18 @@ def _signed_power(e: Array, q: float) -> Array:
 
 
 class PTC(Scheme):
-    """PTC-NT-FOZNN: gain gamma t^(alpha-1), norm-based predefined-time stabiliser (eq. 12).
+    """PTC-NT-FOZNN: gain t^(alpha-1), norm-based predefined-time stabiliser (eq. 12).
 
     g Pi = pi t^(alpha-1) / (2 kappa t_c^alpha) (V^(1-kappa) + V^(1+kappa)) e/V + zeta e/V,
+    which holds no gamma: the gain factor of the comparison schemes cancels out of eq. 12 by
+    construction (the predefined time t_c takes its role), so gamma has no effect on ``ptc``.
     V = ||e||.  The power terms integrate exactly through arctan(V^kappa), which decreases by
     (pi / (2 t_c^alpha)) (t1^alpha - t0^alpha) / alpha; the zeta term moves V by zeta (t1 - t0).
     """
 
     name = "ptc"
     reference = "PTC-NT-FOZNN (this paper, eq. 12)"
-    summary = "gain gamma*t^(alpha-1); norm-based predefined-time, noise-tolerant"
+    summary = "gain t^(alpha-1) (no gamma); norm-based predefined-time, noise-tolerant"
     rejects_noise = True
 
     def rate(self, eps: Array, t: float) -> Array:
