@@ -120,3 +120,38 @@ def test_console_scripts_exist_for_every_documented_executable():
     setup = (ROOT / "setup.py").read_text()
     for script in ("planner", "sim_bridge", "foznn-demo", "foznn-replay", "foznn-experiment"):
         assert f'"{script} = ' in setup, script
+
+
+def test_foznn_planner_imports_nothing_of_sim_bridge():
+    """The dependency between the two packages runs one way (docs/architecture.md)."""
+    for path in sorted((ROOT / "foznn_planner").rglob("*.py")):
+        assert "sim_bridge" not in _imported_roots(path), path.relative_to(ROOT)
+
+
+def test_architecture_doc_names_calls_that_exist():
+    """Every ``Class.method`` the per-tick path of docs/architecture.md names exists."""
+    import importlib
+    import re
+
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    modules = [
+        "foznn_planner.planner_node",
+        "foznn_planner.core.planner",
+        "foznn_planner.core.cyclic_motion",
+        "foznn_planner.core.tasks",
+        "foznn_planner.core.solver",
+        "foznn_planner.core.schemes",
+        "foznn_planner.core.kinematics",
+        "foznn_planner.core.command_history",
+        "foznn_planner.paramspec",
+        "foznn_planner.parameters",
+    ]
+    namespace: dict[str, object] = {}
+    for name in modules:
+        module = importlib.import_module(name)
+        namespace.update(vars(module))
+    calls = set(re.findall(r"`([A-Z][A-Za-z]+)\.([a-z_]+)", text))
+    assert len(calls) >= 10
+    for cls, attr in calls:
+        assert cls in namespace, cls
+        assert hasattr(namespace[cls], attr), f"{cls}.{attr}"
