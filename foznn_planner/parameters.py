@@ -15,21 +15,10 @@ the same names (:func:`planner_config`).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import fields, replace
 from typing import Any
 
-from .core.config import (
-    COMMAND_GUARDS,
-    FEEDBACK_MODES,
-    INIT_MODES,
-    START_MODES,
-    LimitsConfig,
-    PathConfig,
-    PlannerConfig,
-    SafetyConfig,
-    TaskConfig,
-    ZNNSettings,
-)
+from .core import config as cfg
 from .core.noise import NOISE_SPECS
 from .core.paths import PATH_KINDS
 from .core.robot import RIZON4
@@ -55,51 +44,28 @@ __all__ = [
     "validate_value",
 ]
 
-_D = PlannerConfig()
+_D = cfg.PlannerConfig()
 _TWO_PI = 6.3  # joint-angle range bound [rad] (the Rizon's joint 6 reaches 265 deg = 4.6 rad)
 #: Parameter name -> the PlannerConfig field it sets (sub-config, field).
 _FIELDS: dict[str, tuple[str, str]] = {
-    **{
-        n: ("znn", n)
-        for n in (
-            "scheme",
-            "alpha",
-            "gamma",
-            "t_c",
-            "r",
-            "kappa",
-            "zeta",
-            "eps_fb",
-            "noise_observer_gain",
-        )
-    },
-    **{n: ("task", n) for n in ("mu", "task_gain", "feedback", "latency_compensation")},
-    "path_kind": ("path", "kind"),
-    "path_size": ("path", "size"),
-    "path_period": ("path", "period"),
-    "path_tilt_deg": ("path", "tilt_deg"),
-    "path_cycles": ("path", "cycles"),
+    **{f.name: ("znn", f.name) for f in fields(cfg.ZNNSettings) if f.name != "discretisation"},
+    **{f.name: ("task", f.name) for f in fields(cfg.TaskConfig)},
+    **{f"path_{n}": ("path", n) for n in ("kind", "size", "period", "tilt_deg", "cycles")},
     "start_from": ("path", "start_from"),
     "start_pose": ("path", "start_pose"),
     "joint_lower_limits": ("limits", "joint_lower"),
     "joint_upper_limits": ("limits", "joint_upper"),
-    "velocity_lower": ("limits", "velocity_lower"),
-    "velocity_upper": ("limits", "velocity_upper"),
-    "bound_kappa": ("limits", "bound_kappa"),
+    **{n: ("limits", n) for n in ("velocity_lower", "velocity_upper", "bound_kappa")},
     "command_guard": ("limits", "command_guard"),
-    "state_timeout": ("safety", "state_timeout"),
-    "max_tracking_error": ("safety", "max_tracking_error"),
-    "rate": ("", "rate"),
-    "joint_names": ("", "joint_names"),
-    "noise": ("", "noise"),
-    "init": ("", "init"),
+    **{f.name: ("safety", f.name) for f in fields(cfg.SafetyConfig)},
+    **{n: ("", n) for n in ("rate", "joint_names", "noise", "init")},
 }
 _SUBCONFIGS = {
-    "znn": ZNNSettings,
-    "task": TaskConfig,
-    "path": PathConfig,
-    "limits": LimitsConfig,
-    "safety": SafetyConfig,
+    "znn": cfg.ZNNSettings,
+    "task": cfg.TaskConfig,
+    "path": cfg.PathConfig,
+    "limits": cfg.LimitsConfig,
+    "safety": cfg.SafetyConfig,
 }
 
 
@@ -283,7 +249,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "string",
         "start pose theta0: the measured joint angles or start_pose",
         group="path",
-        choices=START_MODES,
+        choices=cfg.START_MODES,
     ),
     _p(
         "start_pose",
@@ -369,7 +335,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "joint angles the TVQP uses: the integrated command (the arm's "
         "servo tracks it) or the measured state",
         group="task",
-        choices=FEEDBACK_MODES,
+        choices=cfg.FEEDBACK_MODES,
     ),
     _p(
         "latency_compensation",
@@ -466,14 +432,14 @@ _EXTRA = (
         "last clamp of the solver's command: the flat velocity "
         "limits, the smoothed bounds of the TVQP, or none",
         group="limits",
-        choices=COMMAND_GUARDS,
+        choices=cfg.COMMAND_GUARDS,
     ),
     _p(
         "init",
         "string",
         "initial network state z(0): the QP reference or zeros",
         group="experiments",
-        choices=INIT_MODES,
+        choices=cfg.INIT_MODES,
         read_only=True,
     ),
 )
@@ -482,7 +448,7 @@ assert {n for n in _FIELDS} == {p.name for p in PARAMETERS if p.field}, "table !
 assert RIZON4.joint_names == _D.joint_names
 
 
-def build_config(values: Mapping[str, Any]) -> PlannerConfig:
+def build_config(values: Mapping[str, Any]) -> cfg.PlannerConfig:
     """The PlannerConfig of {name: value} (missing names take the defaults; node-only names
     are ignored).  Raises ParameterError naming the parameter for a bad value or rule."""
     groups: dict[str, dict[str, Any]] = {k: {} for k in _SUBCONFIGS}
@@ -498,7 +464,7 @@ def build_config(values: Mapping[str, Any]) -> PlannerConfig:
         parts = {
             k: replace(getattr(_D, k), **v) if v else getattr(_D, k) for k, v in groups.items()
         }
-        return PlannerConfig(**parts, **top)
+        return cfg.PlannerConfig(**parts, **top)
     except (ValueError, TypeError) as err:
         text = str(err)
         names = [n for n in _FIELDS if n in text] or ["planner"]
@@ -521,12 +487,12 @@ TABLE = ParameterTable(
 )
 
 
-def planner_config(**values: Any) -> PlannerConfig:
+def planner_config(**values: Any) -> cfg.PlannerConfig:
     """:func:`build_config` of keyword values, e.g. ``planner_config(alpha=1.0)``."""
     return build_config(values)
 
 
-def config_values(config: PlannerConfig) -> dict[str, Any]:
+def config_values(config: cfg.PlannerConfig) -> dict[str, Any]:
     """The flat {parameter name: value} of a config (the inverse of :func:`build_config` for
     every parameter that sets a config field; arrays as lists)."""
     out: dict[str, Any] = {}
@@ -536,7 +502,7 @@ def config_values(config: PlannerConfig) -> dict[str, Any]:
     return out
 
 
-def updated(config: PlannerConfig, **changes: Any) -> PlannerConfig:
+def updated(config: cfg.PlannerConfig, **changes: Any) -> cfg.PlannerConfig:
     """A copy of ``config`` with some parameters changed by name, e.g.
     ``updated(cfg, alpha=1.0, path_period=7.0)`` (ParameterError naming a bad one)."""
     for name in changes:

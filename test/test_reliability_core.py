@@ -30,15 +30,7 @@ from sim_bridge.simulator import VELOCITY_LIMITS, Simulator
 
 PERIOD = 1e-3
 BASE = planner_config(path_period=4.0, path_size=0.03, path_cycles=0)
-HOLD_REASONS = {
-    "waiting",
-    "stale_state",
-    "nonfinite_state",
-    "solver_error",
-    "nonfinite_command",
-    "tracking_fault",
-    "finished",
-}
+HOLD_REASONS = set(REASONS) - {"ok", "clamped"}  # every reason that commands zero
 # status fields that must always be finite: t, step_time, deadline_misses, active, recovered,
 # commanded (residual/tracking error are NaN without a valid state; state_age inf without one)
 ALWAYS_FINITE = [0, 3, 4, 5, 6, 8]

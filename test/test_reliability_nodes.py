@@ -458,25 +458,10 @@ def test_inconsistent_atomic_parameter_set_is_rejected_as_a_whole(graph):
     graph.wait_commanding()
 
 
-SAFE_FUZZ = [
-    "alpha",
-    "gamma",
-    "t_c",
-    "r",
-    "kappa",
-    "zeta",
-    "eps_fb",
-    "noise_observer_gain",
-    "bound_kappa",
-    "state_timeout",
-    "scheme",
-    "rate",
-    "joint_names",
-    "start_from",
-    "start_pose",
-    "latency_compensation",
-    "diagnostics_rate",
-]
+SAFE_FUZZ = (
+    "alpha gamma t_c r kappa zeta eps_fb noise_observer_gain bound_kappa state_timeout scheme"
+    " rate joint_names start_from start_pose latency_compensation diagnostics_rate"
+).split()
 
 
 def test_fuzz_parameter_sets_through_the_service(graph):

@@ -31,7 +31,6 @@ comparison schemes under the same noise on all cores: ``runs/<label>.csv``, ``re
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -63,6 +62,7 @@ from ..core.robot import RIZON4
 from ..core.schemes import scheme_names
 from ..core.solver import SolverConfig
 from ..core.status import Status
+from .csv_columns import write_columns
 from .parallel import run_parallel
 
 __all__ = [
@@ -409,31 +409,19 @@ def write_trajectory_csv(result: RizonResult, path: Path) -> None:
     """CSV: t, q_1..q_7, qd_1..qd_7, ee_x.._z, ee_des_x.._z, tracking_error, residual_norm,
     recovered (SI units: s, rad, rad/s, m)."""
     axes = ("x", "y", "z")
-    header = (
-        ["t"]
-        + [f"q_{i}" for i in range(1, 8)]
-        + [f"qd_{i}" for i in range(1, 8)]
-        + [f"ee_{a}" for a in axes]
-        + [f"ee_des_{a}" for a in axes]
-        + ["tracking_error", "residual_norm", "recovered"]
+    write_columns(
+        path,
+        [
+            (["t"], result.t, ".6f"),
+            ([f"q_{i}" for i in range(1, 8)], result.q, ".12e"),
+            ([f"qd_{i}" for i in range(1, 8)], result.qd, ".12e"),
+            ([f"ee_{a}" for a in axes], result.ee, ".12e"),
+            ([f"ee_des_{a}" for a in axes], result.ee_des, ".12e"),
+            (["tracking_error"], result.tracking_error, ".6e"),
+            (["residual_norm"], result.residual, ".6e"),
+            (["recovered"], result.recovered, "d"),
+        ],
     )
-    err = result.tracking_error
-    with open(path, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        for k in range(len(result.t)):
-            writer.writerow(
-                [
-                    f"{result.t[k]:.6f}",
-                    *(f"{v:.12e}" for v in result.q[k]),
-                    *(f"{v:.12e}" for v in result.qd[k]),
-                    *(f"{v:.12e}" for v in result.ee[k]),
-                    *(f"{v:.12e}" for v in result.ee_des[k]),
-                    f"{err[k]:.6e}",
-                    f"{result.residual[k]:.6e}",
-                    int(result.recovered[k]),
-                ]
-            )
 
 
 def _json_default(value: object) -> object:

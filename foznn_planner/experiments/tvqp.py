@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import sys
@@ -22,6 +21,7 @@ from ..core.problem import Array
 from ..core.reference import solve_qp
 from ..core.schemes import scheme_names
 from ..core.solver import SolverConfig, ZNNSolver, integrate_offline
+from .csv_columns import write_columns
 from .parallel import run_parallel
 
 __all__ = [
@@ -168,26 +168,17 @@ def write_trajectory_csv(result: RunResult, path: Path) -> None:
     """CSV with header t, y_1..y_n, ystar_1..ystar_n, abs_error, residual_norm, recovered."""
     n = result.y.shape[1]
     err = np.abs(result.y - result.y_ref).max(axis=1)
-    header = (
-        ["t"]
-        + [f"y_{i + 1}" for i in range(n)]
-        + [f"ystar_{i + 1}" for i in range(n)]
-        + ["abs_error", "residual_norm", "recovered"]
+    write_columns(
+        path,
+        [
+            (["t"], result.t, ".6f"),
+            ([f"y_{i + 1}" for i in range(n)], result.y, ".12e"),
+            ([f"ystar_{i + 1}" for i in range(n)], result.y_ref, ".12e"),
+            (["abs_error"], err, ".6e"),
+            (["residual_norm"], result.residual, ".6e"),
+            (["recovered"], result.recovered, "d"),
+        ],
     )
-    with open(path, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        for k in range(len(result.t)):
-            writer.writerow(
-                [
-                    f"{result.t[k]:.6f}",
-                    *(f"{v:.12e}" for v in result.y[k]),
-                    *(f"{v:.12e}" for v in result.y_ref[k]),
-                    f"{err[k]:.6e}",
-                    f"{result.residual[k]:.6e}",
-                    int(result.recovered[k]),
-                ]
-            )
 
 
 def comparison_grid(base: RunSpec, noises: Sequence[str] = PAPER_NOISES) -> list[RunSpec]:
