@@ -18,8 +18,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from .core.noise import NOISE_SPECS, parse_noise
-from .core.schemes import SCHEMES
-from .core.solver import DISCRETISATIONS
+from .experiments.options import add_znn_arguments, znn_from_args
+from .experiments.tvqp import RunSpec
 
 
 def _positive(text: str) -> float:
@@ -37,10 +37,6 @@ def _noise(text: str) -> str:
     return text
 
 
-def _scheme_help() -> str:
-    return "; ".join(f"{name}: {cls.summary}" for name, cls in SCHEMES.items())
-
-
 def _add_tvqp(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "tvqp",
@@ -49,19 +45,7 @@ def _add_tvqp(sub: argparse._SubParsersAction) -> None:
         "DAQP reference. One run writes DIR/trajectory.csv, DIR/summary.json and "
         "DIR/run.png; --all runs the Figs. 1-2 comparison grid.",
     )
-    p.add_argument(
-        "--scheme",
-        choices=list(SCHEMES),
-        default="ptc",
-        metavar="NAME",
-        help=f"design formula ({_scheme_help()}); default ptc",
-    )
-    p.add_argument(
-        "--alpha",
-        type=_positive,
-        default=0.5,
-        help="fractional order alpha in (0, 1] (ptc only); default 0.5",
-    )
+    add_znn_arguments(p, RunSpec().znn)
     p.add_argument(
         "--noise",
         type=_noise,
@@ -88,37 +72,6 @@ def _add_tvqp(sub: argparse._SubParsersAction) -> None:
         help="run the full comparison: six schemes + PTC at alpha 1, 0.75, 0.5, "
         "0.25 under none, sine:0.1, constant:0.5, sine:1",
     )
-    p.add_argument("--gamma", type=_positive, default=2.0, help="gain gamma, default 2")
-    p.add_argument("--t-c", type=_positive, default=1.0, help="predefined time t_c [s], 1")
-    p.add_argument("--r", type=_positive, default=0.5, help="power r in (0,1), default 0.5")
-    p.add_argument("--kappa", type=_positive, default=0.5, help="kappa in (0,1), default 0.5")
-    p.add_argument(
-        "--zeta",
-        type=float,
-        default=None,
-        help="noise-rejection gain zeta (default: 5 x the noise bound)",
-    )
-    p.add_argument(
-        "--eps-fb",
-        type=_positive,
-        default=1e-6,
-        help="Fischer-Burmeister perturbation, default 1e-6",
-    )
-    p.add_argument(
-        "--discretisation",
-        choices=DISCRETISATIONS,
-        default="exact",
-        help="exact: exact design-formula flow + predictor-corrector (default); "
-        "euler: literal explicit Euler with a plain solve",
-    )
-    p.add_argument(
-        "--noise-observer",
-        type=float,
-        default=0.0,
-        metavar="GAIN",
-        help="our non-paper option: estimate and cancel slowly varying noise, "
-        "observer gain in (0, 1] (default 0 = the paper's model)",
-    )
     p.add_argument(
         "--observer-rows",
         type=float,
@@ -132,22 +85,10 @@ def _add_tvqp(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_tvqp(args: argparse.Namespace) -> int:
-    from .core.config import ZNNSettings
     from .experiments import tvqp, tvqp_plots
 
     try:
-        znn = ZNNSettings(
-            scheme=args.scheme,
-            alpha=args.alpha,
-            gamma=args.gamma,
-            t_c=args.t_c,
-            r=args.r,
-            kappa=args.kappa,
-            zeta=args.zeta,
-            eps_fb=args.eps_fb,
-            discretisation=args.discretisation,
-            noise_observer_gain=args.noise_observer,
-        )
+        znn = znn_from_args(args)
         base = tvqp.RunSpec(
             znn=znn,
             noise=args.noise,

@@ -59,10 +59,10 @@ from ..core.planner import Planner
 from ..core.plant import KinematicPlant
 from ..core.problem import Array
 from ..core.robot import RIZON4
-from ..core.schemes import scheme_names
 from ..core.solver import SolverConfig
 from ..core.status import Status
 from .csv_columns import write_columns
+from .options import add_znn_arguments, znn_from_args
 from .parallel import run_parallel
 
 __all__ = [
@@ -556,13 +556,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="run PTC (alpha 0.5, 1.0) and the six comparison schemes",
     )
-    parser.add_argument("--scheme", default=z.scheme, choices=scheme_names())
-    parser.add_argument(
-        "--alpha",
-        type=float,
-        default=z.alpha,
-        help="PTC fractional order in (0, 1] (default %(default)s)",
-    )
+    add_znn_arguments(parser, z)
     parser.add_argument(
         "--noise",
         default=d.noise,
@@ -605,12 +599,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--mu", type=float, default=d.mu, help="psi weight mu (paper 1)")
     parser.add_argument(
-        "--noise-observer-gain",
-        type=float,
-        default=z.noise_observer_gain,
-        help="non-paper noise observer gain in [0, 1] (0 = paper model)",
-    )
-    parser.add_argument(
         "--start-pose",
         type=_pose_deg,
         default=ROS_INITIAL_POSE_DEG,
@@ -621,11 +609,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=d.velocity_bound,
         help="joint-velocity bound [rad/s]",
-    )
-    parser.add_argument("--gamma", type=float, default=z.gamma)
-    parser.add_argument("--t-c", type=float, default=z.t_c, help="predefined time [s]")
-    parser.add_argument(
-        "--zeta", type=float, default=None, help="noise-rejection gain (default 5 x noise bound)"
     )
     parser.add_argument(
         "--init",
@@ -646,16 +629,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def spec_from_args(args: argparse.Namespace) -> RizonSpec:
     """The validated spec an argument namespace describes (ValueError on bad values)."""
-    znn = ZNNSettings(
-        scheme=args.scheme,
-        alpha=args.alpha,
-        gamma=args.gamma,
-        t_c=args.t_c,
-        zeta=args.zeta,
-        noise_observer_gain=args.noise_observer_gain,
-    )
     spec = RizonSpec(
-        znn=znn,
+        znn=znn_from_args(args),
         noise=args.noise,
         rate=args.rate,
         cycles=args.cycles,
