@@ -39,6 +39,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -61,9 +62,8 @@ from ..core.problem import Array
 from ..core.robot import RIZON4
 from ..core.solver import SolverConfig
 from ..core.status import Status
-from .csv_columns import write_columns
 from .options import add_znn_arguments, znn_from_args
-from .parallel import run_parallel
+from .output import run_logged, write_columns, write_summaries
 
 __all__ = [
     "ALL_RUNS",
@@ -461,19 +461,15 @@ def run_all(
     """Run specs on ``jobs`` processes (default: all cores); one CSV per run, the residual
     comparison figure and the summary table (markdown + JSON)."""
     out.mkdir(parents=True, exist_ok=True)
-    runs_dir = out / "runs"
-    runs_dir.mkdir(exist_ok=True)
 
-    def done(count: int, res: RizonResult, elapsed: float) -> None:
-        write_trajectory_csv(res, runs_dir / f"{res.spec.label}.csv")
+    def describe(res: RizonResult) -> str:
         s = res.summary
-        log(
-            f"[{count}/{len(specs)}] {res.spec.label:24s} max err {s[_ERR]:.2e} m, "
-            f"median residual {s['median_residual_after_tc']:.2e}, "
-            f"recoveries {s['recoveries']} ({res.wall_time:.1f} s run, {elapsed:.0f} s elapsed)"
+        return (
+            f"max err {s[_ERR]:.2e} m, median residual {s['median_residual_after_tc']:.2e},"
+            f" recoveries {s['recoveries']}"
         )
 
-    results = run_parallel(run_rizon, specs, jobs, done)
+    results = run_logged(run_rizon, specs, out, jobs, write_trajectory_csv, describe, log)
     write_summary_table(results, out)
     if plots:
         from .rizon_plots import plot_residual_comparison, plot_tracking_comparison
@@ -503,26 +499,13 @@ _TABLE = (
 
 def write_summary_table(results: Sequence[RizonResult], out: Path) -> tuple[Path, Path]:
     """summary.json (list of summaries) and summary.md (one row per run)."""
-    rows = [r.summary for r in results]
-    json_path, md_path = out / "summary.json", out / "summary.md"
-    json_path.write_text(json.dumps(rows, indent=2, default=_json_default) + "\n")
-    lines = [
-        "| " + " | ".join(c[1] for c in _TABLE) + " |",
-        "|" + "|".join("---" for _ in _TABLE) + "|",
-    ]
-    for row in rows:
-        cells = []
-        for key, _ in _TABLE:
-            v = row.get(key)
-            if isinstance(v, bool) or v is None or isinstance(v, (int, str)):
-                cells.append(str(v))
-            elif key.startswith("step_time"):
-                cells.append(f"{v:.0f}")
-            else:
-                cells.append(f"{v:.2e}")
-        lines.append("| " + " | ".join(cells) + " |")
-    md_path.write_text("\n".join(lines) + "\n")
-    return json_path, md_path
+    return write_summaries([r.summary for r in results], out, _TABLE, _cell)
+
+
+def _cell(key: str, v: Any) -> str:
+    if isinstance(v, bool) or v is None or isinstance(v, (int, str)):
+        return str(v)
+    return f"{v:.0f}" if key.startswith("step_time") else f"{v:.2e}"
 
 
 # ---------------------------------------------------------------------------- CLI

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -11,6 +10,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -21,8 +21,7 @@ from ..core.problem import Array
 from ..core.reference import solve_qp
 from ..core.schemes import scheme_names
 from ..core.solver import SolverConfig, ZNNSolver, integrate_offline
-from .csv_columns import write_columns
-from .parallel import run_parallel
+from .output import run_logged, write_columns, write_summaries
 
 __all__ = [
     "ERROR_THRESHOLD",
@@ -206,26 +205,20 @@ def run_comparison(
 ) -> list[RunResult]:
     """Run specs on ``jobs`` processes (default: all cores), writing one CSV per run."""
     out.mkdir(parents=True, exist_ok=True)
-    runs_dir = out / "runs"
-    runs_dir.mkdir(exist_ok=True)
-
-    def done(count: int, res: RunResult, elapsed: float) -> None:
-        write_trajectory_csv(res, runs_dir / f"{res.spec.label}.csv")
-        log(
-            f"[{count:3d}/{len(specs)}] {res.spec.label:28s} "
-            f"max|y-y*| after t_c {res.summary['max_abs_error_after_tc']:.2e}  "
-            f"({res.wall_time:.1f} s run, {elapsed:.0f} s elapsed)"
-        )
-
-    results = run_parallel(_run_one, specs, jobs, done)
-    return results
+    return run_logged(
+        _run_one,
+        specs,
+        out,
+        jobs,
+        write_trajectory_csv,
+        lambda r: f"max|y-y*| after t_c {r.summary['max_abs_error_after_tc']:.2e}",
+        log,
+    )
 
 
 def write_summary(results: Sequence[RunResult], out: Path) -> tuple[Path, Path]:
     """summary.json (list of dicts) and summary.md (one table row per run)."""
     rows = [r.summary for r in results]
-    json_path, md_path = out / "summary.json", out / "summary.md"
-    json_path.write_text(json.dumps(rows, indent=2) + "\n")
     cols = [
         ("label", "run"),
         ("residual_at_tc", "‖ε‖ at t_c"),
@@ -238,29 +231,15 @@ def write_summary(results: Sequence[RunResult], out: Path) -> tuple[Path, Path]:
         ("all_finite", "finite"),
         ("wall_time_s", "wall [s]"),
     ]
-    lines = [
-        "| " + " | ".join(c[1] for c in cols) + " |",
-        "|" + "|".join("---" for _ in cols) + "|",
-    ]
-    for row in rows:
-        cells = []
-        for key, _ in cols:
-            v = row.get(key)
-            if isinstance(v, bool) or v is None:
-                cells.append(str(v))
-            elif isinstance(v, float):
-                cells.append(
-                    f"{v:.2f}"
-                    if key == "wall_time_s"
-                    else f"{100 * v:.2f} %"
-                    if key.startswith("fraction")
-                    else f"{v:.2e}"
-                )
-            else:
-                cells.append(str(v))
-        lines.append("| " + " | ".join(cells) + " |")
-    md_path.write_text("\n".join(lines) + "\n")
-    return json_path, md_path
+    return write_summaries(rows, out, cols, _cell)
+
+
+def _cell(key: str, v: Any) -> str:
+    if isinstance(v, float) and not isinstance(v, bool):
+        if key == "wall_time_s":
+            return f"{v:.2f}"
+        return f"{100 * v:.2f} %" if key.startswith("fraction") else f"{v:.2e}"
+    return str(v)
 
 
 def stderr_progress(label: str) -> Callable[[float], None]:
