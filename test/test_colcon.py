@@ -5,6 +5,7 @@ workspace, plain ``pip install`` prefix)."""
 
 from __future__ import annotations
 
+import shlex
 import shutil
 import subprocess
 import sys
@@ -32,6 +33,17 @@ SHARE_CHECK = (
 )
 
 
+def readme_colcon_command() -> list[str]:
+    """The ``colcon build ...`` command of the README's ROS section, as argv (up to ``&&``)."""
+    section = (ROOT / "README.md").read_text().split("## On ROS 2", 1)[1].split("\n## ", 1)[0]
+    line = next(x for x in section.splitlines() if x.startswith("colcon build"))
+    return shlex.split(line.split("&&", 1)[0])
+
+
+def test_readme_builds_only_this_package():
+    assert readme_colcon_command() == ["colcon", "build", "--packages-select", "foznn_planner"]
+
+
 def _copy_source(dest: Path) -> Path:
     dest.mkdir(parents=True)
     for name in SOURCES:
@@ -43,14 +55,29 @@ def _copy_source(dest: Path) -> Path:
     return dest
 
 
+def _broken_neighbour(dest: Path) -> None:
+    """An ament_python package whose build fails: the workspace builds only if it is skipped."""
+    (dest / "resource").mkdir(parents=True)
+    (dest / "resource" / "broken_neighbour").write_text("")
+    (dest / "package.xml").write_text(
+        '<?xml version="1.0"?>\n<package format="3"><name>broken_neighbour</name>'
+        "<version>0.0.0</version><description>fails</description>"
+        '<maintainer email="a@b.invalid">x</maintainer><license>Apache-2.0</license>'
+        "<export><build_type>ament_python</build_type></export></package>\n"
+    )
+    (dest / "setup.py").write_text('raise SystemExit("broken_neighbour must not be built")\n')
+
+
 @pytest.fixture(scope="module")
 def workspace(tmp_path_factory):
     if not COLCON.exists():
         pytest.skip("colcon is not installed in this environment")
     ws = tmp_path_factory.mktemp("colcon_ws")
     _copy_source(ws / "src" / "foznn_planner")
+    _broken_neighbour(ws / "src" / "broken_neighbour")  # --packages-select must skip it
+    command = readme_colcon_command()
     out = subprocess.run(
-        [str(COLCON), "build", "--event-handlers", "console_direct-"],
+        [str(COLCON), *command[1:]],
         cwd=ws,
         capture_output=True,
         text=True,
@@ -58,6 +85,7 @@ def workspace(tmp_path_factory):
         env=isolated_env(),
     )
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    assert "Finished <<< foznn_planner" in out.stdout + out.stderr
     return ws
 
 
