@@ -25,6 +25,7 @@ SOURCES = (
     "foznn_planner",
     "sim_bridge",
     "config",
+    "launch",
 )
 COLCON = Path(sys.prefix) / "bin" / "colcon"
 SHARE_CHECK = (
@@ -105,6 +106,9 @@ def test_install_tree_has_the_executables_and_share_files(workspace):
     assert (
         prefix / "share" / "ament_index" / "resource_index" / "packages" / "foznn_planner"
     ).is_file()
+    for name in ("sim.launch.py", "planner.launch.py"):
+        assert (share / "launch" / name).read_text() == (ROOT / "launch" / name).read_text()
+    assert (share / "config" / "sim_bridge.yaml").is_file()
 
 
 def test_sourced_workspace_resolves_the_package_from_the_install(workspace):

@@ -1,0 +1,220 @@
+# SPDX-License-Identifier: Apache-2.0
+"""What the launch files (``launch/sim.launch.py``, ``launch/planner.launch.py``) start, as plain
+data (pure: PyYAML only, no ``launch`` / ``launch_ros`` import), so that it is testable where the
+launch packages are not installed.
+
+Each launch file resolves its arguments and turns every :class:`NodeConfig` of
+:func:`sim_nodes` / :func:`planner_nodes` into ``launch_ros.actions.Node(**config.as_kwargs())``.
+
+Two things the launch files do on top of starting the executables:
+
+* **Parameters under a namespace.**  rcl matches a params-file section ``planner:`` only against
+  the node ``/planner``: under ``namespace:=arm1`` the node is ``/arm1/planner`` and the section
+  is silently ignored.  So the launch files read the node's section(s) of the YAML file here
+  (:func:`node_parameters`) and hand them to launch_ros as a dictionary, which launch_ros writes
+  for the node with a ``/**`` key: the file's values apply with or without a namespace.
+* **Topics into the namespace.**  The nodes use absolute topic names (``/joint_states``,
+  ``/foznn_planner/joint_command``, ``/clock``, ... from :mod:`foznn_planner.interfaces`), which
+  a namespace does not move.  With a non-empty namespace every such topic is remapped to
+  ``/<namespace>/<topic>`` (:func:`namespace_remappings`), so two planner/sim pairs in different
+  namespaces do not see each other; ``/diagnostics`` stays global (the aggregator convention).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from foznn_planner import interfaces
+
+__all__ = [
+    "PACINGS",
+    "PACKAGE",
+    "NodeConfig",
+    "namespace_remappings",
+    "node_parameters",
+    "normalize_namespace",
+    "parse_bool",
+    "planner_nodes",
+    "sim_nodes",
+]
+
+PACKAGE = "foznn_planner"
+#: sim_bridge ``pacing`` values and the planner ``trigger`` each needs.
+PACINGS = {"realtime": "timer", "lockstep": "joint_state"}
+#: absolute topics of the two nodes that a namespace moves (``/diagnostics`` stays global).
+NAMESPACED_TOPICS = (
+    interfaces.JOINT_STATES_TOPIC,
+    interfaces.COMMAND_TOPIC,
+    interfaces.STATUS_TOPIC,
+    interfaces.FLANGE_DESIRED_TOPIC,
+    interfaces.FLANGE_ACTUAL_TOPIC,
+    interfaces.CLOCK_TOPIC,
+    interfaces.ROBOT_DESCRIPTION_TOPIC,
+)
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """One ``launch_ros.actions.Node``: executable of :data:`PACKAGE` (a console script of
+    setup.py), node name, namespace (``""`` = none), parameter dictionaries (applied in order,
+    later wins) and remappings ``(from, to)``."""
+
+    executable: str
+    name: str
+    namespace: str = ""
+    parameters: list[dict[str, Any]] = field(default_factory=list)
+    remappings: list[tuple[str, str]] = field(default_factory=list)
+
+    def as_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of ``launch_ros.actions.Node``."""
+        return {
+            "package": PACKAGE,
+            "executable": self.executable,
+            "name": self.name,
+            "namespace": self.namespace,
+            "parameters": list(self.parameters),
+            "remappings": list(self.remappings),
+            "output": "screen",
+        }
+
+    def merged_parameters(self) -> dict[str, Any]:
+        """The parameters the node ends up with (later dictionaries win)."""
+        out: dict[str, Any] = {}
+        for layer in self.parameters:
+            out.update(layer)
+        return out
+
+
+def parse_bool(text: str | bool) -> bool:
+    """A launch argument as a boolean: ``true/false``, ``1/0``, ``yes/no``, ``on/off``."""
+    if isinstance(text, bool):
+        return text
+    value = str(text).strip().lower()
+    if value in ("true", "1", "yes", "on"):
+        return True
+    if value in ("false", "0", "no", "off"):
+        return False
+    raise ValueError(f"not a boolean: {text!r} (true or false)")
+
+
+def normalize_namespace(namespace: str) -> str:
+    """``"arm1"``, ``"/arm1/"`` -> ``"/arm1"``; ``""`` / ``"/"`` -> ``""`` (no namespace)."""
+    parts = [p for p in str(namespace).strip().split("/") if p]
+    return "/" + "/".join(parts) if parts else ""
+
+
+def namespace_remappings(namespace: str) -> list[tuple[str, str]]:
+    """``(topic, /namespace/topic)`` for each absolute topic of the nodes; ``[]`` without one."""
+    ns = normalize_namespace(namespace)
+    if not ns:
+        return []
+    return [(topic, ns + topic) for topic in NAMESPACED_TOPICS]
+
+
+def _section_matches(key: str, node_name: str, full_name: str) -> bool:
+    text = str(key)
+    if text.lstrip("/") == node_name:  # the plain section, applied under any namespace
+        return True
+    pattern = "/" + text.lstrip("/")
+    patterns = {pattern.replace("**", "*"), pattern.replace("/**/", "/").replace("**", "*")}
+    return any(fnmatch.fnmatchcase(full_name, p) for p in patterns)
+
+
+def node_parameters(params_file: str | Path, node_name: str, namespace: str = "") -> dict:
+    """The ``ros__parameters`` of ``node_name`` in a ROS params file, merged in file order.
+
+    A section applies when its key is the node name (``planner``, ``/planner``), names the
+    namespaced node (``/arm1/planner``) or is a wildcard matching it (``/**``,
+    ``/**/planner``).
+
+    Raises:
+        FileNotFoundError: no such file; ValueError: not a params file, or no section for the
+        node (a typo in the file would otherwise start the node on its defaults).
+    """
+    import yaml
+
+    path = Path(params_file)
+    with open(path, encoding="utf-8") as stream:
+        data = yaml.safe_load(stream)
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not a ROS params file (a mapping of node names)")
+    full_name = normalize_namespace(namespace) + "/" + node_name
+    merged: dict[str, Any] = {}
+    found = False
+    for key, section in data.items():
+        if not _section_matches(str(key), node_name, full_name):
+            continue
+        if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
+            raise ValueError(f"{path}: section {key!r} has no ros__parameters mapping")
+        merged.update(section["ros__parameters"])
+        found = True
+    if not found:
+        raise ValueError(f"{path}: no section for node {full_name!r} (keys: {sorted(data)})")
+    return merged
+
+
+def sim_nodes(
+    share_dir: str | Path,
+    namespace: str = "",
+    use_sim_time: bool = True,
+    pacing: str = "realtime",
+) -> list[NodeConfig]:
+    """The sim_bridge and the planner with the installed ``config/{sim_bridge,planner}.yaml``.
+
+    Args:
+        share_dir: the package's share directory (``share/foznn_planner``).
+        namespace: namespace of both nodes and their topics (``""`` = none).
+        use_sim_time: the planner follows ``/clock`` of the sim_bridge (the bridge is the clock
+            source and runs on the wall clock itself).
+        pacing: ``realtime`` (the planner ticks on its timer) or ``lockstep`` (one simulation
+            period per command: the planner must tick on each joint state, ``trigger:
+            joint_state``).
+    """
+    if pacing not in PACINGS:
+        raise ValueError(f"pacing: one of {sorted(PACINGS)}, got {pacing!r}")
+    config = Path(share_dir) / "config"
+    ns = normalize_namespace(namespace)
+    remappings = namespace_remappings(ns)
+    bridge = NodeConfig(
+        executable="sim_bridge",
+        name="sim_bridge",
+        namespace=ns,
+        parameters=[
+            node_parameters(config / "sim_bridge.yaml", "sim_bridge", ns),
+            {"pacing": pacing},
+        ],
+        remappings=remappings,
+    )
+    planner = NodeConfig(
+        executable="planner",
+        name="planner",
+        namespace=ns,
+        parameters=[
+            node_parameters(config / "planner.yaml", "planner", ns),
+            {"use_sim_time": bool(use_sim_time), "trigger": PACINGS[pacing]},
+        ],
+        remappings=remappings,
+    )
+    return [bridge, planner]
+
+
+def planner_nodes(
+    params_file: str | Path, namespace: str = "", use_sim_time: bool = False
+) -> list[NodeConfig]:
+    """The planner alone (a real arm): its section of ``params_file`` and ``use_sim_time``."""
+    ns = normalize_namespace(namespace)
+    return [
+        NodeConfig(
+            executable="planner",
+            name="planner",
+            namespace=ns,
+            parameters=[
+                node_parameters(params_file, "planner", ns),
+                {"use_sim_time": bool(use_sim_time)},
+            ],
+            remappings=namespace_remappings(ns),
+        )
+    ]
