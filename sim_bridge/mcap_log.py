@@ -8,7 +8,9 @@ One run = one ``.mcap`` file with what rosbag2's MCAP storage plugin writes:
   dependency, by a line of 80 ``=``, ``MSG: pkg/Type`` and that type's ``.msg`` file (read from
   ``<prefix>/share/<pkg>/msg/`` of ``$AMENT_PREFIX_PATH`` / ``sys.prefix``);
 * one channel per topic, message encoding ``cdr``, channel metadata ``offered_qos_profiles``
-  (the publishers' QoS as a YAML list in rosbag2's version-9 form) and ``topic_type_hash``;
+  (the publishers' QoS as a YAML list in rosbag2's version-9 form) and ``topic_type_hash``, the
+  type's RIHS01 hash (REP-2011) as rosbag2 in Jazzy writes it (:func:`type_hash`; also the
+  ``type_description_hash`` of the ``rosbag2`` record);
 * messages serialised with :func:`rclpy.serialization.serialize_message` (or taken raw from a
   ``raw=True`` subscription), log time = receive/publish wall time [ns];
 * on close a ``rosbag2`` metadata record whose ``serialized_metadata`` is the YAML of the bag's
@@ -56,6 +58,7 @@ __all__ = [
     "qos_to_dict",
     "recover",
     "serialize_exact",
+    "type_hash",
     "type_name_of",
 ]
 
@@ -102,6 +105,40 @@ def _msg_file(package: str, name: str) -> Path:
         if candidate.is_file():
             return candidate
     raise FileNotFoundError(f"no .msg file for {package}/msg/{name} under {_share_dirs()}")
+
+
+def type_hash(type_name: str) -> str:
+    """RIHS01 type hash (REP-2011) of ``pkg/msg/Type``, or ``""`` when it cannot be found.
+
+    Read from ``<prefix>/share/<pkg>/msg/<Type>.json`` (written by
+    rosidl_generator_type_description at build time; its ``type_hashes`` list starts with the
+    type itself) of the first ament prefix (``$AMENT_PREFIX_PATH``, then ``sys.prefix``) that has
+    one.  Pure: reads files only.
+
+    Args:
+        type_name: e.g. ``sensor_msgs/msg/JointState``.
+
+    Returns:
+        e.g. ``RIHS01_a13e...``: ``RIHS01_`` and 64 hex digits; ``""`` if no JSON file has it.
+    """
+    import json
+
+    parts = type_name.split("/")
+    if len(parts) != 3 or not all(parts):
+        return ""
+    package, kind, name = parts
+    for share in _share_dirs():
+        candidate = share / package / kind / f"{name}.json"
+        try:
+            data = json.loads(candidate.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        for entry in data.get("type_hashes", []) if isinstance(data, dict) else []:
+            if isinstance(entry, dict) and entry.get("type_name") == type_name:
+                value = str(entry.get("hash_string", ""))
+                if re.fullmatch(r"RIHS01_[0-9a-f]{64}", value):
+                    return value
+    return ""
 
 
 def _dependencies(text: str, package: str) -> list[str]:
@@ -321,7 +358,7 @@ def _bag_metadata_yaml(
                     "type": t.type,
                     "serialization_format": "cdr",
                     "offered_qos_profiles": t.qos,
-                    "type_description_hash": "",
+                    "type_description_hash": type_hash(t.type),
                 },
                 "message_count": t.count,
             }
@@ -469,7 +506,7 @@ class RunLogger:
                     "offered_qos_profiles": yaml.safe_dump(profiles, sort_keys=False)
                     if profiles
                     else "",
-                    "topic_type_hash": "",
+                    "topic_type_hash": type_hash(type_name),
                 },
             )
             self._topics[topic] = _Topic(topic, type_name, profiles, channel_id)

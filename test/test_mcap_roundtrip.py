@@ -26,6 +26,7 @@ from foznn_planner.interfaces import (
     ROBOT_DESCRIPTION_TOPIC,
     STATUS_TOPIC,
 )
+from sim_bridge.mcap_log import type_hash
 from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
 
 VELOCITY = [0.1, -0.1, 0.2, 0.1, -0.2, 0.2, 0.3]
@@ -151,6 +152,10 @@ def test_rosbag2_and_run_metadata_records(lockstep_run):
     assert all(
         c.message_encoding == "cdr" and "offered_qos_profiles" in c.metadata for c in channels
     )
+    # RIHS01 type hashes as rosbag2 in Jazzy writes them (test_mcap_type_hash checks the value)
+    for c in channels:
+        assert c.metadata["topic_type_hash"] == type_hash(summary.schemas[c.schema_id].name)
+        assert re.fullmatch(r"RIHS01_[0-9a-f]{64}", c.metadata["topic_type_hash"]), c.topic
     bag = yaml.safe_load(metadata["rosbag2"]["serialized_metadata"])
     assert bag["version"] == 9 and bag["storage_identifier"] == "mcap"
     assert bag["message_count"] == summary.statistics.message_count
