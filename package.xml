@@ -22,6 +22,11 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- sim_bridge.mcap_log walks message types with rosidl_parser's definitions -->
+  <exec_depend>rosidl_parser</exec_depend>
+  <!-- launch/*.launch.py (ros2 launch; the nodes themselves run without them) -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>

@@ -120,3 +120,41 @@ def test_console_scripts_exist_for_every_documented_executable():
     setup = (ROOT / "setup.py").read_text()
     for script in ("planner", "sim_bridge", "foznn-demo", "foznn-replay", "foznn-experiment"):
         assert f'"{script} = ' in setup, script
+
+
+#: imported Python modules that are not ROS packages: their rosdep key, or None when they come
+#: from pip only (requirements.txt; package.xml must say so in a comment)
+PYTHON_ROSDEP_KEYS = {
+    "yaml": "python3-yaml",
+    "numpy": "python3-numpy",
+    "matplotlib": "python3-matplotlib",
+    "pinocchio": "pinocchio",
+    "numba": "python3-numba",
+    "mujoco": None,
+    "mcap": None,
+    "daqp": None,
+}
+
+
+def test_package_xml_declares_every_imported_package():
+    """Each third-party module that foznn_planner/, sim_bridge/ or launch/ imports is an
+    exec_depend (ROS packages by their own name), or is named as pip-only in package.xml."""
+    sources = [
+        *ROOT.glob("foznn_planner/**/*.py"),
+        *ROOT.glob("sim_bridge/**/*.py"),
+        *ROOT.glob("launch/*.py"),
+    ]
+    imported = set().union(*(_imported_roots(p) for p in sources))
+    imported -= set(sys.stdlib_module_names) | {"foznn_planner", "sim_bridge"}
+    text = (ROOT / "package.xml").read_text()
+    declared = {e.text for e in ET.fromstring(text).findall("exec_depend")}
+    missing = []
+    for module in sorted(imported):
+        key = PYTHON_ROSDEP_KEYS.get(module, module)
+        if key is None:
+            if module not in text:  # the pip-only comment names it
+                missing.append(f"{module} (pip only: name it in package.xml)")
+        elif key not in declared:
+            missing.append(key)
+    assert not missing, missing
+    assert {"rosidl_parser", "rclpy", "launch_ros"} <= declared
