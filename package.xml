@@ -32,8 +32,11 @@
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- mujoco (sim_bridge), mcap (run logs) and daqp (QP reference) have no rosdep keys:
-       install them with pip from requirements.txt (pinned). -->
+  <!-- the run video's GIF fallback (sim_bridge/render.py) -->
+  <exec_depend>python3-pil</exec_depend>
+  <!-- mujoco (sim_bridge), mcap (run logs), daqp (QP reference) and imageio_ffmpeg (the run
+       video's MP4 writer, pip package imageio-ffmpeg) have no rosdep keys: install them with
+       pip from requirements.txt (pinned). -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -25,7 +25,7 @@ setup(
     install_requires=["setuptools", "numpy>=1.26", "pin>=3.0", "daqp>=0.6", "matplotlib>=3.8"],
     extras_require={
         "test": ["pytest>=8", "ruff>=0.6"],
-        "sim": ["mujoco>=3.2", "mcap>=1.2"],
+        "sim": ["mujoco>=3.2", "mcap>=1.2", "imageio-ffmpeg>=0.5"],
         "fast": ["numba>=0.60"],
     },
     zip_safe=True,

@@ -4,7 +4,7 @@
 ::
 
     foznn-replay RUN.mcap [--rate F] [--start-offset S] [--topics T [T ...]] [--loop]
-    foznn-replay RUN.mcap --report DIR
+    foznn-replay RUN.mcap --report DIR [--no-video]
 
 *Play* publishes every logged message (raw CDR, no re-serialisation) on its topic, with the
 publishers' recorded QoS (reliability, durability, depth from ``offered_qos_profiles``), at the
@@ -15,7 +15,10 @@ message; ``--loop`` starts over at the end.
 ``joint_velocities.png`` (measured and commanded, with the velocity limits), ``efforts.png``
 (with the effort limits), ``tracking_error.png`` (|w_d - w| from the flange topics),
 ``residual.png`` and ``loop_timing.png`` (from the planner's status vector, and the bridge's
-state period), ``summary.json`` and ``summary.md``.  Limits come from the run metadata record,
+state period), ``summary.json`` and ``summary.md``, and ``run.mp4`` (``run.gif`` without
+imageio-ffmpeg): the arm replayed from the joint states with the desired and actual flange paths
+(:mod:`sim_bridge.render`; skipped with a one-line note where no OpenGL context can be made, or
+with ``--no-video``).  Limits come from the run metadata record,
 else from the URDF logged on ``/robot_description``, else from the package URDF.
 
 A log cut short (SIGKILL) is first rewritten by :func:`sim_bridge.mcap_log.recover`.
@@ -94,6 +97,8 @@ class RunData:
         command_log_t: (M,); commands: commanded velocities (M, 7) of the well-formed commands;
         bad_commands: commands that were not 7 finite velocities.
         flange_t, flange_error: sim time [s] and |w_d - w| [m] of matched flange pairs.
+        desired_t, desired: header stamp [s] (K,) and point w_d [m] (K, 3) of every logged
+        desired flange point, in log order (the stamp is 0 where the planner did not stamp).
         status_fields: labels; status: (K, F) rows of the status vector; status_log_t: their
         wall log times [s], (K,).
         diagnostics: number of diagnostics messages; urdf: logged URDF text or ``""``.
@@ -113,6 +118,8 @@ class RunData:
     bad_commands: int = 0
     flange_t: Array = field(default_factory=lambda: np.zeros(0))
     flange_error: Array = field(default_factory=lambda: np.zeros(0))
+    desired_t: Array = field(default_factory=lambda: np.zeros(0))
+    desired: Array = field(default_factory=lambda: np.zeros((0, 3)))
     status_fields: list[str] = field(default_factory=lambda: list(STATUS_FIELDS))
     status: Array = field(default_factory=lambda: np.zeros((0, len(STATUS_FIELDS))))
     status_log_t: Array = field(default_factory=lambda: np.zeros(0))
@@ -141,6 +148,7 @@ def load_run(path: str | Path) -> RunData:
     desired: dict[float, Array] = {}
     actual: list[tuple[float, Array]] = []
     desired_order: list[Array] = []
+    desired_stamps: list[float] = []
     status_rows: list[list[float]] = []
     status_times: list[float] = []
     classes: dict[str, type] = {}
@@ -188,6 +196,7 @@ def load_run(path: str | Path) -> RunData:
                 point = np.array([msg.point.x, msg.point.y, msg.point.z])
                 desired[_stamp(msg.header.stamp)] = point
                 desired_order.append(point)
+                desired_stamps.append(_stamp(msg.header.stamp))
             elif topic == FLANGE_ACTUAL_TOPIC:
                 actual.append(
                     (_stamp(msg.header.stamp), np.array([msg.point.x, msg.point.y, msg.point.z]))
@@ -222,6 +231,9 @@ def load_run(path: str | Path) -> RunData:
     if pairs:
         run.flange_t = np.array([p[0] for p in pairs])
         run.flange_error = np.array([p[1] for p in pairs])
+    if desired_order:
+        run.desired_t = np.array(desired_stamps)
+        run.desired = np.array(desired_order)
     if status_rows:
         width = max(len(r) for r in status_rows)
         run.status = np.array([r + [math.nan] * (width - len(r)) for r in status_rows])
@@ -556,10 +568,12 @@ def _markdown(summary: dict[str, Any], figures: list[str]) -> str:
     return "\n".join(lines)
 
 
-def make_report(path: str | Path, out_dir: str | Path) -> dict[str, Any]:
-    """Write the figures, ``summary.json`` and ``summary.md`` of a run log into ``out_dir``.
+def make_report(path: str | Path, out_dir: str | Path, video: bool = True) -> dict[str, Any]:
+    """Write the figures, ``summary.json`` and ``summary.md`` of a run log into ``out_dir``,
+    and with ``video`` the run's video (``run.mp4`` or ``run.gif``, :mod:`sim_bridge.render`).
 
-    Returns the summary dictionary (also in ``summary.json``).
+    Returns the summary dictionary (also in ``summary.json``); its ``video`` entry has the
+    file, frames, duration and size, or ``skipped`` with the reason (also printed on stderr).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -567,6 +581,14 @@ def make_report(path: str | Path, out_dir: str | Path) -> dict[str, Any]:
     summary = summarize(run)
     figures = _plots(run, run_limits(run), out)
     summary["figures"] = figures
+    if video and run.t.size:
+        from .render import render_video
+
+        result = render_video(run.path, out, run=run)
+        summary["video"] = result.as_dict()
+        print(f"foznn-replay: {result.note}", file=sys.stderr)
+        if result.path is not None:
+            figures.append(result.path.name)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     (out / "summary.md").write_text(_markdown(summary, figures))
     return summary
@@ -718,6 +740,7 @@ def main(argv: list[str] | None = None) -> int:
         metavar="DIR",
         help="write figures and summary.{md,json} to DIR instead of playing",
     )
+    parser.add_argument("--no-video", action="store_true", help="--report without the run's video")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor")
     parser.add_argument(
         "--start-offset",
@@ -740,7 +763,7 @@ def main(argv: list[str] | None = None) -> int:
         print(info(args.log))
         return 0
     if args.report is not None:
-        summary = make_report(args.log, args.report)
+        summary = make_report(args.log, args.report, video=not args.no_video)
         print(
             f"foznn-replay: report of {summary['joint_states']['count']} joint states in "
             f"{args.report}"

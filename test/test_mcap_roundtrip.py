@@ -189,3 +189,10 @@ def test_report_of_the_real_run(lockstep_run, tmp_path):
     assert summary["within_joint_limits"] and summary["within_effort_limits"]
     assert summary["parameters"]["pacing"] == "lockstep"
     assert (tmp_path / "report" / "joint_angles.png").stat().st_size > 1000
+    # the video of the run (skipped only where no OpenGL context can be made)
+    video = summary["video"]
+    if "skipped" in video:
+        pytest.skip(video["skipped"])
+    steps = len(record["sent"])  # 1 ms each: 30 fps frames over that much simulation time
+    assert video["frames"] == int(steps * 1e-3 * 30 + 1e-9) + 1
+    assert 0 < (tmp_path / "report" / video["file"]).stat().st_size == video["size_bytes"]

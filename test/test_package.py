@@ -133,6 +133,8 @@ PYTHON_ROSDEP_KEYS = {
     "mujoco": None,
     "mcap": None,
     "daqp": None,
+    "imageio_ffmpeg": None,
+    "PIL": "python3-pil",
 }
 
 

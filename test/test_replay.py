@@ -107,7 +107,8 @@ def log(tmp_path_factory):
 
 def test_report_numbers_match_the_logged_data(log, tmp_path):
     path, t, data = log
-    summary = make_report(path, tmp_path / "report")
+    summary = make_report(path, tmp_path / "report", video=False)  # test_render: the video
+    assert "video" not in summary
     for name in (
         "joint_angles.png",
         "joint_velocities.png",
@@ -165,7 +166,15 @@ def test_cli_report_and_truncated_log(log, tmp_path):
     cut = tmp_path / "cut.mcap"  # as if killed while writing the last chunk
     cut.write_bytes(path.read_bytes()[: last.chunk_start_offset + last.chunk_length // 2])
     out = subprocess.run(
-        [sys.executable, "-m", "sim_bridge.replay", str(cut), "--report", str(tmp_path / "r")],
+        [
+            sys.executable,
+            "-m",
+            "sim_bridge.replay",
+            str(cut),
+            "--report",
+            str(tmp_path / "r"),
+            "--no-video",
+        ],
         capture_output=True,
         text=True,
         timeout=120,
