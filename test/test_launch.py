@@ -85,12 +85,27 @@ def _declared_arguments(tree: ast.Module) -> dict[str, object]:
     return found
 
 
+def _documented_arguments() -> dict[str, list[str]]:
+    """file -> arguments of the launch-argument table in docs/sim_bridge.md."""
+    section = (ROOT / "docs" / "sim_bridge.md").read_text().split("## Launch files", 1)[1]
+    table: dict[str, list[str]] = {}
+    current = ""
+    for line in section.split("\n## ", 1)[0].splitlines():
+        cells = [c.strip().strip("`") for c in line.strip().strip("|").split("|")]
+        if len(cells) < 4 or not cells[1] or set(cells[1]) <= {"-"} or cells[1] == "argument":
+            continue
+        current = cells[0] or current
+        table.setdefault(current, []).append(cells[1])
+    return table
+
+
 @pytest.mark.parametrize("name", sorted(ARGUMENTS))
 def test_launch_file_parses_and_declares_the_documented_arguments(name):
     tree = ast.parse((LAUNCH / name).read_text(), filename=name)
     functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
     assert "generate_launch_description" in functions
     assert _declared_arguments(tree) == ARGUMENTS[name]
+    assert set(_documented_arguments()[name]) == set(ARGUMENTS[name])
 
 
 def test_launch_files_are_installed_and_name_installed_executables(distribution):
