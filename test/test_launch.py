@@ -271,3 +271,74 @@ def test_generate_launch_description(name, distribution):
     assert {n.node_package for n in nodes} == {"foznn_planner"}
     assert {n.node_executable for n in nodes} <= scripts
     assert len(nodes) == (2 if name == "sim.launch.py" else 1)
+
+
+# ---------------------------------------------------- started as launch_ros would start them
+def _launch_ros_command(config, modules: dict[str, str], workdir: Path) -> list[str]:
+    """The command line launch_ros builds for a ``Node``: the executable, ``-r __node:=``,
+    ``-r __ns:=``, one ``--params-file`` per parameter dictionary (written with a ``/**`` key, as
+    launch_ros does) and ``-r from:=to`` per remapping."""
+    args = ["--ros-args", "-r", f"__node:={config.name}"]
+    if config.namespace:
+        args += ["-r", f"__ns:={config.namespace}"]
+    for i, layer in enumerate(config.parameters):
+        path = workdir / f"{config.name}_{i}.yaml"
+        path.write_text(yaml.safe_dump({"/**": {"ros__parameters": layer}}))
+        args += ["--params-file", str(path)]
+    for old, new in config.remappings:
+        args += ["-r", f"{old}:={new}"]
+    return [sys.executable, "-m", modules[config.executable], *args]
+
+
+def test_sim_launch_nodes_run_in_a_namespace_in_lockstep(distribution, tmp_path):
+    """What sim.launch.py starts, started the way launch_ros starts it (launch_ros itself is not
+    installed here): under namespace arm1, lockstep, the pair runs, with the file's parameters,
+    on /arm1/* topics only."""
+    import time
+
+    from std_msgs.msg import Float64MultiArray
+
+    from foznn_planner.harness import NodeProcess, RosClient
+
+    _, scripts = distribution
+    modules = {"planner": "foznn_planner.planner_node", "sim_bridge": "sim_bridge.node"}
+    assert set(modules) <= scripts
+    bridge, planner = sim_nodes(ROOT, namespace="arm1", use_sim_time=True, pacing="lockstep")
+    env = isolated_env()
+    processes = [
+        NodeProcess(
+            _launch_ros_command(c, modules, tmp_path),
+            env,
+            c.name,
+            tmp_path / f"{c.name}.log",
+            cwd=tmp_path,
+        )
+        for c in (bridge, planner)
+    ]
+    try:
+        with RosClient(env) as ros:
+            status = ros.subscribe("/arm1/foznn_planner/status", Float64MultiArray)
+            plain = ros.subscribe("/foznn_planner/status", Float64MultiArray)
+            deadline = time.monotonic() + 90.0
+            while len(status) < 200 and time.monotonic() < deadline:
+                time.sleep(0.1)
+            ok = len(status) >= 200
+            logs = "\n".join(p.output()[-2000:] for p in processes)
+            assert ok, logs
+            values = ros.get_parameters(
+                "/arm1/planner", ["trigger", "use_sim_time", "alpha", "path_kind"], timeout=30.0
+            )
+            assert values == {
+                "trigger": "joint_state",
+                "use_sim_time": True,
+                "alpha": _yaml_section("planner")["alpha"],
+                "path_kind": _yaml_section("planner")["path_kind"],
+            }
+            pacing = ros.get_parameters("/arm1/sim_bridge", ["pacing"], timeout=30.0)
+            assert pacing == {"pacing": "lockstep"}
+            assert len(plain) == 0  # nothing on the un-namespaced topic
+            assert ros.node.count_publishers("/joint_states") == 0
+            assert ros.node.count_publishers("/arm1/joint_states") == 1
+    finally:
+        codes = [p.stop() for p in reversed(processes)]
+    assert codes == [0, 0], "\n".join(p.output()[-2000:] for p in processes)
