@@ -217,8 +217,8 @@ def test_why_the_launch_files_pass_dictionaries(tmp_path, key, applies):
 # ---------------------------------------------------------------------------- with launch_ros
 def _launch_ros():
     try:
+        import launch_ros.actions  # noqa: F401
         from launch import LaunchDescription  # noqa: F401 (not launch/ of this tree)
-        from launch_ros.actions import Node  # noqa: F401
     except ImportError as exc:
         pytest.skip(f"launch_ros not importable: {exc}")
 
