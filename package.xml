@@ -22,13 +22,21 @@
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- sim_bridge.mcap_log walks message types with rosidl_parser's definitions -->
+  <exec_depend>rosidl_parser</exec_depend>
+  <!-- launch/*.launch.py (ros2 launch; the nodes themselves run without them) -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- mujoco (sim_bridge), mcap (run logs) and daqp (QP reference) have no rosdep keys:
-       install them with pip from requirements.txt (pinned). -->
+  <!-- the run video's GIF fallback (sim_bridge/render.py) -->
+  <exec_depend>python3-pil</exec_depend>
+  <!-- mujoco (sim_bridge), mcap (run logs), daqp (QP reference) and imageio_ffmpeg (the run
+       video's MP4 writer, pip package imageio-ffmpeg) have no rosdep keys: install them with
+       pip from requirements.txt (pinned). -->
 
   <test_depend>python3-pytest</test_depend>
 

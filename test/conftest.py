@@ -7,7 +7,7 @@ their share/ tree into sys.prefix).  Fixtures shared by the modules: ``kinematic
 Pinocchio model, one per session), ``simulator`` (a factory of MuJoCo Rizons) and ``plant`` (a
 factory of the ideal kinematic plant every closed-loop test uses).  Markers: ``ros`` (starts
 ROS nodes, subprocesses or an rclpy context) and ``slow``; ``pytest -m "not ros"`` runs the
-pure tests alone.
+pure tests alone.  Plots and MuJoCo render headless (Agg, EGL).
 """
 
 import os
@@ -20,6 +20,8 @@ if not os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):  # unset or empty
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ.setdefault("MPLBACKEND", "Agg")
+# offscreen MuJoCo rendering (the run video): EGL, chosen before any test imports mujoco
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 @pytest.fixture(scope="session")

@@ -27,6 +27,7 @@ from foznn_planner.interfaces import (
     ROBOT_DESCRIPTION_TOPIC,
     STATUS_TOPIC,
 )
+from sim_bridge.mcap_log import type_hash
 from sim_bridge.testing import FakePlanner
 
 pytestmark = pytest.mark.ros
@@ -154,6 +155,10 @@ def test_rosbag2_and_run_metadata_records(lockstep_run):
     assert all(
         c.message_encoding == "cdr" and "offered_qos_profiles" in c.metadata for c in channels
     )
+    # RIHS01 type hashes as rosbag2 in Jazzy writes them (test_mcap_type_hash checks the value)
+    for c in channels:
+        assert c.metadata["topic_type_hash"] == type_hash(summary.schemas[c.schema_id].name)
+        assert re.fullmatch(r"RIHS01_[0-9a-f]{64}", c.metadata["topic_type_hash"]), c.topic
     bag = yaml.safe_load(metadata["rosbag2"]["serialized_metadata"])
     assert bag["version"] == 9 and bag["storage_identifier"] == "mcap"
     assert bag["message_count"] == summary.statistics.message_count
@@ -187,3 +192,10 @@ def test_report_of_the_real_run(lockstep_run, tmp_path):
     assert summary["within_joint_limits"] and summary["within_effort_limits"]
     assert summary["parameters"]["pacing"] == "lockstep"
     assert (tmp_path / "report" / "joint_angles.png").stat().st_size > 1000
+    # the video of the run (skipped only where no OpenGL context can be made)
+    video = summary["video"]
+    if "skipped" in video:
+        pytest.skip(video["skipped"])
+    steps = len(record["sent"])  # 1 ms each: 30 fps frames over that much simulation time
+    assert video["frames"] == int(steps * 1e-3 * 30 + 1e-9) + 1
+    assert 0 < (tmp_path / "report" / video["file"]).stat().st_size == video["size_bytes"]
