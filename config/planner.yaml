@@ -25,12 +25,16 @@ planner:
     # limits
     joint_lower_limits: [-2.8099800957108707, -2.2951079663725436, -3.0106929596902186, -1.8675022996339325, -3.0106929596902186, -1.4398966328953218, -3.0106929596902186]  # [rad] joint-angle lower limits theta^-
     joint_upper_limits: [2.8099800957108707, 2.2951079663725436, 3.0106929596902186, 2.705260340591211, 3.0106929596902186, 4.581489286485115, 3.0106929596902186]  # [rad] joint-angle upper limits theta^+ (> lower)
-    velocity_lower: [-0.65, -0.65, -0.65, -0.65, -0.65, -0.65, -0.65]  # [rad/s] joint-velocity lower bounds (<= 0); also the last-guard clamp
-    velocity_upper: [0.65, 0.65, 0.65, 0.65, 0.65, 0.65, 0.65]  # [rad/s] joint-velocity upper bounds (> 0); also the last-guard clamp
+    velocity_lower: [-0.65, -0.65, -0.65, -0.65, -0.65, -0.65, -0.65]  # [rad/s] joint-velocity lower bounds (<= 0, at least -hardware limit per joint: 2.0944, 2.0944, 2.4435, 2.4435, 4.8869 x 3); also the last-guard clamp
+    velocity_upper: [0.65, 0.65, 0.65, 0.65, 0.65, 0.65, 0.65]  # [rad/s] joint-velocity upper bounds (> 0, at most the hardware limit per joint: 2.0944, 2.0944, 2.4435, 2.4435, 4.8869 x 3); also the last-guard clamp
     bound_kappa: 0.9  # kappa1 = kappa2 of the smoothed joint-limit buffer
     # safety
     state_timeout: 0.02  # [s] joint state older than this: zero velocity and hold
     max_tracking_error: 0.1  # [m] flange error that latches a zero-command fault (0 = off)
+    plausibility_margin: 0.1  # [rad] a joint reading further than this outside its limits (the wider of joint_*_limits and the URDF's hard limits) is implausible: zero command
+    plausibility_time_tolerance: 0.02  # [s] a joint may move from the last plausible reading by at most its hardware velocity x (stamp interval + this); more is implausible: zero command
+    implausible_latch_ticks: 10  # this many implausible ticks in a row latch the zero command until ~/restart
+    command_watchdog_periods: 50.0  # steady-clock watchdog: no command for this many control periods (ticks stopped, e.g. use_sim_time without /clock) while the last one moved: publish zero
     # task
     feedback: "measured"  # joint angles the TVQP uses: the integrated command (the arm's servo tracks it) or the measured state
     latency_compensation: true  # predict the measured joint angles over the state's age with the commands published meanwhile (feedback: measured)
@@ -47,5 +51,6 @@ planner:
     noise: "none"  # noise injected into the ZNN dynamics (experiments; none, constant:C, sine:A, paper-robot[:SEED])
     # limits
     command_guard: "flat"  # last clamp of the solver's command: the flat velocity limits, the smoothed bounds of the TVQP, or none
+    position_guard_periods: 10.0  # last guard on joint positions, whatever command_guard: every command is clipped so that joint + velocity x this many control periods stays within the joint limits
     # experiments
     init: "reference"  # initial network state z(0): the QP reference or zeros

@@ -46,6 +46,9 @@ __all__ = [
 
 _D = cfg.PlannerConfig()
 _TWO_PI = 6.3  # joint-angle range bound [rad] (the Rizon's joint 6 reaches 265 deg = 4.6 rad)
+#: The largest hardware joint velocity [rad/s]: the velocity parameters' range (the per-joint
+#: caps RIZON4.hardware_velocity are LimitsConfig's rule, with the joint named).
+_VMAX_HW = max(RIZON4.hardware_velocity)
 #: Parameter name -> the PlannerConfig field it sets (sub-config, field).
 _FIELDS: dict[str, tuple[str, str]] = {
     **{f.name: ("znn", f.name) for f in fields(cfg.ZNNSettings) if f.name != "discretisation"},
@@ -57,6 +60,7 @@ _FIELDS: dict[str, tuple[str, str]] = {
     "joint_upper_limits": ("limits", "joint_upper"),
     **{n: ("limits", n) for n in ("velocity_lower", "velocity_upper", "bound_kappa")},
     "command_guard": ("limits", "command_guard"),
+    "position_guard_periods": ("limits", "position_guard_periods"),
     **{f.name: ("safety", f.name) for f in fields(cfg.SafetyConfig)},
     **{n: ("", n) for n in ("rate", "joint_names", "noise", "init")},
 }
@@ -285,21 +289,23 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _p(
         "velocity_lower",
         "double_array",
-        "joint-velocity lower bounds (<= 0); also the last-guard clamp",
+        "joint-velocity lower bounds (<= 0, at least -hardware limit per joint: 2.0944, "
+        "2.0944, 2.4435, 2.4435, 4.8869 x 3); also the last-guard clamp",
         unit="rad/s",
         group="limits",
-        minimum=-10.0,
+        minimum=-_VMAX_HW,
         maximum=0.0,
         length=7,
     ),
     _p(
         "velocity_upper",
         "double_array",
-        "joint-velocity upper bounds (> 0); also the last-guard clamp",
+        "joint-velocity upper bounds (> 0, at most the hardware limit per joint: 2.0944, "
+        "2.0944, 2.4435, 2.4435, 4.8869 x 3); also the last-guard clamp",
         unit="rad/s",
         group="limits",
         minimum=0.0,
-        maximum=10.0,
+        maximum=_VMAX_HW,
         length=7,
     ),
     _p(
@@ -328,6 +334,46 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         group="safety",
         minimum=0.0,
         maximum=10.0,
+    ),
+    _p(
+        "plausibility_margin",
+        "double",
+        "a joint reading further than this outside its limits (the wider of "
+        "joint_*_limits and the URDF's hard limits) is implausible: zero command",
+        unit="rad",
+        group="safety",
+        minimum=0.0,
+        maximum=1.0,
+    ),
+    _p(
+        "plausibility_time_tolerance",
+        "double",
+        "a joint may move from the last plausible reading by at most its hardware "
+        "velocity x (stamp interval + this); more is implausible: zero command",
+        unit="s",
+        group="safety",
+        minimum=0.0,
+        maximum=1.0,
+    ),
+    _p(
+        "implausible_latch_ticks",
+        "integer",
+        "this many implausible ticks in a row latch the zero command until ~/restart",
+        group="safety",
+        minimum=1,
+        maximum=1_000_000,
+        step=1,
+    ),
+    _p(
+        "command_watchdog_periods",
+        "double",
+        "steady-clock watchdog: no command for this many control periods (ticks stopped, "
+        "e.g. use_sim_time without /clock) while the last one moved: publish zero",
+        group="safety",
+        minimum=2.0,
+        maximum=100_000.0,
+        default=50.0,
+        node_only=True,
     ),
     _p(
         "feedback",
@@ -433,6 +479,15 @@ _EXTRA = (
         "limits, the smoothed bounds of the TVQP, or none",
         group="limits",
         choices=cfg.COMMAND_GUARDS,
+    ),
+    _p(
+        "position_guard_periods",
+        "double",
+        "last guard on joint positions, whatever command_guard: every command is clipped "
+        "so that joint + velocity x this many control periods stays within the joint limits",
+        group="limits",
+        minimum=1.0,
+        maximum=10_000.0,
     ),
     _p(
         "init",

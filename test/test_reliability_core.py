@@ -9,7 +9,8 @@ Invariants checked on every tick (issue 7):
   force, the reference positions are finite;
 * a zero (hold) command always carries a reason code other than ``ok``/``clamped``, and the
   reason is the one the injected fault calls for (non-finite/mis-shaped -> ``nonfinite_state``,
-  old state -> ``stale_state``, a 1 rad jump -> ``tracking_fault``);
+  old state -> ``stale_state``, a 1 rad jump in one period or a finite absurd angle ->
+  ``implausible_state``, a flange error above the limit -> ``tracking_fault``);
 * after the faults stop the planner commands again (non-latched faults);
 * a rejected configuration leaves the active one in force.
 """
@@ -176,38 +177,158 @@ def test_fuzz_malformed_joint_states_keep_the_invariants(seed):
     assert np.isfinite(q).all()
 
 
-def test_one_radian_jump_latches_a_tracking_fault_until_restart():
-    planner = Planner(BASE)
+def _running(cfg=BASE, ticks: int = 300) -> tuple[Planner, np.ndarray, int]:
+    """A planner tracking on the ideal plant for ``ticks`` periods: (planner, q, next k)."""
+    planner = Planner(cfg)
     q = np.array(ROS_INITIAL_POSE)
-    for k in range(1, 300):
+    for k in range(1, ticks):
         out = planner.step(k * PERIOD, q, None, 0.0)
         q = q + PERIOD * out.velocities
     assert out.commanded
+    return planner, q, ticks
+
+
+def test_one_radian_jump_is_implausible_and_latches_when_it_persists():
+    """A 1 rad jump of joint 2 within one period (2.09 rad/s hardware limit): zero command,
+    ``implausible_state`` naming the joint; one glitch tick does not latch (the next true
+    reading commands again); implausible_latch_ticks in a row latch until restart."""
+    planner, q, k = _running()
     jumped = q.copy()
-    jumped[1] += 1.0  # a sudden 1 rad jump of joint 2 (a glitch or a collision)
-    out = planner.step(300 * PERIOD, jumped, None, 0.0)
+    jumped[1] += 1.0  # a sudden 1 rad jump of joint 2 (a glitch)
+    out = planner.step(k * PERIOD, jumped, None, 0.0)
     check_output(planner, "jump")
-    assert out.reason == "tracking_fault" and "flange error" in out.detail
-    for k in range(301, 400):  # latched: back to the old pose does not release it
-        out = planner.step(k * PERIOD, q, None, 0.0)
+    assert out.reason == "implausible_state" and "joint 2 moved 1 rad" in out.detail, out.detail
+    assert not planner.latched
+    out = planner.step((k + 1) * PERIOD, q, None, 0.0)  # the true pose again: commands
+    assert out.commanded, (out.reason, out.detail)
+    k += 2
+    ticks = BASE.safety.implausible_latch_ticks
+    for i in range(ticks):
+        out = planner.step((k + i) * PERIOD, jumped, None, 0.0)
+        assert out.reason == "implausible_state" and not out.velocities.any()
+        assert bool(planner.latched) == (i == ticks - 1), i  # latched at exactly N in a row
+    k += ticks
+    for i in range(100):  # latched: the true pose does not release it, nor does a stale one
+        age = 1.0 if i % 2 else 0.0
+        out = planner.step((k + i) * PERIOD, q, None, age)
         check_output(planner, "latched")
-        assert out.reason == "tracking_fault"
-    planner.start(400 * PERIOD, q)  # an explicit restart releases it
-    for k in range(401, 420):
-        out = planner.step(k * PERIOD, q, None, 0.0)
+        assert out.reason == "implausible_state" and "latched" in out.detail
+    planner.restart()  # the operator's ~/restart
+    out = planner.step((k + 100) * PERIOD, q, None, 0.0)
+    out = planner.step((k + 101) * PERIOD, q, None, 0.0)
     assert out.commanded
 
 
+@pytest.mark.parametrize(
+    ("joint", "value", "words"),
+    [
+        (6, 20.0, "joint 7 reads 20 rad"),
+        (6, 1e308, "joint 7 reads 1e+308 rad"),
+        (0, -4.0, "joint 1 reads -4 rad"),
+        (0, 2 * math.pi, "joint 1 reads 6.28319 rad"),  # off by 2 pi from 0
+    ],
+    ids=["plus_20", "1e308", "minus_4", "two_pi"],
+)
+def test_finite_readings_outside_the_limits_are_implausible(joint, value, words):
+    """Measured 2: +20 rad on joint 7 (limit 2.97), 1e308, a joint off by 2 pi were `ok`."""
+    planner, q, k = _running()
+    bad = q.copy()
+    bad[joint] = value
+    out = planner.step(k * PERIOD, bad, None, 0.0)
+    check_output(planner, "bad")
+    assert out.reason == "implausible_state" and words in out.detail, out.detail
+    assert math.isnan(out.status[2])  # no tracking error of an implausible reading
+
+
+def test_readings_just_inside_the_margin_pass_the_gate():
+    """0.09 rad beyond the URDF's hard limit is still plausible (margin 0.1 rad) and
+    0.11 rad is not; before the start (a measured start pose)."""
+    from foznn_planner.core.robot import RIZON4
+
+    q = np.array(ROS_INITIAL_POSE)
+    for extra, plausible in ((0.09, True), (0.11, False)):
+        planner = Planner(BASE)
+        q1 = q.copy()
+        q1[6] = RIZON4.hard_upper[6] + extra
+        out = planner.step(PERIOD, q1, None, 0.0)
+        assert (out.reason != "implausible_state") == plausible, (extra, out.reason)
+
+
+def test_jump_check_allows_the_hardware_velocity_over_the_stamp_interval():
+    """A 0.2 rad move of joint 1 (2.0944 rad/s) needs 0.2 / 2.0944 - 0.02 = 75.5 ms between
+    the stamps: 80 ms passes, 70 ms is implausible (the state age moves the stamp)."""
+    for gap, plausible in ((0.080, True), (0.070, False)):
+        planner, q, k = _running()
+        moved = q.copy()
+        moved[0] += 0.2
+        t = k * PERIOD + gap
+        out = planner.step(t, moved, None, 0.0)  # a fresh state stamped `gap` later
+        assert (out.reason != "implausible_state") == plausible, (gap, out.reason, out.detail)
+        planner, q, k = _running()
+        # the same, the state stamped `gap` after the last one but 10 ms old on arrival
+        out = planner.step(k * PERIOD + gap + 0.01, moved, None, 0.01)
+        assert (out.reason != "implausible_state") == plausible, (gap, out.reason)
+
+
+def test_a_plausible_push_latches_a_tracking_fault_until_restart():
+    """The arm pushed away at 1 rad/s on joint 2 (below its hardware limit: a collision, not a
+    glitch): the flange error passes 0.1 m, tracking_fault latches; the pose back does not
+    release it; start() (the restart) does."""
+    planner, q, k = _running()
+    pushed = q.copy()
+    reasons = []
+    for i in range(400):
+        pushed[1] += PERIOD * 1.0
+        out = planner.step((k + i) * PERIOD, pushed, None, 0.0)
+        check_output(planner, "push")
+        reasons.append(out.reason)
+    assert "implausible_state" not in reasons
+    assert reasons[-1] == "tracking_fault" and "flange error" in out.detail
+    k += 400
+    for i in range(100):  # latched: back to the old pose does not release it
+        out = planner.step((k + i) * PERIOD, q, None, 0.0)
+        check_output(planner, "latched")
+        assert out.reason == "tracking_fault"
+    planner.start((k + 100) * PERIOD, q)  # an explicit restart releases it
+    for i in range(101, 120):
+        out = planner.step((k + i) * PERIOD, q, None, 0.0)
+    assert out.commanded
+
+
+def test_a_latched_fault_wins_over_stale_and_missing_states():
+    """Measured 9: with the tracking fault latched, a stale state was reported
+    ``stale_state``; the latched reason wins (stale, missing and non-finite states)."""
+    planner, q, k = _running()
+    far = q.copy()
+    for i in range(400):  # a plausible push into the tracking fault
+        far[1] += PERIOD * 1.0
+        out = planner.step((k + i) * PERIOD, far, None, 0.0)
+    assert planner.latched == "tracking_fault"
+    k += 400
+    for i, (qq, age) in enumerate(
+        [(far, 1.0), (None, 0.0), (far, math.inf), (np.full(7, math.nan), 0.0), (far, 0.0)]
+    ):
+        out = planner.step((k + i) * PERIOD, qq, None, age)
+        assert out.reason == "tracking_fault" and not out.velocities.any(), (i, out.reason)
+
+
 def test_small_jump_below_the_fault_limit_stays_bounded():
+    """A 50 mrad step on every joint within 1 ms (faster than the hardware velocity: held
+    as implausible for the few ticks until the stamps explain it), bounded commands, then
+    tracking again."""
     planner = Planner(BASE)
     q = np.array(ROS_INITIAL_POSE)
+    held = 0
     for k in range(1, 400):
         if k == 200:
             q = q + 0.05  # 50 mrad on every joint: under the 0.1 m flange-error limit
         out = planner.step(k * PERIOD, q, None, 0.0)
         check_output(planner, f"tick {k}")
+        held += out.reason == "implausible_state"
         q = q + PERIOD * out.velocities
     assert out.commanded
+    # 2.0944 rad/s x (ds + 20 ms) < 50 mrad until ds = 4 ms: ticks 200..202 held
+    assert held == 3 and not planner.latched
 
 
 def test_stale_age_exactly_at_and_beyond_the_timeout():

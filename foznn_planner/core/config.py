@@ -7,9 +7,10 @@
   the planner node and both experiments;
 * :class:`TaskConfig` -- the TVQP of eq. 21 (mu, the task gain k, the feedback source);
 * :class:`PathConfig` -- the desired path and the start pose;
-* :class:`LimitsConfig` -- joint-angle and joint-velocity limits, the smoothing and the command
-  guard;
-* :class:`SafetyConfig` -- state timeout and tracking-fault threshold;
+* :class:`LimitsConfig` -- joint-angle and joint-velocity limits (the velocity limits capped at
+  the hardware's), the smoothing, the command guard and the position guard's horizon;
+* :class:`SafetyConfig` -- state timeout, tracking-fault threshold and the plausibility gate of
+  the measured joint angles;
 
 plus the loop settings (rate, joint names), the injected noise and the initial state.  Every
 dataclass checks its own fields in ``__post_init__`` (ValueError naming the field), so a
@@ -227,10 +228,14 @@ class PathConfig:
 
 @dataclass(frozen=True)
 class LimitsConfig:
-    """Joint limits [rad], velocity limits [rad/s] (each (n,)), smoothing and command guard.
+    """Joint limits [rad], velocity limits [rad/s] (each (n,)), smoothing and the guards.
 
-    velocity_lower <= 0 < velocity_upper; bound_kappa in (0, 1): kappa1 = kappa2 of the
-    smoothed buffer; command_guard: one of :data:`COMMAND_GUARDS`.
+    velocity_lower <= 0 < velocity_upper, and |velocity_lower|, velocity_upper at most
+    hardware_velocity [rad/s] (n,) (the arm's own limits, default ``RIZON4.hardware_velocity``;
+    not a parameter); bound_kappa in (0, 1): kappa1 = kappa2 of the smoothed buffer;
+    command_guard: one of :data:`COMMAND_GUARDS`; position_guard_periods >= 1: the position
+    guard's horizon in control periods (every command is clipped so that
+    joint + v x horizon stays within joint_lower..joint_upper, whatever the command guard).
     """
 
     joint_lower: tuple[float, ...] = RIZON4.paper_lower
@@ -239,6 +244,8 @@ class LimitsConfig:
     velocity_upper: tuple[float, ...] = tuple(RIZON4.paper_velocity_bound for _ in range(7))
     bound_kappa: float = DEFAULT_KAPPA
     command_guard: str = "flat"
+    position_guard_periods: float = 10.0
+    hardware_velocity: tuple[float, ...] = RIZON4.hardware_velocity
 
     def __post_init__(self) -> None:
         n = len(self.joint_lower) if isinstance(self.joint_lower, (tuple, list)) else 7
@@ -251,11 +258,30 @@ class LimitsConfig:
         vhi = _vector("velocity_upper", self.velocity_upper, n)
         if not (np.all(vlo <= 0.0) and np.all(vhi > 0.0)):
             raise ValueError("velocity limits must satisfy velocity_lower <= 0 < velocity_upper")
+        hardware = _vector("hardware_velocity", self.hardware_velocity, n)
+        if not np.all(hardware > 0.0):
+            raise ValueError(f"hardware_velocity must be > 0, got {self.hardware_velocity}")
+        for name, values in (("velocity_lower", vlo), ("velocity_upper", vhi)):
+            over = np.flatnonzero(np.abs(values) > hardware)
+            if over.size:
+                i = int(over[0])
+                raise ValueError(
+                    f"{name} joint {i + 1}: {values[i]:g} rad/s is beyond the hardware "
+                    f"velocity limit +-{hardware[i]:g} rad/s (joints "
+                    f"{[int(j) + 1 for j in over]} exceed it)"
+                )
         _finite("bound_kappa", self.bound_kappa)
         if not 0.0 < self.bound_kappa < 1.0:
             raise ValueError(f"bound_kappa must lie in (0, 1), got {self.bound_kappa}")
         _choice("command_guard", self.command_guard, COMMAND_GUARDS)
-        for name in ("joint_lower", "joint_upper", "velocity_lower", "velocity_upper"):
+        _finite("position_guard_periods", self.position_guard_periods, 1.0)
+        for name in (
+            "joint_lower",
+            "joint_upper",
+            "velocity_lower",
+            "velocity_upper",
+            "hardware_velocity",
+        ):
             _freeze(self, name)
 
     @property
@@ -277,15 +303,34 @@ class LimitsConfig:
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    """state_timeout > 0 [s]: an older joint state gives a zero hold; max_tracking_error >= 0
-    [m]: a larger flange error latches a zero-command fault (0 = off)."""
+    """The tick's safety settings.
+
+    state_timeout > 0 [s]: an older joint state gives a zero hold; max_tracking_error >= 0
+    [m]: a larger flange error latches a zero-command fault (0 = off).
+
+    The plausibility gate of the measured joint angles (a reading it rejects gives a zero
+    command, reason ``implausible_state``): plausibility_margin >= 0 [rad]: a joint reading
+    further than this outside its limits (the wider of the configured and the arm model's hard
+    limits) is implausible; plausibility_time_tolerance >= 0 [s]: a joint may move from the
+    last plausible reading by at most hardware_velocity x (|stamp difference| + this
+    tolerance); implausible_latch_ticks >= 1: that many consecutive implausible ticks latch the
+    fault until :meth:`~.planner.Planner.restart`.
+    """
 
     state_timeout: float = 0.02
     max_tracking_error: float = 0.1
+    plausibility_margin: float = 0.1
+    plausibility_time_tolerance: float = 0.02
+    implausible_latch_ticks: int = 10
 
     def __post_init__(self) -> None:
         _finite("state_timeout", self.state_timeout, 0.0, strict=True)
         _finite("max_tracking_error", self.max_tracking_error, 0.0)
+        _finite("plausibility_margin", self.plausibility_margin, 0.0)
+        _finite("plausibility_time_tolerance", self.plausibility_time_tolerance, 0.0)
+        ticks = self.implausible_latch_ticks
+        if isinstance(ticks, bool) or not isinstance(ticks, int) or ticks < 1:
+            raise ValueError(f"implausible_latch_ticks must be an integer >= 1, got {ticks!r}")
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,11 @@ One active tick at clock time t [s] with the measured joint angles q (n,):
    that step, so the sampled feedback stays stable.
 3. v = the command guard of ``limits.command_guard`` applied to y: ``flat`` clips to the
    velocity limits, ``smoothed`` to the TVQP's own bounds d^-(q) <= y <= d^+(q), ``none``
-   leaves y (the TVQP already bounds y by the smoothed bounds); positions = the integrated
+   leaves y (the TVQP already bounds y by the smoothed bounds); then, whatever the command
+   guard, v is clipped to the hardware velocity limits (``limits.hardware_velocity``) and the
+   position guard clips v so that theta + v H stays within the joint limits
+   (H = ``position_guard_periods`` control periods; a joint already outside may only move
+   back): the last guard, independent of the tracking fault; positions = the integrated
    reference q_ref <- q_ref + h v, started at the measured pose.
 
 Start (:meth:`Planner.start`, or the first valid tick): the path starts at the flange position
@@ -44,13 +48,20 @@ QP reference at t = 0 (zeros if DAQP fails) or zeros (``init="zero"``).
 
 Safety: :meth:`Planner.step` never raises.  No start yet and no valid state -> zero, reason
 ``waiting``; state older than ``state_timeout`` -> zero velocity hold (``stale_state``); any
-non-finite input -> zero (``nonfinite_state``); a solver exception -> zero (``solver_error``) and
+non-finite input -> zero (``nonfinite_state``); a finite reading the plausibility gate rejects
+-> zero (``implausible_state``): a joint more than ``plausibility_margin`` outside its limits
+(the wider of the configured and the model's hard limits), or a move from the last plausible
+reading faster than ``limits.hardware_velocity`` over the stamp interval plus
+``plausibility_time_tolerance``; ``implausible_latch_ticks`` implausible ticks in a row latch
+it until :meth:`Planner.restart`; a solver exception -> zero (``solver_error``) and
 a re-initialisation from the QP reference on the next active tick; a non-finite command -> zero
 (``nonfinite_command``) and the same re-initialisation; a flange error above
 ``max_tracking_error`` (for example a path too fast for the velocity limits) -> zero, latched
 until :meth:`Planner.restart` (``tracking_fault``); after ``path_cycles`` cycles (or the
-point-to-point move) -> zero (``finished``).  A clamped command is still published
-(``clamped``).  Every zero command also holds the integrated reference.
+point-to-point move) -> zero (``finished``).  A latched fault's reason wins over every other
+(a stale or missing state included) until the restart.  A clamped command is still published
+(``clamped``; the detail names a joint the position guard held).  Every zero command also
+holds the integrated reference.
 
 Reconfiguration (:meth:`Planner.reconfigure`) validates a new config at once (ValueError) and
 applies it at the next tick: the sub-configurations are compared as objects.  Solver settings
@@ -91,6 +102,7 @@ REASONS: tuple[str, ...] = (
     "waiting",
     "stale_state",
     "nonfinite_state",
+    "implausible_state",
     "solver_error",
     "nonfinite_command",
     "tracking_fault",
@@ -161,6 +173,8 @@ class Planner:
         self._clock = clock
         self._pending: PlannerConfig | None = None
         self._pending_path: PlannerConfig | None = None
+        self._model_lower = np.array(self.kinematics.lower_limits, dtype=float)
+        self._model_upper = np.array(self.kinematics.upper_limits, dtype=float)
         self._apply_limits(self.config)
         self._solver_config = self.config.solver_config()
         self._noise = self.config.noise_model()
@@ -180,12 +194,33 @@ class Planner:
         self.init_used = ""
         self._t_last = math.nan
         self._needs_reset = False
-        self._fault = False
+        # a latched fault: (reason, detail) until restart() / start()
+        self._latch: tuple[str, str] | None = None
+        # the plausibility gate: the last plausible reading [rad] (n,), its state time [s]
+        # (t - age; NaN: none yet) and the count of consecutive implausible ticks
+        self._ref_q = np.zeros(n)
+        self._ref_s = math.nan
+        self._implausible = 0
+        self._jump = np.zeros(n)  # scratch of the gate [rad]
+        self._guard_lo = np.zeros(n)  # scratch of the position guard [rad/s]
+        self._guard_hi = np.zeros(n)
 
     def _apply_limits(self, config: PlannerConfig) -> None:
-        self._bounds = config.limits.velocity_bounds()
-        self._vlo = np.array(config.limits.velocity_lower)
-        self._vhi = np.array(config.limits.velocity_upper)
+        lim = config.limits
+        self._bounds = lim.velocity_bounds()
+        self._vlo = np.array(lim.velocity_lower)
+        self._vhi = np.array(lim.velocity_upper)
+        self._jlo = np.array(lim.joint_lower)
+        self._jhi = np.array(lim.joint_upper)
+        self._vhw = np.array(lim.hardware_velocity)
+        self._apply_gate(config)
+
+    def _apply_gate(self, config: PlannerConfig) -> None:
+        """The plausibility envelope [rad] (n,): the wider of the configured and the model's
+        hard limits, widened by plausibility_margin."""
+        margin = config.safety.plausibility_margin
+        self._plaus_lo = np.minimum(self._jlo, self._model_lower) - margin
+        self._plaus_hi = np.maximum(self._jhi, self._model_upper) + margin
 
     # ------------------------------------------------------------------ configuration
     def reconfigure(self, config: PlannerConfig) -> None:
@@ -212,6 +247,8 @@ class Planner:
                 self._solver.noise = self._noise
         if new.limits != old.limits:
             self._apply_limits(new)
+        elif new.safety != old.safety:
+            self._apply_gate(new)
         rebuild = new.task != old.task or new.limits != old.limits
         # a new path shape waits for the next cycle boundary (the path is at its start, at
         # rest): keep the old shape in the active config until then
@@ -273,7 +310,17 @@ class Planner:
         afresh from the measured joint angles (``start_from`` as configured)."""
         self.started = False
         self.finished = False
-        self._fault = False
+        self._clear_latch()
+
+    def _clear_latch(self) -> None:
+        self._latch = None
+        self._implausible = 0
+        self._ref_s = math.nan  # the next reading is the new reference
+
+    @property
+    def latched(self) -> str:
+        """The reason of a latched fault (``tracking_fault``, ``implausible_state``) or ''."""
+        return self._latch[0] if self._latch is not None else ""
 
     def start(self, t: float, q: ArrayLike) -> None:
         """Start the path at clock time t [s] from the measured joint angles q [rad] (n,).
@@ -315,7 +362,9 @@ class Planner:
         self.tau = 0.0
         self._t_last = float(t)
         self.started, self.finished, self._needs_reset = True, False, False
-        self._fault = False
+        self._clear_latch()
+        self._ref_q[:] = q
+        self._ref_s = float(t)
 
     # ------------------------------------------------------------------ read-only views
     @property
@@ -413,24 +462,89 @@ class Planner:
         np.copyto(self._q, q)
         return True
 
+    def _hold(self, reason: str, detail: str = "") -> None:
+        """A zero command: a latched fault's reason wins over ``reason``."""
+        if self._latch is not None:
+            reason, detail = self._latch
+        self._zero(reason, detail)
+
+    def _implausible_reading(self, q: Array, s: float) -> str:
+        """'' when the reading q [rad] (n,) at state time s [s] is plausible, else why not:
+        a joint outside the plausibility envelope, or a move from the last plausible reading
+        the hardware velocity limits cannot explain within |s - s_ref| + the time tolerance."""
+        lo, hi = self._plaus_lo, self._plaus_hi
+        outside = np.flatnonzero((q < lo) | (q > hi))
+        if outside.size:
+            i = int(outside[0])
+            return (
+                f"joint {i + 1} reads {q[i]:.6g} rad, outside the plausible "
+                f"[{lo[i]:.4g}, {hi[i]:.4g}] rad (limits +- plausibility_margin)"
+            )
+        if not math.isfinite(self._ref_s):
+            return ""
+        ds = abs(s - self._ref_s)
+        window = ds + self.config.safety.plausibility_time_tolerance
+        jump = self._jump
+        np.subtract(q, self._ref_q, out=jump)
+        np.abs(jump, out=jump)
+        jump -= window * self._vhw
+        i = int(np.argmax(jump))
+        if jump[i] <= 0.0:
+            return ""
+        moved = abs(q[i] - self._ref_q[i])
+        return (
+            f"joint {i + 1} moved {moved:.4g} rad in {ds * 1e3:.4g} ms: more than its "
+            f"hardware velocity {self._vhw[i]:g} rad/s explains (with "
+            f"{self.config.safety.plausibility_time_tolerance * 1e3:g} ms tolerance)"
+        )
+
+    def _gate(self, q: Array, s: float) -> bool:
+        """The plausibility gate: True (and q becomes the reference) for a plausible reading;
+        otherwise a zero command (``implausible_state``), latched after
+        ``implausible_latch_ticks`` consecutive implausible ticks."""
+        problem = self._implausible_reading(q, s)
+        if not problem:
+            self._implausible = 0
+            np.copyto(self._ref_q, q)
+            self._ref_s = s
+            return True
+        self._implausible += 1
+        out = self.out
+        out.flange_actual[:] = math.nan
+        out.status[Status.TRACKING_ERROR] = math.nan
+        limit = self.config.safety.implausible_latch_ticks
+        if self._latch is None and self._implausible >= limit:
+            self._latch = (
+                "implausible_state",
+                f"{problem}; {self._implausible} implausible ticks in a row: latched until "
+                "restart",
+            )
+        self._hold("implausible_state", problem)
+        return False
+
     def _tick(
         self, t: float, q_meas: ArrayLike | None, qd_meas: ArrayLike | None, state_age: float
     ) -> None:
         out, cfg = self.out, self.config
         self._apply_pending()
         if q_meas is None:  # no joint state received yet
-            self._zero("stale_state" if self.started else "waiting", "no joint state")
+            self._hold("stale_state" if self.started else "waiting", "no joint state")
             return
         if not (
             math.isfinite(t) and math.isfinite(state_age) and self._read_state(q_meas, qd_meas)
         ):
             out.flange_actual[:] = math.nan
             out.status[Status.TRACKING_ERROR] = math.nan
-            self._zero("nonfinite_state", "non-finite or mis-shaped joint state or time")
+            self._hold("nonfinite_state", "non-finite or mis-shaped joint state or time")
             return
         q = self._q
+        if not self._gate(q, t - state_age):
+            return
         fresh = state_age <= cfg.safety.state_timeout
         if not self.started:
+            if self._latch is not None:
+                self._hold("waiting")
+                return
             if not fresh:
                 self._zero("waiting", f"joint state {state_age:.3g} s old")
                 return
@@ -448,14 +562,17 @@ class Planner:
             q[:] = self._q_ref  # the integrated command: the arm's servo tracks it
         elif cfg.task.latency_compensation and state_age > 0.0:
             q += self._history.integral(t - state_age, t)
+        if self._latch is not None:  # a latched fault wins over every other reason
+            self._hold("tracking_fault")
+            return
         if not fresh:
             self._zero("stale_state", f"joint state {state_age:.3g} s old")
             return
         limit = cfg.safety.max_tracking_error
         error = out.status[Status.TRACKING_ERROR]
-        if self._fault or (limit > 0.0 and error > limit):
-            self._fault = True
-            self._zero("tracking_fault", f"flange error {error:.3g} m > {limit:g} m")
+        if limit > 0.0 and error > limit:
+            self._latch = ("tracking_fault", f"flange error {error:.3g} m > {limit:g} m")
+            self._hold("tracking_fault")
             return
         if self.finished or self.path_time >= cfg.path.duration - 1e-9:
             self.finished = True
@@ -489,6 +606,8 @@ class Planner:
             np.clip(y, lower, upper, out=v)
         else:
             v[:] = y
+        np.clip(v, -self._vhw, self._vhw, out=v)  # never beyond the hardware limits
+        at_limit = self._position_guard(q, v)
         correction = float(np.max(np.abs(v - y)))
         out.guard_correction = correction
         self._cmd[:] = v
@@ -506,10 +625,31 @@ class Planner:
         out.positions[:] = self._q_ref + h * v  # where the reference is at the next tick
         out.commanded = True
         out.reason = "clamped" if correction > 0.0 else "ok"
+        if at_limit >= 0:
+            out.detail = f"position guard: joint {at_limit + 1} at its limit"
         s = out.status
         s[Status.RESIDUAL_NORM] = report.residual
         s[Status.ACTIVE_CONSTRAINTS] = float(solver.active_constraints())
         s[Status.RECOVERED] = 1.0 if report.recovered else 0.0
+
+    def _position_guard(self, q: Array, v: Array) -> int:
+        """Clip v [rad/s] (n,) in place so that q + v H stays within the joint limits, H =
+        position_guard_periods / rate (a joint already outside may only move back); returns
+        the first joint it clipped, or -1."""
+        cfg = self.config
+        horizon = cfg.limits.position_guard_periods * cfg.period
+        lo, hi = self._guard_lo, self._guard_hi
+        np.subtract(self._jlo, q, out=lo)
+        lo /= horizon
+        np.minimum(lo, 0.0, out=lo)
+        np.subtract(self._jhi, q, out=hi)
+        hi /= horizon
+        np.maximum(hi, 0.0, out=hi)
+        bit = np.flatnonzero((v < lo) | (v > hi))
+        if not bit.size:
+            return -1
+        np.clip(v, lo, hi, out=v)
+        return int(bit[0])
 
     def _measure(self, q: Array) -> None:
         """Flange desired (at tau) and actual (at q) into the output."""
