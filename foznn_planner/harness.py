@@ -514,13 +514,16 @@ class FakeArm:
     Runs on its own :class:`RosClient` (own context and executor thread, so a busy test client
     cannot starve it).  Subscribes the planner's COMMAND_TOPIC (velocities in ``joint_names``
     order) and publishes JOINT_STATES_TOPIC (sensor-data QoS, stamped with the wall clock) at
-    ``rate`` Hz, the joints listed in ``order`` (a permutation of joint_names; default:
-    reversed, to exercise the mapping by name).  Context manager; :meth:`close`.
+    ``rate`` Hz, the joints listed in ``order`` (a permutation of joint_names, optionally with
+    the names of ``extra_joints``; default: reversed, to exercise the mapping by name; extra
+    joints not in ``order`` come last).  Context manager; :meth:`close`.
 
     Args:
         env: environment of the graph (ROS_DOMAIN_ID); q0: start pose [rad] (7,); rate:
         publish rate [Hz]; joint_names: the planner's joint names; order: published order;
-        command_timeout: a command moves the arm for at most this long after it arrived [s].
+        command_timeout: a command moves the arm for at most this long after it arrived [s];
+        extra_joints: {name: position [rad or m]} of joints that are not the planner's (a
+        gripper, as joint_state_broadcaster publishes every joint), published unchanged.
 
     Attributes:
         q: current joint angles [rad] (7,) in joint_names order; commands: number received;
@@ -535,6 +538,7 @@ class FakeArm:
         joint_names: Sequence[str] | None = None,
         order: Sequence[str] | None = None,
         command_timeout: float = 0.02,
+        extra_joints: Mapping[str, float] | None = None,
     ) -> None:
         from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
         from sensor_msgs.msg import JointState
@@ -544,8 +548,13 @@ class FakeArm:
         from .interfaces import COMMAND_TOPIC, JOINT_STATES_TOPIC
 
         self.joint_names = list(joint_names or JOINT_NAMES)
+        self.extra_joints = {str(k): float(v) for k, v in (extra_joints or {}).items()}
         self.order = list(order or reversed(self.joint_names))
-        self._perm = [self.joint_names.index(n) for n in self.order]
+        self.order += [n for n in self.extra_joints if n not in self.order]
+        # index into q, or -1 for an extra joint
+        self._perm = [
+            self.joint_names.index(n) if n in self.joint_names else -1 for n in self.order
+        ]
         self.q = [float(v) for v in q0]
         self.v = [0.0] * len(self.q)
         self.commands = 0
@@ -602,8 +611,11 @@ class FakeArm:
         msg = self._JointState()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.name = self.order
-        msg.position = [q[i] for i in self._perm]
-        msg.velocity = [v[i] for i in self._perm]
+        msg.position = [
+            q[i] if i >= 0 else self.extra_joints[n]
+            for i, n in zip(self._perm, self.order, strict=True)
+        ]
+        msg.velocity = [v[i] if i >= 0 else 0.0 for i in self._perm]
         self._pub.publish(msg)
 
 
@@ -628,11 +640,12 @@ def planner_on_fake_arm(
     arm_rate: float = 500.0,
     order: Sequence[str] | None = None,
     timeout: float = 30.0,
+    extra_joints: Mapping[str, float] | None = None,
 ) -> Iterator[PlannerGraph]:
     """A planner subprocess driving a :class:`FakeArm` on one isolated graph, yielded once it
     tracks (a status with planner time > 1 s and a FOZNN command); everything is stopped on
-    exit.  RuntimeError (with the planner's output) when it does not track within ``timeout``
-    [s]."""
+    exit (``order`` and ``extra_joints`` go to the :class:`FakeArm`).  RuntimeError (with the
+    planner's output) when it does not track within ``timeout`` [s]."""
     from std_msgs.msg import Float64MultiArray
 
     from .core.robot import RIZON4
@@ -648,7 +661,11 @@ def planner_on_fake_arm(
             raise RuntimeError("the planner offers no parameter services:\n" + planner.output())
         status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
         arm = FakeArm(
-            env, q0 if q0 is not None else RIZON4.initial_pose, rate=arm_rate, order=order
+            env,
+            q0 if q0 is not None else RIZON4.initial_pose,
+            rate=arm_rate,
+            order=order,
+            extra_joints=extra_joints,
         )
         try:
             status.wait_for(

@@ -9,8 +9,8 @@
   the table's rules (rejections carry the reason; the old values stay); accepted values reach
   the :class:`~foznn_planner.core.planner.Planner` at the next tick;
 * subscribes :data:`~foznn_planner.interfaces.JOINT_STATES_TOPIC` (sensor-data QoS) and maps
-  joints by name (any order; messages with unknown or missing joints are dropped with a
-  throttled log line);
+  joints by name (any order; other joints, e.g. a gripper's, are ignored; messages missing
+  one of ours or listing one twice are dropped with a throttled log line);
 * runs a timer at ``rate`` on the node clock (so ``use_sim_time:=true`` follows the
   sim_bridge's ``/clock``) -- or, with ``trigger: joint_state``, ticks on every joint state at
   the state's stamp (event-driven, lowest latency, required by a lockstep simulator; the timer
@@ -74,12 +74,20 @@ from .params_file import unmatched_params_file_sections
 from .paramspec import ParameterError
 from .ros_params import declare_table, plain
 
-__all__ = ["PlannerNode", "main"]
+__all__ = ["WATCHDOG_REASON", "PlannerNode", "main"]
 
 BASE_FRAME = "base_link"
 _LOG_THROTTLE_S = 2.0
 _WATCHDOG_PERIOD_S = 0.05  # wall-clock watchdog period [s]
 _WATCHDOG_MIN_TIMEOUT_S = 0.2  # at least this much wall time without a state [s]
+#: The diagnostics reason while the command watchdog holds the arm (no tick published a
+#: command for ``command_watchdog_periods`` control periods of steady time).
+WATCHDOG_REASON = "command_watchdog"
+_USE_SIM_TIME_READ_ONLY = (
+    "use_sim_time is read-only while the planner runs (the tick timer and the state ages "
+    "follow the node clock; switching it without /clock would stop the ticks): set it at "
+    "start-up (-p use_sim_time:=true)"
+)
 
 
 def _stamp(seconds: float) -> TimeMsg:
@@ -116,6 +124,7 @@ class PlannerNode(Node):
         self._stamp = math.nan  # stamp (or receive time) of the latest accepted state [s]
         self._last_log: dict[str, float] = {}
         self._last_reason = ""
+        self._last_latched = ""
         self.ticks = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -161,9 +170,23 @@ class PlannerNode(Node):
         self._watchdog = self.create_timer(
             _WATCHDOG_PERIOD_S, self._on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+        # diagnostics on the steady clock: they report even when the node clock stops
         self._diag_timer = self.create_timer(
-            1.0 / float(values["diagnostics_rate"]), self._on_diagnostics
+            1.0 / float(values["diagnostics_rate"]),
+            self._on_diagnostics,
+            clock=Clock(clock_type=ClockType.STEADY_TIME),
         )
+        # the command watchdog: a thread on the steady clock, independent of the executor,
+        # its callbacks and the ROS clock (see _command_watchdog_loop)
+        self._cmd_lock = threading.Lock()  # one command publisher at a time
+        self._last_cmd_wall = time.monotonic()  # when a tick last published [s, steady]
+        self._last_cmd_moving = False  # that command was a non-zero velocity
+        self._watchdog_reason = ""  # set while the command watchdog holds the arm
+        self._watchdog_stop = threading.Event()
+        self._watchdog_thread = threading.Thread(
+            target=self._command_watchdog_loop, name="command_watchdog", daemon=True
+        )
+        self._watchdog_thread.start()
         self.get_logger().info(
             f"planner up: {values['scheme']} alpha={values['alpha']} at {values['rate']:g} Hz, "
             f"path {values['path_kind']} {values['path_size']:g} m / {values['path_period']:g} s"
@@ -210,6 +233,10 @@ class PlannerNode(Node):
                 spec = params.by_name(p.name) if p.name in self._values else None
                 if spec is None:
                     if p.name == "use_sim_time":
+                        if p.value != self.get_parameter("use_sim_time").value:
+                            return SetParametersResult(
+                                successful=False, reason=_USE_SIM_TIME_READ_ONLY
+                            )
                         continue
                     return SetParametersResult(
                         successful=False, reason=f"unknown parameter {p.name!r}"
@@ -253,14 +280,18 @@ class PlannerNode(Node):
 
     # ------------------------------------------------------------------ joint states
     def _joint_map(self, names: Sequence[str]) -> list[int] | None:
+        """Index in ``names`` of each of our joints (joint_names order), or None when one of
+        ours is missing or listed twice.  Other joints (a gripper: joint_state_broadcaster
+        publishes every joint) are ignored, said once per new name list."""
         key = tuple(names)
         if key != self._map_key:
             self._map_key = key
-            index = {n: i for i, n in enumerate(key)}
+            ours = set(self._joint_names)
+            index = {n: i for i, n in enumerate(key) if n in ours}
             missing = [n for n in self._joint_names if n not in index]
-            unknown = [n for n in key if n not in self._joint_names]
-            duplicate = sorted({n for n in key if key.count(n) > 1})
-            if missing or unknown or duplicate:
+            unknown = [n for n in key if n not in ours]
+            duplicate = sorted({n for n in key if n in ours and key.count(n) > 1})
+            if missing or duplicate:
                 self._map = None
                 self._map_error = (
                     f"joint state rejected: missing joints {missing}, unknown "
@@ -270,6 +301,12 @@ class PlannerNode(Node):
             else:
                 self._map = [index[n] for n in self._joint_names]
                 self._map_error = ""
+                if unknown:
+                    self._log_throttled(
+                        "extra",
+                        f"joint states carry other joints {unknown}: ignored (ours taken by name)",
+                        "info",
+                    )
         return self._map
 
     def _on_joint_state(self, msg: JointState) -> None:
@@ -343,18 +380,84 @@ class PlannerNode(Node):
                 "(the simulation clock may have stopped)",
                 "warning",
             )
-            self._tick(self._now(), q, qd, silent)  # older than state_timeout: a stale hold
+            # older than state_timeout: a stale hold (not a resumption of the ticks)
+            self._tick(self._now(), q, qd, silent, watchdog=True)
             if self.planner.out.commanded:  # never leave a moving command standing
                 self.publish_zero()
         except Exception as err:
             self._log_throttled("watchdog", f"watchdog failed: {err!r}; publishing zero", "error")
             self.publish_zero()
 
-    def _tick(self, now: float, q, qd, age: float) -> None:
-        """One Planner.step and its messages; never raises."""
+    def command_watchdog_timeout(self) -> float:
+        """Steady time without a published command after which the command watchdog
+        publishes zero [s]: ``command_watchdog_periods`` / ``rate``."""
+        return float(self._values["command_watchdog_periods"]) / float(self._values["rate"])
+
+    def _command_watchdog_loop(self) -> None:
+        """The command watchdog's thread: every fifth of the timeout (at least 1 ms), on the
+        steady clock, :meth:`_check_commands`; it never raises."""
+        while not self._watchdog_stop.wait(max(self.command_watchdog_timeout() / 5.0, 1e-3)):
+            try:
+                self._check_commands()
+            except Exception as err:  # the context may be gone at shutdown
+                if self._watchdog_stop.is_set():
+                    return
+                self._log_throttled("cmd_watchdog", f"command watchdog failed: {err!r}", "error")
+
+    def _check_commands(self) -> None:
+        """No tick published a command for command_watchdog_timeout() of steady time while
+        the last one moved the arm (the ticks stopped: use_sim_time without /clock, a /clock
+        that died, a blocked executor) -> zero velocity, a status with commanded = 0 and the
+        diagnostics reason ``command_watchdog``, one warning per outage."""
+        timeout = self.command_watchdog_timeout()
+        with self._cmd_lock:
+            silent = time.monotonic() - self._last_cmd_wall
+            if not self._last_cmd_moving or silent <= timeout:
+                return
+            self._last_cmd_moving = False
+            self._watchdog_reason = (
+                f"no command for {silent * 1e3:.0f} ms of steady time (> "
+                f"{self._values['command_watchdog_periods']:g} periods): zero velocity"
+            )
+            self.publish_zero()
+            status = self.planner.out.status.copy()
+            status[status_index("commanded")] = 0.0
+            msg = Float64MultiArray(layout=self._status_msg.layout, data=status.tolist())
+            self._status_pub.publish(msg)
+        self._log(
+            f"{self._watchdog_reason}; the ticks stopped (use_sim_time without /clock?), "
+            "holding until they resume",
+            "warning",
+        )
+        self._on_diagnostics()
+
+    def stop_command_watchdog(self) -> None:
+        """Stop the command watchdog's thread (idempotent; before the final zero commands)."""
+        self._watchdog_stop.set()
+        if self._watchdog_thread.is_alive() and threading.current_thread() is not (
+            self._watchdog_thread
+        ):
+            self._watchdog_thread.join(timeout=2.0)
+
+    def destroy_node(self) -> None:
+        """Stop the command watchdog's thread, then destroy the node."""
+        self.stop_command_watchdog()
+        super().destroy_node()
+
+    def _tick(self, now: float, q, qd, age: float, watchdog: bool = False) -> None:
+        """One Planner.step and its messages; never raises.  ``watchdog``: the joint-state
+        watchdog's hold tick (it leaves the command watchdog's state alone)."""
         try:
             out = self.planner.step(now, q, qd, age)
-            self._publish(out, now)
+            with self._cmd_lock:
+                self._publish(out, now)
+                self._last_cmd_wall = time.monotonic()
+                self._last_cmd_moving = bool(out.velocities.any())
+                resumed = ""
+                if not watchdog:
+                    resumed, self._watchdog_reason = self._watchdog_reason, ""
+            if resumed:
+                self._log("ticks again: the command watchdog releases the arm", "warning")
             self.ticks += 1
             if out.reason != self._last_reason:
                 self._last_reason = out.reason
@@ -365,6 +468,11 @@ class PlannerNode(Node):
                 self._log_throttled(
                     f"state:{out.reason}", f"planner state: {out.reason}{detail}", level
                 )
+            latched = self.planner.latched
+            if latched != self._last_latched:  # a fault latched (or a restart cleared it)
+                self._last_latched = latched
+                if latched:
+                    self._log(f"planner fault latched: {latched} ({out.detail})", "error")
         except Exception as err:
             self._log_throttled("tick", f"tick failed: {err!r}; publishing zero", "error")
             self.publish_zero()
@@ -416,15 +524,19 @@ class PlannerNode(Node):
         try:
             out = self.planner.out
             s = out.status
+            reason, detail = out.reason, out.detail
+            watchdog = self._watchdog_reason
+            if watchdog:
+                reason, detail = WATCHDOG_REASON, watchdog
             level = DiagnosticStatus.OK
-            if out.reason in ("stale_state", "waiting", "clamped", "finished"):
+            if reason in ("stale_state", "waiting", "clamped", "finished"):
                 level = DiagnosticStatus.WARN
-            elif out.reason not in ("ok",):
+            elif reason not in ("ok",):
                 level = DiagnosticStatus.ERROR
             values = [
                 KeyValue(key=name, value=f"{s[status_index(name)]:.6g}") for name in STATUS_FIELDS
             ]
-            values.append(KeyValue(key="reason", value=out.reason))
+            values.append(KeyValue(key="reason", value=reason))
             cfg = self.planner.config
             values += [
                 KeyValue(key="scheme", value=cfg.znn.scheme),
@@ -436,7 +548,7 @@ class PlannerNode(Node):
             status = DiagnosticStatus(
                 level=level,
                 name=f"{PLANNER_NODE}: FOZNN planner",
-                message=out.reason + (f": {out.detail}" if out.detail else ""),
+                message=reason + (f": {detail}" if detail else ""),
                 hardware_id="foznn_planner",
                 values=values,
             )
@@ -499,6 +611,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         code = 2
     finally:
         if node is not None:
+            node.stop_command_watchdog()  # the ticks end here: no watchdog warning
             for _ in range(3):  # zero velocity before going away (reliable QoS)
                 node.publish_zero()
             time.sleep(0.05)

@@ -226,7 +226,7 @@ def _names(names: list[str], n_pos: int | None = None) -> Callable[[Graph], Join
     ("make", "text"),
     [
         (_names(NAMES[:6]), "missing joints ['joint7'], unknown joints []"),
-        (_names(NAMES + ["gripper"]), "unknown joints ['gripper']"),
+        (_names(NAMES[:6] + ["gripper"]), "missing joints ['joint7'], unknown joints ['gripper']"),
         (
             _names(["shoulder"] + NAMES[1:]),
             "missing joints ['joint1'], unknown joints ['shoulder']",
@@ -235,7 +235,7 @@ def _names(names: list[str], n_pos: int | None = None) -> Callable[[Graph], Join
         (_names(NAMES[:6] + ["joint1"]), "missing joints ['joint7']"),
         (lambda g: JointState(), "missing joints ['joint1'"),
     ],
-    ids=["too_few", "too_many", "unknown", "short_positions", "duplicate", "empty"],
+    ids=["too_few", "six_and_gripper", "unknown", "short_positions", "duplicate", "empty"],
 )
 def test_rejected_joint_states_log_the_reason_and_go_stale(graph, make, text):
     offset, t0 = len(graph.planner.output()), time.perf_counter()
@@ -247,6 +247,31 @@ def test_rejected_joint_states_log_the_reason_and_go_stale(graph, make, text):
     assert seen, graph.log_since(offset)[-2000:]
     graph.wait_commanding()
     graph.alive()
+    graph.check_commands()
+
+
+def test_an_extra_joint_is_ignored_and_ours_are_taken_by_name(graph):
+    """All seven joints plus a gripper (joint_state_broadcaster publishes every joint): the
+    states are accepted (was: every one rejected as ``unknown joints ['gripper']``)."""
+    offset, t0 = len(graph.planner.output()), time.perf_counter()
+    make = _names(["gripper", *SHUFFLED])
+    ok = graph.inject(
+        lambda: make(graph),
+        lambda: (
+            sum(
+                1
+                for m, t in zip(
+                    graph.status.snapshot()[-200:], list(graph.status.times)[-200:], strict=False
+                )
+                if t > t0 + 0.1 and m.data[CMD] == 1.0
+            )
+            > 50
+        ),
+        timeout=4.0,
+        bad=1.0,
+    )
+    assert ok, graph.log_since(offset)[-2000:]
+    assert "joint state rejected" not in graph.log_since(offset)
     graph.check_commands()
 
 
@@ -500,8 +525,11 @@ def test_fuzz_parameter_sets_through_the_service(graph):
 
 # ---------------------------------------------------------------------------- the jump (last)
 def test_zz_one_radian_jump_latches_zero_velocity(graph):
-    """A 1 rad jump of joint 2 in the measured state: tracking fault, zero velocity from then
-    on (latched until the planner restarts), the node stays up.  Runs last in the module."""
+    """A 1 rad jump of joint 2 in the measured state (in one arm period: faster than the
+    hardware allows): implausible_state, latched after implausible_latch_ticks, zero velocity
+    from then on (until the planner restarts); the latched reason wins over stale_state
+    (measured: ``stale_state`` under load while the fault held); the node stays up.  Runs
+    last in the module."""
     offset = len(graph.planner.output())
 
     def make() -> JointState:
@@ -510,9 +538,12 @@ def test_zz_one_radian_jump_latches_zero_velocity(graph):
         return graph.state(q=q)
 
     seen = graph.inject(
-        make, lambda: "planner state: tracking_fault" in graph.log_since(offset), timeout=5.0
+        make,
+        lambda: "latched until restart" in graph.log_since(offset),
+        timeout=5.0,
     )
     assert seen, graph.log_since(offset)[-2000:]
+    assert "implausible_state (joint 2 moved" in graph.log_since(offset)
     time.sleep(0.5)  # the arm publishes its true pose again: the fault stays latched
     t0 = time.perf_counter()
     time.sleep(0.3)
@@ -522,11 +553,27 @@ def test_zz_one_radian_jump_latches_zero_velocity(graph):
         if t > t0
     ]
     assert len(late) > 20 and all(not any(m.velocities) for m in late)
+    # the arm goes silent (stale states): the reported reason stays the latched one
+    t1 = time.perf_counter()
+    graph.arm.paused = True
+    try:
+        graph.diagnostics.wait_for(lambda m: True, 5)
+        time.sleep(1.2)  # two or more diagnostics at 2 Hz while stale
+    finally:
+        graph.arm.paused = False
+    reasons = [
+        kv.value
+        for m, t in zip(graph.diagnostics.snapshot(), list(graph.diagnostics.times), strict=False)
+        if t > t1 + 0.1
+        for kv in m.status[0].values
+        if kv.key == "reason"
+    ]
+    assert len(reasons) >= 2 and set(reasons) == {"implausible_state"}, reasons
     graph.alive()
     assert graph.check_commands() > 1000
     # the operator clears the fault: the path starts again from the measured pose
     reply = graph.ros.call(Trigger, f"{NODE}/restart", Trigger.Request())
-    assert reply.success and "tracking_fault" in reply.message, reply
+    assert reply.success and "implausible_state" in reply.message, reply
     graph.wait_commanding()
     graph.check_commands()
 

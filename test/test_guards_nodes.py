@@ -1,0 +1,249 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The hard guards of issue 13 against a running planner (a subprocess) driving the harness's
+kinematic fake arm: an implausible joint reading, an extra gripper joint in /joint_states,
+``use_sim_time`` flipped at runtime and a /clock that dies while joint states keep coming.
+
+Measured before (main at 256cdca): +20 rad on joint 7 was ``ok`` and drove a joint at the
+clamp; a gripper joint made the planner reject every joint state; use_sim_time set true at
+runtime with no /clock stopped every tick and left the last non-zero command standing.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from foznn_planner.harness import RosClient, isolated_env, planner_on_fake_arm
+from foznn_planner.interfaces import (
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    JOINT_STATES_TOPIC,
+    status_index,
+)
+
+pytestmark = pytest.mark.ros
+
+NODE = "/planner"
+NAMES = [f"joint{i}" for i in range(1, 8)]
+T, CMD, ERR = status_index("t"), status_index("commanded"), status_index("tracking_error")
+START = {"path_period": 4.0, "path_size": 0.03, "path_cycles": 0}
+
+
+def _reasons(diagnostics, since: float) -> list[str]:
+    """The diagnostics reasons received after ``since`` (perf_counter)."""
+    found = []
+    for msg, t in zip(diagnostics.snapshot(), list(diagnostics.times), strict=False):
+        if t > since:
+            found += [kv.value for kv in msg.status[0].values if kv.key == "reason"]
+    return found
+
+
+def _state(ros: RosClient, q: list[float], names: list[str] | None = None) -> JointState:
+    msg = JointState()
+    msg.header.stamp = ros.node.get_clock().now().to_msg()
+    msg.name = list(names or NAMES)
+    msg.position = [float(v) for v in q]
+    msg.velocity = [0.0] * len(msg.position)
+    return msg
+
+
+def _moving(commands) -> bool:
+    latest = commands.latest()
+    return latest is not None and any(abs(v) > 1e-4 for v in latest.velocities)
+
+
+def test_plus_20_rad_on_joint_7_gives_zero_within_50_ms(tmp_path):
+    """The arm pauses and a joint state with joint 7 at +20 rad (limit 2.97 rad) comes in at
+    200 Hz: the first zero command arrives within 50 ms of the first such state (receive
+    times on the test's clock), the reason is implausible_state (diagnostics and log), it
+    latches, and ~/restart releases it."""
+    with planner_on_fake_arm(START, log_path=tmp_path / "planner.log") as g:
+        commands = g.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
+        diagnostics = g.ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray)
+        states = g.ros.publisher(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
+        commands.wait_for(lambda m: any(abs(v) > 1e-4 for v in m.velocities), 10)
+        delays = []
+        for _ in range(3):  # three trials: each one from a moving arm
+            commands.clear()  # wait for moving commands of this trial
+            commands.wait_for(lambda m: any(abs(v) > 1e-3 for v in m.velocities), 10)
+            assert _moving(commands)
+            g.arm.paused = True
+            q = list(g.arm.q)
+            q[6] = 20.0
+            t0 = time.perf_counter()
+            states.publish(_state(g.ros, q))
+            first = None
+            try:
+                end = time.monotonic() + 0.4
+                while time.monotonic() < end:
+                    time.sleep(0.005)
+                    states.publish(_state(g.ros, q))
+                zeros = [
+                    t
+                    for m, t in zip(commands.snapshot(), list(commands.times), strict=False)
+                    if t > t0 and not any(m.velocities)
+                ]
+                first = zeros[0] if zeros else math.inf
+                late = [
+                    m
+                    for m, t in zip(commands.snapshot(), list(commands.times), strict=False)
+                    if t > t0 + 0.1
+                ]
+                assert late and all(not any(m.velocities) for m in late)  # zero meanwhile
+            finally:
+                g.arm.paused = False
+            delays.append(first - t0)
+            assert g.planner.wait_for_output("planner state: implausible_state", 5)
+            assert "joint 7 reads 20 rad" in g.planner.output()
+            diagnostics.wait_for(
+                lambda m: any(
+                    kv.key == "reason" and kv.value == "implausible_state"
+                    for kv in m.status[0].values
+                ),
+                5,
+            )
+            time.sleep(0.2)  # the arm's true states again: the latch holds
+            assert not _moving(commands)
+            reply = g.ros.call(Trigger, f"{NODE}/restart", Trigger.Request())
+            assert reply.success and "implausible_state" in reply.message, reply
+        shown = ", ".join(f"{d * 1e3:.1f} ms" for d in delays)
+        print(f"\n+20 rad on joint 7 -> first zero command after {shown}")
+        assert max(delays) < 0.050, delays
+
+
+def test_an_extra_gripper_joint_keeps_the_arm_tracking(tmp_path):
+    """The fake arm publishes joint1..7 (reversed) plus a gripper joint, as
+    joint_state_broadcaster does: the planner takes its joints by name and tracks."""
+    order = ["gripper_finger", *reversed(NAMES)]
+    with planner_on_fake_arm(
+        START,
+        log_path=tmp_path / "planner.log",
+        order=order,
+        extra_joints={"gripper_finger": 0.02},
+    ) as g:
+        first = g.status.latest().data[T]
+        g.status.wait_for(lambda m: m.data[T] > first + 1.0, 20)
+        status = np.array([m.data for m in g.status.snapshot()])
+        running = status[(status[:, CMD] == 1.0) & (status[:, T] > 0.3)]
+        assert len(running) > 300
+        assert np.median(running[:, ERR]) < 2e-3 and running[:, ERR].max() < 2e-2
+        out = g.planner.output()
+        assert "joint state rejected" not in out
+        assert "other joints ['gripper_finger']: ignored" in out, out[-2000:]
+        assert g.arm.commands > 300
+
+
+def _clock_thread(
+    ros: RosClient, stop: threading.Event, pause: threading.Event
+) -> threading.Thread:
+    """Publish /clock = the wall time at about 250 Hz until ``stop``; nothing while ``pause``."""
+    pub = ros.publisher("/clock", Clock, 10)
+
+    def run() -> None:
+        while not stop.is_set():
+            if not pause.is_set():
+                ns = time.time_ns()
+                msg = Clock()
+                msg.clock.sec, msg.clock.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+                pub.publish(msg)
+            time.sleep(0.004)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread
+
+
+def _standing(commands, since: float, limit: float) -> list[tuple[float, list[float]]]:
+    """Non-zero commands after ``since`` that stood longer than ``limit`` s (the next command,
+    or now, came later than that)."""
+    msgs = [
+        (t, list(m.velocities))
+        for m, t in zip(commands.snapshot(), list(commands.times), strict=False)
+        if t > since
+    ]
+    stood = []
+    for (t, v), nxt in zip(msgs, [*(t for t, _ in msgs[1:]), time.perf_counter()], strict=True):
+        if any(v) and nxt - t > limit:
+            stood.append((nxt - t, v))
+    return stood
+
+
+def test_flipping_use_sim_time_without_clock_never_leaves_a_command_standing(tmp_path):
+    """use_sim_time true at runtime, no /clock: rejected with the reason (read-only while
+    running); the ticks go on, and no non-zero command stands longer than 0.3 s."""
+    with planner_on_fake_arm(START, log_path=tmp_path / "planner.log") as g:
+        commands = g.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
+        commands.wait_for(lambda m: any(abs(v) > 1e-4 for v in m.velocities), 10)
+        t0 = time.perf_counter()
+        for value in (True, False, True):
+            [(ok, reason)] = g.ros.set_parameters(NODE, {"use_sim_time": value})
+            if value:
+                assert not ok and "use_sim_time is read-only while the planner runs" in reason
+            else:
+                assert ok, reason  # its current value: no change, accepted
+        assert g.ros.get_parameters(NODE, ["use_sim_time"]) == {"use_sim_time": False}
+        time.sleep(1.0)
+        n = sum(1 for t in list(commands.times) if t > t0)
+        assert n > 200, n  # the ticks went on
+        assert not _standing(commands, t0, 0.3)
+        g.status.wait_for(lambda m: m.data[CMD] == 1.0, 5)
+
+
+def test_a_dying_clock_with_joint_states_coming_gives_zero_from_the_watchdog(tmp_path):
+    """Planner on use_sim_time with a /clock from the test: /clock stops while the fake arm's
+    joint states keep coming (the measured case: ticks stop, the last command stood).  The
+    command watchdog (steady clock, 50 periods = 50 ms) publishes zero, says why in the log and
+    the diagnostics (reason command_watchdog), once; with /clock back the planner ticks again."""
+    env = isolated_env()
+    stop, pause = threading.Event(), threading.Event()
+    with RosClient(env, name="clock") as clock_ros:
+        thread = _clock_thread(clock_ros, stop, pause)
+        try:
+            params = {**START, "use_sim_time": True}
+            with planner_on_fake_arm(params, env=env, log_path=tmp_path / "planner.log") as g:
+                commands = g.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
+                diagnostics = g.ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray)
+                delays = []
+                for _ in range(2):
+                    commands.clear()
+                    commands.wait_for(lambda m: any(abs(v) > 1e-3 for v in m.velocities), 20)
+                    offset = len(g.planner.output())
+                    pause.set()
+                    t0 = time.perf_counter()
+                    time.sleep(0.5)
+                    zeros = [
+                        t
+                        for m, t in zip(commands.snapshot(), list(commands.times), strict=False)
+                        if t > t0 and not any(m.velocities)
+                    ]
+                    assert zeros, "no zero command after /clock stopped"
+                    delays.append(zeros[0] - t0)
+                    assert not _moving(commands)  # the zero stands, nothing after it
+                    assert g.arm.commands > 0
+                    log = g.planner.output()[offset:]
+                    assert log.count("of steady time") == 1, log  # once per outage
+                    assert "command_watchdog" in _reasons(diagnostics, t0)
+                    t1 = time.perf_counter()
+                    pause.clear()
+                    g.status.wait_for(lambda m: m.data[CMD] == 1.0, 10)
+                    assert g.planner.wait_for_output("command watchdog releases the arm", 5)
+                    diagnostics.wait_for(lambda m: True, 5)
+                    assert time.perf_counter() > t1
+                shown = ", ".join(f"{d * 1e3:.0f} ms" for d in delays)
+                print(f"\n/clock stopped -> first zero command after {shown}")
+                # 50 ms + the check period (10 ms), the last tick up to one /clock step
+                # earlier; generous for the load
+                assert max(delays) < 0.3, delays
+        finally:
+            stop.set()
+            thread.join(timeout=2.0)
