@@ -52,23 +52,11 @@ from foznn_planner.interfaces import (
     status_index,
 )
 
+from .replay import summary_stats
+
 __all__ = ["demo_summary", "main", "run_demo"]
 
 _T, _CMD = status_index("t"), status_index("commanded")
-
-
-def _stats(values: np.ndarray) -> dict[str, float]:
-    values = np.asarray(values, dtype=float)
-    values = values[np.isfinite(values)]
-    if values.size == 0:
-        return {"samples": 0}
-    return {
-        "samples": int(values.size),
-        "median": float(np.median(values)),
-        "p99": float(np.percentile(values, 99)),
-        "max": float(values.max()),
-        "rms": float(np.sqrt(np.mean(values**2))),
-    }
 
 
 def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
@@ -91,11 +79,11 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
         active = run.status_column("commanded") == 1.0
         after = active & (t >= config.znn.t_c)
         err = run.status_column("tracking_error")
-        out["tracking_error_after_tc_m"] = _stats(err[after])
+        out["tracking_error_after_tc_m"] = summary_stats(err[after])
         out["commanded_ticks"] = int(active.sum())
         out["planner_time_end_s"] = float(np.nanmax(t))
-        out["step_time_s"] = _stats(run.status_column("step_time"))
-        out["state_age_s"] = _stats(run.status_column("state_age")[active])
+        out["step_time_s"] = summary_stats(run.status_column("step_time"))
+        out["state_age_s"] = summary_stats(run.status_column("state_age")[active])
         out["deadline_misses"] = float(np.nanmax(run.status_column("deadline_misses")))
         out["recovered_ticks"] = int(np.nansum(run.status_column("recovered")))
     if run.q.shape[0]:
@@ -115,7 +103,7 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
         out["final_joint_speed_rad_s"] = float(np.max(np.abs(run.v[-1])))
         if run.state_log_t.size > 1:
             period = np.diff(run.state_log_t)
-            out["joint_state_wall_period_s"] = _stats(period)
+            out["joint_state_wall_period_s"] = summary_stats(period)
             nominal = float(np.median(period))
             out["state_period_on_time_share"] = float(np.mean(np.abs(period - nominal) <= 0.5e-3))
         if run.command_log_t.size and run.state_log_t.size:
@@ -123,11 +111,11 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
             idx = np.searchsorted(run.state_log_t, run.command_log_t, side="right") - 1
             ok = idx >= 0
             latency = run.command_log_t[ok] - run.state_log_t[idx[ok]]
-            out["state_to_command_latency_s"] = _stats(latency)
+            out["state_to_command_latency_s"] = summary_stats(latency)
             out["commands_within_1ms_share"] = float(np.mean(latency <= 1e-3))
         out["sim_time_s"] = float(run.t[-1] - run.t[0])
     if run.flange_error.size:
-        out["flange_topic_error_m"] = _stats(run.flange_error)
+        out["flange_topic_error_m"] = summary_stats(run.flange_error)
     return out
 
 

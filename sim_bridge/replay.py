@@ -293,7 +293,8 @@ def run_limits(run: RunData) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- report
-def _stats(values: Array) -> dict[str, float]:
+def summary_stats(values: Array) -> dict[str, float]:
+    """samples, min, median, p99, max and RMS of the finite values (any shape)."""
     values = np.asarray(values, dtype=float)
     values = values[np.isfinite(values)]
     if values.size == 0:
@@ -329,7 +330,7 @@ def summarize(run: RunData) -> dict[str, Any]:
     }
     if n:
         period = np.diff(run.state_log_t)
-        out["joint_states"]["wall_period"] = _stats(period)
+        out["joint_states"]["wall_period"] = summary_stats(period)
         margin_low = run.q.min(axis=0) - limits["lower"]
         margin_high = limits["upper"] - run.q.max(axis=0)
         out["joints"] = {
@@ -354,12 +355,12 @@ def summarize(run: RunData) -> dict[str, Any]:
         "bad": run.bad_commands,
         "max_abs_velocity": float(np.abs(run.commands).max()) if run.commands.size else 0.0,
     }
-    out["tracking_error_m"] = _stats(run.flange_error)
+    out["tracking_error_m"] = summary_stats(run.flange_error)
     out["status"] = {"count": int(run.status.shape[0])}
     for name in ("residual_norm", "step_time", "state_age", "tracking_error"):
         column = run.status_column(name)
         if column.size:
-            out["status"][name] = _stats(column)
+            out["status"][name] = summary_stats(column)
     for name in ("deadline_misses",):
         column = run.status_column(name)
         if column.size:

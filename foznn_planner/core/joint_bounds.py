@@ -217,27 +217,12 @@ class JointVelocityBounds:
         return d, d_dot
 
 
-def smoothed_velocity_bounds(
-    theta: ArrayLike,
-    theta_lower: ArrayLike = PAPER_LOWER_LIMITS,
-    theta_upper: ArrayLike = PAPER_UPPER_LIMITS,
-    velocity_lower: ArrayLike = PAPER_VELOCITY_LOWER,
-    velocity_upper: ArrayLike = PAPER_VELOCITY_UPPER,
-    kappa1: ArrayLike = DEFAULT_KAPPA,
-    kappa2: ArrayLike = DEFAULT_KAPPA,
-) -> SmoothedBounds:
-    """One-shot form of :meth:`JointVelocityBounds.evaluate` (defaults: the paper's numbers).
-
-    Args:
-        theta: joint angles [rad], shape (n,).
-        theta_lower, theta_upper: theta^-, theta^+ [rad], shape (n,).
-        velocity_lower, velocity_upper: theta_dot^-, theta_dot^+ [rad/s], shape (n,) or scalars.
-        kappa1, kappa2: buffer parameters in (0, 1).
+def smoothed_velocity_bounds(theta: ArrayLike, **limits: ArrayLike) -> SmoothedBounds:
+    """One-shot form of :meth:`JointVelocityBounds.evaluate` at joint angles theta [rad] (n,):
+    ``limits`` are the :class:`JointVelocityBounds` arguments (theta_lower, theta_upper,
+    velocity_lower, velocity_upper, kappa1, kappa2, reference; default: the paper's numbers).
 
     Returns:
         :class:`SmoothedBounds` with d^-, d^+ (n,) [rad/s] and their theta-slopes (n,) [1/s].
     """
-    bounds = JointVelocityBounds(
-        theta_lower, theta_upper, velocity_lower, velocity_upper, kappa1, kappa2
-    )
-    return bounds.evaluate(theta)
+    return JointVelocityBounds(**limits).evaluate(theta)

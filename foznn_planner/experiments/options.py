@@ -24,57 +24,47 @@ def _scheme_help() -> str:
 def add_znn_arguments(parser: argparse.ArgumentParser, defaults: ZNNSettings) -> None:
     """Add the design-formula flags to ``parser`` with the given defaults."""
     d = defaults
-    add = parser.add_argument
-    add(
+    parser.add_argument(
         "--scheme",
         choices=list(SCHEMES),
         default=d.scheme,
         metavar="NAME",
         help=f"design formula ({_scheme_help()}); default {d.scheme}",
     )
-    add(
-        "--alpha",
-        type=float,
-        default=d.alpha,
-        help=f"PTC fractional order alpha in (0, 1]; default {d.alpha:g}",
+    numbers = (  # flag, default, meaning
+        ("--alpha", d.alpha, "PTC fractional order alpha in (0, 1]"),
+        ("--gamma", d.gamma, "gain gamma of the comparison schemes (cancels out of ptc)"),
+        ("--t-c", d.t_c, "predefined time t_c [s]"),
+        ("--r", d.r, "power r in (0, 1)"),
+        ("--kappa", d.kappa, "kappa in (0, 1)"),
+        ("--eps-fb", d.eps_fb, "Fischer-Burmeister perturbation epsilon (eq. 4)"),
     )
-    add(
-        "--gamma",
-        type=float,
-        default=d.gamma,
-        help=f"gain gamma of the comparison schemes (cancels out of ptc); default {d.gamma:g}",
-    )
-    add("--t-c", type=float, default=d.t_c, help=f"predefined time t_c [s]; default {d.t_c:g}")
-    add("--r", type=float, default=d.r, help=f"power r in (0, 1); default {d.r:g}")
-    add("--kappa", type=float, default=d.kappa, help=f"kappa in (0, 1); default {d.kappa:g}")
-    add(
+    for flag, default, meaning in numbers:
+        parser.add_argument(
+            flag, type=float, default=default, help=f"{meaning}; default {default:g}"
+        )
+    parser.add_argument(
         "--zeta",
         type=float,
         default=d.zeta,
-        help="noise-rejection gain zeta (default: 5 x the noise bound, the paper's rule)",
+        help="noise-rejection gain zeta (default: 5 x the noise bound)",
     )
-    add(
-        "--eps-fb",
-        type=float,
-        default=d.eps_fb,
-        help=f"Fischer-Burmeister perturbation; default {d.eps_fb:g}",
-    )
-    add(
+    parser.add_argument(
         "--discretisation",
         choices=DISCRETISATIONS,
         default=d.discretisation,
-        help="exact: exact design-formula flow + predictor-corrector (default); "
-        "euler: literal explicit Euler with a plain solve",
+        help="exact: exact design-formula flow + predictor-corrector "
+        "(default); euler: literal explicit Euler with a plain solve",
     )
-    add(
+    parser.add_argument(
         "--noise-observer",
         "--noise-observer-gain",
         dest="noise_observer_gain",
         type=float,
         default=d.noise_observer_gain,
         metavar="GAIN",
-        help="not in the paper: estimate and cancel slowly varying noise, observer gain in "
-        "[0, 1] (default 0 = the paper's model)",
+        help="not in the paper: estimate and cancel slowly varying noise, "
+        "observer gain in [0, 1] (default 0 = the paper's model)",
     )
 
 

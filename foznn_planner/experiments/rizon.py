@@ -545,59 +545,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=d.noise,
         help=f"noise spec: {', '.join(NOISE_SPECS)} (default %(default)s)",
     )
-    parser.add_argument("--rate", type=float, default=d.rate, help="loop rate [Hz]")
+    numbers = (  # flag, default, meaning (all floats)
+        ("--rate", d.rate, "loop rate [Hz]"),
+        ("--path-size", d.size, "clover iota / circle radius / p2p distance along +x [m]"),
+        ("--period", d.period, "path period or p2p move time [s]"),
+        ("--tilt-deg", math.degrees(d.tilt), "path plane tilt about x [deg]"),
+        ("--mu", d.mu, "psi weight mu (paper 1)"),
+        ("--velocity-bound", d.velocity_bound, "joint-velocity bound [rad/s]"),
+    )
+    for flag, default, meaning in numbers:
+        parser.add_argument(flag, type=float, default=default, help=meaning)
     parser.add_argument("--cycles", type=int, default=d.cycles, help="path cycles to run")
     parser.add_argument(
         "--duration", type=float, default=None, help="simulated time [s] (default cycles x period)"
     )
     parser.add_argument("--path", default=d.path, choices=PATH_KINDS)
     parser.add_argument(
-        "--path-size",
-        type=float,
-        default=d.size,
-        help="clover iota / circle radius / p2p distance along +x [m]",
+        "--p2p-goal", type=_point_m, default=None, help="absolute p2p goal 'x,y,z' [m]"
     )
     parser.add_argument(
-        "--period", type=float, default=d.period, help="path period or p2p move time [s]"
-    )
-    parser.add_argument(
-        "--tilt-deg",
-        type=float,
-        default=math.degrees(d.tilt),
-        help="path plane tilt about x [deg]",
-    )
-    parser.add_argument(
-        "--p2p-goal",
-        type=_point_m,
-        default=None,
-        help="absolute p2p goal 'x,y,z' [m] (path p2p only)",
-    )
-    parser.add_argument(
-        "--k",
-        "--task-gain",
-        dest="task_gain",
-        type=float,
-        default=d.task_gain,
+        "--k", "--task-gain", dest="task_gain", type=float, default=d.task_gain,
         help="task feedback gain k of w_dot = w_d_dot + k (w_d - w) [1/s]",
-    )
-    parser.add_argument("--mu", type=float, default=d.mu, help="psi weight mu (paper 1)")
+    )  # fmt: skip
     parser.add_argument(
-        "--start-pose",
-        type=_pose_deg,
-        default=ROS_INITIAL_POSE_DEG,
+        "--start-pose", type=_pose_deg, default=ROS_INITIAL_POSE_DEG,
         help="theta0, 7 joint angles 'q1,...,q7' [deg]",
-    )
+    )  # fmt: skip
     parser.add_argument(
-        "--velocity-bound",
-        type=float,
-        default=d.velocity_bound,
-        help="joint-velocity bound [rad/s]",
-    )
-    parser.add_argument(
-        "--init",
-        default=d.init,
-        choices=INIT_KINDS,
-        help="initial z: QP reference at t=0 or zeros",
+        "--init", default=d.init, choices=INIT_KINDS, help="initial z: QP reference or zeros"
     )
     parser.add_argument(
         "--no-guard",

@@ -157,21 +157,11 @@ def _comparison(
 
 def plot_residual_comparison(results: Sequence[RizonResult], path: Path) -> Path:
     """Fig. 3(g): ||epsilon(t)||_2 of every run, log scale."""
-    return _comparison(
-        results,
-        lambda r: r.residual,
-        "‖ε(t)‖₂",
-        "Residual errors of the neural models (Fig. 3g)",
-        path,
-    )
+    title = "Residual errors of the neural models (Fig. 3g)"
+    return _comparison(results, lambda r: r.residual, "‖ε(t)‖₂", title, path)
 
 
 def plot_tracking_comparison(results: Sequence[RizonResult], path: Path) -> Path:
     """||w - w_d|| [m] of every run, log scale."""
-    return _comparison(
-        results,
-        lambda r: r.tracking_error,
-        "tracking error [m]",
-        "Flange tracking error of the neural models",
-        path,
-    )
+    title = "Flange tracking error of the neural models"
+    return _comparison(results, lambda r: r.tracking_error, "tracking error [m]", title, path)
