@@ -151,18 +151,13 @@ def run_soak(
     from std_msgs.msg import Float64MultiArray
     from trajectory_msgs.msg import JointTrajectoryPoint
 
+    from foznn_planner import interfaces
     from foznn_planner.harness import (
         RosClient,
         isolated_env,
         random_domain_id,
         start_planner,
         start_sim_bridge,
-    )
-    from foznn_planner.interfaces import (
-        COMMAND_TOPIC,
-        JOINT_STATES_TOPIC,
-        STATUS_TOPIC,
-        status_index,
     )
 
     warmup = min(30.0, 0.1 * duration) if warmup is None else warmup
@@ -192,7 +187,7 @@ def run_soak(
             stats["over_limit"] += 1
 
     i_step, i_miss, i_cmd = (
-        status_index(n) for n in ("step_time", "deadline_misses", "commanded")
+        interfaces.status_index(n) for n in ("step_time", "deadline_misses", "commanded")
     )
 
     def on_status(msg: Any) -> None:
@@ -208,9 +203,11 @@ def run_soak(
         stats["states"] += 1
 
     ros = RosClient(env, name="soak")
-    ros.node.create_subscription(JointState, JOINT_STATES_TOPIC, on_state, qos_profile_sensor_data)
-    ros.node.create_subscription(JointTrajectoryPoint, COMMAND_TOPIC, on_command, 1000)
-    ros.node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, 1000)
+    ros.node.create_subscription(
+        JointState, interfaces.JOINT_STATES_TOPIC, on_state, qos_profile_sensor_data
+    )
+    ros.node.create_subscription(JointTrajectoryPoint, interfaces.COMMAND_TOPIC, on_command, 1000)
+    ros.node.create_subscription(Float64MultiArray, interfaces.STATUS_TOPIC, on_status, 1000)
     bridge = start_sim_bridge(BRIDGE_PARAMS, env=isolated_env(domain), cwd=workdir / "bridge")
     planner = start_planner(PLANNER_PARAMS, env=env, log_path=workdir / "planner.log")
     samples: dict[str, list[tuple[float, int]]] = {"planner": [], "sim_bridge": []}
@@ -288,13 +285,13 @@ def run_soak(
             "commands_received_by_client": stats["commands"],
             "commands_received_by_client_after_first_state": stats["commands_live"],
             "commands_received_by_bridge": int(summary.get("commands_received", -1)),
-            "commands_logged": counts.get(COMMAND_TOPIC, 0),
+            "commands_logged": counts.get(interfaces.COMMAND_TOPIC, 0),
             # the planner publishes one command and one status per tick (plus 3 zero
             # commands when it stops): the status count the bridge logged is the number
             # of commands it should have received
-            "status_logged": counts.get(STATUS_TOPIC, 0),
+            "status_logged": counts.get(interfaces.STATUS_TOPIC, 0),
             "joint_states_stepped": int(summary.get("steps", -1)) + 1,  # + initial
-            "joint_states_logged": counts.get(JOINT_STATES_TOPIC, 0),
+            "joint_states_logged": counts.get(interfaces.JOINT_STATES_TOPIC, 0),
             "messages_logged": sum(counts.values()),
             "messages_written": int(summary.get("log_messages", -1)),
             "size_mb": logs[0].stat().st_size / MB if logs else 0.0,

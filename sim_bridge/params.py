@@ -4,8 +4,8 @@
 :data:`TABLE` is a :class:`~foznn_planner.paramspec.ParameterTable`, the same parameter layer
 as the planner's: the node declares its ROS parameters from it (:mod:`foznn_planner.ros_params`),
 :func:`validate` checks a set of values and raises :class:`ParameterError` naming the
-parameter, :func:`render_yaml` writes ``config/sim_bridge.yaml`` and
-:func:`render_markdown_table` the table of ``docs/sim_bridge.md``.  Every bridge parameter is
+parameter, ``TABLE.render_yaml()`` writes ``config/sim_bridge.yaml`` and
+``TABLE.render_markdown()`` the table of ``docs/sim_bridge.md``.  Every bridge parameter is
 read-only: it is fixed at start-up.
 """
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import fields
 from typing import Any
 
 from foznn_planner.core.robot import RIZON4
@@ -38,8 +39,6 @@ __all__ = [
     "ParameterError",
     "defaults",
     "publish_divider",
-    "render_markdown_table",
-    "render_yaml",
     "sim_config",
     "validate",
 ]
@@ -274,35 +273,15 @@ def publish_divider(values: Mapping[str, Any]) -> int:
 
 def sim_config(values: Mapping[str, Any]) -> SimConfig:
     """The :class:`SimConfig` of validated parameter values (ParameterError on failure)."""
+    # every SimConfig field is the parameter of the same name, but for the noise seed
+    names = {
+        f.name: "noise_seed" if f.name == "seed" else f.name for f in fields(SimConfig) if f.init
+    }
     try:
-        return SimConfig(
-            timestep=values["timestep"],
-            control_period=values["control_period"],
-            initial_pose=values["initial_pose"],
-            kp=values["kp"],
-            kv=values["kv"],
-            armature=values["armature"],
-            effort_limits=values["effort_limits"],
-            velocity_limits=values["velocity_limits"],
-            sensor_noise_std=values["sensor_noise_std"],
-            seed=values["noise_seed"],
-            command_latency_steps=values["command_latency_steps"],
-            command_timeout=values["command_timeout"],
-            gravity_compensation=values["gravity_compensation"],
-        )
+        return SimConfig(**{field: values[name] for field, name in names.items()})
     except ValueError as exc:
         name = str(exc).split(":", 1)[0]
         raise ParameterError(name if name in TABLE else "sim", str(exc)) from None
-
-
-def render_yaml() -> str:
-    """``config/sim_bridge.yaml`` text in the ROS params-file format."""
-    return TABLE.render_yaml()
-
-
-def render_markdown_table() -> str:
-    """The parameters as a markdown table for ``docs/sim_bridge.md``."""
-    return TABLE.render_markdown()
 
 
 if __name__ == "__main__":

@@ -46,17 +46,8 @@ def test_mcap_cost_reports_cost_and_size(tmp_path) -> None:
 
 def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     out = tmp_path / "rt.json"
-    text = run_script(
-        "bench/realtime_loop.py",
-        "--period",
-        "2.0",
-        "--size",
-        "0.02",
-        "--out",
-        str(tmp_path / "run"),
-        "--json",
-        str(out),
-    )
+    args = ["--period", "2.0", "--size", "0.02", "--out", str(tmp_path / "run")]
+    text = run_script("bench/realtime_loop.py", *args, "--json", str(out))
     summary = json.loads(out.read_text())["summary"]
     assert summary["finished"] and summary["pacing"] == "realtime"
     assert 0.0 <= summary["state_period_on_time_share"] <= 1.0

@@ -126,24 +126,8 @@ def test_velocity_bounds_hold_when_the_path_asks_for_too_much() -> None:
 
 def test_experiment_cli_writes_the_documented_outputs(tmp_path) -> None:
     out = tmp_path / "run"
-    code = cli_main(
-        [
-            "rizon",
-            "--scheme",
-            "ptc",
-            "--alpha",
-            "1.0",
-            "--noise",
-            "paper-robot",
-            "--rate",
-            "1000",
-            "--duration",
-            "0.5",
-            "--out",
-            str(out),
-            "--quiet",
-        ]
-    )
+    args = "rizon --scheme ptc --alpha 1.0 --noise paper-robot --rate 1000 --duration 0.5"
+    code = cli_main([*args.split(), "--out", str(out), "--quiet"])
     assert code == 0
     with open(out / "trajectory.csv") as fh:
         rows = list(csv.reader(fh))

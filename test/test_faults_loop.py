@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectoryPoint
 
+from foznn_planner import interfaces
 from foznn_planner.harness import (
     RosClient,
     isolated_env,
@@ -29,17 +30,15 @@ from foznn_planner.harness import (
     start_planner,
     start_sim_bridge,
 )
-from foznn_planner.interfaces import (
-    COMMAND_TOPIC,
-    JOINT_STATES_TOPIC,
-    STATUS_TOPIC,
-    status_index,
-)
 from sim_bridge.mcap_log import recover
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
-T, CMD, ERR = status_index("t"), status_index("commanded"), status_index("tracking_error")
+T, CMD, ERR = (
+    interfaces.status_index("t"),
+    interfaces.status_index("commanded"),
+    interfaces.status_index("tracking_error"),
+)
 PLANNER = {
     "use_sim_time": True,
     "path_period": 4.0,
@@ -59,9 +58,11 @@ class Loop:
         self.env = isolated_env(domain)
         self.domain = domain
         self.ros = RosClient(self.env)
-        self.commands = self.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
-        self.status = self.ros.subscribe(STATUS_TOPIC, Float64MultiArray)
-        self.states = self.ros.subscribe(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
+        self.commands = self.ros.subscribe(interfaces.COMMAND_TOPIC, JointTrajectoryPoint)
+        self.status = self.ros.subscribe(interfaces.STATUS_TOPIC, Float64MultiArray)
+        self.states = self.ros.subscribe(
+            interfaces.JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data
+        )
 
     def since(self, queue, t0: float) -> list:
         return [m for m, t in zip(queue.snapshot(), list(queue.times), strict=False) if t > t0]
@@ -190,7 +191,9 @@ def test_bridge_killed_planner_stays_up_and_the_log_is_recoverable(bridge_kill_r
     report = recover(run["log_a"], tmp / "a_recovered.mcap")
     assert report.messages > 0 and not report.complete
     messages = _read_log(tmp / "a_recovered.mcap")
-    assert len(messages[JOINT_STATES_TOPIC]) > 500 and messages[COMMAND_TOPIC]
+    assert (
+        len(messages[interfaces.JOINT_STATES_TOPIC]) > 500 and messages[interfaces.COMMAND_TOPIC]
+    )
 
 
 def test_bridge_restarted_planner_resumes_and_sigint_stops_both_cleanly(bridge_kill_run):
@@ -209,8 +212,12 @@ def test_bridge_restarted_planner_resumes_and_sigint_stops_both_cleanly(bridge_k
     messages = _read_log(run["log_b"])  # complete: readable without recovery
     summary = _summary(run["out_b"])
     assert summary["errors"] == 0
-    assert len(messages[COMMAND_TOPIC]) == summary["commands"]  # every command is logged
-    assert not any(messages[COMMAND_TOPIC][-1].velocities)  # the final zero is in the log
+    assert (
+        len(messages[interfaces.COMMAND_TOPIC]) == summary["commands"]
+    )  # every command is logged
+    assert not any(
+        messages[interfaces.COMMAND_TOPIC][-1].velocities
+    )  # the final zero is in the log
 
 
 @pytest.mark.parametrize("stop_signal", [signal.SIGTERM])
@@ -261,8 +268,8 @@ def test_planner_killed_bridge_holds_log_readable_restart_resumes(tmp_path, loop
     messages = _read_log(log)
     summary = _summary(out_b)
     assert summary["errors"] == 0
-    assert len(messages[COMMAND_TOPIC]) == summary["commands"]
-    assert not any(messages[COMMAND_TOPIC][-1].velocities)
-    n_states = len(messages[JOINT_STATES_TOPIC])
+    assert len(messages[interfaces.COMMAND_TOPIC]) == summary["commands"]
+    assert not any(messages[interfaces.COMMAND_TOPIC][-1].velocities)
+    n_states = len(messages[interfaces.JOINT_STATES_TOPIC])
     assert n_states == summary["steps"] + 1, (n_states, summary)  # initial state + every step
     assert sum(len(v) for v in messages.values()) == summary["messages"]

@@ -10,11 +10,10 @@ import yaml
 
 from sim_bridge.params import (
     PARAMETERS,
+    TABLE,
     ParameterError,
     defaults,
     publish_divider,
-    render_markdown_table,
-    render_yaml,
     sim_config,
     validate,
 )
@@ -31,14 +30,14 @@ def test_defaults_validate_and_build_the_simulator_config():
 
 def test_config_file_is_the_generated_defaults():
     text = (ROOT / "config" / "sim_bridge.yaml").read_text()
-    assert text == render_yaml(), "regenerate: python -m sim_bridge.params --yaml"
+    assert text == TABLE.render_yaml(), "regenerate: python -m sim_bridge.params --yaml"
     loaded = yaml.safe_load(text)["sim_bridge"]["ros__parameters"]
     assert validate(loaded) == validate({})
 
 
 def test_docs_table_is_generated_from_the_table():
     doc = (ROOT / "docs" / "sim_bridge.md").read_text()
-    assert render_markdown_table() in doc, "regenerate: python -m sim_bridge.params --markdown"
+    assert TABLE.render_markdown() in doc, "regenerate: python -m sim_bridge.params --markdown"
 
 
 @pytest.mark.parametrize(
