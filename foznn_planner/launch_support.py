@@ -177,28 +177,23 @@ def sim_nodes(
         raise ValueError(f"pacing: one of {sorted(PACINGS)}, got {pacing!r}")
     config = Path(share_dir) / "config"
     ns = normalize_namespace(namespace)
-    remappings = namespace_remappings(ns)
-    bridge = NodeConfig(
-        executable="sim_bridge",
-        name="sim_bridge",
+    extra = {
+        "sim_bridge": {"pacing": pacing},
+        "planner": {"use_sim_time": bool(use_sim_time), "trigger": PACINGS[pacing]},
+    }
+    return [_node(name, ns, config / f"{name}.yaml", extra[name]) for name in extra]
+
+
+def _node(name: str, ns: str, params_file: str | Path, extra: dict[str, Any]) -> NodeConfig:
+    """The console script ``name`` as node ``name`` in ``ns``: its section of ``params_file``,
+    then ``extra``, its topics remapped into the namespace."""
+    return NodeConfig(
+        executable=name,
+        name=name,
         namespace=ns,
-        parameters=[
-            node_parameters(config / "sim_bridge.yaml", "sim_bridge", ns),
-            {"pacing": pacing},
-        ],
-        remappings=remappings,
+        parameters=[node_parameters(params_file, name, ns), extra],
+        remappings=namespace_remappings(ns),
     )
-    planner = NodeConfig(
-        executable="planner",
-        name="planner",
-        namespace=ns,
-        parameters=[
-            node_parameters(config / "planner.yaml", "planner", ns),
-            {"use_sim_time": bool(use_sim_time), "trigger": PACINGS[pacing]},
-        ],
-        remappings=remappings,
-    )
-    return [bridge, planner]
 
 
 def planner_nodes(
@@ -206,15 +201,4 @@ def planner_nodes(
 ) -> list[NodeConfig]:
     """The planner alone (a real arm): its section of ``params_file`` and ``use_sim_time``."""
     ns = normalize_namespace(namespace)
-    return [
-        NodeConfig(
-            executable="planner",
-            name="planner",
-            namespace=ns,
-            parameters=[
-                node_parameters(params_file, "planner", ns),
-                {"use_sim_time": bool(use_sim_time)},
-            ],
-            remappings=namespace_remappings(ns),
-        )
-    ]
+    return [_node("planner", ns, params_file, {"use_sim_time": bool(use_sim_time)})]
