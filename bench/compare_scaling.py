@@ -427,8 +427,10 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
         (problem, "velocity_bounds", "command guard: CyclicMotionTVQP.velocity_bounds", True),
         (solver.scheme, "flow", "scheme.flow (exact design-formula flow, numpy)", True),
         (solver.noise, "sample", "noise.sample", True),
-        (_kernels, "exact_step", "compiled predictor + corrector kernel (numba)", False),
-        (_kernels, "rates", "compiled Q z + rho kernel (numba)", False),
+        (_kernels, "exact_step", "compiled predictor + corrector kernel, dense (numba)", False),
+        (_kernels, "rates", "compiled Q z + rho kernel, dense (numba)", False),
+        (_kernels, "box_step", "compiled predictor + corrector kernel, structured (numba)", False),
+        (_kernels, "rates_box", "compiled Q z + rho kernel, structured (numba)", False),
     ]
     nested = [
         (problem.kinematics, "evaluate", "  of which ArmKinematics.evaluate (Pinocchio)", True),

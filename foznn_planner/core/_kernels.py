@@ -32,7 +32,18 @@ except ImportError:  # pragma: no cover
         return wrap if not args or not callable(args[0]) else args[0]
 
 
-__all__ = ["AVAILABLE", "evaluate", "exact_step", "lu_solve", "rates"]
+__all__ = [
+    "AVAILABLE",
+    "box_fill_P",
+    "box_solve",
+    "box_step",
+    "evaluate",
+    "evaluate_box",
+    "exact_step",
+    "lu_solve",
+    "rates",
+    "rates_box",
+]
 
 _PIVOT_TOL = 1e-300
 
@@ -240,3 +251,280 @@ def exact_step(
             break
     stats[0] = miss
     stats[1] = it
+
+
+# ---------------------------------------------------------------- the "box" structure
+# Omega = diag(om), C = [I; -I] (l = 2n), see TVQP.structure.  With those, P dz = r (eq. 7) is
+#   om o dy + A^T dmu + dlam_up - dlam_lo                      = r1
+#   A dy                                                       = r2
+#   (lam1_up - 1) o dy + (1 - lam2_up) o dlam_up               = r3_up
+#   (1 - lam1_lo) o dy + (1 - lam2_lo) o dlam_lo               = r3_lo
+# and the FB rows give dlam = D (r3 -+ (lam1 - 1) dy), D = 1 / (1 - lam2) (1 - lam2 > 0 for
+# eps_fb > 0).  Substituted:  H dy + A^T dmu = g,  A dy = r2,  with the diagonal
+#   H = om + D_up (1 - lam1_up) + D_lo (1 - lam1_lo),   g = r1 - D_up r3_up + D_lo r3_lo,
+# solved through the m x m Schur complement S = A H^-1 A^T:  S dmu = A H^-1 g - r2.
+
+#: Relative size below which a diagonal entry of H counts as cancelled (structured solve gives
+#: up and the caller forms P).
+_H_CANCEL = 1e-13
+
+
+@njit(cache=True, fastmath=False)
+def evaluate_box(z, om, p, A, b, d, eps_fb, n, m, eps, lam1, lam2):
+    """epsilon (eq. 5), lam1, lam2 at z for Omega = diag(om) (n,), C = [I; -I]; P not formed.
+
+    Same arithmetic (same order of the nonzero terms) as :func:`evaluate`.
+    """
+    o2 = n + m
+    for i in range(n):
+        s = p[i] + om[i] * z[i]
+        for k in range(m):
+            s += A[k, i] * z[n + k]
+        s += z[o2 + i]
+        s -= z[o2 + n + i]
+        eps[i] = s
+    for k in range(m):
+        s = -b[k]
+        for j in range(n):
+            s += A[k, j] * z[j]
+        eps[n + k] = s
+    for k in range(2 * n):
+        s = d[k] - z[k] if k < n else d[k] + z[k - n]  # n(t) = d - C y of eq. 5
+        lam = z[o2 + k]
+        root = math.sqrt(s * s + lam * lam + eps_fb)
+        eps[o2 + k] = s + lam - root
+        lam1[k] = s / root
+        lam2[k] = lam / root
+
+
+@njit(cache=True, fastmath=False)
+def rates_box(z, dOm, dp, dA, db, dd, n, m, lam1, out):
+    """Q z + rho of eq. 7 for the box structure: Omega_dot diagonal (only the diagonal of dOm
+    (n, n) is read) and C_dot = 0 (C = [I; -I] is constant)."""
+    for i in range(n):
+        s = dp[i] + dOm[i, i] * z[i]
+        for k in range(m):
+            s += dA[k, i] * z[n + k]
+        out[i] = s
+    for k in range(m):
+        s = -db[k]
+        for j in range(n):
+            s += dA[k, j] * z[j]
+        out[n + k] = s
+    o2 = n + m
+    for k in range(2 * n):
+        out[o2 + k] = (1.0 - lam1[k]) * dd[k]
+
+
+@njit(cache=True, fastmath=False)
+def box_solve(om, A, lam1, lam2, r, n, m, out, hd, S, LU, piv, sv, sw):
+    """Solve P out = r (eq. 7) for the box structure without forming P (see above).
+
+    Scratch: hd (2n,) [H^-1 | g], S and LU (m, m), piv (m,) int, sv and sw (m,).  Returns
+    False (out undefined) when 1 - lam2 <= 0, H cancels or overflows, or S is (near) singular.
+    """
+    o2 = n + m
+    for i in range(n):
+        du = 1.0 - lam2[i]
+        dl = 1.0 - lam2[n + i]
+        if not (du > 0.0 and dl > 0.0):
+            return False
+        cu = (1.0 - lam1[i]) / du  # D_up (1 - lam1_up) >= 0
+        cl = (1.0 - lam1[n + i]) / dl  # D_lo (1 - lam1_lo) >= 0
+        h = om[i] + cu + cl
+        if not (abs(h) > _H_CANCEL * (abs(om[i]) + cu + cl) and abs(h) < 1e300):
+            return False
+        hd[i] = 1.0 / h
+        hd[n + i] = r[i] - r[o2 + i] / du + r[o2 + n + i] / dl  # g = r1 - C^T D r3
+    # S = A H^-1 A^T and sv = A H^-1 g - r2
+    for a in range(m):
+        s = -r[n + a]
+        for j in range(n):
+            s += A[a, j] * hd[j] * hd[n + j]
+        sv[a] = s
+        for c in range(a, m):
+            s = 0.0
+            for j in range(n):
+                s += A[a, j] * hd[j] * A[c, j]
+            S[a, c] = s
+            S[c, a] = s
+    if m > 0 and not lu_solve(S, sv, LU, piv, sw):
+        return False
+    for i in range(n):
+        s = hd[n + i]
+        for a in range(m):
+            s -= A[a, i] * sw[a]
+        dy = s * hd[i]
+        out[i] = dy
+        out[o2 + i] = (r[o2 + i] + (1.0 - lam1[i]) * dy) / (1.0 - lam2[i])
+        out[o2 + n + i] = (r[o2 + n + i] - (1.0 - lam1[n + i]) * dy) / (1.0 - lam2[n + i])
+    for a in range(m):
+        out[n + a] = sw[a]
+    for i in range(o2 + 2 * n):  # noqa: SIM110 - a plain loop compiles under numba
+        if not math.isfinite(out[i]):
+            return False
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def box_fill_P(om, A, lam1, lam2, n, m, P):
+    """The dense P of eq. 7 for the box structure (the fallback of the structured solve)."""
+    N = n + m + 2 * n
+    o2 = n + m
+    for i in range(N):
+        for j in range(N):
+            P[i, j] = 0.0
+    for i in range(n):
+        P[i, i] = om[i]
+        for k in range(m):
+            P[i, n + k] = A[k, i]
+            P[n + k, i] = A[k, i]
+        P[i, o2 + i] = 1.0
+        P[i, o2 + n + i] = -1.0
+        P[o2 + i, i] = lam1[i] - 1.0
+        P[o2 + n + i, i] = -(lam1[n + i] - 1.0)
+    for k in range(2 * n):
+        P[o2 + k, o2 + k] = 1.0 - lam2[k]
+
+
+@njit(cache=True, fastmath=False)
+def _box_or_dense(om, A, lam1, lam2, r, n, m, out, hd, S, LUs, pivs, sv, sw, P, LU, piv, st):
+    """Structured solve; where it gives up, P is formed and LU-solved (st[4] counts those).
+
+    Returns False only when the dense LU fails too (P is then left formed for the caller).
+    """
+    if box_solve(om, A, lam1, lam2, r, n, m, out, hd, S, LUs, pivs, sv, sw):
+        return True
+    st[4] += 1.0
+    box_fill_P(om, A, lam1, lam2, n, m, P)
+    return lu_solve(P, r, LU, piv, out)
+
+
+@njit(cache=True, fastmath=False)
+def box_step(
+    z,
+    correction,
+    goal,
+    qz_rho,
+    om0,
+    A0,
+    Om,
+    p,
+    A,
+    b,
+    d,
+    prm,
+    eps,
+    lam1,
+    lam2,
+    vec,
+    mats,
+    piv,
+    smat,
+    spiv,
+    stats,
+):
+    """One predictor + extrapolated fix + damped Newton corrector step for the box structure.
+
+    On entry eps/lam1/lam2 hold epsilon, Lambda_1, Lambda_2 at (z, t_k) and om0 (n,), A0 (m, n)
+    the Omega diagonal and A of t_k; Om (n, n, only its diagonal is read), p, A, b, d are the
+    data at t_k+1 (C = [I; -I] implied).
+    prm = [h, eps_fb, iterations, tol, recovery_threshold, max_state].  The predictor solves
+    P_k dz = goal - eps - h (Q z + rho) (eq. 7) with the structured solve; so does every Newton
+    iteration of the corrector (epsilon, Lambda_1, Lambda_2 re-evaluated at the trial points).
+
+    Scratch: vec (11, N) rows z_out, z_lin, work, trial, eps_trial, lam1_t, lam2_t, hd, sv, sw,
+    om (the diagonal of Om);
+    mats (2, N, N) [P, LU], used only where the structured solve gives up; piv (N,) int;
+    smat (2, m, m); spiv (m,) int.
+
+    stats: [0] miss |eps - goal|_inf; [1] corrector iterations; [2] 1 if the dense fallback was
+    singular too (the caller finishes with least squares); [3] that stage (1 predictor, with
+    mats[0] = P_k; 2 corrector); [4] structured solves that fell back to a dense LU; [5] 1 if
+    the step is healthy (miss <= recovery_threshold and |z_out|_inf <= max_state); [6]
+    ||eps||_2^2 at z_out (healthy steps).  Only a
+    healthy step writes z (= z_out), correction (= z_out - z_lin), eps/lam1/lam2 (at z_out) and
+    om0/A0 (the data of t_k+1) in place; otherwise the caller re-evaluates.
+    """
+    N = z.shape[0]
+    n = Om.shape[0]
+    m = A.shape[0]
+    l = 2 * n
+    h, eps_fb, iterations, tol = prm[0], prm[1], int(prm[2]), prm[3]
+    z_out, z_lin, work, trial, eps_t = vec[0], vec[1], vec[2], vec[3], vec[4]
+    lam1_t, lam2_t, hd = vec[5, :l], vec[6, :l], vec[7]
+    P, LU = mats[0], mats[1]
+    S, LUs = smat[0], smat[1]
+    sv, sw, om = vec[8, :m], vec[9, :m], vec[10, :n]
+    for i in range(7):
+        stats[i] = 0.0
+    for i in range(n):
+        om[i] = Om[i, i]
+    for i in range(N):
+        trial[i] = goal[i] - eps[i] - h * qz_rho[i]
+    if not _box_or_dense(
+        om0, A0, lam1, lam2, trial, n, m, work, hd, S, LUs, spiv, sv, sw, P, LU, piv, stats
+    ):
+        stats[2] = 1.0
+        stats[3] = 1.0
+        return
+    for i in range(N):
+        z_lin[i] = z[i] + work[i]
+        z_out[i] = z_lin[i] + correction[i]
+    evaluate_box(z_out, om, p, A, b, d, eps_fb, n, m, eps_t, lam1_t, lam2_t)
+    miss = _miss(eps_t, goal)
+    it = 0
+    while it < iterations and miss > tol and math.isfinite(miss):
+        for i in range(N):
+            trial[i] = goal[i] - eps_t[i]
+        if not _box_or_dense(
+            om, A, lam1_t, lam2_t, trial, n, m, work, hd, S, LUs, spiv, sv, sw, P, LU, piv, stats
+        ):
+            stats[2] = 1.0
+            stats[3] = 2.0
+            break
+        it += 1
+        step = 1.0
+        improved = False
+        for _ in range(6):
+            for i in range(N):
+                trial[i] = z_out[i] + step * work[i]
+            evaluate_box(trial, om, p, A, b, d, eps_fb, n, m, eps, lam1, lam2)
+            trial_miss = _miss(eps, goal)
+            if trial_miss < miss:
+                z_out[:] = trial
+                eps_t[:] = eps
+                lam1_t[:] = lam1
+                lam2_t[:] = lam2
+                miss = trial_miss
+                improved = True
+                break
+            step *= 0.5
+        if not improved:
+            break
+    stats[0] = miss
+    stats[1] = it
+    if stats[2] != 0.0:
+        return
+    big = 0.0
+    for i in range(N):
+        a = abs(z_out[i])
+        if not a <= big:
+            big = a
+    if not (miss <= prm[4] and big <= prm[5]):
+        return
+    stats[5] = 1.0
+    sq = 0.0
+    for i in range(N):
+        correction[i] = z_out[i] - z_lin[i]
+        z[i] = z_out[i]
+        eps[i] = eps_t[i]
+        sq += eps_t[i] * eps_t[i]
+    stats[6] = sq
+    for k in range(l):
+        lam1[k] = lam1_t[k]
+        lam2[k] = lam2_t[k]
+    for i in range(n):
+        om0[i] = om[i]
+        for k in range(m):
+            A0[k, i] = A[k, i]

@@ -115,6 +115,8 @@ class CyclicMotionTVQP(TVQP):
         n, m, l: 7, 3, 14 for the Rizon; theta0 (n,); mu; task; limit.
     """
 
+    structure = "box"  # Omega = I, C = [I; -I] (see TVQP.structure)
+
     def __init__(
         self,
         kinematics: KinematicsModel,

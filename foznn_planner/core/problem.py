@@ -25,7 +25,15 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
-__all__ = ["TVQP", "Array", "FunctionTVQP", "QPData", "check_shapes"]
+__all__ = [
+    "STRUCTURES",
+    "TVQP",
+    "Array",
+    "FunctionTVQP",
+    "QPData",
+    "check_shapes",
+    "check_structure",
+]
 
 
 @dataclass
@@ -71,15 +79,51 @@ def check_shapes(data: QPData, n: int, m: int, l: int) -> None:
             raise ValueError(f"TVQP array {name} has shape {got}, expected {shape}")
 
 
+#: The values of :attr:`TVQP.structure` (None is dense).
+STRUCTURES: tuple[str, ...] = ("box",)
+
+
+def check_structure(data: QPData, structure: str | None) -> None:
+    """Raise ``ValueError`` when ``data`` breaks the promise of ``structure`` (see :class:`TVQP`).
+
+    ``"box"``: Omega (n, n) has exact zeros off the diagonal and C (2n, n) is exactly [I; -I].
+    """
+    if structure is None:
+        return
+    if structure not in STRUCTURES:
+        raise ValueError(f"unknown TVQP structure {structure!r}; known: None, {STRUCTURES}")
+    n, _, l = data.sizes
+    if l != 2 * n:
+        raise ValueError(f"structure 'box' needs l = 2n inequalities, got n={n}, l={l}")
+    eye = np.eye(n)
+    off = data.Omega * (1.0 - eye)
+    if np.any(off != 0.0):
+        raise ValueError("structure 'box' needs a diagonal Omega")
+    if not np.array_equal(data.C, np.vstack((eye, -eye))):
+        raise ValueError("structure 'box' needs C = [I; -I]")
+
+
 class TVQP(ABC):
     """A time-variant QP of the form of eq. 2.
 
     Subclasses set ``n``, ``m``, ``l`` and implement :meth:`data` and :meth:`rates`.
+
+    ``structure`` declares a sparsity pattern the solver may exploit (a class attribute):
+
+    * ``None`` (default): dense; nothing is assumed.
+    * ``"box"``: at every t, Omega(t) is diagonal and C(t) = [I_n; -I_n] (so l = 2n: the
+      inequalities are the bounds -d[n:] <= y <= d[:n]); hence C_dot = 0 and Omega_dot is
+      diagonal.  The solver then reads only the diagonal of Omega and Omega_dot, never C or
+      C_dot, and eliminates the 2n inequality multipliers from P dz = r (eq. 7), which leaves an
+      m x m Schur complement A H^-1 A^T (H diagonal) instead of an (n+m+l)-square LU.
+      :class:`~.solver.ZNNSolver` checks the promise on the data at every reset and raises
+      ``ValueError`` when it does not hold.
     """
 
     n: int
     m: int
     l: int
+    structure: str | None = None
 
     @abstractmethod
     def data(self, t: float) -> QPData:

@@ -44,7 +44,7 @@ import numpy as np
 from . import _kernels
 from .kkt import KKTWorkspace
 from .noise import NoiseModel, NoNoise
-from .problem import TVQP, Array, QPData
+from .problem import TVQP, Array, QPData, check_structure
 from .schemes import Scheme, SchemeParameters, make_scheme
 
 __all__ = [
@@ -119,7 +119,9 @@ class StepReport:
 
     residual: ||epsilon(z_k+1, t_k+1)||_2; miss: |epsilon - goal|_inf after the corrector;
     corrector_iterations: Newton iterations used; recovered: QP re-initialisation happened;
-    fallback_solves: linear solves that needed least squares.
+    fallback_solves: linear solves that needed least squares (cumulative);
+    dense_fallbacks: structured solves (``TVQP.structure``) that gave up and were redone with
+    the dense P (cumulative).
     """
 
     residual: float = 0.0
@@ -127,6 +129,7 @@ class StepReport:
     corrector_iterations: int = 0
     recovered: bool = False
     fallback_solves: int = 0
+    dense_fallbacks: int = 0
 
 
 RecoverFn = Callable[[QPData], Array]
@@ -137,7 +140,7 @@ def _as_float64(a: Array) -> Array:
 
 
 def _kernel_buffers(ws: KKTWorkspace) -> dict[str, Array]:
-    """Scratch arrays of the compiled step, allocated once per solver."""
+    """Scratch arrays of the compiled dense step, allocated once per solver."""
     dim, l = ws.dim, ws.l
     return {
         "z_out": np.zeros(dim),
@@ -152,6 +155,27 @@ def _kernel_buffers(ws: KKTWorkspace) -> dict[str, Array]:
         "piv": np.zeros(dim, dtype=np.int64),
         "stats": np.zeros(4),
     }
+
+
+class _BoxBuffers:
+    """Scratch of the compiled structured step (:func:`._kernels.box_step`), allocated once.
+
+    om0 (n,), A0 (m, n): the Omega diagonal and A at the current (z, t); prm: the step's scalar
+    parameters [h, eps_fb, iterations, tol, recovery_threshold, max_state].
+    """
+
+    __slots__ = ("A0", "mats", "om0", "piv", "prm", "smat", "spiv", "stats", "vec")
+
+    def __init__(self, n: int, m: int, dim: int) -> None:
+        self.om0 = np.zeros(n)
+        self.A0 = np.zeros((m, n))
+        self.prm = np.zeros(6)
+        self.vec = np.zeros((11, dim))
+        self.mats = np.zeros((2, dim, dim))
+        self.piv = np.zeros(dim, dtype=np.int64)
+        self.smat = np.zeros((2, m, m))
+        self.spiv = np.zeros(m, dtype=np.int64)
+        self.stats = np.zeros(7)
 
 
 def _default_recover(data: QPData) -> Array:
@@ -182,6 +206,14 @@ class ZNNSolver:
         self.ws = KKTWorkspace(problem.n, problem.m, problem.l)
         self.report = StepReport()
         self._jit = _kernel_buffers(self.ws) if (use_jit and _kernels.AVAILABLE) else None
+        # the structured path (TVQP.structure == "box") runs in the compiled kernel only
+        self.structure: str | None = getattr(problem, "structure", None)
+        self._box: _BoxBuffers | None = None
+        if self.structure == "box" and self._jit is not None:
+            self._box = _BoxBuffers(problem.n, problem.m, self.ws.dim)
+            self.ws.P = self._box.mats[0]  # P (when formed) lives in the kernel's buffer
+        self._noiseless = type(self.noise) is NoNoise
+        self._goal_buf = np.zeros(self.ws.dim)
         self.configure(config or SolverConfig())
         self.reset()
 
@@ -190,6 +222,15 @@ class ZNNSolver:
         """Swap the configuration (takes effect at the next step; state is kept)."""
         self.config = config.validated()
         self.scheme: Scheme = make_scheme(config.scheme, config.params)
+        if self._box is not None:
+            c = self.config
+            self._box.prm[1:] = (
+                c.eps_fb,
+                c.corrector_iterations,
+                c.corrector_tol,
+                c.recovery_threshold,
+                c.max_state,
+            )
 
     def reset(self, t0: float = 0.0, z0: Array | None = None) -> None:
         """Start at time t0 [s] from z0 (n+m+l,) (default zeros)."""
@@ -204,11 +245,24 @@ class ZNNSolver:
         self._refresh()
 
     def _refresh(self) -> None:
-        """Evaluate epsilon, P and Q z + rho at the current (z, t)."""
+        """Evaluate epsilon, P and Q z + rho at the current (z, t).
+
+        Raises ValueError when finite data break the problem's declared structure.
+        """
         data = self.problem.data(self.t)
+        if self.structure is not None and data.is_finite():
+            check_structure(data, self.structure)
         rates = self.problem.rates(self.t, self.z[: self.problem.n])
         self.ws.evaluate(self.z, data, self.config.eps_fb, rates)
+        self._keep_box_data(data)
         self.report.residual = float(np.sqrt(self.ws.eps @ self.ws.eps))
+
+    def _keep_box_data(self, data: QPData) -> None:
+        """Remember the Omega diagonal and A of the data epsilon was last evaluated with."""
+        box = self._box
+        if box is not None:
+            np.copyto(box.om0, np.diagonal(data.Omega))
+            np.copyto(box.A0, data.A)
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -233,6 +287,8 @@ class ZNNSolver:
             raise ValueError(f"step must be finite and > 0, got {h}")
         if self.config.discretisation == "euler":
             return self._step_euler(h)
+        if self._box is not None:
+            return self._step_box(h)
         return self._step_exact(h)
 
     def _solve(self, P: Array, rhs: Array) -> Array:
@@ -247,17 +303,102 @@ class ZNNSolver:
             dz = np.linalg.lstsq(P, rhs, rcond=1e-12)[0]
         return dz if np.isfinite(dz).all() else np.zeros_like(rhs)
 
-    def _step_exact(self, h: float) -> StepReport:
-        cfg, ws, rep = self.config, self.ws, self.report
-        t0, t1 = self.t, self.t + h
-        eps0 = ws.eps
-        target = self.scheme.flow(eps0, t0, t1)  # 1. exact design-formula flow
-        goal = target + h * self.noise.sample(t0, ws.dim)  # 2. noise pollutes the realisation
-        if cfg.noise_observer_gain > 0.0:
+    def _goal(self, h: float) -> tuple[Array, Array]:
+        """Steps 1-2: (target, goal) of the step from t to t + h."""
+        t0 = self.t
+        target = self.scheme.flow(self.ws.eps, t0, t0 + h)  # 1. exact design-formula flow
+        if target is self.ws.eps:  # the step overwrites eps: the goal must not alias it
+            target = target.copy()
+        if self._noiseless and self.config.noise_observer_gain == 0.0:
+            return target, target
+        goal = self._goal_buf
+        # 2. noise pollutes the realisation
+        np.add(target, h * self.noise.sample(t0, self.ws.dim), out=goal)
+        if self.config.noise_observer_gain > 0.0:
             goal -= h * self.delta_hat
+        return target, goal
+
+    def _step_exact(self, h: float) -> StepReport:
+        ws = self.ws
+        t1 = self.t + h
+        target, goal = self._goal(h)
         # 3. predictor: the paper's ZNN linearisation (eq. 7) at (z_k, t_k); 4. corrector
         data1 = self.problem.data(t1)
-        z_lin, z, miss = self._predict_correct(goal - eps0 - h * ws.qz_rho, data1, goal)
+        rhs = goal - ws.eps - h * ws.qz_rho
+        z_lin, z, miss = self._predict_correct(rhs, data1, goal)
+        return self._finish(h, z_lin, z, miss, data1, target, goal)
+
+    def _step_box(self, h: float) -> StepReport:
+        """The exact step with the structured kernel (``structure == "box"``)."""
+        ws, rep, box = self.ws, self.report, self._box
+        assert box is not None
+        t1 = self.t + h
+        target, goal = self._goal(h)
+        data1 = self.problem.data(t1)
+        box.prm[0] = h
+        stats = box.stats
+        f64 = _as_float64
+        _kernels.box_step(
+            self.z,
+            self._correction,
+            goal,
+            ws.qz_rho,
+            box.om0,
+            box.A0,
+            f64(data1.Omega),
+            f64(data1.p),
+            f64(data1.A),
+            f64(data1.b),
+            f64(data1.d),
+            box.prm,
+            ws.eps,
+            ws.lambda1,
+            ws.lambda2,
+            box.vec,
+            box.mats,
+            box.piv,
+            box.smat,
+            box.spiv,
+            stats,
+        )
+        rep.dense_fallbacks += int(stats[4])
+        rep.corrector_iterations = int(stats[1])
+        if stats[5] == 1.0:  # healthy: z, the fix, epsilon, Lambda and om0/A0 are updated
+            self.t = t1
+            rep.recovered = False
+            self._evaluate_rates(self.z, self.problem.rates(t1, self.z[: self.problem.n]))
+            rep.residual = math.sqrt(float(stats[6]))
+            rep.miss = float(stats[0])
+            if self.config.noise_observer_gain > 0.0:
+                self._observe(h, target)
+            return rep
+        cfg = self.config
+        if stats[2] == 0.0:  # solved, but not healthy: recovery below
+            z_lin, z, miss = box.vec[1].copy(), box.vec[0].copy(), float(stats[0])
+        else:  # the dense fallback was singular too: least squares as on the dense path
+            rep.fallback_solves += 1
+            if stats[3] == 1.0:  # predictor (epsilon, Lambda at z_k untouched; P_k formed)
+                z_lin = self.z + self._solve(ws.P, goal - ws.eps - h * ws.qz_rho)
+            else:
+                z_lin = box.vec[1].copy()
+            z, miss = self._correct(
+                z_lin + self._correction, data1, goal, cfg.corrector_iterations, cfg.corrector_tol
+            )
+        return self._finish(h, z_lin, z, miss, data1, target, goal)
+
+    def _finish(
+        self,
+        h: float,
+        z_lin: Array,
+        z: Array,
+        miss: float,
+        data1: QPData,
+        target: Array,
+        goal: Array,
+    ) -> StepReport:
+        """Step 5 and the bookkeeping: recovery, the new state, Q z + rho, the report."""
+        cfg, ws, rep = self.config, self.ws, self.report
+        t1 = self.t + h
         rep.recovered = False
         if not self._healthy(z, miss):
             if cfg.recovery:  # 5. re-initialise from the QP reference
@@ -270,21 +411,29 @@ class ZNNSolver:
             self._correction[:] = 0.0
         else:
             np.subtract(z, z_lin, out=self._correction)
-        self.z, self.t = z, t1
+        np.copyto(self.z, z)
+        self.t = t1
+        self._keep_box_data(data1)
+        z = self.z
         self._evaluate_rates(z, self.problem.rates(t1, z[: self.problem.n]))
         eps1 = ws.eps
-        rep.residual = float(np.sqrt(eps1 @ eps1))
+        rep.residual = math.sqrt(float(eps1 @ eps1))
         rep.miss = miss if not rep.recovered else float(np.max(np.abs(eps1 - goal)))
         if cfg.noise_observer_gain > 0.0 and not rep.recovered:
-            raw = (eps1 - target) / h + self.delta_hat
-            self.delta_hat += cfg.noise_observer_gain * (raw - self.delta_hat)
-            np.clip(
-                self.delta_hat,
-                -cfg.noise_observer_limit,
-                cfg.noise_observer_limit,
-                out=self.delta_hat,
-            )
+            self._observe(h, target)
         return rep
+
+    def _observe(self, h: float, target: Array) -> None:
+        """The noise observer's update from the realised residual."""
+        cfg = self.config
+        raw = (self.ws.eps - target) / h + self.delta_hat
+        self.delta_hat += cfg.noise_observer_gain * (raw - self.delta_hat)
+        np.clip(
+            self.delta_hat,
+            -cfg.noise_observer_limit,
+            cfg.noise_observer_limit,
+            out=self.delta_hat,
+        )
 
     def _predict_correct(
         self, rhs: Array, data: QPData, goal: Array
@@ -292,7 +441,8 @@ class ZNNSolver:
         """Steps 3-4: z_lin = z + P^-1 rhs; z = z_lin + last fix, then the Newton corrector.
 
         Uses the compiled kernel when available (falling back to numpy for a singular P).
-        Returns (z_lin, z, |miss|_inf); leaves epsilon and P at z in the workspace.
+        Returns (z_lin, z, |miss|_inf) (possibly views of the kernel's buffers, valid until the
+        next step); leaves epsilon and P at z in the workspace.
         """
         cfg, ws = self.config, self.ws
         if self._jit is not None:
@@ -335,7 +485,7 @@ class ZNNSolver:
             stats = k["stats"]
             if stats[2] == 0.0:
                 self.report.corrector_iterations = int(stats[1])
-                return k["z_lin"].copy(), k["z_out"].copy(), float(stats[0])
+                return k["z_lin"], k["z_out"], float(stats[0])
             self.report.fallback_solves += 1
             if stats[3] == 2.0:  # the predictor went through: P there is the old one
                 z_lin = k["z_lin"].copy()
@@ -356,8 +506,21 @@ class ZNNSolver:
 
     def _evaluate_rates(self, z: Array, rates: QPData) -> None:
         ws = self.ws
-        if self._jit is not None:
-            f64 = _as_float64
+        f64 = _as_float64
+        if self._box is not None:
+            _kernels.rates_box(
+                z,
+                f64(rates.Omega),
+                f64(rates.p),
+                f64(rates.A),
+                f64(rates.b),
+                f64(rates.d),
+                ws.n,
+                ws.m,
+                ws.lambda1,
+                ws.qz_rho,
+            )
+        elif self._jit is not None:
             _kernels.rates(
                 z,
                 f64(rates.Omega),
