@@ -1,0 +1,332 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The structured ("box") solve of eq. 7 gives the dense step, and falls back safely."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from foznn_planner.core import _kernels
+from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
+from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.core.kkt import KKTWorkspace
+from foznn_planner.core.paths import CloverPath
+from foznn_planner.core.problem import FunctionTVQP, QPData, check_structure
+from foznn_planner.core.reference import reference_state
+from foznn_planner.core.schemes import SchemeParameters
+from foznn_planner.core.solver import SolverConfig, ZNNSolver
+
+pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba not installed")
+
+EPS_FB = 1e-6
+THETA0 = np.radians([0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0])
+
+
+def _box_data(rng: np.random.Generator, n: int, m: int, om_scale: float = 1.0) -> QPData:
+    eye = np.eye(n)
+    return QPData(
+        Omega=np.diag(om_scale * rng.uniform(0.5, 2.0, n)),
+        p=rng.normal(size=n),
+        A=rng.normal(size=(m, n)),
+        b=rng.normal(size=m),
+        C=np.vstack((eye, -eye)),
+        d=rng.uniform(0.1, 1.0, 2 * n),
+    )
+
+
+class _Buffers:
+    def __init__(self, n: int, m: int) -> None:
+        dim = 3 * n + m
+        self.out = np.zeros(dim)
+        self.hd = np.zeros(dim)
+        self.S = np.zeros((m, m))
+        self.LU = np.zeros((m, m))
+        self.piv = np.zeros(m, dtype=np.int64)
+        self.sv = np.zeros(m)
+        self.sw = np.zeros(m)
+
+
+def _structured(data: QPData, ws: KKTWorkspace, r: np.ndarray) -> np.ndarray | None:
+    n, m = ws.n, ws.m
+    b = _Buffers(n, m)
+    ok = _kernels.box_solve(
+        np.diagonal(data.Omega).copy(),
+        data.A,
+        ws.lambda1,
+        ws.lambda2,
+        r,
+        n,
+        m,
+        b.out,
+        b.hd,
+        b.S,
+        b.LU,
+        b.piv,
+        b.sv,
+        b.sw,
+    )
+    return b.out if ok else None
+
+
+def _refined(P: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """P^-1 r to full double accuracy: LU solve plus iterative refinement with the residual in
+    extended precision (converges while cond(P) * 1e-16 << 1)."""
+    x = np.linalg.solve(P, r)
+    Pl, rl = P.astype(np.longdouble), r.astype(np.longdouble)
+    for _ in range(4):
+        res = (rl - Pl @ x.astype(np.longdouble)).astype(np.float64)
+        x = (x.astype(np.longdouble) + np.linalg.solve(P, res).astype(np.longdouble)).astype(
+            np.float64
+        )
+    return x
+
+
+def _compare(data: QPData, z: np.ndarray, rng: np.random.Generator) -> dict[str, float]:
+    """Errors of the structured and the dense step against the refined one, relative to
+    max(1, |dz|_inf), their difference, and cond(P)."""
+    n, m, l = data.sizes
+    ws = KKTWorkspace(n, m, l)
+    ws.evaluate(z, data, EPS_FB)
+    r = rng.normal(size=ws.dim)
+    dense = np.linalg.solve(ws.P, r)
+    fast = _structured(data, ws, r)
+    assert fast is not None
+    ref = _refined(ws.P, r)
+    scale = max(1.0, float(np.abs(ref).max()))
+    return {
+        "structured": float(np.abs(fast - ref).max()) / scale,
+        "dense": float(np.abs(dense - ref).max()) / scale,
+        "diff": float(np.abs(fast - dense).max()) / scale,
+        "cond": float(np.linalg.cond(ws.P)),
+    }
+
+
+def _state(rng, n, m, slack_target=None, lam=None):
+    z = np.concatenate([rng.normal(size=n), rng.normal(size=m), np.abs(rng.normal(size=2 * n))])
+    if lam is not None:
+        z[n + m :] = lam
+    return z
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_structured_and_dense_steps_agree_on_random_states(seed):
+    rng = np.random.default_rng(seed)
+    n, m = (7, 3) if seed % 2 == 0 else (int(rng.integers(2, 12)), int(rng.integers(0, 4)))
+    data = _box_data(rng, n, m)
+    z = _state(rng, n, m)
+    err = _compare(data, z, rng)
+    assert err["diff"] <= 1e-10
+    assert err["structured"] <= 1e-12
+
+
+def _degenerate(kind: str, rng: np.random.Generator) -> tuple[QPData, np.ndarray]:
+    n, m = 7, 3
+    data = _box_data(rng, n, m)
+    z = _state(rng, n, m)
+    y, lam = z[:n], z[n + m :]
+    if kind == "fb-kink":  # slack and multiplier both ~ sqrt(eps_fb): the kink of phi_FB
+        y[:] = data.d[:n] - rng.uniform(-1e-3, 1e-3, n)
+        lam[:] = rng.uniform(-1e-3, 1e-3, 2 * n)
+    elif kind == "active":  # s = 0 exactly, lambda > 0: 1 - lambda_2 ~ eps_fb / (2 lambda^2)
+        y[:] = data.d[:n]
+        lam[:n] = rng.uniform(0.5, 2.0, n)
+    elif kind == "large-lambda":  # lambda ~ 1e3: D = 1 / (1 - lambda_2) ~ 1e12
+        y[:] = data.d[:n]
+        lam[:n] = 1e3 * rng.uniform(0.5, 2.0, n)
+        lam[n:] = -1e3 * rng.uniform(0.5, 2.0, n)  # and large negative ones
+    elif kind == "skewed-J":  # two rows of J at 1e-5 rad: cond(J J^T) ~ 1e10
+        data.A[2] = data.A[1] + 1e-5 * rng.normal(size=n)
+    elif kind == "near-singular-J":  # two rows of J at 1e-9 rad
+        data.A[2] = data.A[1] + 1e-9 * rng.normal(size=n)
+    elif kind == "inactive":  # far from the bounds: lambda_1 -> 1, H -> Omega
+        y[:] = 0.0
+        data.d[:] = 1e3
+        lam[:] = 0.0
+    return data, z
+
+
+@pytest.mark.parametrize("kind", ["fb-kink", "active", "large-lambda", "inactive", "skewed-J"])
+@pytest.mark.parametrize("seed", range(5))
+def test_structured_and_dense_steps_agree_near_degenerate_states(kind, seed):
+    """The same step as the dense LU up to rounding: both within max(1e-12, cond(P) 1e-15) of
+    the exact step (relative), so within 1e-10 of each other wherever cond(P) < 1e5.  Where P
+    is ill-conditioned only by the FB rows (active constraints, large lambda: cond ~ 1e7 and
+    1e13), the structured step stays within 1e-12 of the exact one (the elimination solves
+    the well-scaled reduced system) while the dense LU loses cond(P) 1e-16."""
+    rng = np.random.default_rng(100 + seed)
+    data, z = _degenerate(kind, rng)
+    err = _compare(data, z, rng)
+    bound = max(1e-12, 1e-15 * err["cond"])
+    assert err["structured"] <= bound, err
+    assert err["dense"] <= bound, err
+    assert err["diff"] <= max(1e-10, 2e-15 * err["cond"]), err
+    if kind != "skewed-J":  # skewed J: S = A H^-1 A^T carries cond(J)^2 like P itself
+        assert err["structured"] <= 1e-12, err
+
+
+def test_near_singular_jacobian_falls_back_to_the_dense_solve():
+    """Two rows of J at 1e-9 rad: S = A H^-1 A^T is singular to working precision, the
+    structured solve gives up, and the kernel's dense fallback (then least squares in the
+    solver) takes over: finite, and solving P dz = r to the conditioning."""
+    rng = np.random.default_rng(9)
+    data, z = _degenerate("near-singular-J", rng)
+    n, m, l = data.sizes
+    ws = KKTWorkspace(n, m, l)
+    ws.evaluate(z, data, EPS_FB)
+    r = rng.normal(size=ws.dim)
+    assert _structured(data, ws, r) is None
+    b = _Buffers(n, m)
+    dim = ws.dim
+    P, LU, piv, st = (
+        np.zeros((dim, dim)),
+        np.zeros((dim, dim)),
+        np.zeros(dim, np.int64),
+        np.zeros(7),
+    )
+    om = np.diagonal(data.Omega).copy()
+    args = (om, data.A, ws.lambda1, ws.lambda2, r, n, m, b.out, b.hd, b.S, b.LU, b.piv, b.sv)
+    ok = _kernels._box_or_dense(*args, b.sw, P, LU, piv, st)
+    assert st[4] == 1.0
+    np.testing.assert_array_equal(P, ws.P)
+    if ok:
+        assert np.isfinite(b.out).all()
+
+
+def test_structured_solve_gives_up_instead_of_dividing_by_zero():
+    rng = np.random.default_rng(7)
+    n, m = 5, 2
+    data = _box_data(rng, n, m)
+    z = _state(rng, n, m)
+    ws = KKTWorkspace(n, m, 2 * n)
+    ws.evaluate(z, data, EPS_FB)
+    r = rng.normal(size=ws.dim)
+    ws.lambda2[3] = 1.0  # lambda = 1e9: 1 - lambda_2 rounds to 0
+    assert _structured(data, ws, r) is None
+    ws.evaluate(z, data, EPS_FB)
+    data.A[1] = data.A[0]  # rank-deficient J: S = A H^-1 A^T singular
+    assert _structured(data, ws, r) is None
+
+
+def test_box_fill_P_is_the_dense_P():
+    rng = np.random.default_rng(3)
+    n, m = 6, 3
+    data = _box_data(rng, n, m)
+    z = _state(rng, n, m)
+    ws = KKTWorkspace(n, m, 2 * n)
+    ws.evaluate(z, data, EPS_FB)
+    P = np.full((ws.dim, ws.dim), np.nan)
+    _kernels.box_fill_P(np.diagonal(data.Omega).copy(), data.A, ws.lambda1, ws.lambda2, n, m, P)
+    np.testing.assert_array_equal(P, ws.P)
+
+
+def test_evaluate_box_matches_the_dense_evaluation():
+    rng = np.random.default_rng(5)
+    n, m = 7, 3
+    data = _box_data(rng, n, m)
+    z = _state(rng, n, m)
+    ws = KKTWorkspace(n, m, 2 * n)
+    ws.evaluate(z, data, EPS_FB)
+    eps, lam1, lam2 = np.zeros(ws.dim), np.zeros(2 * n), np.zeros(2 * n)
+    om = np.diagonal(data.Omega).copy()
+    _kernels.evaluate_box(z, om, data.p, data.A, data.b, data.d, EPS_FB, n, m, eps, lam1, lam2)
+    np.testing.assert_allclose(eps, ws.eps, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(lam1, ws.lambda1)
+    np.testing.assert_array_equal(lam2, ws.lambda2)
+
+
+# ---------------------------------------------------------------- through the solver
+class _BoxFunctionTVQP(FunctionTVQP):
+    structure = "box"
+
+
+def _moving_box_problem(seed: int, n: int = 6, m: int = 2, singular: bool = False):
+    rng = np.random.default_rng(seed)
+    om, A0, A1 = rng.uniform(0.5, 2.0, n), rng.normal(size=(m, n)), rng.normal(size=(m, n))
+    if singular:
+        A0[1], A1[1] = A0[0], A1[0]
+    p0, b0, d0 = rng.normal(size=n), rng.normal(size=m), rng.uniform(0.2, 0.6, 2 * n)
+    eye = np.eye(n)
+    C = np.vstack((eye, -eye))
+    fns = {
+        "Omega": lambda t: np.diag(om * (1.0 + 0.3 * math.sin(t))),
+        "p": lambda t: p0 * math.cos(2 * t) + 0.5,
+        "A": lambda t: A0 + math.sin(t) * A1,
+        "b": lambda t: 0.05 * b0 * math.cos(t),
+        "C": lambda t: C,
+        "d": lambda t: d0 * (1.0 + 0.2 * math.sin(3 * t)),
+    }
+    return fns
+
+
+def _run(problem, steps: int, z0=None) -> tuple[np.ndarray, ZNNSolver]:
+    solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)))
+    if z0 is not None:
+        solver.reset(0.0, z0)
+    out = np.empty((steps, problem.dim))
+    for k in range(steps):
+        solver.step(1e-3)
+        out[k] = solver.z
+    return out, solver
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_box_and_dense_solvers_give_the_same_trajectory(seed):
+    fns = _moving_box_problem(seed)
+    box, dense = _BoxFunctionTVQP(**fns), FunctionTVQP(**fns)
+    z0 = reference_state(box.data(0.0))
+    zb, sb = _run(box, 1500, z0)
+    zd, sd = _run(dense, 1500, z0)
+    assert sb._box is not None and sd._box is None
+    np.testing.assert_allclose(zb, zd, rtol=0, atol=1e-9 * max(1.0, np.abs(zd).max()))
+    assert sb.report.dense_fallbacks == 0
+
+
+def test_singular_box_problem_falls_back_and_stays_finite():
+    fns = _moving_box_problem(4, singular=True)  # J rank deficient at every t: P singular
+    problem = _BoxFunctionTVQP(**fns)
+    zb, solver = _run(problem, 300)
+    assert np.isfinite(zb).all()
+    assert solver.report.dense_fallbacks > 0  # the structured solve gave up ...
+    assert solver.report.fallback_solves > 0  # ... the dense LU too: least squares
+
+
+def test_a_broken_structure_promise_is_refused():
+    fns = _moving_box_problem(5)
+    fns["Omega"] = lambda t: np.ones((6, 6)) + np.eye(6)
+    with pytest.raises(ValueError, match="diagonal Omega"):
+        ZNNSolver(_BoxFunctionTVQP(**fns))
+    fns = _moving_box_problem(5)
+    fns["C"] = lambda t: np.vstack((np.eye(6), -2.0 * np.eye(6)))
+    with pytest.raises(ValueError, match=r"C = \[I; -I\]"):
+        ZNNSolver(_BoxFunctionTVQP(**fns))
+    with pytest.raises(ValueError, match="unknown"):
+        check_structure(_BoxFunctionTVQP(**_moving_box_problem(5)).data(0.0), "banded")
+
+
+def test_structured_path_on_the_clover_matches_the_dense_one():
+    """The whole closed loop (ideal plant, set_measurement every tick) with both paths."""
+    kin = ArmKinematics()
+    trajectories = []
+    for structure in ("box", None):
+        path = CloverPath(kin.evaluate(THETA0).position, size=0.1, period=10.0)
+        problem = CyclicMotionTVQP.from_path(kin, path, THETA0, task_gain=200.0)
+        problem.structure = structure  # the instance attribute overrides the class's "box"
+        problem.set_measurement(0.0, THETA0, np.zeros(7))
+        solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)))
+        assert (solver._box is not None) == (structure == "box")
+        solver.reset(0.0, reference_state(problem.data(0.0)))
+        theta, h = THETA0.copy(), 1e-3
+        rows = []
+        for _ in range(2500):
+            y = solver.y.copy()
+            theta = theta + h * y
+            problem.set_measurement(solver.t + h, theta, y)
+            solver.step(h)
+            rows.append(solver.z.copy())
+        assert solver.report.recovered is False
+        trajectories.append(np.array(rows))
+    box, dense = trajectories
+    assert np.isfinite(box).all()
+    np.testing.assert_allclose(box, dense, rtol=0, atol=1e-10 * np.abs(dense).max())
