@@ -29,7 +29,7 @@ from foznn_planner.core import _kernels
 from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.examples import RandomTVQP
 from foznn_planner.core.joint_bounds import JointVelocityBounds
-from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.core.kinematics import ArmKinematics, FlangePass
 from foznn_planner.core.paths import CirclePath
 from foznn_planner.core.problem import TVQP, QPData
 from foznn_planner.core.reference import reference_state
@@ -434,6 +434,13 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
     ]
     nested = [
         (problem.kinematics, "evaluate", "  of which ArmKinematics.evaluate (Pinocchio)", True),
+        (
+            problem.kinematics,
+            "evaluate_pass",
+            "  of which ArmKinematics.evaluate_pass (one Pinocchio pass)",
+            True,
+        ),
+        (FlangePass, "jacobian_dot", "  of which FlangePass.jacobian_dot (no pass)", False),
         (problem.bounds, "evaluate", "  of which JointVelocityBounds.evaluate", True),
         (problem.path, "sample", "  of which DesiredPath.sample (clover)", True),
     ]

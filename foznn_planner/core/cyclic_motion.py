@@ -36,8 +36,11 @@ the drift-free term, and assembles the six arrays.
 
 Real-time notes: Omega, C and the zero rates are shared read-only arrays; the flange position,
 J and the bounds are cached per theta (the solver asks for the data and then the rates at the
-same instant), J_dot per (theta, y), and the path sample per t.  Each tick therefore costs one
-kinematics pass for the data, one (with J_dot) for the rates and one bound evaluation.
+same instant), J_dot per (theta, y), and the path sample per t.  With a kinematics model that
+offers ``evaluate_pass`` (:class:`.kinematics.ArmKinematics` does) each tick costs one
+kinematics pass per evaluated theta: the pass for the data also gives J_dot(theta, y) for the
+rates' y by a small contraction (:meth:`.kinematics.FlangePass.jacobian_dot`).  A model with
+``evaluate`` only costs one pass for the data and one (with J_dot) for the rates.
 """
 
 from __future__ import annotations
@@ -82,6 +85,9 @@ class KinematicsModel(Protocol):
     def evaluate(self, q: ArrayLike, qd: ArrayLike | None = None) -> FlangeKinematics:
         """Flange position (3,), J (3, n) and, with qd, J_dot (3, n) at joint angles q (n,)."""
 
+    # optional: evaluate_pass(q) -> an object with position (3,), jacobian (3, n) and
+    # jacobian_dot(y) -> (3, n) (:class:`.kinematics.FlangePass`); used when present
+
 
 def _readonly(a: Array) -> Array:
     a.flags.writeable = False
@@ -89,12 +95,16 @@ def _readonly(a: Array) -> Array:
 
 
 class _Slot:
-    """Kinematics and bounds at one theta: w (3,), J (3, n), d (2n,), dd/dtheta (2n,)."""
+    """Kinematics and bounds at one theta: w (3,), J (3, n), d (2n,), dd/dtheta (2n,) and, from
+    a one-pass model, the pass (J_dot for any y) or None."""
 
-    __slots__ = ("J", "d", "key", "slope", "w")
+    __slots__ = ("J", "d", "key", "kin_pass", "slope", "w")
 
-    def __init__(self, key: bytes, w: Array, J: Array, d: Array, slope: Array) -> None:
+    def __init__(
+        self, key: bytes, w: Array, J: Array, d: Array, slope: Array, kin_pass: object = None
+    ) -> None:
         self.key, self.w, self.J, self.d, self.slope = key, w, J, d, slope
+        self.kin_pass = kin_pass
 
 
 class CyclicMotionTVQP(TVQP):
@@ -138,6 +148,7 @@ class CyclicMotionTVQP(TVQP):
         if limit.n != n:
             raise ValueError(f"bounds are for {limit.n} joints, the arm has {n}")
         self.kinematics = kinematics
+        self._one_pass = callable(getattr(kinematics, "evaluate_pass", None))
         self.task = task
         self.limit = limit
         self.n, self.m, self.l = n, task.m, limit.l
@@ -254,24 +265,31 @@ class CyclicMotionTVQP(TVQP):
             if slot.key == key:
                 return slot
         self.kinematics_calls += 1
-        if y is not None:
-            fk = self.kinematics.evaluate(theta, y)
-            self._jdot_key = key + y.tobytes()
-            self._jdot = fk.jacobian_dot
-        else:
-            fk = self.kinematics.evaluate(theta)
         d, slope = self.limit.inequality(theta)
-        slot = _Slot(key, fk.position, fk.jacobian, d, slope)
+        if self._one_pass:  # one pass: J_dot for any y comes from it
+            fp = self.kinematics.evaluate_pass(theta)  # fresh buffers: handed-out arrays stay
+            slot = _Slot(key, fp.position, fp.jacobian, d, slope, fp)
+        else:
+            if y is not None:
+                fk = self.kinematics.evaluate(theta, y)
+                self._jdot_key = key + y.tobytes()
+                self._jdot = fk.jacobian_dot
+            else:
+                fk = self.kinematics.evaluate(theta)
+            slot = _Slot(key, fk.position, fk.jacobian, d, slope)
         if len(self._slots) >= self._cache_size:
             self._slots.pop(0)
         self._slots.append(slot)
         return slot
 
-    def _jdot_at(self, theta: Array, y: Array, key: bytes) -> Array:
-        jkey = key + y.tobytes()
+    def _jdot_at(self, theta: Array, slot: _Slot, y: Array) -> Array:
+        jkey = slot.key + y.tobytes()
         if jkey != self._jdot_key:
-            self.kinematics_calls += 1
-            self._jdot = self.kinematics.evaluate(theta, y).jacobian_dot
+            if slot.kin_pass is not None:  # a contraction, no kinematics pass
+                self._jdot = slot.kin_pass.jacobian_dot(y)
+            else:
+                self.kinematics_calls += 1
+                self._jdot = self.kinematics.evaluate(theta, y).jacobian_dot
             self._jdot_key = jkey
         return self._jdot
 
@@ -305,7 +323,7 @@ class CyclicMotionTVQP(TVQP):
             )
         theta = self.theta_at(t)
         slot = self._slot(theta, y)
-        jdot = self._jdot_at(theta, y, slot.key)
+        jdot = self._jdot_at(theta, slot, y)
         A_dot, b_dot = self.task.equality_rate(slot.J, jdot, self._path(t), y)
         d_dot = self.limit.inequality_rate(slot.slope, y)
         return QPData(

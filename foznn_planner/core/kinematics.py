@@ -10,6 +10,18 @@ derivative of ``J`` along the joint velocity ``theta_dot`` (needed by the rates 
 :class:`ArmKinematics` keeps one Pinocchio ``Model`` and one preallocated ``Data``; every call
 runs a single forward pass on that ``Data``.  An instance is therefore *not* thread-safe: use one
 per thread.  :meth:`ArmKinematics.evaluate` is the combined call for the real-time loop.
+
+:meth:`ArmKinematics.evaluate_pass` is the one-pass variant: a single Pinocchio pass at q gives
+the position, J and the world-frame joint motion subspaces S (6, n), from which
+:meth:`FlangePass.jacobian_dot` gives J_dot(q, y) for *any* joint velocity y later, without
+another pass:  with V_j = sum of S_i y_i over the joints i supporting joint j (j included), the
+spatial velocity of the link joint j moves,
+
+    d S_j / dt = V_j x S_j                   (motion cross product, world frame)
+    J_j = v_j + omega_j x w,   S_j = [v_j; omega_j]
+    J_dot_j = v_dot_j + omega_dot_j x w + omega_j x (J y)
+
+for every joint j that supports the flange (zero columns elsewhere).
 """
 
 from __future__ import annotations
@@ -24,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from foznn_planner.description import urdf_path
 
+from ._kernels import njit
 from .robot import RIZON4
 
 Array = NDArray[np.float64]
@@ -39,6 +52,7 @@ __all__ = [
     "VELOCITY_LIMITS",
     "ArmKinematics",
     "FlangeKinematics",
+    "FlangePass",
 ]
 
 #: Aliases of the one robot-facts table (:mod:`.robot`); arrays where the maths wants them.
@@ -68,6 +82,110 @@ class FlangeKinematics:
     position: Array
     jacobian: Array
     jacobian_dot: Array | None
+
+
+@njit(cache=True, fastmath=False)
+def _flange_jacobian_dot(S, parent, support, w, J, y, V, out):  # pragma: no cover - numba
+    """J_dot (3, n) into out, from S (6, n) [v; omega] world frame, parent (n,) int (column of
+    the parent joint, -1 at the root; parents come first), support (n,) 1.0/0.0, flange
+    position w (3,), J (3, n), joint velocity y (n,); V (6, n) scratch."""
+    n = S.shape[1]
+    wd0 = 0.0
+    wd1 = 0.0
+    wd2 = 0.0
+    for j in range(n):  # w_dot = J y
+        wd0 += J[0, j] * y[j]
+        wd1 += J[1, j] * y[j]
+        wd2 += J[2, j] * y[j]
+    for j in range(n):
+        par = parent[j]
+        for r in range(6):
+            V[r, j] = S[r, j] * y[j] if par < 0 else V[r, par] + S[r, j] * y[j]
+    for j in range(n):
+        if support[j] == 0.0:
+            out[0, j] = 0.0
+            out[1, j] = 0.0
+            out[2, j] = 0.0
+            continue
+        vx, vy, vz, ox, oy, oz = V[0, j], V[1, j], V[2, j], V[3, j], V[4, j], V[5, j]
+        sx, sy, sz, ax, ay, az = S[0, j], S[1, j], S[2, j], S[3, j], S[4, j], S[5, j]
+        # S_dot = V x S: linear omega_V x v_S + v_V x omega_S, angular omega_V x omega_S
+        lx = oy * sz - oz * sy + vy * az - vz * ay
+        ly = oz * sx - ox * sz + vz * ax - vx * az
+        lz = ox * sy - oy * sx + vx * ay - vy * ax
+        gx = oy * az - oz * ay
+        gy = oz * ax - ox * az
+        gz = ox * ay - oy * ax
+        # J_dot_j = v_dot + omega_dot x w + omega x w_dot
+        out[0, j] = lx + (gy * w[2] - gz * w[1]) + (ay * wd2 - az * wd1)
+        out[1, j] = ly + (gz * w[0] - gx * w[2]) + (az * wd0 - ax * wd2)
+        out[2, j] = lz + (gx * w[1] - gy * w[0]) + (ax * wd1 - ay * wd0)
+
+
+@njit(cache=True, fastmath=False)
+def _fill_pass(Jw, w, support, position, jacobian, motion):  # pragma: no cover - numba
+    """position = w; motion = support-masked WORLD joint Jacobian Jw (6, n); jacobian (3, n) =
+    its linear rows moved to w: v - w x omega (as Pinocchio's LOCAL_WORLD_ALIGNED frame
+    Jacobian)."""
+    n = Jw.shape[1]
+    for r in range(3):
+        position[r] = w[r]
+    for j in range(n):
+        keep = support[j] != 0.0
+        for r in range(6):
+            motion[r, j] = Jw[r, j] if keep else 0.0
+        if keep:
+            ox, oy, oz = Jw[3, j], Jw[4, j], Jw[5, j]
+            jacobian[0, j] = Jw[0, j] - (w[1] * oz - w[2] * oy)
+            jacobian[1, j] = Jw[1, j] - (w[2] * ox - w[0] * oz)
+            jacobian[2, j] = Jw[2, j] - (w[0] * oy - w[1] * ox)
+        else:
+            jacobian[0, j] = 0.0
+            jacobian[1, j] = 0.0
+            jacobian[2, j] = 0.0
+
+
+class FlangePass:
+    """Flange kinematics at one configuration q from one Pinocchio pass (see the module doc).
+
+    Attributes:
+        position: flange origin w in the base frame [m], shape (3,).
+        jacobian: position Jacobian J = dw/dq [m/rad], shape (3, n).
+        motion: world-frame joint motion subspaces S = [v; omega] (Pinocchio's WORLD joint
+            Jacobian) of the joints supporting the flange [m/rad; 1/rad], shape (6, n); zero
+            columns for the other joints.
+
+    Filled by :meth:`ArmKinematics.evaluate_pass` (arrays owned by this object, overwritten
+    when it is passed back as ``out``).
+    """
+
+    __slots__ = ("_parent", "_scratch", "_support", "jacobian", "motion", "position")
+
+    def __init__(self, n: int, parent: NDArray[np.int64], support: Array) -> None:
+        self.position: Array = np.zeros(3)
+        self.jacobian: Array = np.zeros((3, n))
+        self.motion: Array = np.zeros((6, n))
+        self._parent = parent
+        self._support = support
+        self._scratch = np.zeros((6, n))
+
+    def jacobian_dot(self, y: Array, out: Array | None = None) -> Array:
+        """J_dot(q, y) = dJ(q + s y)/ds at s = 0 [m/(rad s)], shape (3, n), for joint velocity
+        y [rad/s] (n,) float64, at the q of the pass; into ``out`` (3, n) if given (else a
+        fresh array).  No Pinocchio call; non-finite y gives non-finite entries."""
+        if out is None:
+            out = np.empty_like(self.jacobian)
+        _flange_jacobian_dot(
+            self.motion,
+            self._parent,
+            self._support,
+            self.position,
+            self.jacobian,
+            y,
+            self._scratch,
+            out,
+        )
+        return out
 
 
 class ArmKinematics:
@@ -120,6 +238,16 @@ class ArmKinematics:
             raise ValueError(f"{path}: frame {flange_frame!r} not found")
         self.flange_frame = flange_frame
         self._flange_id: int = model.getFrameId(flange_frame)
+
+        # tree of the velocity columns and the flange's supporting joints (for FlangePass)
+        self._pass_parent = np.full(self.n_joints, -1, dtype=np.int64)
+        self._pass_support = np.zeros(self.n_joints)
+        supports = set(model.supports[model.frames[self._flange_id].parentJoint])
+        for jid in range(1, model.njoints):
+            col, parent = model.joints[jid].idx_v, model.parents[jid]
+            if parent > 0:
+                self._pass_parent[col] = model.joints[parent].idx_v
+            self._pass_support[col] = 1.0 if jid in supports else 0.0
 
         self.lower_limits: Array = np.array(model.lowerPositionLimit, dtype=float)
         self.upper_limits: Array = np.array(model.upperPositionLimit, dtype=float)
@@ -214,3 +342,32 @@ class ArmKinematics:
         placement = pin.updateFramePlacement(model, data, frame_id)
         jacobian = pin.getFrameJacobian(model, data, frame_id, _LWA)[:3]
         return FlangeKinematics(np.array(placement.translation), jacobian, jacobian_dot)
+
+    def new_pass(self) -> FlangePass:
+        """Empty :class:`FlangePass` buffers for :meth:`evaluate_pass`."""
+        return FlangePass(self.n_joints, self._pass_parent, self._pass_support)
+
+    def evaluate_pass(self, q: Array, out: FlangePass | None = None) -> FlangePass:
+        """One Pinocchio pass at q: position, J and what J_dot(q, y) needs for any y.
+
+        Runs ``computeJointJacobians`` once and writes into ``out`` (or fresh buffers from
+        :meth:`new_pass`); ``out.jacobian_dot(y)`` then costs no further pass.  J is formed
+        from the WORLD joint Jacobian as Pinocchio forms its LOCAL_WORLD_ALIGNED one (equal to
+        :meth:`evaluate`'s to rounding, 1e-16).
+
+        Args:
+            q: joint angles [rad], float64 shape (n,) (checked for shape only: the real-time
+                caller has validated it; non-finite q gives non-finite results).
+            out: buffers to fill.
+
+        Returns:
+            ``out`` (or the new buffers), filled.
+        """
+        if q.shape != (self.n_joints,):
+            raise ValueError(f"q must have shape ({self.n_joints},), got {q.shape}")
+        fp = out if out is not None else self.new_pass()
+        model, data, frame_id = self._model, self._data, self._flange_id
+        pin.computeJointJacobians(model, data, q)
+        placement = pin.updateFramePlacement(model, data, frame_id)
+        _fill_pass(data.J, placement.translation, fp._support, fp.position, fp.jacobian, fp.motion)
+        return fp
