@@ -28,6 +28,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._kernels import AVAILABLE as _COMPILED
+from ._kernels import njit
+
 Array = NDArray[np.float64]
 
 __all__ = [
@@ -130,6 +133,39 @@ class DesiredPath(ABC):
         return PathSample(position.copy(), np.zeros(3), np.zeros(3))
 
 
+@njit(cache=True, fastmath=False)
+def _planar_sample(t_in_cycle, period, kind, size, frame, out):  # pragma: no cover - numba
+    """Compiled closed form of :meth:`_CyclicPlanarPath.sample` for one t in (0, T].
+
+    kind 0: clover (size = iota), 1: circle (size = r); frame (3, 3) rows e1, e2, p0; out (3, 3)
+    rows position, velocity, acceleration.  The arithmetic is the Python path's, term by term
+    and in the same order (same libm cos/sin), so the values are bit for bit the same.
+    """
+    total_angle = 2.0 * math.pi
+    rate = math.pi / period
+    phi = 0.5 * total_angle * (1.0 - math.cos(rate * t_in_cycle))
+    phi_dot = 0.5 * total_angle * rate * math.sin(rate * t_in_cycle)
+    phi_ddot = 0.5 * total_angle * rate * rate * math.cos(rate * t_in_cycle)
+    if kind == 0:
+        iota = size
+        c2p, s2p, cp, sp = math.cos(2 * phi), math.sin(2 * phi), math.cos(phi), math.sin(phi)
+        c1, c2 = iota * (c2p * cp - 1.0), iota * c2p * sp
+        d1, d2 = iota * (-2 * s2p * cp - c2p * sp), iota * (-2 * s2p * sp + c2p * cp)
+        dd1 = iota * (-5 * c2p * cp + 4 * s2p * sp)
+        dd2 = iota * (-5 * c2p * sp - 4 * s2p * cp)
+    else:
+        r, cp, sp = size, math.cos(phi), math.sin(phi)
+        c1, c2, d1, d2, dd1, dd2 = r * (cp - 1.0), r * sp, -r * sp, r * cp, -r * cp, -r * sp
+    ta, tb = phi_dot * d1, phi_dot * d2
+    sq = phi_dot * phi_dot
+    qa, qb = sq * dd1 + phi_ddot * d1, sq * dd2 + phi_ddot * d2
+    for i in range(3):
+        a, b, p = frame[0, i], frame[1, i], frame[2, i]
+        out[0, i] = p + c1 * a + c2 * b
+        out[1, i] = ta * a + tb * b
+        out[2, i] = qa * a + qb * b
+
+
 class _CyclicPlanarPath(DesiredPath):
     """A closed curve p0 + c1(phi) e1 + c2(phi) e2, phi in [0, 2 pi], warped by sin^2."""
 
@@ -143,6 +179,15 @@ class _CyclicPlanarPath(DesiredPath):
         self._e1_t = tuple(float(v) for v in self._e1)
         self._e2_t = tuple(float(v) for v in self._e2)
         self._p0_t = tuple(float(v) for v in self.p0)
+        self._frame = np.array((self._e1, self._e2, self.p0))  # rows e1, e2, p0 (compiled path)
+
+    #: curve code of the compiled sample (:func:`_planar_sample`): 0 clover, 1 circle; None for
+    #: curves that only have :meth:`_curve`
+    _kind: int | None = None
+
+    def _size(self) -> float:
+        """The curve's size parameter of the compiled sample (iota or r) [m]."""
+        raise NotImplementedError
 
     @property
     def duration(self) -> float:
@@ -164,6 +209,10 @@ class _CyclicPlanarPath(DesiredPath):
         t_in_cycle = math.fmod(t, self._period)
         if t_in_cycle == 0.0 and t > 0.0:
             t_in_cycle = self._period
+        if self._kind is not None and _COMPILED:  # one (3, 3) array, rows viewed
+            out = np.empty((3, 3))
+            _planar_sample(t_in_cycle, self._period, self._kind, self._size(), self._frame, out)
+            return PathSample(out[0], out[1], out[2])
         phi, phi_dot, phi_ddot = _sin2_warp(t_in_cycle, self._period, 2.0 * math.pi)
         (c1, c2), (d1, d2), (dd1, dd2) = self._curve(phi)
         # w = p0 + c1 e1 + c2 e2, w' = phi_dot (d1 e1 + d2 e2),
@@ -202,6 +251,11 @@ class CloverPath(_CyclicPlanarPath):
         super().__init__(p0, period, tilt)
         self.size = _positive(size, "size")
 
+    _kind = 0
+
+    def _size(self) -> float:
+        return self.size
+
     def _curve(self, phi: float) -> tuple[tuple[float, float], ...]:
         iota = self.size
         c2p, s2p, cp, sp = math.cos(2 * phi), math.sin(2 * phi), math.cos(phi), math.sin(phi)
@@ -231,6 +285,11 @@ class CirclePath(_CyclicPlanarPath):
     ) -> None:
         super().__init__(p0, period, tilt)
         self.radius = _positive(radius, "radius")
+
+    _kind = 1
+
+    def _size(self) -> float:
+        return self.radius
 
     def _curve(self, phi: float) -> tuple[tuple[float, float], ...]:
         r, cp, sp = self.radius, math.cos(phi), math.sin(phi)
