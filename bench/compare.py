@@ -485,8 +485,10 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tu
             col: fit_exponent([r["size"] for r in rows], [r[col] for r in rows])
             for col in results[key]["timed"]
         }
+        log(f"{key}:\n{_scaling_table(results[key])}")
     log("profile of our step ...")
     results["profile"] = profile_step(config.profile_seconds)
+    log(_profile_text(results["profile"]))
     results["machine"]["load_average_end"] = list(os.getloadavg())
     results["wall_time_s"] = time.perf_counter() - start
     return results, traces

@@ -231,10 +231,17 @@ def chain_scaling(
     Each chain tracks a 5 cm circle (T = 5 s) at 1 kHz from :func:`_chain_pose`; up to
     ``ticks`` ticks, stopping early after ``budget`` [s] of wall time (at least 300 ticks).
     The methods are interleaved in blocks of 50 ticks (order rotated), as in compare.py.
+    Ours runs twice: with the structured solve CyclicMotionTVQP declares ("box") and with the
+    dense P of eq. 7 (structure overridden to None), each on its own problem and plant.
     """
     h = 1.0 / _RATE
     spec = replace(RizonSpec(), noise="none", task_gain=BENCH_TASK_GAIN)
-    cols = ["FOZNN PTC tick", "QP per tick (daqp) tick", "OInK tick"]
+    cols = [
+        "FOZNN PTC tick (structured)",
+        "QP per tick (daqp) tick",
+        "OInK tick",
+        "FOZNN PTC tick (dense P)",
+    ]
     rows = []
     oink_note = ""
     with tempfile.TemporaryDirectory() as tmp:
@@ -244,7 +251,7 @@ def chain_scaling(
             names = tuple(f"joint{i}" for i in range(1, n + 1))
             theta0 = _chain_pose(n)
             problems = []
-            for _ in range(2):
+            for _ in range(3):
                 kin = ArmKinematics(urdf, joint_names=names)
                 path = CirclePath(kin.evaluate(theta0).position, radius=0.05, period=5.0)
                 bounds = JointVelocityBounds(np.full(n, -2.8), np.full(n, 2.8), -0.65, 0.65)
@@ -253,15 +260,19 @@ def chain_scaling(
                         kin, path, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
                     )
                 )
-            znn_p, qp_p = problems
-            znn_p.set_measurement(0.0, theta0, np.zeros(n))
-            solver = ZNNSolver(znn_p, spec.solver_config())
-            solver.reset(0.0, reference_state(znn_p.data(0.0)))
+            znn_p, qp_p, dense_p = problems
+            dense_p.structure = None  # the instance attribute overrides the class's "box"
+            solvers = []
+            for prob in (znn_p, dense_p):
+                prob.set_measurement(0.0, theta0, np.zeros(n))
+                solvers.append(ZNNSolver(prob, spec.solver_config()))
+                solvers[-1].reset(0.0, reference_state(prob.data(0.0)))
+            solver, dense_solver = solvers
             oink = _oink_chain(urdf.read_text(), theta0, h, znn_p.path, spec.task_gain, spec.mu)
             if isinstance(oink, str):
                 oink_note = oink
                 oink = None
-            counts = {"recov": 0, "fails": 0}
+            counts = {"recov": 0, "recov_dense": 0, "fails": 0}
 
             def znn_cmd(
                 t: float,
@@ -270,10 +281,20 @@ def chain_scaling(
                 znn_p: CyclicMotionTVQP = znn_p,
                 solver: ZNNSolver = solver,
                 counts: dict = counts,
+                key: str = "recov",
             ) -> Array:
                 znn_p.set_measurement(solver.t + h, theta, y)
-                counts["recov"] += solver.step(h).recovered
+                counts[key] += solver.step(h).recovered
                 return solver.y.copy()
+
+            def dense_cmd(
+                t: float,
+                theta: Array,
+                y: Array,
+                dense_p: CyclicMotionTVQP = dense_p,
+                dense_solver: ZNNSolver = dense_solver,
+            ) -> Array:
+                return znn_cmd(t, theta, y, dense_p, dense_solver, key="recov_dense")
 
             def qp_cmd(
                 t: float,
@@ -289,6 +310,7 @@ def chain_scaling(
 
             runners = [
                 {"name": "ZNN", "cmd": znn_cmd, "y": solver.y.copy()},
+                {"name": "ZNN dense", "cmd": dense_cmd, "y": dense_solver.y.copy()},
                 {"name": "QP", "cmd": qp_cmd, "y": np.zeros(n)},
             ]
             if oink is not None:
@@ -328,17 +350,20 @@ def chain_scaling(
                 cols[0]: med["ZNN"],
                 cols[1]: med["QP"],
                 cols[2]: med.get("OInK", math.nan),
+                cols[3]: med["ZNN dense"],
                 "ticks": done,
-                "notes": f"{done} ticks, max err {errs}, ZNN re-inits {counts['recov']}, "
-                f"QP failures {counts['fails']}",
+                "notes": f"{done} ticks, structured ÷ DAQP {med['ZNN'] / med['QP']:.2f}, "
+                f"max err {errs}, ZNN re-inits {counts['recov']} (dense "
+                f"{counts['recov_dense']}), QP failures {counts['fails']}",
             }
             rows.append(row)
             log(
-                f"  chain N={n}: ZNN {row[cols[0]]:.1f} us, QP {row[cols[1]]:.1f} us, OInK "
-                f"{row[cols[2]]:.1f} us ({row['notes']})"
+                f"  chain N={n}: ZNN structured {row[cols[0]]:.1f} us, dense "
+                f"{row[cols[3]]:.1f} us, QP {row[cols[1]]:.1f} us, OInK {row[cols[2]]:.1f} us "
+                f"({row['notes']})"
             )
     if oink_note:  # OInK missing: drop its column, say why
-        cols = cols[:2]
+        cols = [c for c in cols if c != "OInK tick"]
         for r in rows:
             r.pop("OInK tick")
     return {"timed": cols, "rows": rows, "missing": oink_note}

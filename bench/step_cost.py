@@ -1,11 +1,15 @@
 # SPDX-License-Identifier: Apache-2.0
 """Cost of one fixed-step ZNN solver step (PTC-NT-FOZNN, exact discretisation).
 
-Problems: the paper's 7-dimensional example (n=2, m=1, l=4) and a 24-dimensional robot-sized
-TVQP (7 variables, 3 equalities, 14 inequalities).  Each is timed with its own data callbacks,
-then tabulated (data precomputed per tick) so that the solver's own cost shows, with the
-compiled kernel (numba) and with the pure numpy path.  Then the numpy path's parts are timed
-alone.  Prints median and p99 in microseconds.
+Problems: the paper's 7-dimensional example (n=2, m=1, l=4), a 24-dimensional robot-sized
+random TVQP (7 variables, 3 equalities, 14 inequalities, dense Omega and C) and eq. 21 itself
+(CyclicMotionTVQP on the Rizon, clover, closed loop with an ideal plant), which declares the
+"box" structure (Omega = I, C = [I; -I]).  The first two are timed with their own data
+callbacks, then tabulated (data precomputed per tick) so that the solver's own cost shows, with
+the compiled kernel (numba) and with the pure numpy path; then the numpy path's parts alone.
+Eq. 21 is timed with the dense and with the structured compiled step, per solver step and per
+whole tick (set_measurement + step), and tabulated; then each part of both steps alone.
+Prints median and p99 in microseconds.
 
     python bench/step_cost.py [--steps 20000] [--json OUT.json]
 """
@@ -20,20 +24,26 @@ import time
 import numpy as np
 
 from foznn_planner.core import _kernels
+from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.examples import PaperExample, RandomTVQP
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
 from foznn_planner.core.kkt import KKTWorkspace
+from foznn_planner.core.paths import CloverPath
 from foznn_planner.core.problem import TVQP, QPData
+from foznn_planner.core.reference import reference_state
 from foznn_planner.core.schemes import SchemeParameters
-from foznn_planner.core.solver import SolverConfig, ZNNSolver
+from foznn_planner.core.solver import SolverConfig, ZNNSolver, _kernel_buffers
 
 RATE = 1000.0
 
 
 class Tabulated(TVQP):
-    """A problem whose data and rates at the tick times are precomputed (lookups only)."""
+    """A problem whose data and rates at the tick times are precomputed (lookups only); it
+    keeps the problem's declared structure."""
 
     def __init__(self, problem: TVQP, steps: int, h: float) -> None:
         self.n, self.m, self.l = problem.n, problem.m, problem.l
+        self.structure = getattr(problem, "structure", None)
         self._h = h
         self._data = [problem.data(k * h) for k in range(steps + 2)]
         self._rates = [problem.rates(k * h, np.zeros(problem.n)) for k in range(steps + 2)]
@@ -48,10 +58,15 @@ class Tabulated(TVQP):
         return self._rates[self._index(t)]
 
 
-def time_steps(problem: TVQP, steps: int, warmup: int = 1000, use_jit: bool = True) -> np.ndarray:
-    """Per-step wall times [us] of ZNNSolver.step at 1 kHz (after ``warmup`` steps)."""
+def time_steps(
+    problem: TVQP, steps: int, warmup: int = 1000, use_jit: bool = True, z0=None
+) -> np.ndarray:
+    """Per-step wall times [us] of ZNNSolver.step at 1 kHz (after ``warmup`` steps), from z0
+    (default zeros)."""
     h = 1.0 / RATE
     solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)), use_jit=use_jit)
+    if z0 is not None:
+        solver.reset(0.0, z0)
     for _ in range(warmup):
         solver.step(h)
     out = np.empty(steps)
@@ -93,6 +108,161 @@ def parts(problem: TVQP) -> dict[str, np.ndarray]:
     }
 
 
+def _clover(structure: str | None) -> CyclicMotionTVQP:
+    """Eq. 21 on the Rizon tracking the clover, with the given declared structure."""
+    kin = ArmKinematics()
+    theta0 = np.array(ROS_INITIAL_POSE)
+    path = CloverPath(kin.evaluate(theta0).position, size=0.10, period=10.0)
+    problem = CyclicMotionTVQP.from_path(kin, path, theta0)
+    problem.structure = structure  # the instance attribute overrides the class's "box"
+    problem.set_measurement(0.0, theta0, np.zeros(7))
+    return problem
+
+
+def _clover_solver(problem: CyclicMotionTVQP) -> ZNNSolver:
+    solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)))
+    solver.reset(0.0, reference_state(problem.data(0.0)))
+    return solver
+
+
+class Recorded(TVQP):
+    """Eq. 21's data and rates as a closed loop asked for them, replayed by tick index (the
+    solver replaying them follows the same trajectory, so this is its own cost on eq. 21)."""
+
+    def __init__(self, structure: str | None, steps: int, h: float) -> None:
+        problem = _clover("box")
+        solver = _clover_solver(problem)
+        self.n, self.m, self.l = problem.n, problem.m, problem.l
+        self.structure = structure
+        self._h = h
+        self._data = {0: problem.data(0.0)}
+        self._rates = {0: problem.rates(0.0, solver.y)}
+        theta = np.array(ROS_INITIAL_POSE)
+        for k in range(1, steps + 1):
+            y = solver.y.copy()
+            theta = theta + h * y
+            problem.set_measurement(solver.t + h, theta, y)
+            solver.step(h)
+            self._data[k] = problem.data(solver.t)
+            self._rates[k] = problem.rates(solver.t, solver.y)
+
+    def data(self, t: float) -> QPData:
+        return self._data[int(round(t / self._h))]
+
+    def rates(self, t: float, y: np.ndarray) -> QPData:
+        return self._rates[int(round(t / self._h))]
+
+
+def time_clover(structure: str | None, steps: int, warmup: int = 1000) -> dict[str, np.ndarray]:
+    """Closed loop on eq. 21 (ideal plant theta += h y): per-tick wall times [us] of the solver
+    step alone and of the whole tick (set_measurement + step), after ``warmup`` ticks."""
+    h = 1.0 / RATE
+    problem = _clover(structure)
+    solver = _clover_solver(problem)
+    theta = np.array(ROS_INITIAL_POSE)
+    step_us, tick_us = np.empty(steps), np.empty(steps)
+    clock = time.perf_counter_ns
+    for k in range(warmup + steps):
+        y = solver.y.copy()
+        theta = theta + h * y
+        t0 = clock()
+        problem.set_measurement(solver.t + h, theta, y)
+        t1 = clock()
+        solver.step(h)
+        t2 = clock()
+        if k >= warmup:
+            step_us[k - warmup], tick_us[k - warmup] = (t2 - t1) / 1e3, (t2 - t0) / 1e3
+    return {"step": step_us, "tick": tick_us}
+
+
+def clover_parts() -> dict[str, np.ndarray]:
+    """Each part of one eq. 21 tick alone, for the structured and the dense compiled step, on
+    the state after 1.5 s of the closed loop."""
+    h = 1.0 / RATE
+    problem = _clover("box")
+    solver = _clover_solver(problem)
+    theta = np.array(ROS_INITIAL_POSE)
+    for _ in range(1500):
+        y = solver.y.copy()
+        theta = theta + h * y
+        problem.set_measurement(solver.t + h, theta, y)
+        solver.step(h)
+    z, t, y = solver.z.copy(), solver.t, solver.y.copy()
+    t1 = t + h
+    data, rates = problem.data(t1), problem.rates(t1, y)
+    ws = KKTWorkspace(problem.n, problem.m, problem.l)
+    ws.evaluate(z, data, 1e-6, rates)
+    eps, qzr, lam1, lam2 = ws.eps.copy(), ws.qz_rho.copy(), ws.lambda1.copy(), ws.lambda2.copy()
+    goal = solver.scheme.flow(eps, t, t1)
+    box = solver._box
+    assert box is not None
+    om0, A0 = np.diagonal(data.Omega).copy(), data.A.copy()
+    k = _kernel_buffers(ws)
+    z_run, corr, eps_run, l1, l2 = z.copy(), np.zeros_like(z), eps.copy(), lam1.copy(), lam2.copy()
+    rhs = goal - eps - h * qzr
+    P0 = ws.P.copy()
+
+    def structured() -> None:
+        z_run[:], eps_run[:], l1[:], l2[:] = z, eps, lam1, lam2
+        _kernels.box_step(
+            z_run, corr, goal, qzr, om0.copy(), A0.copy(), data.Omega, data.p, data.A, data.b,
+            data.d, box.prm, eps_run, l1, l2, box.vec, box.mats, box.piv, box.smat, box.spiv,
+            box.stats,
+        )  # fmt: skip
+
+    def dense() -> None:
+        _kernels.exact_step(
+            z, P0, rhs, corr, data.Omega, data.p, data.A, data.b, data.C, data.d, 1e-6,
+            ws.n, ws.m, ws.l, goal, 4, 1e-9, k["z_out"], k["z_lin"], eps_run, k["P_trial"],
+            l1, l2, k["LU"], k["piv"], k["work"], k["trial"], k["eps_trial"], k["P_trial"],
+            k["lam1_t"], k["lam2_t"], k["stats"],
+        )  # fmt: skip
+
+    def rates_box() -> None:
+        _kernels.rates_box(
+            z, rates.Omega, rates.p, rates.A, rates.b, rates.d, ws.n, ws.m, lam1, qzr.copy()
+        )
+
+    def rates_dense() -> None:
+        _kernels.rates(
+            z, rates.Omega, rates.p, rates.A, rates.b, rates.C, rates.d, ws.n, ws.m, ws.l, lam1,
+            qzr.copy(),
+        )  # fmt: skip
+
+    kin = problem.kinematics
+    fp = kin.new_pass()
+    return {
+        "scheme.flow (ptc, numpy)": time_call(lambda: solver.scheme.flow(eps, t, t1)),
+        "structured predictor + corrector kernel": time_call(structured),
+        "dense predictor + corrector kernel": time_call(dense),
+        "structured Q z + rho kernel": time_call(rates_box),
+        "dense Q z + rho kernel": time_call(rates_dense),
+        "problem.set_measurement": time_call(lambda: problem.set_measurement(t1, theta, y)),
+        "set_measurement + problem.data at a new theta": _time_fresh_data(problem, theta, y, t1),
+        "ArmKinematics.evaluate_pass": time_call(lambda: kin.evaluate_pass(theta, fp)),
+        "FlangePass.jacobian_dot": time_call(lambda: fp.jacobian_dot(y)),
+        "ArmKinematics.evaluate(q, qd) (the former second pass)": time_call(
+            lambda: kin.evaluate(theta, y)
+        ),
+        "problem.rates (cached theta)": time_call(lambda: problem.rates(t1, y)),
+        "path.sample (clover)": time_call(lambda: problem.path.sample(t1)),
+    }
+
+
+def _time_fresh_data(problem: CyclicMotionTVQP, theta: np.ndarray, y, t1: float) -> np.ndarray:
+    """problem.data at a new theta every call (a kinematics pass, the bounds, no path cache)."""
+    rng = np.random.default_rng(0)
+    offsets = 1e-9 * rng.normal(size=(64, theta.shape[0]))
+    count = [0]
+
+    def one() -> None:
+        count[0] += 1
+        problem.set_measurement(t1, theta + offsets[count[0] % 64], y)
+        problem.data(t1 + 1e-9 * count[0])
+
+    return time_call(one)
+
+
 def _row(problem: str, what: str, us: np.ndarray) -> dict:
     return {
         "problem": problem,
@@ -130,6 +300,18 @@ def main() -> int:
             rows.append(_row(name, f"step, {kind}", us))
         for part, us in parts(problem).items():
             rows.append(_row(name, f"  numpy part: {part}", us))
+    if _kernels.AVAILABLE:
+        name = "eq. 21 clover closed loop (dim 24: n=7, m=3, l=14; Omega = I, C = [I; -I])"
+        for label, structure in (("dense", None), ("structured (box)", "box")):
+            times = time_clover(structure, args.steps)
+            rows.append(_row(name, f"step, {label}", times["step"]))
+            rows.append(_row(name, f"tick (set_measurement + step), {label}", times["tick"]))
+        for label, structure in (("dense", None), ("structured (box)", "box")):
+            rec = Recorded(structure, args.steps + 1000, 1.0 / RATE)
+            us = time_steps(rec, args.steps, z0=reference_state(rec.data(0.0)))
+            rows.append(_row(name, f"step, {label}, solver only (recorded data)", us))
+        for part, us in clover_parts().items():
+            rows.append(_row(name, f"  part: {part}", us))
     width = max(len(r["what"]) for r in rows)
     current = None
     for r in rows:

@@ -31,7 +31,8 @@ def test_step_cost_prints_and_writes_every_row(tmp_path) -> None:
     text = run_script("bench/step_cost.py", "--steps", "300", "--json", str(out))
     rows = json.loads(out.read_text())
     problems = {r["problem"] for r in rows}
-    assert len(problems) == 2 and any("dim 24" in p for p in problems)
+    assert len(problems) == 3 and any("dim 24" in p for p in problems)
+    assert any("structured" in r["what"] for r in rows)  # eq. 21 with the box structure
     for r in rows:
         assert math.isfinite(r["median_us"]) and 0.0 < r["median_us"] <= r["p99_us"], r
         assert r["what"] in text

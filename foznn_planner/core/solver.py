@@ -337,7 +337,8 @@ class ZNNSolver:
         data1 = self.problem.data(t1)
         box.prm[0] = h
         stats = box.stats
-        f64 = _as_float64
+        # the data go in as they are (QPData holds float64 arrays; numba would specialise on
+        # another dtype and compute the same in float64)
         _kernels.box_step(
             self.z,
             self._correction,
@@ -345,11 +346,11 @@ class ZNNSolver:
             ws.qz_rho,
             box.om0,
             box.A0,
-            f64(data1.Omega),
-            f64(data1.p),
-            f64(data1.A),
-            f64(data1.b),
-            f64(data1.d),
+            data1.Omega,
+            data1.p,
+            data1.A,
+            data1.b,
+            data1.d,
             box.prm,
             ws.eps,
             ws.lambda1,
@@ -366,7 +367,19 @@ class ZNNSolver:
         if stats[5] == 1.0:  # healthy: z, the fix, epsilon, Lambda and om0/A0 are updated
             self.t = t1
             rep.recovered = False
-            self._evaluate_rates(self.z, self.problem.rates(t1, self.z[: self.problem.n]))
+            rates = self.problem.rates(t1, self.z[: ws.n])
+            _kernels.rates_box(
+                self.z,
+                rates.Omega,
+                rates.p,
+                rates.A,
+                rates.b,
+                rates.d,
+                ws.n,
+                ws.m,
+                ws.lambda1,
+                ws.qz_rho,
+            )
             rep.residual = math.sqrt(float(stats[6]))
             rep.miss = float(stats[0])
             if self.config.noise_observer_gain > 0.0:
