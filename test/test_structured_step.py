@@ -330,3 +330,62 @@ def test_structured_path_on_the_clover_matches_the_dense_one():
     box, dense = trajectories
     assert np.isfinite(box).all()
     np.testing.assert_allclose(box, dense, rtol=0, atol=1e-10 * np.abs(dense).max())
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_fuzz_box_problems_with_schemes_and_noise(seed):
+    """Random box TVQPs up to n = 30, random schemes and noise (and the noise observer): the
+    structured solver is finite, bounded, on the QP solution after t_c, and follows the dense
+    solver's trajectory while neither re-initialises."""
+    from foznn_planner.core.noise import parse_noise
+    from foznn_planner.core.schemes import scheme_names
+
+    rng = np.random.default_rng(1000 + seed)
+    n = int(rng.integers(2, 31))
+    m = int(rng.integers(0, max(1, n // 3) + 1))
+    fns = _moving_box_problem(1000 + seed, n=n, m=m)
+    name = scheme_names()[seed % 7]
+    noise = ("none", "constant:0.2", "sine:0.3")[seed % 3]
+    runs = []
+    for cls in (_BoxFunctionTVQP, FunctionTVQP):
+        nm = parse_noise(noise)
+        cfg = SolverConfig(
+            scheme=name,
+            params=SchemeParameters(alpha=0.5, zeta=5 * nm.bound),
+            noise_observer_gain=0.5 if seed == 5 else 0.0,
+        )
+        solver = ZNNSolver(cls(**fns), cfg, nm)
+        zs, rec, errs = [], [], []
+        for k in range(1400):
+            rep = solver.step(1e-3)
+            zs.append(solver.z.copy())
+            rec.append(rep.recovered)
+            if k % 100 == 99:
+                ref = reference_state(solver.problem.data(solver.t))
+                errs.append((solver.t, float(np.abs(solver.y - ref[:n]).max())))
+        runs.append((np.array(zs), np.array(rec), errs, solver))
+    (zb, rb, errs, sb), (zd, rd, _, _) = runs
+    assert sb._box is not None
+    assert np.isfinite(zb).all() and np.abs(zb).max() <= sb.config.max_state
+    if name in ("ptc", "ref20", "ref39") or noise == "none":
+        assert np.median([e for t, e in errs if t > 1.1]) < 5e-2
+    first = np.flatnonzero(rb | rd)
+    upto = int(first[0]) if first.size else len(rb)
+    np.testing.assert_allclose(zb[:upto], zd[:upto], rtol=1e-7, atol=1e-7)
+
+
+def test_huge_and_nonfinite_box_data_never_raise():
+    """d = 1e300 and NaN data in the middle of a run: no exception, finite, bounded."""
+    fns = _moving_box_problem(11)
+    base_d = fns["d"]
+    fns["d"] = lambda t: base_d(t) * (1e300 if 0.2 < t < 0.25 else 1.0)
+    base_p = fns["p"]
+    fns["p"] = lambda t: base_p(t) * (math.nan if 0.4 < t < 0.41 else 1.0)
+    for recovery in (True, False):
+        solver = ZNNSolver(_BoxFunctionTVQP(**fns), SolverConfig(recovery=recovery))
+        assert solver._box is not None
+        with np.errstate(all="ignore"):
+            for _ in range(600):
+                solver.step(1e-3)
+                assert np.isfinite(solver.z).all()
+                assert np.abs(solver.z).max() <= solver.config.max_state
