@@ -32,7 +32,7 @@ from foznn_planner.core.paths import CloverPath
 from foznn_planner.core.problem import TVQP, QPData
 from foznn_planner.core.reference import reference_state
 from foznn_planner.core.schemes import SchemeParameters
-from foznn_planner.core.solver import SolverConfig, ZNNSolver, _kernel_buffers
+from foznn_planner.core.solver import SolverConfig, ZNNSolver
 
 RATE = 1000.0
 
@@ -175,9 +175,9 @@ def time_clover(structure: str | None, steps: int, warmup: int = 1000) -> dict[s
     return {"step": step_us, "tick": tick_us}
 
 
-def clover_parts() -> dict[str, np.ndarray]:
-    """Each part of one eq. 21 tick alone, for the structured and the dense compiled step, on
-    the state after 1.5 s of the closed loop."""
+def clover_parts(steps: int) -> dict[str, np.ndarray]:
+    """Each part of one eq. 21 tick alone on the state after 1.5 s of the closed loop; the
+    compiled kernels of both steps as the solver calls them over ``steps`` steps."""
     h = 1.0 / RATE
     problem = _clover("box")
     solver = _clover_solver(problem)
@@ -192,51 +192,12 @@ def clover_parts() -> dict[str, np.ndarray]:
     data, rates = problem.data(t1), problem.rates(t1, y)
     ws = KKTWorkspace(problem.n, problem.m, problem.l)
     ws.evaluate(z, data, 1e-6, rates)
-    eps, qzr, lam1, lam2 = ws.eps.copy(), ws.qz_rho.copy(), ws.lambda1.copy(), ws.lambda2.copy()
-    goal = solver.scheme.flow(eps, t, t1)
-    box = solver._box
-    assert box is not None
-    om0, A0 = np.diagonal(data.Omega).copy(), data.A.copy()
-    k = _kernel_buffers(ws)
-    z_run, corr, eps_run, l1, l2 = z.copy(), np.zeros_like(z), eps.copy(), lam1.copy(), lam2.copy()
-    rhs = goal - eps - h * qzr
-    P0 = ws.P.copy()
-
-    def structured() -> None:
-        z_run[:], eps_run[:], l1[:], l2[:] = z, eps, lam1, lam2
-        _kernels.box_step(
-            z_run, corr, goal, qzr, om0.copy(), A0.copy(), data.Omega, data.p, data.A, data.b,
-            data.d, box.prm, eps_run, l1, l2, box.vec, box.mats, box.piv, box.smat, box.spiv,
-            box.stats,
-        )  # fmt: skip
-
-    def dense() -> None:
-        _kernels.exact_step(
-            z, P0, rhs, corr, data.Omega, data.p, data.A, data.b, data.C, data.d, 1e-6,
-            ws.n, ws.m, ws.l, goal, 4, 1e-9, k["z_out"], k["z_lin"], eps_run, k["P_trial"],
-            l1, l2, k["LU"], k["piv"], k["work"], k["trial"], k["eps_trial"], k["P_trial"],
-            k["lam1_t"], k["lam2_t"], k["stats"],
-        )  # fmt: skip
-
-    def rates_box() -> None:
-        _kernels.rates_box(
-            z, rates.Omega, rates.p, rates.A, rates.b, rates.d, ws.n, ws.m, lam1, qzr.copy()
-        )
-
-    def rates_dense() -> None:
-        _kernels.rates(
-            z, rates.Omega, rates.p, rates.A, rates.b, rates.C, rates.d, ws.n, ws.m, ws.l, lam1,
-            qzr.copy(),
-        )  # fmt: skip
-
+    eps = ws.eps.copy()
     kin = problem.kinematics
     fp = kin.new_pass()
     return {
         "scheme.flow (ptc, numpy)": time_call(lambda: solver.scheme.flow(eps, t, t1)),
-        "structured predictor + corrector kernel": time_call(structured),
-        "dense predictor + corrector kernel": time_call(dense),
-        "structured Q z + rho kernel": time_call(rates_box),
-        "dense Q z + rho kernel": time_call(rates_dense),
+        **kernel_calls(steps),
         "problem.set_measurement": time_call(lambda: problem.set_measurement(t1, theta, y)),
         "set_measurement + problem.data at a new theta": _time_fresh_data(problem, theta, y, t1),
         "ArmKinematics.evaluate_pass": time_call(lambda: kin.evaluate_pass(theta, fp)),
@@ -247,6 +208,41 @@ def clover_parts() -> dict[str, np.ndarray]:
         "problem.rates (cached theta)": time_call(lambda: problem.rates(t1, y)),
         "path.sample (clover)": time_call(lambda: problem.path.sample(t1)),
     }
+
+
+def kernel_calls(steps: int) -> dict[str, np.ndarray]:
+    """Wall time [us] of each compiled-kernel call as the solver makes it (solver-only runs on
+    recorded eq. 21 data, dense and structured; includes ~0.1 us of the timing wrapper)."""
+    names = {
+        "exact_step": "dense predictor + corrector kernel (in the solver)",
+        "rates": "dense Q z + rho kernel (in the solver)",
+        "box_step": "structured predictor + corrector kernel (in the solver)",
+        "rates_box": "structured Q z + rho kernel (in the solver)",
+    }
+    times: dict[str, list[float]] = {label: [] for label in names.values()}
+    originals = {name: getattr(_kernels, name) for name in names}
+    clock = time.perf_counter_ns
+
+    def timed(name: str):
+        fn, out = originals[name], times[names[name]]
+
+        def call(*args):
+            t0 = clock()
+            fn(*args)
+            out.append((clock() - t0) / 1e3)
+
+        return call
+
+    recordings = [Recorded(structure, steps + 200, 1.0 / RATE) for structure in (None, "box")]
+    try:
+        for name in names:
+            setattr(_kernels, name, timed(name))
+        for rec in recordings:
+            time_steps(rec, steps, warmup=200, z0=reference_state(rec.data(0.0)))
+    finally:
+        for name, fn in originals.items():
+            setattr(_kernels, name, fn)
+    return {label: np.array(v[200:]) for label, v in times.items()}
 
 
 def _time_fresh_data(problem: CyclicMotionTVQP, theta: np.ndarray, y, t1: float) -> np.ndarray:
@@ -310,7 +306,7 @@ def main() -> int:
             rec = Recorded(structure, args.steps + 1000, 1.0 / RATE)
             us = time_steps(rec, args.steps, z0=reference_state(rec.data(0.0)))
             rows.append(_row(name, f"step, {label}, solver only (recorded data)", us))
-        for part, us in clover_parts().items():
+        for part, us in clover_parts(args.steps).items():
             rows.append(_row(name, f"  part: {part}", us))
     width = max(len(r["what"]) for r in rows)
     current = None
