@@ -190,6 +190,13 @@ class ZNNSolver:
     problem: the TVQP; config: frozen :class:`SolverConfig`; noise: delta(t) injected into the
     dynamics (experiments only); recover: z* at an instant (default: the DAQP reference);
     use_jit: use the compiled kernel of :mod:`._kernels` when numba is installed (same maths).
+
+    A problem that declares ``structure = "box"`` (:class:`~.problem.TVQP`) is stepped by the
+    compiled structured kernel (:func:`._kernels.box_step`, with use_jit and numba only): the
+    2n inequality multipliers are eliminated from every linear solve, and ``ws.P`` is formed
+    only where the structured solve gives up (it is otherwise stale); ``ws.eps``,
+    ``ws.lambda1``, ``ws.lambda2`` and ``ws.qz_rho`` are current after every step on both paths.
+    ``z`` is updated in place (the array object stays the same between resets).
     """
 
     def __init__(
