@@ -625,7 +625,8 @@ class ZNNSolver:
                 rep.recovered = True
             else:
                 z = self.z.copy()
-        self.z, self.t = z, t0 + h
+        np.copyto(self.z, z)
+        self.t = t0 + h
         self._refresh()
         rep.miss = 0.0
         return rep
