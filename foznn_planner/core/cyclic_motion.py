@@ -341,5 +341,6 @@ class CyclicMotionTVQP(TVQP):
         return self._path(float(t))
 
     def velocity_bounds(self, theta: ArrayLike) -> tuple[Array, Array]:
-        """The smoothed bounds (d^-, d^+) [rad/s], each (n,), at theta [rad] (n,)."""
-        return self.limit.box(self._slot(np.asarray(theta, dtype=float)).d)
+        """The smoothed bounds (d^-, d^+) [rad/s], each (n,), at theta [rad] (n,) (the limit's
+        own evaluation: no kinematics pass)."""
+        return self.limit.box(self.limit.inequality(np.asarray(theta, dtype=float))[0])
