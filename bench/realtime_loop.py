@@ -13,7 +13,10 @@ at 1 kHz on simulation time) for the given clover cycles and prints what the iss
     python bench/realtime_loop.py [--cycles 1] [--period 10] [--size 0.1] [--out DIR]
         [--json OUT.json]
 
-Numbers depend on the machine and on what else runs on it: the load average is printed.
+Numbers depend on the machine and on what else runs on it: the load average is printed, and
+the bare rclpy round trip (:mod:`rclpy_roundtrip`: JointState out, JointTrajectoryPoint back,
+EventsExecutor on both sides, our topics and QoS) is measured in the same run, just before the
+loop, so that the loop's figures read as ratios to what any Python loop can reach here.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ import platform
 import sys
 import tempfile
 from pathlib import Path
+
+from rclpy_roundtrip import measure as bare_round_trip
 
 from sim_bridge.demo import run_demo
 
@@ -40,7 +45,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", type=float, default=0.10, help="clover size iota [m]")
     parser.add_argument("--out", type=Path, default=None, help="keep the run here")
     parser.add_argument("--json", type=Path, default=None, help="write the figures as JSON")
+    parser.add_argument(
+        "--bare-seconds",
+        type=float,
+        default=10.0,
+        help="length of the bare rclpy round trip [s] (0: skip it)",
+    )
     args = parser.parse_args(argv)
+    bare = bare_round_trip(args.bare_seconds) if args.bare_seconds > 0 else None
     out = args.out or Path(tempfile.mkdtemp(prefix="foznn_rt_"))
     load_before = os.getloadavg()
     code, s = run_demo(
@@ -86,6 +98,15 @@ def main(argv: list[str] | None = None) -> int:
         f"{platform.python_version()}; load average {load_before[0]:.2f} before, "
         f"{load_after[0]:.2f} after"
     )
+    if bare is not None:
+        rows += [
+            ("bare round trip p50 / p99 [ms]",
+             f"{1e3 * bare['latency_p50_s']:.2f} / {1e3 * bare['latency_p99_s']:.2f}"),
+            ("loop p99 / bare p99 (target <= 1.2)",
+             f"{lat['p99'] / bare['latency_p99_s']:.2f}"),
+            ("bare: within 1 ms / periods on time [%]",
+             f"{100 * bare['within_1ms_share']:.2f} / {100 * bare['period_on_time_share']:.2f}"),
+        ]  # fmt: skip
     width = max(len(r[0]) for r in rows)
     for name, value in rows:
         print(f"{name:<{width}}  {value}")
@@ -93,7 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         args.json.write_text(
             json.dumps(
-                {"load_average": [load_before, load_after], "summary": s}, indent=2, default=str
+                {"load_average": [load_before, load_after], "summary": s, "bare": bare},
+                indent=2,
+                default=str,
             )
             + "\n"
         )

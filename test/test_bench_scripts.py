@@ -48,6 +48,7 @@ def test_mcap_cost_reports_cost_and_size(tmp_path) -> None:
 def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     out = tmp_path / "rt.json"
     args = ["--period", "2.0", "--size", "0.02", "--out", str(tmp_path / "run")]
+    args += ["--bare-seconds", "2"]
     text = run_script("bench/realtime_loop.py", *args, "--json", str(out))
     summary = json.loads(out.read_text())["summary"]
     assert summary["finished"] and summary["pacing"] == "realtime"
@@ -58,4 +59,7 @@ def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     assert summary["tracking_error_after_tc_m"]["max"] < 1e-2
     assert summary["tracking_error_after_tc_m"]["median"] < 3e-3
     assert "state -> command latency" in text
+    bare = json.loads(out.read_text())["bare"]  # the floor, measured in the same run
+    assert bare["answered"] > 500 and 0.0 < bare["latency_p50_s"] <= bare["latency_p99_s"]
+    assert "loop p99 / bare p99" in text
     assert list((tmp_path / "run").glob("*.mcap"))
