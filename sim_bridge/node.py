@@ -1,4 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
+# ruff: noqa: E402 (the discovery default must be set before rclpy is imported)
 """``sim_bridge`` ROS 2 node: the MuJoCo Rizon on the ROS graph, with an MCAP run log.
 
 Thin: parameters (:mod:`sim_bridge.params`), message conversion, the pure simulator
@@ -40,7 +41,10 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from foznn_planner.ros_env import localhost_discovery_default
+
+# before rclpy is imported: an unset *or empty* value gets LOCALHOST (empty means SUBNET to rmw)
+localhost_discovery_default()
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray

@@ -49,6 +49,7 @@ from foznn_planner.interfaces import (
     STATUS_FIELDS,
     STATUS_TOPIC,
 )
+from foznn_planner.ros_env import localhost_discovery_default
 
 from .mcap_log import RUN_METADATA_NAME, recover
 
@@ -709,7 +710,7 @@ def info(path: str | Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Console script ``foznn-replay``."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    localhost_discovery_default(os.environ)
     parser = argparse.ArgumentParser(prog="foznn-replay", description=__doc__.split("\n\n")[0])
     parser.add_argument("log", type=Path, help="run log (.mcap)")
     parser.add_argument(

@@ -39,6 +39,7 @@ from foznn_planner.interfaces import (
     STATUS_FIELDS,
     STATUS_TOPIC,
 )
+from foznn_planner.ros_env import localhost_discovery_default
 
 from .node import COMMAND_QOS, DESCRIPTION_QOS, JOINT_STATES_QOS
 
@@ -83,7 +84,7 @@ class BridgeProcess:
             args += ["-p", f"{name}:={text}"]
         env = dict(os.environ)
         env["ROS_DOMAIN_ID"] = str(domain_id)
-        env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        localhost_discovery_default(env)
         env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
         env["PYTHONUNBUFFERED"] = "1"
         # the child runs in workdir: make this source tree importable without an install
