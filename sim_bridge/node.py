@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from foznn_planner.ros_env import localhost_discovery_default
+from foznn_planner.startup import EXIT_BAD_START, StartupError, check_ros_args
 
 # before rclpy is imported: an unset *or empty* value gets LOCALHOST (empty means SUBNET to rmw)
 localhost_discovery_default()
@@ -552,10 +553,22 @@ def unmatched_params_file_sections(
 def main(argv: list[str] | None = None) -> int:
     """Console script ``sim_bridge`` (``--ros-args --params-file config/sim_bridge.yaml``)."""
     args = sys.argv if argv is None else argv
+    # a bad params file, -p rule or log directory: one line and exit 2, before anything starts
+    # (rcl would end in a traceback and exit 1 from inside rclpy.init)
+    try:
+        check_ros_args(list(args), SIM_BRIDGE_NODE)
+    except StartupError as exc:
+        print(f"{SIM_BRIDGE_NODE}: {exc}", file=sys.stderr, flush=True)
+        return EXIT_BAD_START
     # own SIGINT/SIGTERM handlers: stop the control thread and finish the log *before* the
     # ROS context goes away (rclpy's handler shut the context down under the control thread:
     # the last stepped state was neither published nor logged, and an error line appeared)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # RCLError: what the checks above do not catch, still one line
+        print(f"{SIM_BRIDGE_NODE}: cannot start ROS: {StartupError(str(exc))}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_BAD_START
     stop = threading.Event()
 
     def _on_signal(signum: int, frame: Any) -> None:
@@ -576,8 +589,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             node = SimBridge()
         except ParameterError as exc:
-            print(f"sim_bridge: bad {exc}", file=sys.stderr)
-            return 2
+            print(f"sim_bridge: bad {StartupError(str(exc))}", file=sys.stderr)
+            return EXIT_BAD_START
         executor = _make_executor(node.context, node.values["executor"])
         executor.add_node(node)
         node.start()

@@ -36,6 +36,8 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from foznn_planner.description import urdf_path
+
 from .mujoco_model import FLANGE_SITE, JOINT_NAMES, load_spec
 
 Array = NDArray[np.float64]
@@ -199,6 +201,10 @@ class Simulator:
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         joints = {joint.name: joint for joint in spec.joints}
+        missing = [name for name in JOINT_NAMES if name not in joints]
+        if missing:  # a ValueError naming the file (was a bare KeyError: 'joint7')
+            source = Path(urdf) if urdf is not None else urdf_path()
+            raise ValueError(f"URDF {source} has no joint {', '.join(missing)}")
         for index, name in enumerate(JOINT_NAMES):
             joint = joints[name]
             joint.armature = cfg.armature[index]
