@@ -22,11 +22,22 @@ flushed then: a run killed with SIGKILL keeps everything up to the last closed c
 ``rosbag2`` record).
 
 :class:`RunLogger` only enqueues (a ``queue.SimpleQueue`` put, a few microseconds); a writer
-thread serialises, compresses and writes.
+thread serialises, compresses and writes.  The caller never blocks:
+
+* the queue is bounded (``max_queue`` messages, default 50 000, ~20 MB, ~15 s of a 1 kHz run):
+  a message written while it is full is dropped and counted (``stats.dropped_queue_full``);
+* a write error (``OSError``: disk full ``ENOSPC``, ``EFBIG``, ``EIO``, ...) stops the writer
+  cleanly: nothing more is written, every later message is dropped and counted, the file is
+  closed as it is (no summary: open it after ``foznn-replay --recover``, see :func:`recover`),
+  and ``stats.messages`` is then the number of messages *readable* in the file (everything up
+  to the last flushed chunk plus any complete chunk after it, counted on the file itself), the
+  messages accepted but not in the file are ``stats.dropped_write_error``;
+* :attr:`RunLogger.complete` tells whether the file holds every message written.
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
 import queue
@@ -38,7 +49,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import yaml
 from mcap.exceptions import McapError
@@ -350,14 +361,37 @@ _STOP = object()
 
 @dataclass
 class LoggerStats:
-    """Counters of a :class:`RunLogger` (read them after :meth:`RunLogger.close`)."""
+    """Counters of a :class:`RunLogger` (read them after :meth:`RunLogger.close`).
+
+    Attributes:
+        messages: messages in the file (after a write error: readable in the file).
+        chunks_flushed: chunks closed and flushed.
+        errors: messages that could not be encoded (bad message, unknown topic); dropped.
+        write_time: CPU time [s] of the writer thread serialising and writing.
+        last_error: the last encoding error.
+        per_topic: messages handed to the file writer per topic.
+        dropped_queue_full: messages dropped because the queue held ``max_queue`` messages.
+        dropped_write_error: messages lost to the write error (accepted, not in the file).
+        write_error: the write error that stopped the writer (``""``: none).
+        max_queued: the largest queue length seen by the writer thread.
+    """
 
     messages: int = 0
     chunks_flushed: int = 0
     errors: int = 0
-    write_time: float = 0.0  # CPU time [s] of the writer thread serialising and writing
+    write_time: float = 0.0
     last_error: str = ""
     per_topic: dict[str, int] = field(default_factory=dict)
+    dropped_queue_full: int = 0
+    dropped_write_error: int = 0
+    write_error: str = ""
+    max_queued: int = 0
+
+    @property
+    def dropped(self) -> int:
+        """Messages written to the logger that are not in the file (queue full, write error,
+        encoding errors)."""
+        return self.dropped_queue_full + self.dropped_write_error + self.errors
 
 
 class RunLogger:
@@ -369,7 +403,15 @@ class RunLogger:
         run_metadata: string map stored as the ``foznn_run`` metadata record.
         compression: chunk compression, ``"zstd"``, ``"lz4"`` or ``"none"``.
 
+        max_queue: at most this many messages wait for the writer thread; more are dropped
+            and counted (the caller never blocks).
+        on_failure: called once, from the writer thread, with a one-line description when a
+            write error stops the log.
+        stream: write to this binary file object (positioned at 0, opened on ``path``)
+            instead of opening ``path`` (tests inject failing files with it).
+
     Call :meth:`add_topic` before the first :meth:`write` of a topic (both only enqueue).
+    Raises ``OSError`` from the constructor when the file cannot be created.
     """
 
     def __init__(
@@ -378,34 +420,65 @@ class RunLogger:
         flush_period: float = 0.5,
         run_metadata: Mapping[str, str] | None = None,
         compression: str = "zstd",
+        max_queue: int = 50_000,
+        on_failure: Callable[[str], None] | None = None,
+        stream: BinaryIO | None = None,
     ) -> None:
+        if compression not in COMPRESSIONS:
+            raise ValueError(f"compression: one of {sorted(COMPRESSIONS)}, got {compression!r}")
+        if int(max_queue) < 1:
+            raise ValueError(f"max_queue: must be >= 1, got {max_queue}")
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self.flush_period = float(flush_period)
         self.batch_period = min(0.02, self.flush_period / 4)
         self.compression = compression
+        self.max_queue = int(max_queue)
         self.stats = LoggerStats()
+        self._on_failure = on_failure
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._topics: dict[str, _Topic] = {}
         self._known: set[str] = set()
         self._lock = threading.Lock()
+        self._drop_lock = threading.Lock()
         self._closed = False
-        self._file = open(self.path, "wb")  # noqa: SIM115 (closed by the writer thread)
-        if compression not in COMPRESSIONS:
-            raise ValueError(f"compression: one of {sorted(COMPRESSIONS)}, got {compression!r}")
+        self._failed = False
+        self._finished = False
+        self._added = 0  # messages handed to the MCAP writer
+        if stream is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            stream = open(self.path, "wb")  # noqa: SIM115 (closed by the writer thread)
+        self._file = stream
         ctype = COMPRESSIONS[compression]
-        self._writer = Writer(self._file, chunk_size=8 * 1024 * 1024, compression=ctype)
-        self._writer.start(profile="ros2", library="foznn_planner sim_bridge.mcap_log")
+        try:
+            self._writer = Writer(self._file, chunk_size=8 * 1024 * 1024, compression=ctype)
+            self._writer.start(profile="ros2", library="foznn_planner sim_bridge.mcap_log")
+            if run_metadata:
+                self._writer.add_metadata(
+                    RUN_METADATA_NAME, {k: str(v) for k, v in run_metadata.items()}
+                )
+            self._file.flush()
+        except BaseException:
+            self._file.close()
+            raise
         self._schemas: dict[str, int] = {}
         self._start = 0
         self._end = 0
-        if run_metadata:
-            self._writer.add_metadata(
-                RUN_METADATA_NAME, {k: str(v) for k, v in run_metadata.items()}
-            )
-        self._file.flush()
+        # what is on disk for sure: the offset and message count after the last good flush
+        self._durable_offset = self._file.tell()
+        self._durable_count = 0
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
         self._thread.start()
+
+    @property
+    def failed(self) -> bool:
+        """True once a write error stopped the writer."""
+        return self._failed
+
+    @property
+    def complete(self) -> bool:
+        """After :meth:`close`: the file is finished (summary written) and holds every message
+        given to :meth:`write`."""
+        return self._finished and not self._failed and self.stats.dropped == 0
 
     # -- producer side (any thread) ---------------------------------------------------------
     def add_topic(self, topic: str, type_name: str, offered_qos: Sequence[Any] = ()) -> None:
@@ -438,18 +511,31 @@ class RunLogger:
         """
         if self._closed:
             return
+        if self._failed:
+            self._count_drop("dropped_write_error")
+            return
+        if self._queue.qsize() >= self.max_queue:
+            self._count_drop("dropped_queue_full")
+            return
         now = time.time_ns() if log_time_ns is None else int(log_time_ns)
         self._queue.put(
             ("msg", topic, message, now, now if publish_time_ns is None else int(publish_time_ns))
         )
 
+    def _count_drop(self, counter: str) -> None:
+        with self._drop_lock:  # several producer threads
+            setattr(self.stats, counter, getattr(self.stats, counter) + 1)
+
     def close(self, timeout: float = 10.0) -> None:
-        """Drain the queue, write the ``rosbag2`` record, the summary and the footer."""
+        """Drain the queue, write the ``rosbag2`` record, the summary and the footer (after a
+        write error: close the file as it is); wait at most ``timeout`` [s] for the writer."""
         if self._closed:
             return
         self._closed = True
         self._queue.put((_STOP,))
         self._thread.join(timeout)
+        if self._thread.is_alive() and not self.stats.write_error:
+            self.stats.write_error = f"the writer did not finish within {timeout} s"
 
     # -- writer thread -------------------------------------------------------------------------
     def _handle(self, item: tuple) -> None:
@@ -486,11 +572,12 @@ class RunLogger:
         self._writer.add_message(
             entry.channel_id, log_time, data, publish_time, sequence=entry.count
         )
-        if self.stats.messages == 0 or log_time < self._start:
+        if self._added == 0 or log_time < self._start:
             self._start = log_time
         self._end = max(self._end, log_time)
         entry.count += 1
-        self.stats.messages += 1
+        self._added += 1
+        self.stats.messages = self._added
         self.stats.per_topic[topic] = entry.count
 
     def _flush(self) -> None:
@@ -498,6 +585,86 @@ class RunLogger:
         self._writer.flush()
         self.stats.write_time += time.thread_time() - begin
         self.stats.chunks_flushed += 1
+        self._durable_offset = self._file.tell()
+        self._durable_count = self._added
+
+    def _fail(self, exc: BaseException) -> None:
+        """A write error: stop writing (the file is closed as it is in :meth:`_finish`)."""
+        if self._failed:
+            return
+        self._failed = True
+        self.stats.write_error = repr(exc)
+        if self._on_failure is not None:
+            with contextlib.suppress(Exception):  # a callback must not kill the writer
+                self._on_failure(
+                    f"run log {self.path}: write failed ({exc!r}); logging stopped, the "
+                    "rest of the run is not logged"
+                )
+
+    def _process(self, item: tuple) -> bool:
+        """Handle one queued item; False if it was a message dropped after a write error."""
+        if self._failed:
+            if item[0] == "msg":
+                self._count_drop("dropped_write_error")
+            return False
+        try:
+            self._handle(item)
+            return True
+        except OSError as exc:  # disk full, EFBIG, EIO: stop the log, keep the caller running
+            self._fail(exc)
+            if item[0] == "msg":
+                self._count_drop("dropped_write_error")
+        except Exception as exc:  # a bad message must not kill the log
+            self.stats.errors += 1
+            self.stats.last_error = repr(exc)
+        return False
+
+    def _readable_after(self, offset: int) -> int:
+        """Messages in complete records of the file from ``offset`` (a record boundary) on."""
+        count = 0
+        try:
+            with open(self.path, "rb") as stream:
+                stream.seek(offset)
+                reader = StreamReader(
+                    io.BufferedReader(stream), skip_magic=True, validate_crcs=True
+                )
+                for record in reader.records:
+                    if isinstance(record, Message):
+                        count += 1
+        except Exception:  # the cut-off record: what came before it counts
+            pass
+        return count
+
+    def _finish(self) -> None:
+        """Write the rosbag2 record and the summary, or, after a write error, close the file
+        as it is and count what it holds."""
+        if not self._failed:
+            try:
+                bag = _bag_metadata_yaml(
+                    self.path,
+                    list(self._topics.values()),
+                    self._start,
+                    self._end,
+                    self.compression,
+                )
+                self._writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": bag})
+                self._writer.finish()
+                self._file.close()
+                self._finished = True
+                self.stats.messages = self._added
+                return
+            except OSError as exc:
+                self._fail(exc)
+        with contextlib.suppress(OSError):  # the buffered rest cannot be written either
+            self._file.close()
+        kept = self._durable_count + self._readable_after(self._durable_offset)
+        kept = min(kept, self._added)
+        self.stats.messages = kept
+        self._count_drop_n("dropped_write_error", self._added - kept)
+
+    def _count_drop_n(self, counter: str, n: int) -> None:
+        with self._drop_lock:
+            setattr(self.stats, counter, getattr(self.stats, counter) + n)
 
     def _run(self) -> None:
         """Wake every ``batch_period``, write what was queued, close a chunk every
@@ -509,6 +676,7 @@ class RunLogger:
         while not stop:
             time.sleep(self.batch_period)
             begin = time.thread_time()
+            self.stats.max_queued = max(self.stats.max_queued, self._queue.qsize())
             for _ in range(100_000):  # bounded: a flood cannot starve the flush
                 try:
                     item = self._queue.get_nowait()
@@ -517,18 +685,17 @@ class RunLogger:
                 if item[0] is _STOP:
                     stop = True
                     break
-                try:
-                    self._handle(item)
+                if self._process(item):
                     pending += 1
-                except Exception as exc:  # a bad message must not kill the log
-                    self.stats.errors += 1
-                    self.stats.last_error = repr(exc)
-                if pending % 64 == 0:
-                    time.sleep(0)  # let a thread waiting for the GIL run
+                    if pending % 64 == 0:
+                        time.sleep(0)  # let a thread waiting for the GIL run
             self.stats.write_time += time.thread_time() - begin
             if time.monotonic() - last_flush >= self.flush_period:
-                if pending:
-                    self._flush()
+                if pending and not self._failed:
+                    try:
+                        self._flush()
+                    except OSError as exc:
+                        self._fail(exc)
                     pending = 0
                 last_flush = time.monotonic()
         # drain what is left, then finish the file
@@ -538,17 +705,8 @@ class RunLogger:
             except queue.Empty:
                 break
             if item[0] is not _STOP:
-                try:
-                    self._handle(item)
-                except Exception as exc:
-                    self.stats.errors += 1
-                    self.stats.last_error = repr(exc)
-        bag = _bag_metadata_yaml(
-            self.path, list(self._topics.values()), self._start, self._end, self.compression
-        )
-        self._writer.add_metadata(ROSBAG2_METADATA_NAME, {"serialized_metadata": bag})
-        self._writer.finish()
-        self._file.close()
+                self._process(item)
+        self._finish()
 
 
 # ---------------------------------------------------------------------------- recovery

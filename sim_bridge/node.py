@@ -22,7 +22,14 @@ Thin: parameters (:mod:`sim_bridge.params`), message conversion, the pure simula
   planner's status, diagnostics and flange topics (subscribed when a publisher appears, with a
   QoS matching the publishers' offers, as ``ros2 bag record`` does).
 
-Exit status: 0 on a clean stop (SIGINT, SIGTERM, ``duration`` reached), 2 for a bad parameter.
+Exit status: 0 on a clean stop (SIGINT, SIGTERM, ``duration`` reached) with a complete log;
+2 (:data:`foznn_planner.startup.EXIT_BAD_START`) when it did not start: a bad parameter,
+params file, ``-p`` rule, URDF or log directory, one line on stderr naming it;
+3 (:data:`EXIT_LOG_INCOMPLETE`) when it ran and stopped cleanly but the run log misses
+messages: a write error (disk full) stopped the logger -- the simulation went on, holding the
+arm without commands as usual -- or the log queue overflowed.  The stop summary says how many
+messages the file holds and how many were dropped; after a write error the file has no summary
+(``foznn-replay --recover RUN.mcap`` makes a complete copy).
 """
 
 from __future__ import annotations
@@ -96,7 +103,17 @@ from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of
 from .params import PARAMETERS, ParameterError, publish_divider, sim_config, validate
 from .simulator import SimState, Simulator
 
-__all__ = ["COMMAND_QOS", "JOINT_STATES_QOS", "MONITORED_TOPICS", "SimBridge", "main"]
+__all__ = [
+    "COMMAND_QOS",
+    "EXIT_LOG_INCOMPLETE",
+    "JOINT_STATES_QOS",
+    "MONITORED_TOPICS",
+    "SimBridge",
+    "main",
+]
+
+#: Exit status of a run that stopped cleanly with an incomplete run log.
+EXIT_LOG_INCOMPLETE = 3
 
 #: QoS of the topics the bridge publishes / subscribes.
 JOINT_STATES_QOS = qos_profile_sensor_data
@@ -234,6 +251,7 @@ class SimBridge(Node):
         )
         self._monitor_subs: dict[str, Any] = {}
         self.logger: RunLogger | None = None
+        self._log_complete = True
         if self.values["log_enabled"]:
             try:
                 self.logger = self._open_log()
@@ -269,12 +287,22 @@ class SimBridge(Node):
             flush_period=self.values["log_flush_period"],
             run_metadata=meta,
             compression=self.values["log_compression"],
+            on_failure=self._on_log_failure,
         )
         logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState), [JOINT_STATES_QOS])
         logger.add_topic(CLOCK_TOPIC, type_name_of(Clock), [CLOCK_QOS])
         logger.add_topic(ROBOT_DESCRIPTION_TOPIC, type_name_of(String), [DESCRIPTION_QOS])
         self.get_logger().info(f"run log: {path}")
         return logger
+
+    def _on_log_failure(self, message: str) -> None:
+        """Writer thread: a write error stopped the log (the control loop is not affected)."""
+        self.get_logger().error(message + "; the simulation goes on")
+
+    @property
+    def log_complete(self) -> bool:
+        """After :meth:`stop`: True if there was no log or it holds every message."""
+        return self._log_complete
 
     def _offered(self, topic: str) -> list[Any]:
         try:
@@ -486,6 +514,7 @@ class SimBridge(Node):
         logger, self.logger = self.logger, None
         if logger is not None:
             logger.close()
+            self._log_complete = logger.complete
         self._report(logger)
 
     def summary(self) -> dict[str, Any]:
@@ -514,11 +543,19 @@ class SimBridge(Node):
     def _report(self, logger: RunLogger | None) -> None:
         """One summary line on stderr (the ROS context may already be shut down)."""
         s = self.summary()
-        log = (
-            f"log {logger.stats.messages} messages, {logger.stats.errors} errors -> {logger.path}"
-            if logger is not None
-            else "no log"
-        )
+        if logger is None:
+            log = "no log"
+        elif logger.complete:
+            log = f"log {logger.stats.messages} messages, 0 errors -> {logger.path}"
+        else:
+            st = logger.stats
+            cause = f"; write error {st.write_error}" if st.write_error else ""
+            log = (
+                f"log INCOMPLETE: {st.messages} messages kept, {st.dropped} dropped "
+                f"({st.dropped_queue_full} queue full, {st.dropped_write_error} write error, "
+                f"{st.errors} bad){cause} -> {logger.path}"
+                + (f" (recover: foznn-replay --recover {logger.path})" if st.write_error else "")
+            )
         print(
             f"[sim_bridge] stopped: {s['steps']} steps, sim {s['sim_time']:.3f} s in "
             f"{s['wall_time']:.3f} s wall (real-time factor {s['real_time_factor']:.2f}), "
@@ -601,6 +638,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.stop()
+            if not node.log_complete:
+                status = EXIT_LOG_INCOMPLETE
             node.destroy_node()
         rclpy.try_shutdown()
     return status
