@@ -712,12 +712,19 @@ class RunLogger:
 # ---------------------------------------------------------------------------- recovery
 @dataclass(frozen=True)
 class RecoveryReport:
-    """Result of :func:`recover`: messages kept, whether the source was complete, last log time."""
+    """Result of :func:`recover`.
+
+    Attributes:
+        messages: messages copied; complete: the source was read to its end without error;
+        last_log_time_ns: log time of the last message copied [ns since the epoch];
+        error: why reading stopped early (``""`` if complete); topics: messages per topic.
+    """
 
     messages: int
     complete: bool
     last_log_time_ns: int
     error: str
+    topics: dict[str, int] = field(default_factory=dict)
 
 
 def recover(source: str | Path, destination: str | Path) -> RecoveryReport:
@@ -727,6 +734,8 @@ def recover(source: str | Path, destination: str | Path) -> RecoveryReport:
     copied; a ``rosbag2`` record is rebuilt from what was kept (the source's is dropped).
     """
     source, destination = Path(source), Path(destination)
+    if destination.resolve() == source.resolve():
+        raise ValueError(f"recover: the destination is the source ({source})")
     schemas: dict[int, int] = {}
     channels: dict[int, int] = {}
     topics: dict[int, _Topic] = {}
@@ -784,7 +793,10 @@ def recover(source: str | Path, destination: str | Path) -> RecoveryReport:
             },
         )
         writer.finish()
-    return RecoveryReport(count, complete, end, error)
+    per_topic: dict[str, int] = {}
+    for topic in topics.values():
+        per_topic[topic.name] = per_topic.get(topic.name, 0) + topic.count
+    return RecoveryReport(count, complete, end, error, per_topic)
 
 
 def struct_error() -> type[Exception]:

@@ -5,6 +5,7 @@
 
     foznn-replay RUN.mcap [--rate F] [--start-offset S] [--topics T [T ...]] [--loop]
     foznn-replay RUN.mcap --report DIR
+    foznn-replay RUN.mcap --recover [-o OUT.mcap]
 
 *Play* publishes every logged message (raw CDR, no re-serialisation) on its topic, with the
 publishers' recorded QoS (reliability, durability, depth from ``offered_qos_profiles``), at the
@@ -19,6 +20,13 @@ state period), ``summary.json`` and ``summary.md``.  Limits come from the run me
 else from the URDF logged on ``/robot_description``, else from the package URDF.
 
 A log cut short (SIGKILL) is first rewritten by :func:`sim_bridge.mcap_log.recover`.
+
+*Recover* writes that repaired copy and nothing else: ``OUT`` (default ``RUN.recovered.mcap``
+next to ``RUN``) holds every schema, channel, metadata record and message up to the first
+unreadable record of ``RUN``, with a summary, an index and a rebuilt ``rosbag2`` record, so any
+MCAP reader (``mcap.reader.make_reader``, ``rosbags``, ``ros2 bag``) opens it.  It prints the
+messages kept per topic and why the source ended; exit status 0 when ``OUT`` was written (also
+for a source that was already complete), 1 when ``RUN`` held no readable message.
 """
 
 from __future__ import annotations
@@ -708,6 +716,27 @@ def info(path: str | Path) -> str:
     return "\n".join(lines)
 
 
+def _recover_command(source: Path, output: Path | None) -> int:
+    """``--recover``: write the repaired copy, print what it holds; exit status."""
+    destination = (
+        output if output is not None else source.with_name(source.stem + ".recovered.mcap")
+    )
+    if destination.resolve() == source.resolve():
+        print(f"foznn-replay: --recover would overwrite {source}; give -o OUT", file=sys.stderr)
+        return 2
+    try:
+        report = recover(source, destination)
+    except OSError as exc:
+        print(f"foznn-replay: cannot recover {source}: {exc}", file=sys.stderr)
+        return 2
+    how = "complete" if report.complete else f"cut short ({report.error})"
+    print(f"foznn-replay: {source}: {how}")
+    for topic, count in sorted(report.topics.items()):
+        print(f"  {topic}: {count}")
+    print(f"foznn-replay: recovered {report.messages} messages into {destination}")
+    return 0 if report.messages > 0 else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console script ``foznn-replay``."""
     localhost_discovery_default(os.environ)
@@ -730,6 +759,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     parser.add_argument("--loop", action="store_true", help="start over at the end")
     parser.add_argument(
+        "--recover",
+        action="store_true",
+        help="write a repaired, complete copy of a log cut short (SIGKILL, disk full) and exit",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        metavar="OUT",
+        help="with --recover: the repaired copy (default RUN.recovered.mcap)",
+    )
+    parser.add_argument(
         "--info",
         action="store_true",
         help="print topics, counts and metadata (like ros2 bag info) and exit",
@@ -737,6 +778,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.log.is_file():
         parser.error(f"{args.log}: no such file")
+    if args.output is not None and not args.recover:
+        parser.error("-o/--output goes with --recover")
+    if args.recover:
+        return _recover_command(args.log, args.output)
     if args.info:
         print(info(args.log))
         return 0
