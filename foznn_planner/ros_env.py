@@ -14,7 +14,14 @@ from __future__ import annotations
 import os
 from collections.abc import MutableMapping
 
-__all__ = ["DISCOVERY_RANGE_VARIABLE", "LOCALHOST", "localhost_discovery_default"]
+__all__ = [
+    "DISCOVERY_RANGE_VARIABLE",
+    "KEEP_SHM_VARIABLE",
+    "LOCALHOST",
+    "UDP_LOCALHOST_PROFILE",
+    "localhost_discovery_default",
+    "udp_localhost_transport",
+]
 
 DISCOVERY_RANGE_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 LOCALHOST = "LOCALHOST"
@@ -34,3 +41,89 @@ def localhost_discovery_default(env: MutableMapping[str, str] = os.environ) -> s
     if value is None or not value.strip():
         env[DISCOVERY_RANGE_VARIABLE] = LOCALHOST
     return env[DISCOVERY_RANGE_VARIABLE]
+
+
+#: Fast DDS participant profile: discovery and data on UDPv4 over the loopback interface only
+#: (initial peer 127.0.0.1, no multicast, 32 participants per host as rmw's LOCALHOST mode),
+#: without the shared-memory transport.
+UDP_LOCALHOST_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>foznn_udp_localhost</transport_id>
+      <type>UDPv4</type>
+      <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
+      <maxInitialPeersRange>32</maxInitialPeersRange>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="foznn_udp_localhost" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <metatrafficUnicastLocatorList><locator><udpv4/></locator></metatrafficUnicastLocatorList>
+        <initialPeersList>
+          <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+        </initialPeersList>
+      </builtin>
+      <userTransports><transport_id>foznn_udp_localhost</transport_id></userTransports>
+      <useBuiltinTransports>false</useBuiltinTransports>
+    </rtps>
+  </participant>
+</profiles>
+"""
+PROFILES_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+#: set to ``1`` to keep rmw's LOCALHOST mode (shared memory + UDP) in a process that would
+#: otherwise switch to :data:`UDP_LOCALHOST_PROFILE`
+KEEP_SHM_VARIABLE = "FOZNN_KEEP_SHM"
+
+
+def udp_localhost_transport(
+    env: MutableMapping[str, str] = os.environ, directory: str | None = None
+) -> bool:
+    """LOCALHOST discovery without Fast DDS's shared-memory transport, for one process.
+
+    rmw_fastrtps (Jazzy) always adds the shared-memory transport in LOCALHOST mode.  A send
+    over it locks the *receiving* process's port; a receiver stopped (SIGSTOP, a debugger,
+    swapped out) while it holds that lock blocks every sender to it -- inside ``rcl_publish``
+    with the GIL held, so the whole sending Python process stands still until the receiver
+    resumes or the lock times out (measured in the sim_bridge: 0.6-2.0 s standstills while a
+    planner was stopped, in synchronous and in asynchronous publication mode).  Over UDP a
+    send never waits for the receiver.
+
+    When ``env`` selects LOCALHOST (after :func:`localhost_discovery_default`), the default rmw
+    (``RMW_IMPLEMENTATION`` unset or ``rmw_fastrtps_cpp``), no Fast DDS profile file and no
+    ``ROS_STATIC_PEERS``, and ``FOZNN_KEEP_SHM`` is not ``1``: writes
+    :data:`UDP_LOCALHOST_PROFILE` to ``directory`` (default the temp directory), points
+    ``FASTRTPS_DEFAULT_PROFILES_FILE`` at it and sets ``ROS_AUTOMATIC_DISCOVERY_RANGE`` to
+    ``SYSTEM_DEFAULT`` so rmw leaves the profile's transports alone.  The process still
+    discovers only what is on this host (discovery by unicast to 127.0.0.1, UDP bound to the
+    loopback interface: nothing is sent to or received from another host) and talks to LOCALHOST
+    peers, which use UDP towards it.  Must run before the first ``rclpy.init``.
+
+    Returns:
+        True if the profile is now in force.
+    """
+    import hashlib
+    import tempfile
+
+    if env.get(DISCOVERY_RANGE_VARIABLE) != LOCALHOST:
+        return False
+    if env.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") not in ("", "rmw_fastrtps_cpp"):
+        return False
+    if (
+        env.get(PROFILES_VARIABLE)
+        or env.get("ROS_STATIC_PEERS")
+        or env.get(KEEP_SHM_VARIABLE) == "1"
+    ):
+        return False
+    digest = hashlib.sha256(UDP_LOCALHOST_PROFILE.encode()).hexdigest()[:12]
+    where = directory or tempfile.gettempdir()
+    path = os.path.join(where, f"foznn_udp_localhost_{digest}.xml")
+    if not os.path.isfile(path):
+        fd, partial = tempfile.mkstemp(dir=where, suffix=".xml")
+        with os.fdopen(fd, "w", encoding="utf-8") as stream:
+            stream.write(UDP_LOCALHOST_PROFILE)
+        os.chmod(partial, 0o644)
+        os.replace(partial, path)  # atomic: concurrent starts see a whole file
+    env[PROFILES_VARIABLE] = path
+    env[DISCOVERY_RANGE_VARIABLE] = "SYSTEM_DEFAULT"
+    return True

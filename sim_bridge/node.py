@@ -17,10 +17,22 @@ Thin: parameters (:mod:`sim_bridge.params`), message conversion, the pure simula
   ``lockstep_resend`` s without a command, so a lost best-effort state cannot stall the loop);
 * spins with ``rclpy.experimental.EventsExecutor`` (``executor: events``) or the
   ``SingleThreadedExecutor``;
-* no command for ``command_timeout``: hold (logged once), resume on the next valid command;
-* the MCAP log records joint states, commands as received, /clock, /robot_description and the
-  planner's status, diagnostics and flange topics (subscribed when a publisher appears, with a
-  QoS matching the publishers' offers, as ``ros2 bag record`` does).
+* no valid command for ``command_timeout`` of simulation time, or, in realtime pacing, of wall
+  (monotonic) time: hold -- zero velocity, reference frozen -- (logged once, saying which
+  clock), resume on the next valid command.  The wall-clock timeout covers a simulation that
+  lags (real-time factor < 1) or was frozen (the process stopped or starved): on the first step
+  after a freeze the last command is old on the wall clock although only a period old in
+  simulation time, and the arm holds instead of executing it.  In lockstep the simulation only
+  advances when a command arrives, so it cannot move without one; only the simulation-time
+  timeout applies (it fires when the commands that arrive are invalid);
+* LOCALHOST discovery over UDP on the loopback interface, without Fast DDS's shared-memory
+  transport (:func:`foznn_planner.ros_env.udp_localhost_transport`; ``FOZNN_KEEP_SHM=1``
+  keeps rmw's LOCALHOST mode): a subscriber process stopped (SIGSTOP) while it held its
+  shared-memory port lock blocked the bridge's publish -- in ``rcl_publish``, with the GIL
+  held -- and so the whole bridge, for as long as it stayed stopped or the lock timed out
+  (2.0 s measured; found with gdb: ``SharedMemManager::Port::try_push`` ->
+  ``interprocess_mutex::lock``).  Fast DDS's asynchronous publication mode did not help (a
+  1.0 s standstill measured with it).
 
 Exit status: 0 on a clean stop (SIGINT, SIGTERM, ``duration`` reached) with a complete log;
 2 (:data:`foznn_planner.startup.EXIT_BAD_START`) when it did not start: a bad parameter,
@@ -48,7 +60,7 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
-from foznn_planner.ros_env import localhost_discovery_default
+from foznn_planner.ros_env import localhost_discovery_default, udp_localhost_transport
 from foznn_planner.startup import EXIT_BAD_START, StartupError, check_ros_args
 
 # before rclpy is imported: an unset *or empty* value gets LOCALHOST (empty means SUBNET to rmw)
@@ -240,6 +252,8 @@ class SimBridge(Node):
         self._stepped = threading.Event()
         self._first_step_wall: float | None = None
         self._last_step_wall = 0.0
+        self._last_command_wall: float | None = None  # monotonic time of the last valid command
+        self._wall_expired_age: float | None = None  # set when the wall-clock timeout fired
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
         self._description_pub = self.create_publisher(
@@ -377,6 +391,8 @@ class SimBridge(Node):
             if self.lockstep:
                 self._lockstep_command(velocities)
             else:
+                # the time first: the control thread never sees a queued command as old
+                self._last_command_wall = time.monotonic()
                 self._commands.put(velocities)
         except Exception as exc:  # never raise out of a callback
             self.get_logger().error(f"command callback failed: {exc!r}", throttle_duration_sec=1.0)
@@ -431,13 +447,23 @@ class SimBridge(Node):
             self._first_step_wall = now
         self._last_step_wall = now
         if state.holding and not self._holding:
+            timeout = self.sim.config.command_timeout
+            if self._wall_expired_age is not None:
+                clock = (
+                    f"of wall time ({self._wall_expired_age:.3f} s, simulation time lagging or "
+                    "frozen)"
+                )
+            else:
+                clock = "of simulation time"
             self.get_logger().warning(
-                f"no command for more than {self.sim.config.command_timeout} s: holding "
-                f"position (t = {state.time:.3f} s)"
+                f"no command for more than {timeout} s {clock}: holding position "
+                f"(t = {state.time:.3f} s)"
             )
         elif self._holding and not state.holding:
             self.get_logger().info(f"command received: moving (t = {state.time:.3f} s)")
         self._holding = state.holding
+        if not state.holding:
+            self._wall_expired_age = None
         if state.step % self.divider == 0:
             self._publish(state)
         self._last_state = state
@@ -483,6 +509,7 @@ class SimBridge(Node):
         period = self.sim.config.control_period
         deadline = time.perf_counter()
         while not self.done.is_set():
+            self._expire_on_wall_clock()
             self._apply_pending()
             state = self._step()
             if self._finished(state):
@@ -494,6 +521,17 @@ class SimBridge(Node):
             elif delay < -10 * period:  # far behind (suspended, overloaded): do not catch up
                 self.overruns += 1
                 deadline = time.perf_counter()
+
+    def _expire_on_wall_clock(self) -> None:
+        """Realtime: hold when the last valid command is older than ``command_timeout`` of
+        wall (monotonic) time, whatever the simulation time says."""
+        last = self._last_command_wall
+        if last is None or self.sim.holding or self._wall_expired_age is not None:
+            return
+        age = time.monotonic() - last
+        if age > self.sim.config.command_timeout:
+            self._wall_expired_age = age
+            self.sim.expire_command()
 
     def _lockstep_watch(self) -> None:
         """Lockstep: re-send the latest state when no command came for ``lockstep_resend``."""
@@ -597,6 +635,9 @@ def main(argv: list[str] | None = None) -> int:
     except StartupError as exc:
         print(f"{SIM_BRIDGE_NODE}: {exc}", file=sys.stderr, flush=True)
         return EXIT_BAD_START
+    # a publish must never block the control thread on a stopped subscriber (module docstring);
+    # in main only: importing this module must not change another process's transports
+    udp_localhost_transport()
     # own SIGINT/SIGTERM handlers: stop the control thread and finish the log *before* the
     # ROS context goes away (rclpy's handler shut the context down under the control thread:
     # the last stepped state was neither published nor logged, and an error line appeared)

@@ -18,8 +18,9 @@ velocity-commanded joint controller has:
   ``implicitfast`` integrator; contacts are disabled (the primitive collision geoms of adjacent
   links overlap; self-collision is not modelled).
 
-No command within ``command_timeout`` [s of simulation time] (also before the first command):
-hold -- zero velocity, ``q_ref`` frozen where it is.  A command becomes active
+No command within ``command_timeout`` [s of simulation time] (also before the first command),
+or :meth:`Simulator.expire_command` (the bridge's wall-clock timeout): hold -- zero velocity,
+``q_ref`` frozen where it is.  A command becomes active
 ``command_latency_steps`` control periods after :meth:`Simulator.apply_command` (0: at the next
 :meth:`Simulator.step_control_period`).  Optional Gaussian measurement noise is added to the
 reported positions and velocities only (the servo uses the true encoder values).
@@ -286,6 +287,15 @@ class Simulator:
         """
         arr = self.validate_command(velocities)
         self._pending.append((self._step + self.config.command_latency_steps, arr))
+
+    def expire_command(self) -> None:
+        """Time the active command out now: from the next :meth:`step_control_period` on the
+        arm holds (zero velocity, ``q_ref`` frozen) until the next :meth:`apply_command`;
+        queued, not yet active commands are dropped.  The bridge calls this when no command
+        came for ``command_timeout`` of *wall* time (the simulation may lag or have been
+        frozen, so the simulation-time timeout alone cannot see it)."""
+        self._last_command_step = None
+        self._pending.clear()
 
     @property
     def holding(self) -> bool:

@@ -41,17 +41,26 @@ def child_env(**extra: str) -> dict[str, str]:
     return env
 
 
-def test_node_module_sets_localhost_at_import_when_empty():
-    code = "import os, sim_bridge.node; print(os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'])"
+def _range_after_import(**extra: str) -> list[str]:
+    code = (
+        "import os, sim_bridge.node; "
+        "print(os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']); "
+        "print(os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', ''))"
+    )
     out = subprocess.run(
         [sys.executable, "-c", code],
-        env=child_env(ROS_AUTOMATIC_DISCOVERY_RANGE=""),
+        env=child_env(ROS_AUTOMATIC_DISCOVERY_RANGE="", **extra),
         capture_output=True,
         text=True,
         timeout=60,
     )
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "LOCALHOST"
+    return out.stdout.splitlines()
+
+
+def test_node_module_sets_localhost_at_import_when_empty():
+    """Empty -> LOCALHOST at import; the transport profile is only chosen in ``main``."""
+    assert _range_after_import() == ["LOCALHOST", ""]
 
 
 def test_started_bridge_runs_with_localhost_when_the_variable_is_empty(tmp_path, monkeypatch):
@@ -60,10 +69,55 @@ def test_started_bridge_runs_with_localhost_when_the_variable_is_empty(tmp_path,
 
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "")
     with BridgeProcess(random_domain_id(), tmp_path, {"log_enabled": False}) as bridge:
-        environ = Path(f"/proc/{bridge.process.pid}/environ").read_bytes().split(b"\0")
         deadline = time.monotonic() + 30
         while "pacing" not in bridge.output() and time.monotonic() < deadline:
             time.sleep(0.1)
+        environ = Path(f"/proc/{bridge.process.pid}/environ").read_bytes().split(b"\0")
         running = bridge.process.poll() is None
-    assert b"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in environ
-    assert running, bridge.output()
+        out = bridge.output()
+    assert running, out
+    assert b"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in environ, out
+
+
+# ---------------------------------------------------------------------------- UDP localhost
+def test_udp_localhost_profile_replaces_shm_only_in_localhost_mode(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    from foznn_planner.ros_env import udp_localhost_transport
+
+    env = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    assert udp_localhost_transport(env, str(tmp_path))
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
+    profile = Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"])
+    root = ET.parse(profile).getroot()  # well-formed
+    text = profile.read_text()
+    assert "<useBuiltinTransports>false</useBuiltinTransports>" in text
+    assert "<address>127.0.0.1</address>" in text and "SHM" not in text
+    assert root.tag.endswith("profiles")
+    for kept in (
+        {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"},
+        {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "FOZNN_KEEP_SHM": "1"},
+        {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "FASTRTPS_DEFAULT_PROFILES_FILE": "x"},
+        {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"},
+        {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": "10.0.0.2"},
+    ):
+        before = dict(kept)
+        assert not udp_localhost_transport(kept, str(tmp_path))
+        assert kept == before
+
+
+def test_started_bridge_has_no_shared_memory_transport(tmp_path):
+    """The bridge's Fast DDS participant runs no shared-memory listener thread (``dds.shm.*``);
+    it still talks to this LOCALHOST test process (which has one)."""
+    from sim_bridge.testing import BridgeProcess, FakePlanner, random_domain_id
+
+    domain = random_domain_id()
+    with (
+        BridgeProcess(domain, tmp_path, {"log_enabled": False}) as bridge,
+        FakePlanner(domain, None, lockstep=False) as watcher,
+    ):
+        assert watcher.wait_for_bridge(), bridge.output()
+        tasks = Path(f"/proc/{bridge.process.pid}/task")
+        names = {(t / "comm").read_text().strip() for t in tasks.iterdir()}
+    assert any(n.startswith("dds.udp") for n in names), names
+    assert not any(n.startswith("dds.shm") for n in names), names
