@@ -1,4 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
+# ruff: noqa: E402 (the discovery default must be set before rclpy is imported)
 """``sim_bridge`` ROS 2 node: the MuJoCo Rizon on the ROS graph, with an MCAP run log.
 
 Thin: parameters (:mod:`sim_bridge.params`), message conversion, the pure simulator
@@ -16,12 +17,31 @@ Thin: parameters (:mod:`sim_bridge.params`), message conversion, the pure simula
   ``lockstep_resend`` s without a command, so a lost best-effort state cannot stall the loop);
 * spins with ``rclpy.experimental.EventsExecutor`` (``executor: events``) or the
   ``SingleThreadedExecutor``;
-* no command for ``command_timeout``: hold (logged once), resume on the next valid command;
-* the MCAP log records joint states, commands as received, /clock, /robot_description and the
-  planner's status, diagnostics and flange topics (subscribed when a publisher appears, with a
-  QoS matching the publishers' offers, as ``ros2 bag record`` does).
+* no valid command for ``command_timeout`` of simulation time, or, in realtime pacing, of wall
+  (monotonic) time: hold -- zero velocity, reference frozen -- (logged once, saying which
+  clock), resume on the next valid command.  The wall-clock timeout covers a simulation that
+  lags (real-time factor < 1) or was frozen (the process stopped or starved): on the first step
+  after a freeze the last command is old on the wall clock although only a period old in
+  simulation time, and the arm holds instead of executing it.  In lockstep the simulation only
+  advances when a command arrives, so it cannot move without one; only the simulation-time
+  timeout applies (it fires when the commands that arrive are invalid);
+* LOCALHOST discovery over UDP on the loopback interface, without Fast DDS's shared-memory
+  transport (:func:`foznn_planner.ros_env.udp_localhost_transport`; ``FOZNN_KEEP_SHM=1``
+  keeps rmw's LOCALHOST mode): a subscriber process stopped (SIGSTOP) while it held its
+  shared-memory port lock blocked the bridge's publish -- in ``rcl_publish``, with the GIL
+  held -- and so the whole bridge, for as long as it stayed stopped or the lock timed out
+  (2.0 s measured; found with gdb: ``SharedMemManager::Port::try_push`` ->
+  ``interprocess_mutex::lock``).  Fast DDS's asynchronous publication mode did not help (a
+  1.0 s standstill measured with it).
 
-Exit status: 0 on a clean stop (SIGINT, SIGTERM, ``duration`` reached), 2 for a bad parameter.
+Exit status: 0 on a clean stop (SIGINT, SIGTERM, ``duration`` reached) with a complete log;
+2 (:data:`foznn_planner.startup.EXIT_BAD_START`) when it did not start: a bad parameter,
+params file, ``-p`` rule, URDF or log directory, one line on stderr naming it;
+3 (:data:`EXIT_LOG_INCOMPLETE`) when it ran and stopped cleanly but the run log misses
+messages: a write error (disk full) stopped the logger -- the simulation went on, holding the
+arm without commands as usual -- or the log queue overflowed.  The stop summary says how many
+messages the file holds and how many were dropped; after a write error the file has no summary
+(``foznn-replay --recover RUN.mcap`` makes a complete copy).
 """
 
 from __future__ import annotations
@@ -40,7 +60,11 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from foznn_planner.ros_env import localhost_discovery_default, udp_localhost_transport
+from foznn_planner.startup import EXIT_BAD_START, StartupError, check_ros_args
+
+# before rclpy is imported: an unset *or empty* value gets LOCALHOST (empty means SUBNET to rmw)
+localhost_discovery_default()
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -83,7 +107,17 @@ from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of
 from .params import TABLE, ParameterError, publish_divider, sim_config
 from .simulator import SimState, Simulator
 
-__all__ = ["COMMAND_QOS", "JOINT_STATES_QOS", "MONITORED_TOPICS", "SimBridge", "main"]
+__all__ = [
+    "COMMAND_QOS",
+    "EXIT_LOG_INCOMPLETE",
+    "JOINT_STATES_QOS",
+    "MONITORED_TOPICS",
+    "SimBridge",
+    "main",
+]
+
+#: Exit status of a run that stopped cleanly with an incomplete run log.
+EXIT_LOG_INCOMPLETE = 3
 
 #: QoS of the topics the bridge publishes / subscribes.
 JOINT_STATES_QOS = qos_profile_sensor_data
@@ -165,6 +199,8 @@ class SimBridge(Node):
         self._stepped = threading.Event()
         self._first_step_wall: float | None = None
         self._last_step_wall = 0.0
+        self._last_command_wall: float | None = None  # monotonic time of the last valid command
+        self._wall_expired_age: float | None = None  # set when the wall-clock timeout fired
         self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
         self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
         self._description_pub = self.create_publisher(
@@ -176,6 +212,7 @@ class SimBridge(Node):
         )
         self._monitor_subs: dict[str, Any] = {}
         self.logger: RunLogger | None = None
+        self._log_complete = True
         if self.values["log_enabled"]:
             try:
                 self.logger = self._open_log()
@@ -211,12 +248,22 @@ class SimBridge(Node):
             flush_period=self.values["log_flush_period"],
             run_metadata=meta,
             compression=self.values["log_compression"],
+            on_failure=self._on_log_failure,
         )
         logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState), [JOINT_STATES_QOS])
         logger.add_topic(CLOCK_TOPIC, type_name_of(Clock), [CLOCK_QOS])
         logger.add_topic(ROBOT_DESCRIPTION_TOPIC, type_name_of(String), [DESCRIPTION_QOS])
         self.get_logger().info(f"run log: {path}")
         return logger
+
+    def _on_log_failure(self, message: str) -> None:
+        """Writer thread: a write error stopped the log (the control loop is not affected)."""
+        self.get_logger().error(message + "; the simulation goes on")
+
+    @property
+    def log_complete(self) -> bool:
+        """After :meth:`stop`: True if there was no log or it holds every message."""
+        return self._log_complete
 
     def _offered(self, topic: str) -> list[Any]:
         try:
@@ -291,6 +338,8 @@ class SimBridge(Node):
             if self.lockstep:
                 self._lockstep_command(velocities)
             else:
+                # the time first: the control thread never sees a queued command as old
+                self._last_command_wall = time.monotonic()
                 self._commands.put(velocities)
         except Exception as exc:  # never raise out of a callback
             self.get_logger().error(f"command callback failed: {exc!r}", throttle_duration_sec=1.0)
@@ -345,13 +394,23 @@ class SimBridge(Node):
             self._first_step_wall = now
         self._last_step_wall = now
         if state.holding and not self._holding:
+            timeout = self.sim.config.command_timeout
+            if self._wall_expired_age is not None:
+                clock = (
+                    f"of wall time ({self._wall_expired_age:.3f} s, simulation time lagging or "
+                    "frozen)"
+                )
+            else:
+                clock = "of simulation time"
             self.get_logger().warning(
-                f"no command for more than {self.sim.config.command_timeout} s: holding "
-                f"position (t = {state.time:.3f} s)"
+                f"no command for more than {timeout} s {clock}: holding position "
+                f"(t = {state.time:.3f} s)"
             )
         elif self._holding and not state.holding:
             self.get_logger().info(f"command received: moving (t = {state.time:.3f} s)")
         self._holding = state.holding
+        if not state.holding:
+            self._wall_expired_age = None
         if state.step % self.divider == 0:
             self._publish(state)
         self._last_state = state
@@ -397,6 +456,7 @@ class SimBridge(Node):
         period = self.sim.config.control_period
         deadline = time.perf_counter()
         while not self.done.is_set():
+            self._expire_on_wall_clock()
             self._apply_pending()
             state = self._step()
             if self._finished(state):
@@ -408,6 +468,17 @@ class SimBridge(Node):
             elif delay < -10 * period:  # far behind (suspended, overloaded): do not catch up
                 self.overruns += 1
                 deadline = time.perf_counter()
+
+    def _expire_on_wall_clock(self) -> None:
+        """Realtime: hold when the last valid command is older than ``command_timeout`` of
+        wall (monotonic) time, whatever the simulation time says."""
+        last = self._last_command_wall
+        if last is None or self.sim.holding or self._wall_expired_age is not None:
+            return
+        age = time.monotonic() - last
+        if age > self.sim.config.command_timeout:
+            self._wall_expired_age = age
+            self.sim.expire_command()
 
     def _lockstep_watch(self) -> None:
         """Lockstep: re-send the latest state when no command came for ``lockstep_resend``."""
@@ -428,6 +499,7 @@ class SimBridge(Node):
         logger, self.logger = self.logger, None
         if logger is not None:
             logger.close()
+            self._log_complete = logger.complete
         self._report(logger)
 
     def summary(self) -> dict[str, Any]:
@@ -456,11 +528,19 @@ class SimBridge(Node):
     def _report(self, logger: RunLogger | None) -> None:
         """One summary line on stderr (the ROS context may already be shut down)."""
         s = self.summary()
-        log = (
-            f"log {logger.stats.messages} messages, {logger.stats.errors} errors -> {logger.path}"
-            if logger is not None
-            else "no log"
-        )
+        if logger is None:
+            log = "no log"
+        elif logger.complete:
+            log = f"log {logger.stats.messages} messages, 0 errors -> {logger.path}"
+        else:
+            st = logger.stats
+            cause = f"; write error {st.write_error}" if st.write_error else ""
+            log = (
+                f"log INCOMPLETE: {st.messages} messages kept, {st.dropped} dropped "
+                f"({st.dropped_queue_full} queue full, {st.dropped_write_error} write error, "
+                f"{st.errors} bad){cause} -> {logger.path}"
+                + (f" (recover: foznn-replay --recover {logger.path})" if st.write_error else "")
+            )
         print(
             f"[sim_bridge] stopped: {s['steps']} steps, sim {s['sim_time']:.3f} s in "
             f"{s['wall_time']:.3f} s wall (real-time factor {s['real_time_factor']:.2f}), "
@@ -495,10 +575,25 @@ def unmatched_params_file_sections(
 def main(argv: list[str] | None = None) -> int:
     """Console script ``sim_bridge`` (``--ros-args --params-file config/sim_bridge.yaml``)."""
     args = sys.argv if argv is None else argv
+    # a bad params file, -p rule or log directory: one line and exit 2, before anything starts
+    # (rcl would end in a traceback and exit 1 from inside rclpy.init)
+    try:
+        check_ros_args(list(args), SIM_BRIDGE_NODE)
+    except StartupError as exc:
+        print(f"{SIM_BRIDGE_NODE}: {exc}", file=sys.stderr, flush=True)
+        return EXIT_BAD_START
+    # a publish must never block the control thread on a stopped subscriber (module docstring);
+    # in main only: importing this module must not change another process's transports
+    udp_localhost_transport()
     # own SIGINT/SIGTERM handlers: stop the control thread and finish the log *before* the
     # ROS context goes away (rclpy's handler shut the context down under the control thread:
     # the last stepped state was neither published nor logged, and an error line appeared)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # RCLError: what the checks above do not catch, still one line
+        print(f"{SIM_BRIDGE_NODE}: cannot start ROS: {StartupError(str(exc))}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_BAD_START
     stop = threading.Event()
 
     def _on_signal(signum: int, frame: Any) -> None:
@@ -519,8 +614,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             node = SimBridge()
         except ParameterError as exc:
-            print(f"sim_bridge: bad {exc}", file=sys.stderr)
-            return 2
+            print(f"sim_bridge: bad {StartupError(str(exc))}", file=sys.stderr)
+            return EXIT_BAD_START
         executor = _make_executor(node.context, node.values["executor"])
         executor.add_node(node)
         node.start()
@@ -531,6 +626,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if node is not None:
             node.stop()
+            if not node.log_complete:
+                status = EXIT_LOG_INCOMPLETE
             node.destroy_node()
         rclpy.try_shutdown()
     return status

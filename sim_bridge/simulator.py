@@ -18,8 +18,9 @@ velocity-commanded joint controller has:
   ``implicitfast`` integrator; contacts are disabled (the primitive collision geoms of adjacent
   links overlap; self-collision is not modelled).
 
-No command within ``command_timeout`` [s of simulation time] (also before the first command):
-hold -- zero velocity, ``q_ref`` frozen where it is.  A command becomes active
+No command within ``command_timeout`` [s of simulation time] (also before the first command),
+or :meth:`Simulator.expire_command` (the bridge's wall-clock timeout): hold -- zero velocity,
+``q_ref`` frozen where it is.  A command becomes active
 ``command_latency_steps`` control periods after :meth:`Simulator.apply_command` (0: at the next
 :meth:`Simulator.step_control_period`).  Optional Gaussian measurement noise is added to the
 reported positions and velocities only (the servo uses the true encoder values).
@@ -37,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from foznn_planner.core.robot import RIZON4
+from foznn_planner.description import urdf_path
 
 from .mujoco_model import FLANGE_SITE, JOINT_NAMES, load_spec
 
@@ -198,6 +200,10 @@ class Simulator:
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         joints = {joint.name: joint for joint in spec.joints}
+        missing = [name for name in JOINT_NAMES if name not in joints]
+        if missing:  # a ValueError naming the file (was a bare KeyError: 'joint7')
+            source = Path(urdf) if urdf is not None else urdf_path()
+            raise ValueError(f"URDF {source} has no joint {', '.join(missing)}")
         for index, name in enumerate(JOINT_NAMES):
             joint = joints[name]
             joint.armature = cfg.armature[index]
@@ -279,6 +285,15 @@ class Simulator:
         """
         arr = self.validate_command(velocities)
         self._pending.append((self._step + self.config.command_latency_steps, arr))
+
+    def expire_command(self) -> None:
+        """Time the active command out now: from the next :meth:`step_control_period` on the
+        arm holds (zero velocity, ``q_ref`` frozen) until the next :meth:`apply_command`;
+        queued, not yet active commands are dropped.  The bridge calls this when no command
+        came for ``command_timeout`` of *wall* time (the simulation may lag or have been
+        frozen, so the simulation-time timeout alone cannot see it)."""
+        self._last_command_step = None
+        self._pending.clear()
 
     @property
     def holding(self) -> bool:
