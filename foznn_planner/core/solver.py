@@ -401,7 +401,7 @@ class ZNNSolver:
                 z_lin = self.z + self._solve(ws.P, goal - ws.eps - h * ws.qz_rho)
             else:
                 z_lin = box.vec[1].copy()
-            z, miss = self._correct(
+            z, miss = self.correct(
                 z_lin + self._correction, data1, goal, cfg.corrector_iterations, cfg.corrector_tol
             )
         return self._finish(h, z_lin, z, miss, data1, target, goal)
@@ -422,7 +422,7 @@ class ZNNSolver:
         rep.recovered = False
         if not self._healthy(z, miss):
             if cfg.recovery:  # 5. re-initialise from the QP reference
-                z = self._recover_state(data1, z)
+                z = self.recover_state(data1, z)
                 rep.recovered = True
             elif not self._bounded(z):  # never keep a non-finite or huge state
                 z = self.z.copy()
@@ -509,7 +509,7 @@ class ZNNSolver:
             self.report.fallback_solves += 1
             if stats[3] == 2.0:  # the predictor went through: P there is the old one
                 z_lin = k["z_lin"].copy()
-                z, miss = self._correct(
+                z, miss = self.correct(
                     z_lin + self._correction,
                     data,
                     goal,
@@ -519,7 +519,7 @@ class ZNNSolver:
                 return z_lin, z, miss
         z_lin = self.z + self._solve(ws.P, rhs)
         # the corrector's last fix repeats along a smooth solution: adding it leaves O(h^3)
-        z, miss = self._correct(
+        z, miss = self.correct(
             z_lin + self._correction, data, goal, cfg.corrector_iterations, cfg.corrector_tol
         )
         return z_lin, z, miss
@@ -567,10 +567,14 @@ class ZNNSolver:
         """Finite and |z|_inf <= max_state (a NaN anywhere fails the comparison)."""
         return float(np.abs(z).max()) <= self.config.max_state
 
-    def _correct(
+    def correct(
         self, z: Array, data: QPData, goal: Array, iterations: int, tol: float
     ) -> tuple[Array, float]:
-        """Damped Newton on epsilon(z, t) = goal; returns (z, |miss|_inf)."""
+        """Damped Newton on epsilon(z, t) = goal (eq. 5 residual against a goal residual, both
+        (n+m+l,)) from z (n+m+l,) on the data at t: at most ``iterations`` steps with
+        backtracking, until |miss|_inf <= ``tol``.  Returns (z, |miss|_inf); leaves epsilon and P
+        at the returned z in :attr:`ws`.  The corrector of :meth:`step` and of
+        :func:`integrate_offline`."""
         ws, eps_fb = self.ws, self.config.eps_fb
         rep = self.report
         rep.corrector_iterations = 0
@@ -597,7 +601,9 @@ class ZNNSolver:
                 break
         return z, miss
 
-    def _recover_state(self, data: QPData, fallback: Array) -> Array:
+    def recover_state(self, data: QPData, fallback: Array) -> Array:
+        """z* (n+m+l,) of the data by the recovery callback (default: the DAQP reference);
+        when that fails, the current z if finite, else zeros.  Never raises."""
         try:
             z = np.asarray(self._recover(data), dtype=float)
             if z.shape == (self.ws.dim,) and np.isfinite(z).all():
@@ -621,7 +627,7 @@ class ZNNSolver:
         rep.recovered = False
         if not self._bounded(z):
             if cfg.recovery:
-                z = self._recover_state(self.problem.data(t0 + h), z)
+                z = self.recover_state(self.problem.data(t0 + h), z)
                 rep.recovered = True
             else:
                 z = self.z.copy()
@@ -690,14 +696,14 @@ def integrate_offline(
             eps = scheme.flow(eps + h_in * noise.sample(tj, dim), tj, tj + h_in)
         guess = 2.0 * z - z_prev if k > 1 else z
         data = problem.data(ts[k])
-        z_new, miss = solver._correct(guess, data, eps, 60, tol)
+        z_new, miss = solver.correct(guess, data, eps, 60, tol)
         if not miss <= 1e-9:
-            z_new, miss = solver._correct(z, data, eps, 60, tol)
+            z_new, miss = solver.correct(z, data, eps, 60, tol)
         if not miss <= 1e-9:
             # no continuous z(t) realises epsilon(t) here (the QP solution jumps, e.g. where
             # the feasible set changes shape): restart the network from the QP reference
             recovered[k] = True
-            z_new = solver._recover_state(data, z)
+            z_new = solver.recover_state(data, z)
             eps = solver.ws.evaluate(z_new, data, config.eps_fb).copy()
         z_prev, z = z, z_new
         zs[k] = z
