@@ -264,7 +264,13 @@ def run_demo(
     from .replay import load_run, make_report
 
     report_dir = out / "report"
-    make_report(mcap, report_dir)
+    report = make_report(mcap, report_dir)
+    video = report.get("video", {})
+    video_line = (
+        f"  video {report_dir / video['file']}"
+        if "file" in video
+        else f"  video: {video.get('skipped', 'not rendered')}"
+    )
     summary = demo_summary(load_run(mcap), config)
     summary.update(
         {
@@ -282,7 +288,8 @@ def run_demo(
         log(f"foznn-demo: the run did not finish: {reason}")
     log((out / "summary.md").read_text())
     log(
-        f"foznn-demo: log {mcap}\n  figures {report_dir}/*.png\n  summary {out / 'summary.md'}"
+        f"foznn-demo: log {mcap}\n  figures {report_dir}/*.png\n{video_line}\n"
+        f"  summary {out / 'summary.md'}"
         f" and summary.json\n  node output {out / 'planner.log'}, {out / 'sim_bridge.log'}\n"
         f"  ({wall:.1f} s wall)"
     )
