@@ -48,6 +48,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .ros_env import localhost_discovery_default
+
 __all__ = [
     "FakeArm",
     "MessageQueue",
@@ -73,20 +75,21 @@ def random_domain_id() -> int:
 
 
 def isolated_env(
-    domain_id: int | None = None, base: Mapping[str, str] | None = None
+    domain_id: int | None = None, base: Mapping[str, str] | None = None, **overrides: str
 ) -> dict[str, str]:
     """Environment for an isolated ROS graph: ROS_DOMAIN_ID (random 1..100 unless given),
-    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (unless set), AMENT_PREFIX_PATH (sys.prefix unless
-    set), unbuffered Python output."""
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (when unset or empty), AMENT_PREFIX_PATH
+    (sys.prefix unless set), unbuffered Python output, this source tree on PYTHONPATH; then
+    ``overrides`` (variable=value, applied last: a test may set the range empty on purpose)."""
     env = dict(os.environ if base is None else base)
     env["ROS_DOMAIN_ID"] = str(domain_id if domain_id is not None else random_domain_id())
-    if not env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"):  # unset or empty: stay on this machine
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    localhost_discovery_default(env)
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env["PYTHONUNBUFFERED"] = "1"
     # children run in other directories: this source tree stays importable without an install
     paths = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
     env["PYTHONPATH"] = os.pathsep.join([_ROOT, *(p for p in paths if p != _ROOT)])
+    env.update(overrides)
     return env
 
 

@@ -4,8 +4,6 @@ the helper, the bridge module at import and a started bridge's environment."""
 
 from __future__ import annotations
 
-import os
-import random
 import subprocess
 import sys
 import time
@@ -13,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from foznn_planner.harness import isolated_env
 from foznn_planner.ros_env import localhost_discovery_default
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,16 +30,6 @@ def test_discovery_default_keeps_a_value(value):
     assert localhost_discovery_default(env) == value
 
 
-def child_env(**extra: str) -> dict[str, str]:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
-    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
-    env["PYTHONUNBUFFERED"] = "1"
-    env.update(extra)
-    return env
-
-
 def _range_after_import(**extra: str) -> list[str]:
     code = (
         "import os, sim_bridge.node; "
@@ -49,7 +38,7 @@ def _range_after_import(**extra: str) -> list[str]:
     )
     out = subprocess.run(
         [sys.executable, "-c", code],
-        env=child_env(ROS_AUTOMATIC_DISCOVERY_RANGE="", **extra),
+        env=isolated_env(ROS_AUTOMATIC_DISCOVERY_RANGE="", **extra),
         capture_output=True,
         text=True,
         timeout=60,

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import os
-import random
 import re
 import subprocess
 import sys
@@ -13,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from foznn_planner.description import urdf_path
+from foznn_planner.harness import isolated_env
 from foznn_planner.startup import (
     StartupError,
     check_parameter_override,
@@ -27,16 +27,6 @@ ROOT = Path(__file__).resolve().parents[1]
 #: a directory in which nobody, not even root, can create a file (sysfs)
 READ_ONLY = Path("/sys")
 needs_sysfs = pytest.mark.skipif(not READ_ONLY.is_dir(), reason="needs Linux sysfs")
-
-
-def _child_env(**extra: str) -> dict[str, str]:
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(random.SystemRandom().randint(1, 100))
-    env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
-    env["PYTHONUNBUFFERED"] = "1"
-    env.update(extra)
-    return env
 
 
 # ---------------------------------------------------------------------------- pure checks
@@ -199,7 +189,7 @@ CASES = [
 @pytest.mark.parametrize("case", CASES)
 def test_bad_bridge_start_is_one_line_and_exit_2(tmp_path, case):
     ros_args, extra, name = _case(tmp_path, case)
-    env = _child_env(ROS_LOG_DIR=str(tmp_path / "ros_log"))
+    env = isolated_env(ROS_LOG_DIR=str(tmp_path / "ros_log"))
     env.update(extra)
     out = subprocess.run(
         [sys.executable, "-m", "sim_bridge.node", "--ros-args", *ros_args],
