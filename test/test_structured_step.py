@@ -110,6 +110,15 @@ def _state(rng, n, m, slack_target=None, lam=None):
     return z
 
 
+def _evaluated(rng: np.random.Generator, n: int, m: int):
+    """Random box data, a random state and the KKT workspace evaluated there."""
+    data = _box_data(rng, n, m)
+    z = _state(rng, n, m)
+    ws = KKTWorkspace(n, m, 2 * n)
+    ws.evaluate(z, data, EPS_FB)
+    return data, z, ws
+
+
 @pytest.mark.parametrize("seed", range(20))
 def test_structured_and_dense_steps_agree_on_random_states(seed):
     rng = np.random.default_rng(seed)
@@ -195,12 +204,8 @@ def test_near_singular_jacobian_falls_back_to_the_dense_solve():
 
 
 def test_structured_solve_gives_up_instead_of_dividing_by_zero():
-    rng = np.random.default_rng(7)
-    n, m = 5, 2
-    data = _box_data(rng, n, m)
-    z = _state(rng, n, m)
-    ws = KKTWorkspace(n, m, 2 * n)
-    ws.evaluate(z, data, EPS_FB)
+    rng, n, m = np.random.default_rng(7), 5, 2
+    data, z, ws = _evaluated(rng, n, m)
     r = rng.normal(size=ws.dim)
     ws.lambda2[3] = 1.0  # lambda = 1e9: 1 - lambda_2 rounds to 0
     assert _structured(data, ws, r) is None
@@ -210,24 +215,16 @@ def test_structured_solve_gives_up_instead_of_dividing_by_zero():
 
 
 def test_box_fill_P_is_the_dense_P():
-    rng = np.random.default_rng(3)
-    n, m = 6, 3
-    data = _box_data(rng, n, m)
-    z = _state(rng, n, m)
-    ws = KKTWorkspace(n, m, 2 * n)
-    ws.evaluate(z, data, EPS_FB)
+    rng, n, m = np.random.default_rng(3), 6, 3
+    data, _z, ws = _evaluated(rng, n, m)
     P = np.full((ws.dim, ws.dim), np.nan)
     _kernels.box_fill_P(np.diagonal(data.Omega).copy(), data.A, ws.lambda1, ws.lambda2, n, m, P)
     np.testing.assert_array_equal(P, ws.P)
 
 
 def test_evaluate_box_matches_the_dense_evaluation():
-    rng = np.random.default_rng(5)
-    n, m = 7, 3
-    data = _box_data(rng, n, m)
-    z = _state(rng, n, m)
-    ws = KKTWorkspace(n, m, 2 * n)
-    ws.evaluate(z, data, EPS_FB)
+    rng, n, m = np.random.default_rng(5), 7, 3
+    data, z, ws = _evaluated(rng, n, m)
     eps, lam1, lam2 = np.zeros(ws.dim), np.zeros(2 * n), np.zeros(2 * n)
     om = np.diagonal(data.Omega).copy()
     _kernels.evaluate_box(z, om, data.p, data.A, data.b, data.d, EPS_FB, n, m, eps, lam1, lam2)
