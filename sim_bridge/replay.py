@@ -5,6 +5,7 @@
 
     foznn-replay RUN.mcap [--rate F] [--start-offset S] [--topics T [T ...]] [--loop]
     foznn-replay RUN.mcap --report DIR [--no-video]
+    foznn-replay RUN.mcap --recover [-o OUT.mcap]
 
 *Play* publishes every logged message (raw CDR, no re-serialisation) on its topic, with the
 publishers' recorded QoS (reliability, durability, depth from ``offered_qos_profiles``), at the
@@ -22,6 +23,13 @@ with ``--no-video``).  Limits come from the run metadata record,
 else from the URDF logged on ``/robot_description``, else from the package URDF.
 
 A log cut short (SIGKILL) is first rewritten by :func:`sim_bridge.mcap_log.recover`.
+
+*Recover* writes that repaired copy and nothing else: ``OUT`` (default ``RUN.recovered.mcap``
+next to ``RUN``) holds every schema, channel, metadata record and message up to the first
+unreadable record of ``RUN``, with a summary, an index and a rebuilt ``rosbag2`` record, so any
+MCAP reader (``mcap.reader.make_reader``, ``rosbags``, ``ros2 bag``) opens it.  It prints the
+messages kept per topic and why the source ended; exit status 0 when ``OUT`` was written (also
+for a source that was already complete), 1 when ``RUN`` held no readable message.
 """
 
 from __future__ import annotations
@@ -53,6 +61,7 @@ from foznn_planner.interfaces import (
     STATUS_FIELDS,
     STATUS_TOPIC,
 )
+from foznn_planner.ros_env import localhost_discovery_default
 
 from .mcap_log import RUN_METADATA_NAME, recover
 
@@ -293,7 +302,8 @@ def run_limits(run: RunData) -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------- report
-def _stats(values: Array) -> dict[str, float]:
+def summary_stats(values: Array) -> dict[str, float]:
+    """samples, min, median, p99, max and RMS of the finite values (any shape)."""
     values = np.asarray(values, dtype=float)
     values = values[np.isfinite(values)]
     if values.size == 0:
@@ -329,7 +339,7 @@ def summarize(run: RunData) -> dict[str, Any]:
     }
     if n:
         period = np.diff(run.state_log_t)
-        out["joint_states"]["wall_period"] = _stats(period)
+        out["joint_states"]["wall_period"] = summary_stats(period)
         margin_low = run.q.min(axis=0) - limits["lower"]
         margin_high = limits["upper"] - run.q.max(axis=0)
         out["joints"] = {
@@ -354,12 +364,12 @@ def summarize(run: RunData) -> dict[str, Any]:
         "bad": run.bad_commands,
         "max_abs_velocity": float(np.abs(run.commands).max()) if run.commands.size else 0.0,
     }
-    out["tracking_error_m"] = _stats(run.flange_error)
+    out["tracking_error_m"] = summary_stats(run.flange_error)
     out["status"] = {"count": int(run.status.shape[0])}
     for name in ("residual_norm", "step_time", "state_age", "tracking_error"):
         column = run.status_column(name)
         if column.size:
-            out["status"][name] = _stats(column)
+            out["status"][name] = summary_stats(column)
     for name in ("deadline_misses",):
         column = run.status_column(name)
         if column.size:
@@ -730,9 +740,30 @@ def info(path: str | Path) -> str:
     return "\n".join(lines)
 
 
+def _recover_command(source: Path, output: Path | None) -> int:
+    """``--recover``: write the repaired copy, print what it holds; exit status."""
+    destination = (
+        output if output is not None else source.with_name(source.stem + ".recovered.mcap")
+    )
+    if destination.resolve() == source.resolve():
+        print(f"foznn-replay: --recover would overwrite {source}; give -o OUT", file=sys.stderr)
+        return 2
+    try:
+        report = recover(source, destination)
+    except OSError as exc:
+        print(f"foznn-replay: cannot recover {source}: {exc}", file=sys.stderr)
+        return 2
+    how = "complete" if report.complete else f"cut short ({report.error})"
+    print(f"foznn-replay: {source}: {how}")
+    for topic, count in sorted(report.topics.items()):
+        print(f"  {topic}: {count}")
+    print(f"foznn-replay: recovered {report.messages} messages into {destination}")
+    return 0 if report.messages > 0 else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console script ``foznn-replay``."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    localhost_discovery_default(os.environ)
     parser = argparse.ArgumentParser(prog="foznn-replay", description=__doc__.split("\n\n")[0])
     parser.add_argument("log", type=Path, help="run log (.mcap)")
     parser.add_argument(
@@ -753,6 +784,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics")
     parser.add_argument("--loop", action="store_true", help="start over at the end")
     parser.add_argument(
+        "--recover",
+        action="store_true",
+        help="write a repaired, complete copy of a log cut short (SIGKILL, disk full) and exit",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        metavar="OUT",
+        help="with --recover: the repaired copy (default RUN.recovered.mcap)",
+    )
+    parser.add_argument(
         "--info",
         action="store_true",
         help="print topics, counts and metadata (like ros2 bag info) and exit",
@@ -760,6 +803,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.log.is_file():
         parser.error(f"{args.log}: no such file")
+    if args.output is not None and not args.recover:
+        parser.error("-o/--output goes with --recover")
+    if args.recover:
+        return _recover_command(args.log, args.output)
     if args.info:
         print(info(args.log))
         return 0

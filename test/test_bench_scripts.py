@@ -31,7 +31,8 @@ def test_step_cost_prints_and_writes_every_row(tmp_path) -> None:
     text = run_script("bench/step_cost.py", "--steps", "300", "--json", str(out))
     rows = json.loads(out.read_text())
     problems = {r["problem"] for r in rows}
-    assert len(problems) == 2 and any("dim 24" in p for p in problems)
+    assert len(problems) == 3 and any("dim 24" in p for p in problems)
+    assert any("structured" in r["what"] for r in rows)  # eq. 21 with the box structure
     for r in rows:
         assert math.isfinite(r["median_us"]) and 0.0 < r["median_us"] <= r["p99_us"], r
         assert r["what"] in text
@@ -46,17 +47,9 @@ def test_mcap_cost_reports_cost_and_size(tmp_path) -> None:
 
 def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     out = tmp_path / "rt.json"
-    text = run_script(
-        "bench/realtime_loop.py",
-        "--period",
-        "2.0",
-        "--size",
-        "0.02",
-        "--out",
-        str(tmp_path / "run"),
-        "--json",
-        str(out),
-    )
+    args = ["--period", "2.0", "--size", "0.02", "--out", str(tmp_path / "run")]
+    args += ["--bare-seconds", "2"]
+    text = run_script("bench/realtime_loop.py", *args, "--json", str(out))
     summary = json.loads(out.read_text())["summary"]
     assert summary["finished"] and summary["pacing"] == "realtime"
     assert 0.0 <= summary["state_period_on_time_share"] <= 1.0
@@ -66,4 +59,7 @@ def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     assert summary["tracking_error_after_tc_m"]["max"] < 1e-2
     assert summary["tracking_error_after_tc_m"]["median"] < 3e-3
     assert "state -> command latency" in text
+    bare = json.loads(out.read_text())["bare"]  # the floor, measured in the same run
+    assert bare["answered"] > 500 and 0.0 < bare["latency_p50_s"] <= bare["latency_p99_s"]
+    assert "loop p99 / bare p99" in text
     assert list((tmp_path / "run").glob("*.mcap"))
