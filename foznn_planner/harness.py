@@ -48,7 +48,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .ros_env import localhost_discovery_default
+from .ros_env import DISCOVERY_RANGE_VARIABLE, localhost_discovery_default
 
 __all__ = [
     "FakeArm",
@@ -329,9 +329,12 @@ class RosClient:
         from rclpy.executors import SingleThreadedExecutor
 
         env = os.environ if env is None else env
-        os.environ.setdefault(
-            "ROS_AUTOMATIC_DISCOVERY_RANGE", env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        )
+        # this process's discovery range: the graph's (env) when ours is unset or empty, and
+        # LOCALHOST when both are (rmw reads an empty value as SUBNET)
+        wanted = env.get(DISCOVERY_RANGE_VARIABLE, "")
+        if not os.environ.get(DISCOVERY_RANGE_VARIABLE, "").strip() and wanted.strip():
+            os.environ[DISCOVERY_RANGE_VARIABLE] = wanted
+        localhost_discovery_default(os.environ)
         self.domain_id = int(env.get("ROS_DOMAIN_ID", "0"))
         self.context = Context()
         rclpy.init(context=self.context, domain_id=self.domain_id)

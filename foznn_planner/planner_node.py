@@ -72,7 +72,9 @@ from .interfaces import (
 )
 from .params_file import unmatched_params_file_sections
 from .paramspec import ParameterError
+from .ros_env import localhost_discovery_default
 from .ros_params import declare_table, plain
+from .startup import EXIT_BAD_START, StartupError, check_ros_args
 
 __all__ = ["WATCHDOG_REASON", "PlannerNode", "main"]
 
@@ -573,12 +575,26 @@ def _make_executor(use_events: bool):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """The ``planner`` console script: spin until SIGINT/SIGTERM, then publish zero and exit."""
-    import os
+    """The ``planner`` console script: spin until SIGINT/SIGTERM, then publish zero and exit.
 
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    A start-up problem (a params file missing, unreadable, not YAML or without
+    ``ros__parameters``; a malformed ``-p``; an unwritable ROS log directory; a parameter value
+    or rule the table rejects; a URDF that cannot be loaded) prints one line naming the file,
+    parameter or path and returns :data:`~foznn_planner.startup.EXIT_BAD_START` (2); the
+    argument checks run before ``rclpy.init``, so nothing is started."""
     args = list(sys.argv if argv is None else argv)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    localhost_discovery_default()  # unset or empty: LOCALHOST (rmw reads empty as SUBNET)
+    try:
+        check_ros_args(args, PLANNER_NODE)
+    except StartupError as err:
+        print(f"{PLANNER_NODE}: {err}", file=sys.stderr, flush=True)
+        return EXIT_BAD_START
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # RCLError: what the checks above do not catch, still one line
+        print(f"{PLANNER_NODE}: cannot start ROS: {StartupError(str(err))}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_BAD_START
     stop = threading.Event()
 
     def _handler(signum, frame):
@@ -596,19 +612,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     node = None
     code = 0
     try:
-        node = PlannerNode()
+        try:
+            node = PlannerNode()
+        except (
+            ValueError,
+            ParameterException,
+            InvalidParameterTypeException,
+            InvalidParameterValueException,
+        ) as err:
+            print(f"{PLANNER_NODE}: bad parameter: {StartupError(str(err))}", file=sys.stderr)
+            return EXIT_BAD_START
+        except Exception as err:  # anything else while building the node: still one line
+            print(
+                f"{PLANNER_NODE}: cannot start: {type(err).__name__}: {StartupError(str(err))}",
+                file=sys.stderr,
+            )
+            return EXIT_BAD_START
         executor = _make_executor(bool(node.get_parameter("use_events_executor").value))
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-    except (
-        ValueError,
-        ParameterException,
-        InvalidParameterTypeException,
-        InvalidParameterValueException,
-    ) as err:
-        print(f"planner: bad parameter: {err}", file=sys.stderr)
-        code = 2
     finally:
         if node is not None:
             node.stop_command_watchdog()  # the ticks end here: no watchdog warning
@@ -617,8 +640,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             time.sleep(0.05)
             node.get_logger().info("planner stopped: zero velocity published")
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     return code
 
 
