@@ -198,12 +198,9 @@ class Planner:
         self._latch: tuple[str, str] | None = None
         # the plausibility gate: the last plausible reading [rad] (n,), its state time [s]
         # (t - age; NaN: none yet) and the count of consecutive implausible ticks
-        self._ref_q = np.zeros(n)
+        self._ref_q: list[float] = [0.0] * n
         self._ref_s = math.nan
         self._implausible = 0
-        self._jump = np.zeros(n)  # scratch of the gate [rad]
-        self._guard_lo = np.zeros(n)  # scratch of the position guard [rad/s]
-        self._guard_hi = np.zeros(n)
 
     def _apply_limits(self, config: PlannerConfig) -> None:
         lim = config.limits
@@ -212,15 +209,18 @@ class Planner:
         self._vhi = np.array(lim.velocity_upper)
         self._jlo = np.array(lim.joint_lower)
         self._jhi = np.array(lim.joint_upper)
-        self._vhw = np.array(lim.hardware_velocity)
+        self._jlo_list, self._jhi_list = list(lim.joint_lower), list(lim.joint_upper)
+        self._vhw = lim.hardware_velocity  # a tuple: the gate and the guards loop over it
+        self._vhw_lo = np.array([-v for v in lim.hardware_velocity])
+        self._vhw_hi = np.array(lim.hardware_velocity)
         self._apply_gate(config)
 
     def _apply_gate(self, config: PlannerConfig) -> None:
         """The plausibility envelope [rad] (n,): the wider of the configured and the model's
         hard limits, widened by plausibility_margin."""
         margin = config.safety.plausibility_margin
-        self._plaus_lo = np.minimum(self._jlo, self._model_lower) - margin
-        self._plaus_hi = np.maximum(self._jhi, self._model_upper) + margin
+        self._plaus_lo = (np.minimum(self._jlo, self._model_lower) - margin).tolist()
+        self._plaus_hi = (np.maximum(self._jhi, self._model_upper) + margin).tolist()
 
     # ------------------------------------------------------------------ configuration
     def reconfigure(self, config: PlannerConfig) -> None:
@@ -363,7 +363,7 @@ class Planner:
         self._t_last = float(t)
         self.started, self.finished, self._needs_reset = True, False, False
         self._clear_latch()
-        self._ref_q[:] = q
+        self._ref_q = q.tolist()
         self._ref_s = float(t)
 
     # ------------------------------------------------------------------ read-only views
@@ -471,32 +471,27 @@ class Planner:
     def _implausible_reading(self, q: Array, s: float) -> str:
         """'' when the reading q [rad] (n,) at state time s [s] is plausible, else why not:
         a joint outside the plausibility envelope, or a move from the last plausible reading
-        the hardware velocity limits cannot explain within |s - s_ref| + the time tolerance."""
-        lo, hi = self._plaus_lo, self._plaus_hi
-        outside = np.flatnonzero((q < lo) | (q > hi))
-        if outside.size:
-            i = int(outside[0])
-            return (
-                f"joint {i + 1} reads {q[i]:.6g} rad, outside the plausible "
-                f"[{lo[i]:.4g}, {hi[i]:.4g}] rad (limits +- plausibility_margin)"
-            )
-        if not math.isfinite(self._ref_s):
-            return ""
-        ds = abs(s - self._ref_s)
-        window = ds + self.config.safety.plausibility_time_tolerance
-        jump = self._jump
-        np.subtract(q, self._ref_q, out=jump)
-        np.abs(jump, out=jump)
-        jump -= window * self._vhw
-        i = int(np.argmax(jump))
-        if jump[i] <= 0.0:
-            return ""
-        moved = abs(q[i] - self._ref_q[i])
-        return (
-            f"joint {i + 1} moved {moved:.4g} rad in {ds * 1e3:.4g} ms: more than its "
-            f"hardware velocity {self._vhw[i]:g} rad/s explains (with "
-            f"{self.config.safety.plausibility_time_tolerance * 1e3:g} ms tolerance)"
-        )
+        the hardware velocity limits cannot explain within |s - s_ref| + the time tolerance.
+        (A loop over 7 floats: faster than numpy's per-call overhead on (7,) arrays.)"""
+        tolerance = self.config.safety.plausibility_time_tolerance
+        check_jump = math.isfinite(self._ref_s)
+        ds = abs(s - self._ref_s) if check_jump else 0.0
+        window = ds + tolerance
+        for i, (x, lo, hi, ref, vmax) in enumerate(
+            zip(q.tolist(), self._plaus_lo, self._plaus_hi, self._ref_q, self._vhw, strict=True)
+        ):
+            if not lo <= x <= hi:
+                return (
+                    f"joint {i + 1} reads {x:.6g} rad, outside the plausible "
+                    f"[{lo:.4g}, {hi:.4g}] rad (limits +- plausibility_margin)"
+                )
+            if check_jump and abs(x - ref) > window * vmax:
+                return (
+                    f"joint {i + 1} moved {abs(x - ref):.4g} rad in {ds * 1e3:.4g} ms: more "
+                    f"than its hardware velocity {vmax:g} rad/s explains (with "
+                    f"{tolerance * 1e3:g} ms tolerance)"
+                )
+        return ""
 
     def _gate(self, q: Array, s: float) -> bool:
         """The plausibility gate: True (and q becomes the reference) for a plausible reading;
@@ -505,7 +500,7 @@ class Planner:
         problem = self._implausible_reading(q, s)
         if not problem:
             self._implausible = 0
-            np.copyto(self._ref_q, q)
+            self._ref_q = q.tolist()
             self._ref_s = s
             return True
         self._implausible += 1
@@ -606,7 +601,7 @@ class Planner:
             np.clip(y, lower, upper, out=v)
         else:
             v[:] = y
-        np.clip(v, -self._vhw, self._vhw, out=v)  # never beyond the hardware limits
+        np.clip(v, self._vhw_lo, self._vhw_hi, out=v)  # never beyond the hardware limits
         at_limit = self._position_guard(q, v)
         correction = float(np.max(np.abs(v - y)))
         out.guard_correction = correction
@@ -637,19 +632,17 @@ class Planner:
         position_guard_periods / rate (a joint already outside may only move back); returns
         the first joint it clipped, or -1."""
         cfg = self.config
-        horizon = cfg.limits.position_guard_periods * cfg.period
-        lo, hi = self._guard_lo, self._guard_hi
-        np.subtract(self._jlo, q, out=lo)
-        lo /= horizon
-        np.minimum(lo, 0.0, out=lo)
-        np.subtract(self._jhi, q, out=hi)
-        hi /= horizon
-        np.maximum(hi, 0.0, out=hi)
-        bit = np.flatnonzero((v < lo) | (v > hi))
-        if not bit.size:
-            return -1
-        np.clip(v, lo, hi, out=v)
-        return int(bit[0])
+        rate = 1.0 / (cfg.limits.position_guard_periods * cfg.period)  # 1 / H [1/s]
+        first = -1
+        for i, (x, vi, lo, hi) in enumerate(
+            zip(q.tolist(), v.tolist(), self._jlo_list, self._jhi_list, strict=True)
+        ):
+            v_lo = min((lo - x) * rate, 0.0)
+            v_hi = max((hi - x) * rate, 0.0)
+            if vi < v_lo or vi > v_hi:
+                v[i] = min(max(vi, v_lo), v_hi)
+                first = i if first < 0 else first
+        return first
 
     def _measure(self, q: Array) -> None:
         """Flange desired (at tau) and actual (at q) into the output."""
