@@ -544,6 +544,7 @@ class Planner:
                 self._zero("waiting", f"joint state {state_age:.3g} s old")
                 return
             self.start(t, q)
+            self._ref_s = t - state_age  # the reading's own time (start() takes t)
             cfg = self.config
         late = t - self._t_last > _LATE_FACTOR * cfg.period
         dt = min(max(t - self._t_last, 0.0), _MAX_STEP_PERIODS * cfg.period)
