@@ -26,6 +26,8 @@ from foznn_planner.launch_support import (
     sim_nodes,
 )
 
+pytestmark = pytest.mark.ros
+
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH = ROOT / "launch"
 #: the documented arguments (README, docs/sim_bridge.md, docs/real_robot.md) and defaults

@@ -25,6 +25,8 @@ from foznn_planner.harness import random_domain_id
 from sim_bridge.mcap_log import recover
 from sim_bridge.testing import FakePlanner
 
+pytestmark = pytest.mark.ros
+
 ROOT = Path(__file__).resolve().parents[1]
 VELOCITY = [0.1, 0.0, 0.0, 0.1, 0.0, 0.0, 0.2]
 FILE_LIMIT = 150_000  # bytes: ~1-2 s of a 1 kHz run log

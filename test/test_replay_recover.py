@@ -19,6 +19,8 @@ from foznn_planner.harness import isolated_env, random_domain_id, start_sim_brid
 from sim_bridge.replay import main as replay_main
 from sim_bridge.testing import FakePlanner
 
+pytestmark = pytest.mark.ros
+
 ROOT = Path(__file__).resolve().parents[1]
 VELOCITY = [0.1, 0.0, 0.0, 0.1, 0.0, 0.0, 0.2]
 

@@ -14,6 +14,8 @@ import pytest
 from foznn_planner.harness import isolated_env
 from foznn_planner.ros_env import localhost_discovery_default
 
+pytestmark = pytest.mark.ros
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
