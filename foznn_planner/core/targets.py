@@ -1,0 +1,523 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Follow a live target: the target slot, its checks and the reference filter (pure: numpy and
+Pinocchio's SO(3) maps, no rclpy).
+
+A target is a flange position p_t [m] (3,) and optionally an orientation R_t (3, 3), base frame,
+streamed at any rate (a ROS topic, a recorded CSV).  The planner does not feed it to the TVQP
+directly: a jump of the target would be a jump of w_d and so an unbounded w_d_dot.  Instead
+
+    target stream --(TargetSlot: checks, latest value, velocity estimate)--> tick
+        --(TargetReference: workspace projection, leash, reference filter)--> w_d, w_d_dot,
+          w_d_ddot (and R_d, omega_d, omega_d_dot) --> the same FOZNN TVQP (eq. 21)
+
+:class:`TargetSlot` -- a lock-protected latest-value slot.  The ROS callback (another thread)
+calls :meth:`TargetSlot.offer`; the checks run there (frame id, finite values, a unit
+quaternion): a bad message is counted and never stored, so it never reaches the solver.  The
+tick reads the newest :class:`Target` with :meth:`TargetSlot.latest` (one lock, no copy: a
+Target is immutable).  Two accepted targets less than ``timeout`` apart give the target's
+velocity estimate (finite difference of their header stamps); an estimate above the filter's
+velocity bound is a jump, not a motion, and is dropped (zero).
+
+:class:`TargetReference` -- the :class:`~.paths.DesiredPath` of ``path_kind: target``.  Once per
+tick (:meth:`TargetReference.advance`, before the solver step over [tau, tau + h]) it forms the
+filter input and integrates the filter by one piece of constant acceleration, so that on the
+piece
+
+    w_d(tau + s) = p + v s + a s^2 / 2,   w_d_dot = v + a s,   w_d_ddot = a      (s in [0, h])
+
+holds exactly (position, velocity and acceleration are consistent: each is the derivative of
+the one before); w_d and w_d_dot are continuous from piece to piece, w_d_ddot is piecewise
+constant and bounded.
+
+The filter (per task space, translation and rotation alike, vector form: a jump moves along a
+straight line / one rotation axis) is a velocity-and-acceleration-saturated second-order
+tracker with target-velocity feed-forward:
+
+    e = x_t - x_d                     (rotation: e = log3(R_t R_d^T), world frame)
+    s(|e|) = min(v_max, lambda / 2 |e|, sqrt(2 a_brake |e|))     a_brake = a_max / 2
+    v_ref = clip_{v_max}(v_t + s(|e|) e / |e|)
+    a = clip_{a_max}(2 lambda (v_ref - v_d))
+
+Near the target (|e| < 8 a_brake / lambda^2) it is linear: e'' + 2 lambda e' + lambda^2 e = 0,
+critically damped (a double pole at -lambda, no overshoot); farther away the speed follows the
+braking curve sqrt(2 a_brake |e|) (the largest speed from which the half acceleration stops at
+the target, the other half is the velocity loop's margin) and v_max.  Why this and not a plain
+saturated critically damped filter: saturating the acceleration of a linear filter on a large
+jump winds up its velocity and overshoots; the braking curve makes the approach time-optimal
+up to the factor 2 margin and overshoot-free.  With the gain 2 lambda h <= 1 (enforced) each
+velocity update is a convex combination of v_d and v_ref, so |v_d| <= v_max holds exactly, and
+|v_d(k+1) - v_d(k)| <= a_max h: no velocity step.  With the feed-forward v_t a target moving at
+a constant velocity is followed without lag (the error equation above has no input).
+
+Rotation: R_d(tau + s) = exp3(omega s + alpha s^2 / 2) R_d, omega_d = omega + alpha s; exact
+when omega and alpha are parallel (a jump, a rotation about a fixed axis), otherwise the
+relation omega_d = the angular velocity of R_d holds to O(s^2 |omega x alpha|) on a piece
+(1e-9 rad/s at 1 kHz for the bounds' values).
+
+Safety shaping of the filter input (flags in the status, :data:`TARGET_FLAGS`): a target
+outside the workspace shell (``reach_min`` <= |p - shoulder| <= ``reach_max``) is projected onto
+it (``out_of_reach``); the input is kept within ``leash`` of the measured flange position
+(``limited``: the arm cannot follow -- a joint limit or velocity bound -- so the reference waits
+for it instead of running away into a tracking fault), and within ``angular_leash`` of its
+orientation; a target older than ``timeout`` is held (``stale``: its last position, zero
+velocity).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from .paths import DesiredPath, PathSample
+from .problem import Array
+
+__all__ = [
+    "BASE_FRAME",
+    "TARGET_FLAGS",
+    "OrientationSample",
+    "Target",
+    "TargetConfig",
+    "TargetFlag",
+    "TargetReference",
+    "TargetSlot",
+    "describe_flags",
+    "quaternion_matrix",
+    "read_stream_csv",
+]
+
+#: The only frame a target may be given in (the planner's flange frame id; no tf here).
+BASE_FRAME = "base_link"
+_QUAT_TOL = 1e-2  # | |q| - 1 | above this: not a rotation (a zero quaternion among them)
+
+
+class TargetFlag:
+    """Bits of the ``target_flags`` status field."""
+
+    FRESH = 1  # a target newer than the timeout is in use
+    STALE = 2  # the last target is older than the timeout: held
+    OUT_OF_REACH = 4  # projected onto the workspace shell
+    LIMITED = 8  # the leash holds the reference near the arm (it cannot follow)
+
+
+#: Names of the flag bits, in bit order.
+TARGET_FLAGS: tuple[str, ...] = ("fresh", "stale", "out_of_reach", "limited")
+
+
+def describe_flags(flags: int) -> str:
+    """The set flag names comma-joined ('' for none)."""
+    return ",".join(name for i, name in enumerate(TARGET_FLAGS) if int(flags) >> i & 1)
+
+
+def _positive(name: str, value: float) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be finite and > 0, got {value}")
+
+
+@dataclass(frozen=True)
+class TargetConfig:
+    """The target stream and its reference filter.
+
+    max_velocity [m/s], max_acceleration [m/s^2], max_angular_velocity [rad/s],
+    max_angular_acceleration [rad/s^2]: the filter's bounds (> 0); bandwidth lambda [1/s] (> 0):
+    the double pole of the linear region; timeout [s]: an older target is held; reach_min <
+    reach_max [m]: the workspace shell about the shoulder (joint 2); leash [m] and
+    angular_leash [rad]: how far the filter input may lead the measured flange.
+    """
+
+    max_velocity: float = 0.25
+    max_acceleration: float = 1.0
+    max_angular_velocity: float = 0.6
+    max_angular_acceleration: float = 3.0
+    bandwidth: float = 20.0
+    timeout: float = 0.5
+    reach_min: float = 0.2
+    reach_max: float = 0.85
+    leash: float = 0.05
+    angular_leash: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name in (
+            "max_velocity",
+            "max_acceleration",
+            "max_angular_velocity",
+            "max_angular_acceleration",
+            "bandwidth",
+            "timeout",
+            "reach_min",
+            "reach_max",
+            "leash",
+            "angular_leash",
+        ):
+            _positive(f"target_{name}", getattr(self, name))
+        if self.reach_min >= self.reach_max:
+            raise ValueError("target_reach_min must be < target_reach_max")
+
+
+class Target(NamedTuple):
+    """One accepted target (immutable).
+
+    seq: 1, 2, ... in arrival order; received: planner-clock time of arrival [s]; stamp: header
+    stamp [s]; position (3,) [m]; rotation (3, 3) or None (a point target); velocity (3,)
+    [m/s] and angular_velocity (3,) [rad/s]: the estimates (zeros without one).
+    """
+
+    seq: int
+    received: float
+    stamp: float
+    position: Array
+    rotation: Array | None
+    velocity: Array
+    angular_velocity: Array
+
+
+def quaternion_matrix(q: ArrayLike) -> Array:
+    """Rotation matrix (3, 3) of a unit quaternion (x, y, z, w) (ROS order).  ValueError for a
+    non-finite or non-unit (| |q| - 1 | > 0.01, e.g. zero) quaternion; a near-unit one is
+    normalised."""
+    q = np.asarray(q, dtype=float)
+    if q.shape != (4,) or not np.isfinite(q).all():
+        raise ValueError("the quaternion must be 4 finite numbers")
+    norm = float(np.linalg.norm(q))
+    if abs(norm - 1.0) > _QUAT_TOL:
+        raise ValueError(f"the quaternion is not a unit quaternion (norm {norm:.3g})")
+    x, y, z, w = q / norm
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+class TargetSlot:
+    """Lock-protected latest-value slot between the target callback and the tick.
+
+    Args:
+        frame_id: the only accepted frame id (default ``base_link``).
+        max_velocity, max_angular_velocity: velocity estimates above these are jumps (zeroed)
+            [m/s], [rad/s].
+        timeout: two targets further apart than this [s] give no velocity estimate.
+
+    Attributes:
+        accepted, rejected: counts; last_reject: the reason of the last rejection ('' if none).
+    """
+
+    def __init__(
+        self,
+        frame_id: str = BASE_FRAME,
+        max_velocity: float = TargetConfig.max_velocity,
+        max_angular_velocity: float = TargetConfig.max_angular_velocity,
+        timeout: float = TargetConfig.timeout,
+    ) -> None:
+        self._lock = threading.Lock()
+        self.frame_id = frame_id
+        self._limits = (float(max_velocity), float(max_angular_velocity), float(timeout))
+        self._latest: Target | None = None
+        self.accepted = 0
+        self.rejected = 0
+        self.last_reject = ""
+
+    def configure(self, config: TargetConfig) -> None:
+        """Use the velocity bounds and the timeout of ``config`` for the next estimates."""
+        with self._lock:
+            self._limits = (
+                config.max_velocity,
+                config.max_angular_velocity,
+                config.timeout,
+            )
+
+    def clear(self) -> None:
+        """Forget the latest target (the counts stay)."""
+        with self._lock:
+            self._latest = None
+
+    def _reject(self, reason: str) -> str:
+        with self._lock:
+            self.rejected += 1
+            self.last_reject = reason
+        return reason
+
+    def offer(
+        self,
+        received: float,
+        stamp: float,
+        frame_id: str,
+        position: ArrayLike,
+        quaternion: ArrayLike | None = None,
+    ) -> str | None:
+        """Check and store one target message; returns None, or the reason of a rejection.
+
+        Args:
+            received: arrival time on the planner's clock [s]; stamp: header stamp [s] (0 = none:
+                the arrival time is used); frame_id: the header's frame (must be the slot's);
+            position: (3,) [m]; quaternion: (x, y, z, w) or None for a point target.
+        """
+        if frame_id != self.frame_id:
+            return self._reject(
+                f"frame {frame_id!r} is not {self.frame_id!r} (no tf: give targets in the base)"
+            )
+        p = np.array(position, dtype=float)
+        if p.shape != (3,) or not np.isfinite(p).all():
+            return self._reject("non-finite or mis-shaped target position")
+        received, stamp = float(received), float(stamp)
+        if not (math.isfinite(received) and math.isfinite(stamp)):
+            return self._reject("non-finite target time")
+        rotation = None
+        if quaternion is not None:
+            try:
+                rotation = quaternion_matrix(quaternion)
+            except ValueError as err:
+                return self._reject(str(err))
+        if stamp <= 0.0:
+            stamp = received
+        p.flags.writeable = False
+        with self._lock:
+            prev = self._latest
+            v_max, w_max, timeout = self._limits
+            velocity, omega = _ZERO3, _ZERO3
+            if prev is not None:
+                dt = stamp - prev.stamp
+                if 0.0 < dt <= timeout:
+                    v = (p - prev.position) / dt
+                    if float(np.linalg.norm(v)) <= v_max:
+                        velocity = v
+                    if rotation is not None and prev.rotation is not None:
+                        w = pin.log3(rotation @ prev.rotation.T) / dt  # world frame
+                        if float(np.linalg.norm(w)) <= w_max:
+                            omega = w
+            self.accepted += 1
+            self._latest = Target(self.accepted, received, stamp, p, rotation, velocity, omega)
+        return None
+
+    def latest(self) -> Target | None:
+        """The newest accepted target (None before the first)."""
+        with self._lock:
+            return self._latest
+
+
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
+
+
+class OrientationSample(NamedTuple):
+    """Desired flange orientation at one instant, base frame: rotation (3, 3), angular velocity
+    omega_d [rad/s] (3,) and angular acceleration [rad/s^2] (3,), world frame."""
+
+    rotation: Array
+    angular_velocity: Array
+    angular_acceleration: Array
+
+
+def _clip_norm(x: Array, bound: float) -> Array:
+    norm = float(np.linalg.norm(x))
+    return x * (bound / norm) if norm > bound else x
+
+
+def _filter_acceleration(
+    e: Array, v: Array, v_t: Array, v_max: float, a_max: float, lam: float, h: float
+) -> Array:
+    """The filter law of the module docstring: acceleration (3,) from the error e, the filter
+    velocity v and the target velocity v_t, for a piece of length h [s]."""
+    dist = float(np.linalg.norm(e))
+    v_ref = v_t
+    if dist > 0.0:
+        speed = min(v_max, 0.5 * lam * dist, math.sqrt(a_max * dist))  # a_brake = a_max / 2
+        v_ref = v_t + (speed / dist) * e
+    v_ref = _clip_norm(v_ref, v_max)
+    gain = min(2.0 * lam, 1.0 / h)  # gain h <= 1: v stays between v and v_ref
+    return _clip_norm(gain * (v_ref - v), a_max)
+
+
+class TargetReference(DesiredPath):
+    """The desired flange pose of ``path_kind: target`` (see the module docstring).
+
+    Args:
+        p0: start position [m] (3,) (the flange at the start pose); R0: start orientation (3, 3).
+        config: the filter's bounds and the input shaping.
+        shoulder: centre of the workspace shell [m] (3,).
+
+    Attributes:
+        flags: :class:`TargetFlag` bits of the last :meth:`advance`; target: the Target in use
+        (None before the first); target_position (3,): the filter input of the last advance.
+    """
+
+    def __init__(
+        self, p0: ArrayLike, R0: ArrayLike, config: TargetConfig, shoulder: ArrayLike
+    ) -> None:
+        self.p0 = np.array(p0, dtype=float)
+        self.config = config
+        self.shoulder = np.array(shoulder, dtype=float)
+        # the current piece: start time, position, velocity, acceleration, rotation, omega, alpha
+        self._t0 = 0.0
+        self._p = self.p0.copy()
+        self._v = np.zeros(3)
+        self._a = np.zeros(3)
+        self._R = np.array(R0, dtype=float)
+        self._w = np.zeros(3)
+        self._alpha = np.zeros(3)
+        self._hold_p = self.p0.copy()  # the filter input without a fresh target
+        self._hold_R = self._R.copy()
+        self.flags = 0
+        self.target: Target | None = None
+        self.target_position = self.p0.copy()
+
+    @property
+    def duration(self) -> float:
+        return math.inf
+
+    @property
+    def is_cyclic(self) -> bool:
+        return False
+
+    def configure(self, config: TargetConfig) -> None:
+        """New bounds from the next :meth:`advance` (the state stays)."""
+        self.config = config
+
+    def sample(self, t: float) -> PathSample:
+        """w_d, w_d_dot, w_d_ddot at planner time t [s] on the current piece (before it: its
+        start; after it: extrapolated with its acceleration)."""
+        s = max(float(t) - self._t0, 0.0)
+        return PathSample(
+            self._p + s * self._v + (0.5 * s * s) * self._a, self._v + s * self._a, self._a
+        )
+
+    def orientation(self, t: float) -> OrientationSample:
+        """R_d, omega_d, omega_d_dot at planner time t [s] on the current piece."""
+        s = max(float(t) - self._t0, 0.0)
+        if s == 0.0:
+            return OrientationSample(self._R, self._w, self._alpha)
+        rot = pin.exp3(s * self._w + (0.5 * s * s) * self._alpha)
+        return OrientationSample(rot @ self._R, self._w + s * self._alpha, self._alpha)
+
+    def _shape_position(self, p_t: Array, w_meas: Array | None) -> Array:
+        cfg = self.config
+        r = p_t - self.shoulder
+        dist = float(np.linalg.norm(r))
+        if dist > cfg.reach_max or dist < cfg.reach_min:
+            self.flags |= TargetFlag.OUT_OF_REACH
+            if dist < 1e-9:  # straight above the shoulder: push up
+                r, dist = np.array([0.0, 0.0, 1.0]), 1.0
+            p_t = self.shoulder + r * (min(max(dist, cfg.reach_min), cfg.reach_max) / dist)
+        if w_meas is not None:
+            lead = p_t - w_meas
+            if float(np.linalg.norm(lead)) > cfg.leash:
+                p_desired = self.sample(self._t0).position
+                # limited only when the reference itself is at the end of the leash
+                if float(np.linalg.norm(p_desired - w_meas)) > 0.5 * cfg.leash:
+                    self.flags |= TargetFlag.LIMITED
+                    p_t = w_meas + _clip_norm(lead, cfg.leash)
+        return p_t
+
+    def advance(
+        self,
+        tau: float,
+        h: float,
+        now: float,
+        target: Target | None,
+        w_meas: Array | None = None,
+        R_meas: Array | None = None,
+    ) -> int:
+        """Define the piece [tau, tau + h] from the newest target; returns :attr:`flags`.
+
+        Args:
+            tau: planner time of the piece's start [s] (the solver's t); h: its length [s];
+            now: the clock time of the tick [s] (the target's age is now - received);
+            target: the newest accepted target or None;
+            w_meas, R_meas: the measured flange position (3,) and orientation (3, 3) for the
+                leash (None: no leash).
+        """
+        cfg = self.config
+        h = max(float(h), 1e-9)
+        # the state at tau (continuous: the end of the previous piece)
+        ps = self.sample(tau)
+        os = self.orientation(tau)
+        self._p, self._v = ps.position.copy(), ps.velocity.copy()
+        self._R, self._w = os.rotation.copy(), os.angular_velocity.copy()
+        self._t0 = float(tau)
+        self.flags = 0
+        v_t = w_t = _ZERO3
+        if target is not None:
+            self.target = target
+            age = float(now) - target.received
+            self._hold_p = target.position
+            if target.rotation is not None:
+                self._hold_R = target.rotation
+            if age <= cfg.timeout:
+                self.flags |= TargetFlag.FRESH
+                lead = max(age, 0.0)  # extrapolate to now with the velocity estimate
+                p_t = target.position + lead * target.velocity
+                v_t, w_t = target.velocity, target.angular_velocity
+                R_t = self._hold_R
+                if target.rotation is not None and lead > 0.0:
+                    R_t = pin.exp3(lead * w_t) @ target.rotation
+            else:
+                self.flags |= TargetFlag.STALE
+                p_t, R_t = self._hold_p, self._hold_R
+        else:
+            p_t, R_t = self._hold_p, self._hold_R
+        p_t = self._shape_position(np.asarray(p_t, dtype=float), w_meas)
+        if self.flags & (TargetFlag.OUT_OF_REACH | TargetFlag.LIMITED):
+            v_t = _ZERO3
+        self.target_position = p_t
+        lam = cfg.bandwidth
+        self._a = _filter_acceleration(
+            p_t - self._p, self._v, v_t, cfg.max_velocity, cfg.max_acceleration, lam, h
+        )
+        e_rot = pin.log3(R_t @ self._R.T)
+        if R_meas is not None:
+            lead_rot = pin.log3(R_t @ R_meas.T)
+            if float(np.linalg.norm(lead_rot)) > cfg.angular_leash:
+                lag = float(np.linalg.norm(pin.log3(self._R @ R_meas.T)))
+                if lag > 0.5 * cfg.angular_leash:
+                    self.flags |= TargetFlag.LIMITED
+                    R_t = pin.exp3(_clip_norm(lead_rot, cfg.angular_leash)) @ R_meas
+                    e_rot = pin.log3(R_t @ self._R.T)
+                    w_t = _ZERO3
+        self._alpha = _filter_acceleration(
+            e_rot,
+            self._w,
+            w_t,
+            cfg.max_angular_velocity,
+            cfg.max_angular_acceleration,
+            lam,
+            h,
+        )
+        return self.flags
+
+
+def read_stream_csv(path: str) -> Array:
+    """A recorded target stream: rows t [s], x, y, z [m] (base frame) and optionally qx, qy,
+    qz, qw; a header line (non-numeric) and '#' comments are skipped.  Returns (N, 4) or (N, 8)
+    sorted by t; ValueError for a ragged or empty file, non-finite values or decreasing t."""
+    rows: list[list[float]] = []
+    with open(path, encoding="utf-8") as f:
+        for number, line in enumerate(f, 1):
+            text = line.split("#", 1)[0].strip()
+            if not text:
+                continue
+            try:
+                rows.append([float(v) for v in text.replace(";", ",").split(",")])
+            except ValueError:
+                if rows:
+                    raise ValueError(f"{path}:{number}: not numbers: {text!r}") from None
+                continue  # the header
+    if not rows:
+        raise ValueError(f"{path}: no target rows")
+    width = len(rows[0])
+    if width not in (4, 8) or any(len(r) != width for r in rows):
+        raise ValueError(f"{path}: every row must be t,x,y,z or t,x,y,z,qx,qy,qz,qw")
+    data = np.array(rows)
+    if not np.isfinite(data).all():
+        raise ValueError(f"{path}: non-finite values")
+    if np.any(np.diff(data[:, 0]) < 0.0):
+        raise ValueError(f"{path}: t must not decrease")
+    return data
