@@ -153,16 +153,27 @@ class FlangePass:
         jacobian: position Jacobian J = dw/dq [m/rad], shape (3, n).
         motion: world-frame joint motion subspaces S = [v; omega] (Pinocchio's WORLD joint
             Jacobian) of the joints supporting the flange [m/rad; 1/rad], shape (6, n); zero
-            columns for the other joints.
+            columns for the other joints.  Its angular rows are the angular rows of the
+            LOCAL_WORLD_ALIGNED frame Jacobian (omega = motion[3:] y).
+        rotation: flange orientation in the base frame (3, 3).
 
     Filled by :meth:`ArmKinematics.evaluate_pass` (arrays owned by this object, overwritten
     when it is passed back as ``out``).
     """
 
-    __slots__ = ("_parent", "_scratch", "_support", "jacobian", "motion", "position")
+    __slots__ = (
+        "_parent",
+        "_scratch",
+        "_support",
+        "jacobian",
+        "motion",
+        "position",
+        "rotation",
+    )
 
     def __init__(self, n: int, parent: NDArray[np.int64], support: Array) -> None:
         self.position: Array = np.zeros(3)
+        self.rotation: Array = np.eye(3)
         self.jacobian: Array = np.zeros((3, n))
         self.motion: Array = np.zeros((6, n))
         self._parent = parent
@@ -185,6 +196,18 @@ class FlangePass:
             self._scratch,
             out,
         )
+        return out
+
+    def angular_jacobian_dot(self, y: Array, out: Array | None = None) -> Array:
+        """d/dt of the angular rows motion[3:] along y [rad/s] (n,), shape (3, n) [1/s]: the
+        angular part of V_j x S_j, omega_V_j x omega_S_j (module docstring).  Uses the V that
+        the last :meth:`jacobian_dot` call left in the scratch: call it first with the same y."""
+        V, S = self._scratch, self.motion
+        if out is None:
+            out = np.empty((3, S.shape[1]))
+        out[0] = V[4] * S[5] - V[5] * S[4]
+        out[1] = V[5] * S[3] - V[3] * S[5]
+        out[2] = V[3] * S[4] - V[4] * S[3]
         return out
 
 
@@ -370,4 +393,5 @@ class ArmKinematics:
         pin.computeJointJacobians(model, data, q)
         placement = pin.updateFramePlacement(model, data, frame_id)
         _fill_pass(data.J, placement.translation, fp._support, fp.position, fp.jacobian, fp.motion)
+        fp.rotation[:] = placement.rotation
         return fp
