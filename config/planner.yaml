@@ -15,7 +15,7 @@ planner:
     mu: 1.0  # [1/s] weight mu of the drift-free term psi = mu (theta - theta0)
     task_gain: 50.0  # [1/s] position feedback gain k of w_dot = w_d_dot + k (w_d - w); k / rate < 2
     # path
-    path_kind: "clover"  # desired flange path (a new shape starts at the next cycle)
+    path_kind: "clover"  # desired flange path (a new shape starts at the next cycle); target: follow the target topics through the reference filter (target_* parameters)
     path_size: 0.1  # [m] clover iota / circle radius / p2p distance along +x
     path_period: 10.0  # [s] cycle period (p2p: move time); a change keeps the phase
     path_tilt_deg: 30.0  # [deg] tilt of the path plane about the base x axis
@@ -49,3 +49,16 @@ planner:
     command_guard: "flat"  # last clamp of the solver's command: the flat velocity limits, the smoothed bounds of the TVQP, or none
     # experiments
     init: "reference"  # initial network state z(0): the QP reference or zeros
+    # task
+    task: "position"  # equality rows: the flange position (eq. 21, m = 3) or the full pose (m = 6: orientation rows with the log-map error)
+    # target
+    target_max_velocity: 0.25  # [m/s] reference filter of the live target: bound on |w_d_dot|
+    target_max_acceleration: 1.0  # [m/s^2] reference filter: bound on |w_d_ddot| (a target jump gives no velocity step)
+    target_max_angular_velocity: 0.6  # [rad/s] reference filter: bound on |omega_d| (pose targets)
+    target_max_angular_acceleration: 3.0  # [rad/s^2] reference filter: bound on |omega_d_dot| (pose targets)
+    target_bandwidth: 20.0  # [1/s] reference filter: double pole lambda of its linear (critically damped) region
+    target_timeout: 0.5  # [s] a target older than this is held (its last value, zero velocity)
+    target_reach_min: 0.2  # [m] workspace shell about the shoulder (joint 2): targets nearer are projected onto it
+    target_reach_max: 0.85  # [m] workspace shell about the shoulder: targets farther are projected onto it
+    target_leash: 0.05  # [m] how far the filter input may lead the measured flange when the arm cannot follow
+    target_angular_leash: 0.3  # [rad] how far the filter's orientation input may lead the measured flange orientation

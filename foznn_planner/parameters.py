@@ -20,7 +20,6 @@ from typing import Any
 
 from .core import config as cfg
 from .core.noise import NOISE_SPECS
-from .core.paths import PATH_KINDS
 from .core.robot import RIZON4
 from .core.schemes import scheme_names
 from .interfaces import PLANNER_NODE
@@ -49,7 +48,9 @@ _TWO_PI = 6.3  # joint-angle range bound [rad] (the Rizon's joint 6 reaches 265 
 #: Parameter name -> the PlannerConfig field it sets (sub-config, field).
 _FIELDS: dict[str, tuple[str, str]] = {
     **{f.name: ("znn", f.name) for f in fields(cfg.ZNNSettings) if f.name != "discretisation"},
-    **{f.name: ("task", f.name) for f in fields(cfg.TaskConfig)},
+    **{f.name: ("task", f.name) for f in fields(cfg.TaskConfig) if f.name != "kind"},
+    "task": ("task", "kind"),
+    **{f"target_{f.name}": ("target", f.name) for f in fields(cfg.TargetConfig)},
     **{f"path_{n}": ("path", n) for n in ("kind", "size", "period", "tilt_deg", "cycles")},
     "start_from": ("path", "start_from"),
     "start_pose": ("path", "start_pose"),
@@ -66,6 +67,7 @@ _SUBCONFIGS = {
     "path": cfg.PathConfig,
     "limits": cfg.LimitsConfig,
     "safety": cfg.SafetyConfig,
+    "target": cfg.TargetConfig,
 }
 
 
@@ -204,9 +206,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _p(
         "path_kind",
         "string",
-        "desired flange path (a new shape starts at the next cycle)",
+        "desired flange path (a new shape starts at the next cycle); target: follow the "
+        "target topics through the reference filter (target_* parameters)",
         group="path",
-        choices=PATH_KINDS,
+        choices=cfg.PLANNER_PATH_KINDS,
     ),
     _p(
         "path_size",
@@ -443,7 +446,108 @@ _EXTRA = (
         read_only=True,
     ),
 )
-PARAMETERS = PARAMETERS + _EXTRA
+#: The live target (``path_kind: target``, core/targets.py) and the pose task.
+_TARGET = (
+    _p(
+        "task",
+        "string",
+        "equality rows: the flange position (eq. 21, m = 3) or the full pose (m = 6: "
+        "orientation rows with the log-map error)",
+        group="task",
+        choices=cfg.TASK_KINDS,
+    ),
+    _p(
+        "target_max_velocity",
+        "double",
+        "reference filter of the live target: bound on |w_d_dot|",
+        unit="m/s",
+        group="target",
+        minimum=0.001,
+        maximum=2.0,
+    ),
+    _p(
+        "target_max_acceleration",
+        "double",
+        "reference filter: bound on |w_d_ddot| (a target jump gives no velocity step)",
+        unit="m/s^2",
+        group="target",
+        minimum=0.001,
+        maximum=20.0,
+    ),
+    _p(
+        "target_max_angular_velocity",
+        "double",
+        "reference filter: bound on |omega_d| (pose targets)",
+        unit="rad/s",
+        group="target",
+        minimum=0.001,
+        maximum=5.0,
+    ),
+    _p(
+        "target_max_angular_acceleration",
+        "double",
+        "reference filter: bound on |omega_d_dot| (pose targets)",
+        unit="rad/s^2",
+        group="target",
+        minimum=0.001,
+        maximum=50.0,
+    ),
+    _p(
+        "target_bandwidth",
+        "double",
+        "reference filter: double pole lambda of its linear (critically damped) region",
+        unit="1/s",
+        group="target",
+        minimum=0.1,
+        maximum=200.0,
+    ),
+    _p(
+        "target_timeout",
+        "double",
+        "a target older than this is held (its last value, zero velocity)",
+        unit="s",
+        group="target",
+        minimum=0.001,
+        maximum=60.0,
+    ),
+    _p(
+        "target_reach_min",
+        "double",
+        "workspace shell about the shoulder (joint 2): targets nearer are projected onto it",
+        unit="m",
+        group="target",
+        minimum=0.001,
+        maximum=2.0,
+    ),
+    _p(
+        "target_reach_max",
+        "double",
+        "workspace shell about the shoulder: targets farther are projected onto it",
+        unit="m",
+        group="target",
+        minimum=0.01,
+        maximum=2.0,
+    ),
+    _p(
+        "target_leash",
+        "double",
+        "how far the filter input may lead the measured flange when the arm cannot follow",
+        unit="m",
+        group="target",
+        minimum=0.001,
+        maximum=1.0,
+    ),
+    _p(
+        "target_angular_leash",
+        "double",
+        "how far the filter's orientation input may lead the measured flange orientation",
+        unit="rad",
+        group="target",
+        minimum=0.001,
+        maximum=3.2,
+    ),
+)
+PARAMETERS = PARAMETERS + _EXTRA + _TARGET
 assert {n for n in _FIELDS} == {p.name for p in PARAMETERS if p.field}, "table != _FIELDS"
 assert RIZON4.joint_names == _D.joint_names
 

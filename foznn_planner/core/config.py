@@ -10,6 +10,7 @@
 * :class:`LimitsConfig` -- joint-angle and joint-velocity limits, the smoothing and the command
   guard;
 * :class:`SafetyConfig` -- state timeout and tracking-fault threshold;
+* :class:`~.targets.TargetConfig` -- the live target's reference filter (``path_kind: target``);
 
 plus the loop settings (rate, joint names), the injected noise and the initial state.  Every
 dataclass checks its own fields in ``__post_init__`` (ValueError naming the field), so a
@@ -32,13 +33,16 @@ from .problem import Array
 from .robot import RIZON4
 from .schemes import SchemeParameters, scheme_names
 from .solver import DISCRETISATIONS, SolverConfig
+from .targets import TargetConfig
 
 __all__ = [
     "COMMAND_GUARDS",
     "FEEDBACK_MODES",
     "INIT_MODES",
     "NODE_TASK_GAIN",
+    "PLANNER_PATH_KINDS",
     "START_MODES",
+    "TASK_KINDS",
     "LimitsConfig",
     "PathConfig",
     "PlannerConfig",
@@ -48,6 +52,12 @@ __all__ = [
 ]
 
 START_MODES: tuple[str, ...] = ("measured", "configured")
+#: The path kinds of the planner: the closed-form paths and ``target`` (a live target through
+#: the reference filter of :mod:`.targets`, built by the planner itself).
+PLANNER_PATH_KINDS: tuple[str, ...] = (*PATH_KINDS, "target")
+#: The equality rows: the flange position (m = 3, eq. 21) or the full pose (m = 6,
+#: :mod:`.pose_task`).
+TASK_KINDS: tuple[str, ...] = ("position", "pose")
 FEEDBACK_MODES: tuple[str, ...] = ("reference", "measured")
 #: The command guard, the last clamp of the solver's y before it is published:
 #: ``flat`` -- the flat velocity limits velocity_lower <= v <= velocity_upper;
@@ -157,15 +167,18 @@ class TaskConfig:
     latency-compensated: the task loop closes through the arm and corrects its servo lag) or
     ``reference`` (theta = the integrated command q_ref; the arm's own servo tracks it);
     latency_compensation: predict the measured q over its age with the commands published
-    meanwhile (feedback ``measured``).
+    meanwhile (feedback ``measured``); kind: ``position`` (eq. 21) or ``pose``
+    (:data:`TASK_KINDS`).
     """
 
     mu: float = DEFAULT_MU
     task_gain: float = NODE_TASK_GAIN
     feedback: str = "measured"
     latency_compensation: bool = True
+    kind: str = "position"
 
     def __post_init__(self) -> None:
+        _choice("task", self.kind, TASK_KINDS)
         _finite("mu", self.mu, 0.0)
         _finite("task_gain", self.task_gain, 0.0)
         _choice("feedback", self.feedback, FEEDBACK_MODES)
@@ -196,7 +209,7 @@ class PathConfig:
     start_pose: tuple[float, ...] = RIZON4.initial_pose
 
     def __post_init__(self) -> None:
-        _choice("path_kind", self.kind, PATH_KINDS)
+        _choice("path_kind", self.kind, PLANNER_PATH_KINDS)
         _finite("path_size", self.size, 0.0, strict=True)
         _finite("path_period", self.period, 0.0, strict=True)
         _finite("path_tilt_deg", self.tilt_deg)
@@ -216,6 +229,8 @@ class PathConfig:
         """Total path time [s]: cycles x period (inf for cycles = 0); the move time for p2p."""
         if self.kind == "p2p":
             return self.period
+        if self.kind == "target":
+            return math.inf
         return math.inf if self.cycles == 0 else self.cycles * self.period
 
     def make(self, p0: Array) -> DesiredPath:
@@ -292,7 +307,7 @@ class SafetyConfig:
 class PlannerConfig:
     """Every setting of the planner (frozen; validated when built).
 
-    znn, task, path, limits, safety: the sub-configurations above; rate [Hz] (structural);
+    znn, task, path, limits, safety, target: the sub-configurations above; rate [Hz] (structural);
     joint_names: n distinct names (structural; joint i maps to URDF joint i); noise: spec of
     :func:`~.noise.parse_noise` injected into the ZNN dynamics (experiments; default ``none``);
     init: z(0) from the QP reference or zeros (:data:`INIT_MODES`).
@@ -303,6 +318,7 @@ class PlannerConfig:
     path: PathConfig = field(default_factory=PathConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+    target: TargetConfig = field(default_factory=TargetConfig)
     rate: float = 1000.0
     joint_names: tuple[str, ...] = RIZON4.joint_names
     noise: str = "none"
@@ -315,6 +331,7 @@ class PlannerConfig:
             ("path", PathConfig),
             ("limits", LimitsConfig),
             ("safety", SafetyConfig),
+            ("target", TargetConfig),
         ):
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(

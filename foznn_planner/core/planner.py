@@ -75,12 +75,14 @@ from numpy.typing import ArrayLike
 from .command_history import CommandHistory
 from .config import PlannerConfig
 from .cyclic_motion import CyclicMotionTVQP
+from .follow import LiveTarget
 from .kinematics import ArmKinematics
 from .paths import PathSample, RetimedPath
 from .problem import Array
 from .reference import solve_qp
 from .solver import StepReport, ZNNSolver
 from .status import STATUS_FIELDS, Status
+from .targets import TargetSlot
 
 __all__ = ["REASONS", "Planner", "PlannerOutput"]
 
@@ -162,6 +164,7 @@ class Planner:
         self._pending: PlannerConfig | None = None
         self._pending_path: PlannerConfig | None = None
         self._apply_limits(self.config)
+        self._live = LiveTarget(self.kinematics, self.config)  # path_kind target, task pose
         self._solver_config = self.config.solver_config()
         self._noise = self.config.noise_model()
         self.out = PlannerOutput(n)
@@ -212,6 +215,8 @@ class Planner:
                 self._solver.noise = self._noise
         if new.limits != old.limits:
             self._apply_limits(new)
+        if new.target != old.target:
+            self._live.configure(new)
         rebuild = new.task != old.task or new.limits != old.limits
         # a new path shape waits for the next cycle boundary (the path is at its start, at
         # rest): keep the old shape in the active config until then
@@ -232,20 +237,14 @@ class Planner:
                 self._rebuild(applied, self._path.shift)
 
     def _new_problem(self, config: PlannerConfig, path: RetimedPath) -> CyclicMotionTVQP:
-        return CyclicMotionTVQP.from_path(
-            self.kinematics,
-            path,
-            self._theta0,
-            bounds=self._bounds,
-            mu=config.task.mu,
-            task_gain=config.task.task_gain,
-        )
+        return self._live.problem(config, path, self._theta0, self._bounds)
 
     def _rebuild(self, config: PlannerConfig, shift: float) -> None:
         """New path (same p0, new shift) and problem; keeps the measurement and the state z."""
         old, solver = self._problem, self._solver
         assert old is not None and solver is not None and self._path is not None
-        self._path = RetimedPath(config.path.make(self._path.p0), shift)
+        inner = self._live.path(config, self._path.p0, self._theta0, keep=True)
+        self._path = RetimedPath(inner, shift)
         problem = self._new_problem(config, self._path)
         problem.set_measurement(old.t_meas, old.theta_meas, old.command)
         self._problem = problem
@@ -255,8 +254,8 @@ class Planner:
     def _maybe_change_shape(self, p_old: float, p_new: float) -> None:
         """Apply a pending path-shape change when the path time crosses a cycle boundary."""
         new = self._pending_path
-        if new is None or self.config.path.kind == "p2p":
-            return
+        if new is None or self.config.path.kind in ("p2p", "target"):
+            return  # a target path has no rest point at a cycle boundary: at the next start
         period = self.config.path.period
         if math.floor(p_new / period + 1e-9) > math.floor(p_old / period + 1e-9):
             self._pending_path = None
@@ -292,7 +291,7 @@ class Planner:
         measured = cfg.path.start_from == "measured"
         self._theta0 = q.copy() if measured else np.array(cfg.path.start_pose)
         p0 = self.kinematics.evaluate(self._theta0).position
-        self._path = RetimedPath(cfg.path.make(p0), 0.0)
+        self._path = RetimedPath(self._live.path(cfg, p0, self._theta0, keep=False), 0.0)
         problem = self._new_problem(cfg, self._path)
         problem.set_measurement(0.0, q, np.zeros(self.n))
         z0, self.init_used = None, cfg.init
@@ -337,6 +336,12 @@ class Planner:
     def solver_report(self) -> StepReport | None:
         """The solver's report of its last step (None before the start)."""
         return self._solver.report if self._solver is not None else None
+
+    @property
+    def targets(self) -> TargetSlot:
+        """The live-target slot (``path_kind: target``): thread-safe, filled by the caller
+        (the node's callback) with :meth:`TargetSlot.offer`, read at each tick."""
+        return self._live.slot
 
     @property
     def solver(self) -> ZNNSolver | None:
@@ -499,6 +504,7 @@ class Planner:
         h = max(dt, cfg.period)
         problem.set_task_gain(min(cfg.task.task_gain, 1.0 / h))
         p_old = self.path_time
+        _, target_detail = self._live.advance(solver.t, h, t, out.flange_actual, out.status)
         problem.set_measurement(solver.t, q, v)
         report = solver.step(h)
         self.tau = solver.t
@@ -506,6 +512,7 @@ class Planner:
         out.positions[:] = self._q_ref + h * v  # where the reference is at the next tick
         out.commanded = True
         out.reason = "clamped" if correction > 0.0 else "ok"
+        out.detail = target_detail
         s = out.status
         s[Status.RESIDUAL_NORM] = report.residual
         s[Status.ACTIVE_CONSTRAINTS] = float(solver.active_constraints())
@@ -522,6 +529,7 @@ class Planner:
         out.status[Status.TRACKING_ERROR] = float(
             np.linalg.norm(out.flange_actual - out.flange_desired)
         )
+        self._live.measure(self._problem, self.tau, q, out.status)
 
 
 def _shape(config: PlannerConfig) -> dict[str, object]:

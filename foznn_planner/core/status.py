@@ -20,7 +20,12 @@ class Status(IntEnum):
     flange error [m]; STEP_TIME: wall time of the tick [s]; DEADLINE_MISSES: cumulative count;
     ACTIVE_CONSTRAINTS: active inequality rows; RECOVERED: 1 if the solver restarted from the QP
     reference this tick; STATE_AGE: age of the joint state used [s]; COMMANDED: 1 if a FOZNN
-    command was published, 0 for a zero/hold.
+    command was published, 0 for a zero/hold.  The live target (``path_kind: target``,
+    :mod:`.targets`) and the pose task: TARGET_FLAGS: bits of :class:`.targets.TargetFlag`
+    (fresh, stale, out_of_reach, limited); TARGET_STAMP: header stamp of the target in use [s]
+    (0 = none); TARGET_AGE: its age on the planner clock [s]; TARGETS_REJECTED: cumulative
+    count of rejected target messages; TARGET_DISTANCE: |p_target - w| [m];
+    ORIENTATION_ERROR: ||log3(R_d R^T)|| [rad] (pose task; NaN otherwise).
     """
 
     T = 0
@@ -32,6 +37,12 @@ class Status(IntEnum):
     RECOVERED = 6
     STATE_AGE = 7
     COMMANDED = 8
+    TARGET_FLAGS = 9
+    TARGET_STAMP = 10
+    TARGET_AGE = 11
+    TARGETS_REJECTED = 12
+    TARGET_DISTANCE = 13
+    ORIENTATION_ERROR = 14
 
 
 #: Field names in order (the message label).
@@ -42,6 +53,10 @@ STATUS_UNITS: dict[str, str] = {
     "tracking_error": "m",
     "step_time": "s",
     "state_age": "s",
+    "target_stamp": "s",
+    "target_age": "s",
+    "target_distance": "m",
+    "orientation_error": "rad",
 }
 
 

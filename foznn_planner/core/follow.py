@@ -1,0 +1,164 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The planner's hooks for the live target and the pose task (pure).
+
+:class:`LiveTarget` is the part of :class:`~.planner.Planner` that knows about
+``path_kind: target`` and ``task: pose``, so that the tick itself stays one small call per hook:
+
+* :meth:`LiveTarget.path` -- the desired path at a start: the configured closed-form path, or
+  the :class:`~.targets.TargetReference` (the same object across a rebuild: the filter state
+  is continuous);
+* :meth:`LiveTarget.problem` -- eq. 21 (:class:`~.cyclic_motion.CyclicMotionTVQP`, m = 3) or the
+  pose TVQP (:class:`~.pose_task.PoseMotionTVQP`, m = 6);
+* :meth:`LiveTarget.measure` -- the orientation error (pose task) into the status;
+* :meth:`LiveTarget.advance` -- before the solver step over [tau, tau + h]: read the slot,
+  define the reference's piece, the target status fields.
+
+The target slot (:attr:`LiveTarget.slot`) is the only object shared with another thread (the
+ROS callback): see :class:`~.targets.TargetSlot`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from .config import PlannerConfig
+from .cyclic_motion import CyclicMotionTVQP
+from .joint_bounds import JointVelocityBounds
+from .kinematics import ArmKinematics
+from .paths import DesiredPath
+from .pose_task import ConstantOrientation, PoseMotionTVQP
+from .problem import Array
+from .status import Status
+from .targets import TargetFlag, TargetReference, TargetSlot, describe_flags
+
+__all__ = ["LiveTarget", "shoulder_position"]
+
+_SHOULDER_JOINT = 2  # the workspace shell is centred on joint 2 (the shoulder)
+
+
+def shoulder_position(kinematics: ArmKinematics) -> Array:
+    """Origin of joint 2 in the base frame [m] (3,) (it does not move with the joints' q)."""
+    model = kinematics.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    return np.array(data.oMi[_SHOULDER_JOINT].translation)
+
+
+class LiveTarget:
+    """Target slot, reference and pose-task glue of one planner (module docstring).
+
+    Args:
+        kinematics: the planner's arm model (one thread: the tick's).
+        config: the planner's config (the slot's frame id and velocity bounds).
+
+    Attributes:
+        slot: the :class:`TargetSlot` the ROS callback fills; reference: the active
+        :class:`TargetReference` or None; rotation: the measured flange orientation (3, 3) of
+        the tick (pose task; NaN otherwise).
+    """
+
+    def __init__(self, kinematics: ArmKinematics, config: PlannerConfig) -> None:
+        self.kinematics = kinematics
+        self.slot = TargetSlot()
+        self.slot.configure(config.target)
+        self.reference: TargetReference | None = None
+        self.rotation = np.full((3, 3), math.nan)
+        self._shoulder = shoulder_position(kinematics)
+        self._last_flags = -1
+
+    def configure(self, config: PlannerConfig) -> None:
+        """A new config's target settings (the filter state stays)."""
+        self.slot.configure(config.target)
+        if self.reference is not None:
+            self.reference.configure(config.target)
+
+    def path(self, config: PlannerConfig, p0: Array, theta0: Array, keep: bool) -> DesiredPath:
+        """The desired path from p0 [m] (3,) at the start pose theta0 [rad] (n,); ``keep``: a
+        rebuild (the target reference, if any, continues)."""
+        if config.path.kind != "target":
+            self.reference = None
+            return config.path.make(p0)
+        if keep and self.reference is not None:
+            self.reference.configure(config.target)
+            return self.reference
+        R0 = self.kinematics.flange_rotation(theta0)
+        self.reference = TargetReference(p0, R0, config.target, self._shoulder)
+        return self.reference
+
+    def problem(
+        self,
+        config: PlannerConfig,
+        path: DesiredPath,
+        theta0: Array,
+        bounds: JointVelocityBounds,
+    ) -> CyclicMotionTVQP:
+        """The TVQP of ``config.task.kind`` for ``path`` (the orientation: the reference's, or
+        the start pose's held)."""
+        task = config.task
+        if task.kind == "position":
+            return CyclicMotionTVQP.from_path(
+                self.kinematics, path, theta0, bounds=bounds, mu=task.mu, task_gain=task.task_gain
+            )
+        orientation = (
+            path
+            if isinstance(path, TargetReference)
+            else ConstantOrientation(self.kinematics.flange_rotation(theta0))
+        )
+        return PoseMotionTVQP.from_reference(
+            self.kinematics,
+            path,
+            orientation,  # type: ignore[arg-type]
+            theta0,
+            bounds=bounds,
+            mu=task.mu,
+            task_gain=task.task_gain,
+        )
+
+    def measure(self, problem: CyclicMotionTVQP, tau: float, q: Array, status: Array) -> None:
+        """The measured orientation (pose task) and ||log3(R_d R^T)|| at tau into ``status``."""
+        if isinstance(problem, PoseMotionTVQP):
+            self.rotation[:] = self.kinematics.flange_rotation(q)
+            R_d = problem.desired_orientation(tau).rotation
+            status[Status.ORIENTATION_ERROR] = float(
+                np.linalg.norm(pin.log3(R_d @ self.rotation.T))
+            )
+        else:
+            self.rotation[:] = math.nan
+            status[Status.ORIENTATION_ERROR] = math.nan
+
+    def advance(
+        self, tau: float, h: float, now: float, w_meas: Array, status: Array
+    ) -> tuple[int, str]:
+        """Define the reference's piece [tau, tau + h] (target path only) from the newest
+        target; fills the target status fields.  Returns (flags, detail: '' or a sentence
+        when the flags changed to out_of_reach / limited / stale)."""
+        status[Status.TARGETS_REJECTED] = float(self.slot.rejected)
+        ref = self.reference
+        if ref is None:
+            status[Status.TARGET_FLAGS] = 0.0
+            return 0, ""
+        target = self.slot.latest()
+        R_meas = self.rotation if np.isfinite(self.rotation).all() else None
+        flags = ref.advance(tau, h, now, target, w_meas, R_meas)
+        status[Status.TARGET_FLAGS] = float(flags)
+        if target is not None:
+            status[Status.TARGET_STAMP] = target.stamp
+            status[Status.TARGET_AGE] = now - target.received
+            status[Status.TARGET_DISTANCE] = float(np.linalg.norm(target.position - w_meas))
+        else:
+            status[Status.TARGET_STAMP] = 0.0
+            status[Status.TARGET_AGE] = math.inf
+            status[Status.TARGET_DISTANCE] = math.nan
+        detail = ""
+        bad = flags & (TargetFlag.OUT_OF_REACH | TargetFlag.LIMITED | TargetFlag.STALE)
+        if bad:
+            detail = f"target: {describe_flags(bad)}"
+            if flags & TargetFlag.OUT_OF_REACH:
+                detail += " (projected onto the workspace shell)"
+            if flags & TargetFlag.LIMITED:
+                detail += " (the arm cannot follow: approached as far as the limits allow)"
+        self._last_flags = flags
+        return flags, detail
