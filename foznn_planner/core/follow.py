@@ -32,9 +32,26 @@ from .paths import DesiredPath
 from .pose_task import ConstantOrientation, PoseMotionTVQP
 from .problem import Array
 from .status import Status
-from .targets import TargetFlag, TargetReference, TargetSlot, describe_flags
+from .targets import (
+    OrientationSample,
+    TargetFlag,
+    TargetReference,
+    TargetSlot,
+    describe_flags,
+)
 
 __all__ = ["LiveTarget", "shoulder_position"]
+
+
+class _Shifted:
+    """The reference's orientation at path time t - shift (as RetimedPath samples it)."""
+
+    def __init__(self, reference: TargetReference, shift: float) -> None:
+        self.reference, self.shift = reference, shift
+
+    def orientation(self, t: float) -> OrientationSample:
+        return self.reference.orientation(t - self.shift)
+
 
 _SHOULDER_JOINT = 2  # the workspace shell is centred on joint 2 (the shoulder)
 
@@ -102,15 +119,15 @@ class LiveTarget:
             return CyclicMotionTVQP.from_path(
                 self.kinematics, path, theta0, bounds=bounds, mu=task.mu, task_gain=task.task_gain
             )
-        orientation = (
-            path
-            if isinstance(path, TargetReference)
-            else ConstantOrientation(self.kinematics.flange_rotation(theta0))
-        )
+        inner = getattr(path, "inner", path)  # the planner's RetimedPath
+        if isinstance(inner, TargetReference):
+            orientation = _Shifted(inner, float(getattr(path, "shift", 0.0)))
+        else:
+            orientation = ConstantOrientation(self.kinematics.flange_rotation(theta0))
         return PoseMotionTVQP.from_reference(
             self.kinematics,
             path,
-            orientation,  # type: ignore[arg-type]
+            orientation,
             theta0,
             bounds=bounds,
             mu=task.mu,
@@ -132,7 +149,7 @@ class LiveTarget:
     def advance(
         self, tau: float, h: float, now: float, w_meas: Array, status: Array
     ) -> tuple[int, str]:
-        """Define the reference's piece [tau, tau + h] (target path only) from the newest
+        """Define the reference's piece [tau, tau + h] (tau: the path time) from the newest
         target; fills the target status fields.  Returns (flags, detail: '' or a sentence
         when the flags changed to out_of_reach / limited / stale)."""
         status[Status.TARGETS_REJECTED] = float(self.slot.rejected)

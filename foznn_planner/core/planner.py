@@ -504,7 +504,7 @@ class Planner:
         h = max(dt, cfg.period)
         problem.set_task_gain(min(cfg.task.task_gain, 1.0 / h))
         p_old = self.path_time
-        _, target_detail = self._live.advance(solver.t, h, t, out.flange_actual, out.status)
+        _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
         problem.set_measurement(solver.t, q, v)
         report = solver.step(h)
         self.tau = solver.t

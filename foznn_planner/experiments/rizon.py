@@ -62,8 +62,10 @@ from ..core.problem import Array
 from ..core.robot import RIZON4
 from ..core.solver import SolverConfig
 from ..core.status import Status
+from ..core.targets import read_stream_csv
 from .options import add_znn_arguments, znn_from_args
 from .output import run_logged, write_columns, write_summaries
+from .stream import StreamFeeder, StreamLog, stream_summary
 
 __all__ = [
     "ALL_RUNS",
@@ -115,8 +117,11 @@ class RizonSpec:
     kappa1 = kappa2 of the smoothing; init: ``reference`` | ``zero``; duration: overrides
     cycles x period [s]; guard: the planner's command guard ``smoothed`` (clip the applied
     command to d-(theta) <= y <= d+(theta)) when True, ``none`` (the network's y unchanged, the
-    paper's model) when False.  :meth:`planner_config` is the one configuration the run's
-    :class:`~..core.planner.Planner` gets.
+    paper's model) when False; stream: with path ``stream``, the recorded target stream (CSV,
+    :mod:`.stream`) replayed through the planner's target slot (``path_kind: target``);
+    task: ``position`` (eq. 21) | ``pose``; stream_settle: samples before it [s] are not
+    'steady' in the stream's figures of merit.  :meth:`planner_config` is the one
+    configuration the run's :class:`~..core.planner.Planner` gets.
     """
 
     znn: ZNNSettings = field(default_factory=lambda: ZNNSettings(zeta=None))
@@ -136,6 +141,9 @@ class RizonSpec:
     init: str = "reference"
     duration: float | None = None
     guard: bool = True
+    stream: str | None = None
+    task: str = "position"
+    stream_settle: float = 1.0
 
     @property
     def label(self) -> str:
@@ -168,9 +176,10 @@ class RizonSpec:
                 task_gain=self.task_gain,
                 feedback="measured",
                 latency_compensation=False,
+                kind=self.task,
             ),
             path=PathConfig(
-                kind=self.path,
+                kind="target" if self.path == "stream" else self.path,
                 size=self.size,
                 period=self.period,
                 tilt_deg=math.degrees(self.tilt),
@@ -203,6 +212,8 @@ class RizonSpec:
             raise ValueError(
                 f"velocity bound [rad/s] must be finite and > 0, got {self.velocity_bound}"
             )
+        if (self.path == "stream") != (self.stream is not None):
+            raise ValueError("--path stream and --stream FILE go together")
         self.planner_config()  # every other setting, checked once by the config itself
         return self
 
@@ -281,6 +292,8 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
     plant = KinematicPlant(spec.start_pose, config.period)
     planner.start(plant.t, plant.theta)
     count = spec.steps + 1
+    feeder = StreamFeeder(read_stream_csv(spec.stream)) if spec.stream is not None else None
+    stream_log = StreamLog(count) if feeder is not None else None
     t = np.empty(count)
     q, qd = np.empty((count, 7)), np.empty((count, 7))
     ee, ee_des = np.empty((count, 3)), np.empty((count, 3))
@@ -294,7 +307,13 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
     every = max(1, round(spec.rate))
     for k in range(count):
         t[k], q[k] = plant.t, plant.theta
+        if feeder is not None:
+            feeder.feed(planner.targets, plant.t)
         out = planner.step(plant.t, plant.theta)
+        if stream_log is not None:
+            rot = kin.flange_rotation(q[k]) if feeder.has_orientation else None
+            v_d = planner.desired().velocity
+            stream_log.record(k, feeder, t[k], out.flange_actual, rot, v_d, out.status)
         qd[k] = out.velocities
         ee[k], ee_des[k] = out.flange_actual, out.flange_desired
         if out.guard_correction > 0.0:
@@ -336,6 +355,13 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
         guard_max,
     )
     result.summary = summarise(result)
+    if spec.task != "position":
+        result.summary["task"] = spec.task
+    if stream_log is not None:
+        result.summary["stream"] = spec.stream
+        result.summary.update(
+            stream_summary(stream_log, feeder, t, ee, config.period, spec.stream_settle)
+        )
     return result
 
 
@@ -360,7 +386,7 @@ def summarise(result: RizonResult) -> dict:
     smooth_margin = np.minimum(result.qd - result.d_lower, result.d_upper - result.qd)
     k_ang = np.unravel_index(np.nanargmin(angle_margin), angle_margin.shape) if finite else (0, 0)
     k_vel = np.unravel_index(np.nanargmin(vel_margin), vel_margin.shape) if finite else (0, 0)
-    cyclic = spec.path != "p2p" and spec.duration is None
+    cyclic = spec.path not in ("p2p", "stream") and spec.duration is None
     closure = float(np.max(np.abs(result.q[-1] - np.asarray(spec.start_pose)))) if cyclic else None
     max_err = float(np.max(err[after])) if finite else math.nan
     steps_us = 1e6 * result.step_time
@@ -559,7 +585,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", type=float, default=None, help="simulated time [s] (default cycles x period)"
     )
-    parser.add_argument("--path", default=d.path, choices=PATH_KINDS)
+    parser.add_argument("--path", default=d.path, choices=(*PATH_KINDS, "stream"))
+    parser.add_argument(
+        "--stream",
+        default=None,
+        help="with --path stream: the recorded target stream, CSV t,x,y,z[,qx,qy,qz,qw] "
+        "(t = 0 at the start; base frame); the run lasts until its last row unless --duration",
+    )
+    parser.add_argument(
+        "--task", default=d.task, choices=("position", "pose"), help="flange position or pose"
+    )
     parser.add_argument(
         "--p2p-goal", type=_point_m, default=None, help="absolute p2p goal 'x,y,z' [m]"
     )
@@ -604,7 +639,11 @@ def spec_from_args(args: argparse.Namespace) -> RizonSpec:
         init=args.init,
         duration=args.duration,
         guard=not args.no_guard,
+        stream=args.stream,
+        task=args.task,
     )
+    if spec.stream is not None and spec.duration is None:
+        spec = replace(spec, duration=StreamFeeder(read_stream_csv(spec.stream)).end_time)
     return spec.validated()
 
 
