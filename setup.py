@@ -41,6 +41,7 @@ setup(
             "sim_bridge = sim_bridge.node:main",
             "foznn-demo = sim_bridge.demo:main",
             "foznn-replay = sim_bridge.replay:main",
+            "foznn-target = foznn_planner.target_publisher:main",
         ],
     },
 )

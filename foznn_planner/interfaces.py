@@ -23,6 +23,8 @@ __all__ = [
     "SIM_BRIDGE_NODE",
     "STATUS_FIELDS",
     "STATUS_TOPIC",
+    "TARGET_POINT_TOPIC",
+    "TARGET_POSE_TOPIC",
     "status_index",
 ]
 
@@ -44,6 +46,11 @@ DIAGNOSTICS_TOPIC = "/diagnostics"
 #: ``geometry_msgs/PointStamped`` desired / measured flange position [m], base frame.
 FLANGE_DESIRED_TOPIC = "/foznn_planner/flange_desired"
 FLANGE_ACTUAL_TOPIC = "/foznn_planner/flange_actual"
+#: The live target of ``path_kind: target`` (to the planner; sensor-data QoS, the latest
+#: wins): ``geometry_msgs/PointStamped`` flange position [m] or ``geometry_msgs/PoseStamped``
+#: flange pose, ``header.frame_id`` ``base_link`` (other frames are rejected: no tf).
+TARGET_POINT_TOPIC = "/foznn_planner/target_point"
+TARGET_POSE_TOPIC = "/foznn_planner/target_pose"
 #: ``rosgraph_msgs/Clock`` published by the sim_bridge (simulation time).
 CLOCK_TOPIC = "/clock"
 #: ``std_msgs/String`` with the URDF, transient-local QoS (as robot_state_publisher).

@@ -38,7 +38,7 @@ import rclpy
 from builtin_interfaces.msg import Duration as DurationMsg
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped
+from geometry_msgs.msg import PointStamped, PoseStamped
 from rcl_interfaces.msg import (
     SetParametersResult,
 )
@@ -68,6 +68,8 @@ from .interfaces import (
     PLANNER_NODE,
     STATUS_FIELDS,
     STATUS_TOPIC,
+    TARGET_POINT_TOPIC,
+    TARGET_POSE_TOPIC,
     status_index,
 )
 from .params_file import unmatched_params_file_sections
@@ -134,6 +136,13 @@ class PlannerNode(Node):
         )
         self.create_subscription(
             JointState, JOINT_STATES_TOPIC, self._on_joint_state, qos_profile_sensor_data
+        )
+        # the live target (path_kind: target): checked and stored in the planner's slot
+        self.create_subscription(
+            PointStamped, TARGET_POINT_TOPIC, self._on_target, qos_profile_sensor_data
+        )
+        self.create_subscription(
+            PoseStamped, TARGET_POSE_TOPIC, self._on_target, qos_profile_sensor_data
         )
         self.create_service(Trigger, "~/restart", self._on_restart)
         # preallocated messages, refilled every tick
@@ -252,6 +261,23 @@ class PlannerNode(Node):
         return response
 
     # ------------------------------------------------------------------ joint states
+    def _on_target(self, msg: PointStamped | PoseStamped) -> None:
+        """Hand a target message to the core's slot (it checks frame, values, quaternion)."""
+        try:
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            if isinstance(msg, PoseStamped):
+                p, o = msg.pose.position, msg.pose.orientation
+                quat: tuple[float, ...] | None = (o.x, o.y, o.z, o.w)
+            else:
+                p, quat = msg.point, None
+            reason = self.planner.targets.offer(
+                self._now(), stamp, msg.header.frame_id, (p.x, p.y, p.z), quat
+            )
+            if reason is not None:
+                self._log_throttled("target", f"target rejected: {reason}")
+        except Exception as err:  # never out of a callback
+            self._log_throttled("target", f"target callback failed: {err!r}", "error")
+
     def _joint_map(self, names: Sequence[str]) -> list[int] | None:
         key = tuple(names)
         if key != self._map_key:

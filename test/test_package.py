@@ -118,7 +118,14 @@ def test_ci_runs_the_readme_test_command_and_the_readme_names_the_demo():
 
 def test_console_scripts_exist_for_every_documented_executable():
     setup = (ROOT / "setup.py").read_text()
-    for script in ("planner", "sim_bridge", "foznn-demo", "foznn-replay", "foznn-experiment"):
+    for script in (
+        "planner",
+        "sim_bridge",
+        "foznn-demo",
+        "foznn-replay",
+        "foznn-experiment",
+        "foznn-target",
+    ):
         assert f'"{script} = ' in setup, script
 
 

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 
 from .problem import Array
 
-__all__ = ["SHAPES", "target_stream", "write_stream_csv"]
+__all__ = ["SHAPES", "rotation_quaternion", "target_stream", "write_stream_csv"]
 
 #: The shapes of :func:`target_stream`.
 SHAPES: tuple[str, ...] = ("circle", "eight", "steps", "line")
@@ -37,7 +37,8 @@ _OSC = 0.5  # angular frequency of the orientation oscillation [rad/s]
 _STEP_ANGLE = 0.3  # orientation jump of the steps shape [rad]
 
 
-def _rotation_matrix_to_quat(R: Array) -> Array:
+def rotation_quaternion(R: Array) -> Array:
+    """Unit quaternion (x, y, z, w) (ROS order) of a rotation matrix (3, 3)."""
     return np.array(pin.Quaternion(R).coeffs())  # x, y, z, w
 
 
@@ -99,7 +100,7 @@ def target_stream(
         psi = _STEP_ANGLE * (np.floor(t / (2.0 * hold)).astype(int) % 2)
     else:
         psi = (angular_speed / _OSC) * np.sin(_OSC * t)
-    quats = np.array([_rotation_matrix_to_quat(pin.exp3(a * u) @ R0) for a in psi])
+    quats = np.array([rotation_quaternion(pin.exp3(a * u) @ R0) for a in psi])
     return np.column_stack((rows, quats))
 
 
