@@ -15,6 +15,8 @@ published at start + t_i on the wall clock (``header.stamp`` = the node clock at
 :data:`~foznn_planner.interfaces.TARGET_POSE_TOPIC` with ``--pose`` (rows without an
 orientation: the flange orientation at the ROS initial pose).  ``--loop`` repeats the stream
 (shifted to continue from its last row); otherwise the node exits after the last row.
+``--sim-time`` schedules and stamps the rows on the node clock following ``/clock``
+(``use_sim_time``; the stream starts at the first clock message), for a lockstep simulation.
 """
 
 from __future__ import annotations
@@ -58,6 +60,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--pose", action="store_true", help="publish PoseStamped (target_pose)")
     p.add_argument("--frame", default=BASE_FRAME, help="header.frame_id")
     p.add_argument("--loop", action="store_true", help="repeat the stream")
+    p.add_argument(
+        "--sim-time",
+        action="store_true",
+        help="schedule rows and stamp them on /clock (use_sim_time; e.g. a lockstep simulator)",
+    )
     return p
 
 
@@ -98,8 +105,21 @@ def _publish(stream: np.ndarray, args: argparse.Namespace) -> int:
         R0 = ArmKinematics().flange_rotation(np.asarray(ROS_INITIAL_POSE))
         quat = rotation_quaternion(R0)
         stream = np.column_stack((stream, np.tile(quat, (len(stream), 1))))
+    from rclpy.parameter import Parameter
+
     rclpy.init()
-    node = rclpy.create_node("foznn_target")
+    overrides = [Parameter("use_sim_time", value=True)] if args.sim_time else []
+    node = rclpy.create_node("foznn_target", parameter_overrides=overrides)
+    clock = node.get_clock()
+
+    def now() -> float:
+        return clock.now().nanoseconds * 1e-9
+
+    if args.sim_time:
+        while rclpy.ok() and clock.now().nanoseconds == 0:  # the first /clock
+            rclpy.spin_once(node, timeout_sec=0.05)
+    else:
+        now = time.monotonic
     msg_type, topic = (
         (PoseStamped, TARGET_POSE_TOPIC) if args.pose else (PointStamped, TARGET_POINT_TOPIC)
     )
@@ -107,7 +127,7 @@ def _publish(stream: np.ndarray, args: argparse.Namespace) -> int:
     msg = msg_type()
     msg.header.frame_id = args.frame
     span = float(stream[-1, 0] - stream[0, 0]) + (1.0 / args.rate if len(stream) > 1 else 0.0)
-    start = time.monotonic() - float(stream[0, 0])
+    start = now() - float(stream[0, 0])
     i, offset, sent = 0, 0.0, 0
     node.get_logger().info(f"publishing {len(stream)} targets on {topic} ({args.frame})")
     try:
@@ -117,9 +137,14 @@ def _publish(stream: np.ndarray, args: argparse.Namespace) -> int:
                     break
                 i, offset = 0, offset + span
             row = stream[i]
-            delay = start + offset + float(row[0]) - time.monotonic()
-            if delay > 0.0:
-                time.sleep(delay)
+            due = start + offset + float(row[0])
+            if args.sim_time:
+                while rclpy.ok() and now() < due:
+                    rclpy.spin_once(node, timeout_sec=0.002)
+            else:
+                delay = due - now()
+                if delay > 0.0:
+                    time.sleep(delay)
             msg.header.stamp = node.get_clock().now().to_msg()
             if args.pose:
                 p, o = msg.pose.position, msg.pose.orientation

@@ -26,6 +26,12 @@ zero velocity; both processes are stopped with SIGINT.  It leaves in ``--out``:
 30 s on 2 cores), the planner ticking on each joint state (``trigger: joint_state``) at the
 state's simulation time; ``realtime`` runs the physics against the wall clock at 1 kHz and the
 planner on its 1 kHz timer (following ``/clock``).
+``--target circle|eight|steps|line`` follows a live target instead of the clover: the planner
+runs ``path_kind: target`` and a ``foznn-target`` process (:mod:`foznn_planner.target_publisher`,
+on the simulation clock) streams the shape from the arm's start point for ``--duration``
+simulated seconds; the report adds ``target.png`` (target, desired and actual flange position)
+and the summary the flange's distance to the target.
+
 Exit status 0 when the run finished, 1 when it did not (the reason is printed), 2 for bad
 arguments.
 """
@@ -44,7 +50,14 @@ from typing import Any
 import numpy as np
 
 from foznn_planner.core.config import PlannerConfig
-from foznn_planner.harness import RosClient, isolated_env, start_planner, start_sim_bridge
+from foznn_planner.core.target_shapes import SHAPES
+from foznn_planner.harness import (
+    NodeProcess,
+    RosClient,
+    isolated_env,
+    start_planner,
+    start_sim_bridge,
+)
 from foznn_planner.interfaces import (
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
@@ -116,6 +129,15 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
         out["sim_time_s"] = float(run.t[-1] - run.t[0])
     if run.flange_error.size:
         out["flange_topic_error_m"] = summary_stats(run.flange_error)
+    if config.path.kind == "target" and status.shape[0]:
+        t = run.status_column("t")
+        active = run.status_column("commanded") == 1.0
+        distance = run.status_column("target_distance")
+        steady = active & (t >= 2.0) & np.isfinite(distance)
+        if steady.any():
+            out["target_distance_after_2s_m"] = summary_stats(distance[steady])
+        out["targets_logged"] = int(run.target.shape[0])
+        out["targets_rejected"] = float(np.nanmax(run.status_column("targets_rejected")))
     return out
 
 
@@ -172,8 +194,11 @@ def run_demo(
     size: float = 0.10,
     extra: dict[str, Any] | None = None,
     log=print,
+    target: str | None = None,
+    duration: float = 20.0,
 ) -> tuple[int, dict[str, Any]]:
-    """Run the demo (see the module docstring); returns (exit status, summary)."""
+    """Run the demo (see the module docstring); returns (exit status, summary).  ``target``: a
+    ``foznn-target`` shape to follow for ``duration`` simulated seconds instead of the path."""
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
 
@@ -188,6 +213,8 @@ def run_demo(
         # timer only ever uses the newest state
         "trigger": "joint_state" if pacing == "lockstep" else "timer",
     }
+    if target is not None:
+        planner_params["path_kind"] = "target"
     planner_params.update(extra or {})
     from foznn_planner import parameters as params
 
@@ -203,6 +230,7 @@ def run_demo(
         {"pacing": pacing, "log_dir": str(out)}, env=env, log_path=out / "sim_bridge.log"
     )
     planner = None
+    publisher: NodeProcess | None = None
     code, reason = 1, ""
     try:
         with RosClient(env, name="foznn_demo") as ros:
@@ -214,7 +242,23 @@ def run_demo(
                     + bridge.output()[-2000:]
                 )
             planner = start_planner(planner_params, env=env, log_path=out / "planner.log")
-            total = config.path.duration
+            total = config.path.duration if target is None else float(duration)
+            if target is not None:
+                publisher = NodeProcess(
+                    [
+                        sys.executable,
+                        "-m",
+                        "foznn_planner.target_publisher",
+                        "--shape",
+                        target,
+                        "--duration",
+                        f"{float(duration):g}",
+                        "--sim-time",
+                    ],
+                    env,
+                    "foznn_target",
+                    out / "target.log",
+                )
             budget = 60.0 + (3.0 if pacing == "realtime" else 30.0) * total
             deadline = time.monotonic() + budget
             last_print = 0.0
@@ -222,6 +266,8 @@ def run_demo(
                 msg = status.latest()
                 if msg is not None and msg.data[_CMD] == 0.0 and msg.data[_T] >= total - 1e-3:
                     break
+                if target is not None and msg is not None and msg.data[_T] >= total:
+                    break  # a live target never finishes: stop after the stream
                 diag = diagnostics.latest()
                 if (
                     diag is not None
@@ -252,6 +298,8 @@ def run_demo(
     except RuntimeError as err:
         reason = str(err)
     finally:
+        if publisher is not None:
+            publisher.stop()
         if planner is not None:
             planner.stop()
         bridge.stop(timeout=20.0)
@@ -326,6 +374,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="NAME:=VALUE",
         help="extra planner parameter (repeatable)",
     )
+    parser.add_argument(
+        "--target",
+        choices=SHAPES,
+        default=None,
+        help="follow a live target of this shape (foznn-target) instead of the clover",
+    )
+    parser.add_argument(
+        "--duration", type=float, default=20.0, help="with --target: simulated time [s]"
+    )
     args = parser.parse_args(argv)
     from foznn_planner import parameters as params
 
@@ -343,7 +400,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     if reason is not None:
         print(f"foznn-demo: error: {reason}", file=sys.stderr)
         return 2
-    code, _ = run_demo(args.cycles, args.out, args.pacing, args.period, args.size, extra)
+    if args.target is not None and not (math.isfinite(args.duration) and args.duration > 0.0):
+        print("foznn-demo: error: --duration must be > 0", file=sys.stderr)
+        return 2
+    code, _ = run_demo(
+        args.cycles,
+        args.out,
+        args.pacing,
+        args.period,
+        args.size,
+        extra,
+        target=args.target,
+        duration=args.duration,
+    )
     return code
 
 

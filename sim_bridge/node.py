@@ -68,7 +68,7 @@ localhost_discovery_default()
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped
+from geometry_msgs.msg import PointStamped, PoseStamped
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (
@@ -97,6 +97,8 @@ from foznn_planner.interfaces import (
     SIM_BRIDGE_NODE,
     STATUS_FIELDS,
     STATUS_TOPIC,
+    TARGET_POINT_TOPIC,
+    TARGET_POSE_TOPIC,
 )
 from foznn_planner.params_file import (
     unmatched_params_file_sections as _unmatched_sections,
@@ -136,6 +138,8 @@ MONITORED_TOPICS: dict[str, type] = {
     DIAGNOSTICS_TOPIC: DiagnosticArray,
     FLANGE_DESIRED_TOPIC: PointStamped,
     FLANGE_ACTUAL_TOPIC: PointStamped,
+    TARGET_POINT_TOPIC: PointStamped,  # the live target (path_kind: target), when published
+    TARGET_POSE_TOPIC: PoseStamped,
 }
 
 

@@ -60,6 +60,8 @@ from foznn_planner.interfaces import (
     ROBOT_DESCRIPTION_TOPIC,
     STATUS_FIELDS,
     STATUS_TOPIC,
+    TARGET_POINT_TOPIC,
+    TARGET_POSE_TOPIC,
 )
 from foznn_planner.ros_env import localhost_discovery_default
 
@@ -112,6 +114,9 @@ class RunData:
         status_fields: labels; status: (K, F) rows of the status vector; status_log_t: their
         wall log times [s], (K,).
         diagnostics: number of diagnostics messages; urdf: logged URDF text or ``""``.
+        target_log_t: wall log time [s] (T,) and target: position [m] (T, 3) of every logged
+        live target (point or pose topic); actual_t, actual: header stamp [s] (K,) and the
+        measured flange point w [m] (K, 3), in log order.
     """
 
     path: Path
@@ -135,6 +140,10 @@ class RunData:
     status_log_t: Array = field(default_factory=lambda: np.zeros(0))
     diagnostics: int = 0
     urdf: str = ""
+    target_log_t: Array = field(default_factory=lambda: np.zeros(0))
+    target: Array = field(default_factory=lambda: np.zeros((0, 3)))
+    actual_t: Array = field(default_factory=lambda: np.zeros(0))
+    actual: Array = field(default_factory=lambda: np.zeros((0, 3)))
 
     def status_column(self, name: str) -> Array:
         """One status field over the run, (K,), or an empty array if it was not logged."""
@@ -161,6 +170,7 @@ def load_run(path: str | Path) -> RunData:
     desired_stamps: list[float] = []
     status_rows: list[list[float]] = []
     status_times: list[float] = []
+    targets: list[tuple[float, Array]] = []
     classes: dict[str, type] = {}
     with open(path, "rb") as stream:
         reader = make_reader(stream)
@@ -183,6 +193,8 @@ def load_run(path: str | Path) -> RunData:
                 FLANGE_ACTUAL_TOPIC,
                 ROBOT_DESCRIPTION_TOPIC,
                 DIAGNOSTICS_TOPIC,
+                TARGET_POINT_TOPIC,
+                TARGET_POSE_TOPIC,
             ):
                 continue
             msg = deserialize_message(message.data, cls)
@@ -215,6 +227,11 @@ def load_run(path: str | Path) -> RunData:
                 run.urdf = msg.data
             elif topic == DIAGNOSTICS_TOPIC:
                 run.diagnostics += 1
+            elif topic == TARGET_POINT_TOPIC:
+                targets.append((log_t, np.array([msg.point.x, msg.point.y, msg.point.z])))
+            elif topic == TARGET_POSE_TOPIC:
+                p = msg.pose.position
+                targets.append((log_t, np.array([p.x, p.y, p.z])))
     # joint states: sorted by sim time, re-sent duplicates dropped
     unique: dict[float, tuple[float, Any]] = {}
     for stamp, log_t, msg in states:
@@ -244,6 +261,12 @@ def load_run(path: str | Path) -> RunData:
     if desired_order:
         run.desired_t = np.array(desired_stamps)
         run.desired = np.array(desired_order)
+    if actual:
+        run.actual_t = np.array([a[0] for a in actual])
+        run.actual = np.array([a[1] for a in actual])
+    if targets:
+        run.target_log_t = np.array([x[0] for x in targets])
+        run.target = np.array([x[1] for x in targets])
     if status_rows:
         width = max(len(r) for r in status_rows)
         run.status = np.array([r + [math.nan] * (width - len(r)) for r in status_rows])
@@ -509,7 +532,31 @@ def _plots(run: RunData, limits: dict[str, Any], out: Path) -> list[str]:
     fig.savefig(out / "loop_timing.png", dpi=90)
     plt.close(fig)
     files.append("loop_timing.png")
+    if run.target.shape[0]:
+        files.append(_target_figure(run, out, plt))
     return files
+
+
+def _target_figure(run: RunData, out: Path, plt: Any) -> str:
+    """``target.png``: the live target (logged target topic, on the simulation time axis by its
+    log time), the desired w_d and the actual w (flange topics, by their stamps), per axis."""
+    t_target = _sim_time(run, run.target_log_t)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for i, (ax, name) in enumerate(zip(axes, "xyz", strict=True)):
+        ax.step(t_target, run.target[:, i], where="post", lw=0.8, label="target")
+        if run.desired.shape[0]:
+            ax.plot(run.desired_t, run.desired[:, i], lw=0.9, ls="--", label="desired w_d")
+        if run.actual.shape[0]:
+            ax.plot(run.actual_t, run.actual[:, i], lw=0.7, ls=":", label="actual w")
+        ax.set_ylabel(f"{name} [m]")
+        ax.grid(alpha=0.3)
+    axes[0].set_title("live target, desired and actual flange position (base frame)")
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[-1].set_xlabel("simulation time [s]")
+    fig.tight_layout()
+    fig.savefig(out / "target.png", dpi=90)
+    plt.close(fig)
+    return "target.png"
 
 
 def _markdown(summary: dict[str, Any], figures: list[str]) -> str:

@@ -1,0 +1,108 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Latency from a target message to the first planner tick that uses it, in real-time pacing.
+
+    python bench/target_latency.py [--count 500] [--rate 50] [--speed 0.1]
+
+A planner subprocess (``path_kind: target``, the 1 kHz timer) drives the harness's FakeArm; a
+client publishes ``geometry_msgs/PointStamped`` targets (a circle at ``--speed`` through the
+start point, ``--rate`` per second) and subscribes the status.  Per target:
+
+* end-to-end [ms]: client publish -> the client receives the first status whose
+  ``target_stamp`` is the message's stamp (the status is published right after the command of
+  the same tick, so this bounds "target message -> first command that uses it" from above,
+  with two DDS hops and the client's Python executor in it);
+* in-node [ms]: that status's ``target_age`` = the tick's clock time - the arrival time in the
+  node's callback (the wait in the slot for the next tick);
+
+and the flange's distance to the target at each status (steady after 3 s).  Prints p50, p99
+and max of each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+import numpy as np
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--count", type=int, default=500)
+    p.add_argument("--rate", type=float, default=50.0)
+    p.add_argument("--speed", type=float, default=0.1)
+    args = p.parse_args(argv)
+
+    from geometry_msgs.msg import PointStamped
+    from rclpy.qos import qos_profile_sensor_data
+
+    from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
+    from foznn_planner.core.status import Status
+    from foznn_planner.core.target_shapes import target_stream
+    from foznn_planner.harness import planner_on_fake_arm
+    from foznn_planner.interfaces import TARGET_POINT_TOPIC
+
+    p0 = ArmKinematics().flange_position(np.asarray(ROS_INITIAL_POSE))
+    rows = target_stream(
+        "circle", p0, speed=args.speed, rate=args.rate, duration=args.count / args.rate
+    )
+    params = {"path_kind": "target", "state_timeout": 0.1}
+    with planner_on_fake_arm(params) as g:
+        node = g.ros.node
+        pub = g.ros.publisher(TARGET_POINT_TOPIC, PointStamped, qos_profile_sensor_data)
+        deadline = time.monotonic() + 10.0
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        msg = PointStamped()
+        msg.header.frame_id = "base_link"
+        sent: list[tuple[float, float]] = []  # (stamp [s], publish perf_counter [s])
+        start = time.perf_counter()
+        for row in rows:
+            delay = start + row[0] - time.perf_counter()
+            if delay > 0.0:
+                time.sleep(delay)
+            msg.header.stamp = node.get_clock().now().to_msg()
+            msg.point.x, msg.point.y, msg.point.z = (float(v) for v in row[1:4])
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            sent.append((stamp, time.perf_counter()))
+            pub.publish(msg)
+        time.sleep(0.2)
+        with g.status._cond:
+            msgs, times = list(g.status.messages), list(g.status.times)
+    first: dict[float, tuple[float, float]] = {}
+    distance = []
+    for m, t in zip(msgs, times, strict=True):
+        s = m.data[Status.TARGET_STAMP]
+        if s not in first:
+            first[s] = (t, m.data[Status.TARGET_AGE])
+        if m.data[Status.COMMANDED] == 1.0:
+            distance.append((t, m.data[Status.TARGET_DISTANCE]))
+    e2e, innode, missing = [], [], 0
+    for stamp, t_pub in sent:
+        if stamp in first:
+            e2e.append(1e3 * (first[stamp][0] - t_pub))
+            innode.append(1e3 * first[stamp][1])
+        else:
+            missing += 1
+    steady = [d for t, d in distance if t - start > 3.0 and math.isfinite(d)]
+
+    def stats(name: str, values: list[float], unit: str) -> None:
+        a = np.asarray(values)
+        print(
+            f"{name}: n={a.size} p50 {np.percentile(a, 50):.3f} p99 {np.percentile(a, 99):.3f} "
+            f"max {a.max():.3f} {unit}"
+        )
+
+    print(f"targets sent {len(sent)}, seen in the status {len(e2e)}, never used {missing}")
+    stats("end-to-end publish -> status of the first tick using it", e2e, "ms")
+    stats("in-node arrival -> tick (target_age)", innode, "ms")
+    if steady:
+        mm = [1e3 * d for d in steady]
+        stats("flange distance to the last target (steady, t > 3 s)", mm, "mm")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
