@@ -13,6 +13,12 @@ the figures ``OUT/*.png`` and the report ``OUT.md`` (``docs/benchmarks.md`` for 
   same limits.  The entries are stepped *interleaved* in blocks of ticks (order rotated block by
   block), so a noisy machine slows all of them alike; a second pass interleaves tick by tick to
   show the cache sensitivity.  Garbage collection is off while timing (all entries alike).
+* Target streams (``BenchConfig.streams``, at the highest rate): every entry follows the same
+  recorded target stream through the planner's reference filter (the peers' frame targets are
+  set each tick from the filtered desired pose, :class:`compare_entries.StreamReference`): a
+  stream with 0.2 m jumps (position task) and a moving, rotating pose target (pose task, m = 6;
+  the QP-per-tick baseline then solves the same pose QP).  ``--stream FILE`` adds a recorded
+  stream of one's own (``--stream-task pose`` for its orientation).
 * Scaling (:mod:`compare_scaling`): step cost against problem size, random TVQPs and serial
   chains, with log-log fits.
 * Profile (:mod:`compare_scaling`): where the time of our step goes.
@@ -41,7 +47,7 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # compare_* modules next to this file
 
-from compare_entries import Entry, Scenario, make_entry
+from compare_entries import Entry, Scenario, StreamReference, desired_for, make_entry
 from compare_scaling import (
     chain_scaling,
     fit_exponent,
@@ -110,6 +116,40 @@ class BenchConfig:
     block: int = 100
     cold_check: bool = True
     plots: bool = True
+    out: str = "."  # where the generated stream CSVs go (OUT/streams)
+    #: (name, shape of core/target_shapes.py or a CSV path, task, duration [s]); the shapes
+    #: are written to OUT/streams/NAME.csv from the ROS initial pose
+    streams: tuple[tuple[str, str, str, float], ...] = (
+        ("stream-jumps", "steps", "position", 8.0),
+        ("stream-pose", "circle", "pose", 6.0),
+    )
+
+
+def write_stream(name: str, source: str, out: Path, start_pose: Sequence[float]) -> Path:
+    """The CSV of a stream entry of :attr:`BenchConfig.streams` (a shape is generated: steps
+    of 0.2 m held 2 s, or 0.1 m/s with 0.2 rad/s of rotation; a path is used as it is)."""
+    from foznn_planner.core.target_shapes import SHAPES, target_stream, write_stream_csv
+
+    if source not in SHAPES:
+        return Path(source)
+    kin = ArmKinematics()
+    q0 = np.asarray(start_pose, dtype=float)
+    p0, R0 = kin.flange_position(q0), kin.flange_rotation(q0)
+    if source == "steps":
+        rows = target_stream("steps", p0, size=0.2, hold=2.0, duration=60.0)
+    else:
+        rows = target_stream(
+            source, p0, R0, speed=0.1, angular_speed=0.2, axis=(0.3, 0.3, 0.9), duration=60.0
+        )
+    path = out / "streams" / f"{name}.csv"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_stream_csv(str(path), rows)
+    return path
+
+
+def config_out(config: BenchConfig) -> Path:
+    """The output directory of a run (the generated streams go to its ``streams/``)."""
+    return Path(config.out)
 
 
 def default_entries() -> tuple[tuple[str, dict], ...]:
@@ -236,20 +276,37 @@ def run_scenario(
 
 
 def tracking_errors(run: EntryRun, scenario: Scenario, kin: ArmKinematics) -> Array:
-    """||w(q_k) - w_d(t_k)|| [m] (K+1,), NaN where the entry had stopped."""
+    """||w(q_k) - w_d(t_k)|| [m] (K+1,), NaN where the entry had stopped (a stream: w_d of
+    the filter replayed on its own, the desired every entry got)."""
     desired = scenario_path(scenario, kin)
     err = np.full(len(run.t), np.nan)
     for k, (tk, qk) in enumerate(zip(run.t, run.q, strict=True)):
+        if isinstance(desired, StreamReference):
+            desired.tick(tk)
         if np.isfinite(qk).all():
             err[k] = np.linalg.norm(kin.evaluate(qk).position - desired.sample(tk).position)
     return err
 
 
-def scenario_path(scenario: Scenario, kin: ArmKinematics):  # -> DesiredPath
-    """The desired path of a scenario (as built by experiments/rizon.py build_problem)."""
-    from foznn_planner.experiments.rizon import build_problem
+def orientation_errors(run: EntryRun, scenario: Scenario, kin: ArmKinematics) -> Array:
+    """||log3(R_d(t_k) R(q_k)^T)|| [rad] (K+1,) of a pose-task stream scenario (NaN where the
+    entry had stopped)."""
+    import pinocchio as pin
 
-    return build_problem(scenario.spec(), kin)[1]
+    desired = StreamReference(scenario, kin)
+    err = np.full(len(run.t), np.nan)
+    for k, (tk, qk) in enumerate(zip(run.t, run.q, strict=True)):
+        desired.tick(tk)
+        if np.isfinite(qk).all():
+            R_d = desired.orientation(tk).rotation
+            err[k] = np.linalg.norm(pin.log3(R_d @ kin.flange_rotation(qk).T))
+    return err
+
+
+def scenario_path(scenario: Scenario, kin: ArmKinematics):  # -> DesiredPath
+    """The desired path of a scenario (as built by experiments/rizon.py build_problem, or the
+    stream's :class:`StreamReference`)."""
+    return desired_for(scenario, kin)
 
 
 def metrics(run: EntryRun, scenario: Scenario, err: Array) -> dict:
@@ -395,6 +452,56 @@ def machine_info() -> dict:
     }
 
 
+def run_streams(
+    config: BenchConfig,
+    kin: ArmKinematics,
+    pink_best: str | None,
+    results: dict,
+    traces: dict,
+    log: Callable[[str], None] = print,
+) -> None:
+    """The target-stream scenarios of ``config.streams`` at the highest rate, appended to
+    ``results["scenarios"]`` and ``traces`` (pose tasks add the orientation errors)."""
+    for name, source, task, duration in config.streams:
+        rate = max(config.rates)
+        path = write_stream(name, source, config_out(config), Scenario().start_pose)
+        scenario = Scenario(
+            path="stream", rate=rate, duration=duration, stream=str(path), task=task
+        )
+        label = f"{name}@{rate:g}Hz"
+        live, missing = build_entries(config, scenario, pink_best)
+        tic = time.perf_counter()
+        runs = run_scenario(scenario, live, log, config.block)
+        rows, traces[label] = [], {}
+        for run in runs:
+            err = tracking_errors(run, scenario, kin)
+            row = metrics(run, scenario, err)
+            if task == "pose":
+                orient = orientation_errors(run, scenario, kin)
+                row["orientation_max_rad"] = float(np.nanmax(orient))
+                row["orientation_rms_rad"] = float(np.sqrt(np.nanmean(orient**2)))
+            rows.append(row)
+            traces[label][run.name] = (run.t, err, run.qd)
+        ours = next((r["step_median_us"] for r in rows if r["entry"] == OURS), math.nan)
+        for r in rows:
+            r["ours_over_entry"] = ours / r["step_median_us"]
+        results["scenarios"].append(
+            {
+                "label": label,
+                "path": name,
+                "rate_hz": rate,
+                "scenario": asdict(scenario),
+                "rows": rows,
+                "missing": missing,
+            }
+        )
+        log(
+            f"{label}: {len(live)} entries, {scenario.steps} ticks "
+            f"({time.perf_counter() - tic:.1f} s)"
+        )
+        log(format_table(rows, missing))
+
+
 def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict, dict]:
     """Run the closed-loop comparison, the scaling runs and the profile.
 
@@ -448,6 +555,7 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tu
                 f"({time.perf_counter() - tic:.1f} s)"
             )
             log(format_table(rows, missing))
+    run_streams(config, kin, pink_best, results, traces, log)
     if config.cold_check and config.paths:
         name, kind, size, period, duration = config.paths[0]
         rate = max(config.rates)
@@ -509,6 +617,7 @@ _COLUMNS = (
     ("solve_failures", "failed solves", "{}"),
     ("recoveries", "ZNN re-inits", "{}"),
     ("guard_clips", "ZNN guard clips", "{}"),
+    ("orientation_max_rad", "max orient. err [rad]", "{:.2e}"),
 )
 
 
@@ -960,6 +1069,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--no-plots", action="store_true")
     parser.add_argument("--quiet", action="store_true")
+    parser.add_argument(
+        "--stream", default=None, help="also follow this recorded target stream (CSV)"
+    )
+    parser.add_argument("--stream-task", choices=("position", "pose"), default="position")
+    parser.add_argument(
+        "--no-streams", action="store_true", help="skip the target-stream scenarios"
+    )
     args = parser.parse_args(argv)
 
     config = BenchConfig(entries=default_entries())
@@ -985,6 +1101,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         if value is not None:
             setattr(config, name, tuple(value) if isinstance(value, list) else value)
     config.plots = not args.no_plots
+    config.out = str(args.out)
+    streams = () if args.no_streams else config.streams
+    if args.time_scale != 1.0:
+        streams = tuple((n, s, k, d * args.time_scale) for n, s, k, d in streams)
+    if args.stream is not None:
+        from foznn_planner.core.targets import read_stream_csv
+
+        rows = read_stream_csv(args.stream)
+        streams = (*streams, (Path(args.stream).stem, args.stream, args.stream_task, rows[-1, 0]))
+    config.streams = streams
 
     def log(msg: str) -> None:
         if not args.quiet:

@@ -36,13 +36,25 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
+from foznn_planner.core.follow import shoulder_position
 from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
 from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.core.paths import DesiredPath, PathSample
 from foznn_planner.core.planner import Planner
+from foznn_planner.core.pose_task import PoseMotionTVQP
 from foznn_planner.core.robot import RIZON4
 from foznn_planner.core.status import Status
+from foznn_planner.core.targets import (
+    OrientationSample,
+    TargetConfig,
+    TargetReference,
+    TargetSlot,
+    read_stream_csv,
+)
 from foznn_planner.description import urdf_path
 from foznn_planner.experiments.rizon import RizonSpec, build_problem
+from foznn_planner.experiments.stream import StreamFeeder
 
 Array = NDArray[np.float64]
 
@@ -74,7 +86,9 @@ class Scenario:
 
     path: ``clover`` | ``circle``; rate [Hz]; duration [s]; size: clover iota / circle radius
     [m]; period [s]; tilt [rad] of the path plane; task_gain k [1/s]; mu [1/s];
-    velocity_bound [rad/s]; start_pose theta0 [rad] (7,).
+    velocity_bound [rad/s]; start_pose theta0 [rad] (7,); path ``stream``: ``stream`` the
+    recorded target stream (CSV) every entry follows through the planner's reference filter
+    (:class:`StreamReference`), ``task`` ``position`` | ``pose``.
     """
 
     path: str = "clover"
@@ -87,6 +101,8 @@ class Scenario:
     mu: float = RizonSpec().mu
     velocity_bound: float = 0.65
     start_pose: tuple[float, ...] = RizonSpec().start_pose
+    stream: str | None = None
+    task: str = "position"
 
     @property
     def h(self) -> float:
@@ -100,8 +116,9 @@ class Scenario:
 
     @property
     def label(self) -> str:
-        """e.g. ``clover@1000Hz``."""
-        return f"{self.path}@{self.rate:g}Hz"
+        """e.g. ``clover@1000Hz`` (a stream: its file name)."""
+        name = Path(self.stream).stem if self.stream is not None else self.path
+        return f"{name}@{self.rate:g}Hz"
 
     def spec(self, scheme: str = "ptc", noise: str = "none") -> RizonSpec:
         """The :class:`RizonSpec` of this scenario (for build_problem and the solver config)."""
@@ -120,7 +137,58 @@ class Scenario:
             velocity_bound=self.velocity_bound,
             start_pose=self.start_pose,
             duration=self.duration,
+            stream=self.stream,
+            task=self.task,
         ).validated()
+
+
+class StreamReference(DesiredPath):
+    """The filtered desired pose of a stream scenario, as every entry gets it: the planner's
+    own :class:`~foznn_planner.core.targets.TargetReference` (default TargetConfig) fed with
+    the stream's rows at the tick times (:meth:`tick`, once per tick; no leash).  Peers set
+    their frame targets each tick from it; the QP-per-tick baseline solves on it."""
+
+    def __init__(self, scenario: Scenario, kin: ArmKinematics) -> None:
+        if scenario.stream is None:
+            raise ValueError("not a stream scenario")
+        theta0 = np.asarray(scenario.start_pose, dtype=float)
+        self.p0 = kin.flange_position(theta0)
+        self.feeder = StreamFeeder(read_stream_csv(scenario.stream))
+        self.slot = TargetSlot()
+        self.reference = TargetReference(
+            self.p0, kin.flange_rotation(theta0), TargetConfig(), shoulder_position(kin)
+        )
+        self.h = scenario.h
+        self._t = math.nan
+
+    @property
+    def duration(self) -> float:
+        return math.inf
+
+    @property
+    def is_cyclic(self) -> bool:
+        return False
+
+    def tick(self, t: float) -> None:
+        """Feed the rows due at t [s] and define the reference's piece [t, t + h]."""
+        if t != self._t:
+            self.feeder.feed(self.slot, t)
+            self.reference.advance(t, self.h, t, self.slot.latest())
+            self._t = t
+
+    def sample(self, t: float) -> PathSample:
+        return self.reference.sample(t)
+
+    def orientation(self, t: float) -> OrientationSample:
+        """R_d, omega_d, omega_d_dot at t [s]."""
+        return self.reference.orientation(t)
+
+
+def desired_for(scenario: Scenario, kin: ArmKinematics) -> DesiredPath:
+    """The desired path of a scenario: its closed-form path or a :class:`StreamReference`."""
+    if scenario.stream is not None:
+        return StreamReference(scenario, kin)
+    return build_problem(scenario.spec(), kin)[1]
 
 
 def limited_urdf_text(
@@ -178,9 +246,24 @@ class Entry(ABC):
         """The command y_k [rad/s] (7,) for measured theta_k [rad] (7,) at t_k [s] (timed)."""
 
     def _task_velocity(self, t: float, w: Array) -> Array:
-        """w_d_dot + k (w_d - w) [m/s] (3,), the common task."""
+        """w_d_dot + k (w_d - w) [m/s] (3,), the common task (a stream: ticks it first)."""
+        if isinstance(self._desired, StreamReference):
+            self._desired.tick(t)
         ref = self._desired.sample(t)
         return ref.velocity + self.scenario.task_gain * (ref.position - w)
+
+    def _task_rotation(self, t: float, R: Array) -> Array:
+        """The orientation target one tick ahead (pose task): exp3(h (omega_d + k log3(R_d
+        R^T))) R (3, 3), the orientation rows' task; after :meth:`_task_velocity` at t."""
+        import pinocchio as pin
+
+        rot = self._desired.orientation(t)  # type: ignore[attr-defined]
+        omega = rot.angular_velocity + self.scenario.task_gain * pin.log3(rot.rotation @ R.T)
+        return pin.exp3(self.h * omega) @ R
+
+    @property
+    def _orientation_cost(self) -> float:
+        return TASK_COST if self.scenario.task == "pose" else 0.0
 
     def _fallback(self) -> Array:
         """Command when a solve fails: the previous one clipped to +-velocity_bound."""
@@ -216,13 +299,20 @@ class ZNNEntry(Entry):
         spec = replace(scenario.spec(scheme, noise), guard=guard)
         self.planner = Planner(spec.planner_config(), ArmKinematics())
         self.recoveries = 0
+        self._feeder = (
+            StreamFeeder(read_stream_csv(scenario.stream)) if scenario.stream is not None else None
+        )
 
     def start(self, theta0: Array) -> Array:
         self.planner.start(0.0, theta0)
+        if self._feeder is not None:
+            self._feeder.feed(self.planner.targets, 0.0)
         self._y = self.planner.step(0.0, theta0).velocities.copy()
         return self._y
 
     def command(self, t: float, theta: Array) -> Array:
+        if self._feeder is not None:  # the stream's rows due now, as the node's callback
+            self._feeder.feed(self.planner.targets, t)
         out = self.planner.step(t, theta)
         self.recoveries += out.status[Status.RECOVERED] > 0.0
         self.guard_clips += out.guard_correction > 0.0
@@ -245,26 +335,47 @@ class QPEntry(Entry):
         super().__init__(scenario)
         self.backend = backend
         self.name = f"QP per tick ({backend})"
-        self.problem, self._desired = build_problem(scenario.spec(), ArmKinematics())
-        n = 7
+        kin = ArmKinematics()
+        if scenario.stream is not None:
+            self._desired = StreamReference(scenario, kin)
+            theta0 = np.asarray(scenario.start_pose, dtype=float)
+            spec = scenario.spec()
+            bounds = spec.planner_config().limits.velocity_bounds()
+            if scenario.task == "pose":
+                self.problem = PoseMotionTVQP.from_reference(
+                    kin,
+                    self._desired,
+                    self._desired,
+                    theta0,
+                    bounds=bounds,
+                    mu=spec.mu,
+                    task_gain=spec.task_gain,
+                )
+            else:
+                self.problem = CyclicMotionTVQP.from_path(
+                    kin, self._desired, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
+                )
+        else:
+            self.problem, self._desired = build_problem(scenario.spec(), kin)
+        n, m = 7, self.problem.m
         self._H = np.empty((n, n))  # the solvers want writable buffers
         if backend == "daqp":
             import daqp
 
             self._daqp = daqp
-            self._sense = np.zeros(n + 3, dtype=np.intc)
+            self._sense = np.zeros(n + m, dtype=np.intc)
             self._sense[n:] = 5  # equality rows
-            self._upper = np.empty(n + 3)
-            self._lower = np.empty(n + 3)
-            self._A = np.empty((3, n))
+            self._upper = np.empty(n + m)
+            self._lower = np.empty(n + m)
+            self._A = np.empty((m, n))
         elif backend == "quadprog":
             import quadprog
 
             self._quadprog = quadprog
-            self._Cqp = np.empty((n, 3 + 2 * n))
-            self._Cqp[:, 3 : 3 + n] = np.eye(n)
-            self._Cqp[:, 3 + n :] = -np.eye(n)
-            self._bqp = np.empty(3 + 2 * n)
+            self._Cqp = np.empty((n, m + 2 * n))
+            self._Cqp[:, m : m + n] = np.eye(n)
+            self._Cqp[:, m + n :] = -np.eye(n)
+            self._bqp = np.empty(m + 2 * n)
         else:
             raise ValueError(f"unknown QP backend {backend!r}")
 
@@ -273,9 +384,11 @@ class QPEntry(Entry):
         return self._y
 
     def command(self, t: float, theta: Array) -> Array:
+        if isinstance(self._desired, StreamReference):
+            self._desired.tick(t)
         self.problem.set_measurement(t, theta, self._y)
         d = self.problem.data(t)
-        n = 7
+        n, m = 7, self.problem.m
         np.copyto(self._H, d.Omega)
         if self.backend == "daqp":
             up, lo = self._upper, self._lower
@@ -289,12 +402,12 @@ class QPEntry(Entry):
             self._y = np.asarray(x, dtype=float)
             return self._y
         C, b = self._Cqp, self._bqp
-        C[:, :3] = d.A.T
-        b[:3] = d.b
-        b[3 : 3 + n] = -d.d[n:]  # y >= d^-
-        b[3 + n :] = -d.d[:n]  # -y >= -d^+
+        C[:, :m] = d.A.T
+        b[:m] = d.b
+        b[m : m + n] = -d.d[n:]  # y >= d^-
+        b[m + n :] = -d.d[:n]  # -y >= -d^+
         try:
-            self._y = self._quadprog.solve_qp(self._H, -d.p, C, b, 3)[0]
+            self._y = self._quadprog.solve_qp(self._H, -d.p, C, b, m)[0]
         except ValueError:
             self._y = self._fallback()
         return self._y
@@ -317,11 +430,11 @@ class PinkEntry(Entry):
         self._pin, self._pink = pin, pink
         self.qp_solver = solver
         self.name = f"pink ({solver})"
-        _, self._desired = build_problem(scenario.spec(), ArmKinematics())
+        self._desired = desired_for(scenario, ArmKinematics())
         self.model = pin.buildModelFromXML(limited_urdf_text(scenario.velocity_bound))
         self.data = self.model.createData()
         self.frame_task = FrameTask(
-            _FLANGE, position_cost=TASK_COST, orientation_cost=0.0, gain=1.0
+            _FLANGE, position_cost=TASK_COST, orientation_cost=self._orientation_cost, gain=1.0
         )
         self.posture = PostureTask(cost=1.0, gain=scenario.mu * self.h)
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
@@ -337,9 +450,9 @@ class PinkEntry(Entry):
         pin, conf = self._pin, self.configuration
         conf.update(theta)
         pose = conf.get_transform_frame_to_world(_FLANGE)
-        target = pin.SE3(
-            pose.rotation, pose.translation + self.h * self._task_velocity(t, pose.translation)
-        )
+        p = pose.translation + self.h * self._task_velocity(t, pose.translation)
+        R = self._task_rotation(t, pose.rotation) if self._orientation_cost else pose.rotation
+        target = pin.SE3(R, p)
         self.frame_task.set_target(target)
         try:
             self._y = self._pink.solve_ik(
@@ -370,7 +483,7 @@ class MinkEntry(Entry):
         self._mink = mink
         self.qp_solver = solver
         self.name = f"mink ({solver})"
-        _, self._desired = build_problem(scenario.spec(), ArmKinematics())
+        self._desired = desired_for(scenario, ArmKinematics())
         spec = load_spec()
         for i, name in enumerate(JOINT_NAMES):
             joint = next(j for j in spec.joints if j.name == name)
@@ -378,7 +491,11 @@ class MinkEntry(Entry):
             joint.limited = 1  # mjLIMITED_TRUE
         self.model = spec.compile()
         self.frame_task = mink.FrameTask(
-            "flange_site", "site", position_cost=TASK_COST, orientation_cost=0.0, gain=1.0
+            "flange_site",
+            "site",
+            position_cost=TASK_COST,
+            orientation_cost=self._orientation_cost,
+            gain=1.0,
         )
         self.posture = mink.PostureTask(self.model, cost=1.0, gain=scenario.mu * self.h)
         self.limits = [
@@ -401,9 +518,11 @@ class MinkEntry(Entry):
         conf.update(theta)
         pose = conf.get_transform_frame_to_world("flange_site", "site")
         p = pose.translation()
-        target = mink.SE3.from_rotation_and_translation(
-            pose.rotation(), p + self.h * self._task_velocity(t, p)
-        )
+        p_next = p + self.h * self._task_velocity(t, p)
+        R = pose.rotation()
+        if self._orientation_cost:
+            R = mink.SO3.from_matrix(self._task_rotation(t, R.as_matrix()))
+        target = mink.SE3.from_rotation_and_translation(R, p_next)
         self.frame_task.set_target(target)
         try:
             self._y = mink.solve_ik(
@@ -430,7 +549,7 @@ class OinkEntry(Entry):
         import roboplan.optimal_ik as oi
 
         self.name = "OInK (roboplan, ProxQP)"
-        _, self._desired = build_problem(scenario.spec(), ArmKinematics())
+        self._desired = desired_for(scenario, ArmKinematics())
         desc = rc.loadUrdfSceneDescriptionFromXml(limited_urdf_text(scenario.velocity_bound), [])
         self.scene = rc.Scene("rizon4", desc)
         if list(self.scene.getJointNames()) != list(RIZON4.joint_names):
@@ -443,7 +562,10 @@ class OinkEntry(Entry):
             self.scene,
             rc.CartesianConfiguration("", _FLANGE, pose0),
             oi.FrameTaskOptions(
-                position_cost=TASK_COST, orientation_cost=0.0, task_gain=1.0, lm_damping=0.0
+                position_cost=TASK_COST,
+                orientation_cost=self._orientation_cost,
+                task_gain=1.0,
+                lm_damping=0.0,
             ),
         )
         self.posture = oi.ConfigurationTask(
@@ -465,8 +587,10 @@ class OinkEntry(Entry):
 
     def command(self, t: float, theta: Array) -> Array:
         pose = self.scene.forwardKinematics(theta, _FLANGE)
-        p = pose[:3, 3]
+        p = pose[:3, 3].copy()
         pose[:3, 3] = p + self.h * self._task_velocity(t, p)
+        if self._orientation_cost:
+            pose[:3, :3] = self._task_rotation(t, pose[:3, :3].copy())
         self.frame_task.setTargetFrameTransform(pose)
         try:
             self.oink.solveIk(theta, self.tasks, self.constraints, [], self._dq)

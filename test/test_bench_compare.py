@@ -65,7 +65,13 @@ def _row(scenario: dict, name: str) -> dict:
 def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
     results, _, _ = tiny_run
     labels = [sc["label"] for sc in results["scenarios"]]
-    assert labels == ["clover@100Hz", "circle-fast@100Hz", "circle-too-fast@100Hz"]
+    assert labels == [
+        "clover@100Hz",
+        "circle-fast@100Hz",
+        "circle-too-fast@100Hz",
+        "stream-jumps@100Hz",
+        "stream-pose@100Hz",
+    ]
     for sc in results["scenarios"]:
         ours, qp = _row(sc, compare.OURS), _row(sc, "QP per tick (daqp)")
         assert ours["completed"] and qp["completed"]
@@ -177,3 +183,19 @@ def test_run_scenario_isolates_a_crash_and_counts_violations():
     assert m["max_velocity_ratio"] == pytest.approx(0.7 / 0.65)
     g = compare.metrics(good, scenario, compare.tracking_errors(good, scenario, kin))
     assert g["ticks"] == 20 and g["velocity_limit_violations"] == 0
+
+
+def test_target_streams_are_in_the_benchmark(tiny_run):
+    results, out, _ = tiny_run
+    by_label = {sc["label"]: sc for sc in results["scenarios"]}
+    jumps, pose = by_label["stream-jumps@100Hz"], by_label["stream-pose@100Hz"]
+    assert (out / "streams" / "stream-jumps.csv").is_file()
+    for sc in (jumps, pose):
+        ours = _row(sc, "FOZNN PTC")
+        qp = _row(sc, "QP per tick (daqp)")
+        assert ours["completed"] and qp["completed"]
+        assert ours["velocity_limit_violations"] == 0 and ours["angle_limit_violations"] == 0
+        assert ours["tracking_max_m"] < 1e-3
+    assert pose["scenario"]["task"] == "pose"
+    assert _row(pose, "FOZNN PTC")["orientation_max_rad"] < 1e-3
+    assert "orientation_max_rad" not in _row(jumps, "FOZNN PTC")
