@@ -50,7 +50,7 @@ planner:
     # experiments
     init: "reference"  # initial network state z(0): the QP reference or zeros
     # task
-    task: "position"  # equality rows: the flange position (eq. 21, m = 3) or the full pose (m = 6: orientation rows with the log-map error)
+    task: "position"  # equality rows: the flange position (eq. 21, m = 3) or the full pose (m = 6: orientation rows with the log-map error); structural (the network's size)
     # target
     target_max_velocity: 0.25  # [m/s] reference filter of the live target: bound on |w_d_dot|
     target_max_acceleration: 1.0  # [m/s^2] reference filter: bound on |w_d_ddot| (a target jump gives no velocity step)

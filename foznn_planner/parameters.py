@@ -452,9 +452,10 @@ _TARGET = (
         "task",
         "string",
         "equality rows: the flange position (eq. 21, m = 3) or the full pose (m = 6: "
-        "orientation rows with the log-map error)",
+        "orientation rows with the log-map error); structural (the network's size)",
         group="task",
         choices=cfg.TASK_KINDS,
+        read_only=True,
     ),
     _p(
         "target_max_velocity",

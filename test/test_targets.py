@@ -355,3 +355,23 @@ def test_experiment_replays_a_stream(tmp_path):
     bad = args.parse_args(["--out", str(tmp_path), "--path", "stream"])
     with pytest.raises(ValueError):
         rizon.spec_from_args(bad)
+
+
+def test_task_kind_is_structural():
+    from dataclasses import replace
+
+    planner, plant = _planner()
+    planner.step(plant.t, plant.theta)
+    pose = replace(planner.config, task=replace(planner.config.task, kind="pose"))
+    with pytest.raises(ValueError, match="task is structural"):
+        planner.reconfigure(pose)
+    # the target filter's bounds are not: applied at the next tick, the state kept
+    slower = replace(planner.config, target=TargetConfig(max_velocity=0.05))
+    planner.reconfigure(slower)
+    planner.targets.offer(plant.t, plant.t, "base_link", [0.6, -0.113, 0.33])
+    speeds = []
+    for _ in range(500):
+        out = planner.step(plant.t, plant.theta)
+        plant.step(out.velocities)
+        speeds.append(np.linalg.norm(planner.desired().velocity))
+    assert max(speeds) <= 0.05 + 1e-12 and max(speeds) > 0.04

@@ -58,8 +58,8 @@ applies it at the next tick: the sub-configurations are compared as objects.  So
 path period rebuild the problem (the path keeps its
 phase: the path time is rescaled by T_new / T_old, so the desired position is continuous);
 the path shape (kind, size, tilt) changes at the next cycle boundary, where the path is at its
-start point at rest; ``start_from`` / ``start_pose`` at the next :meth:`start`.  ``joint_names``
-and ``rate`` are structural (ValueError).
+start point at rest; ``start_from`` / ``start_pose`` at the next :meth:`start`.  ``joint_names``,
+``rate`` and ``task`` (the kind: m = 3 or 6) are structural (ValueError).
 """
 
 from __future__ import annotations
@@ -194,12 +194,14 @@ class Planner:
     def reconfigure(self, config: PlannerConfig) -> None:
         """Apply ``config`` (valid by construction) at the next tick (module docstring).
 
-        Raises ValueError for a change of a structural field (joint_names, rate); the active
+        Raises ValueError for a change of a structural field (joint_names, rate, task); the active
         config is then unchanged.
         """
         for name in ("joint_names", "rate"):
             if getattr(config, name) != getattr(self.config, name):
                 raise ValueError(f"{name} is structural and cannot change while running")
+        if config.task.kind != self.config.task.kind:  # m = 3 or 6: the network's size
+            raise ValueError("task is structural and cannot change while running")
         self._pending = config
 
     def _apply_pending(self) -> None:
