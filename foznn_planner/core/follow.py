@@ -164,7 +164,8 @@ class LiveTarget:
         if target is not None:
             status[Status.TARGET_STAMP] = target.stamp
             status[Status.TARGET_AGE] = now - target.received
-            status[Status.TARGET_DISTANCE] = float(np.linalg.norm(target.position - w_meas))
+            d = target.position - w_meas
+            status[Status.TARGET_DISTANCE] = math.sqrt(float(d @ d))
         else:
             status[Status.TARGET_STAMP] = 0.0
             status[Status.TARGET_AGE] = math.inf

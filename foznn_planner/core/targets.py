@@ -185,7 +185,7 @@ def quaternion_matrix(q: ArrayLike) -> Array:
     q = np.asarray(q, dtype=float)
     if q.shape != (4,) or not np.isfinite(q).all():
         raise ValueError("the quaternion must be 4 finite numbers")
-    norm = float(np.linalg.norm(q))
+    norm = _norm(q)
     if abs(norm - 1.0) > _QUAT_TOL:
         raise ValueError(f"the quaternion is not a unit quaternion (norm {norm:.3g})")
     x, y, z, w = q / norm
@@ -288,11 +288,11 @@ class TargetSlot:
                 dt = stamp - prev.stamp
                 if 0.0 < dt <= timeout:
                     v = (p - prev.position) / dt
-                    if float(np.linalg.norm(v)) <= v_max:
+                    if _norm(v) <= v_max:
                         velocity = v
                     if rotation is not None and prev.rotation is not None:
                         w = pin.log3(rotation @ prev.rotation.T) / dt  # world frame
-                        if float(np.linalg.norm(w)) <= w_max:
+                        if _norm(w) <= w_max:
                             omega = w
             self.accepted += 1
             self._latest = Target(self.accepted, received, stamp, p, rotation, velocity, omega)
@@ -317,8 +317,13 @@ class OrientationSample(NamedTuple):
     angular_acceleration: Array
 
 
+def _norm(x: Array) -> float:
+    """Euclidean norm of a vector (math.sqrt of the dot: a third of np.linalg.norm's cost)."""
+    return math.sqrt(float(x @ x))
+
+
 def _clip_norm(x: Array, bound: float) -> Array:
-    norm = float(np.linalg.norm(x))
+    norm = _norm(x)
     return x * (bound / norm) if norm > bound else x
 
 
@@ -327,7 +332,7 @@ def _filter_acceleration(
 ) -> Array:
     """The filter law of the module docstring: acceleration (3,) from the error e, the filter
     velocity v and the target velocity v_t, for a piece of length h [s]."""
-    dist = float(np.linalg.norm(e))
+    dist = _norm(e)
     v_ref = v_t
     if dist > 0.0:
         speed = min(v_max, 0.5 * lam * dist, math.sqrt(a_max * dist))  # a_brake = a_max / 2
@@ -401,7 +406,7 @@ class TargetReference(DesiredPath):
     def _shape_position(self, p_t: Array, w_meas: Array | None) -> Array:
         cfg = self.config
         r = p_t - self.shoulder
-        dist = float(np.linalg.norm(r))
+        dist = _norm(r)
         if dist > cfg.reach_max or dist < cfg.reach_min:
             self.flags |= TargetFlag.OUT_OF_REACH
             if dist < 1e-9:  # straight above the shoulder: push up
@@ -409,10 +414,10 @@ class TargetReference(DesiredPath):
             p_t = self.shoulder + r * (min(max(dist, cfg.reach_min), cfg.reach_max) / dist)
         if w_meas is not None:
             lead = p_t - w_meas
-            if float(np.linalg.norm(lead)) > cfg.leash:
+            if _norm(lead) > cfg.leash:
                 p_desired = self.sample(self._t0).position
                 # limited only when the reference itself is at the end of the leash
-                if float(np.linalg.norm(p_desired - w_meas)) > 0.5 * cfg.leash:
+                if _norm(p_desired - w_meas) > 0.5 * cfg.leash:
                     self.flags |= TargetFlag.LIMITED
                     p_t = w_meas + _clip_norm(lead, cfg.leash)
         return p_t
@@ -475,8 +480,8 @@ class TargetReference(DesiredPath):
         e_rot = pin.log3(R_t @ self._R.T)
         if R_meas is not None:
             lead_rot = pin.log3(R_t @ R_meas.T)
-            if float(np.linalg.norm(lead_rot)) > cfg.angular_leash:
-                lag = float(np.linalg.norm(pin.log3(self._R @ R_meas.T)))
+            if _norm(lead_rot) > cfg.angular_leash:
+                lag = _norm(pin.log3(self._R @ R_meas.T))
                 if lag > 0.5 * cfg.angular_leash:
                     self.flags |= TargetFlag.LIMITED
                     R_t = pin.exp3(_clip_norm(lead_rot, cfg.angular_leash)) @ R_meas
