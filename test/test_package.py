@@ -150,6 +150,8 @@ def test_architecture_doc_names_calls_that_exist():
         "foznn_planner.core.schemes",
         "foznn_planner.core.kinematics",
         "foznn_planner.core.command_history",
+        "foznn_planner.core.targets",
+        "foznn_planner.core.follow",
         "foznn_planner.paramspec",
         "foznn_planner.parameters",
     ]
