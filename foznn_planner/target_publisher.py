@@ -57,6 +57,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--hold", type=float, default=2.0, help="steps: time per corner [s]")
     p.add_argument("--tilt-deg", type=float, default=0.0, help="shape plane tilt about x")
     p.add_argument("--center", type=_point, default=None, help="start point 'x,y,z' [m]")
+    p.add_argument(
+        "--axis", type=_point, default=(0.0, 0.0, 1.0), help="rotation axis 'x,y,z' (world)"
+    )
     p.add_argument("--pose", action="store_true", help="publish PoseStamped (target_pose)")
     p.add_argument("--frame", default=BASE_FRAME, help="header.frame_id")
     p.add_argument("--loop", action="store_true", help="repeat the stream")
@@ -85,6 +88,7 @@ def build_stream(args: argparse.Namespace) -> np.ndarray:
         size=args.size,
         speed=args.speed,
         angular_speed=args.angular_speed,
+        axis=args.axis,
         duration=args.duration,
         rate=args.rate,
         hold=args.hold,

@@ -375,3 +375,15 @@ def test_task_kind_is_structural():
         plant.step(out.velocities)
         speeds.append(np.linalg.norm(planner.desired().velocity))
     assert max(speeds) <= 0.05 + 1e-12 and max(speeds) > 0.04
+
+
+def test_foznn_target_writes_its_stream_without_ros(tmp_path):
+    from foznn_planner import target_publisher
+
+    path = tmp_path / "pose.csv"
+    argv = ["--shape", "eight", "--pose", "--angular-speed", "0.2", "--duration", "2"]
+    assert target_publisher.main([*argv, "--write", str(path)]) == 0
+    rows = read_stream_csv(str(path))
+    assert rows.shape == (101, 8)
+    np.testing.assert_allclose(rows[0, 1:4], ArmKinematics().flange_position(Q0), atol=1e-8)
+    assert target_publisher.main(["--rate", "0", "--write", str(path)]) == 2
