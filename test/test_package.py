@@ -118,7 +118,14 @@ def test_ci_runs_the_readme_test_command_and_the_readme_names_the_demo():
 
 def test_console_scripts_exist_for_every_documented_executable():
     setup = (ROOT / "setup.py").read_text()
-    for script in ("planner", "sim_bridge", "foznn-demo", "foznn-replay", "foznn-experiment"):
+    for script in (
+        "planner",
+        "sim_bridge",
+        "foznn-demo",
+        "foznn-replay",
+        "foznn-experiment",
+        "foznn-target",
+    ):
         assert f'"{script} = ' in setup, script
 
 
@@ -143,6 +150,8 @@ def test_architecture_doc_names_calls_that_exist():
         "foznn_planner.core.schemes",
         "foznn_planner.core.kinematics",
         "foznn_planner.core.command_history",
+        "foznn_planner.core.targets",
+        "foznn_planner.core.follow",
         "foznn_planner.paramspec",
         "foznn_planner.parameters",
     ]

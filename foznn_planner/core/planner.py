@@ -69,8 +69,8 @@ applies it at the next tick: the sub-configurations are compared as objects.  So
 path period rebuild the problem (the path keeps its
 phase: the path time is rescaled by T_new / T_old, so the desired position is continuous);
 the path shape (kind, size, tilt) changes at the next cycle boundary, where the path is at its
-start point at rest; ``start_from`` / ``start_pose`` at the next :meth:`start`.  ``joint_names``
-and ``rate`` are structural (ValueError).
+start point at rest; ``start_from`` / ``start_pose`` at the next :meth:`start`.  ``joint_names``,
+``rate`` and ``task`` (the kind: m = 3 or 6) are structural (ValueError).
 """
 
 from __future__ import annotations
@@ -86,12 +86,14 @@ from numpy.typing import ArrayLike
 from .command_history import CommandHistory
 from .config import PlannerConfig
 from .cyclic_motion import CyclicMotionTVQP
+from .follow import LiveTarget
 from .kinematics import ArmKinematics
 from .paths import PathSample, RetimedPath
 from .problem import Array
 from .reference import solve_qp
 from .solver import StepReport, ZNNSolver
 from .status import STATUS_FIELDS, Status
+from .targets import TargetSlot
 
 __all__ = ["REASONS", "Planner", "PlannerOutput"]
 
@@ -176,6 +178,7 @@ class Planner:
         self._model_lower = np.array(self.kinematics.lower_limits, dtype=float)
         self._model_upper = np.array(self.kinematics.upper_limits, dtype=float)
         self._apply_limits(self.config)
+        self._live = LiveTarget(self.kinematics, self.config)  # path_kind target, task pose
         self._solver_config = self.config.solver_config()
         self._noise = self.config.noise_model()
         self.out = PlannerOutput(n)
@@ -226,12 +229,14 @@ class Planner:
     def reconfigure(self, config: PlannerConfig) -> None:
         """Apply ``config`` (valid by construction) at the next tick (module docstring).
 
-        Raises ValueError for a change of a structural field (joint_names, rate); the active
+        Raises ValueError for a change of a structural field (joint_names, rate, task); the active
         config is then unchanged.
         """
         for name in ("joint_names", "rate"):
             if getattr(config, name) != getattr(self.config, name):
                 raise ValueError(f"{name} is structural and cannot change while running")
+        if config.task.kind != self.config.task.kind:  # m = 3 or 6: the network's size
+            raise ValueError("task is structural and cannot change while running")
         self._pending = config
 
     def _apply_pending(self) -> None:
@@ -249,6 +254,8 @@ class Planner:
             self._apply_limits(new)
         elif new.safety != old.safety:
             self._apply_gate(new)
+        if new.target != old.target:
+            self._live.configure(new)
         rebuild = new.task != old.task or new.limits != old.limits
         # a new path shape waits for the next cycle boundary (the path is at its start, at
         # rest): keep the old shape in the active config until then
@@ -269,20 +276,14 @@ class Planner:
                 self._rebuild(applied, self._path.shift)
 
     def _new_problem(self, config: PlannerConfig, path: RetimedPath) -> CyclicMotionTVQP:
-        return CyclicMotionTVQP.from_path(
-            self.kinematics,
-            path,
-            self._theta0,
-            bounds=self._bounds,
-            mu=config.task.mu,
-            task_gain=config.task.task_gain,
-        )
+        return self._live.problem(config, path, self._theta0, self._bounds)
 
     def _rebuild(self, config: PlannerConfig, shift: float) -> None:
         """New path (same p0, new shift) and problem; keeps the measurement and the state z."""
         old, solver = self._problem, self._solver
         assert old is not None and solver is not None and self._path is not None
-        self._path = RetimedPath(config.path.make(self._path.p0), shift)
+        inner = self._live.path(config, self._path.p0, self._theta0, keep=True)
+        self._path = RetimedPath(inner, shift)
         problem = self._new_problem(config, self._path)
         problem.set_measurement(old.t_meas, old.theta_meas, old.command)
         self._problem = problem
@@ -292,8 +293,8 @@ class Planner:
     def _maybe_change_shape(self, p_old: float, p_new: float) -> None:
         """Apply a pending path-shape change when the path time crosses a cycle boundary."""
         new = self._pending_path
-        if new is None or self.config.path.kind == "p2p":
-            return
+        if new is None or self.config.path.kind in ("p2p", "target"):
+            return  # a target path has no rest point at a cycle boundary: at the next start
         period = self.config.path.period
         if math.floor(p_new / period + 1e-9) > math.floor(p_old / period + 1e-9):
             self._pending_path = None
@@ -339,7 +340,7 @@ class Planner:
         measured = cfg.path.start_from == "measured"
         self._theta0 = q.copy() if measured else np.array(cfg.path.start_pose)
         p0 = self.kinematics.evaluate(self._theta0).position
-        self._path = RetimedPath(cfg.path.make(p0), 0.0)
+        self._path = RetimedPath(self._live.path(cfg, p0, self._theta0, keep=False), 0.0)
         problem = self._new_problem(cfg, self._path)
         problem.set_measurement(0.0, q, np.zeros(self.n))
         z0, self.init_used = None, cfg.init
@@ -386,6 +387,12 @@ class Planner:
     def solver_report(self) -> StepReport | None:
         """The solver's report of its last step (None before the start)."""
         return self._solver.report if self._solver is not None else None
+
+    @property
+    def targets(self) -> TargetSlot:
+        """The live-target slot (``path_kind: target``): thread-safe, filled by the caller
+        (the node's callback) with :meth:`TargetSlot.offer`, read at each tick."""
+        return self._live.slot
 
     @property
     def solver(self) -> ZNNSolver | None:
@@ -614,6 +621,7 @@ class Planner:
         h = max(dt, cfg.period)
         problem.set_task_gain(min(cfg.task.task_gain, 1.0 / h))
         p_old = self.path_time
+        _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
         problem.set_measurement(solver.t, q, v)
         report = solver.step(h)
         self.tau = solver.t
@@ -621,8 +629,11 @@ class Planner:
         out.positions[:] = self._q_ref + h * v  # where the reference is at the next tick
         out.commanded = True
         out.reason = "clamped" if correction > 0.0 else "ok"
+        out.detail = target_detail
         if at_limit >= 0:
-            out.detail = f"position guard: joint {at_limit + 1} at its limit"
+            out.detail = f"position guard: joint {at_limit + 1} at its limit" + (
+                f"; {target_detail}" if target_detail else ""
+            )
         s = out.status
         s[Status.RESIDUAL_NORM] = report.residual
         s[Status.ACTIVE_CONSTRAINTS] = float(solver.active_constraints())
@@ -656,6 +667,7 @@ class Planner:
         out.status[Status.TRACKING_ERROR] = float(
             np.linalg.norm(out.flange_actual - out.flange_desired)
         )
+        self._live.measure(self._problem, self.tau, q, out.status)
 
 
 def _shape(config: PlannerConfig) -> dict[str, object]:
