@@ -34,6 +34,7 @@ planner:
     # task
     feedback: "measured"  # joint angles the TVQP uses: the integrated command (the arm's servo tracks it) or the measured state
     latency_compensation: true  # predict the measured joint angles over the state's age with the commands published meanwhile (feedback: measured)
+    time_scaling: true  # slow the path down when it is faster than the joint limits allow: the path rate s_dot in [0, 1] is a variable of the TVQP, the flange stays on the curve and the cycle takes longer (status path_rate, reason time_scaled); false: eq. 21, whose task equality has no solution on such a path (the tracking fault stops the arm)
     # loop
     rate: 1000.0  # [Hz] control rate: one solver step per timer tick
     joint_names: ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "joint7"]  # joint names of /joint_states and the command, mapped to URDF joint1..joint7

@@ -344,6 +344,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "age with the commands published meanwhile (feedback: measured)",
         group="task",
     ),
+    _p(
+        "time_scaling",
+        "bool",
+        "slow the path down when it is faster than the joint limits allow: the path rate "
+        "s_dot in [0, 1] is a variable of the TVQP, the flange stays on the curve and the "
+        "cycle takes longer (status path_rate, reason time_scaled); false: eq. 21, whose "
+        "task equality has no solution on such a path (the tracking fault stops the arm)",
+        group="task",
+    ),
     # loop (structural)
     _p(
         "rate",

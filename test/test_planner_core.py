@@ -226,8 +226,10 @@ def test_period_change_keeps_the_path_phase_and_moves_the_end(kinematics):
 
 
 def test_a_path_too_fast_for_the_limits_latches_a_tracking_fault(kinematics):
-    # 10 cm clover in 3 s needs more than 0.65 rad/s: the flange falls behind
-    planner = Planner(planner_config(path_period=3.0, max_tracking_error=0.02), kinematics)
+    # 10 cm clover in 3 s needs more than 0.65 rad/s: eq. 21 (no time scaling) falls behind
+    planner = Planner(
+        planner_config(path_period=3.0, max_tracking_error=0.02, time_scaling=False), kinematics
+    )
     _q, rows = _run(planner, 3000, Q0.copy())
     reasons = [r[2] for r in rows]
     assert "tracking_fault" in reasons
@@ -235,6 +237,36 @@ def test_a_path_too_fast_for_the_limits_latches_a_tracking_fault(kinematics):
     assert all(r == "tracking_fault" for r in reasons[first:])
     assert all(not r[1].any() for r in rows[first:])
     assert max(r[0][ERR] for r in rows[:first]) < 0.03
+
+
+def test_time_scaling_slows_a_too_fast_path_and_stays_on_the_curve(kinematics):
+    # the same 3 s clover with time scaling (the default): no fault, the path slows down
+    planner = Planner(planner_config(path_period=3.0, max_tracking_error=0.02), kinematics)
+    assert planner.config.task.time_scaling
+    rate = status_index("path_rate")
+    q, rows = _run(planner, 6000, Q0.copy())
+    reasons = [r[2] for r in rows]
+    assert "tracking_fault" not in reasons and "time_scaled" in reasons
+    assert planner.finished  # the whole curve, in more than 3 s
+    first = reasons.index("finished")
+    assert 3000 < first < 6000
+    assert min(r[0][rate] for r in rows[:first]) < 0.9  # slowed
+    assert all(r[0][rate] == 0.0 for r in rows[first:])  # finished: a hold
+    assert all(
+        r[0][rate] < 1.0 for r, why in zip(rows, reasons, strict=True) if why == "time_scaled"
+    )
+    assert max(r[0][ERR] for r in rows[100:first]) < 1e-3  # on w_d(s), on the curve
+    assert max(np.abs(r[1]).max() for r in rows) <= 0.65 + 1e-12
+    assert np.linalg.norm(kinematics.flange_position(q) - kinematics.flange_position(Q0)) < 1e-4
+
+
+def test_time_scaling_keeps_a_feasible_path_at_full_rate(kinematics):
+    planner = Planner(planner_config(path_period=10.0), kinematics)
+    _q, rows = _run(planner, 2000, Q0.copy())
+    rate = status_index("path_rate")
+    assert all(r[0][rate] == 1.0 for r in rows[1:])
+    assert all(r[2] == "ok" for r in rows[1:])
+    assert math.isclose(planner.path_time, planner.tau, abs_tol=1e-12)
 
 
 def test_shape_change_waits_for_the_next_cycle(kinematics):

@@ -157,22 +157,27 @@ class TaskConfig:
     latency-compensated: the task loop closes through the arm and corrects its servo lag) or
     ``reference`` (theta = the integrated command q_ref; the arm's own servo tracks it);
     latency_compensation: predict the measured q over its age with the commands published
-    meanwhile (feedback ``measured``).
+    meanwhile (feedback ``measured``); time_scaling: solve the time-scaled problem
+    (:class:`~.time_scaling.TimeScaledTVQP`: the path phase rate s_dot in [0, 1] is a decision
+    variable, so a path faster than the joint limits allow slows down and the flange stays on
+    the curve) instead of eq. 21 (:class:`~.cyclic_motion.CyclicMotionTVQP`, whose hard task
+    equality has no solution on such a path); default on (a real arm should slow down, not run
+    away); the paper's experiment turns it off.
     """
 
     mu: float = DEFAULT_MU
     task_gain: float = NODE_TASK_GAIN
     feedback: str = "measured"
     latency_compensation: bool = True
+    time_scaling: bool = True
 
     def __post_init__(self) -> None:
         _finite("mu", self.mu, 0.0)
         _finite("task_gain", self.task_gain, 0.0)
         _choice("feedback", self.feedback, FEEDBACK_MODES)
-        if not isinstance(self.latency_compensation, bool):
-            raise ValueError(
-                f"latency_compensation must be a bool, got {self.latency_compensation!r}"
-            )
+        for name in ("latency_compensation", "time_scaling"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,15 @@ One active tick at clock time t [s] with the measured joint angles q (n,):
    leaves y (the TVQP already bounds y by the smoothed bounds); positions = the integrated
    reference q_ref <- q_ref + h v, started at the measured pose.
 
+Time scaling (``task.time_scaling``, default on): the problem is
+:class:`~.time_scaling.TimeScaledTVQP` instead of eq. 21: the solver's y is
+[theta_dot; s_dot], the path is sampled at the phase s (path time), which the planner
+integrates from the applied s_dot (clipped to [0, 1]): s <- s + h s_dot at every step, while
+tau advances by h.  On a path faster than the joint limits allow s_dot drops below 1 (reason
+``time_scaled``, status ``path_rate``), the flange stays on the curve and the cycle takes
+longer; the tracking error (and so the tracking fault) is then the distance to the point
+w_d(s) of the curve, an upper bound of the distance to the curve.  Without it s = tau.
+
 Start (:meth:`Planner.start`, or the first valid tick): the path starts at the flange position
 of the start pose and the drift-free term psi = mu (theta - theta0) pulls towards that pose.
 ``start_from="measured"`` (default) uses the measured joint angles as the start pose (the arm
@@ -81,8 +90,9 @@ from .problem import Array
 from .reference import solve_qp
 from .solver import StepReport, ZNNSolver
 from .status import STATUS_FIELDS, Status
+from .time_scaling import TimeScaledTVQP
 
-__all__ = ["REASONS", "Planner", "PlannerOutput"]
+__all__ = ["REASONS", "TIME_SCALED_BELOW", "Planner", "PlannerOutput"]
 
 #: Reason codes of :attr:`PlannerOutput.reason`.
 REASONS: tuple[str, ...] = (
@@ -95,7 +105,12 @@ REASONS: tuple[str, ...] = (
     "nonfinite_command",
     "tracking_fault",
     "finished",
+    "time_scaled",
 )
+#: With ``task.time_scaling``, a path rate s_dot below this is a slowed path (reason
+#: ``time_scaled``); at or above it the planner applies exactly 1 (a feasible path keeps the
+#: network's s_dot within about 1e-7 of 1, the FB perturbation's slack).
+TIME_SCALED_BELOW = 1.0 - 1e-6
 _MAX_STEP_PERIODS = 10.0  # a late tick advances the planner time by at most 10 periods
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
 _PERIOD_SNAP = 1e-9  # an interval within this relative distance of the period is the period
@@ -170,7 +185,9 @@ class Planner:
         self._q = np.zeros(n)  # theta of the current tick
         self._q_ref = np.zeros(n)
         self._theta0 = np.zeros(n)
-        self._problem: CyclicMotionTVQP | None = None
+        self._problem: CyclicMotionTVQP | TimeScaledTVQP | None = None
+        self._phase = 0.0  # the path phase at tau [s] (= tau without time scaling)
+        self._s_dot = 0.0  # the path rate s_dot applied since the last tick
         self._solver: ZNNSolver | None = None
         self._path: RetimedPath | None = None
         self.started = False
@@ -225,14 +242,17 @@ class Planner:
         self.config = applied
         if self.started and self._path is not None:
             if applied.path.period != old.path.period:
-                p = self.tau - self._path.shift
+                p = self._phase - self._path.shift
                 p_new = p * applied.path.period / old.path.period
-                self._rebuild(applied, self.tau - p_new)
+                self._rebuild(applied, self._phase - p_new)
             elif rebuild:
                 self._rebuild(applied, self._path.shift)
 
-    def _new_problem(self, config: PlannerConfig, path: RetimedPath) -> CyclicMotionTVQP:
-        return CyclicMotionTVQP.from_path(
+    def _new_problem(
+        self, config: PlannerConfig, path: RetimedPath
+    ) -> CyclicMotionTVQP | TimeScaledTVQP:
+        kind = TimeScaledTVQP if config.task.time_scaling else CyclicMotionTVQP
+        return kind.from_path(
             self.kinematics,
             path,
             self._theta0,
@@ -248,9 +268,20 @@ class Planner:
         self._path = RetimedPath(config.path.make(self._path.p0), shift)
         problem = self._new_problem(config, self._path)
         problem.set_measurement(old.t_meas, old.theta_meas, old.command)
+        if isinstance(problem, TimeScaledTVQP):
+            s_meas = old.phase[0] if isinstance(old, TimeScaledTVQP) else self._phase
+            problem.set_phase(s_meas, self._s_dot)
         self._problem = problem
-        solver.problem = problem
-        solver.reset(solver.t, solver.z)
+        if problem.n == old.n:
+            solver.problem = problem
+            solver.reset(solver.t, solver.z)
+        else:  # time scaling switched: a network of the new size, from the QP reference
+            self._solver = ZNNSolver(problem, self._solver_config, self._noise)
+            try:
+                z0 = solve_qp(problem.data(solver.t)).state()
+            except (RuntimeError, ValueError):
+                z0 = None
+            self._solver.reset(solver.t, z0)
 
     def _maybe_change_shape(self, p_old: float, p_new: float) -> None:
         """Apply a pending path-shape change when the path time crosses a cycle boundary."""
@@ -301,7 +332,9 @@ class Planner:
                 z0 = solve_qp(problem.data(0.0)).state()
             except (RuntimeError, ValueError):
                 self.init_used = "zero (reference QP failed)"
-        if self._solver is None:
+        if isinstance(problem, TimeScaledTVQP):
+            problem.set_phase(0.0, 0.0)
+        if self._solver is None or self._solver.problem.n != problem.n:
             self._solver = ZNNSolver(problem, self._solver_config, self._noise)
         else:
             self._solver.problem = problem
@@ -313,6 +346,7 @@ class Planner:
         self._history.clear()
         self._q_ref[:] = q
         self.tau = 0.0
+        self._phase, self._s_dot = 0.0, 0.0
         self._t_last = float(t)
         self.started, self.finished, self._needs_reset = True, False, False
         self._fault = False
@@ -320,8 +354,15 @@ class Planner:
     # ------------------------------------------------------------------ read-only views
     @property
     def path_time(self) -> float:
-        """Time along the path [s] (differs from tau after a period change)."""
-        return self.tau - self._path.shift if self._path is not None else 0.0
+        """Time along the path [s]: the phase s minus the shift of a period change (without
+        time scaling s = tau)."""
+        return self._phase - self._path.shift if self._path is not None else 0.0
+
+    @property
+    def path_rate(self) -> float:
+        """The path rate s_dot applied over the current interval (1 without time scaling while
+        commanding, 0 on a hold)."""
+        return self._s_dot
 
     @property
     def theta0(self) -> Array:
@@ -344,15 +385,16 @@ class Planner:
         return self._solver
 
     @property
-    def problem(self) -> CyclicMotionTVQP | None:
+    def problem(self) -> CyclicMotionTVQP | TimeScaledTVQP | None:
         """The TVQP in use (None before the start); read it, do not modify it."""
         return self._problem
 
     def desired(self, tau: float | None = None) -> PathSample:
-        """Desired flange motion at planner time tau [s] (default: now); needs a start."""
+        """Desired flange motion at planner time tau [s] (default: now, at the phase s; with
+        time scaling an explicit tau is read as a phase); needs a start."""
         if self._path is None:
             raise RuntimeError("the planner has not started")
-        return self._path.sample(self.tau if tau is None else float(tau))
+        return self._path.sample(self._phase if tau is None else float(tau))
 
     # ------------------------------------------------------------------ tick
     def step(
@@ -386,6 +428,7 @@ class Planner:
         s[Status.DEADLINE_MISSES] = self.deadline_misses
         s[Status.STATE_AGE] = state_age if math.isfinite(state_age) else math.inf
         s[Status.COMMANDED] = 1.0 if out.commanded else 0.0
+        s[Status.PATH_RATE] = self._s_dot
         out.time_from_start = self.tau
         return out
 
@@ -400,6 +443,7 @@ class Planner:
         out.status[Status.ACTIVE_CONSTRAINTS] = 0.0
         out.status[Status.RECOVERED] = 0.0
         self._cmd[:] = 0.0
+        self._s_dot = 0.0  # a hold pauses the path
 
     def _read_state(self, q_meas: ArrayLike, qd_meas: ArrayLike | None) -> bool:
         """Copy q into the tick's buffer; False for a mis-shaped or non-finite state."""
@@ -467,16 +511,22 @@ class Planner:
             return
         problem, solver = self._problem, self._solver
         assert problem is not None and solver is not None
+        scaled = isinstance(problem, TimeScaledTVQP)
         if self._needs_reset:
             self._needs_reset = False
             problem.set_measurement(solver.t, q, np.zeros(self.n))
+            if scaled:
+                problem.set_phase(self._phase, 0.0)
             try:
                 z0 = solve_qp(problem.data(solver.t)).state()
             except (RuntimeError, ValueError):
                 z0 = None
             solver.reset(solver.t, z0)
-        y = solver.y  # the command for [tau, tau + h], computed at the previous tick
-        if not np.isfinite(y).all():
+        # the command for [tau, tau + h], computed at the previous tick: the joint part (and,
+        # with time scaling, the path rate s_dot as its last entry)
+        y_all = solver.y
+        y = y_all[: self.n]
+        if not np.isfinite(y_all).all():
             self._zero("nonfinite_command", "the solver produced a non-finite y")
             self._needs_reset = True
             return
@@ -492,6 +542,13 @@ class Planner:
         correction = float(np.max(np.abs(v - y)))
         out.guard_correction = correction
         self._cmd[:] = v
+        # the path rate: clipped to its bounds [0, 1] (without time scaling the path runs at
+        # 1); within 1e-6 of 1 it is 1: the FB perturbation eps_fb of eq. 4 leaves the active
+        # bound s_dot <= 1 a slack of about eps_fb / (2 lambda) ~ 1e-7, which is not slowing
+        s_dot = min(max(float(y_all[self.n]), 0.0), 1.0) if scaled else 1.0
+        if s_dot >= TIME_SCALED_BELOW:
+            s_dot = 1.0
+        self._s_dot = s_dot
         # one step ahead (as the experiment always did): the data at tau + h use the prediction
         # theta + h v, exact when the arm applies v until the next tick.  h = the interval just
         # elapsed (the best guess of the next one), at least 1 / rate; on late ticks the task
@@ -500,12 +557,18 @@ class Planner:
         problem.set_task_gain(min(cfg.task.task_gain, 1.0 / h))
         p_old = self.path_time
         problem.set_measurement(solver.t, q, v)
+        if scaled:
+            problem.set_phase(self._phase, s_dot)
         report = solver.step(h)
         self.tau = solver.t
+        self._phase = self._phase + h * s_dot if scaled else self.tau
         self._maybe_change_shape(p_old, self.path_time)
         out.positions[:] = self._q_ref + h * v  # where the reference is at the next tick
         out.commanded = True
-        out.reason = "clamped" if correction > 0.0 else "ok"
+        if correction > 0.0:
+            out.reason = "clamped"
+        else:
+            out.reason = "time_scaled" if s_dot < TIME_SCALED_BELOW else "ok"
         s = out.status
         s[Status.RESIDUAL_NORM] = report.residual
         s[Status.ACTIVE_CONSTRAINTS] = float(solver.active_constraints())
@@ -518,7 +581,7 @@ class Planner:
         # position-only forward kinematics (no Jacobian, no bounds, no cache pollution); the
         # desired sample at tau is the one the previous tick's data(tau) cached
         out.flange_actual[:] = self.kinematics.flange_position(q)
-        out.flange_desired[:] = self._problem.desired(self.tau).position
+        out.flange_desired[:] = self._problem.desired(self._phase).position
         out.status[Status.TRACKING_ERROR] = float(
             np.linalg.norm(out.flange_actual - out.flange_desired)
         )

@@ -20,7 +20,9 @@ class Status(IntEnum):
     flange error [m]; STEP_TIME: wall time of the tick [s]; DEADLINE_MISSES: cumulative count;
     ACTIVE_CONSTRAINTS: active inequality rows; RECOVERED: 1 if the solver restarted from the QP
     reference this tick; STATE_AGE: age of the joint state used [s]; COMMANDED: 1 if a FOZNN
-    command was published, 0 for a zero/hold.
+    command was published, 0 for a zero/hold; PATH_RATE: the path rate s_dot in [0, 1] applied
+    over the next interval (``task.time_scaling``: below 1 while the path is slowed down to
+    the joint limits; 1 without time scaling while commanding; 0 on a hold).
     """
 
     T = 0
@@ -32,6 +34,7 @@ class Status(IntEnum):
     RECOVERED = 6
     STATE_AGE = 7
     COMMANDED = 8
+    PATH_RATE = 9
 
 
 #: Field names in order (the message label).

@@ -1,0 +1,139 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The time-scaled cyclic-motion TVQP (core/time_scaling.py): rows, rates, structure, s_dot."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.core.paths import CirclePath, CloverPath, RetimedPath
+from foznn_planner.core.problem import check_structure
+from foznn_planner.core.reference import solve_qp
+from foznn_planner.core.solver import SolverConfig, ZNNSolver
+from foznn_planner.core.time_scaling import (
+    DEFAULT_PHASE_PULL,
+    DEFAULT_PHASE_WEIGHT,
+    TimeScaledTVQP,
+)
+
+THETA0 = np.radians([0.0, -40.0, 0.0, 90.0, 0.0, 40.0, 0.0])
+
+
+def make_problem(
+    kin: ArmKinematics, period: float = 10.0, k: float = 50.0, mu: float = 1.0, kind=CloverPath
+) -> TimeScaledTVQP:
+    path = RetimedPath(kind(kin.evaluate(THETA0).position, 0.1, period), 0.0)
+    return TimeScaledTVQP.from_path(kin, path, THETA0, mu=mu, task_gain=k)
+
+
+def test_data_rows_and_the_box_structure(kinematics: ArmKinematics) -> None:
+    problem = make_problem(kinematics, k=50.0, mu=2.0)
+    theta = THETA0 + np.array([0.1, -0.05, 0.2, 0.1, -0.1, 0.05, 0.3])
+    problem.set_measurement(1.7, theta, np.zeros(7))
+    problem.set_phase(1.2, 0.5)
+    data = problem.data(1.7)
+    assert data.sizes == (8, 3, 16)
+    check_structure(data, "box")  # Omega diagonal, C = [I; -I]
+    fk = kinematics.evaluate(theta)
+    ref = problem.desired(1.2)  # sampled at the phase, not at t
+    np.testing.assert_array_equal(np.diag(data.Omega), [1.0] * 7 + [DEFAULT_PHASE_WEIGHT])
+    np.testing.assert_allclose(data.p[:7], 2.0 * (theta - THETA0))
+    assert data.p[7] == -DEFAULT_PHASE_PULL
+    np.testing.assert_allclose(data.A[:, :7], fk.jacobian)
+    np.testing.assert_array_equal(data.A[:, 7], -ref.velocity)  # -dw_d/ds
+    np.testing.assert_allclose(data.b, 50.0 * (ref.position - fk.position))
+    lower, upper = problem.velocity_bounds(theta)
+    np.testing.assert_array_equal(data.d, np.r_[upper, 1.0, -lower, 0.0])
+    # near a limit buffer the bounds depend on theta; the structure still holds
+    theta[3] = math.radians(150.0)
+    problem.set_measurement(1.7, theta)
+    data = problem.data(1.7)
+    check_structure(data, "box")
+    assert data.d[7] == 1.0 and data.d[15] == 0.0
+    lower, upper = problem.velocity_bounds(theta)
+    assert upper[3] < 0.65  # the buffer bites
+
+
+def test_phase_is_predicted_like_theta(kinematics: ArmKinematics) -> None:
+    problem = make_problem(kinematics)
+    problem.set_measurement(2.0, THETA0, np.zeros(7))
+    problem.set_phase(1.5, 0.25)
+    assert problem.phase_at(2.0) == 1.5
+    assert problem.phase_at(2.4) == pytest.approx(1.6)
+    problem.set_measurement(2.4, THETA0)  # keeps the predicted phase
+    assert problem.phase == (pytest.approx(1.6), 0.25)
+    with pytest.raises(ValueError):
+        problem.set_phase(1.0, 1.5)
+
+
+@pytest.mark.parametrize("buffer", [False, True])
+def test_rates_match_finite_differences(kinematics: ArmKinematics, buffer: bool) -> None:
+    """Every rate along y = [theta_dot; s_dot] against central differences of data(t) on the
+    predicted theta(t) and s(t)."""
+    problem = make_problem(kinematics)
+    rng = np.random.default_rng(7 + buffer)
+    for _ in range(3):
+        theta = THETA0 + rng.uniform(-0.3, 0.3, 7)
+        if buffer:
+            theta[3] = math.radians(150.0)
+        y = np.r_[rng.uniform(-0.5, 0.5, 7), rng.uniform(0.1, 0.9)]
+        t0, dt = 2.3, 1e-6
+        problem.set_measurement(t0, theta, y[:7])
+        problem.set_phase(rng.uniform(1.0, 8.0), y[7])
+        rates = problem.rates(t0, y)
+        plus, minus = problem.data(t0 + dt), problem.data(t0 - dt)
+        for name in ("Omega", "p", "A", "b", "C", "d"):
+            fd = (getattr(plus, name) - getattr(minus, name)) / (2 * dt)
+            np.testing.assert_allclose(
+                getattr(rates, name), fd, rtol=1e-5, atol=1e-6, err_msg=name
+            )
+        if buffer:
+            assert np.abs(rates.d).max() > 0.0  # the theta-dependent bound was exercised
+
+
+def _closed_loop(kin: ArmKinematics, problem: TimeScaledTVQP, seconds: float):
+    """The problem under the FOZNN on an ideal kinematic plant at 1 kHz, the phase integrated
+    from the applied s_dot, until the phase covers the path (or ``seconds`` of time)."""
+    h, theta, s = 1e-3, THETA0.copy(), 0.0
+    problem.set_measurement(0.0, theta, np.zeros(7))
+    problem.set_phase(0.0, 0.0)
+    solver = ZNNSolver(problem, SolverConfig())
+    solver.reset(0.0, solve_qp(problem.data(0.0)).state())
+    period = problem.path.duration
+    rates, dist = [], []
+    for _ in range(round(seconds / h)):
+        y = solver.y.copy()
+        lo, hi = problem.velocity_bounds(theta)
+        v, s_dot = np.clip(y[:7], lo, hi), min(max(y[7], 0.0), 1.0)
+        problem.set_measurement(solver.t, theta, v)
+        problem.set_phase(s, s_dot)
+        solver.step(h)
+        theta, s = theta + h * v, s + h * s_dot
+        rates.append(s_dot)
+        dist.append(np.linalg.norm(kin.flange_position(theta) - problem.desired(s).position))
+        if s >= period:
+            break
+    return theta, s, np.array(rates), np.array(dist)
+
+
+def test_feasible_path_runs_at_full_rate(kinematics: ArmKinematics) -> None:
+    problem = make_problem(kinematics, period=10.0, k=200.0)
+    _theta, s, rates, dist = _closed_loop(kinematics, problem, 3.0)
+    assert np.abs(rates - 1.0).max() <= 1e-6  # s_dot = 1: eq. 21 itself
+    assert s == pytest.approx(3.0, abs=1e-5)
+    assert dist.max() < 1e-5
+
+
+def test_infeasible_path_slows_down_and_stays_on_the_curve(kinematics: ArmKinematics) -> None:
+    # a 10 cm circle in 2 s asks for more than +-0.65 rad/s
+    problem = make_problem(kinematics, period=2.0, k=200.0, kind=CirclePath)
+    theta, s, rates, dist = _closed_loop(kinematics, problem, 6.0)
+    assert s >= 2.0  # the whole curve
+    assert rates.min() < 0.9
+    assert len(rates) > 2100  # took longer than 2 s
+    assert dist[100:].max() < 1e-3  # on w_d(s), a point of the curve
+    end = kinematics.flange_position(theta)
+    assert np.linalg.norm(end - problem.path.p0) < 1e-4  # back at the start point
