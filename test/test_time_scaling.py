@@ -137,3 +137,33 @@ def test_infeasible_path_slows_down_and_stays_on_the_curve(kinematics: ArmKinema
     assert dist[100:].max() < 1e-3  # on w_d(s), a point of the curve
     end = kinematics.flange_position(theta)
     assert np.linalg.norm(end - problem.path.p0) < 1e-4  # back at the start point
+
+
+def test_experiment_time_scaling_flag_covers_the_curve(tmp_path) -> None:
+    """``rizon --time-scaling`` on a too-fast circle: exit 0, the whole curve, the new columns
+    and summary entries; without the flag eq. 21 diverges: a warning and exit code 3."""
+    import csv
+    import json
+
+    from foznn_planner.cli import main as cli_main
+    from foznn_planner.experiments.rizon import EXIT_DIVERGED
+
+    common = ["rizon", "--path", "circle", "--period", "2", "--noise", "none", "--rate", "500"]
+    common += ["--no-plots", "--quiet"]
+    assert cli_main([*common, "--time-scaling", "--out", str(tmp_path / "ts")]) == 0
+    s = json.loads((tmp_path / "ts" / "summary.json").read_text())["summary"]
+    assert s["time_scaling"] and s["path_covered"] and not s["diverged"]
+    assert s["duration_stretch"] > 1.0 and s["run_time_s"] > 2.0
+    assert s["min_path_rate"] < 0.9 and s["time_scaled_s"] > 0.0
+    assert s["max_curve_distance_after_tc_m"] < 1e-3
+    assert s["end_distance_to_start_m"] < 1e-4
+    assert s["max_abs_joint_velocity_rad_s"] <= 0.65 + 1e-12
+    assert s["longest_frozen_command_s"] < 0.1
+    with open(tmp_path / "ts" / "trajectory.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert float(rows[-1]["path_time"]) >= 2.0 - 1e-9
+    assert min(float(r["path_rate"]) for r in rows[:-1]) < 0.9
+    assert cli_main([*common, "--out", str(tmp_path / "eq21")]) == EXIT_DIVERGED
+    s = json.loads((tmp_path / "eq21" / "summary.json").read_text())["summary"]
+    assert s["diverged"] and not s["time_scaling"]
+    assert s["max_curve_distance_after_tc_m"] > 0.05

@@ -22,6 +22,17 @@ Initial state: ``init="reference"`` (default) starts from the QP reference z*(0)
 paths start at rest at the initial pose, so z*(0) = 0 (y = 0, zero multipliers) up to the FB
 perturbation: both documented choices coincide here; ``init="zero"`` starts from exactly 0.
 
+Time scaling (``--time-scaling``, :attr:`RizonSpec.time_scaling`): the planner solves the
+time-scaled problem (:mod:`~..core.time_scaling`) instead of eq. 21: the path advances by a phase
+s whose rate s_dot in [0, 1] is a variable of the TVQP, so a path faster than the joint limits
+allow slows down and the flange stays on the curve.  One cycle is then the whole curve, however
+long it takes (up to ``max_stretch`` x the path duration, a safety cap).  Without the flag the
+run is eq. 21 as in the paper (Fig. 3), unchanged.
+
+A run that diverges (flange error above :data:`DIVERGENCE_THRESHOLD`, non-finite values) or, with
+time scaling, does not cover the curve within the cap prints a warning and the command exits
+with :data:`EXIT_DIVERGED` (3).
+
 Outputs of one run (``DIR``): ``trajectory.csv``, ``summary.json`` and the figures of Fig. 3(d)-(f)
 plus the 3-D path (:mod:`.rizon_plots`).  ``--all`` runs PTC (alpha 0.5 and 1.0) and the six
 comparison schemes under the same noise on all cores: ``runs/<label>.csv``, ``residuals.png``
@@ -62,12 +73,14 @@ from ..core.problem import Array
 from ..core.robot import RIZON4
 from ..core.solver import SolverConfig
 from ..core.status import Status
+from .curve import curve_distance
 from .options import add_znn_arguments, znn_from_args
 from .output import run_logged, write_columns, write_summaries
 
 __all__ = [
     "ALL_RUNS",
     "DIVERGENCE_THRESHOLD",
+    "EXIT_DIVERGED",
     "PATH_KINDS",
     "ROS_INITIAL_POSE_DEG",
     "RizonResult",
@@ -99,6 +112,11 @@ ALL_RUNS: tuple[tuple[str, float], ...] = (
 )
 #: A run whose flange error exceeds this [m] (or is not finite) counts as diverged.
 DIVERGENCE_THRESHOLD = 0.05
+#: Exit code of ``foznn-experiment rizon`` when a run diverged or did not cover its path.
+EXIT_DIVERGED = 3
+#: The summary's ``time_scaled_s`` counts the ticks with s_dot below this (slowed by more than
+#: 1 %; the paper's noise alone moves s_dot by up to h |delta_i| ~ 3e-3 below 1 at 1 kHz).
+SLOWED_RATE = 0.99
 
 
 @dataclass(frozen=True)
@@ -115,8 +133,10 @@ class RizonSpec:
     kappa1 = kappa2 of the smoothing; init: ``reference`` | ``zero``; duration: overrides
     cycles x period [s]; guard: the planner's command guard ``smoothed`` (clip the applied
     command to d-(theta) <= y <= d+(theta)) when True, ``none`` (the network's y unchanged, the
-    paper's model) when False.  :meth:`planner_config` is the one configuration the run's
-    :class:`~..core.planner.Planner` gets.
+    paper's model) when False; time_scaling: the time-scaled problem instead of eq. 21 (the
+    run lasts until the path is covered, at most ``max_stretch`` x the path duration).
+    :meth:`planner_config` is the one configuration the run's :class:`~..core.planner.Planner`
+    gets.
     """
 
     znn: ZNNSettings = field(default_factory=lambda: ZNNSettings(zeta=None))
@@ -136,6 +156,8 @@ class RizonSpec:
     init: str = "reference"
     duration: float | None = None
     guard: bool = True
+    time_scaling: bool = False
+    max_stretch: float = 10.0
 
     @property
     def label(self) -> str:
@@ -143,6 +165,7 @@ class RizonSpec:
         z = self.znn
         name = f"ptc-a{z.alpha:g}" if z.scheme == "ptc" else z.scheme
         extra = f"-obs{z.noise_observer_gain:g}" if z.noise_observer_gain > 0 else ""
+        extra += "-ts" if self.time_scaling else ""
         return f"{name}_{self.noise.replace(':', '')}{extra}"
 
     @property
@@ -152,8 +175,20 @@ class RizonSpec:
 
     @property
     def steps(self) -> int:
-        """Number of solver steps."""
+        """Number of solver steps (the nominal ones: with time scaling the run may take up to
+        ``max_stretch`` times as many, until the path is covered)."""
         return max(1, round(self.total_duration * self.rate))
+
+    @property
+    def open_ended(self) -> bool:
+        """True when the run lasts until the planner finishes the path (time scaling, no
+        ``duration``), at most :attr:`max_steps`."""
+        return self.time_scaling and self.duration is None
+
+    @property
+    def max_steps(self) -> int:
+        """The cap on the solver steps: ``steps`` or, open-ended, max_stretch x steps."""
+        return round(self.max_stretch * self.steps) if self.open_ended else self.steps
 
     def planner_config(self) -> PlannerConfig:
         """The planner's configuration of this run (ValueError naming a bad setting): the
@@ -168,6 +203,7 @@ class RizonSpec:
                 task_gain=self.task_gain,
                 feedback="measured",
                 latency_compensation=False,
+                time_scaling=self.time_scaling,
             ),
             path=PathConfig(
                 kind=self.path,
@@ -199,6 +235,8 @@ class RizonSpec:
             math.isfinite(self.duration) and self.duration > 0.0
         ):
             raise ValueError(f"duration [s] must be finite and > 0, got {self.duration}")
+        if not (math.isfinite(self.max_stretch) and self.max_stretch >= 1.0):
+            raise ValueError(f"max_stretch must be finite and >= 1, got {self.max_stretch}")
         if not (math.isfinite(self.velocity_bound) and self.velocity_bound > 0.0):
             raise ValueError(
                 f"velocity bound [rad/s] must be finite and > 0, got {self.velocity_bound}"
@@ -220,7 +258,10 @@ class RizonResult:
     [rad/s] smoothed bounds at q; residual (K,) ||epsilon(z_k, t_k)||_2; recovered (K,) bool;
     step_time (K-1,) [s] wall time of set_measurement + solver step; fallback_solves: least-
     squares solves; init_used: how z(0) was set; wall_time [s] of the whole loop;
-    guard_activations: ticks where the command guard clipped y; guard_max_correction [rad/s].
+    guard_activations: ticks where the command guard clipped y; guard_max_correction [rad/s];
+    path_time (K,) [s]: the phase s_k of ee_des (= t_k without time scaling); path_rate (K,):
+    s_dot applied over [t_k, t_k+1]; finished: the planner reached the end of the path;
+    curve: the desired curve (one cycle) for the distance to it.
     """
 
     spec: RizonSpec
@@ -239,12 +280,23 @@ class RizonResult:
     wall_time: float
     guard_activations: int = 0
     guard_max_correction: float = 0.0
+    path_time: Array = field(default_factory=lambda: np.zeros(0))
+    path_rate: Array = field(default_factory=lambda: np.zeros(0))
+    finished: bool = False
+    curve: DesiredPath | None = None
     summary: dict = field(default_factory=dict)
 
     @property
     def tracking_error(self) -> Array:
-        """||w(q_k) - w_d(t_k)||_2 [m], (K,)."""
+        """||w(q_k) - w_d(s_k)||_2 [m], (K,) (s_k = t_k without time scaling)."""
         return np.linalg.norm(self.ee - self.ee_des, axis=1)
+
+    def curve_distance(self) -> Array:
+        """Distance [m] (K,) from the flange to the nearest point of the densely sampled
+        curve (:func:`.curve.curve_distance`), NaN without a curve."""
+        if self.curve is None:
+            return np.full(len(self.t), math.nan)
+        return curve_distance(self.ee, self.curve)
 
 
 def build_problem(
@@ -280,21 +332,25 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
     planner = Planner(config, kin)
     plant = KinematicPlant(spec.start_pose, config.period)
     planner.start(plant.t, plant.theta)
-    count = spec.steps + 1
+    count = spec.max_steps + 1
     t = np.empty(count)
     q, qd = np.empty((count, 7)), np.empty((count, 7))
     ee, ee_des = np.empty((count, 3)), np.empty((count, 3))
     residual = np.empty(count)
     recovered = np.zeros(count, dtype=bool)
     step_time = np.empty(count - 1)
+    path_time, path_rate = np.empty(count), np.empty(count)
     residual[0] = planner.residual
     guard_count, guard_max = 0, 0.0
     clock = time.perf_counter
     start = clock()
     every = max(1, round(spec.rate))
+    used = count
     for k in range(count):
         t[k], q[k] = plant.t, plant.theta
+        path_time[k] = planner.path_time
         out = planner.step(plant.t, plant.theta)
+        path_rate[k] = out.status[Status.PATH_RATE]
         qd[k] = out.velocities
         ee[k], ee_des[k] = out.flange_actual, out.flange_desired
         if out.guard_correction > 0.0:
@@ -307,7 +363,15 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
             plant.step(out.velocities)
         if progress is not None and k > 0 and k % every == 0:
             progress(t[k])
+        if spec.open_ended and out.reason == "finished":  # the whole curve: stop here
+            used = k + 1
+            break
     wall = clock() - start
+    if used < count:
+        t, q, qd, ee, ee_des = t[:used], q[:used], qd[:used], ee[:used], ee_des[:used]
+        residual, recovered = residual[:used], recovered[:used]
+        step_time, path_time, path_rate = step_time[: used - 1], path_time[:used], path_rate[:used]
+        count = used
     bounds = config.limits.velocity_bounds()
     d_lower, d_upper = np.empty((count, 7)), np.empty((count, 7))
     for k in range(count):
@@ -334,6 +398,10 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
         wall,
         guard_count,
         guard_max,
+        path_time,
+        path_rate,
+        planner.finished,
+        config.path.make(kin.evaluate(np.asarray(spec.start_pose)).position),
     )
     result.summary = summarise(result)
     return result
@@ -364,6 +432,14 @@ def summarise(result: RizonResult) -> dict:
     closure = float(np.max(np.abs(result.q[-1] - np.asarray(spec.start_pose)))) if cyclic else None
     max_err = float(np.max(err[after])) if finite else math.nan
     steps_us = 1e6 * result.step_time
+    dist = result.curve_distance()
+    nominal = spec.total_duration
+    covered = bool(result.finished) if spec.open_ended else True
+    moving = np.any(result.qd != 0.0, axis=1)
+    frozen = _longest_frozen(result.qd, moving) / spec.rate
+    # the ticks on the path (not the hold after its end)
+    on_path = result.path_time < spec.planner_config().path.duration - 1e-9
+    rate = result.path_rate[on_path]
     return {
         "label": spec.label,
         "scheme": spec.znn.scheme,
@@ -393,7 +469,7 @@ def summarise(result: RizonResult) -> dict:
         "max_abs_joint_velocity_rad_s": float(np.max(np.abs(result.qd))) if finite else math.nan,
         "cycle_closure_inf_rad": closure,
         "nan": not finite,
-        "diverged": (not finite) or max_err > DIVERGENCE_THRESHOLD,
+        "diverged": (not finite) or max_err > DIVERGENCE_THRESHOLD or not covered,
         "recoveries": int(result.recovered.sum()),
         "guard": spec.guard,
         "guard_activations": result.guard_activations,
@@ -402,12 +478,38 @@ def summarise(result: RizonResult) -> dict:
         "wall_time_s": result.wall_time,
         "step_time_median_us": float(np.median(steps_us)),
         "step_time_p99_us": float(np.percentile(steps_us, 99)),
+        # issue 12: time scaling, the distance to the curve, a frozen command
+        "time_scaling": spec.time_scaling,
+        "path_covered": covered,
+        "run_time_s": float(result.t[-1]),
+        "duration_stretch": (
+            float(result.t[-1] / nominal) if spec.open_ended and covered else None
+        ),
+        "min_path_rate": float(np.min(rate)) if len(rate) else None,
+        "time_scaled_s": float(np.count_nonzero(rate < SLOWED_RATE) / spec.rate),
+        "max_curve_distance_after_tc_m": (float(np.nanmax(dist[after])) if finite else math.nan),
+        "rms_curve_distance_after_tc_m": (
+            float(np.sqrt(np.nanmean(dist[after] ** 2))) if finite else math.nan
+        ),
+        "end_distance_to_start_m": float(np.linalg.norm(result.ee[-1] - result.ee[0])),
+        "longest_frozen_command_s": frozen,
     }
+
+
+def _longest_frozen(qd: Array, moving: Array) -> int:
+    """Longest run of consecutive ticks with the same non-zero command (ticks): the network
+    stuck (failed re-initialisations keep z) rather than following a changing problem."""
+    same = np.all(qd[1:] == qd[:-1], axis=1) & moving[1:]
+    best = run = 0
+    for flag in same:
+        run = run + 1 if flag else 0
+        best = max(best, run)
+    return best + 1 if best else 0
 
 
 def write_trajectory_csv(result: RizonResult, path: Path) -> None:
     """CSV: t, q_1..q_7, qd_1..qd_7, ee_x.._z, ee_des_x.._z, tracking_error, residual_norm,
-    recovered (SI units: s, rad, rad/s, m)."""
+    recovered, path_time, path_rate (SI units: s, rad, rad/s, m; path_rate is s_dot, 1)."""
     axes = ("x", "y", "z")
     write_columns(
         path,
@@ -420,6 +522,8 @@ def write_trajectory_csv(result: RizonResult, path: Path) -> None:
             (["tracking_error"], result.tracking_error, ".6e"),
             (["residual_norm"], result.residual, ".6e"),
             (["recovered"], result.recovered, "d"),
+            (["path_time"], result.path_time, ".9f"),
+            (["path_rate"], result.path_rate, ".9e"),
         ],
     )
 
@@ -580,6 +684,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="apply the network's y unclipped (default: clip to d-(q) <= y <= "
         "d+(q), as the planner node does)",
     )
+    parser.add_argument(
+        "--time-scaling",
+        action="store_true",
+        help="slow the path down to the joint limits (the time-scaled TVQP: the path rate "
+        "s_dot in [0, 1] is a variable; one cycle = the whole curve); default: eq. 21",
+    )
+    parser.add_argument(
+        "--max-stretch",
+        type=float,
+        default=d.max_stretch,
+        help="with --time-scaling: stop after this many times the path duration (safety cap)",
+    )
     parser.add_argument("--jobs", type=int, default=None, help="processes for --all")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress output")
@@ -604,12 +720,31 @@ def spec_from_args(args: argparse.Namespace) -> RizonSpec:
         init=args.init,
         duration=args.duration,
         guard=not args.no_guard,
+        time_scaling=args.time_scaling,
+        max_stretch=args.max_stretch,
     )
     return spec.validated()
 
 
+def _warn_diverged(summaries: Sequence[dict]) -> int:
+    """Print a warning for every diverged run (stderr); EXIT_DIVERGED if any, else 0."""
+    bad = [s for s in summaries if s["diverged"]]
+    for s in bad:
+        why = (
+            "did not cover the path within the cap"
+            if not s["path_covered"]
+            else f"max flange error {s[_ERR]:.3g} m > {DIVERGENCE_THRESHOLD:g} m"
+        )
+        hint = "" if s["time_scaling"] else "; a path too fast for the limits needs --time-scaling"
+        print(
+            f"foznn-experiment rizon: warning: {s['label']} diverged: {why}{hint}", file=sys.stderr
+        )
+    return EXIT_DIVERGED if bad else 0
+
+
 def run_from_args(args: argparse.Namespace) -> int:
-    """Run what ``args`` ask for; 0 on success, 2 on invalid arguments."""
+    """Run what ``args`` ask for; 0 on success, 2 on invalid arguments, EXIT_DIVERGED (3) when
+    a run diverged (a warning on stderr; the outputs are still written)."""
     try:
         spec = spec_from_args(args)
         if args.jobs is not None and args.jobs < 1:
@@ -630,10 +765,10 @@ def run_from_args(args: argparse.Namespace) -> int:
             f"rizon --all: {len(specs)} runs of {spec.total_duration:g} s at {spec.rate:g} Hz, "
             f"noise {spec.noise}, on {args.jobs or os.cpu_count()} processes"
         )
-        run_all(specs, args.out, args.jobs, plots, log)
+        results = run_all(specs, args.out, args.jobs, plots, log)
         log(f"wrote {args.out / 'summary.md'}")
         log((args.out / "summary.md").read_text())
-        return 0
+        return _warn_diverged([r.summary for r in results])
 
     def progress(t: float) -> None:
         if not args.quiet:
@@ -657,7 +792,16 @@ def run_from_args(args: argparse.Namespace) -> int:
         f"{s['step_time_median_us']:.0f} us, p99 "
         f"{s['step_time_p99_us']:.0f} us; wrote {args.out}"
     )
-    return 0
+    if spec.time_scaling:
+        stretch = s["duration_stretch"]
+        log(
+            f"{spec.label}: time scaling: run {s['run_time_s']:.3f} s for a "
+            f"{spec.total_duration:g} s path (stretch "
+            f"{'n/a' if stretch is None else f'{stretch:.4f}'}), min s_dot "
+            f"{s['min_path_rate']:.3f}, slowed for {s['time_scaled_s']:.3f} s; max distance "
+            f"to the curve after t_c {s['max_curve_distance_after_tc_m']:.3e} m"
+        )
+    return _warn_diverged([s])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
