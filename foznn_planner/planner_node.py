@@ -359,7 +359,9 @@ class PlannerNode(Node):
             if out.reason != self._last_reason:
                 self._last_reason = out.reason
                 level = (
-                    "info" if out.reason in ("ok", "clamped", "finished", "waiting") else "warning"
+                    "info"
+                    if out.reason in ("ok", "clamped", "finished", "waiting", "time_scaled")
+                    else "warning"
                 )
                 detail = f" ({out.detail})" if out.detail else ""
                 self._log_throttled(
@@ -417,7 +419,7 @@ class PlannerNode(Node):
             out = self.planner.out
             s = out.status
             level = DiagnosticStatus.OK
-            if out.reason in ("stale_state", "waiting", "clamped", "finished"):
+            if out.reason in ("stale_state", "waiting", "clamped", "finished", "time_scaled"):
                 level = DiagnosticStatus.WARN
             elif out.reason not in ("ok",):
                 level = DiagnosticStatus.ERROR

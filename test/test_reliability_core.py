@@ -25,12 +25,13 @@ import pytest
 from foznn_planner import parameters as P
 from foznn_planner.core.kinematics import ROS_INITIAL_POSE
 from foznn_planner.core.planner import REASONS, Planner
+from foznn_planner.core.status import Status
 from foznn_planner.parameters import planner_config, updated
 from sim_bridge.simulator import VELOCITY_LIMITS, Simulator
 
 PERIOD = 1e-3
 BASE = planner_config(path_period=4.0, path_size=0.03, path_cycles=0)
-HOLD_REASONS = set(REASONS) - {"ok", "clamped"}  # every reason that commands zero
+HOLD_REASONS = set(REASONS) - {"ok", "clamped", "time_scaled"}  # every reason that commands zero
 # status fields that must always be finite: t, step_time, deadline_misses, active, recovered,
 # commanded (residual/tracking error are NaN without a valid state; state_age inf without one)
 ALWAYS_FINITE = [0, 3, 4, 5, 6, 8]
@@ -49,7 +50,7 @@ def check_output(planner: Planner, label: str) -> None:
     assert np.isfinite(out.status[ALWAYS_FINITE]).all(), f"{label}: status {out.status}"
     assert out.reason in REASONS, label
     if out.commanded:
-        assert out.reason in ("ok", "clamped"), label
+        assert out.reason in ("ok", "clamped", "time_scaled"), label
     else:
         assert out.reason in HOLD_REASONS, f"{label}: zero command with reason {out.reason}"
         assert not v.any(), f"{label}: hold with a non-zero command {v}"
@@ -235,17 +236,25 @@ def test_never_started_planner_waits_on_bad_input():
 
 
 # ---------------------------------------------------------------------------- numerics
-@pytest.mark.parametrize("case", ["too_fast", "singular", "infeasible_bounds", "at_limit"])
+@pytest.mark.parametrize(
+    "case",
+    ["too_fast", "singular", "infeasible_bounds", "at_limit", "too_fast_eq21", "bounds_eq21"],
+)
 def test_hard_numerics_give_bounded_commands_and_a_reason(case):
-    """A target out of reach, a singular pose, bounds that cannot hold, a joint on its limit."""
+    """A target out of reach, a singular pose, bounds that cannot hold, a joint on its limit;
+    with time scaling (the default) and with eq. 21 (``*_eq21``)."""
     q0 = np.array(ROS_INITIAL_POSE)
     cfg = BASE
+    eq21 = case.endswith("_eq21")
+    if eq21:
+        cfg = updated(BASE, time_scaling=False)
+        case = {"too_fast_eq21": "too_fast", "bounds_eq21": "infeasible_bounds"}[case]
     if case == "too_fast":  # 0.5 m clover in 0.5 s: far beyond 0.65 rad/s
-        cfg = updated(BASE, path_size=0.5, path_period=0.5)
+        cfg = updated(cfg, path_size=0.5, path_period=0.5)
     elif case == "singular":  # elbow almost straight (2 deg): the arm stretched out
         q0[3] = math.radians(2.0)
     elif case == "infeasible_bounds":  # 1 mrad/s cannot follow the path
-        cfg = updated(BASE, velocity_lower=(-0.001,) * 7, velocity_upper=(0.001,) * 7)
+        cfg = updated(cfg, velocity_lower=(-0.001,) * 7, velocity_upper=(0.001,) * 7)
     elif case == "at_limit":  # joint 4 a hair inside its upper limit, the path pushing on
         q0[3] = BASE.limits.joint_upper[3] - 1e-4
     planner = Planner(cfg)
@@ -261,11 +270,15 @@ def test_hard_numerics_give_bounded_commands_and_a_reason(case):
     assert np.isfinite(q).all()
     lower, upper = np.array(cfg.limits.joint_lower), np.array(cfg.limits.joint_upper)
     assert np.all(q >= lower - 1e-3) and np.all(q <= upper + 1e-3), (case, q)
-    if case == "too_fast":  # reported: the flange-error fault latches
+    if case == "too_fast" and eq21:  # reported: the flange-error fault latches
         assert reasons.get("tracking_fault", 0) > 0, reasons
-    if case == "infeasible_bounds":  # the command rides the (smoothed) bounds and the
-        assert saturated > 0.5 * sum(reasons.values()), (saturated, reasons)  # residual
+    if case == "infeasible_bounds" and eq21:  # the command rides the (smoothed) bounds and
+        assert saturated > 0.5 * sum(reasons.values()), (saturated, reasons)  # the residual
         assert out.status[1] > 0.1, out.status  # ||eps|| reports that the QP cannot hold
+    if case in ("too_fast", "infeasible_bounds") and not eq21:  # the path slows down instead
+        assert "tracking_fault" not in reasons and reasons.get("time_scaled", 0) > 0, reasons
+        assert out.status[Status.TRACKING_ERROR] < 1e-3, out.status  # on the curve
+        assert out.status[Status.PATH_RATE] < 1.0, out.status
 
 
 # ---------------------------------------------------------------------------- parameters
