@@ -39,6 +39,7 @@ __all__ = [
     "INIT_MODES",
     "NODE_TASK_GAIN",
     "START_MODES",
+    "ZETA_FACTOR",
     "LimitsConfig",
     "PathConfig",
     "PlannerConfig",
@@ -62,6 +63,8 @@ INIT_MODES: tuple[str, ...] = ("reference", "zero")
 #: loaded 2-core machine: 5.3 mm max error at k = 50, a tracking fault at k = 200; in lockstep
 #: 0.41 mm (k = 50) against 0.17 mm (k = 200).
 NODE_TASK_GAIN = 50.0
+#: zeta = ZETA_FACTOR x the bound on ||delta||_2 when ``ZNNSettings.zeta`` is None.
+ZETA_FACTOR = 5.0
 
 
 def _finite(name: str, value: float, low: float = -math.inf, strict: bool = False) -> None:
@@ -109,8 +112,9 @@ class ZNNSettings:
     (ptc only); gamma > 0 [1/s] (cancels out of ptc by construction, eq. 12: the gain is
     (1 + t_c^alpha ...)/(alpha t_c^alpha ...) with no gamma; it scales the other schemes);
     t_c > 0 [s] predefined time; r, kappa in (0, 1); zeta >= 0 the noise-rejection gain, or
-    ``None`` for the paper's rule 5 x the noise bound; eps_fb > 0 the FB perturbation (eq. 4);
-    noise_observer_gain in [0, 1] (0 = the paper's model); discretisation ``exact`` | ``euler``.
+    ``None`` for the paper's rule 5 x the noise bound, read as the bound on ||delta||_2
+    (:meth:`solver_config`); eps_fb > 0 the FB perturbation (eq. 4); noise_observer_gain in
+    [0, 1] (0 = the paper's model); discretisation ``exact`` | ``euler``.
     """
 
     scheme: str = "ptc"
@@ -133,9 +137,20 @@ class ZNNSettings:
             _finite("zeta", self.zeta, 0.0)
         self.solver_config(0.0)  # the scheme's and the solver's own range checks
 
-    def solver_config(self, noise_bound: float = 0.0) -> SolverConfig:
-        """The :class:`SolverConfig` (zeta ``None`` -> 5 x ``noise_bound``, the paper's rule)."""
-        zeta = 5.0 * noise_bound if self.zeta is None else self.zeta
+    def solver_config(self, noise_norm_bound: float = 0.0) -> SolverConfig:
+        """The :class:`SolverConfig`; zeta ``None`` -> ZETA_FACTOR (5) x ``noise_norm_bound``,
+        a bound on ||delta||_2 (:meth:`~.noise.NoiseModel.norm_bound`: 5 sqrt(N) c for a
+        per-component bound c in dimension N = n + m + l).
+
+        Our reading of the paper's rule "zeta = 5 x the noise bound": PTC's noise term is
+        norm-based (zeta epsilon / ||epsilon||, eq. 12), so it rejects delta only when
+        zeta > ||delta||_2, which is up to sqrt(N) times the per-component bound.  Measured
+        (section 4.1, N = 7, ``constant:0.5``): zeta = 1.0 fails (median residual 1.8e-2),
+        1.5 works (threshold sqrt(7) x 0.5 = 1.32); for the Rizon (N = 24) 5 c = 17.07 leaves
+        about 2 % over the paper's ||delta|| of about 16.7.  The comparison schemes' sign terms
+        (zeta sign(epsilon)) act per component; the larger zeta bounds their noise as well.
+        """
+        zeta = ZETA_FACTOR * noise_norm_bound if self.zeta is None else self.zeta
         params = SchemeParameters(
             gamma=self.gamma, t_c=self.t_c, r=self.r, kappa=self.kappa, alpha=self.alpha, zeta=zeta
         ).validated()
@@ -376,6 +391,14 @@ class PlannerConfig:
         """The injected noise model (ValueError on a bad spec)."""
         return parse_noise(self.noise)
 
+    @property
+    def network_dim(self) -> int:
+        """N = n + m + l of the network: 3 n + 3 for eq. 21 (24 for the Rizon), 3 (n + 1) + 3
+        with time scaling (27)."""
+        n = self.limits.n + (1 if self.task.time_scaling else 0)
+        return n + 3 + 2 * n
+
     def solver_config(self) -> SolverConfig:
-        """The solver configuration (zeta ``None`` resolved against the noise bound)."""
-        return self.znn.solver_config(self.noise_model().bound)
+        """The solver configuration (zeta ``None`` resolved against the bound on ||delta||_2
+        in the network's dimension)."""
+        return self.znn.solver_config(self.noise_model().norm_bound(self.network_dim))

@@ -3,8 +3,9 @@
 
 Each model gives the same value to every component of the (n+m+l)-vector, as in the paper's
 experiments, except the white part of ``paper-robot``, which is drawn independently per
-component.  ``bound`` is the least upper bound of |delta_i(t)| per component; the paper sets
-zeta = 5 x that bound.
+component.  ``bound`` is the least upper bound of |delta_i(t)| per component c;
+:meth:`NoiseModel.norm_bound` the bound sqrt(N) c on ||delta(t)||_2 in dimension N, which is what
+the default zeta is set from (:meth:`~.config.ZNNSettings.solver_config`).
 
 Models are parsed from short specs, never evaluated as code:
 ``none``, ``constant:C``, ``sine:A`` (A sin t), ``paper-robot`` (sin t + cos t + white noise,
@@ -41,6 +42,13 @@ class NoiseModel:
     def sample(self, t: float, dim: int) -> Array:
         """The noise vector at time t [s], shape (dim,)."""
         raise NotImplementedError
+
+    def norm_bound(self, dim: int) -> float:
+        """A bound on ||delta(t)||_2 for a (dim,)-vector: sqrt(dim) x the per-component bound
+        (attained by the models that give every component the same value)."""
+        if dim < 1:
+            raise ValueError(f"dim must be >= 1, got {dim}")
+        return math.sqrt(dim) * self.bound
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.spec!r})"

@@ -47,7 +47,7 @@ def add_znn_arguments(parser: argparse.ArgumentParser, defaults: ZNNSettings) ->
         "--zeta",
         type=float,
         default=d.zeta,
-        help="noise-rejection gain zeta (default: 5 x the noise bound)",
+        help="noise-rejection gain zeta (default: 5 x the bound on ||delta||_2, 5 sqrt(N) c)",
     )
     parser.add_argument(
         "--discretisation",

@@ -13,8 +13,10 @@ command, and the solver steps to t_k+1 with the data at the predicted theta_k + 
 this plant), producing the command for the next interval.
 
 Paper settings (defaults): t_c = 0.1 s, gamma = 2, r = kappa = 0.5 (section 4.1 values), zeta =
-5 x the noise bound, noise ``paper-robot`` (sin t + cos t + white |n| <= 2), bounds +-0.65 rad/s,
-mu = 1, the paper's joint-angle limits, clover iota = 0.10 m, T = 10 s, from the ROS initial pose
+5 x the bound on ||delta||_2 (5 sqrt(24) c, our reading of the paper's rule, see
+``ZNNSettings.solver_config``), noise ``paper-robot`` (sin t + cos t + white |n| <= 2, per
+component c = 3.41), bounds +-0.65 rad/s, mu = 1, the paper's joint-angle limits, clover
+iota = 0.10 m, T = 10 s, from the ROS initial pose
 q = [0, -40, 0, 90, 0, 40, 0] deg.  Not in the paper (documented choices): the task gain k of
 b = w_d_dot + k (w_d - w) (default :data:`DEFAULT_TASK_GAIN`), the smoothing kappa1 = kappa2 = 0.9.
 
@@ -65,7 +67,7 @@ from ..core.config import (
 from ..core.cyclic_motion import DEFAULT_MU, DEFAULT_TASK_GAIN, CyclicMotionTVQP
 from ..core.joint_bounds import DEFAULT_KAPPA, PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
 from ..core.kinematics import ROS_INITIAL_POSE, ROS_INITIAL_POSE_DEG, ArmKinematics
-from ..core.noise import NOISE_SPECS, parse_noise
+from ..core.noise import NOISE_SPECS
 from ..core.paths import PATH_KINDS, DesiredPath
 from ..core.planner import Planner
 from ..core.plant import KinematicPlant
@@ -124,7 +126,8 @@ class RizonSpec:
     """One closed-loop run.
 
     znn: the design formula and its parameters (:class:`~..core.config.ZNNSettings`; zeta
-    ``None`` = 5 x the noise bound, the paper's rule); noise: spec of :func:`parse_noise`;
+    ``None`` = 5 x the bound on ||delta||_2, our reading of the paper's rule); noise: spec of
+    :func:`parse_noise`;
     rate: solver and plant rate [Hz]; cycles: path periods to run; path: ``clover`` |
     ``circle`` | ``p2p``; size: clover iota, circle radius or (p2p without ``p2p_goal``) the
     distance along +x [m]; period: path period / p2p move time [s]; tilt: path plane tilt about
@@ -245,8 +248,8 @@ class RizonSpec:
         return self
 
     def solver_config(self) -> SolverConfig:
-        """The solver configuration (zeta = 5 x noise bound unless given)."""
-        return self.znn.solver_config(parse_noise(self.noise).bound)
+        """The solver configuration (zeta = 5 x the bound on ||delta||_2 unless given)."""
+        return self.planner_config().solver_config()
 
 
 @dataclass

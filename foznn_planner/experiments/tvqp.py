@@ -37,12 +37,13 @@ __all__ = [
 ERROR_THRESHOLD = 1e-3  # |y - y*|_inf above this counts as "off" in the summaries
 PAPER_ALPHAS = (1.0, 0.75, 0.5, 0.25)
 PAPER_NOISES = ("none", "sine:0.1", "constant:0.5", "sine:1")
+_DIM = PaperExample.n + PaperExample.m + PaperExample.l  # N = 7: the noise vector's dimension
 
 
 @dataclass(frozen=True)
 class RunSpec:
     """One run: the design formula and its parameters (``znn``; section 4.1 defaults t_c = 1 s,
-    zeta ``None`` = the paper's 5 x the noise bound; noise_observer_gain > 0 enables the
+    zeta ``None`` = 5 x the bound on ||delta||_2 (5 sqrt(7) c); noise_observer_gain > 0 enables the
     non-paper noise observer), noise spec, fixed-step rate [Hz] or offline, duration [s];
     offline_inner_step [s] is the epsilon-space step offline."""
 
@@ -65,7 +66,7 @@ class RunSpec:
 
     def solver_config(self) -> SolverConfig:
         """The solver configuration this spec describes (zeta resolved)."""
-        return self.znn.solver_config(parse_noise(self.noise).bound)
+        return self.znn.solver_config(parse_noise(self.noise).norm_bound(_DIM))
 
 
 @dataclass
