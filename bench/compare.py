@@ -55,6 +55,7 @@ from foznn_planner.core.joint_bounds import (
 )
 from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.plant import KinematicPlant
+from foznn_planner.experiments.curve import curve_distance, sample_curve
 
 Array = NDArray[np.float64]
 
@@ -99,6 +100,7 @@ class BenchConfig:
         ("clover", "clover", 0.10, 10.0, 10.0),
         ("circle-fast", "circle", 0.10, 3.0, 3.0),
         ("circle-too-fast", "circle", 0.10, 2.0, 2.0),
+        ("clover-too-fast", "clover", 0.10, 4.0, 4.5),
     )
     entries: tuple[tuple[str, dict], ...] = ()
     random_sizes: tuple[int, ...] = (7, 14, 28, 50, 100, 200)
@@ -116,11 +118,13 @@ def default_entries() -> tuple[tuple[str, dict], ...]:
     """Ours (PTC and ref39, without and with the paper's noise), the QP baselines, the peers."""
     return (
         ("znn", {"scheme": "ptc", "noise": "none"}),
+        ("znn", {"scheme": "ptc", "noise": "none", "time_scaling": True}),
         ("znn", {"scheme": "ref39", "noise": "none"}),
         ("znn", {"scheme": "ptc", "noise": _PAPER_NOISE}),
         ("znn", {"scheme": "ref39", "noise": _PAPER_NOISE}),
         ("qp", {"backend": "daqp"}),
         ("qp", {"backend": "quadprog"}),
+        ("qp-ts", {"backend": "daqp"}),
         ("pink", {"solver": "daqp"}),
         ("pink-best", {}),
         ("mink", {"solver": "daqp"}),
@@ -146,6 +150,7 @@ class EntryRun:
     recoveries: int = 0
     guard_clips: int = 0
     error: str | None = None
+    path_time: float | None = None
 
 
 def run_scenario(
@@ -230,6 +235,7 @@ def run_scenario(
                 int(getattr(e, "recoveries", 0)),
                 int(getattr(e, "guard_clips", 0)),
                 s["error"],
+                getattr(e, "path_time", None),
             )
         )
     return runs
@@ -245,6 +251,23 @@ def tracking_errors(run: EntryRun, scenario: Scenario, kin: ArmKinematics) -> Ar
     return err
 
 
+#: Polyline vertices of the curve for the distance to it (chord 0.2 mm on the 10 cm paths;
+#: the point-to-segment projection keeps the polyline within 3e-7 m of the curve).
+CURVE_SAMPLES = 5000
+
+
+def curve_distances(run: EntryRun, scenario: Scenario, kin: ArmKinematics) -> Array:
+    """Distance [m] (K+1,) from the flange to the nearest point of the densely sampled curve
+    (not the time-indexed target: a time-scaled or lagging entry is judged by leaving the curve),
+    NaN where the entry had stopped."""
+    verts = sample_curve(scenario_path(scenario, kin), CURVE_SAMPLES)
+    ee = np.full((len(run.t), 3), np.nan)
+    for k, qk in enumerate(run.q):
+        if np.isfinite(qk).all():
+            ee[k] = kin.flange_position(qk)
+    return curve_distance(ee, verts)
+
+
 def scenario_path(scenario: Scenario, kin: ArmKinematics):  # -> DesiredPath
     """The desired path of a scenario (as built by experiments/rizon.py build_problem)."""
     from foznn_planner.experiments.rizon import build_problem
@@ -252,8 +275,10 @@ def scenario_path(scenario: Scenario, kin: ArmKinematics):  # -> DesiredPath
     return build_problem(scenario.spec(), kin)[1]
 
 
-def metrics(run: EntryRun, scenario: Scenario, err: Array) -> dict:
-    """The figures of one entry: timing, tracking, limits, smoothness, health."""
+def metrics(run: EntryRun, scenario: Scenario, err: Array, dist: Array | None = None) -> dict:
+    """The figures of one entry: timing, tracking, the distance to the curve (``dist``, from
+    :func:`curve_distances`), the path covered (entries that report their phase), limits,
+    smoothness, health."""
     ok = np.isfinite(run.q).all(axis=1)
     q, qd = run.q[ok], run.qd[ok]
     vb = scenario.velocity_bound
@@ -262,6 +287,7 @@ def metrics(run: EntryRun, scenario: Scenario, err: Array) -> dict:
     margin = np.minimum(q - PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS - q)
     vel_viol = int(np.sum(np.any(np.abs(qd) > vb * (1.0 + VEL_TOL), axis=1)))
     e = err[ok]
+    dc = dist[ok] if dist is not None else np.full(1, math.nan)
     return {
         "entry": run.name,
         "family": run.family,
@@ -273,6 +299,9 @@ def metrics(run: EntryRun, scenario: Scenario, err: Array) -> dict:
         "step_p99_us": float(np.percentile(us, 99)) if len(us) else math.nan,
         "tracking_rms_m": float(np.sqrt(np.mean(e**2))),
         "tracking_max_m": float(np.max(e)),
+        "curve_rms_m": float(np.sqrt(np.mean(dc**2))),
+        "curve_max_m": float(np.max(dc)),
+        "path_covered": (run.path_time / scenario.period if run.path_time is not None else None),
         "angle_limit_violations": angle_viol,
         "min_angle_margin_rad": float(np.min(margin)),
         "velocity_limit_violations": vel_viol,
@@ -340,6 +369,7 @@ def build_entries(
             label = {
                 "znn": "FOZNN",
                 "qp": "QP per tick",
+                "qp-ts": "QP per tick time-scaled",
                 "pink": "pink",
                 "mink": "mink",
                 "oink": "OInK (roboplan)",
@@ -428,7 +458,7 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tu
             traces[label] = {}
             for run in runs:
                 err = tracking_errors(run, scenario, kin)
-                rows.append(metrics(run, scenario, err))
+                rows.append(metrics(run, scenario, err, curve_distances(run, scenario, kin)))
                 traces[label][run.name] = (run.t, err, run.qd)
             ours = next((r["step_median_us"] for r in rows if r["entry"] == OURS), math.nan)
             for r in rows:
@@ -502,6 +532,8 @@ _COLUMNS = (
     ("ours_over_entry", "ours ÷ entry", "{:.2f}"),
     ("tracking_rms_m", "RMS err [m]", "{:.2e}"),
     ("tracking_max_m", "max err [m]", "{:.2e}"),
+    ("curve_max_m", "max dist. to curve [m]", "{:.2e}"),
+    ("path_covered", "path covered [cycles]", "{:.3f}"),
     ("angle_limit_violations", "angle viol.", "{}"),
     ("velocity_limit_violations", "vel. viol.", "{}"),
     ("max_velocity_ratio", "max |θ̇|/θ̇max", "{:.6f}"),
@@ -940,7 +972,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--entries",
         nargs="+",
         default=None,
-        help="only entries of these kinds: znn qp pink pink-best mink oink",
+        help="only entries of these kinds: znn qp qp-ts pink pink-best mink oink",
+    )
+    parser.add_argument(
+        "--paths",
+        nargs="+",
+        default=None,
+        help="only these scenarios: clover circle-fast circle-too-fast clover-too-fast",
     )
     parser.add_argument("--random-sizes", type=int, nargs="+", default=None)
     parser.add_argument("--chain-sizes", type=int, nargs="+", default=None)
@@ -972,6 +1010,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         config.calibration_seconds *= min(1.0, args.time_scale * 3)
     if args.entries:
         config.entries = tuple(e for e in config.entries if e[0] in args.entries)
+    if args.paths:
+        config.paths = tuple(p for p in config.paths if p[0] in args.paths)
     config.cold_check = not args.no_cold_check
     for name in (
         "random_sizes",

@@ -41,6 +41,7 @@ from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.planner import Planner
 from foznn_planner.core.robot import RIZON4
 from foznn_planner.core.status import Status
+from foznn_planner.core.time_scaling import TimeScaledTVQP
 from foznn_planner.description import urdf_path
 from foznn_planner.experiments.rizon import RizonSpec, build_problem
 
@@ -55,6 +56,7 @@ __all__ = [
     "PinkEntry",
     "QPEntry",
     "Scenario",
+    "TimeScaledQPEntry",
     "ZNNEntry",
     "limited_urdf_text",
     "make_entry",
@@ -198,12 +200,19 @@ class ZNNEntry(Entry):
     the previous tick for the predicted theta_k) and steps the network one period ahead; the
     command guard clips to the smoothed bounds d^-(theta_k) <= y <= d^+(theta_k)
     (``guard=False``: y as is, the paper's model).  Starts from the QP reference z*(0).
+    ``time_scaling``: the planner's time-scaled problem (:mod:`foznn_planner.core.time_scaling`)
+    instead of eq. 21; :attr:`path_time` is the phase reached.
     """
 
     family = "ours"
 
     def __init__(
-        self, scenario: Scenario, scheme: str = "ptc", noise: str = "none", guard: bool = True
+        self,
+        scenario: Scenario,
+        scheme: str = "ptc",
+        noise: str = "none",
+        guard: bool = True,
+        time_scaling: bool = False,
     ) -> None:
         super().__init__(scenario)
         self.scheme, self.noise, self.guard = scheme, noise, guard
@@ -212,8 +221,9 @@ class ZNNEntry(Entry):
             "FOZNN "
             + ("PTC" if scheme == "ptc" else scheme)
             + ("" if noise == "none" else f" + {noise} noise")
+            + (" time-scaled" if time_scaling else "")
         )
-        spec = replace(scenario.spec(scheme, noise), guard=guard)
+        spec = replace(scenario.spec(scheme, noise), guard=guard, time_scaling=time_scaling)
         self.planner = Planner(spec.planner_config(), ArmKinematics())
         self.recoveries = 0
 
@@ -228,6 +238,11 @@ class ZNNEntry(Entry):
         self.guard_clips += out.guard_correction > 0.0
         self._y = out.velocities
         return self._y
+
+    @property
+    def path_time(self) -> float:
+        """The path phase reached [s] (the time along the path)."""
+        return self.planner.path_time
 
 
 # ---------------------------------------------------------------------------- QP per tick
@@ -298,6 +313,75 @@ class QPEntry(Entry):
         except ValueError:
             self._y = self._fallback()
         return self._y
+
+
+class TimeScaledQPEntry(Entry):
+    """The time-scaled QP (:class:`~foznn_planner.core.time_scaling.TimeScaledTVQP`, y =
+    [theta_dot; s_dot]) solved from scratch every tick by DAQP: the baseline of our time-scaled
+    tick.  The phase s is integrated from the applied s_dot (s_k+1 = s_k + h s_dot_k), as the
+    planner does; a failed solve applies the previous command clipped to the bounds and holds
+    the path (s_dot = 0)."""
+
+    family = "qp"
+
+    def __init__(self, scenario: Scenario, backend: str = "daqp") -> None:
+        super().__init__(scenario)
+        if backend != "daqp":
+            raise ValueError(f"the time-scaled QP entry uses daqp, got {backend!r}")
+        import daqp
+
+        self._daqp = daqp
+        self.name = "QP per tick (daqp) time-scaled"
+        kin = ArmKinematics()
+        spec = scenario.spec()
+        _, self._desired = build_problem(spec, kin)
+        config = replace(spec, time_scaling=True).planner_config()
+        self.problem = TimeScaledTVQP.from_path(
+            kin,
+            self._desired,
+            np.asarray(spec.start_pose, dtype=float),
+            bounds=config.limits.velocity_bounds(),
+            mu=spec.mu,
+            task_gain=spec.task_gain,
+        )
+        n = 8
+        self._H = np.empty((n, n))
+        self._sense = np.zeros(n + 3, dtype=np.intc)
+        self._sense[n:] = 5  # equality rows
+        self._upper, self._lower = np.empty(n + 3), np.empty(n + 3)
+        self._A = np.empty((3, n))
+        self._s, self._s_dot = 0.0, 0.0
+        self._t_last = 0.0
+
+    def start(self, theta0: Array) -> Array:
+        self._y = self.command(0.0, theta0)
+        return self._y
+
+    def command(self, t: float, theta: Array) -> Array:
+        self._s += (t - self._t_last) * self._s_dot
+        self._t_last = t
+        problem = self.problem
+        problem.set_measurement(t, theta, self._y)
+        problem.set_phase(self._s, self._s_dot)
+        d = problem.data(t)
+        n = 8
+        np.copyto(self._H, d.Omega)
+        up, lo = self._upper, self._lower
+        up[:n], lo[:n] = d.d[:n], -d.d[n:]
+        up[n:], lo[n:] = d.b, d.b
+        np.copyto(self._A, d.A)
+        x, _, flag, _ = self._daqp.solve(self._H, d.p, self._A, up, lo, self._sense)
+        if flag < 1:
+            self._y, self._s_dot = self._fallback(), 0.0
+            return self._y
+        self._y = np.array(x[:7], dtype=float)
+        self._s_dot = min(max(float(x[7]), 0.0), 1.0)
+        return self._y
+
+    @property
+    def path_time(self) -> float:
+        """The path phase reached [s]."""
+        return self._s
 
 
 # ---------------------------------------------------------------------------- peers
@@ -479,11 +563,12 @@ class OinkEntry(Entry):
 
 def make_entry(kind: str, scenario: Scenario, **options: str) -> Entry | str:
     """Build an entry, or return ``"n/a: reason"`` when its tool is missing or cannot load the
-    robot.  kind: ``znn`` (scheme=, noise=), ``qp`` (backend=), ``pink`` / ``mink``
-    (solver=), ``oink``."""
+    robot.  kind: ``znn`` (scheme=, noise=, time_scaling=), ``qp`` (backend=), ``qp-ts`` (the
+    time-scaled QP by DAQP), ``pink`` / ``mink`` (solver=), ``oink``."""
     classes = {
         "znn": ZNNEntry,
         "qp": QPEntry,
+        "qp-ts": TimeScaledQPEntry,
         "pink": PinkEntry,
         "mink": MinkEntry,
         "oink": OinkEntry,

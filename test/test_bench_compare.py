@@ -65,7 +65,12 @@ def _row(scenario: dict, name: str) -> dict:
 def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
     results, _, _ = tiny_run
     labels = [sc["label"] for sc in results["scenarios"]]
-    assert labels == ["clover@100Hz", "circle-fast@100Hz", "circle-too-fast@100Hz"]
+    assert labels == [
+        "clover@100Hz",
+        "circle-fast@100Hz",
+        "circle-too-fast@100Hz",
+        "clover-too-fast@100Hz",
+    ]
     for sc in results["scenarios"]:
         ours, qp = _row(sc, compare.OURS), _row(sc, "QP per tick (daqp)")
         assert ours["completed"] and qp["completed"]
@@ -76,6 +81,23 @@ def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
         assert ours["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3, abs=1e-9)
         assert ours["angle_limit_violations"] == 0 and ours["velocity_limit_violations"] == 0
         assert ours["max_velocity_ratio"] <= 1.0 + compare.VEL_TOL
+
+
+def test_time_scaled_rows_and_the_distance_to_the_curve(tiny_run):
+    results, _, _ = tiny_run
+    for sc in results["scenarios"]:
+        ours = _row(sc, "FOZNN PTC time-scaled")
+        qp = _row(sc, "QP per tick (daqp) time-scaled")
+        assert ours["completed"] and qp["completed"]
+        # the same time-scaled QP: the same flange path and the same phase
+        assert ours["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3, abs=1e-9)
+        # (the planner's phase is the one after its step, one tick ahead of the QP entry's)
+        tick = 1.0 / (sc["rate_hz"] * sc["scenario"]["period"])
+        assert ours["path_covered"] == pytest.approx(qp["path_covered"], abs=1.01 * tick)
+        covered = sc["scenario"]["duration"] / sc["scenario"]["period"]
+        assert 0.0 < qp["path_covered"] <= covered + 1e-9
+        for r in sc["rows"]:  # every entry: the distance to the curve, at most the error
+            assert 0.0 <= r["curve_max_m"] <= r["tracking_max_m"] + 1e-6, r["entry"]
 
 
 def test_noise_rows_only_for_the_network(tiny_run):

@@ -137,7 +137,10 @@ class RizonSpec:
     cycles x period [s]; guard: the planner's command guard ``smoothed`` (clip the applied
     command to d-(theta) <= y <= d+(theta)) when True, ``none`` (the network's y unchanged, the
     paper's model) when False; time_scaling: the time-scaled problem instead of eq. 21 (the
-    run lasts until the path is covered, at most ``max_stretch`` x the path duration).
+    run lasts until the path is covered, at most ``max_stretch`` x the path duration);
+    plant_pose: the arm's initial joint angles [rad] (7,) when they differ from start_pose
+    (the planner then starts from the configured start pose: the flange is first pulled onto
+    the path, so z(0) is away from the QP solution and the schemes' transients show).
     :meth:`planner_config` is the one configuration the run's :class:`~..core.planner.Planner`
     gets.
     """
@@ -161,6 +164,7 @@ class RizonSpec:
     guard: bool = True
     time_scaling: bool = False
     max_stretch: float = 10.0
+    plant_pose: tuple[float, ...] | None = None
 
     @property
     def label(self) -> str:
@@ -215,7 +219,7 @@ class RizonSpec:
                 tilt_deg=math.degrees(self.tilt),
                 cycles=self.cycles if self.duration is None else 0,
                 goal=self.p2p_goal,
-                start_from="measured",
+                start_from="measured" if self.plant_pose is None else "configured",
                 start_pose=self.start_pose,
             ),
             limits=LimitsConfig(
@@ -333,7 +337,9 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
     config = spec.planner_config()
     kin = ArmKinematics()
     planner = Planner(config, kin)
-    plant = KinematicPlant(spec.start_pose, config.period)
+    plant = KinematicPlant(
+        spec.start_pose if spec.plant_pose is None else spec.plant_pose, config.period
+    )
     planner.start(plant.t, plant.theta)
     count = spec.max_steps + 1
     t = np.empty(count)
@@ -682,6 +688,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--init", default=d.init, choices=INIT_KINDS, help="initial z: QP reference or zeros"
     )
     parser.add_argument(
+        "--plant-pose", type=_pose_deg, default=None,
+        help="the arm's initial joint angles 'q1,...,q7' [deg] when not at the start pose "
+        "(the flange is first pulled onto the path: a transient the schemes differ in)",
+    )  # fmt: skip
+    parser.add_argument(
         "--no-guard",
         action="store_true",
         help="apply the network's y unclipped (default: clip to d-(q) <= y <= "
@@ -725,6 +736,11 @@ def spec_from_args(args: argparse.Namespace) -> RizonSpec:
         guard=not args.no_guard,
         time_scaling=args.time_scaling,
         max_stretch=args.max_stretch,
+        plant_pose=(
+            tuple(math.radians(v) for v in args.plant_pose)
+            if args.plant_pose is not None
+            else None
+        ),
     )
     return spec.validated()
 
