@@ -619,9 +619,28 @@ def _verdict(results: dict) -> list[str]:
                 "(the path asks for more than the bounds allow): with its hard task equality "
                 f"both the FOZNN and the QP baseline lose the path (max error "
                 f"{ours['tracking_max_m']:.2f} m, and k (w_d − w) keeps it infeasible), while the "
-                f"soft-task tools lag by at most {best_soft:.1e} m and catch up; such paths "
-                "need a slack on the task in eq. 21."
+                f"soft-task tools lag by at most {best_soft:.1e} m and catch up."
             )
+            ts, ts_qp = (
+                rows.get("FOZNN PTC time-scaled"),
+                rows.get("QP per tick (daqp) time-scaled"),
+            )
+            if ts is not None:
+                soft_curve = min((r["curve_max_m"] for r in soft), default=math.nan)
+                infeasible += (
+                    f" With time scaling (the path rate a variable of the same TVQP) the FOZNN "
+                    f"stays on the curve: max distance {ts['curve_max_m']:.1e} m (the soft-task "
+                    f"tools {soft_curve:.1e} m), having covered {ts['path_covered']:.3f} of the "
+                    f"{sc['scenario']['duration'] / sc['scenario']['period']:.3f} cycles the "
+                    f"clock allowed; its tick {ts['step_median_us']:.1f} µs"
+                    + (
+                        f" against {ts_qp['step_median_us']:.1f} µs for the same time-scaled QP "
+                        f"by DAQP (ours ÷ it {ts['step_median_us'] / ts_qp['step_median_us']:.2f})"
+                        if ts_qp is not None
+                        else ""
+                    )
+                    + "."
+                )
         out.append(
             f"- **{sc['label']}**: FOZNN PTC median {ours['step_median_us']:.1f} µs. "
             f"Faster than: {', '.join(faster) or 'none'}. "
@@ -796,7 +815,8 @@ def write_report(
         "## Closed-loop results",
         "",
         "Clover: ι = 0.10 m, T = 10 s, one cycle. circle-fast: radius 0.10 m, T = 3 s (the "
-        "joint velocities reach the bounds). circle-too-fast: T = 2 s, asks for more than the "
+        "joint velocities reach the bounds). circle-too-fast: T = 2 s, and clover-too-fast (a 4 s "
+        "clover, run for 4.5 s), ask for more than the "
         "bounds allow (eq. 21 with its hard task equality becomes infeasible).",
         "",
         f"pink's best other solver: **{results['pink_best_solver']}**, the fastest accurate "
