@@ -368,6 +368,12 @@ def summarize(run: RunData) -> dict[str, Any]:
     recovered = run.status_column("recovered")
     if recovered.size:
         out["status"]["recovered_ticks"] = int(np.nansum(recovered))
+    rate = run.status_column("path_rate")  # absent in logs from before time scaling
+    if rate.size:
+        commanded = run.status_column("commanded")
+        moving = commanded > 0.0 if commanded.size == rate.size else np.ones(rate.size, bool)
+        out["status"]["path_rate_min"] = float(np.nanmin(rate[moving])) if moving.any() else 1.0
+        out["status"]["time_scaled_ticks"] = int(np.count_nonzero(rate[moving] < 1.0))
     out["diagnostics"] = run.diagnostics
     return out
 
@@ -565,6 +571,11 @@ def _markdown(summary: dict[str, Any], figures: list[str]) -> str:
             f"Planner step time: median {s['median'] * 1e6:.1f} us, p99 "
             f"{s['p99'] * 1e6:.1f} us, max {s['max'] * 1e6:.1f} us; deadline misses "
             f"{st.get('deadline_misses', 0):.0f}."
+        )
+    if "time_scaled_ticks" in st:
+        lines.append(
+            f"Time scaling: the path was slowed on {st['time_scaled_ticks']} commanded ticks "
+            f"(min path rate {st['path_rate_min']:.3f})."
         )
     lines += ["", "Figures: " + ", ".join(f"[{f}]({f})" for f in figures), ""]
     return "\n".join(lines)

@@ -269,6 +269,36 @@ def test_time_scaling_keeps_a_feasible_path_at_full_rate(kinematics):
     assert math.isclose(planner.path_time, planner.tau, abs_tol=1e-12)
 
 
+def test_time_scaling_can_be_switched_while_running(kinematics):
+    planner = Planner(planner_config(time_scaling=False), kinematics)
+    q, rows = _run(planner, 500, Q0.copy())
+    assert planner.solver is not None and planner.solver.problem.n == 7
+    planner.reconfigure(updated(planner.config, time_scaling=True))
+    q, rows = _run(planner, 500, q, k0=500)
+    assert planner.solver.problem.n == 8  # y = [theta_dot; s_dot]
+    assert all(r[2] == "ok" for r in rows)
+    assert max(r[0][ERR] for r in rows) < 1e-3  # no jump at the switch
+    planner.reconfigure(updated(planner.config, time_scaling=False))
+    q, rows = _run(planner, 500, q, k0=1000)
+    assert planner.solver.problem.n == 7
+    assert all(r[2] == "ok" for r in rows) and max(r[0][ERR] for r in rows) < 1e-3
+    assert math.isclose(planner.path_time, 1.5, abs_tol=2e-3)
+
+
+def test_switching_time_scaling_off_after_a_slowed_stretch_keeps_the_path_time(kinematics):
+    planner = Planner(planner_config(path_period=3.0), kinematics)  # too fast: slowed
+    q, rows = _run(planner, 2500, Q0.copy())
+    assert any(r[2] == "time_scaled" for r in rows)
+    lag = planner.tau - planner.path_time
+    assert lag > 0.01  # the phase lags the planner time
+    p = planner.path_time
+    planner.reconfigure(updated(planner.config, time_scaling=False))
+    out = planner.step(2500 * H, q, None, 0.0)
+    assert planner.solver.problem.n == 7
+    assert abs(planner.path_time - p) <= 1.01 * H  # continued from the phase, no jump to tau
+    assert out.status[ERR] < 1e-3
+
+
 def test_shape_change_waits_for_the_next_cycle(kinematics):
     planner = Planner(planner_config(path_period=2.0, path_size=0.02, path_cycles=2), kinematics)
     q, _ = _run(planner, 500, Q0.copy())

@@ -91,6 +91,8 @@ def log(tmp_path_factory):
         row = [0.0] * len(STATUS_FIELDS)
         row[0], row[1], row[3] = t[k], data["residual"][k], data["step_time"][k]
         row[4] = k // 100  # deadline_misses, cumulative
+        row[STATUS_FIELDS.index("commanded")] = 1.0
+        row[STATUS_FIELDS.index("path_rate")] = 0.5 if 20 <= k < 30 else 1.0  # time-scaled
         status.data = row
         logger.write(STATUS_TOPIC, status, log_ns + 200_000)
         for topic, offset in (
@@ -153,6 +155,8 @@ def test_report_numbers_match_the_logged_data(log, tmp_path):
     step = summary["status"]["step_time"]
     assert step["p99"] == pytest.approx(np.percentile(data["step_time"], 99), rel=1e-12)
     assert summary["status"]["deadline_misses"] == 1
+    assert summary["status"]["time_scaled_ticks"] == 10  # path_rate read by name
+    assert summary["status"]["path_rate_min"] == 0.5
     assert summary["git_revision"] == "abc"
     md = (tmp_path / "report" / "summary.md").read_text()
     assert f"Joint states: {N}" in md and "Residual" in md

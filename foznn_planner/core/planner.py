@@ -265,6 +265,11 @@ class Planner:
         """New path (same p0, new shift) and problem; keeps the measurement and the state z."""
         old, solver = self._problem, self._solver
         assert old is not None and solver is not None and self._path is not None
+        if not config.task.time_scaling and self._phase != self.tau:
+            # eq. 21 samples the path at tau: move the shift so the path time stays (after a
+            # time-scaled stretch the phase lags tau)
+            shift += self.tau - self._phase
+            self._phase = self.tau
         self._path = RetimedPath(config.path.make(self._path.p0), shift)
         problem = self._new_problem(config, self._path)
         problem.set_measurement(old.t_meas, old.theta_meas, old.command)
