@@ -490,7 +490,9 @@ class PlannerNode(Node):
             if out.reason != self._last_reason:
                 self._last_reason = out.reason
                 level = (
-                    "info" if out.reason in ("ok", "clamped", "finished", "waiting") else "warning"
+                    "info"
+                    if out.reason in ("ok", "clamped", "finished", "waiting", "time_scaled")
+                    else "warning"
                 )
                 detail = f" ({out.detail})" if out.detail else ""
                 self._log_throttled(
@@ -557,7 +559,7 @@ class PlannerNode(Node):
             if watchdog:
                 reason, detail = WATCHDOG_REASON, watchdog
             level = DiagnosticStatus.OK
-            if reason in ("stale_state", "waiting", "clamped", "finished"):
+            if reason in ("stale_state", "waiting", "clamped", "finished", "time_scaled"):
                 level = DiagnosticStatus.WARN
             elif reason not in ("ok",):
                 level = DiagnosticStatus.ERROR

@@ -20,8 +20,11 @@ class Status(IntEnum):
     flange error [m]; STEP_TIME: wall time of the tick [s]; DEADLINE_MISSES: cumulative count;
     ACTIVE_CONSTRAINTS: active inequality rows; RECOVERED: 1 if the solver restarted from the QP
     reference this tick; STATE_AGE: age of the joint state used [s]; COMMANDED: 1 if a FOZNN
-    command was published, 0 for a zero/hold.  The live target (``path_kind: target``,
-    :mod:`.targets`) and the pose task: TARGET_FLAGS: bits of :class:`.targets.TargetFlag`
+    command was published, 0 for a zero/hold; PATH_RATE: the path rate s_dot in [0, 1] applied
+    over the next interval (``task.time_scaling``: below 1 while the path is slowed down to
+    the joint limits; 1 without time scaling while commanding; 0 on a hold).  The live target
+    (``path_kind: target``, :mod:`.targets`) and the pose task:
+    TARGET_FLAGS: bits of :class:`.targets.TargetFlag`
     (fresh, stale, out_of_reach, limited); TARGET_STAMP: header stamp of the target in use [s]
     (0 = none); TARGET_AGE: its age on the planner clock [s]; TARGETS_REJECTED: cumulative
     count of rejected target messages; TARGET_DISTANCE: |p_target - w| [m];
@@ -37,12 +40,13 @@ class Status(IntEnum):
     RECOVERED = 6
     STATE_AGE = 7
     COMMANDED = 8
-    TARGET_FLAGS = 9
-    TARGET_STAMP = 10
-    TARGET_AGE = 11
-    TARGETS_REJECTED = 12
-    TARGET_DISTANCE = 13
-    ORIENTATION_ERROR = 14
+    PATH_RATE = 9
+    TARGET_FLAGS = 10
+    TARGET_STAMP = 11
+    TARGET_AGE = 12
+    TARGETS_REJECTED = 13
+    TARGET_DISTANCE = 14
+    ORIENTATION_ERROR = 15
 
 
 #: Field names in order (the message label).
