@@ -421,6 +421,8 @@ def build_entries(
                 )
                 continue
             kind, options = "pink", {"solver": pink_best}
+        if scenario.path == "stream" and (kind == "qp-ts" or options.get("time_scaling")):
+            continue  # time scaling is for the built-in paths; a stream has its own filter
         e = make_entry(kind, scenario, **options)
         if isinstance(e, str):
             label = {

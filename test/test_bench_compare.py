@@ -69,9 +69,9 @@ def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
         "clover@100Hz",
         "circle-fast@100Hz",
         "circle-too-fast@100Hz",
+        "clover-too-fast@100Hz",
         "stream-jumps@100Hz",
         "stream-pose@100Hz",
-        "clover-too-fast@100Hz",
     ]
     for sc in results["scenarios"]:
         ours, qp = _row(sc, compare.OURS), _row(sc, "QP per tick (daqp)")
@@ -88,6 +88,9 @@ def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
 def test_time_scaled_rows_and_the_distance_to_the_curve(tiny_run):
     results, _, _ = tiny_run
     for sc in results["scenarios"]:
+        if sc["scenario"]["path"] == "stream":  # time scaling applies to the built-in paths
+            assert not any("time-scaled" in r["entry"] for r in sc["rows"]), sc["label"]
+            continue
         ours = _row(sc, "FOZNN PTC time-scaled")
         qp = _row(sc, "QP per tick (daqp) time-scaled")
         assert ours["completed"] and qp["completed"]
