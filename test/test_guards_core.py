@@ -51,6 +51,7 @@ def test_an_unreachable_path_with_the_fault_off_never_passes_a_joint_limit(guard
         velocity_lower=tuple(-HW),
         velocity_upper=tuple(HW),
         command_guard=guard,
+        time_scaling=False,  # eq. 21 drives into the limits; time scaling would slow down first
     )
     planner = Planner(cfg)
     qs, vs, reasons = _drive(planner, 3000)

@@ -430,7 +430,9 @@ def run_rizon(spec: RizonSpec, progress: Callable[[float], None] | None = None) 
         path_time,
         path_rate,
         planner.finished,
-        config.path.make(kin.evaluate(np.asarray(spec.start_pose)).position),
+        None  # a live target stream has no built-in curve
+        if config.path.kind == "target"
+        else config.path.make(kin.evaluate(np.asarray(spec.start_pose)).position),
     )
     result.summary = summarise(result)
     if spec.task != "position":
