@@ -55,6 +55,7 @@ __all__ = [
     "PlannerGraph",
     "RosClient",
     "isolated_env",
+    "namespace_remap",
     "node_command",
     "param_arg",
     "planner_on_fake_arm",
@@ -226,6 +227,18 @@ class NodeProcess:
         self.stop()
 
 
+def namespace_remap(namespace: str) -> dict[str, str]:
+    """The ``-r`` rules that put a node into ``namespace`` (``""``: none): ``__ns`` and the
+    absolute ``/clock`` (each simulated arm has its own clock; see
+    :mod:`foznn_planner.interfaces`)."""
+    from .launch_support import namespace_remappings, normalize_namespace
+
+    ns = normalize_namespace(namespace)
+    if not ns:
+        return {}
+    return {"__ns": ns, **dict(namespace_remappings(ns))}
+
+
 def start_planner(
     params: Mapping[str, Any] | None = None,
     *,
@@ -233,9 +246,17 @@ def start_planner(
     params_file: str | Path | None = None,
     log_path: str | Path | None = None,
     executable: Sequence[str] | None = None,
+    namespace: str = "",
 ) -> NodeProcess:
-    """Start the planner node (``python -m foznn_planner.planner_node``) as a subprocess."""
-    cmd = node_command("foznn_planner.planner_node", params, params_file, executable=executable)
+    """Start the planner node (``python -m foznn_planner.planner_node``) as a subprocess, in
+    ``namespace`` (:func:`namespace_remap`)."""
+    cmd = node_command(
+        "foznn_planner.planner_node",
+        params,
+        params_file,
+        remap=namespace_remap(namespace),
+        executable=executable,
+    )
     return NodeProcess(cmd, env, "planner", log_path)
 
 
@@ -246,10 +267,12 @@ def start_sim_bridge(
     params_file: str | Path | None = None,
     log_path: str | Path | None = None,
     cwd: str | Path | None = None,
+    namespace: str = "",
 ) -> NodeProcess:
     """Start the sim_bridge node (``python -m sim_bridge.node``) as a subprocess, in ``cwd``
-    (its relative ``log_dir`` lands there; output in ``cwd/sim_bridge.log`` by default)."""
-    cmd = node_command("sim_bridge.node", params, params_file)
+    (its relative ``log_dir`` lands there; output in ``cwd/sim_bridge.log`` by default), in
+    ``namespace`` (:func:`namespace_remap`)."""
+    cmd = node_command("sim_bridge.node", params, params_file, remap=namespace_remap(namespace))
     if log_path is None and cwd is not None:
         log_path = Path(cwd) / "sim_bridge.log"
     return NodeProcess(cmd, env, "sim_bridge", log_path, cwd)

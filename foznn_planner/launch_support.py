@@ -13,11 +13,13 @@ Two things the launch files do on top of starting the executables:
   is silently ignored.  So the launch files read the node's section(s) of the YAML file here
   (:func:`node_parameters`) and hand them to launch_ros as a dictionary, which launch_ros writes
   for the node with a ``/**`` key: the file's values apply with or without a namespace.
-* **Topics into the namespace.**  The nodes use absolute topic names (``/joint_states``,
-  ``/foznn_planner/joint_command``, ``/clock``, ... from :mod:`foznn_planner.interfaces`), which
-  a namespace does not move.  With a non-empty namespace every such topic is remapped to
-  ``/<namespace>/<topic>`` (:func:`namespace_remappings`), so two planner/sim pairs in different
-  namespaces do not see each other; ``/diagnostics`` stays global (the aggregator convention).
+* **The clock into the namespace.**  The nodes' topics are relative
+  (:mod:`foznn_planner.interfaces`): the namespace moves them (``/arm1/joint_states``, ...)
+  without remapping.  ``/clock`` is absolute (rclpy's time source subscribes ``/clock``): with
+  a non-empty namespace both nodes remap it to ``/<namespace>/clock``
+  (:func:`namespace_remappings`), so each simulated arm has its own simulation time and two
+  planner/sim pairs in different namespaces do not see each other; ``/diagnostics`` stays
+  global (the aggregator convention; the status names carry the node's namespace).
 """
 
 from __future__ import annotations
@@ -44,16 +46,9 @@ __all__ = [
 PACKAGE = "foznn_planner"
 #: sim_bridge ``pacing`` values and the planner ``trigger`` each needs.
 PACINGS = {"realtime": "timer", "lockstep": "joint_state"}
-#: absolute topics of the two nodes that a namespace moves (``/diagnostics`` stays global).
-NAMESPACED_TOPICS = (
-    interfaces.JOINT_STATES_TOPIC,
-    interfaces.COMMAND_TOPIC,
-    interfaces.STATUS_TOPIC,
-    interfaces.FLANGE_DESIRED_TOPIC,
-    interfaces.FLANGE_ACTUAL_TOPIC,
-    interfaces.CLOCK_TOPIC,
-    interfaces.ROBOT_DESCRIPTION_TOPIC,
-)
+#: absolute topics of the two nodes that are moved into a namespace by remapping (the
+#: relative ones move by themselves; ``/diagnostics`` stays global).
+NAMESPACED_TOPICS = (interfaces.CLOCK_TOPIC,)
 
 
 @dataclass(frozen=True)
@@ -107,7 +102,7 @@ def normalize_namespace(namespace: str) -> str:
 
 
 def namespace_remappings(namespace: str) -> list[tuple[str, str]]:
-    """``(topic, /namespace/topic)`` for each absolute topic of the nodes; ``[]`` without one."""
+    """``(/clock, /namespace/clock)`` (:data:`NAMESPACED_TOPICS`); ``[]`` without a namespace."""
     ns = normalize_namespace(namespace)
     if not ns:
         return []
@@ -142,17 +137,18 @@ def node_parameters(params_file: str | Path, node_name: str, namespace: str = ""
     if not isinstance(data, dict):
         raise ValueError(f"{path}: not a ROS params file (a mapping of node names)")
     full_name = normalize_namespace(namespace) + "/" + node_name
+    keys = [key for key in data if _section_matches(str(key), node_name, full_name)]
+    if not keys:
+        raise ValueError(f"{path}: no section for node {full_name!r} (keys: {sorted(data)})")
+    # not rclpy.parameter.parameter_dict_from_yaml_file: it re-parses str(value), and
+    # str(1e-06) == "1e-06" is a string to YAML 1.1 (config/planner.yaml's eps_fb would arrive
+    # as a string); launch_ros hands the dictionary on as loaded here
     merged: dict[str, Any] = {}
-    found = False
-    for key, section in data.items():
-        if not _section_matches(str(key), node_name, full_name):
-            continue
+    for key in keys:
+        section = data[key]
         if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
             raise ValueError(f"{path}: section {key!r} has no ros__parameters mapping")
         merged.update(section["ros__parameters"])
-        found = True
-    if not found:
-        raise ValueError(f"{path}: no section for node {full_name!r} (keys: {sorted(data)})")
     return merged
 
 
@@ -166,7 +162,7 @@ def sim_nodes(
 
     Args:
         share_dir: the package's share directory (``share/foznn_planner``).
-        namespace: namespace of both nodes and their topics (``""`` = none).
+        namespace: namespace of both nodes, their topics and their ``/clock`` (``""`` = none).
         use_sim_time: the planner follows ``/clock`` of the sim_bridge (the bridge is the clock
             source and runs on the wall clock itself).
         pacing: ``realtime`` (the planner ticks on its timer) or ``lockstep`` (one simulation
@@ -186,7 +182,7 @@ def sim_nodes(
 
 def _node(name: str, ns: str, params_file: str | Path, extra: dict[str, Any]) -> NodeConfig:
     """The console script ``name`` as node ``name`` in ``ns``: its section of ``params_file``,
-    then ``extra``, its topics remapped into the namespace."""
+    then ``extra``, its ``/clock`` remapped into the namespace."""
     return NodeConfig(
         executable=name,
         name=name,

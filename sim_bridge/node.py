@@ -5,9 +5,14 @@
 Thin: parameters (:mod:`sim_bridge.params`), message conversion, the pure simulator
 (:mod:`sim_bridge.simulator`) and the logger (:mod:`sim_bridge.mcap_log`).
 
-* publishes ``JOINT_STATES_TOPIC`` (``sensor_msgs/JointState``, sensor-data QoS: names,
+* publishes ``JOINT_STATES_TOPIC`` (``sensor_msgs/JointState``, reliable, depth 10, as
+  ros2_control's joint_state_broadcaster: a default-QoS subscriber receives it; names,
   positions [rad], velocities [rad/s], efforts [N m], stamped with simulation time) and
   ``CLOCK_TOPIC`` at ``publish_rate``; ``ROBOT_DESCRIPTION_TOPIC`` (URDF, transient local) once;
+* names as in :mod:`foznn_planner.interfaces`: relative topics, so ``-r __ns:=/arm1`` moves
+  them with the node; ``/clock`` is absolute (remap it per arm, ``-r /clock:=/arm1/clock``);
+  the run log records the fully-qualified names the node resolved (remappings included) and
+  the namespace (run metadata ``namespace`` and ``topics``);
 * subscribes ``COMMAND_TOPIC`` (``trajectory_msgs/JointTrajectoryPoint``, reliable): the
   ``velocities`` [rad/s] in joint order, applied at the next control step; NaN/inf/wrong length
   is rejected (throttled log line) and never reaches the physics;
@@ -111,6 +116,7 @@ __all__ = [
     "COMMAND_QOS",
     "EXIT_LOG_INCOMPLETE",
     "JOINT_STATES_QOS",
+    "JOINT_STATES_SUB_QOS",
     "MONITORED_TOPICS",
     "SimBridge",
     "main",
@@ -119,8 +125,19 @@ __all__ = [
 #: Exit status of a run that stopped cleanly with an incomplete run log.
 EXIT_LOG_INCOMPLETE = 3
 
-#: QoS of the topics the bridge publishes / subscribes.
-JOINT_STATES_QOS = qos_profile_sensor_data
+#: QoS of the topics the bridge publishes / subscribes.  Joint states: reliable, as
+#: joint_state_broadcaster publishes them, so a default (reliable) subscriber receives them;
+#: KEEP_LAST, so a stopped subscriber never blocks a publish (the writer drops its oldest
+#: sample instead).
+JOINT_STATES_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: What a joint-state *subscriber* should use: best-effort matches reliable and best-effort
+#: publishers (the planner, FakePlanner).
+JOINT_STATES_SUB_QOS = qos_profile_sensor_data
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: The bridge's own command subscription: a deep reader queue, so that a burst of commands
@@ -210,6 +227,18 @@ class SimBridge(Node):
         self._command_sub = self.create_subscription(
             JointTrajectoryPoint, COMMAND_TOPIC, self._on_command, COMMAND_SUB_QOS, raw=True
         )
+        #: logical topic (:mod:`foznn_planner.interfaces`) -> the fully-qualified name rcl
+        #: resolved for this node (namespace and remappings applied): what the log records
+        self.topic_names: dict[str, str] = {
+            JOINT_STATES_TOPIC: self._state_pub.topic_name,
+            CLOCK_TOPIC: self._clock_pub.topic_name,
+            ROBOT_DESCRIPTION_TOPIC: self._description_pub.topic_name,
+            COMMAND_TOPIC: self._command_sub.topic_name,
+            **{t: self.resolve_topic_name(t) for t in MONITORED_TOPICS},
+        }
+        # /diagnostics is global: in a namespace only this namespace's statuses are logged
+        ns = self.get_namespace().strip("/")
+        self._diagnostics_prefix = ns + "/" if ns else ""
         self._monitor_subs: dict[str, Any] = {}
         self.logger: RunLogger | None = None
         self._log_complete = True
@@ -242,6 +271,9 @@ class SimBridge(Node):
             "effort_limits": json.dumps(list(self.values["effort_limits"])),
             "status_fields": ",".join(STATUS_FIELDS),
             "ros_distro": os.environ.get("ROS_DISTRO", "jazzy"),
+            "namespace": self.get_namespace(),
+            "node_name": self.get_fully_qualified_name(),
+            "topics": json.dumps(self.topic_names, sort_keys=True),
         }
         logger = RunLogger(
             path,
@@ -250,9 +282,10 @@ class SimBridge(Node):
             compression=self.values["log_compression"],
             on_failure=self._on_log_failure,
         )
-        logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState), [JOINT_STATES_QOS])
-        logger.add_topic(CLOCK_TOPIC, type_name_of(Clock), [CLOCK_QOS])
-        logger.add_topic(ROBOT_DESCRIPTION_TOPIC, type_name_of(String), [DESCRIPTION_QOS])
+        names = self.topic_names
+        logger.add_topic(names[JOINT_STATES_TOPIC], type_name_of(JointState), [JOINT_STATES_QOS])
+        logger.add_topic(names[CLOCK_TOPIC], type_name_of(Clock), [CLOCK_QOS])
+        logger.add_topic(names[ROBOT_DESCRIPTION_TOPIC], type_name_of(String), [DESCRIPTION_QOS])
         self.get_logger().info(f"run log: {path}")
         return logger
 
@@ -279,7 +312,8 @@ class SimBridge(Node):
             for topic, msg_type in MONITORED_TOPICS.items():
                 if topic in self._monitor_subs:
                     continue
-                offers = self._offered(topic)
+                full = self.topic_names[topic]
+                offers = self._offered(full)
                 if not offers:
                     continue
                 reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
@@ -294,7 +328,7 @@ class SimBridge(Node):
                     if latched
                     else DurabilityPolicy.VOLATILE,
                 )
-                self.logger.add_topic(topic, type_name_of(msg_type), offers)
+                self.logger.add_topic(full, type_name_of(msg_type), offers)
                 self._monitor_subs[topic] = self.create_subscription(
                     msg_type, topic, self._make_raw_logger(topic), qos, raw=True
                 )
@@ -303,11 +337,24 @@ class SimBridge(Node):
         except Exception as exc:  # never raise out of a timer
             self.get_logger().error(f"topic discovery failed: {exc!r}")
 
+    def _own_diagnostics(self, data: bytes) -> bool:
+        """True if a /diagnostics message has a status of a node in this bridge's namespace
+        (always true without a namespace)."""
+        if not self._diagnostics_prefix:
+            return True
+        msg = deserialize_message(data, DiagnosticArray)
+        return any(st.name.startswith(self._diagnostics_prefix) for st in msg.status)
+
     def _make_raw_logger(self, topic: str):
+        full = self.topic_names[topic]
+        diagnostics = topic == DIAGNOSTICS_TOPIC
+
         def callback(data: bytes) -> None:
             try:
+                if diagnostics and not self._own_diagnostics(data):
+                    return
                 if self.logger is not None:
-                    self.logger.write(topic, data)
+                    self.logger.write(full, data)
             except Exception as exc:
                 self.get_logger().error(
                     f"logging {topic} failed: {exc!r}", throttle_duration_sec=1.0
@@ -320,13 +367,14 @@ class SimBridge(Node):
         try:
             self.received += 1
             if self.logger is not None:
-                if not self.logger.has_topic(COMMAND_TOPIC):
+                full = self.topic_names[COMMAND_TOPIC]
+                if not self.logger.has_topic(full):
                     self.logger.add_topic(
-                        COMMAND_TOPIC,
+                        full,
                         type_name_of(JointTrajectoryPoint),
-                        self._offered(COMMAND_TOPIC) or [COMMAND_QOS],
+                        self._offered(full) or [COMMAND_QOS],
                     )
-                self.logger.write(COMMAND_TOPIC, data)
+                self.logger.write(full, data)
             try:
                 msg = deserialize_message(data, JointTrajectoryPoint)
                 velocities = self.sim.validate_command(msg.velocities)
@@ -366,8 +414,8 @@ class SimBridge(Node):
         self._clock_pub.publish(clock_data)
         if self.logger is not None:
             now = time.time_ns()
-            self.logger.write(JOINT_STATES_TOPIC, state_data, now)
-            self.logger.write(CLOCK_TOPIC, clock_data, now)
+            self.logger.write(self.topic_names[JOINT_STATES_TOPIC], state_data, now)
+            self.logger.write(self.topic_names[CLOCK_TOPIC], clock_data, now)
 
     # ------------------------------------------------------------------ control loop
     def start(self) -> None:
@@ -375,7 +423,7 @@ class SimBridge(Node):
         description = String(data=urdf_text())
         self._description_pub.publish(description)
         if self.logger is not None:
-            self.logger.write(ROBOT_DESCRIPTION_TOPIC, description)
+            self.logger.write(self.topic_names[ROBOT_DESCRIPTION_TOPIC], description)
         self._thread.start()
 
     def _apply_pending(self) -> None:
@@ -440,7 +488,7 @@ class SimBridge(Node):
                 self._last_state = initial
             self.get_logger().info(
                 f"pacing {self.values['pacing']}: waiting for commands on "
-                f"{COMMAND_TOPIC} (holding)"
+                f"{self.topic_names[COMMAND_TOPIC]} (holding)"
             )
             if self.lockstep:
                 self._lockstep_watch()
@@ -565,7 +613,7 @@ def _make_executor(context: Any, kind: str) -> Any:
 
 
 def unmatched_params_file_sections(
-    args: list[str], node_name: str = SIM_BRIDGE_NODE, namespace: str = "/"
+    args: list[str], node_name: str = SIM_BRIDGE_NODE, namespace: str | None = None
 ) -> list[tuple[str, str]]:
     """``(file, section)`` for each ``--params-file`` section matching no node ``node_name``
     (see :func:`foznn_planner.params_file.unmatched_params_file_sections`)."""

@@ -60,6 +60,7 @@ from foznn_planner.interfaces import (
     ROBOT_DESCRIPTION_TOPIC,
     STATUS_FIELDS,
     STATUS_TOPIC,
+    logical_topic,
 )
 from foznn_planner.ros_env import localhost_discovery_default
 
@@ -143,6 +144,20 @@ class RunData:
         return self.status[:, self.status_fields.index(name)]
 
 
+def _logical_topic(full_name: str, metadata: dict[str, str]) -> str | None:
+    """Which topic of :mod:`foznn_planner.interfaces` a logged channel is: by the bridge's
+    recorded ``topics`` (logical -> fully-qualified, remappings included), else by its
+    ``namespace`` (logs without them were written in the root namespace)."""
+    try:
+        recorded = json.loads(metadata.get("topics", "") or "{}")
+    except ValueError:
+        recorded = {}
+    for topic, name in recorded.items():
+        if name == full_name:
+            return topic
+    return logical_topic(full_name, metadata.get("namespace", "/") or "/")
+
+
 def _stamp(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
@@ -162,6 +177,7 @@ def load_run(path: str | Path) -> RunData:
     status_rows: list[list[float]] = []
     status_times: list[float] = []
     classes: dict[str, type] = {}
+    logical: dict[str, str | None] = {}  # the log's topic name -> interfaces' topic
     with open(path, "rb") as stream:
         reader = make_reader(stream)
         for record in reader.iter_metadata():
@@ -174,7 +190,9 @@ def load_run(path: str | Path) -> RunData:
                 cls = classes[type_name] = message_class(type_name)
             name, count = run.topics.get(channel.topic, (type_name, 0))
             run.topics[channel.topic] = (name, count + 1)
-            topic = channel.topic
+            topic = logical.get(channel.topic)
+            if topic is None:
+                topic = logical[channel.topic] = _logical_topic(channel.topic, run.metadata)
             if topic not in (
                 JOINT_STATES_TOPIC,
                 COMMAND_TOPIC,

@@ -33,7 +33,7 @@ from foznn_planner.interfaces import (
     STATUS_TOPIC,
 )
 
-from .node import COMMAND_QOS, DESCRIPTION_QOS, JOINT_STATES_QOS
+from .node import COMMAND_QOS, DESCRIPTION_QOS, JOINT_STATES_SUB_QOS
 
 __all__ = ["FakePlanner"]
 
@@ -74,7 +74,7 @@ class FakePlanner:
         self.actual_pub = self.node.create_publisher(PointStamped, FLANGE_ACTUAL_TOPIC, reliable)
         self.diag_pub = self.node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, reliable)
         self.node.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_state, JOINT_STATES_QOS
+            JointState, JOINT_STATES_TOPIC, self._on_state, JOINT_STATES_SUB_QOS
         )
         self.node.create_subscription(
             String, ROBOT_DESCRIPTION_TOPIC, self._on_description, DESCRIPTION_QOS

@@ -154,11 +154,17 @@ def test_sim_nodes_use_the_config_files_and_pacing(pacing):
 def test_namespace_moves_node_and_topics_and_keeps_the_file_parameters():
     bridge, planner = sim_nodes(ROOT, namespace="arm1/", use_sim_time=False)
     assert bridge.namespace == planner.namespace == "/arm1"
-    remap = dict(planner.remappings)
-    assert remap[interfaces.JOINT_STATES_TOPIC] == "/arm1/joint_states"
-    assert remap[interfaces.COMMAND_TOPIC] == "/arm1/foznn_planner/joint_command"
-    assert remap[interfaces.CLOCK_TOPIC] == "/arm1/clock"
-    assert interfaces.DIAGNOSTICS_TOPIC not in remap
+    # the nodes' own topics are relative: the namespace moves them, no remapping needed ...
+    for topic in interfaces.TOPICS:
+        if topic not in (interfaces.CLOCK_TOPIC, interfaces.DIAGNOSTICS_TOPIC):
+            assert not topic.startswith("/"), topic
+    assert interfaces.resolve(interfaces.JOINT_STATES_TOPIC, "/arm1") == "/arm1/joint_states"
+    assert interfaces.resolve(interfaces.COMMAND_TOPIC, "/arm1") == (
+        "/arm1/foznn_planner/joint_command"
+    )
+    # ... only the absolute /clock is remapped (both nodes: each simulation its own time)
+    assert bridge.remappings == planner.remappings == [(interfaces.CLOCK_TOPIC, "/arm1/clock")]
+    assert interfaces.DIAGNOSTICS_TOPIC.startswith("/")  # stays global
     assert planner.merged_parameters()["use_sim_time"] is False
     assert planner.merged_parameters()["alpha"] == _yaml_section("planner")["alpha"]
     assert normalize_namespace("/") == "" and namespace_remappings("") == []

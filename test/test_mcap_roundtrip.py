@@ -26,9 +26,31 @@ from foznn_planner.interfaces import (
     JOINT_STATES_TOPIC,
     ROBOT_DESCRIPTION_TOPIC,
     STATUS_TOPIC,
+    resolve,
 )
 from sim_bridge.mcap_log import type_hash
 from sim_bridge.testing import FakePlanner
+
+# a run log records fully-qualified topic names (here: the root namespace)
+(
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    FLANGE_DESIRED_TOPIC,
+    JOINT_STATES_TOPIC,
+    ROBOT_DESCRIPTION_TOPIC,
+    STATUS_TOPIC,
+) = (
+    resolve(CLOCK_TOPIC),
+    resolve(COMMAND_TOPIC),
+    resolve(DIAGNOSTICS_TOPIC),
+    resolve(FLANGE_ACTUAL_TOPIC),
+    resolve(FLANGE_DESIRED_TOPIC),
+    resolve(JOINT_STATES_TOPIC),
+    resolve(ROBOT_DESCRIPTION_TOPIC),
+    resolve(STATUS_TOPIC),
+)
 
 pytestmark = pytest.mark.ros
 
@@ -126,7 +148,8 @@ def test_every_message_decodes_with_right_counts_types_and_times(lockstep_run):
     final = decoded[JOINT_STATES_TOPIC][-1]
     assert np.abs(np.array(final.velocity) - VELOCITY).max() < 0.02
     # QoS of the publishers, in rosbag2's form
-    assert qos[JOINT_STATES_TOPIC][0].reliability.name.lower() == "best_effort"
+    # joint states reliable, as joint_state_broadcaster (a default-QoS subscriber gets them)
+    assert qos[JOINT_STATES_TOPIC][0].reliability.name.lower() == "reliable"
     assert qos[COMMAND_TOPIC][0].reliability.name.lower() == "reliable"
     assert qos[ROBOT_DESCRIPTION_TOPIC][0].durability.name.lower() == "transient_local"
     match = re.search(r"real-time factor ([0-9.]+)", output)
@@ -176,6 +199,12 @@ def test_rosbag2_and_run_metadata_records(lockstep_run):
     assert params["pacing"] == "lockstep" and len(params["kp"]) == 7
     assert run["package_version"] == "0.1.0"
     assert "git_revision" in run and len(json.loads(run["joint_upper_limits"])) == 7
+    # the names the bridge resolved (root namespace here): the replay maps them back
+    assert run["namespace"] == "/" and run["node_name"] == "/sim_bridge"
+    assert json.loads(run["topics"]) == {
+        topic: resolve(topic) for topic in json.loads(run["topics"])
+    }
+    assert set(json.loads(run["topics"]).values()) == {c.topic for c in channels}
 
 
 def test_report_of_the_real_run(lockstep_run, tmp_path):

@@ -15,7 +15,7 @@ import pytest
 from geometry_msgs.msg import PointStamped
 from sensor_msgs.msg import JointState
 
-from foznn_planner.interfaces import FLANGE_DESIRED_TOPIC, JOINT_STATES_TOPIC
+from foznn_planner.interfaces import FLANGE_DESIRED_TOPIC, JOINT_STATES_TOPIC, resolve
 from sim_bridge.mcap_log import RunLogger
 from sim_bridge.render import (
     ACTUAL_RGBA,
@@ -25,6 +25,12 @@ from sim_bridge.render import (
     render_run,
 )
 from sim_bridge.replay import RunData, load_run, main, make_report
+
+# a run log records fully-qualified topic names (here: the root namespace)
+FLANGE_DESIRED_TOPIC, JOINT_STATES_TOPIC = (
+    resolve(FLANGE_DESIRED_TOPIC),
+    resolve(JOINT_STATES_TOPIC),
+)
 
 RATE = 200.0  # joint states per second
 DURATION = 2.0  # [s]
@@ -188,6 +194,7 @@ FALLBACK = """
 import sys
 import mujoco  # imported first, with the GLFW backend and no display
 from sim_bridge.render import render_video
+
 print(render_video(sys.argv[1], sys.argv[2]).note)
 """
 

@@ -27,11 +27,29 @@ from foznn_planner.interfaces import (
     JOINT_STATES_TOPIC,
     STATUS_FIELDS,
     STATUS_TOPIC,
+    resolve,
 )
 from sim_bridge.mcap_log import RunLogger
 from sim_bridge.node import CLOCK_QOS, COMMAND_QOS, JOINT_STATES_QOS
 from sim_bridge.replay import make_report
 from sim_bridge.testing import FakePlanner
+
+# a run log records fully-qualified topic names (here: the root namespace)
+(
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    FLANGE_DESIRED_TOPIC,
+    JOINT_STATES_TOPIC,
+    STATUS_TOPIC,
+) = (
+    resolve(CLOCK_TOPIC),
+    resolve(COMMAND_TOPIC),
+    resolve(FLANGE_ACTUAL_TOPIC),
+    resolve(FLANGE_DESIRED_TOPIC),
+    resolve(JOINT_STATES_TOPIC),
+    resolve(STATUS_TOPIC),
+)
 
 pytestmark = pytest.mark.ros
 
