@@ -3,10 +3,19 @@
 
 :func:`descriptor_for` builds a ``rcl_interfaces/ParameterDescriptor`` (type, description with
 the unit, range, choices, read-only) from a :class:`~foznn_planner.paramspec.ParamSpec`;
-:func:`declare_table` declares every parameter of a table on a node, accepts integers for
-doubles from a params file or ``-p``, warns about overrides that match no parameter, reads the
-values back and normalises them (one :class:`~foznn_planner.paramspec.ParameterError` naming the
-parameter otherwise).  :func:`plain` turns rclpy values (arrays) into plain Python.
+:func:`declare_table` declares every parameter of a table on a node, warns about overrides that
+match no parameter, reads the values back and normalises them (one
+:class:`~foznn_planner.paramspec.ParameterError` naming the parameter otherwise).
+:func:`plain` turns rclpy values (arrays) into plain Python.
+
+Integers for doubles (``alpha: 1`` in a params file, ``-p alpha:=1``, ``ros2 param set
+/planner alpha 1``) are accepted alike at start-up and at runtime by one conversion,
+:func:`coerce_parameter` (INTEGER -> DOUBLE, INTEGER_ARRAY -> DOUBLE_ARRAY for a double or
+double-array row; every other mismatch stays rclpy's type error): at start-up it converts the
+override before the declaration (declared with ``ignore_override`` and the converted value),
+at runtime it runs as rclpy's *pre-set* callback, which rclpy calls before its own type and
+range checks.  The descriptors stay statically typed, so ``ros2 param describe`` reports
+``double`` and the range, and rclpy's range check applies to the converted value.
 """
 
 from __future__ import annotations
@@ -24,7 +33,7 @@ from rclpy.parameter import Parameter
 
 from .paramspec import ParameterError, ParameterTable, ParamSpec
 
-__all__ = ["declare_table", "descriptor_for", "plain"]
+__all__ = ["coerce_parameter", "declare_table", "descriptor_for", "plain"]
 
 _ROS_TYPES = {
     "bool": ParameterType.PARAMETER_BOOL,
@@ -79,23 +88,25 @@ def plain(value: Any) -> Any:
     return value
 
 
-def _coerce_integer_overrides(node: Node, table: ParameterTable) -> None:
-    """Let a params file or ``-p`` write ``1`` for a double (``[0, 1]`` for a double array)
-    by editing the node's start-up overrides before the declaration (rclpy would reject the
-    type otherwise); every other type mismatch stays an error."""
+def coerce_parameter(spec: ParamSpec | None, parameter: Parameter) -> Parameter:
+    """``parameter`` with an integer value turned into the double (array) ``spec`` declares;
+    anything else (and ``spec`` None: not a row of the table) unchanged."""
+    if spec is None:
+        return parameter
+    if spec.type == "double" and parameter.type_ == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if spec.type == "double_array" and parameter.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(
+            parameter.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in parameter.value]
+        )
+    return parameter
+
+
+def _overrides(node: Node) -> dict[str, Parameter]:
+    """The node's start-up parameter overrides (params files, ``-p``; read only).  rclpy keeps
+    them in ``Node._parameter_overrides`` and offers no public accessor."""
     overrides = getattr(node, "_parameter_overrides", None)
-    if not isinstance(overrides, dict):
-        return
-    for spec in table:
-        given = overrides.get(spec.name)
-        if given is None:
-            continue
-        if spec.type == "double" and given.type_ == Parameter.Type.INTEGER:
-            overrides[spec.name] = Parameter(spec.name, Parameter.Type.DOUBLE, float(given.value))
-        elif spec.type == "double_array" and given.type_ == Parameter.Type.INTEGER_ARRAY:
-            overrides[spec.name] = Parameter(
-                spec.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in given.value]
-            )
+    return overrides if isinstance(overrides, dict) else {}
 
 
 def declare_table(node: Node, table: ParameterTable, *, rules: bool = True) -> dict[str, Any]:
@@ -106,12 +117,13 @@ def declare_table(node: Node, table: ParameterTable, *, rules: bool = True) -> d
     ``rules=False`` the node's cross-parameter rules are left to the caller (which checks them
     once, by building its configuration).
     """
-    _coerce_integer_overrides(node, table)
-    overrides = getattr(node, "_parameter_overrides", None) or {}
+    overrides = _overrides(node)
     for spec in table:
         default = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+        given = overrides.get(spec.name)
+        value = coerce_parameter(spec, given).value if given is not None else default
         try:
-            node.declare_parameter(spec.name, default, descriptor_for(spec))
+            node.declare_parameter(spec.name, value, descriptor_for(spec), ignore_override=True)
         except Exception as exc:  # rclpy's type / range exceptions
             given = overrides.get(spec.name)
             shown = f" (given {given.value!r})" if given is not None else ""
@@ -123,4 +135,13 @@ def declare_table(node: Node, table: ParameterTable, *, rules: bool = True) -> d
             f"parameter '{name}' matches no declared parameter of {table.node} (ignored)"
         )
     values = {s.name: plain(node.get_parameter(s.name).value) for s in table}
-    return table.normalise(values, rules=rules)
+    normalised = table.normalise(values, rules=rules)
+
+    def _pre_set(parameters: list[Parameter]) -> list[Parameter]:
+        return [
+            coerce_parameter(table.by_name(p.name) if p.name in table else None, p)
+            for p in parameters
+        ]
+
+    node.add_pre_set_parameters_callback(_pre_set)
+    return normalised

@@ -8,7 +8,6 @@ ament share directory ``<prefix>/share/foznn_planner/urdf/rizon4.urdf``.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 __all__ = ["PACKAGE_NAME", "URDF_FILENAME", "urdf_path", "urdf_text"]
@@ -18,27 +17,31 @@ URDF_FILENAME = "rizon4.urdf"
 
 
 def _ament_share_urdf() -> Path | None:
-    """The installed share copy of the URDF, if an ament prefix registers this package.
+    """The installed share copy of the URDF, if the ament index knows this package.
 
-    Scans ``$AMENT_PREFIX_PATH`` (``os.pathsep``-separated prefixes, in order) for the marker
-    ``share/ament_index/resource_index/packages/foznn_planner`` -- the same lookup
-    ``ament_index_python`` performs, without depending on it.
+    ``ament_index_python.get_package_share_directory`` (the prefixes of
+    ``$AMENT_PREFIX_PATH``, in order); None when the package is not in the index, the file is
+    not installed there, or ament_index_python is not importable (a plain venv).
     """
-    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if not prefix:
-            continue
-        share = Path(prefix) / "share"
-        marker = share / "ament_index" / "resource_index" / "packages" / PACKAGE_NAME
-        candidate = share / PACKAGE_NAME / "urdf" / URDF_FILENAME
-        if marker.exists() and candidate.is_file():
-            return candidate
-    return None
+    try:
+        from ament_index_python.packages import (
+            PackageNotFoundError,
+            get_package_share_directory,
+        )
+    except ImportError:
+        return None
+    try:
+        share = Path(get_package_share_directory(PACKAGE_NAME))
+    except (PackageNotFoundError, ValueError, OSError):  # OSError: no AMENT_PREFIX_PATH
+        return None
+    candidate = share / "urdf" / URDF_FILENAME
+    return candidate if candidate.is_file() else None
 
 
 def urdf_path() -> Path:
     """Absolute path of ``rizon4.urdf``.
 
-    Returns the ament share copy when the ament index of a prefix in ``$AMENT_PREFIX_PATH`` knows
+    Returns the ament share copy when the ament index (``ament_index_python``) knows
     ``foznn_planner`` (and the file is installed there); otherwise the package-data copy next to
     this module.  Raises ``FileNotFoundError`` if neither exists.
     """
