@@ -42,7 +42,10 @@ planner:
     diagnostics_rate: 2.0  # [Hz] rate of /diagnostics
     # output
     velocity_controller_topic: ""  # also publish std_msgs/Float64MultiArray velocities here (JointGroupVelocityController commands; empty = off)
-    trajectory_controller_topic: ""  # also publish trajectory_msgs/JointTrajectory here (joint_trajectory_controller; empty = off)
+    position_controller_topic: ""  # also publish std_msgs/Float64MultiArray integrated reference positions here (JointGroupPositionController commands, e.g. flexiv_ros2's forward_position_controller/commands; empty = off)
+    trajectory_controller_topic: ""  # also publish trajectory_msgs/JointTrajectory here (joint_trajectory_controller, e.g. rizon_arm_controller/joint_trajectory; a zero stamp: start now; empty = off)
+    trajectory_horizon: 0.005  # [s] time_from_start of the JointTrajectory's one point (positions extrapolated to it with the commanded velocity); longer than the largest gap between two planner ticks, so the controller never reaches the end between them
+    joint_prefix: ""  # prefix of the joint names on joint_states and in the JointTrajectory's joint_names (flexiv_ros2's ${prefix}joint1..; empty = none)
     # experiments
     noise: "none"  # noise injected into the ZNN dynamics (experiments; none, constant:C, sine:A, paper-robot[:SEED])
     # limits

@@ -407,10 +407,46 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         node_only=True,
     ),
     _p(
+        "position_controller_topic",
+        "string",
+        "also publish std_msgs/Float64MultiArray "
+        "integrated reference positions here (JointGroupPositionController commands, e.g. "
+        "flexiv_ros2's forward_position_controller/commands; empty = off)",
+        group="output",
+        read_only=True,
+        default="",
+        node_only=True,
+    ),
+    _p(
         "trajectory_controller_topic",
         "string",
         "also publish trajectory_msgs/JointTrajectory "
-        "here (joint_trajectory_controller; empty = off)",
+        "here (joint_trajectory_controller, e.g. rizon_arm_controller/joint_trajectory; a zero "
+        "stamp: start now; empty = off)",
+        group="output",
+        read_only=True,
+        default="",
+        node_only=True,
+    ),
+    _p(
+        "trajectory_horizon",
+        "double",
+        "time_from_start of the JointTrajectory's one point "
+        "(positions extrapolated to it with the commanded velocity); longer than the largest "
+        "gap between two planner ticks, so the controller never reaches the end between them",
+        unit="s",
+        group="output",
+        minimum=0.0005,
+        maximum=1.0,
+        read_only=True,
+        default=0.005,
+        node_only=True,
+    ),
+    _p(
+        "joint_prefix",
+        "string",
+        "prefix of the joint names on joint_states and in the "
+        "JointTrajectory's joint_names (flexiv_ros2's ${prefix}joint1..; empty = none)",
         group="output",
         read_only=True,
         default="",

@@ -8,18 +8,26 @@
   ``ParameterDescriptor`` (description, range, read-only) and checks every set request with
   the table's rules (rejections carry the reason; the old values stay); accepted values reach
   the :class:`~foznn_planner.core.planner.Planner` at the next tick;
-* subscribes :data:`~foznn_planner.interfaces.JOINT_STATES_TOPIC` (sensor-data QoS) and maps
-  joints by name (any order; messages with unknown or missing joints are dropped with a
+* uses the names of :mod:`foznn_planner.interfaces`: relative topics (``-r __ns:=/arm1``
+  moves them with the node), ``/clock`` and ``/diagnostics`` absolute;
+* subscribes :data:`~foznn_planner.interfaces.JOINT_STATES_TOPIC` best-effort
+  (:data:`JOINT_STATES_QOS`: matches reliable publishers such as joint_state_broadcaster and
+  the sim_bridge, and best-effort ones) and maps joints by name (``joint_prefix`` +
+  ``joint_names``, any order; messages with unknown or missing joints are dropped with a
   throttled log line);
 * runs a timer at ``rate`` on the node clock (so ``use_sim_time:=true`` follows the
   sim_bridge's ``/clock``) -- or, with ``trigger: joint_state``, ticks on every joint state at
   the state's stamp (event-driven, lowest latency, required by a lockstep simulator; the timer
   then only runs the hold when the states stop) -- and each tick calls ``Planner.step`` and
   publishes the command
-  (``trajectory_msgs/JointTrajectoryPoint`` on COMMAND_TOPIC), the optional adapters
-  (``std_msgs/Float64MultiArray``, ``trajectory_msgs/JointTrajectory``), the status vector
-  (STATUS_TOPIC), the desired and actual flange positions (``geometry_msgs/PointStamped``) and,
-  at ``diagnostics_rate``, a ``diagnostic_msgs/DiagnosticArray``;
+  (``trajectory_msgs/JointTrajectoryPoint`` on COMMAND_TOPIC), the optional ros2_control
+  adapters -- each only when its topic parameter is set: velocities
+  (``std_msgs/Float64MultiArray``, ``velocity_controller_topic``), the integrated positions
+  (``Float64MultiArray``, ``position_controller_topic``) and a one-point
+  ``trajectory_msgs/JointTrajectory`` (``trajectory_controller_topic``: zero stamp = start now,
+  the point at ``trajectory_horizon``) --, the status vector (STATUS_TOPIC), the desired and
+  actual flange positions (``geometry_msgs/PointStamped``) and, at ``diagnostics_rate``, a
+  ``diagnostic_msgs/DiagnosticArray`` with the status fields as key-values;
 * never lets an exception out of a callback; on SIGINT/SIGTERM it publishes zero velocity
   before it shuts down.
 """
@@ -77,6 +85,26 @@ from .ros_params import declare_table, plain
 __all__ = ["PlannerNode", "main"]
 
 BASE_FRAME = "base_link"
+#: Joint-state subscription: best-effort matches reliable and best-effort publishers.
+JOINT_STATES_QOS = qos_profile_sensor_data
+#: Command and ros2_control adapters: reliable, depth 10 (a controller takes the newest).
+COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: Status and flange points (one per tick, for people and loggers): reliable with a deep
+#: writer history, so that a reader that falls behind for a while (``ros2 topic echo``,
+#: printing) is not sent gaps ("A message was lost") by a writer that already dropped
+#: unacknowledged samples.
+MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: /diagnostics (about 2 Hz; reliable as diagnostic_updater).
+DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: Diagnostic level of each planner reason: OK for the normal states (running, guarded,
+#: waiting for the first state, finished), WARN for a stale state, ERROR for faults.
+DIAGNOSTIC_LEVELS: dict[str, bytes] = {
+    "ok": DiagnosticStatus.OK,
+    "clamped": DiagnosticStatus.OK,
+    "waiting": DiagnosticStatus.OK,
+    "finished": DiagnosticStatus.OK,
+    "stale_state": DiagnosticStatus.WARN,
+}
 _LOG_THROTTLE_S = 2.0
 _WATCHDOG_PERIOD_S = 0.05  # wall-clock watchdog period [s]
 _WATCHDOG_MIN_TIMEOUT_S = 0.2  # at least this much wall time without a state [s]
@@ -106,7 +134,8 @@ class PlannerNode(Node):
         self._values = values
         self.planner = Planner(config)
         self._warm_up(config)
-        self._joint_names = tuple(values["joint_names"])
+        # the names on joint_states and in the trajectory: joint_prefix + joint_names
+        self._joint_names = tuple(values["joint_prefix"] + n for n in values["joint_names"])
         self._lock = threading.Lock()
         self._map_key: tuple[str, ...] | None = None
         self._map: list[int] | None = None
@@ -119,21 +148,28 @@ class PlannerNode(Node):
         self.ticks = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self._cmd_pub = self.create_publisher(JointTrajectoryPoint, COMMAND_TOPIC, reliable)
-        self._status_pub = self.create_publisher(Float64MultiArray, STATUS_TOPIC, reliable)
-        self._des_pub = self.create_publisher(PointStamped, FLANGE_DESIRED_TOPIC, reliable)
-        self._act_pub = self.create_publisher(PointStamped, FLANGE_ACTUAL_TOPIC, reliable)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        vtopic, ttopic = values["velocity_controller_topic"], values["trajectory_controller_topic"]
+        self._cmd_pub = self.create_publisher(JointTrajectoryPoint, COMMAND_TOPIC, COMMAND_QOS)
+        self._status_pub = self.create_publisher(Float64MultiArray, STATUS_TOPIC, MONITOR_QOS)
+        self._des_pub = self.create_publisher(PointStamped, FLANGE_DESIRED_TOPIC, MONITOR_QOS)
+        self._act_pub = self.create_publisher(PointStamped, FLANGE_ACTUAL_TOPIC, MONITOR_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS)
+        # the ros2_control adapters: a publisher only for a configured topic
+        vtopic, ptopic, ttopic = (
+            values["velocity_controller_topic"],
+            values["position_controller_topic"],
+            values["trajectory_controller_topic"],
+        )
         self._vel_pub = (
-            self.create_publisher(Float64MultiArray, vtopic, reliable) if vtopic else None
+            self.create_publisher(Float64MultiArray, vtopic, COMMAND_QOS) if vtopic else None
+        )
+        self._pos_pub = (
+            self.create_publisher(Float64MultiArray, ptopic, COMMAND_QOS) if ptopic else None
         )
         self._traj_pub = (
-            self.create_publisher(JointTrajectory, ttopic, reliable) if ttopic else None
+            self.create_publisher(JointTrajectory, ttopic, COMMAND_QOS) if ttopic else None
         )
         self.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_joint_state, qos_profile_sensor_data
+            JointState, JOINT_STATES_TOPIC, self._on_joint_state, JOINT_STATES_QOS
         )
         self.create_service(Trigger, "~/restart", self._on_restart)
         # preallocated messages, refilled every tick
@@ -145,10 +181,16 @@ class PlannerNode(Node):
             )
         ]
         self._vel_msg = Float64MultiArray()
+        self._pos_msg = Float64MultiArray()
+        # one point at trajectory_horizon; the header stamp stays zero: "start now" for
+        # joint_trajectory_controller (a stamp of ours would be in the past on arrival, or on
+        # another clock, and the controller drops trajectories that end in the past)
+        self._horizon = float(values["trajectory_horizon"])
+        # the positions are the reference one period ahead; the point is at the horizon
+        self._extrapolate = max(0.0, self._horizon - 1.0 / float(values["rate"]))
         self._traj_msg = JointTrajectory(joint_names=list(self._joint_names))
-        self._traj_msg.points = [
-            JointTrajectoryPoint(time_from_start=_duration(1.0 / float(values["rate"])))
-        ]
+        self._traj_msg.points = [JointTrajectoryPoint(time_from_start=_duration(self._horizon))]
+        self._diag_name = f"{self.get_fully_qualified_name().lstrip('/')}: FOZNN planner"
         self._des_msg = PointStamped()
         self._act_msg = PointStamped()
         self._des_msg.header.frame_id = self._act_msg.header.frame_id = BASE_FRAME
@@ -167,7 +209,7 @@ class PlannerNode(Node):
         self.get_logger().info(
             f"planner up: {values['scheme']} alpha={values['alpha']} at {values['rate']:g} Hz, "
             f"path {values['path_kind']} {values['path_size']:g} m / {values['path_period']:g} s"
-            f" x {values['path_cycles']}; command on {COMMAND_TOPIC}"
+            f" x {values['path_cycles']}; command on {self._cmd_pub.topic_name}"
         )
 
     # ------------------------------------------------------------------ helpers
@@ -369,6 +411,28 @@ class PlannerNode(Node):
             self._log_throttled("tick", f"tick failed: {err!r}; publishing zero", "error")
             self.publish_zero()
 
+    def _publish_adapters(self, velocities: list[float], positions: list[float]) -> None:
+        """The configured ros2_control adapters (preallocated messages): velocities [rad/s],
+        the integrated reference positions [rad] (only when all are finite: a position
+        controller must never get a NaN) and the one-point trajectory, whose positions are
+        extrapolated from the reference one period ahead to ``trajectory_horizon``."""
+        if self._vel_pub is not None:
+            self._vel_msg.data = velocities
+            self._vel_pub.publish(self._vel_msg)
+        if self._pos_pub is None and self._traj_pub is None:
+            return
+        if len(positions) != len(velocities) or not all(math.isfinite(x) for x in positions):
+            return
+        if self._pos_pub is not None:
+            self._pos_msg.data = positions
+            self._pos_pub.publish(self._pos_msg)
+        if self._traj_pub is not None:
+            point = self._traj_msg.points[0]
+            h = self._extrapolate
+            point.positions = [q + h * v for q, v in zip(positions, velocities, strict=True)]
+            point.velocities = velocities
+            self._traj_pub.publish(self._traj_msg)
+
     def _publish(self, out, now: float) -> None:
         cmd = self._cmd_msg
         vel = out.velocities.tolist()
@@ -376,15 +440,7 @@ class PlannerNode(Node):
         cmd.positions = out.positions.tolist()
         cmd.time_from_start = _duration(out.time_from_start)
         self._cmd_pub.publish(cmd)
-        if self._vel_pub is not None:
-            self._vel_msg.data = vel
-            self._vel_pub.publish(self._vel_msg)
-        if self._traj_pub is not None:
-            traj, point = self._traj_msg, self._traj_msg.points[0]
-            traj.header.stamp = self.get_clock().now().to_msg()
-            point.positions = cmd.positions
-            point.velocities = vel
-            self._traj_pub.publish(traj)
+        self._publish_adapters(vel, cmd.positions)
         self._status_msg.data = out.status.tolist()
         self._status_pub.publish(self._status_msg)
         # both flange points carry the tick's own time (in event-driven ticks several ticks
@@ -407,20 +463,19 @@ class PlannerNode(Node):
             cmd.positions = self.planner.out.positions.tolist()
             cmd.time_from_start = _duration(self.planner.tau)
             self._cmd_pub.publish(cmd)
-            if self._vel_pub is not None:
-                self._vel_pub.publish(Float64MultiArray(data=[0.0] * 7))
+            # the adapters hold too: zero velocity, the positions at the reference
+            self._publish_adapters(cmd.velocities, cmd.positions)
         except Exception as err:
             self._log_throttled("zero", f"zero command failed: {err!r}", "error")
 
     def _on_diagnostics(self) -> None:
+        """/diagnostics at ``diagnostics_rate``: one status named ``<ns/planner>: FOZNN
+        planner``, level by :data:`DIAGNOSTIC_LEVELS` (unknown reasons: ERROR), every status
+        field as a key-value, the reason and the main settings."""
         try:
             out = self.planner.out
             s = out.status
-            level = DiagnosticStatus.OK
-            if out.reason in ("stale_state", "waiting", "clamped", "finished"):
-                level = DiagnosticStatus.WARN
-            elif out.reason not in ("ok",):
-                level = DiagnosticStatus.ERROR
+            level = DIAGNOSTIC_LEVELS.get(out.reason, DiagnosticStatus.ERROR)
             values = [
                 KeyValue(key=name, value=f"{s[status_index(name)]:.6g}") for name in STATUS_FIELDS
             ]
@@ -435,7 +490,7 @@ class PlannerNode(Node):
             ]
             status = DiagnosticStatus(
                 level=level,
-                name=f"{PLANNER_NODE}: FOZNN planner",
+                name=self._diag_name,
                 message=out.reason + (f": {out.detail}" if out.detail else ""),
                 hardware_id="foznn_planner",
                 values=values,

@@ -129,10 +129,11 @@ def test_tracks_the_path_and_publishes_every_output(graph):
             < 5e-3
         )
     diag = q["diagnostics"].wait_for(lambda m: _diag_value(m, "reason") in ("ok", "clamped"), 5)
-    assert diag.status[0].name.startswith("planner")
-    # tracking is healthy: OK while commanding normally, WARN only while the guard clamps
-    expected = {"ok": DiagnosticStatus.OK, "clamped": DiagnosticStatus.WARN}
-    assert diag.status[0].level == expected[_diag_value(diag, "reason")]
+    assert diag.status[0].name == "planner: FOZNN planner"
+    # tracking is healthy: OK while commanding normally, also while the guard clamps
+    assert diag.status[0].level == DiagnosticStatus.OK
+    # every status field as a key-value
+    assert {kv.key for kv in diag.status[0].values} >= set(STATUS_FIELDS)
 
 
 def test_accepted_changes_take_effect_at_the_next_ticks(graph):
@@ -180,7 +181,8 @@ def test_accepted_changes_take_effect_at_the_next_ticks(graph):
     "values, words",
     [
         ({"alpha": 1.5}, "out of range"),
-        ({"alpha": 1}, "Wrong parameter type"),
+        ({"alpha": True}, "Wrong parameter type"),
+        ({"alpha": 2}, "out of range"),  # an integer is converted, then range-checked
         ({"alpha": "0.5"}, "Wrong parameter type"),
         ({"scheme": "pid"}, "one of ptc"),
         ({"task_gain": 2500.0}, "task_gain / rate"),
@@ -199,6 +201,30 @@ def test_invalid_sets_are_rejected_with_a_reason_and_old_values_kept(graph, valu
     assert len(results) == 1 and not results[0][0]
     assert words in results[0][1], results[0][1]
     assert ros.get_parameters(NODE, names) == before
+
+
+def test_an_integer_for_a_double_is_accepted_at_runtime_as_at_start_up(graph):
+    """``ros2 param set /planner alpha 1`` as ``-p alpha:=1``: converted to 1.0 before rclpy's
+    type check; the descriptor still says double, with its range."""
+    from rcl_interfaces.msg import ParameterType
+
+    _, ros, _, q = graph
+    assert ros.set_parameters(NODE, {"alpha": 1, "velocity_upper": [1] * 7}) == [
+        (True, ""),
+        (True, ""),
+    ]
+    values = ros.get_parameters(NODE, ["alpha", "velocity_upper"])
+    assert values == {"alpha": 1.0, "velocity_upper": [1.0] * 7}
+    assert isinstance(values["alpha"], float)
+    desc = ros.describe_parameters(NODE, ["alpha", "velocity_upper"])
+    assert desc["alpha"].type == ParameterType.PARAMETER_DOUBLE
+    assert desc["velocity_upper"].type == ParameterType.PARAMETER_DOUBLE_ARRAY
+    assert desc["alpha"].floating_point_range[0].to_value == 1.0
+    q["diagnostics"].wait_for(lambda m: _diag_value(m, "alpha") == "1", 5)
+    assert ros.set_parameters(NODE, {"alpha": 0.5, "velocity_upper": [0.65] * 7}) == [
+        (True, ""),
+        (True, ""),
+    ]
 
 
 def test_joint_states_with_unknown_or_missing_joints_are_rejected(graph):
@@ -220,6 +246,8 @@ def test_stale_joint_states_give_a_zero_hold_then_resume(graph):
     try:
         stale = q["status"].wait_for(lambda m: m.data[CMD] == 0.0, 5)
         assert stale.data[status_index("state_age")] > timeout  # zero because it went stale
+        warn = q["diagnostics"].wait_for(lambda m: _diag_value(m, "reason") == "stale_state", 5)
+        assert warn.status[0].level == DiagnosticStatus.WARN
         time.sleep(0.1)
         assert q["command"].latest().velocities.tolist() == [0.0] * 7
     finally:
