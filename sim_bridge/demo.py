@@ -4,7 +4,7 @@
 ::
 
     foznn-demo --cycles 1 --out results/demo [--pacing lockstep|realtime] [--period 10]
-               [--size 0.10] [--param name:=value ...]
+               [--size 0.10 [0.05 ...]] [--arms 1] [--param name:=value ...]
 
 Starts the MuJoCo ``sim_bridge`` and the ``planner`` as two processes (no launch files) on a
 private ROS domain with localhost discovery (:mod:`foznn_planner.harness`); the planner follows
@@ -26,6 +26,18 @@ zero velocity; both processes are stopped with SIGINT.  It leaves in ``--out``:
 30 s on 2 cores), the planner ticking on each joint state (``trigger: joint_state``) at the
 state's simulation time; ``realtime`` runs the physics against the wall clock at 1 kHz and the
 planner on its 1 kHz timer (following ``/clock``).
+
+``--arms N`` (N > 1) runs N bridge/planner pairs in one graph, under the namespaces ``/arm1`` ..
+``/armN`` (``-r __ns:=/armK``: every topic of ours moves, see
+:mod:`foznn_planner.interfaces`).  The clock: each bridge is the clock of its own arm -- in
+lockstep each simulation advances with its own planner's commands, so the simulated times
+differ and no one bridge can be the clock master -- and rclpy's time source subscribes the
+absolute ``/clock``, so both nodes of a pair remap it (``-r /clock:=/armK/clock``; rclpy
+applies the remapping to its time-source subscription).  Each arm writes ``DIR/armK/`` (log,
+``report/``, summaries); ``DIR/summary.json`` holds every arm's summary and the graph seen while
+they ran (all topics, the joint-state publishers per arm, topics outside the namespaces:
+``/diagnostics`` only, global by convention).  ``--size`` takes one value per arm.
+
 Exit status 0 when the run finished, 1 when it did not (the reason is printed), 2 for bad
 arguments.
 """
@@ -38,6 +50,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +62,7 @@ from foznn_planner.interfaces import (
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
     STATUS_TOPIC,
+    resolve,
     status_index,
 )
 
@@ -128,7 +142,8 @@ def _markdown(s: dict[str, Any], mcap: Path, report_dir: Path) -> str:
 
     return "\n".join(
         [
-            f"# foznn-demo: {s['cycles']} x {s['path']} ({s['size_m']:g} m, {s['period_s']:g} s)",
+            f"# foznn-demo{' ' + s['namespace'] if s.get('namespace', '/') != '/' else ''}: "
+            f"{s['cycles']} x {s['path']} ({s['size_m']:g} m, {s['period_s']:g} s)",
             "",
             "| figure | value |",
             "|---|---|",
@@ -164,129 +179,258 @@ def _markdown(s: dict[str, Any], mcap: Path, report_dir: Path) -> str:
     )
 
 
+@dataclass
+class _Arm:
+    """One simulated arm of the demo: its namespace (``""`` = none), output directory, planner
+    parameters, and, while it runs, its processes and status / diagnostics queues."""
+
+    namespace: str
+    out: Path
+    params: dict[str, Any]
+    config: PlannerConfig
+    bridge: Any = None
+    planner: Any = None
+    status: Any = None
+    before: set[Path] = field(default_factory=set)
+
+    @property
+    def label(self) -> str:
+        return self.namespace.strip("/") or "arm"
+
+    def diagnostics_name(self) -> str:
+        """The planner's DiagnosticStatus name (its fully-qualified node name, no leading /)."""
+        return f"{self.namespace.strip('/') + '/' if self.namespace else ''}planner: FOZNN planner"
+
+
+#: Topics of other nodes (rclpy's own) that every graph has outside our namespaces.
+_ROS_BUILT_IN_TOPICS = {"/rosout", "/parameter_events"}
+
+
+def _graph(ros: RosClient, arms: list[_Arm]) -> dict[str, Any]:
+    """What the graph looks like while the arms run: every topic, the publishers of each
+    arm's joint states, and the topics outside the arms' namespaces."""
+    topics = sorted(name for name, _ in ros.node.get_topic_names_and_types())
+    spaces = [a.namespace + "/" for a in arms if a.namespace]
+    outside = [
+        t
+        for t in topics
+        if spaces and not any(t.startswith(ns) for ns in spaces) and t not in _ROS_BUILT_IN_TOPICS
+    ]
+    return {
+        "topics": topics,
+        "joint_state_publishers": {
+            resolve(JOINT_STATES_TOPIC, a.namespace or "/"): ros.node.count_publishers(
+                resolve(JOINT_STATES_TOPIC, a.namespace or "/")
+            )
+            for a in arms
+        },
+        "outside_namespaces": outside,
+    }
+
+
 def run_demo(
     cycles: int,
     out: Path,
     pacing: str = "lockstep",
     period: float = 10.0,
-    size: float = 0.10,
+    size: float | Sequence[float] = 0.10,
     extra: dict[str, Any] | None = None,
     log=print,
+    arms: int = 1,
 ) -> tuple[int, dict[str, Any]]:
-    """Run the demo (see the module docstring); returns (exit status, summary)."""
+    """Run the demo (see the module docstring); returns (exit status, summary).
+
+    With ``arms`` > 1 the pairs run in one graph under the namespaces ``/arm1``, ``/arm2``, ...
+    (each pair remaps ``/clock`` to ``/armN/clock``: its own simulation time), each in
+    ``out/armN`` with its own log, report and summary; ``size`` may give one clover size per
+    arm.  The summary then holds ``arms`` (each arm's summary) and ``graph`` (the topics seen
+    while they ran).
+    """
     from diagnostic_msgs.msg import DiagnosticArray
     from std_msgs.msg import Float64MultiArray
 
-    out = out.resolve()
-    out.mkdir(parents=True, exist_ok=True)
-    planner_params: dict[str, Any] = {
-        "use_sim_time": True,
-        "path_cycles": int(cycles),
-        "path_period": float(period),
-        "path_size": float(size),
-        # lockstep needs event-driven ticks; in real time the
-        # timer only ever uses the newest state
-        "trigger": "joint_state" if pacing == "lockstep" else "timer",
-    }
-    planner_params.update(extra or {})
     from foznn_planner import parameters as params
 
-    config = params.build_config(planner_params)
+    out = out.resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    sizes = [float(v) for v in (size if isinstance(size, (list, tuple)) else [size])]
+    if len(sizes) == 1:
+        sizes *= arms
+    if arms < 1 or len(sizes) != arms:
+        raise ValueError(f"{arms} arms need 1 or {arms} sizes, got {len(sizes)}")
+    team: list[_Arm] = []
+    for k in range(arms):
+        planner_params: dict[str, Any] = {
+            "use_sim_time": True,
+            "path_cycles": int(cycles),
+            "path_period": float(period),
+            "path_size": sizes[k],
+            # lockstep needs event-driven ticks; in real time the
+            # timer only ever uses the newest state
+            "trigger": "joint_state" if pacing == "lockstep" else "timer",
+        }
+        planner_params.update(extra or {})
+        namespace = f"/arm{k + 1}" if arms > 1 else ""
+        arm_out = out / namespace.strip("/") if namespace else out
+        arm_out.mkdir(parents=True, exist_ok=True)
+        config = params.build_config(planner_params)
+        team.append(_Arm(namespace, arm_out, planner_params, config))
     env = isolated_env()
+    first = team[0].config
     log(
-        f"foznn-demo: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {cycles} x {config.path.kind} "
-        f"{size:g} m / {period:g} s, pacing {pacing}; output in {out}"
+        f"foznn-demo: ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, {arms} arm(s), {cycles} x "
+        f"{first.path.kind} {', '.join(f'{v:g}' for v in sizes)} m / {period:g} s, pacing "
+        f"{pacing}; output in {out}"
     )
     started = time.monotonic()
-    before = set(out.glob("*.mcap"))
-    bridge = start_sim_bridge(
-        {"pacing": pacing, "log_dir": str(out)}, env=env, log_path=out / "sim_bridge.log"
-    )
-    planner = None
+    for arm in team:
+        arm.before = set(arm.out.glob("*.mcap"))
+        arm.bridge = start_sim_bridge(
+            {"pacing": pacing, "log_dir": str(arm.out)},
+            env=env,
+            log_path=arm.out / "sim_bridge.log",
+            namespace=arm.namespace,
+        )
     code, reason = 1, ""
+    graph: dict[str, Any] = {}
     try:
         with RosClient(env, name="foznn_demo") as ros:
-            status = ros.subscribe(STATUS_TOPIC, Float64MultiArray, maxlen=1000)
-            diagnostics = ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray, maxlen=10)
-            if not ros.wait_for_topic(JOINT_STATES_TOPIC, 60.0):
-                raise RuntimeError(
-                    "the sim_bridge published no joint states within 60 s:\n"
-                    + bridge.output()[-2000:]
+            diagnostics = ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray, maxlen=100)
+            for arm in team:
+                ns = arm.namespace or "/"
+                arm.status = ros.subscribe(
+                    resolve(STATUS_TOPIC, ns), Float64MultiArray, maxlen=1000
                 )
-            planner = start_planner(planner_params, env=env, log_path=out / "planner.log")
-            total = config.path.duration
-            budget = 60.0 + (3.0 if pacing == "realtime" else 30.0) * total
+                if not ros.wait_for_topic(resolve(JOINT_STATES_TOPIC, ns), 60.0):
+                    raise RuntimeError(
+                        f"the sim_bridge {arm.label} published no joint states within 60 s:\n"
+                        + arm.bridge.output()[-2000:]
+                    )
+            for arm in team:
+                arm.planner = start_planner(
+                    arm.params,
+                    env=env,
+                    log_path=arm.out / "planner.log",
+                    namespace=arm.namespace,
+                )
+            total = first.path.duration
+            budget = 60.0 + (3.0 if pacing == "realtime" else 30.0 * arms) * total
             deadline = time.monotonic() + budget
             last_print = 0.0
             while True:
-                msg = status.latest()
-                if msg is not None and msg.data[_CMD] == 0.0 and msg.data[_T] >= total - 1e-3:
-                    break
-                diag = diagnostics.latest()
-                if (
-                    diag is not None
-                    and diag.status
-                    and diag.status[0].message.startswith("tracking_fault")
+                latest = [arm.status.latest() for arm in team]
+                if all(
+                    m is not None and m.data[_CMD] == 0.0 and m.data[_T] >= total - 1e-3
+                    for m in latest
                 ):
-                    raise RuntimeError(f"the planner stopped: {diag.status[0].message}")
-                if not planner.running() or not bridge.running():
-                    raise RuntimeError(
-                        "a node exited early:\n"
-                        + planner.output()[-1500:]
-                        + bridge.output()[-1500:]
-                    )
+                    break
+                if not graph and all(m is not None and m.data[_CMD] == 1.0 for m in latest):
+                    graph = _graph(ros, team)  # every pair up and commanding
+                for diag in diagnostics.snapshot()[-10:]:
+                    for st in diag.status:
+                        if st.message.startswith("tracking_fault"):
+                            raise RuntimeError(f"the planner stopped: {st.name}: {st.message}")
+                for arm in team:
+                    if not arm.planner.running() or not arm.bridge.running():
+                        raise RuntimeError(
+                            f"a node of {arm.label} exited early:\n"
+                            + arm.planner.output()[-1500:]
+                            + arm.bridge.output()[-1500:]
+                        )
                 if time.monotonic() > deadline:
+                    times = ", ".join(f"{m.data[_T] if m else 0:.2f}" for m in latest)
                     raise RuntimeError(
-                        f"the run did not finish within {budget:.0f} s "
-                        f"(planner time {msg.data[_T] if msg else 0:.2f} s)"
+                        f"the run did not finish within {budget:.0f} s (planner time {times} s)"
                     )
-                if msg is not None and time.monotonic() - last_print > 2.0:
+                if latest[0] is not None and time.monotonic() - last_print > 2.0:
                     last_print = time.monotonic()
                     log(
-                        f"  planner time {msg.data[_T]:6.2f} / {total:g} s, tracking error "
-                        f"{msg.data[status_index('tracking_error')] * 1e3:.3f} mm"
+                        "  "
+                        + "; ".join(
+                            f"{arm.label} planner time {m.data[_T]:6.2f} / {total:g} s, "
+                            f"tracking error {m.data[status_index('tracking_error')] * 1e3:.3f} mm"
+                            for arm, m in zip(team, latest, strict=True)
+                            if m is not None
+                        )
                     )
                 time.sleep(0.05)
+            if not graph:
+                graph = _graph(ros, team)
             time.sleep(0.5)  # the stopped arm's final states into the log
             code = 0
     except RuntimeError as err:
         reason = str(err)
     finally:
-        if planner is not None:
-            planner.stop()
-        bridge.stop(timeout=20.0)
+        for arm in team:
+            if arm.planner is not None:
+                arm.planner.stop()
+        for arm in team:
+            arm.bridge.stop(timeout=20.0)
     wall = time.monotonic() - started
-    logs = sorted(set(out.glob("*.mcap")) - before, key=lambda p: p.stat().st_mtime)
+    summaries: dict[str, dict[str, Any]] = {}
+    for arm in team:
+        arm_summary = _arm_report(arm, code, reason, pacing, wall, log)
+        if not arm_summary:
+            return 1, {}
+        summaries[arm.label] = arm_summary
+    if arms == 1:
+        summary = summaries[team[0].label]
+        summary["graph"] = graph
+        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    else:
+        summary = {
+            "finished": code == 0,
+            "reason": reason,
+            "pacing": pacing,
+            "wall_time_s": wall,
+            "arms": summaries,
+            "graph": graph,
+        }
+        (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        (out / "summary.md").write_text(
+            "\n".join((arm.out / "summary.md").read_text() for arm in team)
+        )
+    if code != 0:
+        log(f"foznn-demo: the run did not finish: {reason}")
+    log((out / "summary.md").read_text())
+    log(f"foznn-demo: summary {out / 'summary.md'} and summary.json ({wall:.1f} s wall)")
+    return code, summary
+
+
+def _arm_report(
+    arm: _Arm, code: int, reason: str, pacing: str, wall: float, log
+) -> dict[str, Any]:
+    """The report and summary of one arm's run log ({} when no log was written)."""
+    logs = sorted(set(arm.out.glob("*.mcap")) - arm.before, key=lambda p: p.stat().st_mtime)
     if not logs:
-        log(f"foznn-demo: no MCAP log was written in {out}. {reason}")
-        return 1, {}
+        log(f"foznn-demo: no MCAP log was written in {arm.out}. {reason}")
+        return {}
     mcap = logs[-1]
     from .replay import load_run, make_report
 
-    report_dir = out / "report"
+    report_dir = arm.out / "report"
     make_report(mcap, report_dir)
-    summary = demo_summary(load_run(mcap), config)
+    run = load_run(mcap)
+    summary = demo_summary(run, arm.config)
     summary.update(
         {
             "finished": code == 0,
             "reason": reason,
             "pacing": pacing,
+            "namespace": arm.namespace or "/",
+            "logged_topics": sorted(run.topics),
             "wall_time_s": wall,
             "mcap": str(mcap),
             "report": str(report_dir),
         }
     )
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    (out / "summary.md").write_text(_markdown(summary, mcap, report_dir))
-    if code != 0:
-        log(f"foznn-demo: the run did not finish: {reason}")
-    log((out / "summary.md").read_text())
+    (arm.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (arm.out / "summary.md").write_text(_markdown(summary, mcap, report_dir))
     log(
-        f"foznn-demo: log {mcap}\n  figures {report_dir}/*.png\n  summary {out / 'summary.md'}"
-        f" and summary.json\n  node output {out / 'planner.log'}, {out / 'sim_bridge.log'}\n"
-        f"  ({wall:.1f} s wall)"
+        f"foznn-demo: {arm.label}: log {mcap}\n  figures {report_dir}/*.png\n  node output "
+        f"{arm.out / 'planner.log'}, {arm.out / 'sim_bridge.log'}"
     )
-    return code, summary
+    return summary
 
 
 def _param(text: str) -> tuple[str, Any]:
@@ -310,7 +454,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="lockstep (default: deterministic) or wall-clock realtime",
     )
     parser.add_argument("--period", type=float, default=10.0, help="cycle period [s]")
-    parser.add_argument("--size", type=float, default=0.10, help="clover size iota [m]")
+    parser.add_argument(
+        "--size",
+        type=float,
+        nargs="+",
+        default=[0.10],
+        help="clover size iota [m]: one for every arm, or one per arm",
+    )
+    parser.add_argument(
+        "--arms",
+        type=int,
+        default=1,
+        help="simulated arms in one graph (> 1: namespaces /arm1, /arm2, ...; default 1)",
+    )
     parser.add_argument(
         "--param",
         type=_param,
@@ -323,20 +479,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     from foznn_planner import parameters as params
 
     extra = dict(args.param)
-    values = {
-        "path_cycles": args.cycles,
-        "path_period": args.period,
-        "path_size": args.size,
-        **extra,
-    }
     if args.cycles < 1 or not math.isfinite(args.period):
         print("foznn-demo: error: --cycles must be >= 1", file=sys.stderr)
         return 2
-    reason = params.validate(values)
-    if reason is not None:
-        print(f"foznn-demo: error: {reason}", file=sys.stderr)
+    if args.arms < 1 or len(args.size) not in (1, args.arms):
+        print(
+            f"foznn-demo: error: --arms must be >= 1, with 1 or {args.arms} --size values",
+            file=sys.stderr,
+        )
         return 2
-    code, _ = run_demo(args.cycles, args.out, args.pacing, args.period, args.size, extra)
+    for size in args.size:
+        values = {
+            "path_cycles": args.cycles,
+            "path_period": args.period,
+            "path_size": size,
+            **extra,
+        }
+        reason = params.validate(values)
+        if reason is not None:
+            print(f"foznn-demo: error: {reason}", file=sys.stderr)
+            return 2
+    sizes = args.size if len(args.size) > 1 else args.size[0]
+    code, _ = run_demo(
+        args.cycles, args.out, args.pacing, args.period, sizes, extra, arms=args.arms
+    )
     return code
 
 

@@ -49,6 +49,34 @@ def test_one_lockstep_clover_cycle_tracks_within_limits_and_closes(tmp_path):
     assert (out / "report" / "tracking_error.png").is_file()
 
 
+def test_two_arms_in_namespaces_each_draw_their_own_clover(tmp_path):
+    """``foznn-demo --arms 2``: two pairs under /arm1 and /arm2 in one graph, different sizes;
+    each bridge's log (read back by the replay) follows its own planner."""
+    out = tmp_path / "two"
+    code, s = run_demo(
+        1, out, pacing="lockstep", period=3.0, size=[0.02, 0.035], log=lambda _m: None, arms=2
+    )
+    assert code == 0, s.get("reason")
+    assert set(s["arms"]) == {"arm1", "arm2"}
+    graph = s["graph"]
+    assert graph["outside_namespaces"] == ["/diagnostics"]  # global by convention
+    assert graph["joint_state_publishers"] == {"/arm1/joint_states": 1, "/arm2/joint_states": 1}
+    for name, size in (("arm1", 0.02), ("arm2", 0.035)):
+        arm = s["arms"][name]
+        assert arm["finished"] and arm["namespace"] == f"/{name}"
+        assert arm["size_m"] == size
+        assert all(t.startswith(f"/{name}/") or t == "/diagnostics" for t in arm["logged_topics"])
+        assert arm["planner_time_end_s"] == pytest.approx(3.0, abs=0.01)
+        # its flange followed its own path (the other arm's path is a different size)
+        assert arm["tracking_error_after_tc_m"]["max"] < 3e-3
+        assert arm["cycle_closure_rad"] < 1e-2
+        assert (out / name / "summary.json").is_file()
+        assert (out / name / "report" / "tracking_error.png").is_file()
+    assert json.loads((out / "summary.json").read_text())["arms"]["arm2"]["size_m"] == 0.035
+
+
 def test_bad_arguments_exit_with_status_2(tmp_path, capsys):
     assert main(["--cycles", "1", "--out", str(tmp_path), "--param", "alpha:=3.0"]) == 2
     assert "alpha" in capsys.readouterr().err
+    assert main(["--arms", "2", "--size", "0.1", "0.1", "0.1", "--out", str(tmp_path)]) == 2
+    assert "--size" in capsys.readouterr().err
