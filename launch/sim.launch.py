@@ -9,8 +9,9 @@
 * ``share/foznn_planner/config/sim_bridge.yaml`` and ``config/planner.yaml`` give the
   parameters (read here and passed as dictionaries, so that they also apply under a
   namespace; see :mod:`foznn_planner.launch_support`);
-* ``namespace`` (default empty): namespace of both nodes, and of their topics (``/joint_states``
-  becomes ``/arm1/joint_states``, ...);
+* ``namespace`` (default empty): namespace of both nodes, and of their topics (relative names:
+  ``joint_states`` becomes ``/arm1/joint_states``, ...; the absolute ``/clock`` is remapped to
+  ``/arm1/clock`` for both nodes);
 * ``use_sim_time`` (default true): the planner runs on the bridge's ``/clock``;
 * ``pacing`` (default realtime): the bridge's ``pacing``; ``lockstep`` (deterministic, one
   simulation period per command) also sets the planner's ``trigger: joint_state``.
