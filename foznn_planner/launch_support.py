@@ -24,12 +24,12 @@ Two things the launch files do on top of starting the executables:
 
 from __future__ import annotations
 
-import fnmatch
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from foznn_planner import interfaces
+from foznn_planner.params_file import section_matches
 
 __all__ = [
     "PACINGS",
@@ -110,12 +110,10 @@ def namespace_remappings(namespace: str) -> list[tuple[str, str]]:
 
 
 def _section_matches(key: str, node_name: str, full_name: str) -> bool:
+    """rcl's matching (:func:`foznn_planner.params_file.section_matches`), and on top the plain
+    ``planner:`` section for the node under any namespace (the installed config files)."""
     text = str(key)
-    if text.lstrip("/") == node_name:  # the plain section, applied under any namespace
-        return True
-    pattern = "/" + text.lstrip("/")
-    patterns = {pattern.replace("**", "*"), pattern.replace("/**/", "/").replace("**", "*")}
-    return any(fnmatch.fnmatchcase(full_name, p) for p in patterns)
+    return text.lstrip("/") == node_name or section_matches(text, full_name)
 
 
 def node_parameters(params_file: str | Path, node_name: str, namespace: str = "") -> dict:
