@@ -43,9 +43,32 @@ from foznn_planner.interfaces import (
     JOINT_STATES_TOPIC,
     STATUS_FIELDS,
     STATUS_TOPIC,
+    resolve,
 )
 from sim_bridge.mcap_log import RunLogger, serialize_exact, type_name_of
 from sim_bridge.simulator import Simulator
+
+# the logs hold fully-qualified names, as the bridge writes them (root namespace)
+(
+    CLOCK_TOPIC,
+    COMMAND_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    FLANGE_ACTUAL_TOPIC,
+    FLANGE_DESIRED_TOPIC,
+    JOINT_STATES_TOPIC,
+    STATUS_TOPIC,
+) = (
+    resolve(t)
+    for t in (
+        CLOCK_TOPIC,
+        COMMAND_TOPIC,
+        DIAGNOSTICS_TOPIC,
+        FLANGE_ACTUAL_TOPIC,
+        FLANGE_DESIRED_TOPIC,
+        JOINT_STATES_TOPIC,
+        STATUS_TOPIC,
+    )
+)
 
 
 def joint_state(k: int) -> JointState:
