@@ -54,7 +54,14 @@ def test_two_arms_in_namespaces_each_draw_their_own_clover(tmp_path):
     each bridge's log (read back by the replay) follows its own planner."""
     out = tmp_path / "two"
     code, s = run_demo(
-        1, out, pacing="lockstep", period=3.0, size=[0.02, 0.035], log=lambda _m: None, arms=2
+        1,
+        out,
+        pacing="lockstep",
+        period=3.0,
+        size=[0.02, 0.035],
+        extra={"task_gain": 200.0},  # lockstep: the kinematic experiment's gain, as above
+        log=lambda _m: None,
+        arms=2,
     )
     assert code == 0, s.get("reason")
     assert set(s["arms"]) == {"arm1", "arm2"}

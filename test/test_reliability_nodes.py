@@ -412,7 +412,9 @@ def test_fuzz_random_joint_states_keep_the_node_up_and_commands_bounded(graph):
         ({"gamma": math.inf}, "out of range"),
         ({"start_pose": []}, "Wrong parameter type"),  # rclpy types an empty list as bytes
         ({"start_pose": [0.1] * 6}, "7 elements"),
-        ({"velocity_upper": [1, 1, 1, 1, 1, 1, 1]}, "Wrong parameter type"),
+        # integers are converted to the double array (as at start-up), then range-checked
+        ({"velocity_upper": [1, 1, 1, 1, 1, 1, 100]}, "velocity_upper"),
+        ({"velocity_upper": [True] * 7}, "Wrong parameter type"),
         ({"velocity_upper": [math.nan] * 7}, "finite"),
         ({"latency_compensation": "yes"}, "Wrong parameter type"),
         ({"path_cycles": 1.5}, "Wrong parameter type"),

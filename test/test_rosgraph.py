@@ -235,6 +235,9 @@ def test_adapters_are_not_published_unless_configured(tmp_path):
     env = isolated_env()
     with start_planner({}, env=env, log_path=tmp_path / "p.log") as planner, RosClient(env) as ros:
         assert ros.wait_for_service("/planner/get_parameters", 30), planner.output()
+        assert ros.wait_for_topic(resolve(COMMAND_TOPIC)), planner.output()
+        assert ros.wait_for_topic(resolve(STATUS_TOPIC)), planner.output()
+        time.sleep(1.0)  # the rest of the planner's publishers discovered
         names = {n for n, _ in ros.node.get_topic_names_and_types()}
         assert resolve(COMMAND_TOPIC) in names
         types = {t for _, types in ros.node.get_topic_names_and_types() for t in types}
