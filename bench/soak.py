@@ -285,13 +285,15 @@ def run_soak(
             "commands_received_by_client": stats["commands"],
             "commands_received_by_client_after_first_state": stats["commands_live"],
             "commands_received_by_bridge": int(summary.get("commands_received", -1)),
-            "commands_logged": counts.get(interfaces.COMMAND_TOPIC, 0),
+            "commands_logged": counts.get(interfaces.resolve(interfaces.COMMAND_TOPIC), 0),
             # the planner publishes one command and one status per tick (plus 3 zero
             # commands when it stops): the status count the bridge logged is the number
             # of commands it should have received
-            "status_logged": counts.get(interfaces.STATUS_TOPIC, 0),
+            "status_logged": counts.get(interfaces.resolve(interfaces.STATUS_TOPIC), 0),
             "joint_states_stepped": int(summary.get("steps", -1)) + 1,  # + initial
-            "joint_states_logged": counts.get(interfaces.JOINT_STATES_TOPIC, 0),
+            "joint_states_logged": counts.get(
+                interfaces.resolve(interfaces.JOINT_STATES_TOPIC), 0
+            ),
             "messages_logged": sum(counts.values()),
             "messages_written": int(summary.get("log_messages", -1)),
             "size_mb": logs[0].stat().st_size / MB if logs else 0.0,

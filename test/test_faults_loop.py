@@ -33,6 +33,9 @@ from foznn_planner.harness import (
 from sim_bridge.mcap_log import recover
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
+#: the logged (fully-qualified) names of the joint states and the commands
+STATES = interfaces.resolve(interfaces.JOINT_STATES_TOPIC)
+COMMANDS = interfaces.resolve(interfaces.COMMAND_TOPIC)
 
 T, CMD, ERR = (
     interfaces.status_index("t"),
@@ -191,9 +194,7 @@ def test_bridge_killed_planner_stays_up_and_the_log_is_recoverable(bridge_kill_r
     report = recover(run["log_a"], tmp / "a_recovered.mcap")
     assert report.messages > 0 and not report.complete
     messages = _read_log(tmp / "a_recovered.mcap")
-    assert (
-        len(messages[interfaces.JOINT_STATES_TOPIC]) > 500 and messages[interfaces.COMMAND_TOPIC]
-    )
+    assert len(messages[STATES]) > 500 and messages[COMMANDS]
 
 
 def test_bridge_restarted_planner_resumes_and_sigint_stops_both_cleanly(bridge_kill_run):
@@ -212,12 +213,8 @@ def test_bridge_restarted_planner_resumes_and_sigint_stops_both_cleanly(bridge_k
     messages = _read_log(run["log_b"])  # complete: readable without recovery
     summary = _summary(run["out_b"])
     assert summary["errors"] == 0
-    assert (
-        len(messages[interfaces.COMMAND_TOPIC]) == summary["commands"]
-    )  # every command is logged
-    assert not any(
-        messages[interfaces.COMMAND_TOPIC][-1].velocities
-    )  # the final zero is in the log
+    assert len(messages[COMMANDS]) == summary["commands"]  # every command is logged
+    assert not any(messages[COMMANDS][-1].velocities)  # the final zero is in the log
 
 
 @pytest.mark.parametrize("stop_signal", [signal.SIGTERM])
@@ -268,8 +265,8 @@ def test_planner_killed_bridge_holds_log_readable_restart_resumes(tmp_path, loop
     messages = _read_log(log)
     summary = _summary(out_b)
     assert summary["errors"] == 0
-    assert len(messages[interfaces.COMMAND_TOPIC]) == summary["commands"]
-    assert not any(messages[interfaces.COMMAND_TOPIC][-1].velocities)
-    n_states = len(messages[interfaces.JOINT_STATES_TOPIC])
+    assert len(messages[COMMANDS]) == summary["commands"]
+    assert not any(messages[COMMANDS][-1].velocities)
+    n_states = len(messages[STATES])
     assert n_states == summary["steps"] + 1, (n_states, summary)  # initial state + every step
     assert sum(len(v) for v in messages.values()) == summary["messages"]

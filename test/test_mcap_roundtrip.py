@@ -26,6 +26,8 @@ from foznn_planner.interfaces import (
     JOINT_STATES_TOPIC,
     ROBOT_DESCRIPTION_TOPIC,
     STATUS_TOPIC,
+    TARGET_POINT_TOPIC,
+    TARGET_POSE_TOPIC,
     resolve,
 )
 from sim_bridge.mcap_log import type_hash
@@ -204,7 +206,10 @@ def test_rosbag2_and_run_metadata_records(lockstep_run):
     assert json.loads(run["topics"]) == {
         topic: resolve(topic) for topic in json.loads(run["topics"])
     }
-    assert set(json.loads(run["topics"]).values()) == {c.topic for c in channels}
+    named, logged = set(json.loads(run["topics"]).values()), {c.topic for c in channels}
+    # every channel is named; only the live-target topics, unpublished in this run, have none
+    assert logged <= named
+    assert named - logged <= {resolve(TARGET_POINT_TOPIC), resolve(TARGET_POSE_TOPIC)}
 
 
 def test_report_of_the_real_run(lockstep_run, tmp_path):

@@ -10,7 +10,7 @@ import pytest
 from rosbags.highlevel import AnyReader
 
 from foznn_planner.harness import isolated_env, random_domain_id, start_sim_bridge
-from foznn_planner.interfaces import COMMAND_TOPIC, JOINT_STATES_TOPIC
+from foznn_planner.interfaces import COMMAND_TOPIC, JOINT_STATES_TOPIC, resolve
 from sim_bridge.mcap_log import recover
 from sim_bridge.testing import FakePlanner
 
@@ -47,10 +47,11 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path):
             reader.deserialize(raw, connection.msgtype)
             last[connection.topic] = max(last.get(connection.topic, 0), timestamp)
             counts[connection.topic] = counts.get(connection.topic, 0) + 1
-    lost = (kill_ns - last[JOINT_STATES_TOPIC]) / 1e9
+    lost = (kill_ns - last[resolve(JOINT_STATES_TOPIC)]) / 1e9
     print(
-        f"\nSIGKILL: {lost:.3f} s of joint states lost, {counts[JOINT_STATES_TOPIC]} kept; "
-        f"{counts.get(COMMAND_TOPIC, 0)} of {sent} commands kept"
+        f"\nSIGKILL: {lost:.3f} s of joint states lost, "
+        f"{counts[resolve(JOINT_STATES_TOPIC)]} kept; "
+        f"{counts.get(resolve(COMMAND_TOPIC), 0)} of {sent} commands kept"
     )
     assert 0 <= lost <= 1.0
-    assert counts[COMMAND_TOPIC] >= 0.5 * sent  # ~2.5 s of commands, at most 1 s lost
+    assert counts[resolve(COMMAND_TOPIC)] >= 0.5 * sent  # ~2.5 s of commands, at most 1 s lost
