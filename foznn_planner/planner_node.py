@@ -485,6 +485,11 @@ class PlannerNode(Node):
             silent = time.monotonic() - self._last_cmd_wall
             if not self._last_cmd_moving or silent <= timeout:
                 return
+            if self._event_driven and self._wall_last_state <= self._last_cmd_wall:
+                # ticks follow the joint states here: no state came since the last command,
+                # so nothing is unanswered (a silent arm is the stale-state watchdog's case,
+                # and a lockstep simulation waits for us; a zero from here would step it)
+                return
             self._last_cmd_moving = False
             self._watchdog_reason = (
                 f"no command for {silent * 1e3:.0f} ms of steady time (> "
