@@ -63,7 +63,7 @@ from .cyclic_motion import DEFAULT_MU, DEFAULT_TASK_GAIN, KinematicsModel
 from .joint_bounds import JointVelocityBounds
 from .paths import DesiredPath, PathSample
 from .problem import TVQP, Array, QPData
-from .tasks import JointVelocityLimit
+from .tasks import FlangePositionTask, JointVelocityLimit
 
 __all__ = [
     "DEFAULT_PHASE_PULL",
@@ -88,7 +88,7 @@ def _readonly(a: Array) -> Array:
     return a
 
 
-class TimeScaledFlangeTask:
+class TimeScaledFlangeTask(FlangePositionTask):
     """Track the curve w_d(s) [m] at the phase s [s] with the phase rate as a variable.
 
     Equality rows (m = 3) in y = [theta_dot; s_dot] (n + 1,):
@@ -99,25 +99,6 @@ class TimeScaledFlangeTask:
             dw_d/ds [m/s] and d^2 w_d/ds^2 [m/s^2]).
         gain: position feedback gain k >= 0 [1/s].
     """
-
-    m = 3
-
-    def __init__(self, path: DesiredPath, gain: float) -> None:
-        self.path = path
-        self._gain = 0.0
-        self.set_gain(gain)
-
-    @property
-    def gain(self) -> float:
-        """The feedback gain k [1/s] in use."""
-        return self._gain
-
-    def set_gain(self, gain: float) -> None:
-        """Use feedback gain k [1/s] from the next evaluation (ValueError unless finite >= 0)."""
-        gain = float(gain)
-        if not (math.isfinite(gain) and gain >= 0.0):
-            raise ValueError(f"task_gain must be finite and >= 0, got {gain}")
-        self._gain = gain
 
     def equality(self, w: Array, J: Array, ref: PathSample) -> tuple[Array, Array]:
         """(A, b) = ([J, -w_d'(s)] (3, n + 1), k (w_d(s) - w) (3,)) at the flange position w [m]
