@@ -48,6 +48,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .ros_env import DISCOVERY_RANGE_VARIABLE, localhost_discovery_default
 
 __all__ = [
@@ -552,11 +554,14 @@ class FakeArm:
         publish rate [Hz]; joint_names: the planner's joint names; order: published order;
         command_timeout: a command moves the arm for at most this long after it arrived [s];
         extra_joints: {name: position [rad or m]} of joints that are not the planner's (a
-        gripper, as joint_state_broadcaster publishes every joint), published unchanged.
+        gripper, as joint_state_broadcaster publishes every joint), published unchanged;
+        history: how many published poses :attr:`published` keeps.
 
     Attributes:
         q: current joint angles [rad] (7,) in joint_names order; commands: number received;
-        paused: while True no joint state is published (the arm keeps integrating).
+        paused: while True no joint state is published (the arm keeps integrating);
+        published: the joint angles [rad] (7,) of the last ``history`` joint states sent (read
+        it with :meth:`published_poses`).
     """
 
     def __init__(
@@ -568,6 +573,7 @@ class FakeArm:
         order: Sequence[str] | None = None,
         command_timeout: float = 0.02,
         extra_joints: Mapping[str, float] | None = None,
+        history: int = 2000,
     ) -> None:
         from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
         from sensor_msgs.msg import JointState
@@ -588,6 +594,7 @@ class FakeArm:
         self.v = [0.0] * len(self.q)
         self.commands = 0
         self.paused = False
+        self.published: collections.deque[list[float]] = collections.deque(maxlen=int(history))
         self._lock = threading.Lock()
         self._JointState = JointState
         self.client = RosClient(env, name="fake_arm")
@@ -646,6 +653,13 @@ class FakeArm:
         ]
         msg.velocity = [v[i] if i >= 0 else 0.0 for i in self._perm]
         self._pub.publish(msg)
+        with self._lock:
+            self.published.append(q)
+
+    def published_poses(self) -> np.ndarray:
+        """The joint angles [rad] of the last published joint states, oldest first (n, 7)."""
+        with self._lock:
+            return np.array(self.published, dtype=float).reshape(-1, len(self.q))
 
 
 @dataclass

@@ -121,13 +121,13 @@ def test_tracks_the_path_and_publishes_every_output(graph):
         assert t.joint_names == [f"joint{i}" for i in range(1, 8)]
         assert len(t.points) == 1 and len(t.points[0].velocities) == 7
         f = flange.wait_for(timeout=10)
-        actual = ArmKinematics().flange_position(arm.q)  # where the arm is now
         assert f.header.frame_id == "base_link"
-        # the measured flange of the arm's pose, a few ms old (the arm moves < 0.1 m/s)
-        assert (
-            np.linalg.norm([f.point.x - actual[0], f.point.y - actual[1], f.point.z - actual[2]])
-            < 5e-3
-        )
+        # the measured flange is the forward kinematics of a joint state the arm published
+        # (exactly one of them; which one depends on the machine's latency, so all are tried)
+        kin = ArmKinematics()
+        point = np.array([f.point.x, f.point.y, f.point.z])
+        gaps = [np.linalg.norm(point - kin.flange_position(qp)) for qp in arm.published_poses()]
+        assert min(gaps) < 1e-9
     diag = q["diagnostics"].wait_for(lambda m: _diag_value(m, "reason") in ("ok", "clamped"), 5)
     assert diag.status[0].name == "planner: FOZNN planner"
     # tracking is healthy: OK while commanding normally, also while the guard clamps
