@@ -82,6 +82,7 @@ from .interfaces import (
 )
 from .params_file import unmatched_params_file_sections
 from .paramspec import ParameterError
+from .realtime import apply_realtime, collect_garbage, quiet_garbage_collector
 from .ros_env import localhost_discovery_default
 from .ros_params import declare_table, plain
 from .startup import EXIT_BAD_START, StartupError, check_ros_args
@@ -216,6 +217,9 @@ class PlannerNode(Node):
         self._act_msg = PointStamped()
         self._des_msg.header.frame_id = self._act_msg.header.frame_id = BASE_FRAME
         self._event_driven = values["trigger"] == "joint_state"
+        rate = float(values["telemetry_rate"])
+        self._telemetry_period = 1.0 / rate if rate > 0.0 else 0.0
+        self._last_telemetry = -math.inf
         self._timer = self.create_timer(1.0 / float(values["rate"]), self._on_tick)
         # wall-clock watchdog: with use_sim_time the tick timer stops with the simulator's
         # /clock, so a dead simulator would leave the last command standing
@@ -248,6 +252,27 @@ class PlannerNode(Node):
         )
 
     # ------------------------------------------------------------------ helpers
+    def enter_realtime(self) -> None:
+        """Once, after start-up and on the thread that will spin: ``realtime`` (CPU affinity,
+        SCHED_FIFO; refusals logged) and ``garbage_collection`` (scheduled: freeze, automatic
+        collection off, a collection per second from a timer, between ticks)."""
+        values = self._values
+        for line in apply_realtime(
+            values["realtime"], values["realtime_priority"], values["realtime_cpu"]
+        ):
+            self._log(f"realtime: {line}", "warning" if "refused" in line else "info")
+        if values["garbage_collection"] == "scheduled":
+            quiet_garbage_collector()
+            self._gc_timer = self.create_timer(
+                1.0, self._on_collect, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
+
+    def _on_collect(self) -> None:
+        try:
+            collect_garbage()
+        except Exception as err:  # pragma: no cover - gc.collect does not raise
+            self._log_throttled("gc", f"garbage collection failed: {err!r}", "error")
+
     def _warm_up(self, config) -> None:
         """A few throwaway steps so the compiled kernels (numba) and the QP reference are
         ready before the first real tick (the first step compiles for about 0.5 s)."""
@@ -585,6 +610,10 @@ class PlannerNode(Node):
         cmd.time_from_start = _duration(out.time_from_start)
         self._cmd_pub.publish(cmd)
         self._publish_adapters(vel, cmd.positions)
+        if self._telemetry_period > 0.0:  # telemetry_rate: the command alone on most ticks
+            if now - self._last_telemetry < self._telemetry_period:
+                return
+            self._last_telemetry = now
         self._status_msg.data = out.status.tolist()
         self._status_pub.publish(self._status_msg)
         # both flange points carry the tick's own time (in event-driven ticks several ticks
@@ -717,6 +746,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 file=sys.stderr,
             )
             return EXIT_BAD_START
+        node.enter_realtime()
         executor = _make_executor(bool(node.get_parameter("use_events_executor").value))
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():

@@ -1,0 +1,103 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Process settings for a real-time loop: CPU affinity, SCHED_FIFO and the garbage collector.
+
+Both nodes call these once, after start-up and before they spin.  Nothing here is fatal: a
+system that refuses a setting (no CAP_SYS_NICE, a container's CPU set, a non-Linux OS) leaves
+the process as it was, and the refusal comes back as a line for the node's log.
+
+* :func:`apply_realtime` -- ``mode`` "off" (nothing) or "auto": pin the calling thread (the
+  executor's) to one CPU and give it SCHED_FIFO at ``priority``, each where permitted;
+* :func:`quiet_garbage_collector` -- collect once, freeze what start-up built (``gc.freeze``)
+  and turn automatic collection off; the node then calls :func:`collect_garbage` from a slow
+  timer, between ticks, so a collection never lands inside a tick.
+
+No ROS imports: the functions are tested in-process.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import time
+
+__all__ = [
+    "REALTIME_MODES",
+    "apply_realtime",
+    "collect_garbage",
+    "quiet_garbage_collector",
+]
+
+#: values of the nodes' ``realtime`` parameter
+REALTIME_MODES = ("off", "auto")
+
+
+def _allowed_cpus() -> list[int]:
+    if not hasattr(os, "sched_getaffinity"):
+        return []
+    return sorted(os.sched_getaffinity(0))
+
+
+def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[str]:
+    """Pin the calling thread to one CPU and schedule it SCHED_FIFO, where the system permits.
+
+    Args:
+        mode: "off" (do nothing) or "auto" (try both settings below).
+        priority: SCHED_FIFO priority, 1..99.
+        cpu: the CPU to pin to; -1 picks the last CPU the process may run on (on a 2-core
+            machine the one the kernel's housekeeping uses less).
+
+    Returns:
+        One line per setting, saying what was applied or why it was refused (empty for "off").
+
+    Raises:
+        ValueError: an unknown mode or a priority outside 1..99 (a configuration error, caught
+            by the parameter table before this is called).
+    """
+    if mode not in REALTIME_MODES:
+        raise ValueError(f"realtime mode {mode!r} is not one of {REALTIME_MODES}")
+    if mode == "off":
+        return []
+    if not 1 <= int(priority) <= 99:
+        raise ValueError(f"realtime priority {priority} is outside 1..99")
+    lines = []
+    allowed = _allowed_cpus()
+    target = allowed[-1] if cpu < 0 and allowed else cpu
+    if not allowed:
+        lines.append("CPU affinity: not supported on this system; left as it was")
+    elif target not in allowed:
+        lines.append(f"CPU affinity: CPU {target} is not allowed (only {allowed}); left as it was")
+    else:
+        try:
+            os.sched_setaffinity(0, {target})
+            lines.append(f"CPU affinity: pinned to CPU {target} (of {allowed})")
+        except OSError as err:
+            lines.append(f"CPU affinity: refused ({err.strerror or err}); left as it was")
+    if not hasattr(os, "sched_setscheduler"):
+        lines.append("SCHED_FIFO: not supported on this system; default scheduler")
+    else:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+            lines.append(f"SCHED_FIFO: priority {int(priority)}")
+        except OSError as err:
+            lines.append(
+                f"SCHED_FIFO: refused ({err.strerror or err}; needs CAP_SYS_NICE or an rtprio "
+                "limit); default scheduler"
+            )
+    return lines
+
+
+def quiet_garbage_collector() -> None:
+    """Collect once, move every object start-up built to the permanent generation
+    (``gc.freeze``) and switch automatic collection off: from here on only
+    :func:`collect_garbage` collects, at a time the caller picks."""
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+
+
+def collect_garbage() -> float:
+    """One full collection of what was built since the freeze; returns its duration [s].
+    Reference counting frees everything acyclic at once; this reclaims cycles."""
+    t0 = time.perf_counter()
+    gc.collect()
+    return time.perf_counter() - t0

@@ -1,0 +1,81 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Process settings for the real-time loop (foznn_planner.realtime), each in a child process so
+that the test process keeps its own scheduler, CPU set and collector."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from foznn_planner.realtime import apply_realtime
+
+
+def _child(code: str) -> dict:
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_off_changes_nothing_and_bad_settings_are_rejected():
+    assert apply_realtime("off") == []
+    with pytest.raises(ValueError, match="not one of"):
+        apply_realtime("always")
+    with pytest.raises(ValueError, match=r"outside 1\.\.99"):
+        apply_realtime("auto", priority=0)
+
+
+def test_auto_pins_one_cpu_and_applies_or_reports_sched_fifo():
+    r = _child(
+        "import json, os\n"
+        "from foznn_planner.realtime import apply_realtime\n"
+        "before = sorted(os.sched_getaffinity(0))\n"
+        "lines = apply_realtime('auto', priority=5)\n"
+        "print(json.dumps({'before': before, 'after': sorted(os.sched_getaffinity(0)),\n"
+        "  'policy': os.sched_getscheduler(0), 'fifo': os.SCHED_FIFO, 'lines': lines}))\n"
+    )
+    assert r["after"] == [r["before"][-1]], r  # the last allowed CPU
+    assert any("pinned to CPU" in line for line in r["lines"]), r
+    fifo = [line for line in r["lines"] if line.startswith("SCHED_FIFO")]
+    assert len(fifo) == 1, r
+    if r["policy"] == r["fifo"]:
+        assert fifo[0] == "SCHED_FIFO: priority 5"
+    else:  # refused (no CAP_SYS_NICE): said so, and the process still runs
+        assert "refused" in fifo[0] and "default scheduler" in fifo[0]
+
+
+def test_a_cpu_outside_the_allowed_set_is_reported_not_fatal():
+    r = _child(
+        "import json, os\n"
+        "from foznn_planner.realtime import apply_realtime\n"
+        "before = sorted(os.sched_getaffinity(0))\n"
+        "lines = apply_realtime('auto', priority=1, cpu=1023)\n"
+        "print(json.dumps({'before': before, 'after': sorted(os.sched_getaffinity(0)),\n"
+        "  'lines': lines}))\n"
+    )
+    assert r["after"] == r["before"]
+    assert "CPU 1023 is not allowed" in r["lines"][0]
+
+
+def test_the_quiet_collector_collects_only_when_asked():
+    r = _child(
+        "import gc, json, weakref\n"
+        "from foznn_planner.realtime import collect_garbage, quiet_garbage_collector\n"
+        "quiet_garbage_collector()\n"
+        "class Node: pass\n"
+        "freed = []\n"
+        "for _ in range(2000):  # cycles: only the collector frees them\n"
+        "    a, b = Node(), Node(); a.b, b.a = b, a\n"
+        "    weakref.finalize(a, freed.append, 1)\n"
+        "    del a, b\n"
+        "before = len(freed)\n"
+        "took = collect_garbage()\n"
+        "print(json.dumps({'enabled': gc.isenabled(), 'frozen': gc.get_freeze_count(),\n"
+        "  'before': before, 'after': len(freed), 'took': took}))\n"
+    )
+    assert r["enabled"] is False and r["frozen"] > 1000  # start-up objects frozen
+    assert r["before"] == 0  # 2000 cycles and no automatic collection
+    assert r["after"] == 2000 and r["took"] >= 0.0
