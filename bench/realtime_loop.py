@@ -11,7 +11,10 @@ at 1 kHz on simulation time) for the given clover cycles and prints what the iss
 * the flange tracking error under the physics (max, RMS after t_c), limit margins, closure.
 
     python bench/realtime_loop.py [--cycles 1] [--period 10] [--size 0.1] [--out DIR]
-        [--json OUT.json]
+        [--json OUT.json] [--planner-param NAME=VALUE ...]
+
+``--planner-param`` sets a planner parameter for the run (YAML value syntax), for instance
+``--planner-param telemetry_rate=100 --planner-param realtime=auto``.
 
 Numbers depend on the machine and on what else runs on it: the load average is printed, and
 the bare rclpy round trip (:mod:`rclpy_roundtrip`: JointState out, JointTrajectoryPoint back,
@@ -29,6 +32,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import yaml
 from rclpy_roundtrip import measure as bare_round_trip
 
 from sim_bridge.demo import run_demo
@@ -51,7 +55,20 @@ def main(argv: list[str] | None = None) -> int:
         default=10.0,
         help="length of the bare rclpy round trip [s] (0: skip it)",
     )
+    parser.add_argument(
+        "--planner-param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="a planner parameter for the run (repeatable)",
+    )
     args = parser.parse_args(argv)
+    extra = {}
+    for item in args.planner_param:
+        name, sep, value = item.partition("=")
+        if not sep or not name:
+            parser.error(f"--planner-param wants NAME=VALUE, got {item!r}")
+        extra[name.strip()] = yaml.safe_load(value)
     bare = bare_round_trip(args.bare_seconds) if args.bare_seconds > 0 else None
     out = args.out or Path(tempfile.mkdtemp(prefix="foznn_rt_"))
     load_before = os.getloadavg()
@@ -61,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         pacing="realtime",
         period=args.period,
         size=args.size,
+        extra=extra,
         log=lambda msg: print(msg, file=sys.stderr),
     )
     load_after = os.getloadavg()
@@ -98,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{platform.python_version()}; load average {load_before[0]:.2f} before, "
         f"{load_after[0]:.2f} after"
     )
+    if extra:
+        print("planner parameters: " + ", ".join(f"{k}={v}" for k, v in extra.items()))
     if bare is not None:
         rows += [
             ("bare round trip p50 / p99 [ms]",
