@@ -493,9 +493,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     _p(
         "realtime_cpu",
         "integer",
-        "CPU for the executor thread with realtime: auto (-1 = the last CPU allowed)",
+        "CPU for the executor thread with realtime: auto, an index into the CPUs the process "
+        "may use (-1 = the last, 0 = the first; the simulator's default is the first)",
         group="loop",
-        minimum=-1,
+        minimum=-1024,
         maximum=1023,
         read_only=True,
         default=-1,

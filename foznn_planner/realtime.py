@@ -43,8 +43,9 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[str]:
     Args:
         mode: "off" (do nothing) or "auto" (try both settings below).
         priority: SCHED_FIFO priority, 1..99.
-        cpu: the CPU to pin to; -1 picks the last CPU the process may run on (on a 2-core
-            machine the one the kernel's housekeeping uses less).
+        cpu: which of the CPUs the process may run on, as a Python index into their sorted
+            list: 0 the first, -1 the last (the planner takes the last, the simulator the
+            first, so that the two stay apart on a 2-core machine).
 
     Returns:
         One line per setting, saying what was applied or why it was refused (empty for "off").
@@ -61,12 +62,15 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[str]:
         raise ValueError(f"realtime priority {priority} is outside 1..99")
     lines = []
     allowed = _allowed_cpus()
-    target = allowed[-1] if cpu < 0 and allowed else cpu
     if not allowed:
         lines.append("CPU affinity: not supported on this system; left as it was")
-    elif target not in allowed:
-        lines.append(f"CPU affinity: CPU {target} is not allowed (only {allowed}); left as it was")
+    elif not -len(allowed) <= cpu < len(allowed):
+        lines.append(
+            f"CPU affinity: no CPU number {cpu} among the {len(allowed)} allowed ({allowed}); "
+            "left as it was"
+        )
     else:
+        target = allowed[cpu]
         try:
             os.sched_setaffinity(0, {target})
             lines.append(f"CPU affinity: pinned to CPU {target} (of {allowed})")

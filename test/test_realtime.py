@@ -57,7 +57,7 @@ def test_a_cpu_outside_the_allowed_set_is_reported_not_fatal():
         "  'lines': lines}))\n"
     )
     assert r["after"] == r["before"]
-    assert "CPU 1023 is not allowed" in r["lines"][0]
+    assert "no CPU number 1023 among the" in r["lines"][0]
 
 
 def test_the_quiet_collector_collects_only_when_asked():
