@@ -34,41 +34,12 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from foznn_planner.core.robot import RIZON4
-from foznn_planner.interfaces import (
-    CLOCK_TOPIC,
-    COMMAND_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    STATUS_FIELDS,
-    STATUS_TOPIC,
-    resolve,
-)
+from foznn_planner.interfaces import STATUS_FIELDS, TopicNames
 from sim_bridge.mcap_log import RunLogger, serialize_exact, type_name_of
 from sim_bridge.simulator import Simulator
 
-# the logs hold fully-qualified names, as the bridge writes them (root namespace)
-(
-    CLOCK_TOPIC,
-    COMMAND_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    STATUS_TOPIC,
-) = (
-    resolve(t)
-    for t in (
-        CLOCK_TOPIC,
-        COMMAND_TOPIC,
-        DIAGNOSTICS_TOPIC,
-        FLANGE_ACTUAL_TOPIC,
-        FLANGE_DESIRED_TOPIC,
-        JOINT_STATES_TOPIC,
-        STATUS_TOPIC,
-    )
-)
+#: the logs hold fully-qualified names, as the bridge writes them (root namespace)
+LOGGED = TopicNames.in_namespace("/")
 
 
 def joint_state(k: int) -> JointState:
@@ -94,11 +65,11 @@ def producer_and_writer(tmp: Path, count: int = 20000) -> None:
         ("serialised bytes (what the node passes)", [serialize_exact(m) for m in messages]),
     ):
         logger = RunLogger(tmp / "a.mcap", flush_period=0.5)  # zstd
-        logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState))
+        logger.add_topic(LOGGED.joint_states, type_name_of(JointState))
         costs = []
         for payload in payloads:
             begin = time.perf_counter()
-            logger.write(JOINT_STATES_TOPIC, payload)
+            logger.write(LOGGED.joint_states, payload)
             costs.append(time.perf_counter() - begin)
         logger.close()
         print(f"1. RunLogger.write, {label} (producer) [us]: {pct(costs)}")
@@ -125,13 +96,13 @@ def paced_run(tmp: Path, seconds: float, compression: str) -> None:
     path = tmp / f"paced_{compression}.mcap"
     logger = RunLogger(path, flush_period=0.5, compression=compression)
     topics = {
-        JOINT_STATES_TOPIC: JointState,
-        CLOCK_TOPIC: Clock,
-        COMMAND_TOPIC: JointTrajectoryPoint,
-        STATUS_TOPIC: Float64MultiArray,
-        FLANGE_DESIRED_TOPIC: PointStamped,
-        FLANGE_ACTUAL_TOPIC: PointStamped,
-        DIAGNOSTICS_TOPIC: DiagnosticArray,
+        LOGGED.joint_states: JointState,
+        LOGGED.clock: Clock,
+        LOGGED.command: JointTrajectoryPoint,
+        LOGGED.status: Float64MultiArray,
+        LOGGED.flange_desired: PointStamped,
+        LOGGED.flange_actual: PointStamped,
+        LOGGED.diagnostics: DiagnosticArray,
     }
     for topic, cls in topics.items():
         logger.add_topic(topic, type_name_of(cls))
@@ -154,16 +125,16 @@ def paced_run(tmp: Path, seconds: float, compression: str) -> None:
         # commands arrive as raw bytes
         raw = [serialize_exact(m) for m in (command, status, point, point)]
         begin = time.perf_counter()
-        logger.write(JOINT_STATES_TOPIC, serialize_exact(state))
-        logger.write(CLOCK_TOPIC, serialize_exact(clock))
-        logger.write(COMMAND_TOPIC, raw[0])
-        logger.write(STATUS_TOPIC, raw[1])
-        logger.write(FLANGE_DESIRED_TOPIC, raw[2])
-        logger.write(FLANGE_ACTUAL_TOPIC, raw[3])
+        logger.write(LOGGED.joint_states, serialize_exact(state))
+        logger.write(LOGGED.clock, serialize_exact(clock))
+        logger.write(LOGGED.command, raw[0])
+        logger.write(LOGGED.status, raw[1])
+        logger.write(LOGGED.flange_desired, raw[2])
+        logger.write(LOGGED.flange_actual, raw[3])
         if k % 500 == 0:
             diag = DiagnosticArray()
             diag.status = [DiagnosticStatus(name="planner", message="ok")]
-            logger.write(DIAGNOSTICS_TOPIC, diag)
+            logger.write(LOGGED.diagnostics, diag)
         costs.append(time.perf_counter() - begin)
         deadline += 1e-3
         delay = deadline - time.perf_counter()
@@ -197,7 +168,7 @@ def control_step_contention(tmp: Path, steps: int = 4000) -> None:
         logger = None
         if with_logger:
             logger = RunLogger(tmp / "c.mcap", flush_period=0.5)
-            logger.add_topic(JOINT_STATES_TOPIC, type_name_of(JointState))
+            logger.add_topic(LOGGED.joint_states, type_name_of(JointState))
         costs = []
         deadline = time.perf_counter()
         for k in range(steps):
@@ -208,7 +179,7 @@ def control_step_contention(tmp: Path, steps: int = 4000) -> None:
             if logger is not None:
                 data = serialize_exact(joint_state(k))
                 for _ in range(6):  # the per-tick message load of a run
-                    logger.write(JOINT_STATES_TOPIC, data)
+                    logger.write(LOGGED.joint_states, data)
             deadline += 1e-3
             delay = deadline - time.perf_counter()
             if delay > 0:

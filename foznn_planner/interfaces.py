@@ -23,6 +23,8 @@ remappings).
 
 from __future__ import annotations
 
+from dataclasses import dataclass, fields
+
 from .core.status import STATUS_FIELDS as _STATUS_FIELDS
 from .core.status import status_index as _status_index
 
@@ -41,6 +43,7 @@ __all__ = [
     "TARGET_POINT_TOPIC",
     "TARGET_POSE_TOPIC",
     "TOPICS",
+    "TopicNames",
     "logical_topic",
     "resolve",
     "status_index",
@@ -115,6 +118,33 @@ def logical_topic(full_name: str, namespace: str = "/") -> str | None:
     if full_name == resolve(CLOCK_TOPIC.lstrip("/"), namespace):
         return CLOCK_TOPIC
     return None
+
+
+@dataclass(frozen=True)
+class TopicNames:
+    """The name of each topic of the two nodes, one field a topic.
+
+    ``TopicNames()`` holds the names the nodes use (:data:`JOINT_STATES_TOPIC`, ...);
+    :meth:`in_namespace` the fully-qualified names of an arm whose nodes run in a namespace,
+    without remapping: what its run log records, and what a node outside the namespace
+    addresses.
+    """
+
+    joint_states: str = JOINT_STATES_TOPIC
+    command: str = COMMAND_TOPIC
+    status: str = STATUS_TOPIC
+    diagnostics: str = DIAGNOSTICS_TOPIC
+    flange_desired: str = FLANGE_DESIRED_TOPIC
+    flange_actual: str = FLANGE_ACTUAL_TOPIC
+    target_point: str = TARGET_POINT_TOPIC
+    target_pose: str = TARGET_POSE_TOPIC
+    clock: str = CLOCK_TOPIC
+    robot_description: str = ROBOT_DESCRIPTION_TOPIC
+
+    @classmethod
+    def in_namespace(cls, namespace: str = "/") -> TopicNames:
+        """Every name as :func:`resolve` qualifies it in ``namespace`` (``"/"``: the root)."""
+        return cls(**{f.name: resolve(f.default, namespace) for f in fields(cls)})
 
 
 #: Fields of the status vector (defined once, in :mod:`foznn_planner.core.status`).

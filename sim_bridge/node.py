@@ -91,20 +91,7 @@ from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from foznn_planner.description import urdf_text
-from foznn_planner.interfaces import (
-    CLOCK_TOPIC,
-    COMMAND_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    SIM_BRIDGE_NODE,
-    STATUS_FIELDS,
-    STATUS_TOPIC,
-    TARGET_POINT_TOPIC,
-    TARGET_POSE_TOPIC,
-)
+from foznn_planner.interfaces import SIM_BRIDGE_NODE, STATUS_FIELDS, TopicNames
 from foznn_planner.params_file import (
     unmatched_params_file_sections as _unmatched_sections,
 )
@@ -123,6 +110,10 @@ __all__ = [
     "SimBridge",
     "main",
 ]
+
+
+#: the topic names the nodes use (relative, but for /clock and /diagnostics)
+TOPIC = TopicNames()
 
 #: Exit status of a run that stopped cleanly with an incomplete run log.
 EXIT_LOG_INCOMPLETE = 3
@@ -151,12 +142,12 @@ DESCRIPTION_QOS = QoSProfile(
 )
 #: Planner topics recorded in the run log (topic -> message type).
 MONITORED_TOPICS: dict[str, type] = {
-    STATUS_TOPIC: Float64MultiArray,
-    DIAGNOSTICS_TOPIC: DiagnosticArray,
-    FLANGE_DESIRED_TOPIC: PointStamped,
-    FLANGE_ACTUAL_TOPIC: PointStamped,
-    TARGET_POINT_TOPIC: PointStamped,  # the live target (path_kind: target), when published
-    TARGET_POSE_TOPIC: PoseStamped,
+    TOPIC.status: Float64MultiArray,
+    TOPIC.diagnostics: DiagnosticArray,
+    TOPIC.flange_desired: PointStamped,
+    TOPIC.flange_actual: PointStamped,
+    TOPIC.target_point: PointStamped,  # the live target (path_kind: target), when published
+    TOPIC.target_pose: PoseStamped,
 }
 
 
@@ -222,22 +213,22 @@ class SimBridge(Node):
         self._last_step_wall = 0.0
         self._last_command_wall: float | None = None  # monotonic time of the last valid command
         self._wall_expired_age: float | None = None  # set when the wall-clock timeout fired
-        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
-        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
+        self._state_pub = self.create_publisher(JointState, TOPIC.joint_states, JOINT_STATES_QOS)
+        self._clock_pub = self.create_publisher(Clock, TOPIC.clock, CLOCK_QOS)
         self._description_pub = self.create_publisher(
-            String, ROBOT_DESCRIPTION_TOPIC, DESCRIPTION_QOS
+            String, TOPIC.robot_description, DESCRIPTION_QOS
         )
         # raw: the bytes as received are logged, and decoded once here
         self._command_sub = self.create_subscription(
-            JointTrajectoryPoint, COMMAND_TOPIC, self._on_command, COMMAND_SUB_QOS, raw=True
+            JointTrajectoryPoint, TOPIC.command, self._on_command, COMMAND_SUB_QOS, raw=True
         )
         #: logical topic (:mod:`foznn_planner.interfaces`) -> the fully-qualified name rcl
         #: resolved for this node (namespace and remappings applied): what the log records
         self.topic_names: dict[str, str] = {
-            JOINT_STATES_TOPIC: self._state_pub.topic_name,
-            CLOCK_TOPIC: self._clock_pub.topic_name,
-            ROBOT_DESCRIPTION_TOPIC: self._description_pub.topic_name,
-            COMMAND_TOPIC: self._command_sub.topic_name,
+            TOPIC.joint_states: self._state_pub.topic_name,
+            TOPIC.clock: self._clock_pub.topic_name,
+            TOPIC.robot_description: self._description_pub.topic_name,
+            TOPIC.command: self._command_sub.topic_name,
             **{t: self.resolve_topic_name(t) for t in MONITORED_TOPICS},
         }
         # /diagnostics is global: in a namespace only this namespace's statuses are logged
@@ -287,9 +278,9 @@ class SimBridge(Node):
             on_failure=self._on_log_failure,
         )
         names = self.topic_names
-        logger.add_topic(names[JOINT_STATES_TOPIC], type_name_of(JointState), [JOINT_STATES_QOS])
-        logger.add_topic(names[CLOCK_TOPIC], type_name_of(Clock), [CLOCK_QOS])
-        logger.add_topic(names[ROBOT_DESCRIPTION_TOPIC], type_name_of(String), [DESCRIPTION_QOS])
+        logger.add_topic(names[TOPIC.joint_states], type_name_of(JointState), [JOINT_STATES_QOS])
+        logger.add_topic(names[TOPIC.clock], type_name_of(Clock), [CLOCK_QOS])
+        logger.add_topic(names[TOPIC.robot_description], type_name_of(String), [DESCRIPTION_QOS])
         self.get_logger().info(f"run log: {path}")
         return logger
 
@@ -351,7 +342,7 @@ class SimBridge(Node):
 
     def _make_raw_logger(self, topic: str):
         full = self.topic_names[topic]
-        diagnostics = topic == DIAGNOSTICS_TOPIC
+        diagnostics = topic == TOPIC.diagnostics
 
         def callback(data: bytes) -> None:
             try:
@@ -371,7 +362,7 @@ class SimBridge(Node):
         try:
             self.received += 1
             if self.logger is not None:
-                full = self.topic_names[COMMAND_TOPIC]
+                full = self.topic_names[TOPIC.command]
                 if not self.logger.has_topic(full):
                     self.logger.add_topic(
                         full,
@@ -418,8 +409,8 @@ class SimBridge(Node):
         self._clock_pub.publish(clock_data)
         if self.logger is not None:
             now = time.time_ns()
-            self.logger.write(self.topic_names[JOINT_STATES_TOPIC], state_data, now)
-            self.logger.write(self.topic_names[CLOCK_TOPIC], clock_data, now)
+            self.logger.write(self.topic_names[TOPIC.joint_states], state_data, now)
+            self.logger.write(self.topic_names[TOPIC.clock], clock_data, now)
 
     # ------------------------------------------------------------------ control loop
     def start(self) -> None:
@@ -427,7 +418,7 @@ class SimBridge(Node):
         description = String(data=urdf_text())
         self._description_pub.publish(description)
         if self.logger is not None:
-            self.logger.write(self.topic_names[ROBOT_DESCRIPTION_TOPIC], description)
+            self.logger.write(self.topic_names[TOPIC.robot_description], description)
         self._thread.start()
 
     def _apply_pending(self) -> None:
@@ -492,7 +483,7 @@ class SimBridge(Node):
                 self._last_state = initial
             self.get_logger().info(
                 f"pacing {self.values['pacing']}: waiting for commands on "
-                f"{self.topic_names[COMMAND_TOPIC]} (holding)"
+                f"{self.topic_names[TOPIC.command]} (holding)"
             )
             if self.lockstep:
                 self._lockstep_watch()

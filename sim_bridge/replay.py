@@ -42,7 +42,7 @@ import os
 import sys
 import time
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -51,19 +51,7 @@ import yaml
 from mcap.reader import make_reader
 
 from foznn_planner.core.robot import RIZON4
-from foznn_planner.interfaces import (
-    COMMAND_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    STATUS_FIELDS,
-    STATUS_TOPIC,
-    TARGET_POINT_TOPIC,
-    TARGET_POSE_TOPIC,
-    logical_topic,
-)
+from foznn_planner.interfaces import STATUS_FIELDS, TopicNames, logical_topic
 from foznn_planner.ros_env import localhost_discovery_default
 
 from .mcap_log import RUN_METADATA_NAME, recover
@@ -71,6 +59,12 @@ from .mcap_log import RUN_METADATA_NAME, recover
 __all__ = ["RunData", "info", "load_run", "main", "make_report", "message_class", "play"]
 
 Array = np.ndarray
+
+
+#: the topic names the nodes use (relative, but for /clock and /diagnostics)
+TOPIC = TopicNames()
+#: the topics :func:`load_run` decodes: all but /clock (the joint states carry its stamps)
+_DECODED_TOPICS = frozenset(astuple(TOPIC)) - {TOPIC.clock}
 
 
 def message_class(type_name: str) -> type:
@@ -203,51 +197,41 @@ def load_run(path: str | Path) -> RunData:
             topic = logical.get(channel.topic)
             if topic is None:
                 topic = logical[channel.topic] = _logical_topic(channel.topic, run.metadata)
-            if topic not in (
-                JOINT_STATES_TOPIC,
-                COMMAND_TOPIC,
-                STATUS_TOPIC,
-                FLANGE_DESIRED_TOPIC,
-                FLANGE_ACTUAL_TOPIC,
-                ROBOT_DESCRIPTION_TOPIC,
-                DIAGNOSTICS_TOPIC,
-                TARGET_POINT_TOPIC,
-                TARGET_POSE_TOPIC,
-            ):
+            if topic not in _DECODED_TOPICS:
                 continue
             msg = deserialize_message(message.data, cls)
             log_t = message.log_time * 1e-9
-            if topic == JOINT_STATES_TOPIC:
+            if topic == TOPIC.joint_states:
                 if not run.joint_names:
                     run.joint_names = list(msg.name)
                 states.append((_stamp(msg.header.stamp), log_t, msg))
-            elif topic == COMMAND_TOPIC:
+            elif topic == TOPIC.command:
                 velocities = list(msg.velocities)
                 if len(velocities) == 7 and all(math.isfinite(x) for x in velocities):
                     commands.append((log_t, velocities))
                 else:
                     run.bad_commands += 1
-            elif topic == STATUS_TOPIC:
+            elif topic == TOPIC.status:
                 if msg.layout.dim and msg.layout.dim[0].label:
                     run.status_fields = msg.layout.dim[0].label.split(",")
                 status_rows.append(list(msg.data))
                 status_times.append(log_t)
-            elif topic == FLANGE_DESIRED_TOPIC:
+            elif topic == TOPIC.flange_desired:
                 point = np.array([msg.point.x, msg.point.y, msg.point.z])
                 desired[_stamp(msg.header.stamp)] = point
                 desired_order.append(point)
                 desired_stamps.append(_stamp(msg.header.stamp))
-            elif topic == FLANGE_ACTUAL_TOPIC:
+            elif topic == TOPIC.flange_actual:
                 actual.append(
                     (_stamp(msg.header.stamp), np.array([msg.point.x, msg.point.y, msg.point.z]))
                 )
-            elif topic == ROBOT_DESCRIPTION_TOPIC:
+            elif topic == TOPIC.robot_description:
                 run.urdf = msg.data
-            elif topic == DIAGNOSTICS_TOPIC:
+            elif topic == TOPIC.diagnostics:
                 run.diagnostics += 1
-            elif topic == TARGET_POINT_TOPIC:
+            elif topic == TOPIC.target_point:
                 targets.append((log_t, np.array([msg.point.x, msg.point.y, msg.point.z])))
-            elif topic == TARGET_POSE_TOPIC:
+            elif topic == TOPIC.target_pose:
                 p = msg.pose.position
                 targets.append((log_t, np.array([p.x, p.y, p.z])))
     # joint states: sorted by sim time, re-sent duplicates dropped

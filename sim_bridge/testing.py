@@ -22,20 +22,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from foznn_planner.interfaces import (
-    COMMAND_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    STATUS_FIELDS,
-    STATUS_TOPIC,
-)
+from foznn_planner.interfaces import STATUS_FIELDS, TopicNames
 
 from .node import COMMAND_QOS, DESCRIPTION_QOS, JOINT_STATES_SUB_QOS
 
 __all__ = ["FakePlanner"]
+
+
+#: the topic names the nodes use (relative, but for /clock and /diagnostics)
+TOPIC = TopicNames()
 
 
 class FakePlanner:
@@ -67,17 +62,17 @@ class FakePlanner:
         self.sent: list[list[float]] = []
         self.description: str | None = None
         self._last_stamp: tuple[int, int] | None = None
-        self.cmd_pub = self.node.create_publisher(JointTrajectoryPoint, COMMAND_TOPIC, COMMAND_QOS)
+        self.cmd_pub = self.node.create_publisher(JointTrajectoryPoint, TOPIC.command, COMMAND_QOS)
         reliable = QoSProfile(depth=100)
-        self.status_pub = self.node.create_publisher(Float64MultiArray, STATUS_TOPIC, reliable)
-        self.desired_pub = self.node.create_publisher(PointStamped, FLANGE_DESIRED_TOPIC, reliable)
-        self.actual_pub = self.node.create_publisher(PointStamped, FLANGE_ACTUAL_TOPIC, reliable)
-        self.diag_pub = self.node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, reliable)
+        self.status_pub = self.node.create_publisher(Float64MultiArray, TOPIC.status, reliable)
+        self.desired_pub = self.node.create_publisher(PointStamped, TOPIC.flange_desired, reliable)
+        self.actual_pub = self.node.create_publisher(PointStamped, TOPIC.flange_actual, reliable)
+        self.diag_pub = self.node.create_publisher(DiagnosticArray, TOPIC.diagnostics, reliable)
         self.node.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_state, JOINT_STATES_SUB_QOS
+            JointState, TOPIC.joint_states, self._on_state, JOINT_STATES_SUB_QOS
         )
         self.node.create_subscription(
-            String, ROBOT_DESCRIPTION_TOPIC, self._on_description, DESCRIPTION_QOS
+            String, TOPIC.robot_description, self._on_description, DESCRIPTION_QOS
         )
 
     def _on_description(self, msg: String) -> None:

@@ -17,57 +17,27 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
 from foznn_planner.harness import isolated_env, random_domain_id, start_sim_bridge
-from foznn_planner.interfaces import (
-    CLOCK_TOPIC,
-    COMMAND_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    STATUS_TOPIC,
-    TARGET_POINT_TOPIC,
-    TARGET_POSE_TOPIC,
-    resolve,
-)
+from foznn_planner.interfaces import TopicNames, resolve
 from sim_bridge.mcap_log import type_hash
 from sim_bridge.testing import FakePlanner
 
-# a run log records fully-qualified topic names (here: the root namespace)
-(
-    CLOCK_TOPIC,
-    COMMAND_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    STATUS_TOPIC,
-) = (
-    resolve(CLOCK_TOPIC),
-    resolve(COMMAND_TOPIC),
-    resolve(DIAGNOSTICS_TOPIC),
-    resolve(FLANGE_ACTUAL_TOPIC),
-    resolve(FLANGE_DESIRED_TOPIC),
-    resolve(JOINT_STATES_TOPIC),
-    resolve(ROBOT_DESCRIPTION_TOPIC),
-    resolve(STATUS_TOPIC),
-)
+#: the names a run log records: fully qualified (here: the root namespace)
+LOGGED = TopicNames.in_namespace("/")
 
 pytestmark = pytest.mark.ros
 
 VELOCITY = [0.1, -0.1, 0.2, 0.1, -0.2, 0.2, 0.3]
 TYPES = {
-    JOINT_STATES_TOPIC: "sensor_msgs/msg/JointState",
-    CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
-    ROBOT_DESCRIPTION_TOPIC: "std_msgs/msg/String",
-    COMMAND_TOPIC: "trajectory_msgs/msg/JointTrajectoryPoint",
-    STATUS_TOPIC: "std_msgs/msg/Float64MultiArray",
-    DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
-    FLANGE_DESIRED_TOPIC: "geometry_msgs/msg/PointStamped",
-    FLANGE_ACTUAL_TOPIC: "geometry_msgs/msg/PointStamped",
+    LOGGED.joint_states: "sensor_msgs/msg/JointState",
+    LOGGED.clock: "rosgraph_msgs/msg/Clock",
+    LOGGED.robot_description: "std_msgs/msg/String",
+    LOGGED.command: "trajectory_msgs/msg/JointTrajectoryPoint",
+    LOGGED.status: "std_msgs/msg/Float64MultiArray",
+    LOGGED.diagnostics: "diagnostic_msgs/msg/DiagnosticArray",
+    LOGGED.flange_desired: "geometry_msgs/msg/PointStamped",
+    LOGGED.flange_actual: "geometry_msgs/msg/PointStamped",
 }
-PLANNER_TOPICS = (STATUS_TOPIC, DIAGNOSTICS_TOPIC, FLANGE_DESIRED_TOPIC, FLANGE_ACTUAL_TOPIC)
+PLANNER_TOPICS = (LOGGED.status, LOGGED.diagnostics, LOGGED.flange_desired, LOGGED.flange_actual)
 STEPS = 1500
 
 
@@ -125,21 +95,21 @@ def test_every_message_decodes_with_right_counts_types_and_times(lockstep_run):
         assert {c.topic: c.msgcount for c in reader.connections} == dict(counts)
         qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
     # commands as received (reliable): all of them, in order, with their values
-    assert counts[COMMAND_TOPIC] == len(sent) >= STEPS
-    np.testing.assert_array_equal([list(m.velocities) for m in decoded[COMMAND_TOPIC]], sent)
+    assert counts[LOGGED.command] == len(sent) >= STEPS
+    np.testing.assert_array_equal([list(m.velocities) for m in decoded[LOGGED.command]], sent)
     # planner topics, subscribed before the first command: every message
-    for topic in (STATUS_TOPIC, FLANGE_DESIRED_TOPIC, FLANGE_ACTUAL_TOPIC):
+    for topic in (LOGGED.status, LOGGED.flange_desired, LOGGED.flange_actual):
         assert counts[topic] == len(sent), topic
-    assert counts[DIAGNOSTICS_TOPIC] == record["diagnostics"]
-    assert counts[ROBOT_DESCRIPTION_TOPIC] == 1
-    assert '<robot name="rizon4"' in decoded[ROBOT_DESCRIPTION_TOPIC][0].data
+    assert counts[LOGGED.diagnostics] == record["diagnostics"]
+    assert counts[LOGGED.robot_description] == 1
+    assert '<robot name="rizon4"' in decoded[LOGGED.robot_description][0].data
     # one state per control period: stamps 0..steps ms (a few re-sends may repeat one)
-    stamps = [stamp_ns(m.header.stamp) for m in decoded[JOINT_STATES_TOPIC]]
+    stamps = [stamp_ns(m.header.stamp) for m in decoded[LOGGED.joint_states]]
     steps = len(sent)  # each good command advanced one period
     assert sorted(set(stamps)) == [k * 1_000_000 for k in range(steps + 1)]
     assert all(b >= a for a, b in itertools.pairwise(stamps))
-    assert counts[CLOCK_TOPIC] == counts[JOINT_STATES_TOPIC]
-    assert [stamp_ns(m.clock) for m in decoded[CLOCK_TOPIC]] == stamps
+    assert counts[LOGGED.clock] == counts[LOGGED.joint_states]
+    assert [stamp_ns(m.clock) for m in decoded[LOGGED.clock]] == stamps
     # log times: wall-clock ns, non-decreasing per topic, within the run
     for topic, times in log_times.items():
         assert all(b >= a for a, b in itertools.pairwise(times)), topic
@@ -147,13 +117,13 @@ def test_every_message_decodes_with_right_counts_types_and_times(lockstep_run):
     last = max(t[-1] for t in log_times.values())
     assert 0 < last - first < 120e9 and first > 1.5e18
     # the state reflects the commands: velocities tracked in the second half
-    final = decoded[JOINT_STATES_TOPIC][-1]
+    final = decoded[LOGGED.joint_states][-1]
     assert np.abs(np.array(final.velocity) - VELOCITY).max() < 0.02
     # QoS of the publishers, in rosbag2's form
     # joint states reliable, as joint_state_broadcaster (a default-QoS subscriber gets them)
-    assert qos[JOINT_STATES_TOPIC][0].reliability.name.lower() == "reliable"
-    assert qos[COMMAND_TOPIC][0].reliability.name.lower() == "reliable"
-    assert qos[ROBOT_DESCRIPTION_TOPIC][0].durability.name.lower() == "transient_local"
+    assert qos[LOGGED.joint_states][0].reliability.name.lower() == "reliable"
+    assert qos[LOGGED.command][0].reliability.name.lower() == "reliable"
+    assert qos[LOGGED.robot_description][0].durability.name.lower() == "transient_local"
     match = re.search(r"real-time factor ([0-9.]+)", output)
     assert match, output
     print(
@@ -195,7 +165,7 @@ def test_rosbag2_and_run_metadata_records(lockstep_run):
         for cid, n in summary.statistics.channel_message_counts.items()
     }
     assert per_topic == counted
-    assert per_topic[COMMAND_TOPIC] == len(record["sent"])
+    assert per_topic[LOGGED.command] == len(record["sent"])
     run = metadata["foznn_run"]
     params = json.loads(run["parameters"])
     assert params["pacing"] == "lockstep" and len(params["kp"]) == 7
@@ -209,7 +179,7 @@ def test_rosbag2_and_run_metadata_records(lockstep_run):
     named, logged = set(json.loads(run["topics"]).values()), {c.topic for c in channels}
     # every channel is named; only the live-target topics, unpublished in this run, have none
     assert logged <= named
-    assert named - logged <= {resolve(TARGET_POINT_TOPIC), resolve(TARGET_POSE_TOPIC)}
+    assert named - logged <= {LOGGED.target_point, LOGGED.target_pose}
 
 
 def test_report_of_the_real_run(lockstep_run, tmp_path):

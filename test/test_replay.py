@@ -19,37 +19,14 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from foznn_planner.harness import random_domain_id
-from foznn_planner.interfaces import (
-    CLOCK_TOPIC,
-    COMMAND_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    STATUS_FIELDS,
-    STATUS_TOPIC,
-    resolve,
-)
+from foznn_planner.interfaces import STATUS_FIELDS, TopicNames
 from sim_bridge.mcap_log import RunLogger
 from sim_bridge.node import CLOCK_QOS, COMMAND_QOS, JOINT_STATES_QOS
 from sim_bridge.replay import make_report
 from sim_bridge.testing import FakePlanner
 
-# a run log records fully-qualified topic names (here: the root namespace)
-(
-    CLOCK_TOPIC,
-    COMMAND_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    STATUS_TOPIC,
-) = (
-    resolve(CLOCK_TOPIC),
-    resolve(COMMAND_TOPIC),
-    resolve(FLANGE_ACTUAL_TOPIC),
-    resolve(FLANGE_DESIRED_TOPIC),
-    resolve(JOINT_STATES_TOPIC),
-    resolve(STATUS_TOPIC),
-)
+#: the names a run log records: fully qualified (here: the root namespace)
+LOGGED = TopicNames.in_namespace("/")
 
 pytestmark = pytest.mark.ros
 
@@ -84,12 +61,12 @@ def log(tmp_path_factory):
             "git_revision": "abc",
         },
     )
-    logger.add_topic(JOINT_STATES_TOPIC, "sensor_msgs/msg/JointState", [JOINT_STATES_QOS])
-    logger.add_topic(CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", [CLOCK_QOS])
-    logger.add_topic(COMMAND_TOPIC, "trajectory_msgs/msg/JointTrajectoryPoint", [COMMAND_QOS])
-    logger.add_topic(STATUS_TOPIC, "std_msgs/msg/Float64MultiArray", [COMMAND_QOS])
-    logger.add_topic(FLANGE_DESIRED_TOPIC, "geometry_msgs/msg/PointStamped", [COMMAND_QOS])
-    logger.add_topic(FLANGE_ACTUAL_TOPIC, "geometry_msgs/msg/PointStamped", [COMMAND_QOS])
+    logger.add_topic(LOGGED.joint_states, "sensor_msgs/msg/JointState", [JOINT_STATES_QOS])
+    logger.add_topic(LOGGED.clock, "rosgraph_msgs/msg/Clock", [CLOCK_QOS])
+    logger.add_topic(LOGGED.command, "trajectory_msgs/msg/JointTrajectoryPoint", [COMMAND_QOS])
+    logger.add_topic(LOGGED.status, "std_msgs/msg/Float64MultiArray", [COMMAND_QOS])
+    logger.add_topic(LOGGED.flange_desired, "geometry_msgs/msg/PointStamped", [COMMAND_QOS])
+    logger.add_topic(LOGGED.flange_actual, "geometry_msgs/msg/PointStamped", [COMMAND_QOS])
     for k in range(N):
         log_ns = BASE_NS + k * PERIOD_NS
         state = JointState()
@@ -97,13 +74,13 @@ def log(tmp_path_factory):
         state.name = [f"joint{i}" for i in range(1, 8)]
         state.position, state.velocity = data["q"][k].tolist(), data["v"][k].tolist()
         state.effort = data["effort"][k].tolist()
-        logger.write(JOINT_STATES_TOPIC, state, log_ns)
+        logger.write(LOGGED.joint_states, state, log_ns)
         clock = Clock()
         clock.clock = state.header.stamp
-        logger.write(CLOCK_TOPIC, clock, log_ns)
+        logger.write(LOGGED.clock, clock, log_ns)
         command = JointTrajectoryPoint()
         command.velocities = data["v"][k].tolist() if k != 50 else [0.1] * 6  # one malformed
-        logger.write(COMMAND_TOPIC, command, log_ns + 100_000)
+        logger.write(LOGGED.command, command, log_ns + 100_000)
         status = Float64MultiArray()
         status.layout.dim = [MultiArrayDimension(label=",".join(STATUS_FIELDS), size=9, stride=9)]
         row = [0.0] * len(STATUS_FIELDS)
@@ -112,10 +89,10 @@ def log(tmp_path_factory):
         row[STATUS_FIELDS.index("commanded")] = 1.0
         row[STATUS_FIELDS.index("path_rate")] = 0.5 if 20 <= k < 30 else 1.0  # time-scaled
         status.data = row
-        logger.write(STATUS_TOPIC, status, log_ns + 200_000)
+        logger.write(LOGGED.status, status, log_ns + 200_000)
         for topic, offset in (
-            (FLANGE_DESIRED_TOPIC, 0.0),
-            (FLANGE_ACTUAL_TOPIC, data["error"][k]),
+            (LOGGED.flange_desired, 0.0),
+            (LOGGED.flange_actual, data["error"][k]),
         ):
             point = PointStamped()
             point.header.stamp = state.header.stamp
@@ -217,7 +194,7 @@ def test_republish_keeps_timing_rate_offset_filter_and_loop(log):
     clocks: list[float] = []
     with FakePlanner(domain, None, publish_planner_topics=False) as listener:
         listener.node.create_subscription(
-            Clock, CLOCK_TOPIC, lambda m: clocks.append(time.monotonic()), 10
+            Clock, LOGGED.clock, lambda m: clocks.append(time.monotonic()), 10
         )
         player = subprocess.Popen(
             [
@@ -230,7 +207,7 @@ def test_republish_keeps_timing_rate_offset_filter_and_loop(log):
                 "--start-offset",
                 "1.0",
                 "--topics",
-                JOINT_STATES_TOPIC,
+                LOGGED.joint_states,
                 "--loop",
             ],
             env=env,
@@ -270,5 +247,5 @@ def test_info_lists_topics_and_counts(log):
     path, _, _ = log
     text = info(path)
     assert f"Messages:          {6 * N}" in text
-    assert f"  {JOINT_STATES_TOPIC}  (sensor_msgs/msg/JointState, {N} messages)" in text
+    assert f"  {LOGGED.joint_states}  (sensor_msgs/msg/JointState, {N} messages)" in text
     assert "git abc" in text
