@@ -35,7 +35,6 @@
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import threading
 import time
@@ -59,7 +58,6 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -80,11 +78,11 @@ from .interfaces import (
     TARGET_POSE_TOPIC,
     status_index,
 )
-from .params_file import unmatched_params_file_sections
+from .node_main import check_start_arguments, init_ros
 from .paramspec import ParameterError
 from .ros_env import localhost_discovery_default
 from .ros_params import declare_table, plain
-from .startup import EXIT_BAD_START, StartupError, check_ros_args
+from .startup import EXIT_BAD_START, StartupError
 
 __all__ = ["WATCHDOG_REASON", "PlannerNode", "main"]
 
@@ -673,31 +671,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     argument checks run before ``rclpy.init``, so nothing is started."""
     args = list(sys.argv if argv is None else argv)
     localhost_discovery_default()  # unset or empty: LOCALHOST (rmw reads empty as SUBNET)
-    try:
-        check_ros_args(args, PLANNER_NODE)
-    except StartupError as err:
-        print(f"{PLANNER_NODE}: {err}", file=sys.stderr, flush=True)
+    if not check_start_arguments(args, PLANNER_NODE):
         return EXIT_BAD_START
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as err:  # RCLError: what the checks above do not catch, still one line
-        print(f"{PLANNER_NODE}: cannot start ROS: {StartupError(str(err))}", file=sys.stderr)
-        rclpy.try_shutdown()
+    stop = init_ros(args, PLANNER_NODE)
+    if stop is None:
         return EXIT_BAD_START
-    stop = threading.Event()
-
-    def _handler(signum, frame):
-        stop.set()
-
-    signal.signal(signal.SIGINT, _handler)
-    signal.signal(signal.SIGTERM, _handler)
-    for path, section in unmatched_params_file_sections(args, PLANNER_NODE):
-        print(
-            f"[WARN] planner: params file {path}: section '{section}' matches no node named "
-            f"'{PLANNER_NODE}' (ignored)",
-            file=sys.stderr,
-            flush=True,
-        )
     node = None
     code = 0
     try:

@@ -56,7 +56,6 @@ import json
 import math
 import os
 import queue
-import signal
 import sys
 import threading
 import time
@@ -66,7 +65,7 @@ from pathlib import Path
 from typing import Any
 
 from foznn_planner.ros_env import localhost_discovery_default, udp_localhost_transport
-from foznn_planner.startup import EXIT_BAD_START, StartupError, check_ros_args
+from foznn_planner.startup import EXIT_BAD_START, StartupError
 
 # before rclpy is imported: an unset *or empty* value gets LOCALHOST (empty means SUBNET to rmw)
 localhost_discovery_default()
@@ -84,7 +83,6 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
@@ -92,9 +90,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from foznn_planner.description import urdf_text
 from foznn_planner.interfaces import SIM_BRIDGE_NODE, STATUS_FIELDS, TopicNames
-from foznn_planner.params_file import (
-    unmatched_params_file_sections as _unmatched_sections,
-)
+from foznn_planner.node_main import check_start_arguments, init_ros
 from foznn_planner.ros_params import declare_table
 
 from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of
@@ -607,23 +603,11 @@ def _make_executor(context: Any, kind: str) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
-def unmatched_params_file_sections(
-    args: list[str], node_name: str = SIM_BRIDGE_NODE, namespace: str | None = None
-) -> list[tuple[str, str]]:
-    """``(file, section)`` for each ``--params-file`` section matching no node ``node_name``
-    (see :func:`foznn_planner.params_file.unmatched_params_file_sections`)."""
-    return _unmatched_sections(args, node_name, namespace)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Console script ``sim_bridge`` (``--ros-args --params-file config/sim_bridge.yaml``)."""
     args = sys.argv if argv is None else argv
     # a bad params file, -p rule or log directory: one line and exit 2, before anything starts
-    # (rcl would end in a traceback and exit 1 from inside rclpy.init)
-    try:
-        check_ros_args(list(args), SIM_BRIDGE_NODE)
-    except StartupError as exc:
-        print(f"{SIM_BRIDGE_NODE}: {exc}", file=sys.stderr, flush=True)
+    if not check_start_arguments(args, SIM_BRIDGE_NODE):
         return EXIT_BAD_START
     # a publish must never block the control thread on a stopped subscriber (module docstring);
     # in main only: importing this module must not change another process's transports
@@ -631,26 +615,9 @@ def main(argv: list[str] | None = None) -> int:
     # own SIGINT/SIGTERM handlers: stop the control thread and finish the log *before* the
     # ROS context goes away (rclpy's handler shut the context down under the control thread:
     # the last stepped state was neither published nor logged, and an error line appeared)
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # RCLError: what the checks above do not catch, still one line
-        print(f"{SIM_BRIDGE_NODE}: cannot start ROS: {StartupError(str(exc))}", file=sys.stderr)
-        rclpy.try_shutdown()
+    stop = init_ros(list(args), SIM_BRIDGE_NODE)
+    if stop is None:
         return EXIT_BAD_START
-    stop = threading.Event()
-
-    def _on_signal(signum: int, frame: Any) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
-    for path, section in unmatched_params_file_sections(list(args)):
-        print(
-            f"[WARN] sim_bridge: params file {path}: section '{section}' matches no node "
-            f"named '{SIM_BRIDGE_NODE}' (ignored)",
-            file=sys.stderr,
-            flush=True,
-        )
     node: SimBridge | None = None
     status = 0
     try:

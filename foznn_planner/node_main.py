@@ -1,0 +1,73 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The start of a node's console script, shared by ``planner`` and ``sim_bridge``.
+
+Both ``main`` functions do the same before they build their node: check the ROS arguments
+(:func:`check_start_arguments`), then start rclpy without its signal handlers and warn of
+params-file sections that match no node of theirs (:func:`init_ros`).  Every problem is one
+line on stderr, ``<node>: ...``, and the caller returns
+:data:`~foznn_planner.startup.EXIT_BAD_START`.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from typing import Any
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+from .params_file import unmatched_params_file_sections
+from .startup import StartupError, check_ros_args
+
+__all__ = ["check_start_arguments", "init_ros"]
+
+
+def check_start_arguments(args: Sequence[str], node_name: str) -> bool:
+    """Check the params files, ``-p`` rules and the ROS log directory of ``args``
+    (:func:`~foznn_planner.startup.check_ros_args`) before anything starts (rcl would end in a
+    traceback and exit 1 from inside ``rclpy.init``).
+
+    Returns:
+        True if they are fine; False after printing the problem as one line on stderr.
+    """
+    try:
+        check_ros_args(list(args), node_name)
+    except StartupError as err:
+        print(f"{node_name}: {err}", file=sys.stderr, flush=True)
+        return False
+    return True
+
+
+def init_ros(args: list[str], node_name: str) -> threading.Event | None:
+    """``rclpy.init(args)`` with the process's own SIGINT/SIGTERM handlers instead of rclpy's:
+    a signal only sets the returned event, so that the caller stops its node in order (last
+    command, log) *before* the ROS context goes away.  Then one warning on stderr for each
+    params-file section that matches no node called ``node_name`` (rcl ignores it silently).
+
+    Returns:
+        The stop event; None after printing, as one line, why rclpy did not start.
+    """
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # RCLError: what the argument checks do not catch, still one line
+        print(f"{node_name}: cannot start ROS: {StartupError(str(err))}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return None
+    stop = threading.Event()
+
+    def _on_signal(signum: int, frame: Any) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+    for path, section in unmatched_params_file_sections(list(args), node_name):
+        print(
+            f"[WARN] {node_name}: params file {path}: section '{section}' matches no node "
+            f"named '{node_name}' (ignored)",
+            file=sys.stderr,
+            flush=True,
+        )
+    return stop
