@@ -56,7 +56,6 @@ import json
 import math
 import os
 import queue
-import signal
 import sys
 import threading
 import time
@@ -66,7 +65,7 @@ from pathlib import Path
 from typing import Any
 
 from foznn_planner.ros_env import localhost_discovery_default, udp_localhost_transport
-from foznn_planner.startup import EXIT_BAD_START, StartupError, check_ros_args
+from foznn_planner.startup import EXIT_BAD_START, StartupError
 
 # before rclpy is imported: an unset *or empty* value gets LOCALHOST (empty means SUBNET to rmw)
 localhost_discovery_default()
@@ -84,30 +83,14 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 from rclpy.serialization import deserialize_message
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from foznn_planner.description import urdf_text
-from foznn_planner.interfaces import (
-    CLOCK_TOPIC,
-    COMMAND_TOPIC,
-    DIAGNOSTICS_TOPIC,
-    FLANGE_ACTUAL_TOPIC,
-    FLANGE_DESIRED_TOPIC,
-    JOINT_STATES_TOPIC,
-    ROBOT_DESCRIPTION_TOPIC,
-    SIM_BRIDGE_NODE,
-    STATUS_FIELDS,
-    STATUS_TOPIC,
-    TARGET_POINT_TOPIC,
-    TARGET_POSE_TOPIC,
-)
-from foznn_planner.params_file import (
-    unmatched_params_file_sections as _unmatched_sections,
-)
+from foznn_planner.interfaces import SIM_BRIDGE_NODE, STATUS_FIELDS, TopicNames
+from foznn_planner.node_main import check_start_arguments, init_ros
 from foznn_planner.ros_params import declare_table
 
 from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of
@@ -123,6 +106,10 @@ __all__ = [
     "SimBridge",
     "main",
 ]
+
+
+#: the topic names the nodes use (relative, but for /clock and /diagnostics)
+TOPIC = TopicNames()
 
 #: Exit status of a run that stopped cleanly with an incomplete run log.
 EXIT_LOG_INCOMPLETE = 3
@@ -151,12 +138,12 @@ DESCRIPTION_QOS = QoSProfile(
 )
 #: Planner topics recorded in the run log (topic -> message type).
 MONITORED_TOPICS: dict[str, type] = {
-    STATUS_TOPIC: Float64MultiArray,
-    DIAGNOSTICS_TOPIC: DiagnosticArray,
-    FLANGE_DESIRED_TOPIC: PointStamped,
-    FLANGE_ACTUAL_TOPIC: PointStamped,
-    TARGET_POINT_TOPIC: PointStamped,  # the live target (path_kind: target), when published
-    TARGET_POSE_TOPIC: PoseStamped,
+    TOPIC.status: Float64MultiArray,
+    TOPIC.diagnostics: DiagnosticArray,
+    TOPIC.flange_desired: PointStamped,
+    TOPIC.flange_actual: PointStamped,
+    TOPIC.target_point: PointStamped,  # the live target (path_kind: target), when published
+    TOPIC.target_pose: PoseStamped,
 }
 
 
@@ -222,22 +209,22 @@ class SimBridge(Node):
         self._last_step_wall = 0.0
         self._last_command_wall: float | None = None  # monotonic time of the last valid command
         self._wall_expired_age: float | None = None  # set when the wall-clock timeout fired
-        self._state_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, JOINT_STATES_QOS)
-        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
+        self._state_pub = self.create_publisher(JointState, TOPIC.joint_states, JOINT_STATES_QOS)
+        self._clock_pub = self.create_publisher(Clock, TOPIC.clock, CLOCK_QOS)
         self._description_pub = self.create_publisher(
-            String, ROBOT_DESCRIPTION_TOPIC, DESCRIPTION_QOS
+            String, TOPIC.robot_description, DESCRIPTION_QOS
         )
         # raw: the bytes as received are logged, and decoded once here
         self._command_sub = self.create_subscription(
-            JointTrajectoryPoint, COMMAND_TOPIC, self._on_command, COMMAND_SUB_QOS, raw=True
+            JointTrajectoryPoint, TOPIC.command, self._on_command, COMMAND_SUB_QOS, raw=True
         )
         #: logical topic (:mod:`foznn_planner.interfaces`) -> the fully-qualified name rcl
         #: resolved for this node (namespace and remappings applied): what the log records
         self.topic_names: dict[str, str] = {
-            JOINT_STATES_TOPIC: self._state_pub.topic_name,
-            CLOCK_TOPIC: self._clock_pub.topic_name,
-            ROBOT_DESCRIPTION_TOPIC: self._description_pub.topic_name,
-            COMMAND_TOPIC: self._command_sub.topic_name,
+            TOPIC.joint_states: self._state_pub.topic_name,
+            TOPIC.clock: self._clock_pub.topic_name,
+            TOPIC.robot_description: self._description_pub.topic_name,
+            TOPIC.command: self._command_sub.topic_name,
             **{t: self.resolve_topic_name(t) for t in MONITORED_TOPICS},
         }
         # /diagnostics is global: in a namespace only this namespace's statuses are logged
@@ -287,9 +274,9 @@ class SimBridge(Node):
             on_failure=self._on_log_failure,
         )
         names = self.topic_names
-        logger.add_topic(names[JOINT_STATES_TOPIC], type_name_of(JointState), [JOINT_STATES_QOS])
-        logger.add_topic(names[CLOCK_TOPIC], type_name_of(Clock), [CLOCK_QOS])
-        logger.add_topic(names[ROBOT_DESCRIPTION_TOPIC], type_name_of(String), [DESCRIPTION_QOS])
+        logger.add_topic(names[TOPIC.joint_states], type_name_of(JointState), [JOINT_STATES_QOS])
+        logger.add_topic(names[TOPIC.clock], type_name_of(Clock), [CLOCK_QOS])
+        logger.add_topic(names[TOPIC.robot_description], type_name_of(String), [DESCRIPTION_QOS])
         self.get_logger().info(f"run log: {path}")
         return logger
 
@@ -351,7 +338,7 @@ class SimBridge(Node):
 
     def _make_raw_logger(self, topic: str):
         full = self.topic_names[topic]
-        diagnostics = topic == DIAGNOSTICS_TOPIC
+        diagnostics = topic == TOPIC.diagnostics
 
         def callback(data: bytes) -> None:
             try:
@@ -371,7 +358,7 @@ class SimBridge(Node):
         try:
             self.received += 1
             if self.logger is not None:
-                full = self.topic_names[COMMAND_TOPIC]
+                full = self.topic_names[TOPIC.command]
                 if not self.logger.has_topic(full):
                     self.logger.add_topic(
                         full,
@@ -418,8 +405,8 @@ class SimBridge(Node):
         self._clock_pub.publish(clock_data)
         if self.logger is not None:
             now = time.time_ns()
-            self.logger.write(self.topic_names[JOINT_STATES_TOPIC], state_data, now)
-            self.logger.write(self.topic_names[CLOCK_TOPIC], clock_data, now)
+            self.logger.write(self.topic_names[TOPIC.joint_states], state_data, now)
+            self.logger.write(self.topic_names[TOPIC.clock], clock_data, now)
 
     # ------------------------------------------------------------------ control loop
     def start(self) -> None:
@@ -427,7 +414,7 @@ class SimBridge(Node):
         description = String(data=urdf_text())
         self._description_pub.publish(description)
         if self.logger is not None:
-            self.logger.write(self.topic_names[ROBOT_DESCRIPTION_TOPIC], description)
+            self.logger.write(self.topic_names[TOPIC.robot_description], description)
         self._thread.start()
 
     def _apply_pending(self) -> None:
@@ -492,7 +479,7 @@ class SimBridge(Node):
                 self._last_state = initial
             self.get_logger().info(
                 f"pacing {self.values['pacing']}: waiting for commands on "
-                f"{self.topic_names[COMMAND_TOPIC]} (holding)"
+                f"{self.topic_names[TOPIC.command]} (holding)"
             )
             if self.lockstep:
                 self._lockstep_watch()
@@ -616,23 +603,11 @@ def _make_executor(context: Any, kind: str) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
-def unmatched_params_file_sections(
-    args: list[str], node_name: str = SIM_BRIDGE_NODE, namespace: str | None = None
-) -> list[tuple[str, str]]:
-    """``(file, section)`` for each ``--params-file`` section matching no node ``node_name``
-    (see :func:`foznn_planner.params_file.unmatched_params_file_sections`)."""
-    return _unmatched_sections(args, node_name, namespace)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Console script ``sim_bridge`` (``--ros-args --params-file config/sim_bridge.yaml``)."""
     args = sys.argv if argv is None else argv
     # a bad params file, -p rule or log directory: one line and exit 2, before anything starts
-    # (rcl would end in a traceback and exit 1 from inside rclpy.init)
-    try:
-        check_ros_args(list(args), SIM_BRIDGE_NODE)
-    except StartupError as exc:
-        print(f"{SIM_BRIDGE_NODE}: {exc}", file=sys.stderr, flush=True)
+    if not check_start_arguments(args, SIM_BRIDGE_NODE):
         return EXIT_BAD_START
     # a publish must never block the control thread on a stopped subscriber (module docstring);
     # in main only: importing this module must not change another process's transports
@@ -640,26 +615,9 @@ def main(argv: list[str] | None = None) -> int:
     # own SIGINT/SIGTERM handlers: stop the control thread and finish the log *before* the
     # ROS context goes away (rclpy's handler shut the context down under the control thread:
     # the last stepped state was neither published nor logged, and an error line appeared)
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # RCLError: what the checks above do not catch, still one line
-        print(f"{SIM_BRIDGE_NODE}: cannot start ROS: {StartupError(str(exc))}", file=sys.stderr)
-        rclpy.try_shutdown()
+    stop = init_ros(list(args), SIM_BRIDGE_NODE)
+    if stop is None:
         return EXIT_BAD_START
-    stop = threading.Event()
-
-    def _on_signal(signum: int, frame: Any) -> None:
-        stop.set()
-
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
-    for path, section in unmatched_params_file_sections(list(args)):
-        print(
-            f"[WARN] sim_bridge: params file {path}: section '{section}' matches no node "
-            f"named '{SIM_BRIDGE_NODE}' (ignored)",
-            file=sys.stderr,
-            flush=True,
-        )
     node: SimBridge | None = None
     status = 0
     try:
