@@ -3,7 +3,9 @@
 
 Both ``main`` functions do the same before they build their node: check the ROS arguments
 (:func:`check_start_arguments`), then start rclpy without its signal handlers and warn of
-params-file sections that match no node of theirs (:func:`init_ros`).  Every problem is one
+params-file sections that match no node of theirs (:func:`init_ros`); once the node is built
+and before it spins, :func:`enter_realtime` applies its ``realtime`` and
+``garbage_collection`` parameters.  Every problem is one
 line on stderr, ``<node>: ...``, and the caller returns
 :data:`~foznn_planner.startup.EXIT_BAD_START`.
 """
@@ -20,9 +22,10 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from .params_file import unmatched_params_file_sections
+from .realtime import apply_realtime, collect_garbage, quiet_garbage_collector
 from .startup import StartupError, check_ros_args
 
-__all__ = ["check_start_arguments", "init_ros"]
+__all__ = ["check_start_arguments", "enter_realtime", "init_ros"]
 
 
 def check_start_arguments(args: Sequence[str], node_name: str) -> bool:
@@ -71,3 +74,29 @@ def init_ros(args: list[str], node_name: str) -> threading.Event | None:
             flush=True,
         )
     return stop
+
+
+def enter_realtime(node: Any, values: dict[str, Any]) -> None:
+    """Once, after start-up, on the thread that will spin ``node``: ``realtime`` (CPU affinity
+    and SCHED_FIFO, :func:`~foznn_planner.realtime.apply_realtime`; each outcome logged, a
+    refusal as a warning) and ``garbage_collection`` ("scheduled": freeze what start-up built,
+    automatic collection off, one collection a second from a steady-clock timer of the node,
+    so between its callbacks).
+
+    Args:
+        node: an rclpy Node; values: its parameters by name (``realtime``,
+            ``realtime_priority``, ``realtime_cpu``, ``garbage_collection``).
+    """
+    from rclpy.clock import Clock, ClockType
+
+    logger = node.get_logger()
+    for line in apply_realtime(
+        values["realtime"], int(values["realtime_priority"]), int(values["realtime_cpu"])
+    ):
+        if "refused" in line or "left as it was" in line:
+            logger.warning(f"realtime: {line}")
+        else:
+            logger.info(f"realtime: {line}")
+    if values["garbage_collection"] == "scheduled":
+        quiet_garbage_collector()
+        node.create_timer(1.0, collect_garbage, clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -78,9 +78,8 @@ from .interfaces import (
     TARGET_POSE_TOPIC,
     status_index,
 )
-from .node_main import check_start_arguments, init_ros
+from .node_main import check_start_arguments, enter_realtime, init_ros
 from .paramspec import ParameterError
-from .realtime import apply_realtime, collect_garbage, quiet_garbage_collector
 from .ros_env import localhost_discovery_default
 from .ros_params import declare_table, plain
 from .startup import EXIT_BAD_START, StartupError
@@ -250,27 +249,6 @@ class PlannerNode(Node):
         )
 
     # ------------------------------------------------------------------ helpers
-    def enter_realtime(self) -> None:
-        """Once, after start-up and on the thread that will spin: ``realtime`` (CPU affinity,
-        SCHED_FIFO; refusals logged) and ``garbage_collection`` (scheduled: freeze, automatic
-        collection off, a collection per second from a timer, between ticks)."""
-        values = self._values
-        for line in apply_realtime(
-            values["realtime"], values["realtime_priority"], values["realtime_cpu"]
-        ):
-            self._log(f"realtime: {line}", "warning" if "refused" in line else "info")
-        if values["garbage_collection"] == "scheduled":
-            quiet_garbage_collector()
-            self._gc_timer = self.create_timer(
-                1.0, self._on_collect, clock=Clock(clock_type=ClockType.STEADY_TIME)
-            )
-
-    def _on_collect(self) -> None:
-        try:
-            collect_garbage()
-        except Exception as err:  # pragma: no cover - gc.collect does not raise
-            self._log_throttled("gc", f"garbage collection failed: {err!r}", "error")
-
     def _warm_up(self, config) -> None:
         """A few throwaway steps so the compiled kernels (numba) and the QP reference are
         ready before the first real tick (the first step compiles for about 0.5 s)."""
@@ -724,7 +702,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 file=sys.stderr,
             )
             return EXIT_BAD_START
-        node.enter_realtime()
+        enter_realtime(node, node._values)
         executor = _make_executor(bool(node.get_parameter("use_events_executor").value))
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():

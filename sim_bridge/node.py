@@ -90,7 +90,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 
 from foznn_planner.description import urdf_text
 from foznn_planner.interfaces import SIM_BRIDGE_NODE, STATUS_FIELDS, TopicNames
-from foznn_planner.node_main import check_start_arguments, init_ros
+from foznn_planner.node_main import check_start_arguments, enter_realtime, init_ros
 from foznn_planner.ros_params import declare_table
 
 from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of
@@ -626,6 +626,7 @@ def main(argv: list[str] | None = None) -> int:
         except ParameterError as exc:
             print(f"sim_bridge: bad {StartupError(str(exc))}", file=sys.stderr)
             return EXIT_BAD_START
+        enter_realtime(node, node.values)
         executor = _make_executor(node.context, node.values["executor"])
         executor.add_node(node)
         node.start()

@@ -5,13 +5,15 @@ scheduled garbage collector, on the launch-free harness's fake arm."""
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 
 import numpy as np
 import pytest
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from foznn_planner.harness import planner_on_fake_arm
+from foznn_planner.harness import isolated_env, planner_on_fake_arm, start_sim_bridge
 from foznn_planner.interfaces import COMMAND_TOPIC, status_index
 
 pytestmark = pytest.mark.ros
@@ -46,3 +48,20 @@ def test_telemetry_rate_realtime_and_scheduled_collector(tmp_path):
     assert running.shape[0] > 0 and np.median(running[:, ERR]) < 2e-3  # still tracking
     assert "realtime: CPU affinity: pinned to CPU" in out, out
     assert "realtime: SCHED_FIFO: priority 10" in out or "SCHED_FIFO: refused" in out, out
+
+
+def test_the_simulator_takes_the_first_cpu_and_stops_cleanly(tmp_path):
+    env = isolated_env()
+    params = {
+        "realtime": "auto",
+        "realtime_priority": 5,
+        "log_dir": str(tmp_path),
+        "pacing": "realtime",
+    }
+    with start_sim_bridge(params, env=env, log_path=tmp_path / "bridge.log") as bridge:
+        assert bridge.wait_for_output("realtime: SCHED_FIFO", 60), bridge.output()
+        assert bridge.wait_for_output("realtime: CPU affinity", 5), bridge.output()
+        first = sorted(os.sched_getaffinity(0))[0]
+        out = bridge.output()
+        assert f"pinned to CPU {first} " in out or "CPU affinity: refused" in out, out
+        assert bridge.stop(30, signal.SIGINT) == 0, bridge.output()
