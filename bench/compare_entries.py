@@ -40,7 +40,7 @@ from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.follow import shoulder_position
 from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
 from foznn_planner.core.kinematics import ArmKinematics
-from foznn_planner.core.paths import DesiredPath, PathSample
+from foznn_planner.core.paths import DesiredPath, EndlessPath, PathSample
 from foznn_planner.core.planner import Planner
 from foznn_planner.core.pose_task import PoseMotionTVQP
 from foznn_planner.core.robot import RIZON4
@@ -144,7 +144,7 @@ class Scenario:
         ).validated()
 
 
-class StreamReference(DesiredPath):
+class StreamReference(EndlessPath):
     """The filtered desired pose of a stream scenario, as every entry gets it: the planner's
     own :class:`~foznn_planner.core.targets.TargetReference` (default TargetConfig) fed with
     the stream's rows at the tick times (:meth:`tick`, once per tick; no leash).  Peers set
@@ -162,14 +162,6 @@ class StreamReference(DesiredPath):
         )
         self.h = scenario.h
         self._t = math.nan
-
-    @property
-    def duration(self) -> float:
-        return math.inf
-
-    @property
-    def is_cyclic(self) -> bool:
-        return False
 
     def tick(self, t: float) -> None:
         """Feed the rows due at t [s] and define the reference's piece [t, t + h]."""

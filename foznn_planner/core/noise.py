@@ -61,28 +61,46 @@ class NoNoise(NoiseModel):
         return np.zeros(dim)
 
 
-class ConstantNoise(NoiseModel):
-    """delta_i = c."""
+class _WaveformNoise(NoiseModel):
+    """delta_i = A w(t) in every component: amplitude A, a fixed waveform w with max |w| = 1,
+    so ``bound`` = |A|; ``spec`` is ``{kind}:{A}``."""
 
-    def __init__(self, c: float) -> None:
-        self.c = float(c)
-        self.bound = abs(self.c)
-        self.spec = f"constant:{self.c:g}"
-
-    def sample(self, t: float, dim: int) -> Array:
-        return np.full(dim, self.c)
-
-
-class SineNoise(NoiseModel):
-    """delta_i = A sin t."""
+    kind: str
 
     def __init__(self, amplitude: float) -> None:
         self.amplitude = float(amplitude)
         self.bound = abs(self.amplitude)
-        self.spec = f"sine:{self.amplitude:g}"
+        self.spec = f"{self.kind}:{self.amplitude:g}"
+
+    def waveform(self, t: float) -> float:
+        """w(t) at time t [s], |w| <= 1."""
+        raise NotImplementedError
 
     def sample(self, t: float, dim: int) -> Array:
-        return np.full(dim, self.amplitude * math.sin(t))
+        return np.full(dim, self.amplitude * self.waveform(t))
+
+
+class ConstantNoise(_WaveformNoise):
+    """delta_i = c (w = 1)."""
+
+    kind = "constant"
+
+    @property
+    def c(self) -> float:
+        """The constant c (the amplitude)."""
+        return self.amplitude
+
+    def waveform(self, t: float) -> float:
+        return 1.0
+
+
+class SineNoise(_WaveformNoise):
+    """delta_i = A sin t."""
+
+    kind = "sine"
+
+    def waveform(self, t: float) -> float:
+        return math.sin(t)
 
 
 class PaperRobotNoise(NoiseModel):
@@ -119,16 +137,17 @@ class PaperRobotNoise(NoiseModel):
         return (math.sin(t) + math.cos(t)) + self._white(index, dim)
 
 
+_WAVEFORMS: dict[str, type[_WaveformNoise]] = {cls.kind: cls for cls in (ConstantNoise, SineNoise)}
+
+
 def parse_noise(spec: str) -> NoiseModel:
     """Build a noise model from a spec string; raises ValueError with the accepted forms."""
     kind, _, arg = spec.strip().partition(":")
     try:
         if kind == "none" and not arg:
             return NoNoise()
-        if kind == "constant" and arg:
-            return ConstantNoise(_finite(arg))
-        if kind == "sine" and arg:
-            return SineNoise(_finite(arg))
+        if kind in _WAVEFORMS and arg:
+            return _WAVEFORMS[kind](_finite(arg))
         if kind == "paper-robot":
             return PaperRobotNoise(seed=int(arg) if arg else 0)
     except ValueError as err:

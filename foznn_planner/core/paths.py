@@ -38,6 +38,7 @@ __all__ = [
     "CirclePath",
     "CloverPath",
     "DesiredPath",
+    "EndlessPath",
     "PathSample",
     "PointToPointPath",
     "RetimedPath",
@@ -116,9 +117,10 @@ class DesiredPath(ABC):
         """Length of one cycle (cyclic paths) or of the motion (point-to-point) [s]."""
 
     @property
-    @abstractmethod
     def is_cyclic(self) -> bool:
-        """True if the path returns to p0 at ``duration`` and repeats with that period."""
+        """True if the path returns to p0 at ``duration`` and repeats with that period (False
+        unless a cyclic path says so)."""
+        return False
 
     @property
     def period(self) -> float:
@@ -131,6 +133,14 @@ class DesiredPath(ABC):
 
     def _at_rest(self, position: Array) -> PathSample:
         return PathSample(position.copy(), np.zeros(3), np.zeros(3))
+
+
+class EndlessPath(DesiredPath):
+    """A path without an end (a live or recorded target stream): duration inf, not cyclic."""
+
+    @property
+    def duration(self) -> float:
+        return math.inf
 
 
 @njit(cache=True, fastmath=False)
@@ -167,14 +177,27 @@ def _planar_sample(t_in_cycle, period, kind, size, frame, out):  # pragma: no co
 
 
 class _CyclicPlanarPath(DesiredPath):
-    """A closed curve p0 + c1(phi) e1 + c2(phi) e2, phi in [0, 2 pi], warped by sin^2."""
+    """A closed curve p0 + c1(phi) e1 + c2(phi) e2, phi in [0, 2 pi], warped by sin^2.
 
-    def __init__(self, p0: ArrayLike, period: float, tilt: float) -> None:
+    Args:
+        p0: start (and end) position [m], shape (3,).
+        size: the curve's size parameter [m] (> 0; clover iota, circle r), default 0.10.
+        period: T [s] (> 0), default 10.
+        tilt: plane tilt about the base x-axis [rad], default pi/6.
+    """
+
+    #: the name of ``size`` in the subclass's signature (error messages)
+    _size_name = "size"
+
+    def __init__(
+        self, p0: ArrayLike, size: float = 0.10, period: float = 10.0, tilt: float = math.pi / 6
+    ) -> None:
         self.p0 = _point(p0, "p0")
         self._period = _positive(period, "period")
         if not math.isfinite(float(tilt)):
             raise ValueError(f"tilt must be finite, got {tilt}")
         self.tilt = float(tilt)
+        self.size = _positive(size, self._size_name)
         self._e1, self._e2 = tilted_plane_axes(self.tilt)
         self._e1_t = tuple(float(v) for v in self._e1)
         self._e2_t = tuple(float(v) for v in self._e2)
@@ -184,10 +207,6 @@ class _CyclicPlanarPath(DesiredPath):
     #: curve code of the compiled sample (:func:`_planar_sample`): 0 clover, 1 circle; None for
     #: curves that only have :meth:`_curve`
     _kind: int | None = None
-
-    def _size(self) -> float:
-        """The curve's size parameter of the compiled sample (iota or r) [m]."""
-        raise NotImplementedError
 
     @property
     def duration(self) -> float:
@@ -211,7 +230,7 @@ class _CyclicPlanarPath(DesiredPath):
             t_in_cycle = self._period
         if self._kind is not None and _COMPILED:  # one (3, 3) array, rows viewed
             out = np.empty((3, 3))
-            _planar_sample(t_in_cycle, self._period, self._kind, self._size(), self._frame, out)
+            _planar_sample(t_in_cycle, self._period, self._kind, self.size, self._frame, out)
             return PathSample(out[0], out[1], out[2])
         phi, phi_dot, phi_ddot = _sin2_warp(t_in_cycle, self._period, 2.0 * math.pi)
         (c1, c2), (d1, d2), (dd1, dd2) = self._curve(phi)
@@ -245,16 +264,7 @@ class CloverPath(_CyclicPlanarPath):
         tilt: plane tilt about x [rad] (default pi/6).
     """
 
-    def __init__(
-        self, p0: ArrayLike, size: float = 0.10, period: float = 10.0, tilt: float = math.pi / 6
-    ) -> None:
-        super().__init__(p0, period, tilt)
-        self.size = _positive(size, "size")
-
     _kind = 0
-
-    def _size(self) -> float:
-        return self.size
 
     def _curve(self, phi: float) -> tuple[tuple[float, float], ...]:
         iota = self.size
@@ -283,13 +293,15 @@ class CirclePath(_CyclicPlanarPath):
     def __init__(
         self, p0: ArrayLike, radius: float = 0.10, period: float = 10.0, tilt: float = math.pi / 6
     ) -> None:
-        super().__init__(p0, period, tilt)
-        self.radius = _positive(radius, "radius")
+        super().__init__(p0, radius, period, tilt)
 
     _kind = 1
+    _size_name = "radius"
 
-    def _size(self) -> float:
-        return self.radius
+    @property
+    def radius(self) -> float:
+        """r [m] (the curve's ``size``)."""
+        return self.size
 
     def _curve(self, phi: float) -> tuple[tuple[float, float], ...]:
         r, cp, sp = self.radius, math.cos(phi), math.sin(phi)
@@ -318,10 +330,6 @@ class PointToPointPath(DesiredPath):
     @property
     def duration(self) -> float:
         return self._duration
-
-    @property
-    def is_cyclic(self) -> bool:
-        return False
 
     def sample(self, t: float) -> PathSample:
         t = _time(t)

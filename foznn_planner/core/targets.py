@@ -74,7 +74,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .paths import DesiredPath, PathSample
+from .paths import EndlessPath, PathSample
 from .problem import Array
 
 __all__ = [
@@ -342,7 +342,7 @@ def _filter_acceleration(
     return _clip_norm(gain * (v_ref - v), a_max)
 
 
-class TargetReference(DesiredPath):
+class TargetReference(EndlessPath):
     """The desired flange pose of ``path_kind: target`` (see the module docstring).
 
     Args:
@@ -374,14 +374,6 @@ class TargetReference(DesiredPath):
         self.flags = 0
         self.target: Target | None = None
         self.target_position = self.p0.copy()
-
-    @property
-    def duration(self) -> float:
-        return math.inf
-
-    @property
-    def is_cyclic(self) -> bool:
-        return False
 
     def configure(self, config: TargetConfig) -> None:
         """New bounds from the next :meth:`advance` (the state stays)."""
