@@ -32,6 +32,7 @@ import re
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -490,11 +491,55 @@ class TimeScaledQPEntry(Entry):
 
 
 # ---------------------------------------------------------------------------- peers
-class PinkEntry(Entry):
+class _SolveIKEntry(Entry):
+    """A qpsolvers-based peer (pink, mink): a FrameTask on the flange and a PostureTask at the
+    start pose under configuration and velocity limits; each tick moves the frame task's target
+    one step of the common task ahead and calls the tool's ``solve_ik``.
+
+    Subclasses set ``_ik`` (the tool's module), ``configuration``, ``frame_task``, ``posture``,
+    ``limits``, ``qp_solver`` and implement the two tool-specific hooks.
+    """
+
+    #: extra keyword arguments of the tool's solve_ik
+    _solve_options: ClassVar[dict[str, Any]] = {}
+
+    def _load_configuration(self, theta0: Array) -> None:
+        """Put the tool's configuration at theta0 [rad] (7,)."""
+        raise NotImplementedError
+
+    def _frame_target(self, t: float) -> Any:
+        """The frame task's target at t [s] (the tool's SE3), from the current configuration."""
+        raise NotImplementedError
+
+    def start(self, theta0: Array) -> Array:
+        self._load_configuration(theta0)
+        self.posture.set_target(np.asarray(self.scenario.start_pose, dtype=float))
+        self._y = self.command(0.0, theta0)
+        return self._y
+
+    def command(self, t: float, theta: Array) -> Array:
+        self.configuration.update(theta)
+        self.frame_task.set_target(self._frame_target(t))
+        try:
+            self._y = self._ik.solve_ik(
+                self.configuration,
+                [self.frame_task, self.posture],
+                self.h,
+                solver=self.qp_solver,
+                limits=self.limits,
+                **self._solve_options,
+            )
+        except Exception:
+            self._y = self._fallback()
+        return self._y
+
+
+class PinkEntry(_SolveIKEntry):
     """pink (Pinocchio + qpsolvers): FrameTask (position) + PostureTask, configuration and
     velocity limits from the paper-limits URDF."""
 
     family = "pink"
+    _solve_options: ClassVar[dict[str, Any]] = {"safety_break": False}
 
     def __init__(self, scenario: Scenario, solver: str = "daqp") -> None:
         super().__init__(scenario)
@@ -503,7 +548,7 @@ class PinkEntry(Entry):
         from pink.limits import ConfigurationLimit, VelocityLimit
         from pink.tasks import FrameTask, PostureTask
 
-        self._pin, self._pink = pin, pink
+        self._pin, self._ik = pin, pink
         self.qp_solver = solver
         self.name = f"pink ({solver})"
         self._desired = desired_for(scenario, ArmKinematics())
@@ -516,35 +561,17 @@ class PinkEntry(Entry):
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
         self.configuration = None
 
-    def start(self, theta0: Array) -> Array:
-        self.configuration = self._pink.Configuration(self.model, self.data, theta0.copy())
-        self.posture.set_target(np.asarray(self.scenario.start_pose, dtype=float))
-        self._y = self.command(0.0, theta0)
-        return self._y
+    def _load_configuration(self, theta0: Array) -> None:
+        self.configuration = self._ik.Configuration(self.model, self.data, theta0.copy())
 
-    def command(self, t: float, theta: Array) -> Array:
-        pin, conf = self._pin, self.configuration
-        conf.update(theta)
-        pose = conf.get_transform_frame_to_world(_FLANGE)
+    def _frame_target(self, t: float) -> Any:
+        pose = self.configuration.get_transform_frame_to_world(_FLANGE)
         p = pose.translation + self.h * self._task_velocity(t, pose.translation)
         R = self._task_rotation(t, pose.rotation) if self._orientation_cost else pose.rotation
-        target = pin.SE3(R, p)
-        self.frame_task.set_target(target)
-        try:
-            self._y = self._pink.solve_ik(
-                conf,
-                [self.frame_task, self.posture],
-                self.h,
-                solver=self.qp_solver,
-                limits=self.limits,
-                safety_break=False,
-            )
-        except Exception:
-            self._y = self._fallback()
-        return self._y
+        return self._pin.SE3(R, p)
 
 
-class MinkEntry(Entry):
+class MinkEntry(_SolveIKEntry):
     """mink (MuJoCo + qpsolvers) on our URDF compiled by sim_bridge.mujoco_model.load_spec,
     joint ranges set to the paper's limits; FrameTask on ``flange_site`` + PostureTask."""
 
@@ -556,7 +583,7 @@ class MinkEntry(Entry):
 
         from sim_bridge.mujoco_model import JOINT_NAMES, load_spec
 
-        self._mink = mink
+        self._ik = mink
         self.qp_solver = solver
         self.name = f"mink ({solver})"
         self._desired = desired_for(scenario, ArmKinematics())
@@ -583,34 +610,17 @@ class MinkEntry(Entry):
         if qadr != list(range(7)) or self.model.nq != 7:
             raise ValueError("MuJoCo model joint order differs from joint1..joint7")
 
-    def start(self, theta0: Array) -> Array:
+    def _load_configuration(self, theta0: Array) -> None:
         self.configuration.update(theta0.copy())
-        self.posture.set_target(np.asarray(self.scenario.start_pose, dtype=float))
-        self._y = self.command(0.0, theta0)
-        return self._y
 
-    def command(self, t: float, theta: Array) -> Array:
-        mink, conf = self._mink, self.configuration
-        conf.update(theta)
-        pose = conf.get_transform_frame_to_world("flange_site", "site")
+    def _frame_target(self, t: float) -> Any:
+        pose = self.configuration.get_transform_frame_to_world("flange_site", "site")
         p = pose.translation()
         p_next = p + self.h * self._task_velocity(t, p)
         R = pose.rotation()
         if self._orientation_cost:
-            R = mink.SO3.from_matrix(self._task_rotation(t, R.as_matrix()))
-        target = mink.SE3.from_rotation_and_translation(R, p_next)
-        self.frame_task.set_target(target)
-        try:
-            self._y = mink.solve_ik(
-                conf,
-                [self.frame_task, self.posture],
-                self.h,
-                solver=self.qp_solver,
-                limits=self.limits,
-            )
-        except Exception:
-            self._y = self._fallback()
-        return self._y
+            R = self._ik.SO3.from_matrix(self._task_rotation(t, R.as_matrix()))
+        return self._ik.SE3.from_rotation_and_translation(R, p_next)
 
 
 class OinkEntry(Entry):

@@ -19,6 +19,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -223,6 +224,34 @@ def _oink_chain(
     return command
 
 
+def _znn_tick(
+    problem: CyclicMotionTVQP,
+    solver: ZNNSolver,
+    h: float,
+    counts: dict[str, int],
+    key: str,
+    t: float,
+    theta: Array,
+    y: Array,
+) -> Array:
+    """Our chain tick: measure theta [rad] (n,) under the command y [rad/s] (n,), one solver
+    step of h [s]; counts[key] += 1 on a re-initialisation.  Returns the new y (n,)."""
+    problem.set_measurement(solver.t + h, theta, y)
+    counts[key] += solver.step(h).recovered
+    return solver.y.copy()
+
+
+def _qp_tick(
+    problem: CyclicMotionTVQP, counts: dict[str, int], t: float, theta: Array, y: Array
+) -> Array:
+    """The chain's QP per tick (DAQP) at t [s], theta [rad] (n,), y [rad/s] (n,); a failure
+    (counts["fails"] += 1) keeps y clipped to +-0.65 rad/s."""
+    problem.set_measurement(t, theta, y)
+    x, flag = _daqp_general(problem.data(t))
+    counts["fails"] += flag < 1
+    return x if flag >= 1 else np.clip(y, -0.65, 0.65)
+
+
 def chain_scaling(
     sizes: Sequence[int], ticks: int, budget: float, log: Callable[[str], None] = print
 ) -> dict:
@@ -274,39 +303,9 @@ def chain_scaling(
                 oink = None
             counts = {"recov": 0, "recov_dense": 0, "fails": 0}
 
-            def znn_cmd(
-                t: float,
-                theta: Array,
-                y: Array,
-                znn_p: CyclicMotionTVQP = znn_p,
-                solver: ZNNSolver = solver,
-                counts: dict = counts,
-                key: str = "recov",
-            ) -> Array:
-                znn_p.set_measurement(solver.t + h, theta, y)
-                counts[key] += solver.step(h).recovered
-                return solver.y.copy()
-
-            def dense_cmd(
-                t: float,
-                theta: Array,
-                y: Array,
-                dense_p: CyclicMotionTVQP = dense_p,
-                dense_solver: ZNNSolver = dense_solver,
-            ) -> Array:
-                return znn_cmd(t, theta, y, dense_p, dense_solver, key="recov_dense")
-
-            def qp_cmd(
-                t: float,
-                theta: Array,
-                y: Array,
-                qp_p: CyclicMotionTVQP = qp_p,
-                counts: dict = counts,
-            ) -> Array:
-                qp_p.set_measurement(t, theta, y)
-                x, flag = _daqp_general(qp_p.data(t))
-                counts["fails"] += flag < 1
-                return x if flag >= 1 else np.clip(y, -0.65, 0.65)
+            znn_cmd = partial(_znn_tick, znn_p, solver, h, counts, "recov")
+            dense_cmd = partial(_znn_tick, dense_p, dense_solver, h, counts, "recov_dense")
+            qp_cmd = partial(_qp_tick, qp_p, counts)
 
             runners = [
                 {"name": "ZNN", "cmd": znn_cmd, "y": solver.y.copy()},
