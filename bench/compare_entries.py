@@ -44,6 +44,7 @@ from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.paths import DesiredPath, EndlessPath, PathSample
 from foznn_planner.core.planner import Planner
 from foznn_planner.core.pose_task import PoseMotionTVQP
+from foznn_planner.core.problem import QPData
 from foznn_planner.core.robot import RIZON4
 from foznn_planner.core.status import Status
 from foznn_planner.core.targets import (
@@ -232,9 +233,11 @@ class Entry(ABC):
         self.failures = 0
         self._y = np.zeros(7)
 
-    @abstractmethod
     def start(self, theta0: Array) -> Array:
-        """Initialise at t = 0, theta0 [rad] (7,) at rest; return y_0 [rad/s] (7,) (untimed)."""
+        """Initialise at t = 0, theta0 [rad] (7,) at rest; return y_0 [rad/s] (7,) (untimed):
+        by default the command at t = 0."""
+        self._y = self.command(0.0, theta0)
+        return self._y
 
     @abstractmethod
     def command(self, t: float, theta: Array) -> Array:
@@ -329,6 +332,34 @@ class ZNNEntry(Entry):
 
 
 # ---------------------------------------------------------------------------- QP per tick
+class _DaqpBoxQP:
+    """DAQP on a QP in the box form of our problems' data: min y^T Omega y / 2 + p^T y subject
+    to A y = b (m rows) and -d[n:] <= y <= d[:n] (simple bounds), with its buffers kept (DAQP
+    wants writable ones).
+
+    Args:
+        daqp: the daqp module; n: variables; m: equality rows.
+    """
+
+    def __init__(self, daqp: Any, n: int, m: int) -> None:
+        self._daqp, self.n = daqp, n
+        self._H = np.empty((n, n))
+        self._sense = np.zeros(n + m, dtype=np.intc)
+        self._sense[n:] = 5  # equality rows
+        self._upper, self._lower = np.empty(n + m), np.empty(n + m)
+        self._A = np.empty((m, n))
+
+    def solve(self, d: QPData) -> tuple[Array, int]:
+        """The solution (n,) and DAQP's exit flag (< 1: failed) for the data d."""
+        n, up, lo = self.n, self._upper, self._lower
+        np.copyto(self._H, d.Omega)
+        up[:n], lo[:n] = d.d[:n], -d.d[n:]
+        up[n:], lo[n:] = d.b, d.b
+        np.copyto(self._A, d.A)
+        x, _, flag, _ = self._daqp.solve(self._H, d.p, self._A, up, lo, self._sense)
+        return x, flag
+
+
 class QPEntry(Entry):
     """Solve our eq. 21 QP (CyclicMotionTVQP.data(t_k)) from scratch every tick.
 
@@ -366,20 +397,15 @@ class QPEntry(Entry):
         else:
             self.problem, self._desired = build_problem(scenario.spec(), kin)
         n, m = 7, self.problem.m
-        self._H = np.empty((n, n))  # the solvers want writable buffers
         if backend == "daqp":
             import daqp
 
-            self._daqp = daqp
-            self._sense = np.zeros(n + m, dtype=np.intc)
-            self._sense[n:] = 5  # equality rows
-            self._upper = np.empty(n + m)
-            self._lower = np.empty(n + m)
-            self._A = np.empty((m, n))
+            self._daqp = _DaqpBoxQP(daqp, n, m)
         elif backend == "quadprog":
             import quadprog
 
             self._quadprog = quadprog
+            self._H = np.empty((n, n))  # quadprog wants a writable buffer
             self._Cqp = np.empty((n, m + 2 * n))
             self._Cqp[:, m : m + n] = np.eye(n)
             self._Cqp[:, m + n :] = -np.eye(n)
@@ -387,28 +413,20 @@ class QPEntry(Entry):
         else:
             raise ValueError(f"unknown QP backend {backend!r}")
 
-    def start(self, theta0: Array) -> Array:
-        self._y = self.command(0.0, theta0)
-        return self._y
-
     def command(self, t: float, theta: Array) -> Array:
         if isinstance(self._desired, StreamReference):
             self._desired.tick(t)
         self.problem.set_measurement(t, theta, self._y)
         d = self.problem.data(t)
         n, m = 7, self.problem.m
-        np.copyto(self._H, d.Omega)
         if self.backend == "daqp":
-            up, lo = self._upper, self._lower
-            up[:n], lo[:n] = d.d[:n], -d.d[n:]
-            up[n:], lo[n:] = d.b, d.b
-            np.copyto(self._A, d.A)
-            x, _, flag, _ = self._daqp.solve(self._H, d.p, self._A, up, lo, self._sense)
+            x, flag = self._daqp.solve(d)
             if flag < 1:
                 self._y = self._fallback()
                 return self._y
             self._y = np.asarray(x, dtype=float)
             return self._y
+        np.copyto(self._H, d.Omega)
         C, b = self._Cqp, self._bqp
         C[:, :m] = d.A.T
         b[:m] = d.b
@@ -436,7 +454,6 @@ class TimeScaledQPEntry(Entry):
             raise ValueError(f"the time-scaled QP entry uses daqp, got {backend!r}")
         import daqp
 
-        self._daqp = daqp
         self.name = "QP per tick (daqp) time-scaled"
         kin = ArmKinematics()
         spec = scenario.spec()
@@ -450,18 +467,9 @@ class TimeScaledQPEntry(Entry):
             mu=spec.mu,
             task_gain=spec.task_gain,
         )
-        n = 8
-        self._H = np.empty((n, n))
-        self._sense = np.zeros(n + 3, dtype=np.intc)
-        self._sense[n:] = 5  # equality rows
-        self._upper, self._lower = np.empty(n + 3), np.empty(n + 3)
-        self._A = np.empty((3, n))
+        self._daqp = _DaqpBoxQP(daqp, 8, 3)
         self._s, self._s_dot = 0.0, 0.0
         self._t_last = 0.0
-
-    def start(self, theta0: Array) -> Array:
-        self._y = self.command(0.0, theta0)
-        return self._y
 
     def command(self, t: float, theta: Array) -> Array:
         self._s += (t - self._t_last) * self._s_dot
@@ -469,14 +477,7 @@ class TimeScaledQPEntry(Entry):
         problem = self.problem
         problem.set_measurement(t, theta, self._y)
         problem.set_phase(self._s, self._s_dot)
-        d = problem.data(t)
-        n = 8
-        np.copyto(self._H, d.Omega)
-        up, lo = self._upper, self._lower
-        up[:n], lo[:n] = d.d[:n], -d.d[n:]
-        up[n:], lo[n:] = d.b, d.b
-        np.copyto(self._A, d.A)
-        x, _, flag, _ = self._daqp.solve(self._H, d.p, self._A, up, lo, self._sense)
+        x, flag = self._daqp.solve(problem.data(t))
         if flag < 1:
             self._y, self._s_dot = self._fallback(), 0.0
             return self._y
@@ -514,8 +515,7 @@ class _SolveIKEntry(Entry):
     def start(self, theta0: Array) -> Array:
         self._load_configuration(theta0)
         self.posture.set_target(np.asarray(self.scenario.start_pose, dtype=float))
-        self._y = self.command(0.0, theta0)
-        return self._y
+        return super().start(theta0)
 
     def command(self, t: float, theta: Array) -> Array:
         self.configuration.update(theta)
@@ -666,10 +666,6 @@ class OinkEntry(Entry):
         ]
         self.tasks = [self.frame_task, self.posture]
         self._dq = np.zeros(7)
-
-    def start(self, theta0: Array) -> Array:
-        self._y = self.command(0.0, theta0)
-        return self._y
 
     def command(self, t: float, theta: Array) -> Array:
         pose = self.scene.forwardKinematics(theta, _FLANGE)

@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any, NamedTuple
 
 try:  # pragma: no cover - exercised through AVAILABLE
     if os.environ.get("FOZNN_PURE_NUMPY", "") not in ("", "0"):
         raise ImportError("disabled by FOZNN_PURE_NUMPY")
     from numba import njit
+    from numba.extending import overload
 
     AVAILABLE = True
 except ImportError:  # pragma: no cover
@@ -30,6 +32,12 @@ except ImportError:  # pragma: no cover
             return fn
 
         return wrap if not args or not callable(args[0]) else args[0]
+
+    def overload(function):  # type: ignore[no-redef]
+        def register(typed_implementation):  # without numba the Python function itself runs
+            return typed_implementation
+
+        return register
 
 
 __all__ = [
@@ -219,38 +227,19 @@ def exact_step(
     for i in range(N):
         z_lin[i] = z[i] + work[i]
         z_out[i] = z_lin[i] + correction[i]
-    evaluate(z_out, Om, p, A, b, C, d, eps_fb, n, m, l, eps, P, lam1, lam2)
-    miss = _miss(eps, goal)
-    it = 0
-    while it < iterations and miss > tol and math.isfinite(miss):
-        for i in range(N):
-            work[i] = goal[i] - eps[i]
-        if not lu_solve(P, work, LU, piv, work):
-            stats[2] = 1.0
-            stats[3] = 2.0
-            break
-        it += 1
-        step = 1.0
-        improved = False
-        for _ in range(6):
-            for i in range(N):
-                trial[i] = z_out[i] + step * work[i]
-            evaluate(trial, Om, p, A, b, C, d, eps_fb, n, m, l, eps_trial, P_trial, lam1_t, lam2_t)
-            trial_miss = _miss(eps_trial, goal)
-            if trial_miss < miss:
-                z_out[:] = trial
-                eps[:] = eps_trial
-                P[:, :] = P_trial
-                lam1[:] = lam1_t
-                lam2[:] = lam2_t
-                miss = trial_miss
-                improved = True
-                break
-            step *= 0.5
-        if not improved:
-            break
-    stats[0] = miss
-    stats[1] = it
+    _damped_newton(
+        z_out,
+        goal,
+        iterations,
+        tol,
+        work,
+        work,
+        trial,
+        DenseLinearisation(Om, p, A, b, C, d, eps_fb, n, m, l, LU, piv),
+        (eps, P, lam1, lam2),
+        (eps_trial, P_trial, lam1_t, lam2_t),
+        stats,
+    )
 
 
 # ---------------------------------------------------------------- the "box" structure
@@ -400,6 +389,189 @@ def _box_or_dense(om, A, lam1, lam2, r, n, m, out, hd, S, LUs, pivs, sv, sw, P, 
     return lu_solve(P, r, LU, piv, out)
 
 
+class DenseLinearisation(NamedTuple):
+    """The dense corrector's problem at t_k+1 (Om (n, n), p (n,), A (m, n), b (m,), C (l, n),
+    d (l,), eps_fb, sizes n, m, l) and its LU scratch (LU (N, N), piv (N,) int).  Its state
+    tuples are (eps (N,), P (N, N), lam1 (l,), lam2 (l,))."""
+
+    Om: Any
+    p: Any
+    A: Any
+    b: Any
+    C: Any
+    d: Any
+    eps_fb: float
+    n: int
+    m: int
+    l: int
+    LU: Any
+    piv: Any
+
+
+class BoxLinearisation(NamedTuple):
+    """The box corrector's problem at t_k+1 (om (n,) the Omega diagonal, p, A, b, d, eps_fb,
+    n, m; C = [I; -I]) and the scratch of :func:`_box_or_dense` (hd, S, LUs, spiv, sv, sw, P,
+    LU, piv, stats).  Its state tuples are (eps (N,), lam1 (2n,), lam2 (2n,))."""
+
+    om: Any
+    p: Any
+    A: Any
+    b: Any
+    d: Any
+    eps_fb: float
+    n: int
+    m: int
+    hd: Any
+    S: Any
+    LUs: Any
+    spiv: Any
+    sv: Any
+    sw: Any
+    P: Any
+    LU: Any
+    piv: Any
+    stats: Any
+
+
+@njit(cache=True, fastmath=False)
+def _dense_evaluate_at(lin, z, state):
+    evaluate(z, lin.Om, lin.p, lin.A, lin.b, lin.C, lin.d, lin.eps_fb, lin.n, lin.m, lin.l, *state)
+
+
+@njit(cache=True, fastmath=False)
+def _dense_solve(lin, state, rhs, out):
+    return lu_solve(state[1], rhs, lin.LU, lin.piv, out)
+
+
+@njit(cache=True, fastmath=False)
+def _dense_copy(source, target):
+    target[0][:] = source[0]
+    target[1][:, :] = source[1]
+    target[2][:] = source[2]
+    target[3][:] = source[3]
+
+
+@njit(cache=True, fastmath=False)
+def _box_evaluate_at(lin, z, state):
+    evaluate_box(z, lin.om, lin.p, lin.A, lin.b, lin.d, lin.eps_fb, lin.n, lin.m, *state)
+
+
+@njit(cache=True, fastmath=False)
+def _box_solve(lin, state, rhs, out):
+    return _box_or_dense(
+        lin.om, lin.A, state[1], state[2], rhs, lin.n, lin.m, out, lin.hd, lin.S, lin.LUs,
+        lin.spiv, lin.sv, lin.sw, lin.P, lin.LU, lin.piv, lin.stats,
+    )  # fmt: skip
+
+
+@njit(cache=True, fastmath=False)
+def _box_copy(source, target):
+    target[0][:] = source[0]
+    target[1][:] = source[1]
+    target[2][:] = source[2]
+
+
+def _is_box(lin: Any) -> bool:
+    """True for a BoxLinearisation, the value (no numba) or its numba type."""
+    return isinstance(lin, BoxLinearisation) or (
+        getattr(lin, "instance_class", None) is BoxLinearisation
+    )
+
+
+def _evaluate_at(lin: Any, z: Any, state: tuple) -> None:
+    """epsilon (eq. 5) into state[0] and the rest of the state at z (N,)."""
+    (_box_evaluate_at if _is_box(lin) else _dense_evaluate_at)(lin, z, state)
+
+
+def _solve(lin: Any, state: tuple, rhs: Any, out: Any) -> bool:
+    """P out = rhs (eq. 7) with P of ``state``; False if singular."""
+    return (_box_solve if _is_box(lin) else _dense_solve)(lin, state, rhs, out)
+
+
+def _copy_state(lin: Any, source: tuple, target: tuple) -> None:
+    """One state tuple of ``lin``'s kind into the other."""
+    (_box_copy if _is_box(lin) else _dense_copy)(source, target)
+
+
+# compiled: the linearisation's kind is resolved at compile time, from the type of ``lin``
+@overload(_evaluate_at)
+def _evaluate_at_typed(lin, z, state):
+    kernel = _box_evaluate_at if _is_box(lin) else _dense_evaluate_at
+    return lambda lin, z, state: kernel(lin, z, state)
+
+
+@overload(_solve)
+def _solve_typed(lin, state, rhs, out):
+    kernel = _box_solve if _is_box(lin) else _dense_solve
+    return lambda lin, state, rhs, out: kernel(lin, state, rhs, out)
+
+
+@overload(_copy_state)
+def _copy_state_typed(lin, source, target):
+    kernel = _box_copy if _is_box(lin) else _dense_copy
+    return lambda lin, source, target: kernel(source, target)
+
+
+@njit(cache=True, fastmath=False)
+def _damped_newton(
+    z_out,
+    goal,
+    iterations,
+    tol,
+    rhs,
+    work,
+    trial,
+    lin,
+    current,
+    candidate,
+    stats,
+):
+    """The damped Newton corrector of step 4 (eq. 7): epsilon(z_out) -> goal at t_k+1.
+
+    From z_out (N,), up to ``iterations`` Newton steps P dz = goal - epsilon, each damped by
+    halving (up to 6 trials) until |epsilon - goal|_inf decreases; stops at ``tol`` or when no
+    trial improves.  ``lin`` (:class:`DenseLinearisation` or :class:`BoxLinearisation`) picks
+    how epsilon is evaluated and P solved (:func:`_evaluate_at`, :func:`_solve`,
+    :func:`_copy_state`); ``current`` ends as the state (epsilon first) at z_out, ``candidate``
+    is the trial scratch.  rhs, work,
+    trial: (N,) scratch (rhs may be work).  stats[0] = the final miss, stats[1] = iterations;
+    a singular solve sets stats[2] = 1, stats[3] = 2 (corrector stage) and stops.  Returns the
+    final miss.
+    """
+    N = z_out.shape[0]
+    _evaluate_at(lin, z_out, current)
+    eps = current[0]
+    miss = _miss(eps, goal)
+    it = 0
+    while it < iterations and miss > tol and math.isfinite(miss):
+        for i in range(N):
+            rhs[i] = goal[i] - eps[i]
+        if not _solve(lin, current, rhs, work):
+            stats[2] = 1.0
+            stats[3] = 2.0
+            break
+        it += 1
+        step = 1.0
+        improved = False
+        for _ in range(6):
+            for i in range(N):
+                trial[i] = z_out[i] + step * work[i]
+            _evaluate_at(lin, trial, candidate)
+            trial_miss = _miss(candidate[0], goal)
+            if trial_miss < miss:
+                z_out[:] = trial
+                _copy_state(lin, candidate, current)
+                miss = trial_miss
+                improved = True
+                break
+            step *= 0.5
+        if not improved:
+            break
+    stats[0] = miss
+    stats[1] = it
+    return miss
+
+
 @njit(cache=True, fastmath=False)
 def box_step(
     z,
@@ -471,39 +643,21 @@ def box_step(
     for i in range(N):
         z_lin[i] = z[i] + work[i]
         z_out[i] = z_lin[i] + correction[i]
-    evaluate_box(z_out, om, p, A, b, d, eps_fb, n, m, eps_t, lam1_t, lam2_t)
-    miss = _miss(eps_t, goal)
-    it = 0
-    while it < iterations and miss > tol and math.isfinite(miss):
-        for i in range(N):
-            trial[i] = goal[i] - eps_t[i]
-        if not _box_or_dense(
-            om, A, lam1_t, lam2_t, trial, n, m, work, hd, S, LUs, spiv, sv, sw, P, LU, piv, stats
-        ):
-            stats[2] = 1.0
-            stats[3] = 2.0
-            break
-        it += 1
-        step = 1.0
-        improved = False
-        for _ in range(6):
-            for i in range(N):
-                trial[i] = z_out[i] + step * work[i]
-            evaluate_box(trial, om, p, A, b, d, eps_fb, n, m, eps, lam1, lam2)
-            trial_miss = _miss(eps, goal)
-            if trial_miss < miss:
-                z_out[:] = trial
-                eps_t[:] = eps
-                lam1_t[:] = lam1
-                lam2_t[:] = lam2
-                miss = trial_miss
-                improved = True
-                break
-            step *= 0.5
-        if not improved:
-            break
-    stats[0] = miss
-    stats[1] = it
+    miss = _damped_newton(
+        z_out,
+        goal,
+        iterations,
+        tol,
+        trial,
+        work,
+        trial,
+        BoxLinearisation(
+            om, p, A, b, d, eps_fb, n, m, hd, S, LUs, spiv, sv, sw, P, LU, piv, stats
+        ),
+        (eps_t, lam1_t, lam2_t),
+        (eps, lam1, lam2),
+        stats,
+    )
     if stats[2] != 0.0:
         return
     big = 0.0
