@@ -57,6 +57,17 @@ _PIVOT_TOL = 1e-300
 
 
 @njit(cache=True, fastmath=False)
+def _equality_rows(A, b, z, n, m, out):
+    """out[n + k] = A[k] y - b[k] for k < m, y = z[:n]: the equality rows of epsilon (eq. 5),
+    or with (A_dot, b_dot) their part of Q z + rho (eq. 7)."""
+    for k in range(m):
+        s = -b[k]
+        for j in range(n):
+            s += A[k, j] * z[j]
+        out[n + k] = s
+
+
+@njit(cache=True, fastmath=False)
 def evaluate(z, Om, p, A, b, C, d, eps_fb, n, m, l, eps, P, lam1, lam2):
     """epsilon (eq. 5) into eps and P (eq. 7) into P at z; lam1/lam2 get diag(Lambda_1/2)."""
     for i in range(n):
@@ -71,12 +82,10 @@ def evaluate(z, Om, p, A, b, C, d, eps_fb, n, m, l, eps, P, lam1, lam2):
             s += C[k, i] * z[n + m + k]
             P[i, n + m + k] = C[k, i]
         eps[i] = s
+    _equality_rows(A, b, z, n, m, eps)
     for k in range(m):
-        s = -b[k]
         for j in range(n):
-            s += A[k, j] * z[j]
             P[n + k, j] = A[k, j]
-        eps[n + k] = s
     for k in range(l):
         s = d[k]
         for j in range(n):
@@ -104,11 +113,7 @@ def rates(z, dOm, dp, dA, db, dC, dd, n, m, l, lam1, out):
         for k in range(l):
             s += dC[k, i] * z[n + m + k]
         out[i] = s
-    for k in range(m):
-        s = -db[k]
-        for j in range(n):
-            s += dA[k, j] * z[j]
-        out[n + k] = s
+    _equality_rows(dA, db, z, n, m, out)
     for k in range(l):
         s = dd[k]
         for j in range(n):
@@ -176,6 +181,14 @@ def _miss(eps, goal):
 
 
 @njit(cache=True, fastmath=False)
+def _singular(stats, stage):
+    """Report a singular solve: stats[2] = 1 and stats[3] = the stage (1 predictor, 2
+    corrector); the caller finishes the step with least squares."""
+    stats[2] = 1.0
+    stats[3] = stage
+
+
+@njit(cache=True, fastmath=False)
 def exact_step(
     z,
     P0,
@@ -221,8 +234,7 @@ def exact_step(
     stats[2] = 0.0
     stats[3] = 0.0
     if not lu_solve(P0, rhs, LU, piv, work):
-        stats[2] = 1.0
-        stats[3] = 1.0
+        _singular(stats, 1.0)
         return
     for i in range(N):
         z_lin[i] = z[i] + work[i]
@@ -272,11 +284,7 @@ def evaluate_box(z, om, p, A, b, d, eps_fb, n, m, eps, lam1, lam2):
         s += z[o2 + i]
         s -= z[o2 + n + i]
         eps[i] = s
-    for k in range(m):
-        s = -b[k]
-        for j in range(n):
-            s += A[k, j] * z[j]
-        eps[n + k] = s
+    _equality_rows(A, b, z, n, m, eps)
     for k in range(2 * n):
         s = d[k] - z[k] if k < n else d[k] + z[k - n]  # n(t) = d - C y of eq. 5
         lam = z[o2 + k]
@@ -295,11 +303,7 @@ def rates_box(z, dOm, dp, dA, db, dd, n, m, lam1, out):
         for k in range(m):
             s += dA[k, i] * z[n + k]
         out[i] = s
-    for k in range(m):
-        s = -db[k]
-        for j in range(n):
-            s += dA[k, j] * z[j]
-        out[n + k] = s
+    _equality_rows(dA, db, z, n, m, out)
     o2 = n + m
     for k in range(2 * n):
         out[o2 + k] = (1.0 - lam1[k]) * dd[k]
@@ -547,8 +551,7 @@ def _damped_newton(
         for i in range(N):
             rhs[i] = goal[i] - eps[i]
         if not _solve(lin, current, rhs, work):
-            stats[2] = 1.0
-            stats[3] = 2.0
+            _singular(stats, 2.0)
             break
         it += 1
         step = 1.0
@@ -637,8 +640,7 @@ def box_step(
     if not _box_or_dense(
         om0, A0, lam1, lam2, trial, n, m, work, hd, S, LUs, spiv, sv, sw, P, LU, piv, stats
     ):
-        stats[2] = 1.0
-        stats[3] = 1.0
+        _singular(stats, 1.0)
         return
     for i in range(N):
         z_lin[i] = z[i] + work[i]
