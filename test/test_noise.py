@@ -20,6 +20,14 @@ def test_deterministic_models_have_the_paper_values() -> None:
     assert parse_noise("none").bound == 0.0
 
 
+def test_waveform_models_keep_their_amplitude_and_spec() -> None:
+    constant, sine = parse_noise("constant:-0.25"), parse_noise("sine:1.5")
+    assert (constant.c, constant.amplitude, constant.spec) == (-0.25, -0.25, "constant:-0.25")
+    assert (sine.amplitude, sine.spec) == (1.5, "sine:1.5")
+    assert sine.sample(0.0, 2).tolist() == [0.0, 0.0]
+    assert repr(constant) == "ConstantNoise('constant:-0.25')"
+
+
 def test_paper_robot_noise_is_bounded_seeded_and_rate_independent() -> None:
     noise = parse_noise("paper-robot")
     assert noise.bound == pytest.approx(math.sqrt(2.0) + 2.0)

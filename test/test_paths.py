@@ -166,6 +166,32 @@ def test_invalid_parameters_raise(factory: Callable[[], DesiredPath]) -> None:
         factory()
 
 
+def test_size_parameter_is_named_in_errors_and_shared_by_the_planar_paths() -> None:
+    with pytest.raises(ValueError, match="radius must be finite and > 0"):
+        CirclePath(P0, radius=0.0)
+    with pytest.raises(ValueError, match="size must be finite and > 0"):
+        CloverPath(P0, size=math.inf)
+    circle = CirclePath(P0, radius=0.07)
+    assert circle.radius == circle.size == 0.07
+    assert CloverPath(P0, size=0.08).size == 0.08
+
+
+def test_endless_path_and_the_default_of_is_cyclic() -> None:
+    from foznn_planner.core.paths import EndlessPath, PathSample
+
+    class Hold(EndlessPath):
+        def __init__(self) -> None:
+            self.p0 = np.array(P0, dtype=float)
+
+        def sample(self, t: float) -> PathSample:
+            return self._at_rest(self.p0)
+
+    hold = Hold()
+    assert hold.duration == math.inf and hold.period == math.inf
+    assert not hold.is_cyclic
+    assert CirclePath(P0).is_cyclic and not PointToPointPath(P0, P1, 1.0).is_cyclic
+
+
 def test_non_finite_time_raises() -> None:
     with pytest.raises(ValueError):
         CloverPath(P0).sample(float("nan"))
