@@ -67,7 +67,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
@@ -144,19 +144,8 @@ class TargetConfig:
     angular_leash: float = 0.3
 
     def __post_init__(self) -> None:
-        for name in (
-            "max_velocity",
-            "max_acceleration",
-            "max_angular_velocity",
-            "max_angular_acceleration",
-            "bandwidth",
-            "timeout",
-            "reach_min",
-            "reach_max",
-            "leash",
-            "angular_leash",
-        ):
-            _positive(f"target_{name}", getattr(self, name))
+        for field in fields(self):  # every setting is a finite number > 0
+            _positive(f"target_{field.name}", getattr(self, field.name))
         if self.reach_min >= self.reach_max:
             raise ValueError("target_reach_min must be < target_reach_max")
 
