@@ -220,3 +220,71 @@ def test_target_streams_are_in_the_benchmark(tiny_run):
     assert pose["scenario"]["task"] == "pose"
     assert _row(pose, "FOZNN PTC")["orientation_max_rad"] < 1e-3
     assert "orientation_max_rad" not in _row(jumps, "FOZNN PTC")
+
+
+class _RecordingIK:
+    """A stand-in for the pink/mink module: solve_ik records its call and returns a fixed
+    command, or raises when told to (the tools are not installed in the main venv)."""
+
+    def __init__(self, fail: bool = False) -> None:
+        self.calls: list[tuple] = []
+        self.fail = fail
+
+    def solve_ik(
+        self, configuration: _Recorder, tasks: list, dt: float, **options: object
+    ) -> np.ndarray:
+        self.calls.append((configuration.theta.copy(), tuple(tasks), dt, options))
+        if self.fail:
+            raise RuntimeError("infeasible")
+        return np.full(7, 0.1)
+
+
+class _Recorder:
+    """Configuration, frame task and posture task stand-ins: they keep what they are given."""
+
+    def __init__(self) -> None:
+        self.theta = np.zeros(7)
+        self.target = None
+
+    def update(self, theta: np.ndarray) -> None:
+        self.theta = np.array(theta, dtype=float)
+
+    def set_target(self, target: object) -> None:
+        self.target = target
+
+
+@pytest.mark.parametrize("fail", [False, True])
+def test_solve_ik_entries_share_start_and_tick(fail: bool) -> None:
+    class Entry(compare_entries._SolveIKEntry):
+        family = "pink"
+        _solve_options = {"safety_break": False}  # noqa: RUF012
+
+        def __init__(self, scenario: compare_entries.Scenario) -> None:
+            super().__init__(scenario)
+            self._ik, self.qp_solver, self.limits = _RecordingIK(fail), "daqp", ["limits"]
+            self.configuration, self.frame_task, self.posture = None, _Recorder(), _Recorder()
+
+        def _load_configuration(self, theta0: np.ndarray) -> None:
+            self.configuration = _Recorder()
+
+        def _frame_target(self, t: float) -> tuple[float, np.ndarray]:
+            return (t, self.configuration.theta.copy())
+
+    scenario = compare_entries.Scenario(rate=100.0)
+    entry = Entry(scenario)
+    theta0 = np.asarray(scenario.start_pose, dtype=float)
+    y0 = entry.start(theta0)
+    np.testing.assert_array_equal(entry.posture.target, theta0)  # posture at the start pose
+    y1 = entry.command(0.01, theta0 + 0.01)
+    assert [c[0].tolist() for c in entry._ik.calls] == [theta0.tolist(), (theta0 + 0.01).tolist()]
+    assert entry._ik.calls[0][1:] == (
+        (entry.frame_task, entry.posture),
+        0.01,
+        {"solver": "daqp", "limits": ["limits"], "safety_break": False},
+    )
+    t, theta = entry.frame_task.target  # re-targeted from the updated configuration
+    assert t == 0.01 and np.array_equal(theta, theta0 + 0.01)
+    expected = np.zeros(7) if fail else np.full(7, 0.1)  # a failed solve: previous y clipped
+    np.testing.assert_array_equal(y0, expected)
+    np.testing.assert_array_equal(y1, expected)
+    assert entry.failures == (2 if fail else 0)
