@@ -32,6 +32,7 @@ import re
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,9 +41,10 @@ from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.follow import shoulder_position
 from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
 from foznn_planner.core.kinematics import ArmKinematics
-from foznn_planner.core.paths import DesiredPath, PathSample
+from foznn_planner.core.paths import DesiredPath, EndlessPath, PathSample
 from foznn_planner.core.planner import Planner
 from foznn_planner.core.pose_task import PoseMotionTVQP
+from foznn_planner.core.problem import QPData
 from foznn_planner.core.robot import RIZON4
 from foznn_planner.core.status import Status
 from foznn_planner.core.targets import (
@@ -144,7 +146,7 @@ class Scenario:
         ).validated()
 
 
-class StreamReference(DesiredPath):
+class StreamReference(EndlessPath):
     """The filtered desired pose of a stream scenario, as every entry gets it: the planner's
     own :class:`~foznn_planner.core.targets.TargetReference` (default TargetConfig) fed with
     the stream's rows at the tick times (:meth:`tick`, once per tick; no leash).  Peers set
@@ -162,14 +164,6 @@ class StreamReference(DesiredPath):
         )
         self.h = scenario.h
         self._t = math.nan
-
-    @property
-    def duration(self) -> float:
-        return math.inf
-
-    @property
-    def is_cyclic(self) -> bool:
-        return False
 
     def tick(self, t: float) -> None:
         """Feed the rows due at t [s] and define the reference's piece [t, t + h]."""
@@ -239,9 +233,11 @@ class Entry(ABC):
         self.failures = 0
         self._y = np.zeros(7)
 
-    @abstractmethod
     def start(self, theta0: Array) -> Array:
-        """Initialise at t = 0, theta0 [rad] (7,) at rest; return y_0 [rad/s] (7,) (untimed)."""
+        """Initialise at t = 0, theta0 [rad] (7,) at rest; return y_0 [rad/s] (7,) (untimed):
+        by default the command at t = 0."""
+        self._y = self.command(0.0, theta0)
+        return self._y
 
     @abstractmethod
     def command(self, t: float, theta: Array) -> Array:
@@ -336,6 +332,34 @@ class ZNNEntry(Entry):
 
 
 # ---------------------------------------------------------------------------- QP per tick
+class _DaqpBoxQP:
+    """DAQP on a QP in the box form of our problems' data: min y^T Omega y / 2 + p^T y subject
+    to A y = b (m rows) and -d[n:] <= y <= d[:n] (simple bounds), with its buffers kept (DAQP
+    wants writable ones).
+
+    Args:
+        daqp: the daqp module; n: variables; m: equality rows.
+    """
+
+    def __init__(self, daqp: Any, n: int, m: int) -> None:
+        self._daqp, self.n = daqp, n
+        self._H = np.empty((n, n))
+        self._sense = np.zeros(n + m, dtype=np.intc)
+        self._sense[n:] = 5  # equality rows
+        self._upper, self._lower = np.empty(n + m), np.empty(n + m)
+        self._A = np.empty((m, n))
+
+    def solve(self, d: QPData) -> tuple[Array, int]:
+        """The solution (n,) and DAQP's exit flag (< 1: failed) for the data d."""
+        n, up, lo = self.n, self._upper, self._lower
+        np.copyto(self._H, d.Omega)
+        up[:n], lo[:n] = d.d[:n], -d.d[n:]
+        up[n:], lo[n:] = d.b, d.b
+        np.copyto(self._A, d.A)
+        x, _, flag, _ = self._daqp.solve(self._H, d.p, self._A, up, lo, self._sense)
+        return x, flag
+
+
 class QPEntry(Entry):
     """Solve our eq. 21 QP (CyclicMotionTVQP.data(t_k)) from scratch every tick.
 
@@ -373,20 +397,15 @@ class QPEntry(Entry):
         else:
             self.problem, self._desired = build_problem(scenario.spec(), kin)
         n, m = 7, self.problem.m
-        self._H = np.empty((n, n))  # the solvers want writable buffers
         if backend == "daqp":
             import daqp
 
-            self._daqp = daqp
-            self._sense = np.zeros(n + m, dtype=np.intc)
-            self._sense[n:] = 5  # equality rows
-            self._upper = np.empty(n + m)
-            self._lower = np.empty(n + m)
-            self._A = np.empty((m, n))
+            self._daqp = _DaqpBoxQP(daqp, n, m)
         elif backend == "quadprog":
             import quadprog
 
             self._quadprog = quadprog
+            self._H = np.empty((n, n))  # quadprog wants a writable buffer
             self._Cqp = np.empty((n, m + 2 * n))
             self._Cqp[:, m : m + n] = np.eye(n)
             self._Cqp[:, m + n :] = -np.eye(n)
@@ -394,28 +413,20 @@ class QPEntry(Entry):
         else:
             raise ValueError(f"unknown QP backend {backend!r}")
 
-    def start(self, theta0: Array) -> Array:
-        self._y = self.command(0.0, theta0)
-        return self._y
-
     def command(self, t: float, theta: Array) -> Array:
         if isinstance(self._desired, StreamReference):
             self._desired.tick(t)
         self.problem.set_measurement(t, theta, self._y)
         d = self.problem.data(t)
         n, m = 7, self.problem.m
-        np.copyto(self._H, d.Omega)
         if self.backend == "daqp":
-            up, lo = self._upper, self._lower
-            up[:n], lo[:n] = d.d[:n], -d.d[n:]
-            up[n:], lo[n:] = d.b, d.b
-            np.copyto(self._A, d.A)
-            x, _, flag, _ = self._daqp.solve(self._H, d.p, self._A, up, lo, self._sense)
+            x, flag = self._daqp.solve(d)
             if flag < 1:
                 self._y = self._fallback()
                 return self._y
             self._y = np.asarray(x, dtype=float)
             return self._y
+        np.copyto(self._H, d.Omega)
         C, b = self._Cqp, self._bqp
         C[:, :m] = d.A.T
         b[:m] = d.b
@@ -443,7 +454,6 @@ class TimeScaledQPEntry(Entry):
             raise ValueError(f"the time-scaled QP entry uses daqp, got {backend!r}")
         import daqp
 
-        self._daqp = daqp
         self.name = "QP per tick (daqp) time-scaled"
         kin = ArmKinematics()
         spec = scenario.spec()
@@ -457,18 +467,9 @@ class TimeScaledQPEntry(Entry):
             mu=spec.mu,
             task_gain=spec.task_gain,
         )
-        n = 8
-        self._H = np.empty((n, n))
-        self._sense = np.zeros(n + 3, dtype=np.intc)
-        self._sense[n:] = 5  # equality rows
-        self._upper, self._lower = np.empty(n + 3), np.empty(n + 3)
-        self._A = np.empty((3, n))
+        self._daqp = _DaqpBoxQP(daqp, 8, 3)
         self._s, self._s_dot = 0.0, 0.0
         self._t_last = 0.0
-
-    def start(self, theta0: Array) -> Array:
-        self._y = self.command(0.0, theta0)
-        return self._y
 
     def command(self, t: float, theta: Array) -> Array:
         self._s += (t - self._t_last) * self._s_dot
@@ -476,14 +477,7 @@ class TimeScaledQPEntry(Entry):
         problem = self.problem
         problem.set_measurement(t, theta, self._y)
         problem.set_phase(self._s, self._s_dot)
-        d = problem.data(t)
-        n = 8
-        np.copyto(self._H, d.Omega)
-        up, lo = self._upper, self._lower
-        up[:n], lo[:n] = d.d[:n], -d.d[n:]
-        up[n:], lo[n:] = d.b, d.b
-        np.copyto(self._A, d.A)
-        x, _, flag, _ = self._daqp.solve(self._H, d.p, self._A, up, lo, self._sense)
+        x, flag = self._daqp.solve(problem.data(t))
         if flag < 1:
             self._y, self._s_dot = self._fallback(), 0.0
             return self._y
@@ -498,11 +492,54 @@ class TimeScaledQPEntry(Entry):
 
 
 # ---------------------------------------------------------------------------- peers
-class PinkEntry(Entry):
+class _SolveIKEntry(Entry):
+    """A qpsolvers-based peer (pink, mink): a FrameTask on the flange and a PostureTask at the
+    start pose under configuration and velocity limits; each tick moves the frame task's target
+    one step of the common task ahead and calls the tool's ``solve_ik``.
+
+    Subclasses set ``_ik`` (the tool's module), ``configuration``, ``frame_task``, ``posture``,
+    ``limits``, ``qp_solver`` and implement the two tool-specific hooks.
+    """
+
+    #: extra keyword arguments of the tool's solve_ik
+    _solve_options: ClassVar[dict[str, Any]] = {}
+
+    def _load_configuration(self, theta0: Array) -> None:
+        """Put the tool's configuration at theta0 [rad] (7,)."""
+        raise NotImplementedError
+
+    def _frame_target(self, t: float) -> Any:
+        """The frame task's target at t [s] (the tool's SE3), from the current configuration."""
+        raise NotImplementedError
+
+    def start(self, theta0: Array) -> Array:
+        self._load_configuration(theta0)
+        self.posture.set_target(np.asarray(self.scenario.start_pose, dtype=float))
+        return super().start(theta0)
+
+    def command(self, t: float, theta: Array) -> Array:
+        self.configuration.update(theta)
+        self.frame_task.set_target(self._frame_target(t))
+        try:
+            self._y = self._ik.solve_ik(
+                self.configuration,
+                [self.frame_task, self.posture],
+                self.h,
+                solver=self.qp_solver,
+                limits=self.limits,
+                **self._solve_options,
+            )
+        except Exception:
+            self._y = self._fallback()
+        return self._y
+
+
+class PinkEntry(_SolveIKEntry):
     """pink (Pinocchio + qpsolvers): FrameTask (position) + PostureTask, configuration and
     velocity limits from the paper-limits URDF."""
 
     family = "pink"
+    _solve_options: ClassVar[dict[str, Any]] = {"safety_break": False}
 
     def __init__(self, scenario: Scenario, solver: str = "daqp") -> None:
         super().__init__(scenario)
@@ -511,7 +548,7 @@ class PinkEntry(Entry):
         from pink.limits import ConfigurationLimit, VelocityLimit
         from pink.tasks import FrameTask, PostureTask
 
-        self._pin, self._pink = pin, pink
+        self._pin, self._ik = pin, pink
         self.qp_solver = solver
         self.name = f"pink ({solver})"
         self._desired = desired_for(scenario, ArmKinematics())
@@ -524,35 +561,17 @@ class PinkEntry(Entry):
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
         self.configuration = None
 
-    def start(self, theta0: Array) -> Array:
-        self.configuration = self._pink.Configuration(self.model, self.data, theta0.copy())
-        self.posture.set_target(np.asarray(self.scenario.start_pose, dtype=float))
-        self._y = self.command(0.0, theta0)
-        return self._y
+    def _load_configuration(self, theta0: Array) -> None:
+        self.configuration = self._ik.Configuration(self.model, self.data, theta0.copy())
 
-    def command(self, t: float, theta: Array) -> Array:
-        pin, conf = self._pin, self.configuration
-        conf.update(theta)
-        pose = conf.get_transform_frame_to_world(_FLANGE)
+    def _frame_target(self, t: float) -> Any:
+        pose = self.configuration.get_transform_frame_to_world(_FLANGE)
         p = pose.translation + self.h * self._task_velocity(t, pose.translation)
         R = self._task_rotation(t, pose.rotation) if self._orientation_cost else pose.rotation
-        target = pin.SE3(R, p)
-        self.frame_task.set_target(target)
-        try:
-            self._y = self._pink.solve_ik(
-                conf,
-                [self.frame_task, self.posture],
-                self.h,
-                solver=self.qp_solver,
-                limits=self.limits,
-                safety_break=False,
-            )
-        except Exception:
-            self._y = self._fallback()
-        return self._y
+        return self._pin.SE3(R, p)
 
 
-class MinkEntry(Entry):
+class MinkEntry(_SolveIKEntry):
     """mink (MuJoCo + qpsolvers) on our URDF compiled by sim_bridge.mujoco_model.load_spec,
     joint ranges set to the paper's limits; FrameTask on ``flange_site`` + PostureTask."""
 
@@ -564,7 +583,7 @@ class MinkEntry(Entry):
 
         from sim_bridge.mujoco_model import JOINT_NAMES, load_spec
 
-        self._mink = mink
+        self._ik = mink
         self.qp_solver = solver
         self.name = f"mink ({solver})"
         self._desired = desired_for(scenario, ArmKinematics())
@@ -591,34 +610,17 @@ class MinkEntry(Entry):
         if qadr != list(range(7)) or self.model.nq != 7:
             raise ValueError("MuJoCo model joint order differs from joint1..joint7")
 
-    def start(self, theta0: Array) -> Array:
+    def _load_configuration(self, theta0: Array) -> None:
         self.configuration.update(theta0.copy())
-        self.posture.set_target(np.asarray(self.scenario.start_pose, dtype=float))
-        self._y = self.command(0.0, theta0)
-        return self._y
 
-    def command(self, t: float, theta: Array) -> Array:
-        mink, conf = self._mink, self.configuration
-        conf.update(theta)
-        pose = conf.get_transform_frame_to_world("flange_site", "site")
+    def _frame_target(self, t: float) -> Any:
+        pose = self.configuration.get_transform_frame_to_world("flange_site", "site")
         p = pose.translation()
         p_next = p + self.h * self._task_velocity(t, p)
         R = pose.rotation()
         if self._orientation_cost:
-            R = mink.SO3.from_matrix(self._task_rotation(t, R.as_matrix()))
-        target = mink.SE3.from_rotation_and_translation(R, p_next)
-        self.frame_task.set_target(target)
-        try:
-            self._y = mink.solve_ik(
-                conf,
-                [self.frame_task, self.posture],
-                self.h,
-                solver=self.qp_solver,
-                limits=self.limits,
-            )
-        except Exception:
-            self._y = self._fallback()
-        return self._y
+            R = self._ik.SO3.from_matrix(self._task_rotation(t, R.as_matrix()))
+        return self._ik.SE3.from_rotation_and_translation(R, p_next)
 
 
 class OinkEntry(Entry):
@@ -664,10 +666,6 @@ class OinkEntry(Entry):
         ]
         self.tasks = [self.frame_task, self.posture]
         self._dq = np.zeros(7)
-
-    def start(self, theta0: Array) -> Array:
-        self._y = self.command(0.0, theta0)
-        return self._y
 
     def command(self, t: float, theta: Array) -> Array:
         pose = self.scene.forwardKinematics(theta, _FLANGE)

@@ -67,14 +67,14 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .paths import DesiredPath, PathSample
+from .paths import EndlessPath, PathSample
 from .problem import Array
 
 __all__ = [
@@ -144,19 +144,8 @@ class TargetConfig:
     angular_leash: float = 0.3
 
     def __post_init__(self) -> None:
-        for name in (
-            "max_velocity",
-            "max_acceleration",
-            "max_angular_velocity",
-            "max_angular_acceleration",
-            "bandwidth",
-            "timeout",
-            "reach_min",
-            "reach_max",
-            "leash",
-            "angular_leash",
-        ):
-            _positive(f"target_{name}", getattr(self, name))
+        for field in fields(self):  # every setting is a finite number > 0
+            _positive(f"target_{field.name}", getattr(self, field.name))
         if self.reach_min >= self.reach_max:
             raise ValueError("target_reach_min must be < target_reach_max")
 
@@ -342,7 +331,7 @@ def _filter_acceleration(
     return _clip_norm(gain * (v_ref - v), a_max)
 
 
-class TargetReference(DesiredPath):
+class TargetReference(EndlessPath):
     """The desired flange pose of ``path_kind: target`` (see the module docstring).
 
     Args:
@@ -374,14 +363,6 @@ class TargetReference(DesiredPath):
         self.flags = 0
         self.target: Target | None = None
         self.target_position = self.p0.copy()
-
-    @property
-    def duration(self) -> float:
-        return math.inf
-
-    @property
-    def is_cyclic(self) -> bool:
-        return False
 
     def configure(self, config: TargetConfig) -> None:
         """New bounds from the next :meth:`advance` (the state stays)."""
