@@ -484,6 +484,60 @@ def machine_info() -> dict:
     }
 
 
+def _scenario_row(run: EntryRun, scenario: Scenario, kin: ArmKinematics) -> tuple[dict, Array]:
+    """The metrics row of one entry's run and its tracking-error series (N,) [m]: paths add the
+    distance to the curve, target streams of a pose task the orientation errors [rad]."""
+    err = tracking_errors(run, scenario, kin)
+    if scenario.stream is None:
+        return metrics(run, scenario, err, curve_distances(run, scenario, kin)), err
+    row = metrics(run, scenario, err)
+    if scenario.task == "pose":
+        orient = orientation_errors(run, scenario, kin)
+        row["orientation_max_rad"] = float(np.nanmax(orient))
+        row["orientation_rms_rad"] = float(np.sqrt(np.nanmean(orient**2)))
+    return row, err
+
+
+def run_one_scenario(
+    config: BenchConfig,
+    scenario: Scenario,
+    name: str,
+    kin: ArmKinematics,
+    pink_best: str | None,
+    results: dict,
+    traces: dict,
+    log: Callable[[str], None] = print,
+) -> None:
+    """Every entry on ``scenario`` (path or target stream ``name``, labelled NAME@RATEHz): its
+    rows appended to ``results["scenarios"]``, its (t, err, qd) series to ``traces[label]``."""
+    label = f"{name}@{scenario.rate:g}Hz"
+    live, missing = build_entries(config, scenario, pink_best)
+    tic = time.perf_counter()
+    runs = run_scenario(scenario, live, log, config.block)
+    rows, traces[label] = [], {}
+    for run in runs:
+        row, err = _scenario_row(run, scenario, kin)
+        rows.append(row)
+        traces[label][run.name] = (run.t, err, run.qd)
+    ours = next((r["step_median_us"] for r in rows if r["entry"] == OURS), math.nan)
+    for r in rows:
+        r["ours_over_entry"] = ours / r["step_median_us"]
+    results["scenarios"].append(
+        {
+            "label": label,
+            "path": name,
+            "rate_hz": scenario.rate,
+            "scenario": asdict(scenario),
+            "rows": rows,
+            "missing": missing,
+        }
+    )
+    log(
+        f"{label}: {len(live)} entries, {scenario.steps} ticks ({time.perf_counter() - tic:.1f} s)"
+    )
+    log(format_table(rows, missing))
+
+
 def run_streams(
     config: BenchConfig,
     kin: ArmKinematics,
@@ -500,38 +554,7 @@ def run_streams(
         scenario = Scenario(
             path="stream", rate=rate, duration=duration, stream=str(path), task=task
         )
-        label = f"{name}@{rate:g}Hz"
-        live, missing = build_entries(config, scenario, pink_best)
-        tic = time.perf_counter()
-        runs = run_scenario(scenario, live, log, config.block)
-        rows, traces[label] = [], {}
-        for run in runs:
-            err = tracking_errors(run, scenario, kin)
-            row = metrics(run, scenario, err)
-            if task == "pose":
-                orient = orientation_errors(run, scenario, kin)
-                row["orientation_max_rad"] = float(np.nanmax(orient))
-                row["orientation_rms_rad"] = float(np.sqrt(np.nanmean(orient**2)))
-            rows.append(row)
-            traces[label][run.name] = (run.t, err, run.qd)
-        ours = next((r["step_median_us"] for r in rows if r["entry"] == OURS), math.nan)
-        for r in rows:
-            r["ours_over_entry"] = ours / r["step_median_us"]
-        results["scenarios"].append(
-            {
-                "label": label,
-                "path": name,
-                "rate_hz": rate,
-                "scenario": asdict(scenario),
-                "rows": rows,
-                "missing": missing,
-            }
-        )
-        log(
-            f"{label}: {len(live)} entries, {scenario.steps} ticks "
-            f"({time.perf_counter() - tic:.1f} s)"
-        )
-        log(format_table(rows, missing))
+        run_one_scenario(config, scenario, name, kin, pink_best, results, traces, log)
 
 
 def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict, dict]:
@@ -559,34 +582,7 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tu
     for name, kind, size, period, duration in config.paths:
         for rate in config.rates:
             scenario = Scenario(path=kind, rate=rate, duration=duration, size=size, period=period)
-            label = f"{name}@{rate:g}Hz"
-            live, missing = build_entries(config, scenario, pink_best)
-            tic = time.perf_counter()
-            runs = run_scenario(scenario, live, log, config.block)
-            rows = []
-            traces[label] = {}
-            for run in runs:
-                err = tracking_errors(run, scenario, kin)
-                rows.append(metrics(run, scenario, err, curve_distances(run, scenario, kin)))
-                traces[label][run.name] = (run.t, err, run.qd)
-            ours = next((r["step_median_us"] for r in rows if r["entry"] == OURS), math.nan)
-            for r in rows:
-                r["ours_over_entry"] = ours / r["step_median_us"]
-            results["scenarios"].append(
-                {
-                    "label": label,
-                    "path": name,
-                    "rate_hz": rate,
-                    "scenario": asdict(scenario),
-                    "rows": rows,
-                    "missing": missing,
-                }
-            )
-            log(
-                f"{label}: {len(live)} entries, {scenario.steps} ticks "
-                f"({time.perf_counter() - tic:.1f} s)"
-            )
-            log(format_table(rows, missing))
+            run_one_scenario(config, scenario, name, kin, pink_best, results, traces, log)
     run_streams(config, kin, pink_best, results, traces, log)
     if config.cold_check and config.paths:
         name, kind, size, period, duration = config.paths[0]

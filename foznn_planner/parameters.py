@@ -117,6 +117,20 @@ def _p(
     )
 
 
+def _joint_angles(name: str, description: str, *, group: str) -> ParamSpec:
+    """A joint-angle vector parameter [rad] (7,), each entry within +-_TWO_PI."""
+    return _p(
+        name,
+        "double_array",
+        description,
+        unit="rad",
+        group=group,
+        minimum=-_TWO_PI,
+        maximum=_TWO_PI,
+        length=7,
+    )
+
+
 #: The table: every setting of the planner node, in documentation order.
 PARAMETERS: tuple[ParamSpec, ...] = (
     # solver (eq. 12 and Table 2)
@@ -258,36 +272,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         group="path",
         choices=cfg.START_MODES,
     ),
-    _p(
+    _joint_angles(
         "start_pose",
-        "double_array",
         "configured start pose (start_from: configured), joint1..joint7",
-        unit="rad",
         group="path",
-        minimum=-_TWO_PI,
-        maximum=_TWO_PI,
-        length=7,
     ),
     # limits
-    _p(
-        "joint_lower_limits",
-        "double_array",
-        "joint-angle lower limits theta^-",
-        unit="rad",
-        group="limits",
-        minimum=-_TWO_PI,
-        maximum=_TWO_PI,
-        length=7,
-    ),
-    _p(
-        "joint_upper_limits",
-        "double_array",
-        "joint-angle upper limits theta^+ (> lower)",
-        unit="rad",
-        group="limits",
-        minimum=-_TWO_PI,
-        maximum=_TWO_PI,
-        length=7,
+    _joint_angles("joint_lower_limits", "joint-angle lower limits theta^-", group="limits"),
+    _joint_angles(
+        "joint_upper_limits", "joint-angle upper limits theta^+ (> lower)", group="limits"
     ),
     _p(
         "velocity_lower",
