@@ -5,14 +5,21 @@ from __future__ import annotations
 
 import os
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from bad_start import (
+    READ_ONLY,
+    SHARED_CASES,
+    BadStart,
+    NodeStart,
+    needs_sysfs,
+    run_bad_start,
+    shared_case,
+)
 
 from foznn_planner.description import urdf_path
-from foznn_planner.harness import isolated_env
 from foznn_planner.startup import (
     StartupError,
     check_parameter_override,
@@ -24,9 +31,6 @@ from foznn_planner.startup import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-#: a directory in which nobody, not even root, can create a file (sysfs)
-READ_ONLY = Path("/sys")
-needs_sysfs = pytest.mark.skipif(not READ_ONLY.is_dir(), reason="needs Linux sysfs")
 
 
 # ---------------------------------------------------------------------------- pure checks
@@ -134,52 +138,37 @@ def _prefix_without_joint7(tmp_path: Path) -> str:
     return f"{tmp_path / 'prefix'}{os.pathsep}{sys.prefix}"
 
 
-def _case(tmp_path: Path, case: str) -> tuple[list[str], dict[str, str], str]:
+BRIDGE = NodeStart(
+    module="sim_bridge.node",
+    section="sim_bridge",
+    params_name="bridge.yaml",
+    unclosed_list="pacing: [lockstep",
+    valid_line="pacing: lockstep",
+    invalid_line="pacing: sideways",
+    invalid_name="pacing",
+    flag_only="duration",
+    array="initial_pose",
+    log_dir="log_dir",
+)
+
+
+def _case(tmp_path: Path, case: str) -> BadStart:
     """(ros args, extra env, the name the error line must contain) of one bad start."""
     (tmp_path / "afile").write_text("")
-    params = tmp_path / "bridge.yaml"
-    log_dir = ["-p", f"log_dir:={tmp_path / 'runs'}"]
-    if case == "missing_file":
-        return ["--params-file", str(tmp_path / "nope.yaml")], {}, "nope.yaml"
-    if case == "yaml_syntax":
-        params.write_text("sim_bridge:\n  ros__parameters:\n    pacing: [lockstep\n")
-        return ["--params-file", str(params)], {}, str(params)
-    if case == "no_ros_parameters":
-        params.write_text("sim_bridge:\n  pacing: lockstep\n")
-        return ["--params-file", str(params)], {}, str(params)
-    if case == "directory_as_file":
-        return ["--params-file", str(tmp_path)], {}, str(tmp_path)
-    if case == "invalid_value_in_file":
-        params.write_text("sim_bridge:\n  ros__parameters:\n    pacing: sideways\n")
-        return ["--params-file", str(params), *log_dir], {}, "pacing"
-    if case == "malformed_p":
-        return ["-p", "duration"], {}, "duration"
-    if case == "malformed_p_value":
-        return ["-p", "initial_pose:=[0.1, 0.2"], {}, "initial_pose"
-    if case == "read_only_ros_log_dir":
-        return log_dir, {"ROS_LOG_DIR": str(READ_ONLY / "foznn")}, "ROS_LOG_DIR"
-    if case == "read_only_ros_home":
-        return log_dir, {"ROS_HOME": str(READ_ONLY), "ROS_LOG_DIR": ""}, "ROS_HOME"
     if case == "read_only_log_dir":
         return ["-p", f"log_dir:={READ_ONLY / 'foznn'}"], {}, str(READ_ONLY / "foznn")
     if case == "uncreatable_log_dir":
         return ["-p", f"log_dir:={tmp_path / 'afile' / 'runs'}"], {}, "log_dir"
     if case == "urdf_without_joint7":
         env = {"AMENT_PREFIX_PATH": _prefix_without_joint7(tmp_path)}
-        return log_dir, env, "joint7"
-    raise AssertionError(case)
+        return BRIDGE.base_args(tmp_path), env, "joint7"
+    start = shared_case(BRIDGE, tmp_path, case)
+    assert start is not None, case
+    return start
 
 
 CASES = [
-    "missing_file",
-    "yaml_syntax",
-    "no_ros_parameters",
-    "directory_as_file",
-    "invalid_value_in_file",
-    "malformed_p",
-    "malformed_p_value",
-    pytest.param("read_only_ros_log_dir", marks=needs_sysfs),
-    pytest.param("read_only_ros_home", marks=needs_sysfs),
+    *SHARED_CASES,
     pytest.param("read_only_log_dir", marks=needs_sysfs),
     "uncreatable_log_dir",
     "urdf_without_joint7",
@@ -188,20 +177,5 @@ CASES = [
 
 @pytest.mark.parametrize("case", CASES)
 def test_bad_bridge_start_is_one_line_and_exit_2(tmp_path, case):
-    ros_args, extra, name = _case(tmp_path, case)
-    env = isolated_env(ROS_LOG_DIR=str(tmp_path / "ros_log"))
-    env.update(extra)
-    out = subprocess.run(
-        [sys.executable, "-m", "sim_bridge.node", "--ros-args", *ros_args],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=90,
-    )
-    lines = [line for line in (out.stdout + out.stderr).splitlines() if line.strip()]
-    assert out.returncode == 2, out.stdout + out.stderr
-    assert len(lines) == 1, lines
-    assert name in lines[0], lines
-    assert "Traceback" not in lines[0]
+    run_bad_start(BRIDGE, tmp_path, _case(tmp_path, case))
     assert not list(tmp_path.rglob("*.mcap"))  # no run log left behind

@@ -1,0 +1,122 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The bad starts both nodes share (test_planner_startup, test_startup): a node started from the
+command line with a broken params file, a malformed ``-p`` or a read-only ROS log directory must
+print one line naming the file, parameter or variable and exit 2.
+
+:class:`NodeStart` holds what differs between the nodes (their module, params-file section and
+example parameters); :func:`shared_case` builds the arguments of a shared case and
+:func:`run_bad_start` starts the node and checks the one-line error.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from foznn_planner.harness import isolated_env
+
+#: a directory in which nobody, not even root, can create a file (sysfs)
+READ_ONLY = Path("/sys")
+needs_sysfs = pytest.mark.skipif(not READ_ONLY.is_dir(), reason="needs Linux sysfs")
+
+#: (ros args, extra environment, the name the error line must contain) of one bad start
+BadStart = tuple[list[str], dict[str, str], str]
+
+#: the cases :func:`shared_case` knows, in test order (the read-only ones need sysfs)
+SHARED_CASES = [
+    "missing_file",
+    "yaml_syntax",
+    "no_ros_parameters",
+    "directory_as_file",
+    "invalid_value_in_file",
+    "malformed_p",
+    "malformed_p_value",
+    pytest.param("read_only_ros_log_dir", marks=needs_sysfs),
+    pytest.param("read_only_ros_home", marks=needs_sysfs),
+]
+
+
+@dataclass(frozen=True)
+class NodeStart:
+    """One node's command line and the example parameters of its shared bad starts.
+
+    ``unclosed_list``: a ``name: [value`` line (YAML syntax error); ``valid_line`` /
+    ``invalid_line``: a ``name: value`` line of a valid / invalid value of ``invalid_name``;
+    ``flag_only``: a parameter given to ``-p`` without ``:=``; ``array``: a double_array
+    parameter given an unclosed list; ``log_dir``: a directory parameter every bad start sets
+    to ``runs`` in the test's directory (a run log of a node that started anyway stays there).
+    """
+
+    module: str
+    section: str
+    params_name: str
+    unclosed_list: str
+    valid_line: str
+    invalid_line: str
+    invalid_name: str
+    flag_only: str
+    array: str
+    log_dir: str | None = None
+
+    def base_args(self, tmp_path: Path) -> list[str]:
+        """The ros args every bad start of this node in ``tmp_path`` has."""
+        return [] if self.log_dir is None else ["-p", f"{self.log_dir}:={tmp_path / 'runs'}"]
+
+    def params_section(self, tmp_path: Path, body: str) -> Path:
+        """A params file in ``tmp_path`` of this node's section with ``body`` below it."""
+        params = tmp_path / self.params_name
+        params.write_text(f"{self.section}:\n{body}\n")
+        return params
+
+
+def shared_case(node: NodeStart, tmp_path: Path, case: str) -> BadStart | None:
+    """The bad start ``case`` of :data:`SHARED_CASES` for ``node``; None for another case."""
+    base = node.base_args(tmp_path)
+    if case == "missing_file":
+        return [*base, "--params-file", str(tmp_path / "nope.yaml")], {}, "nope.yaml"
+    if case == "yaml_syntax":
+        params = node.params_section(tmp_path, f"  ros__parameters:\n    {node.unclosed_list}")
+        return [*base, "--params-file", str(params)], {}, str(params)
+    if case == "no_ros_parameters":
+        params = node.params_section(tmp_path, f"  {node.valid_line}")
+        return [*base, "--params-file", str(params)], {}, str(params)
+    if case == "directory_as_file":
+        return [*base, "--params-file", str(tmp_path)], {}, str(tmp_path)
+    if case == "invalid_value_in_file":
+        params = node.params_section(tmp_path, f"  ros__parameters:\n    {node.invalid_line}")
+        return [*base, "--params-file", str(params)], {}, node.invalid_name
+    if case == "malformed_p":
+        return [*base, "-p", node.flag_only], {}, node.flag_only
+    if case == "malformed_p_value":
+        return [*base, "-p", f"{node.array}:=[0.1, 0.2"], {}, node.array
+    if case == "read_only_ros_log_dir":
+        return base, {"ROS_LOG_DIR": str(READ_ONLY / "foznn")}, "ROS_LOG_DIR"
+    if case == "read_only_ros_home":
+        return base, {"ROS_HOME": str(READ_ONLY), "ROS_LOG_DIR": ""}, "ROS_HOME"
+    return None
+
+
+def run_bad_start(node: NodeStart, tmp_path: Path, start: BadStart) -> str:
+    """Start ``node`` (cwd and ROS_LOG_DIR in ``tmp_path``) the bad way ``start`` describes and
+    assert exit 2 with one line, no traceback, naming the name; returns that line."""
+    ros_args, extra_env, name = start
+    env = isolated_env(ROS_LOG_DIR=str(tmp_path / "ros_log"))
+    env.update(extra_env)
+    out = subprocess.run(
+        [sys.executable, "-m", node.module, "--ros-args", *ros_args],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    lines = [line for line in (out.stdout + out.stderr).splitlines() if line.strip()]
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert len(lines) == 1, lines
+    assert name in lines[0], lines
+    assert "Traceback" not in lines[0]
+    return lines[0]
