@@ -538,23 +538,15 @@ def run_one_scenario(
     log(format_table(rows, missing))
 
 
-def run_streams(
-    config: BenchConfig,
-    kin: ArmKinematics,
-    pink_best: str | None,
-    results: dict,
-    traces: dict,
-    log: Callable[[str], None] = print,
-) -> None:
-    """The target-stream scenarios of ``config.streams`` at the highest rate, appended to
-    ``results["scenarios"]`` and ``traces`` (pose tasks add the orientation errors)."""
+def stream_scenarios(config: BenchConfig) -> list[tuple[str, Scenario]]:
+    """(name, scenario) of the target streams of ``config.streams`` at the highest rate (the
+    generated shapes are written to OUT/streams)."""
+    rate, scenarios = max(config.rates), []
     for name, source, task, duration in config.streams:
-        rate = max(config.rates)
-        path = write_stream(name, source, config_out(config), Scenario().start_pose)
-        scenario = Scenario(
-            path="stream", rate=rate, duration=duration, stream=str(path), task=task
-        )
-        run_one_scenario(config, scenario, name, kin, pink_best, results, traces, log)
+        path = str(write_stream(name, source, config_out(config), Scenario().start_pose))
+        scenario = Scenario(path="stream", rate=rate, duration=duration, stream=path, task=task)
+        scenarios.append((name, scenario))
+    return scenarios
 
 
 def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tuple[dict, dict]:
@@ -579,11 +571,13 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tu
         )
     results["pink_solver_calibration"] = calibration
     results["pink_best_solver"] = pink_best
-    for name, kind, size, period, duration in config.paths:
-        for rate in config.rates:
-            scenario = Scenario(path=kind, rate=rate, duration=duration, size=size, period=period)
-            run_one_scenario(config, scenario, name, kin, pink_best, results, traces, log)
-    run_streams(config, kin, pink_best, results, traces, log)
+    paths = [
+        (name, Scenario(path=kind, rate=rate, duration=duration, size=size, period=period))
+        for name, kind, size, period, duration in config.paths
+        for rate in config.rates
+    ]
+    for name, scenario in paths + stream_scenarios(config):
+        run_one_scenario(config, scenario, name, kin, pink_best, results, traces, log)
     if config.cold_check and config.paths:
         name, kind, size, period, duration = config.paths[0]
         rate = max(config.rates)
