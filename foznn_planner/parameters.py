@@ -131,6 +131,14 @@ def _joint_angles(name: str, description: str, *, group: str) -> ParamSpec:
     )
 
 
+def _start_setting(
+    name: str, type_: str, description: str, *, default: Any, **spec: Any
+) -> ParamSpec:
+    """A setting of the node alone (not a PlannerConfig field: its ``default`` given here),
+    read once at start (read-only); ``spec``: the other :func:`_p` fields (unit, group, ...)."""
+    return _p(name, type_, description, read_only=True, default=default, node_only=True, **spec)
+
+
 #: The table: every setting of the planner node, in documentation order.
 PARAMETERS: tuple[ParamSpec, ...] = (
     # solver (eq. 12 and Table 2)
@@ -414,27 +422,23 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         read_only=True,
         length=7,
     ),
-    _p(
+    _start_setting(
         "use_events_executor",
         "bool",
         "spin with rclpy's EventsExecutor (lower latency)",
         group="loop",
-        read_only=True,
         default=True,
-        node_only=True,
     ),
-    _p(
+    _start_setting(
         "trigger",
         "string",
         "what starts a tick: the timer at rate, or each joint state "
         "(event-driven; needed for a lockstep simulator)",
         group="loop",
-        read_only=True,
         choices=("timer", "joint_state"),
         default="timer",
-        node_only=True,
     ),
-    _p(
+    _start_setting(
         "diagnostics_rate",
         "double",
         "rate of /diagnostics",
@@ -442,44 +446,36 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         group="loop",
         minimum=0.1,
         maximum=50.0,
-        read_only=True,
         default=2.0,
-        node_only=True,
     ),
     # output adapters
-    _p(
+    _start_setting(
         "velocity_controller_topic",
         "string",
         "also publish std_msgs/Float64MultiArray "
         "velocities here (JointGroupVelocityController commands; empty = off)",
         group="output",
-        read_only=True,
         default="",
-        node_only=True,
     ),
-    _p(
+    _start_setting(
         "position_controller_topic",
         "string",
         "also publish std_msgs/Float64MultiArray "
         "integrated reference positions here (JointGroupPositionController commands, e.g. "
         "flexiv_ros2's forward_position_controller/commands; empty = off)",
         group="output",
-        read_only=True,
         default="",
-        node_only=True,
     ),
-    _p(
+    _start_setting(
         "trajectory_controller_topic",
         "string",
         "also publish trajectory_msgs/JointTrajectory "
         "here (joint_trajectory_controller, e.g. rizon_arm_controller/joint_trajectory; a zero "
         "stamp: start now; empty = off)",
         group="output",
-        read_only=True,
         default="",
-        node_only=True,
     ),
-    _p(
+    _start_setting(
         "trajectory_horizon",
         "double",
         "time_from_start of the JointTrajectory's one point "
@@ -489,19 +485,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         group="output",
         minimum=0.0005,
         maximum=1.0,
-        read_only=True,
         default=0.005,
-        node_only=True,
     ),
-    _p(
+    _start_setting(
         "joint_prefix",
         "string",
         "prefix of the joint names on joint_states and in the "
         "JointTrajectory's joint_names (flexiv_ros2's ${prefix}joint1..; empty = none)",
         group="output",
-        read_only=True,
         default="",
-        node_only=True,
     ),
     # experiments
     _p(
