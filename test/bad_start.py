@@ -44,20 +44,17 @@ SHARED_CASES = [
 class NodeStart:
     """One node's command line and the example parameters of its shared bad starts.
 
-    ``unclosed_list``: a ``name: [value`` line (YAML syntax error); ``valid_line`` /
-    ``invalid_line``: a ``name: value`` line of a valid / invalid value of ``invalid_name``;
+    ``module``: ``python -m MODULE`` starts it; ``section``: its params-file section (the file
+    is ``SECTION.yaml``); ``scalar``: (name, a valid and an invalid YAML value) of a parameter;
     ``flag_only``: a parameter given to ``-p`` without ``:=``; ``array``: a double_array
-    parameter given an unclosed list; ``log_dir``: a directory parameter every bad start sets
-    to ``runs`` in the test's directory (a run log of a node that started anyway stays there).
+    parameter given an unclosed list (on ``-p`` and in the file); ``log_dir``: a directory
+    parameter every bad start sets to ``runs`` in the test's directory (a run log of a node
+    that started anyway stays there).
     """
 
     module: str
     section: str
-    params_name: str
-    unclosed_list: str
-    valid_line: str
-    invalid_line: str
-    invalid_name: str
+    scalar: tuple[str, str, str]
     flag_only: str
     array: str
     log_dir: str | None = None
@@ -66,9 +63,9 @@ class NodeStart:
         """The ros args every bad start of this node in ``tmp_path`` has."""
         return [] if self.log_dir is None else ["-p", f"{self.log_dir}:={tmp_path / 'runs'}"]
 
-    def params_section(self, tmp_path: Path, body: str) -> Path:
+    def params_file(self, tmp_path: Path, body: str) -> Path:
         """A params file in ``tmp_path`` of this node's section with ``body`` below it."""
-        params = tmp_path / self.params_name
+        params = tmp_path / f"{self.section}.yaml"
         params.write_text(f"{self.section}:\n{body}\n")
         return params
 
@@ -76,23 +73,26 @@ class NodeStart:
 def shared_case(node: NodeStart, tmp_path: Path, case: str) -> BadStart | None:
     """The bad start ``case`` of :data:`SHARED_CASES` for ``node``; None for another case."""
     base = node.base_args(tmp_path)
+    name, valid, invalid = node.scalar
+    unclosed = "[0.1, 0.2"
     if case == "missing_file":
         return [*base, "--params-file", str(tmp_path / "nope.yaml")], {}, "nope.yaml"
     if case == "yaml_syntax":
-        params = node.params_section(tmp_path, f"  ros__parameters:\n    {node.unclosed_list}")
+        body = f"  ros__parameters:\n    {node.array}: {unclosed}"
+        params = node.params_file(tmp_path, body)
         return [*base, "--params-file", str(params)], {}, str(params)
     if case == "no_ros_parameters":
-        params = node.params_section(tmp_path, f"  {node.valid_line}")
+        params = node.params_file(tmp_path, f"  {name}: {valid}")
         return [*base, "--params-file", str(params)], {}, str(params)
     if case == "directory_as_file":
         return [*base, "--params-file", str(tmp_path)], {}, str(tmp_path)
     if case == "invalid_value_in_file":
-        params = node.params_section(tmp_path, f"  ros__parameters:\n    {node.invalid_line}")
-        return [*base, "--params-file", str(params)], {}, node.invalid_name
+        params = node.params_file(tmp_path, f"  ros__parameters:\n    {name}: {invalid}")
+        return [*base, "--params-file", str(params)], {}, name
     if case == "malformed_p":
         return [*base, "-p", node.flag_only], {}, node.flag_only
     if case == "malformed_p_value":
-        return [*base, "-p", f"{node.array}:=[0.1, 0.2"], {}, node.array
+        return [*base, "-p", f"{node.array}:={unclosed}"], {}, node.array
     if case == "read_only_ros_log_dir":
         return base, {"ROS_LOG_DIR": str(READ_ONLY / "foznn")}, "ROS_LOG_DIR"
     if case == "read_only_ros_home":

@@ -11,16 +11,9 @@ from pathlib import Path
 import pytest
 from bad_start import SHARED_CASES, BadStart, NodeStart, run_bad_start, shared_case
 
+#: the planner in the shared bad starts
 PLANNER = NodeStart(
-    module="foznn_planner.planner_node",
-    section="planner",
-    params_name="planner.yaml",
-    unclosed_list="start_pose: [0.1, 0.2",
-    valid_line="alpha: 0.5",
-    invalid_line="alpha: fast",
-    invalid_name="alpha",
-    flag_only="alpha",
-    array="start_pose",
+    "foznn_planner.planner_node", "planner", ("alpha", "0.5", "fast"), "alpha", "start_pose"
 )
 
 

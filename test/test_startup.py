@@ -138,16 +138,13 @@ def _prefix_without_joint7(tmp_path: Path) -> str:
     return f"{tmp_path / 'prefix'}{os.pathsep}{sys.prefix}"
 
 
+#: the bridge in the shared bad starts (one that starts anyway logs to the test's directory)
 BRIDGE = NodeStart(
-    module="sim_bridge.node",
-    section="sim_bridge",
-    params_name="bridge.yaml",
-    unclosed_list="pacing: [lockstep",
-    valid_line="pacing: lockstep",
-    invalid_line="pacing: sideways",
-    invalid_name="pacing",
-    flag_only="duration",
-    array="initial_pose",
+    "sim_bridge.node",
+    "sim_bridge",
+    ("pacing", "lockstep", "sideways"),
+    "duration",
+    "initial_pose",
     log_dir="log_dir",
 )
 
