@@ -726,3 +726,41 @@ def planner_on_fake_arm(
             arm.close()
         ros.close()
         planner.stop()
+
+
+def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 0.05) -> bool:
+    """Poll ``predicate()`` every ``interval`` [s] until it holds or ``timeout`` [s] of wall time
+    passed; returns its last value (for conditions no ROS executor has to spin for)."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(interval)
+    return predicate()
+
+
+#: planner parameters of a small, slow clover that never finishes (3 cm, 4 s a cycle,
+#: path_cycles 0): a planner that keeps commanding while a test feeds it bad input
+ENDLESS_CLOVER: dict[str, Any] = {"path_period": 4.0, "path_size": 0.03, "path_cycles": 0}
+
+
+def joint_state(
+    now: Any, q: Sequence[float], names: Sequence[str] | None = None, stamp_offset: float = 0.0
+) -> Any:
+    """A ``sensor_msgs/JointState`` at rest, as a test publishes it in place of an arm:
+    positions ``q`` [rad] (n,), zero velocities (n,), the joint ``names`` (default the Rizon's
+    joint1..joint7), stamped ``now`` (an rclpy Time) + ``stamp_offset`` [s]."""
+    from sensor_msgs.msg import JointState
+
+    from .core.robot import RIZON4
+
+    msg = JointState()
+    stamp_ns = now.nanoseconds + round(stamp_offset * 1e9)
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.name = list(names or RIZON4.joint_names)
+    msg.position = [float(v) for v in q]
+    msg.velocity = [0.0] * len(msg.position)
+    return msg
+
+
+__all__ += ["ENDLESS_CLOVER", "joint_state", "wait_until"]

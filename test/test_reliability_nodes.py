@@ -31,10 +31,13 @@ from test_reliability_core import _bad_value
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from foznn_planner import parameters as P
+from foznn_planner.core.robot import RIZON4
 from foznn_planner.harness import (
+    ENDLESS_CLOVER,
     FakeArm,
     RosClient,
     isolated_env,
+    joint_state,
     planner_on_fake_arm,
     random_domain_id,
     start_planner,
@@ -44,6 +47,7 @@ from foznn_planner.interfaces import (
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
     JOINT_STATES_TOPIC,
+    PLANNER_NODE,
     STATUS_TOPIC,
     status_index,
 )
@@ -52,11 +56,10 @@ from sim_bridge.testing import FakePlanner
 
 pytestmark = pytest.mark.ros
 
-NODE = "/planner"
-NAMES = [f"joint{i}" for i in range(1, 8)]
+NODE = f"/{PLANNER_NODE}"
+NAMES = list(RIZON4.joint_names)
 T, CMD = status_index("t"), status_index("commanded")
 VMAX = 0.65  # the planner's default velocity bounds [rad/s]
-START = {"path_period": 4.0, "path_size": 0.03, "path_cycles": 0}
 SHUFFLED = ["joint3", "joint7", "joint1", "joint5", "joint2", "joint6", "joint4"]
 
 
@@ -82,14 +85,7 @@ class Graph:
         stamp_offset: float = 0.0,
     ) -> JointState:
         """A joint state of the arm's current pose in joint1..7 order (editable)."""
-        msg = JointState()
-        t = self.now().nanoseconds * 1e-9 + stamp_offset
-        msg.header.stamp.sec = int(math.floor(t))
-        msg.header.stamp.nanosec = int((t - math.floor(t)) * 1e9)
-        msg.name = list(names or NAMES)
-        msg.position = list(q if q is not None else self.arm.q)
-        msg.velocity = [0.0] * 7
-        return msg
+        return joint_state(self.now(), q if q is not None else self.arm.q, names, stamp_offset)
 
     def inject(
         self,
@@ -160,7 +156,9 @@ class Graph:
 def graph(tmp_path_factory):
     log = tmp_path_factory.mktemp("planner") / "planner.log"
     try:
-        with planner_on_fake_arm(START, log_path=log, arm_rate=250.0, order=SHUFFLED) as g:
+        with planner_on_fake_arm(
+            ENDLESS_CLOVER, log_path=log, arm_rate=250.0, order=SHUFFLED
+        ) as g:
             yield Graph(g.planner, g.ros, g.arm, g.status)
     except RuntimeError as err:
         pytest.fail(str(err))
