@@ -4,12 +4,15 @@
 DDS discovery stays on loopback (LOCALHOST also when the variable is set but empty), a
 per-run ROS domain, and the ament index pointed at this environment (the ROS wheels install
 their share/ tree into sys.prefix).  Fixtures shared by the modules: ``kinematics`` (the Rizon 4
-Pinocchio model, one per session), ``simulator`` (a factory of MuJoCo Rizons) and ``plant`` (a
-factory of the ideal kinematic plant every closed-loop test uses).  Markers: ``ros`` (starts
-ROS nodes, subprocesses or an rclpy context) and ``slow``; ``pytest -m "not ros"`` runs the
-pure tests alone.  Plots and MuJoCo render headless (Agg, EGL).
+Pinocchio model, one per session), ``simulator`` (a factory of MuJoCo Rizons), ``plant`` (a
+factory of the ideal kinematic plant every closed-loop test uses),
+``assert_rates_match_differences`` (a TVQP's data rates against central differences) and
+``realtime_bridge_on_fake_planner`` (a real-time sim_bridge commanded by a fake planner).
+Markers: ``ros`` (starts ROS nodes, subprocesses or an rclpy context) and ``slow``;
+``pytest -m "not ros"`` runs the pure tests alone.  Plots and MuJoCo render headless (Agg, EGL).
 """
 
+import contextlib
 import os
 import sys
 
@@ -47,3 +50,49 @@ def simulator():
     from sim_bridge.simulator import SimConfig, Simulator
 
     return lambda **config: Simulator(SimConfig(**config))
+
+
+def _assert_rates_match_differences(problem, t0: float, y, dt: float = 1e-6):
+    """Assert that ``problem.rates(t0, y)`` (Omega_dot, p_dot, A_dot, b_dot, C_dot, d_dot along
+    the command y) equals the central differences (data(t0 + dt) - data(t0 - dt)) / (2 dt) of
+    the problem's data (t0, dt [s]; rtol 1e-5, atol 1e-6); returns the rates."""
+    import numpy as np
+
+    rates = problem.rates(t0, y)
+    plus, minus = problem.data(t0 + dt), problem.data(t0 - dt)
+    for name in ("Omega", "p", "A", "b", "C", "d"):
+        fd = (getattr(plus, name) - getattr(minus, name)) / (2 * dt)
+        np.testing.assert_allclose(getattr(rates, name), fd, rtol=1e-5, atol=1e-6, err_msg=name)
+    return rates
+
+
+@pytest.fixture(scope="session")
+def assert_rates_match_differences():
+    """``check(problem, t0, y[, dt])``: a TVQP's rates along y against central differences of
+    its data in time (the measurement and phase set by the test); returns the rates."""
+    return _assert_rates_match_differences
+
+
+@pytest.fixture
+def realtime_bridge_on_fake_planner(tmp_path):
+    """``with realtime_bridge_on_fake_planner(command[, command_timeout]) as (bridge,
+    planner):`` a real-time sim_bridge subprocess (no run log, ``command_timeout`` [s], in
+    ``tmp_path``) and an in-process :class:`sim_bridge.testing.FakePlanner` (no planner
+    topics, not lockstep) sending ``command(joint_state)`` (7 velocities [rad/s], or None for
+    none) on one isolated graph, entered once the planner received a joint state (within
+    60 s, else the test fails with the bridge's output)."""
+    from foznn_planner.harness import isolated_env, random_domain_id, start_sim_bridge
+    from sim_bridge.testing import FakePlanner
+
+    @contextlib.contextmanager
+    def start(command, command_timeout: float = 0.1):
+        domain = random_domain_id()
+        params = {"pacing": "realtime", "command_timeout": command_timeout, "log_enabled": False}
+        with (
+            start_sim_bridge(params, env=isolated_env(domain), cwd=tmp_path) as bridge,
+            FakePlanner(domain, command, lockstep=False, publish_planner_topics=False) as planner,
+        ):
+            assert planner.wait_for_bridge(60.0), bridge.output()[-3000:]
+            yield bridge, planner
+
+    return start

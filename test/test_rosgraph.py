@@ -13,7 +13,6 @@ import math
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,6 +33,7 @@ from foznn_planner.harness import (
     planner_on_fake_arm,
     start_planner,
     start_sim_bridge,
+    wait_until,
 )
 from foznn_planner.interfaces import (
     COMMAND_TOPIC,
@@ -47,7 +47,6 @@ from foznn_planner.interfaces import (
 
 pytestmark = pytest.mark.ros
 
-ROOT = Path(__file__).resolve().parents[1]
 T, CMD = status_index("t"), status_index("commanded")
 NAMES = list(RIZON4.joint_names)
 #: topics every rclpy node has, outside any namespace of ours
@@ -337,15 +336,6 @@ def test_a_namespaced_dump_reloads_without_warnings_and_a_plain_section_warns(tm
 
 
 # ---------------------------------------------------------------------------- two arms
-def _wait(predicate, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(0.1)
-    return predicate()
-
-
 def test_two_sim_pairs_in_namespaces_share_one_graph_without_crosstalk(tmp_path):
     """Two bridge/planner pairs under /arm1 and /arm2 (``-r __ns:=``, each its own
     ``/clock``), lockstep, different clover sizes: one joint-state publisher per namespace, a
@@ -407,12 +397,12 @@ def test_two_sim_pairs_in_namespaces_share_one_graph_without_crosstalk(tmp_path)
                 "path_size": 0.035
             }
             names = set()
-            assert _wait(
+            assert wait_until(
                 lambda: (
                     names.update(s.name for m in diagnostics.snapshot() for s in m.status)
                     or {"arm1/planner: FOZNN planner", "arm2/planner: FOZNN planner"} <= names
                 ),
-                10,
+                30,
             ), names
             for ns in sizes:  # both arms finish their own (simulated) 3 s
                 try:

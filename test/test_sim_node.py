@@ -71,29 +71,29 @@ def test_lockstep_one_period_per_command_and_bad_commands_never_step(tmp_path):
     assert "real-time factor" in out
 
 
-def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
-    domain = random_domain_id()
+def _spin_simulated(planner, seconds: float, timeout: float = 60.0) -> None:
+    """Spin until the bridge's joint states advanced ``seconds`` of simulation time (a loaded
+    machine runs the real-time bridge slower than the wall clock); fails after ``timeout``."""
+    start = stamp(planner.states[-1][1])
+    assert planner.spin_until(lambda: stamp(planner.states[-1][1]) >= start + seconds, timeout)
+
+
+def test_realtime_rate_hold_on_timeout_resume_and_description(realtime_bridge_on_fake_planner):
     phase = {"send": True}
-    params = {"pacing": "realtime", "command_timeout": 0.1, "log_enabled": False}
-    with (
-        start_sim_bridge(params, env=isolated_env(domain), cwd=tmp_path) as bridge,
-        FakePlanner(
-            domain,
-            lambda s: VELOCITY if phase["send"] else None,
-            lockstep=False,
-            publish_planner_topics=False,
-        ) as planner,
-    ):
-        assert planner.wait_for_bridge(), bridge.output()
-        planner.spin_for(0.6)
+
+    def command(state):
+        return VELOCITY if phase["send"] else None
+
+    with realtime_bridge_on_fake_planner(command) as (bridge, planner):
+        _spin_simulated(planner, 0.6)
         moving = [m for _, m in planner.states[-50:]]
         phase["send"] = False
-        planner.spin_for(1.3)  # the servo brings J1 to rest in ~0.7 s after the timeout
+        _spin_simulated(planner, 1.3)  # the servo brings J1 to rest in ~0.7 s after the timeout
         held = [m for _, m in planner.states[-50:]]
         phase["send"] = True
-        planner.spin_for(0.6)
+        _spin_simulated(planner, 0.6)
         resumed = [m for _, m in planner.states[-50:]]
-        assert planner.spin_until(lambda: planner.description is not None, 5.0)
+        assert planner.spin_until(lambda: planner.description is not None, 30.0)
         rc = bridge.stop(sig=signal.SIGTERM)
         out = bridge.output()
     assert rc == 0, out
@@ -110,9 +110,11 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(tmp_path):
     times = np.array([stamp(m) for _, m in planner.states])
     steps = np.diff(times)
     assert np.median(steps) == pytest.approx(1e-3, abs=1e-9)
+    # real time: the simulation never runs ahead of the wall clock (a bridge stepping as fast
+    # as it can would); load only slows it down, so no lower bound on the rate
     wall = np.array([t for t, _ in planner.states])
-    rate = (len(wall) - 1) / (wall[-1] - wall[0])
-    assert 500 < rate < 1100, rate  # loaded shared cores: real-time factor ~0.75-1
+    factor = (times[-1] - times[0]) / (wall[-1] - wall[0])
+    assert factor < 1.1, factor
 
 
 @pytest.mark.parametrize(
