@@ -43,7 +43,9 @@ def test_data_is_eq21_in_the_form_of_eq2(kinematics: ArmKinematics) -> None:
     assert data.sizes == (7, 3, 14)
 
 
-def test_rates_match_finite_differences_along_the_command(kinematics: ArmKinematics) -> None:
+def test_rates_match_finite_differences_along_the_command(
+    kinematics: ArmKinematics, assert_rates_match_differences
+) -> None:
     """Omega_dot, p_dot, A_dot = J_dot, b_dot, d_dot along theta_dot = y, against central
     differences of data(t) on the predicted theta(t) = theta_meas + (t - t_meas) y."""
     problem = make_problem(kinematics)
@@ -54,15 +56,9 @@ def test_rates_match_finite_differences_along_the_command(kinematics: ArmKinemat
         if trial % 2:
             theta[3] = math.radians(150.0)
         y = rng.uniform(-0.5, 0.5, 7)
-        t0, dt = 2.3, 1e-6
+        t0 = 2.3
         problem.set_measurement(t0, theta, y)
-        rates = problem.rates(t0, y)
-        plus, minus = problem.data(t0 + dt), problem.data(t0 - dt)
-        for name in ("Omega", "p", "A", "b", "C", "d"):
-            fd = (getattr(plus, name) - getattr(minus, name)) / (2 * dt)
-            np.testing.assert_allclose(
-                getattr(rates, name), fd, rtol=1e-5, atol=1e-6, err_msg=name
-            )
+        assert_rates_match_differences(problem, t0, y)
 
 
 def test_kkt_linearisation_is_consistent_with_the_problem(kinematics: ArmKinematics) -> None:

@@ -70,7 +70,9 @@ def test_phase_is_predicted_like_theta(kinematics: ArmKinematics) -> None:
 
 
 @pytest.mark.parametrize("buffer", [False, True])
-def test_rates_match_finite_differences(kinematics: ArmKinematics, buffer: bool) -> None:
+def test_rates_match_finite_differences(
+    kinematics: ArmKinematics, buffer: bool, assert_rates_match_differences
+) -> None:
     """Every rate along y = [theta_dot; s_dot] against central differences of data(t) on the
     predicted theta(t) and s(t)."""
     problem = make_problem(kinematics)
@@ -80,16 +82,10 @@ def test_rates_match_finite_differences(kinematics: ArmKinematics, buffer: bool)
         if buffer:
             theta[3] = math.radians(150.0)
         y = np.r_[rng.uniform(-0.5, 0.5, 7), rng.uniform(0.1, 0.9)]
-        t0, dt = 2.3, 1e-6
+        t0 = 2.3
         problem.set_measurement(t0, theta, y[:7])
         problem.set_phase(rng.uniform(1.0, 8.0), y[7])
-        rates = problem.rates(t0, y)
-        plus, minus = problem.data(t0 + dt), problem.data(t0 - dt)
-        for name in ("Omega", "p", "A", "b", "C", "d"):
-            fd = (getattr(plus, name) - getattr(minus, name)) / (2 * dt)
-            np.testing.assert_allclose(
-                getattr(rates, name), fd, rtol=1e-5, atol=1e-6, err_msg=name
-            )
+        rates = assert_rates_match_differences(problem, t0, y)
         if buffer:
             assert np.abs(rates.d).max() > 0.0  # the theta-dependent bound was exercised
 
