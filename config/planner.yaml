@@ -48,8 +48,8 @@ planner:
     telemetry_rate: 0.0  # [Hz] rate of the status vector and the flange points (0 = every tick, what the run report's loop-timing and tracking plots use; lower it to leave only the command on the hot path)
     realtime: "off"  # auto: pin the executor thread to one CPU and run it SCHED_FIFO where the system permits (a refusal is logged, never fatal); off: the default scheduler
     realtime_priority: 80  # SCHED_FIFO priority with realtime: auto
-    realtime_cpu: -1  # CPU for the executor thread with realtime: auto, an index into the CPUs the process may use (-1 = the last, 0 = the first; the simulator's default is the first)
-    garbage_collection: "scheduled"  # scheduled: freeze start-up objects, automatic collection off, one collection per second between ticks (no collector pause inside a tick); automatic: Python's default
+    realtime_cpu: -1  # CPU for the executor thread with realtime: auto, an index into the CPUs the process may use (0 = the first, -1 = the last; the simulator's default is the first)
+    garbage_collection: "scheduled"  # scheduled: freeze start-up objects, automatic collection off, one collection per second between callbacks (no collector pause inside a tick); automatic: Python's default
     # output
     velocity_controller_topic: ""  # also publish std_msgs/Float64MultiArray velocities here (JointGroupVelocityController commands; empty = off)
     position_controller_topic: ""  # also publish std_msgs/Float64MultiArray integrated reference positions here (JointGroupPositionController commands, e.g. flexiv_ros2's forward_position_controller/commands; empty = off)

@@ -24,7 +24,7 @@ from .core.robot import RIZON4
 from .core.schemes import scheme_names
 from .interfaces import PLANNER_NODE
 from .paramspec import TYPES, ParameterError, ParameterTable, ParamSpec
-from .realtime import REALTIME_MODES
+from .realtime import realtime_parameters
 
 __all__ = [
     "PARAMETERS",
@@ -449,7 +449,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         maximum=50.0,
         default=2.0,
     ),
-    _p(
+    _start_setting(
         "telemetry_rate",
         "double",
         "rate of the status vector and the flange points (0 = every tick, what the run "
@@ -459,55 +459,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         group="loop",
         minimum=0.0,
         maximum=10000.0,
-        read_only=True,
         default=0.0,
-        node_only=True,
     ),
-    _p(
-        "realtime",
-        "string",
-        "auto: pin the executor thread to one CPU and run it SCHED_FIFO where the system "
-        "permits (a refusal is logged, never fatal); off: the default scheduler",
-        group="loop",
-        read_only=True,
-        choices=REALTIME_MODES,
-        default="off",
-        node_only=True,
-    ),
-    _p(
-        "realtime_priority",
-        "integer",
-        "SCHED_FIFO priority with realtime: auto",
-        group="loop",
-        minimum=1,
-        maximum=99,
-        read_only=True,
-        default=80,
-        node_only=True,
-    ),
-    _p(
-        "realtime_cpu",
-        "integer",
-        "CPU for the executor thread with realtime: auto, an index into the CPUs the process "
-        "may use (-1 = the last, 0 = the first; the simulator's default is the first)",
-        group="loop",
-        minimum=-1024,
-        maximum=1023,
-        read_only=True,
-        default=-1,
-        node_only=True,
-    ),
-    _p(
-        "garbage_collection",
-        "string",
-        "scheduled: freeze start-up objects, automatic collection off, one collection per "
-        "second between ticks (no collector pause inside a tick); automatic: Python's default",
-        group="loop",
-        read_only=True,
-        choices=("scheduled", "automatic"),
-        default="scheduled",
-        node_only=True,
-    ),
+    *realtime_parameters(cpu_default=-1, group="loop"),
     # output adapters
     _start_setting(
         "velocity_controller_topic",

@@ -11,7 +11,8 @@ the process as it was, and the refusal comes back as a line for the node's log.
   and turn automatic collection off; the node then calls :func:`collect_garbage` from a slow
   timer, between ticks, so a collection never lands inside a tick.
 
-No ROS imports: the functions are tested in-process.
+Both nodes declare the same four parameters, :func:`realtime_parameters` (one definition for
+the two parameter tables).  No ROS imports: the functions are tested in-process.
 """
 
 from __future__ import annotations
@@ -20,15 +21,71 @@ import gc
 import os
 import time
 
+from .paramspec import ParamSpec
+
 __all__ = [
     "REALTIME_MODES",
     "apply_realtime",
     "collect_garbage",
     "quiet_garbage_collector",
+    "realtime_parameters",
 ]
 
 #: values of the nodes' ``realtime`` parameter
 REALTIME_MODES = ("off", "auto")
+#: values of the nodes' ``garbage_collection`` parameter
+GARBAGE_COLLECTION_MODES = ("scheduled", "automatic")
+
+
+def realtime_parameters(cpu_default: int, group: str = "") -> tuple[ParamSpec, ...]:
+    """The parameters :func:`~foznn_planner.node_main.enter_realtime` reads, read-only (set at
+    start): ``realtime``, ``realtime_priority``, ``realtime_cpu`` (default ``cpu_default``, an
+    index into the allowed CPUs) and ``garbage_collection``; ``group``: their docs heading."""
+    other = "the simulator's default is the first" if cpu_default < 0 else "the planner's: -1"
+    return (
+        ParamSpec(
+            "realtime",
+            "string",
+            "off",
+            "auto: pin the executor thread to one CPU and run it SCHED_FIFO where the system "
+            "permits (a refusal is logged, never fatal); off: the default scheduler",
+            group=group,
+            read_only=True,
+            choices=REALTIME_MODES,
+        ),
+        ParamSpec(
+            "realtime_priority",
+            "integer",
+            80,
+            "SCHED_FIFO priority with realtime: auto",
+            group=group,
+            minimum=1,
+            maximum=99,
+            read_only=True,
+        ),
+        ParamSpec(
+            "realtime_cpu",
+            "integer",
+            int(cpu_default),
+            "CPU for the executor thread with realtime: auto, an index into the CPUs the "
+            f"process may use (0 = the first, -1 = the last; {other})",
+            group=group,
+            minimum=-1024,
+            maximum=1023,
+            read_only=True,
+        ),
+        ParamSpec(
+            "garbage_collection",
+            "string",
+            "scheduled",
+            "scheduled: freeze start-up objects, automatic collection off, one collection per "
+            "second between callbacks (no collector pause inside a tick); automatic: Python's "
+            "default",
+            group=group,
+            read_only=True,
+            choices=GARBAGE_COLLECTION_MODES,
+        ),
+    )
 
 
 def _allowed_cpus() -> list[int]:

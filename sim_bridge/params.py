@@ -19,7 +19,7 @@ from typing import Any
 from foznn_planner.core.robot import RIZON4
 from foznn_planner.interfaces import SIM_BRIDGE_NODE
 from foznn_planner.paramspec import ParameterError, ParameterTable, ParamSpec
-from foznn_planner.realtime import REALTIME_MODES
+from foznn_planner.realtime import realtime_parameters
 
 from .simulator import (
     ARMATURE,
@@ -107,31 +107,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "unavailable); 'single': SingleThreadedExecutor",
         choices=("events", "single"),
     ),
-    _Spec(
-        "realtime",
-        "string",
-        "off",
-        "'auto': pin the executor thread to one CPU and run it SCHED_FIFO where the system "
-        "permits (a refusal is logged, never fatal); 'off': the default scheduler",
-        choices=REALTIME_MODES,
-    ),
-    _Spec("realtime_priority", "integer", 80, "SCHED_FIFO priority with realtime: auto", (1, 99)),
-    _Spec(
-        "realtime_cpu",
-        "integer",
-        0,
-        "CPU for the executor thread with realtime: auto, an index into the CPUs the process "
-        "may use (0 = the first, -1 = the last; the planner's default is the last)",
-        (-1024, 1023),
-    ),
-    _Spec(
-        "garbage_collection",
-        "string",
-        "scheduled",
-        "'scheduled': freeze start-up objects, automatic collection off, one collection per "
-        "second between steps; 'automatic': Python's default",
-        choices=("scheduled", "automatic"),
-    ),
+    *realtime_parameters(cpu_default=0),
     _Spec(
         "duration",
         "double",
