@@ -32,10 +32,11 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .arm_problem import _Slot
 from .cyclic_motion import DEFAULT_MU, CyclicMotionTVQP, KinematicsModel
 from .kinematics import FlangePass
 from .paths import DesiredPath, PathSample
-from .problem import Array, QPData
+from .problem import Array
 from .targets import OrientationSample
 from .tasks import FlangePositionTask, JointVelocityLimit
 
@@ -122,8 +123,9 @@ class FlangePoseTask(FlangePositionTask):
 class PoseMotionTVQP(CyclicMotionTVQP):
     """Eq. 21 with the full pose task (m = 6) on a one-pass kinematics model.
 
-    Args: as :class:`~.cyclic_motion.CyclicMotionTVQP`, with ``task`` a
-    :class:`FlangePoseTask`; the kinematics must offer ``evaluate_pass`` (ArmKinematics).
+    Args: as :class:`~.cyclic_motion.CyclicMotionTVQP` (``options``: its keyword arguments
+    mu [1/s] and cache_size), with ``task`` a :class:`FlangePoseTask`; the kinematics must
+    offer ``evaluate_pass`` (ArmKinematics).
     """
 
     structure = "box"
@@ -134,20 +136,14 @@ class PoseMotionTVQP(CyclicMotionTVQP):
         task: FlangePoseTask,
         limit: JointVelocityLimit,
         theta0: ArrayLike,
-        *,
-        mu: float = DEFAULT_MU,
-        cache_size: int = 4,
+        **options: float,
     ) -> None:
         if not callable(getattr(kinematics, "evaluate_pass", None)):
             raise TypeError("the pose task needs a kinematics model with evaluate_pass")
-        super().__init__(kinematics, task, limit, theta0, mu=mu, cache_size=cache_size)
+        super().__init__(kinematics, task, limit, theta0, **options)
         self.task: FlangePoseTask = task
-        n = self.n
         self._rot_t = math.nan
         self._rot: OrientationSample | None = None
-        self._rate_key = b""
-        self._A_dot = np.zeros((6, n))
-        self._b_dot = np.zeros(6)
 
     @classmethod
     def from_reference(
@@ -175,30 +171,23 @@ class PoseMotionTVQP(CyclicMotionTVQP):
             self._rot_t = t
         return self._rot
 
-    def data(self, t: float) -> QPData:
-        """Omega, p, A (6, n), b (6,), C, d at t [s] on the predicted theta(t)."""
-        theta = self.theta_at(t)
-        slot = self._slot(theta)
+    def _data_rows(
+        self, theta: Array, slot: _Slot, ref: PathSample, t: float
+    ) -> tuple[Array, Array, Array]:
+        """p = mu (theta - theta0), A (6, n) and b (6,) of the pose rows at t [s]."""
         A, b = np.empty((6, self.n)), np.empty(6)
-        self.task.pose_equality(slot.kin_pass, self._path(t), self.desired_orientation(t), A, b)
-        p = self.mu * (theta - self.theta0)
-        return QPData(Omega=self._Omega, p=p, A=A, b=b, C=self.limit.C, d=slot.d)
+        self.task.pose_equality(slot.kin_pass, ref, self.desired_orientation(t), A, b)
+        return self.mu * (theta - self.theta0), A, b
 
-    def rates(self, t: float, y: Array) -> QPData:
-        """Time derivatives of the data at t [s] along theta_dot = y [rad/s] (n,)."""
-        y = np.asarray(y, dtype=float)
-        if not np.isfinite(y).all():
-            return super().rates(t, y)  # the NaN rates
-        theta = self.theta_at(t)
-        slot = self._slot(theta)
+    def _rate_rows(
+        self, theta: Array, slot: _Slot, ref: PathSample, y: Array, t: float
+    ) -> tuple[Array, Array, Array]:
+        """p_dot = mu y, A_dot (6, n) and b_dot (6,) along theta_dot = y [rad/s] (n,)."""
         A_dot, b_dot = np.empty((6, self.n)), np.empty(6)
         self.task.pose_equality_rate(
-            slot.kin_pass, self._path(t), self.desired_orientation(t), y, A_dot, b_dot
+            slot.kin_pass, ref, self.desired_orientation(t), y, A_dot, b_dot
         )
-        d_dot = self.limit.inequality_rate(slot.slope, y)
-        return QPData(
-            Omega=self._zero_nn, p=self.mu * y, A=A_dot, b=b_dot, C=self.limit.C_dot, d=d_dot
-        )
+        return self.mu * y, A_dot, b_dot
 
     def flange_rotation(self, theta: ArrayLike) -> Array:
         """Flange orientation R(theta) (3, 3) (uses the cache)."""

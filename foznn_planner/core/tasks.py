@@ -90,6 +90,11 @@ class JointVelocityLimit:
         self._zero = _readonly(np.zeros(2 * n))
         self._d_flat = _readonly(np.concatenate((bounds.velocity_upper, -bounds.velocity_lower)))
 
+    def flat_rows(self) -> tuple[Array, Array]:
+        """(d, dd/dtheta) (2n,) away from every limit buffer: the shared read-only flat bounds
+        and zero slopes that :meth:`inequality` returns there."""
+        return self._d_flat, self._zero
+
     def inequality(self, theta: Array) -> tuple[Array, Array]:
         """(d (2n,) [rad/s], dd/dtheta (2n,) [1/s]) at joint angles theta [rad] (n,).
 
@@ -97,7 +102,7 @@ class JointVelocityLimit:
         zero slopes); :meth:`inequality_rate` recognises the zero slope by identity.
         """
         if self.bounds.is_flat(theta):
-            return self._d_flat, self._zero
+            return self.flat_rows()
         sb = self.bounds.evaluate(theta)
         d = np.concatenate((sb.upper, -sb.lower))  # d = [d^+; -d^-]
         slope = np.concatenate((sb.upper_slope, -sb.lower_slope))  # diagonal of dd/dtheta

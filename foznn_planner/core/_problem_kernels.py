@@ -1,0 +1,123 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Compiled per-tick assembly of the arm TVQPs' data and rates (numba; pure core).
+
+The cyclic-motion problems of :mod:`.arm_problem` (eq. 21 and its time-scaled form) evaluate,
+every control tick, a handful of (n,)- and (3, n)-sized expressions.  In numpy each one is a
+separate call costing more than its arithmetic; here they are fused into a few loops that write
+into arrays the caller allocates.  Every entry is computed by the same floating-point operations
+in the same order as the numpy expression it replaces (no fastmath, no reassociation), so the
+results are bit for bit the numpy ones; ``test/test_problem_kernels.py`` checks that on random
+states.  The one product with a summation, J y, stays in numpy (BLAS sums in its own order) and
+comes in as an argument.
+
+When numba is not installed, or ``FOZNN_PURE_NUMPY=1`` is set, ``AVAILABLE`` is False (as in
+:mod:`._kernels`) and the problems use their numpy expressions instead of these kernels.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ._kernels import AVAILABLE, njit
+
+__all__ = [
+    "AVAILABLE",
+    "all_finite",
+    "phase_data_rows",
+    "phase_rate_rows",
+    "position_data_rows",
+    "position_rate_rows",
+    "predict_theta",
+]
+
+
+@njit(cache=True, fastmath=False)
+def all_finite(x):  # pragma: no cover - numba
+    """True when every entry of the vector x (k,) is finite (``np.isfinite(x).all()``)."""
+    finite = True
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            finite = False
+            break
+    return finite
+
+
+@njit(cache=True, fastmath=False)
+def predict_theta(
+    theta_meas, command, dt, flat_lower, flat_upper, theta
+):  # pragma: no cover - numba
+    """theta(t) = theta_meas + dt theta_dot_cmd [rad] into theta (n,) (theta_meas itself at
+    dt = 0); returns True when every joint lies in the flat part of the smoothed bounds,
+    flat_lower <= theta <= flat_upper (eta1, eta2 of :mod:`.joint_bounds`, each (n,))."""
+    flat = True
+    for i in range(theta.shape[0]):
+        x = theta_meas[i] if dt == 0.0 else theta_meas[i] + dt * command[i]
+        theta[i] = x
+        if not (x >= flat_lower[i] and x <= flat_upper[i]):
+            flat = False
+    return flat
+
+
+@njit(cache=True, fastmath=False)
+def position_data_rows(
+    theta, theta0, mu, w, ref_position, ref_velocity, gain, p, b
+):  # pragma: no cover - numba
+    """Eq. 21: p = psi = mu (theta - theta0) (n,) and b = w_d_dot + k (w_d - w) (3,), at
+    theta [rad] (n,), flange position w [m] (3,), path sample (w_d [m], w_d_dot [m/s]) and
+    gain k [1/s]."""
+    for i in range(theta.shape[0]):
+        p[i] = mu * (theta[i] - theta0[i])
+    for r in range(b.shape[0]):
+        b[r] = ref_velocity[r] + gain * (ref_position[r] - w[r])
+
+
+@njit(cache=True, fastmath=False)
+def position_rate_rows(
+    y, jy, mu, ref_velocity, ref_acceleration, gain, p_dot, b_dot
+):  # pragma: no cover - numba
+    """Eq. 21 rates along theta_dot = y [rad/s] (n,): p_dot = mu y (n,) and
+    b_dot = w_d_ddot + k (w_d_dot - J y) (3,) [m/s^2], with jy = J y (3,) [m/s]."""
+    for i in range(y.shape[0]):
+        p_dot[i] = mu * y[i]
+    for r in range(b_dot.shape[0]):
+        b_dot[r] = ref_acceleration[r] + gain * (ref_velocity[r] - jy[r])
+
+
+@njit(cache=True, fastmath=False)
+def phase_data_rows(
+    theta, theta0, mu, phase_pull, w, J, ref_position, ref_velocity, gain, p, A, b
+):  # pragma: no cover - numba
+    """The time-scaled rows (:mod:`.time_scaling`), y = [theta_dot; s_dot] (n_joints + 1,):
+    p = [mu (theta - theta0); -w_s], A = [J, -w_d'(s)] (3, n_joints + 1),
+    b = k (w_d(s) - w) (3,), at theta [rad] (n_joints,), w [m] (3,), J (3, n_joints) and the
+    path sample at the phase s (w_d [m], w_d' = dw_d/ds [m/s])."""
+    nj = theta.shape[0]
+    for i in range(nj):
+        p[i] = (theta[i] - theta0[i]) * mu
+    p[nj] = -phase_pull
+    for r in range(A.shape[0]):
+        for j in range(nj):
+            A[r, j] = J[r, j]
+        A[r, nj] = -ref_velocity[r]
+        b[r] = gain * (ref_position[r] - w[r])
+
+
+@njit(cache=True, fastmath=False)
+def phase_rate_rows(
+    y, jy, J_dot, mu, ref_velocity, ref_acceleration, gain, p_dot, A_dot, b_dot
+):  # pragma: no cover - numba
+    """The time-scaled rates along y = [theta_dot; s_dot] (n_joints + 1,):
+    p_dot = [mu theta_dot; 0], A_dot = [J_dot, -w_d''(s) s_dot] (3, n_joints + 1),
+    b_dot = k (w_d'(s) s_dot - J theta_dot) (3,), with jy = J theta_dot (3,) [m/s] and
+    J_dot (3, n_joints) = dJ/dt along theta_dot."""
+    nj = y.shape[0] - 1
+    s_dot = y[nj]
+    for i in range(nj):
+        p_dot[i] = y[i] * mu
+    p_dot[nj] = 0.0
+    minus_s_dot = -s_dot
+    for r in range(A_dot.shape[0]):
+        for j in range(nj):
+            A_dot[r, j] = J_dot[r, j]
+        A_dot[r, nj] = minus_s_dot * ref_acceleration[r]
+        b_dot[r] = gain * (s_dot * ref_velocity[r] - jy[r])

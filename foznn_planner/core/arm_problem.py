@@ -1,0 +1,403 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The shared part of the arm TVQPs whose data follow measured joint angles (pure core).
+
+:class:`~.cyclic_motion.CyclicMotionTVQP` (eq. 21), :class:`~.time_scaling.TimeScaledTVQP`
+(eq. 21 with the path phase rate as a variable) and :class:`~.pose_task.PoseMotionTVQP` (eq. 21
+with m = 6) differ only in their rows; :class:`MeasuredArmTVQP` owns what they share:
+
+* the measurement: theta_meas [rad] at t_meas [s] and the joint command theta_dot_cmd [rad/s]
+  applied from then on, with the prediction
+
+      theta(t) = theta_meas + (t - t_meas) theta_dot_cmd,
+
+* the caches: kinematics (w (3,), J (3, n_joints), a one-pass model's
+  :class:`~.kinematics.FlangePass`) and bounds (d, dd/dtheta) per theta, J_dot per
+  (theta, theta_dot), the path sample per path time,
+* the box structure of eq. 2 they all keep: Omega = diag(omega) constant, C = [I; -I], so
+  Omega_dot = 0 and C_dot = 0, and the drift-free term psi = mu (theta - theta0) (p_dot =
+  mu theta_dot),
+* the template of ``data`` / ``rates``: predict theta, look the slot up, sample the path, then
+  the subclass's rows (:meth:`MeasuredArmTVQP._data_rows`, :meth:`MeasuredArmTVQP._rate_rows`).
+
+Real-time path: with numba (``_problem_kernels.AVAILABLE``) the prediction with the flat-bounds
+test and the row assembly run in the compiled kernels of :mod:`._problem_kernels` (the same
+operations in the same order as the numpy expressions, so the same bits); without it, or with
+``FOZNN_PURE_NUMPY=1``, the rows come from the task objects in numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from . import _problem_kernels as _pk
+from .joint_bounds import JointVelocityBounds
+from .kinematics import FlangeKinematics
+from .paths import DesiredPath, PathSample
+from .problem import TVQP, Array, QPData
+from .tasks import FlangePositionTask, JointVelocityLimit
+
+__all__ = [
+    "DEFAULT_MU",
+    "DEFAULT_TASK_GAIN",
+    "KinematicsModel",
+    "MeasuredArmTVQP",
+]
+
+#: Default position feedback gain k of w_dot = w_d_dot + k (w_d - w) [1/s] (not given in the
+#: paper).  With the paper's noise at 1 kHz the flange error is dominated by the O(h) noise the
+#: network realises in the equality rows (h |delta| ~ 3e-3 m/s), which the feedback divides by
+#: k: measured max error 3.3e-5 m at k = 100, 1.8e-5 m at 200, 1.0e-5 m at 400.  200 1/s keeps
+#: h k = 0.2 at 1 kHz, far inside the sampled-feedback stability limit h k < 2.
+DEFAULT_TASK_GAIN = 200.0
+#: Default weight mu of the drift-free term psi = mu (theta - theta0) (the paper: mu = 1) [1/s].
+DEFAULT_MU = 1.0
+
+
+class KinematicsModel(Protocol):
+    """What the problem needs from the arm model (e.g. :class:`.kinematics.ArmKinematics`)."""
+
+    n_joints: int
+
+    def evaluate(self, q: ArrayLike, qd: ArrayLike | None = None) -> FlangeKinematics:
+        """Flange position (3,), J (3, n) and, with qd, J_dot (3, n) at joint angles q (n,)."""
+
+    # optional: evaluate_pass(q) -> an object with position (3,), jacobian (3, n) and
+    # jacobian_dot(y) -> (3, n) (:class:`.kinematics.FlangePass`); used when present
+
+
+def readonly(a: Array) -> Array:
+    """``a`` marked read-only (a shared constant block), returned."""
+    a.flags.writeable = False
+    return a
+
+
+def finite_vector(value: ArrayLike, size: int, name: str) -> Array:
+    """``value`` as a float64 array; ValueError unless it is finite and of shape (size,)."""
+    vector = np.asarray(value, dtype=float)
+    if vector.shape != (size,) or not _all_finite(vector):
+        raise ValueError(f"{name} must be a finite array of shape ({size},)")
+    return vector
+
+
+def _all_finite(x: Array) -> bool:
+    """np.isfinite(x).all() for a vector x (k,) (compiled when numba is there)."""
+    if _pk.AVAILABLE and x.ndim == 1:
+        return bool(_pk.all_finite(x))
+    return bool(np.isfinite(x).all())
+
+
+class _Slot:
+    """Kinematics and bounds at one theta: w (3,), J (3, n_joints), d (l,), dd/dtheta (l,)
+    and, from a one-pass model, the pass (J_dot for any theta_dot) or None."""
+
+    __slots__ = ("J", "d", "key", "kin_pass", "slope", "w")
+
+    def __init__(
+        self, key: bytes, w: Array, J: Array, d: Array, slope: Array, kin_pass: object = None
+    ) -> None:
+        self.key, self.w, self.J, self.d, self.slope = key, w, J, d, slope
+        self.kin_pass = kin_pass
+
+
+class MeasuredArmTVQP(TVQP):
+    """An arm TVQP of eq. 2 whose data follow the measured joint angles (module docstring).
+
+    Args:
+        kinematics: arm model with ``evaluate(q, qd)`` (``evaluate_pass`` used when present),
+            n_joints joints.
+        task: the equality rows (a :class:`~.tasks.FlangePositionTask` or a subclass).
+        limit: the inequality rows: ``n`` variables, ``l`` = 2 n rows, ``C``, ``C_dot``,
+            ``inequality(theta)``, ``inequality_rate(slope, y)``, ``flat_rows()``.
+        joint_limit: the joint box of ``limit`` (:class:`~.tasks.JointVelocityLimit`).
+        theta0: initial joint angles theta0 [rad], (n_joints,): the pose the motion returns to
+            (psi = mu (theta - theta0)) and the first measurement (at t = 0, at rest).
+        omega_diagonal: the constant diagonal of Omega, (n,).
+        mu: weight mu >= 0 of psi [1/s] (paper: 1).
+        cache_size: number of theta's whose kinematics and bounds are kept (>= 2).
+
+    Attributes:
+        n, m, l: variables, equality rows, inequality rows; joints: n_joints; theta0; mu;
+        task; limit; joint_limit; kinematics; kinematics_calls: kinematics passes so far.
+    """
+
+    structure = "box"  # Omega diagonal, C = [I; -I] (see TVQP.structure)
+    #: the equality rows :meth:`from_path` builds
+    task_type: type[FlangePositionTask] = FlangePositionTask
+    #: a model without ``evaluate_pass`` computes J_dot in the rates' kinematics call when the
+    #: theta is new (True) or in a call of its own (False)
+    _jdot_with_slot = True
+
+    def __init__(
+        self,
+        kinematics: KinematicsModel,
+        task: FlangePositionTask,
+        limit: JointVelocityLimit,
+        joint_limit: JointVelocityLimit,
+        theta0: ArrayLike,
+        omega_diagonal: Array,
+        *,
+        mu: float,
+        cache_size: int,
+    ) -> None:
+        joints = int(kinematics.n_joints)
+        theta0 = np.array(theta0, dtype=float)
+        if theta0.shape != (joints,) or not np.isfinite(theta0).all():
+            raise ValueError(f"theta0 must be a finite array of shape ({joints},)")
+        if not (math.isfinite(mu) and mu >= 0.0):
+            raise ValueError(f"mu must be finite and >= 0, got {mu}")
+        if cache_size < 2:
+            raise ValueError("cache_size must be >= 2")
+        if joint_limit.n != joints:
+            raise ValueError(f"bounds are for {joint_limit.n} joints, the arm has {joints}")
+        self.kinematics = kinematics
+        self._one_pass = callable(getattr(kinematics, "evaluate_pass", None))
+        self.task, self.limit, self.joint_limit = task, limit, joint_limit
+        self.joints = joints
+        self.n, self.m, self.l = limit.n, task.m, limit.l
+        self.theta0 = readonly(theta0)
+        self.mu = float(mu)
+        n = self.n
+        # constant blocks (shared, read-only): Omega and Omega_dot = 0
+        self._Omega = readonly(np.diag(np.asarray(omega_diagonal, dtype=float)))
+        self._zero_nn = readonly(np.zeros((n, n)))
+        # measurement state
+        self._t_meas = 0.0
+        self._theta_meas = theta0.copy()
+        self._cmd = np.zeros(joints)
+        # caches
+        self._cache_size = int(cache_size)
+        self._slots: list[_Slot] = []
+        self._jdot_key: bytes = b""
+        self._jdot: Array = np.zeros((3, joints))
+        self._sample_t = math.nan
+        self._sample: PathSample | None = None
+        self.kinematics_calls = 0  # number of kinematics passes (for profiling)
+        # the compiled paths: the prediction and slot look-up (a one-pass model), the rows
+        # (the subclass's own task type; see _data_rows / _rate_rows)
+        bounds = joint_limit.bounds
+        self._flat_lower, self._flat_upper = bounds.eta1, bounds.eta2
+        self._compiled_slot = _pk.AVAILABLE and self._one_pass
+        self._compiled = _pk.AVAILABLE and type(task) is self.task_type
+        self._theta_buf = np.zeros(joints)
+
+    @classmethod
+    def from_path(
+        cls,
+        kinematics: KinematicsModel,
+        path: DesiredPath,
+        theta0: ArrayLike,
+        *,
+        bounds: JointVelocityBounds | None = None,
+        task_gain: float = DEFAULT_TASK_GAIN,
+        **options: float,
+    ) -> MeasuredArmTVQP:
+        """The problem for ``path`` with the smoothed ``bounds`` (default: the paper's limits,
+        +-0.65 rad/s) and feedback gain k = ``task_gain`` [1/s]; ``options`` are the
+        constructor's keyword arguments (mu [1/s], cache_size, ...)."""
+        task = cls.task_type(path, task_gain)
+        joint = JointVelocityLimit(bounds if bounds is not None else JointVelocityBounds())
+        return cls(kinematics, task, cls._rows_of(joint), theta0, **options)
+
+    @staticmethod
+    def _rows_of(joint: JointVelocityLimit) -> JointVelocityLimit:
+        """The inequality rows of this problem around the joint box (the box itself)."""
+        return joint
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def path(self) -> DesiredPath:
+        """The desired path of the task."""
+        return self.task.path
+
+    @property
+    def bounds(self) -> JointVelocityBounds:
+        """The smoothed joint-velocity bounds."""
+        return self.joint_limit.bounds
+
+    @property
+    def task_gain(self) -> float:
+        """The task's feedback gain k [1/s]."""
+        return self.task.gain
+
+    def set_task_gain(self, gain: float) -> None:
+        """Feedback gain k [1/s] for the next evaluations (the planner lowers it on late
+        ticks); ValueError unless finite and >= 0."""
+        self.task.set_gain(gain)
+
+    # ------------------------------------------------------------------ measurement
+    def set_measurement(
+        self, t_meas: float, theta: ArrayLike, theta_dot_cmd: ArrayLike | None = None
+    ) -> None:
+        """Store the measured joint angles theta [rad] (n_joints,) at t_meas [s] and the command.
+
+        theta_dot_cmd [rad/s] (n_joints,) is the joint velocity applied from t_meas on
+        (normally the solver's current y); ``None`` keeps the previous command.  Raises
+        ``ValueError`` for non-finite or mis-shaped input.
+        """
+        t_meas = float(t_meas)
+        if not math.isfinite(t_meas):
+            raise ValueError(f"t_meas must be finite, got {t_meas}")
+        theta = finite_vector(theta, self.joints, "theta")
+        if theta_dot_cmd is not None:
+            np.copyto(self._cmd, finite_vector(theta_dot_cmd, self.joints, "theta_dot_cmd"))
+        np.copyto(self._theta_meas, theta)
+        self._t_meas = t_meas
+
+    @property
+    def t_meas(self) -> float:
+        """Time of the last measurement [s]."""
+        return self._t_meas
+
+    @property
+    def theta_meas(self) -> Array:
+        """The last measured joint angles [rad], (n_joints,) (a copy)."""
+        return self._theta_meas.copy()
+
+    @property
+    def command(self) -> Array:
+        """The joint velocity command used for the prediction [rad/s], (n_joints,) (a copy)."""
+        return self._cmd.copy()
+
+    def theta_at(self, t: float) -> Array:
+        """Predicted joint angles theta(t) = theta_meas + (t - t_meas) theta_dot_cmd [rad],
+        (n_joints,).  Returns a fresh array."""
+        dt = float(t) - self._t_meas
+        if dt == 0.0:
+            return self._theta_meas.copy()
+        return self._theta_meas + dt * self._cmd
+
+    def _path_time(self, t: float) -> float:
+        """The time at which the path is sampled for the data at t [s] (t itself here)."""
+        return t
+
+    # ------------------------------------------------------------------ cached evaluations
+    def _predicted_slot(self, t: float) -> tuple[Array, _Slot]:
+        """(theta(t), its slot) on the compiled path: theta in a reused buffer (valid until
+        the next call), the flat-bounds test fused into the prediction."""
+        theta = self._theta_buf
+        flat = _pk.predict_theta(
+            self._theta_meas,
+            self._cmd,
+            float(t) - self._t_meas,
+            self._flat_lower,
+            self._flat_upper,
+            theta,
+        )
+        key = theta.tobytes()
+        for slot in self._slots:
+            if slot.key == key:
+                return theta, slot
+        self.kinematics_calls += 1
+        d, slope = self.limit.flat_rows() if flat else self.limit.inequality(theta)
+        fp = self.kinematics.evaluate_pass(theta)  # fresh buffers: handed-out arrays stay
+        return theta, self._keep(_Slot(key, fp.position, fp.jacobian, d, slope, fp))
+
+    def _slot(self, theta: Array, y: Array | None = None) -> _Slot:
+        """Kinematics and bounds at theta (cached); with y, also fills the J_dot cache."""
+        key = theta.tobytes()
+        for slot in self._slots:
+            if slot.key == key:
+                return slot
+        self.kinematics_calls += 1
+        d, slope = self.limit.inequality(theta)
+        if self._one_pass:  # one pass: J_dot for any y comes from it
+            fp = self.kinematics.evaluate_pass(theta)  # fresh buffers: handed-out arrays stay
+            return self._keep(_Slot(key, fp.position, fp.jacobian, d, slope, fp))
+        if y is not None:
+            fk = self.kinematics.evaluate(theta, y)
+            self._jdot_key = key + y.tobytes()
+            self._jdot = fk.jacobian_dot
+        else:
+            fk = self.kinematics.evaluate(theta)
+        return self._keep(_Slot(key, fk.position, fk.jacobian, d, slope))
+
+    def _keep(self, slot: _Slot) -> _Slot:
+        if len(self._slots) >= self._cache_size:
+            self._slots.pop(0)
+        self._slots.append(slot)
+        return slot
+
+    def _jdot_at(self, theta: Array, slot: _Slot, theta_dot: Array) -> Array:
+        """J_dot (3, n_joints) at theta along theta_dot [rad/s] (n_joints,) (cached)."""
+        jkey = slot.key + theta_dot.tobytes()
+        if jkey != self._jdot_key:
+            if slot.kin_pass is not None:  # a contraction, no kinematics pass
+                self._jdot = slot.kin_pass.jacobian_dot(theta_dot)
+            else:
+                self.kinematics_calls += 1
+                self._jdot = self.kinematics.evaluate(theta, theta_dot).jacobian_dot
+            self._jdot_key = jkey
+        return self._jdot
+
+    def _path(self, t: float) -> PathSample:
+        if t != self._sample_t or self._sample is None:
+            self._sample = self.task.path.sample(t)
+            self._sample_t = t
+        return self._sample
+
+    # ------------------------------------------------------------------ TVQP interface
+    def data(self, t: float) -> QPData:
+        """Omega, p, A, b, C, d of eq. 2 at t [s], on the predicted theta(t)."""
+        if self._compiled_slot:
+            theta, slot = self._predicted_slot(t)
+        else:
+            theta = self.theta_at(t)
+            slot = self._slot(theta)
+        p, A, b = self._data_rows(theta, slot, self._path(self._path_time(t)), t)
+        return QPData(Omega=self._Omega, p=p, A=A, b=b, C=self.limit.C, d=slot.d)
+
+    def rates(self, t: float, y: Array) -> QPData:
+        """Time derivatives of the data at t [s] along the primal y (n,) (its first n_joints
+        entries are theta_dot [rad/s])."""
+        y = np.asarray(y, dtype=float)
+        if not _all_finite(y):  # never raise inside the solver loop: NaN rates instead
+            return self._nan_rates()
+        theta_dot = y[: self.joints]
+        if self._compiled_slot:
+            theta, slot = self._predicted_slot(t)
+        else:
+            theta = self.theta_at(t)
+            slot = self._slot(theta, theta_dot if self._jdot_with_slot else None)
+        ref = self._path(self._path_time(t))
+        p_dot, A_dot, b_dot = self._rate_rows(theta, slot, ref, y, t)
+        d_dot = self.limit.inequality_rate(slot.slope, y)
+        return QPData(Omega=self._zero_nn, p=p_dot, A=A_dot, b=b_dot, C=self.limit.C_dot, d=d_dot)
+
+    def _nan_rates(self) -> QPData:
+        """All-NaN rates (the answer to a non-finite y)."""
+        nan = math.nan
+        return QPData(
+            self._zero_nn,
+            np.full(self.n, nan),
+            np.full((self.m, self.n), nan),
+            np.full(self.m, nan),
+            self.limit.C_dot,
+            np.full(self.l, nan),
+        )
+
+    def _data_rows(
+        self, theta: Array, slot: _Slot, ref: PathSample, t: float
+    ) -> tuple[Array, Array, Array]:
+        """(p (n,), A (m, n), b (m,)) at theta [rad] with its slot and the path sample ref."""
+        raise NotImplementedError
+
+    def _rate_rows(
+        self, theta: Array, slot: _Slot, ref: PathSample, y: Array, t: float
+    ) -> tuple[Array, Array, Array]:
+        """(p_dot (n,), A_dot (m, n), b_dot (m,)) along the finite primal y (n,)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ helpers
+    def flange_position(self, theta: ArrayLike) -> Array:
+        """Flange position w(theta) [m], (3,) (uses the cache)."""
+        return self._slot(np.asarray(theta, dtype=float)).w.copy()
+
+    def velocity_bounds(self, theta: ArrayLike) -> tuple[Array, Array]:
+        """The smoothed joint bounds (d^-, d^+) [rad/s], each (n_joints,), at theta [rad]
+        (n_joints,) (the joint box's own evaluation: no kinematics pass)."""
+        joint = self.joint_limit
+        return joint.box(joint.inequality(np.asarray(theta, dtype=float))[0])

@@ -1,0 +1,131 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The compiled per-tick data/rates of the arm TVQPs (core/_problem_kernels.py) equal the numpy
+ones: eq. 21, the time-scaled problem and the pose task, on random states (inside and near the
+joint-limit buffers), bit for bit (and so within the 1e-12 the issue asks)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from foznn_planner.core import _problem_kernels
+from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
+from foznn_planner.core.paths import CloverPath
+from foznn_planner.core.pose_task import ConstantOrientation, PoseMotionTVQP
+from foznn_planner.core.problem import QPData
+from foznn_planner.core.time_scaling import TimeScaledTVQP
+
+pytestmark = pytest.mark.skipif(not _problem_kernels.AVAILABLE, reason="numba not available")
+
+Q0 = np.array(ROS_INITIAL_POSE)
+FIELDS = ("Omega", "p", "A", "b", "C", "d")
+
+
+def _pair(kinematics: ArmKinematics, kind: str):
+    """(compiled, numpy) twins of one problem kind on the same path."""
+    path = CloverPath(kinematics.evaluate(Q0).position, size=0.1, period=10.0)
+
+    def make():
+        if kind == "eq21":
+            return CyclicMotionTVQP.from_path(kinematics, path, Q0, mu=1.5, task_gain=120.0)
+        if kind == "scaled":
+            return TimeScaledTVQP.from_path(kinematics, path, Q0, mu=0.7, task_gain=80.0)
+        R0 = kinematics.flange_rotation(Q0)
+        return PoseMotionTVQP.from_reference(
+            kinematics, path, ConstantOrientation(R0), Q0, mu=1.2, task_gain=60.0
+        )
+
+    compiled, numpy_twin = make(), make()
+    numpy_twin._compiled = numpy_twin._compiled_slot = False
+    return compiled, numpy_twin
+
+
+def _assert_same(got: QPData, want: QPData, what: str) -> None:
+    for name in FIELDS:
+        a, b = getattr(got, name), getattr(want, name)
+        assert a.shape == b.shape, (what, name)
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12, err_msg=f"{what} {name}")
+        assert np.array_equal(a, b, equal_nan=True), f"{what} {name}: not bit for bit"
+
+
+@pytest.mark.parametrize("kind", ["eq21", "scaled", "pose"])
+def test_compiled_data_and_rates_equal_numpy(kinematics: ArmKinematics, kind: str) -> None:
+    compiled, numpy_twin = _pair(kinematics, kind)
+    expect_rows = kind != "pose"  # the pose rows stay in numpy; its slot look-up is compiled
+    assert compiled._compiled_slot and compiled._compiled == expect_rows
+    rng = np.random.default_rng({"eq21": 1, "scaled": 2, "pose": 3}[kind])
+    for trial in range(40):
+        theta = Q0 + rng.uniform(-0.4, 0.4, 7)
+        if trial % 3 == 0:  # inside a joint-limit buffer: theta-dependent bounds and slopes
+            theta[3] = math.radians(rng.uniform(145.0, 154.0))
+        cmd = rng.uniform(-0.6, 0.6, 7)
+        t_meas = rng.uniform(0.0, 9.0)
+        y = rng.uniform(-0.6, 0.6, compiled.n)
+        if kind == "scaled":
+            y[7] = rng.uniform(0.0, 1.0)
+        gain = rng.uniform(0.0, 300.0) if trial % 7 == 5 else compiled.task_gain
+        for problem in (compiled, numpy_twin):
+            problem.set_task_gain(gain)
+            problem.set_measurement(t_meas, theta, cmd)
+            if kind == "scaled":
+                problem.set_phase(t_meas * 0.8, float(y[7]))
+        for dt in (0.0, 1e-3, 2.5e-3):
+            t = t_meas + dt
+            _assert_same(compiled.data(t), numpy_twin.data(t), f"{kind} data trial {trial}")
+            _assert_same(
+                compiled.rates(t, y), numpy_twin.rates(t, y), f"{kind} rates trial {trial}"
+            )
+    # the cached slot is shared by data and rates at one instant: one pass per new theta
+    assert compiled.kinematics_calls == numpy_twin.kinematics_calls
+
+
+@pytest.mark.parametrize("kind", ["eq21", "scaled"])
+def test_compiled_rates_of_a_non_finite_y_are_nan(kinematics: ArmKinematics, kind: str) -> None:
+    compiled, numpy_twin = _pair(kinematics, kind)
+    y = np.zeros(compiled.n)
+    y[2] = math.nan
+    _assert_same(compiled.rates(0.0, y), numpy_twin.rates(0.0, y), "nan rates")
+    assert np.isnan(compiled.rates(0.0, y).A).all()
+    with pytest.raises(ValueError, match="theta must be a finite"):
+        compiled.set_measurement(0.0, np.r_[Q0[:6], math.inf])
+    with pytest.raises(ValueError, match="theta_dot_cmd must be a finite"):
+        compiled.set_measurement(0.0, Q0, np.full(7, math.nan))
+
+
+def test_kernels_against_their_numpy_expressions() -> None:
+    """Each kernel alone against the expression it replaces, on random inputs."""
+    pk = _problem_kernels
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        theta, theta0, cmd = rng.normal(size=7), rng.normal(size=7), rng.normal(size=7)
+        w, pos, vel, acc = (rng.normal(size=3) for _ in range(4))
+        J, J_dot = rng.normal(size=(3, 7)), rng.normal(size=(3, 7))
+        mu, gain, pull, dt = rng.uniform(0, 3), rng.uniform(0, 300), rng.uniform(1, 20), 1e-3
+        y = rng.normal(size=8)
+        jy = J @ y[:7]
+        out = np.empty(7)
+        lo, hi = theta - 0.1, theta + 0.1
+        assert pk.predict_theta(theta, cmd, dt, lo - 1.0, hi + 1.0, out)
+        assert np.array_equal(out, theta + dt * cmd)
+        assert not pk.predict_theta(theta, cmd, 0.0, lo + 0.2, hi, out)
+        assert np.array_equal(out, theta)
+        p, b = np.empty(7), np.empty(3)
+        pk.position_data_rows(theta, theta0, mu, w, pos, vel, gain, p, b)
+        assert np.array_equal(p, mu * (theta - theta0))
+        assert np.array_equal(b, vel + gain * (pos - w))
+        pk.position_rate_rows(y[:7], jy, mu, vel, acc, gain, p, b)
+        assert np.array_equal(p, mu * y[:7])
+        assert np.array_equal(b, acc + gain * (vel - jy))
+        p8, A, b = np.empty(8), np.empty((3, 8)), np.empty(3)
+        pk.phase_data_rows(theta, theta0, mu, pull, w, J, pos, vel, gain, p8, A, b)
+        assert np.array_equal(p8, np.r_[(theta - theta0) * mu, -pull])
+        assert np.array_equal(A, np.c_[J, -vel])
+        assert np.array_equal(b, gain * (pos - w))
+        pk.phase_rate_rows(y, jy, J_dot, mu, vel, acc, gain, p8, A, b)
+        assert np.array_equal(p8, np.r_[y[:7] * mu, 0.0])
+        assert np.array_equal(A, np.c_[J_dot, -y[7] * acc])
+        assert np.array_equal(b, gain * (y[7] * vel - jy))
+        assert pk.all_finite(y) and not pk.all_finite(np.r_[y, -math.inf])
