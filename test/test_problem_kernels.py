@@ -129,3 +129,25 @@ def test_kernels_against_their_numpy_expressions() -> None:
         assert np.array_equal(A, np.c_[J_dot, -y[7] * acc])
         assert np.array_equal(b, gain * (y[7] * vel - jy))
         assert pk.all_finite(y) and not pk.all_finite(np.r_[y, -math.inf])
+
+
+@pytest.mark.parametrize("kind", ["eq21", "scaled", "pose"])
+def test_handed_out_data_survive_the_refilled_passes(kinematics: ArmKinematics, kind: str):
+    """The compiled path refills an evicted slot's kinematics buffers: data and rates handed
+    out earlier must keep their values (the bench keeps a whole run of them)."""
+    compiled, numpy_twin = _pair(kinematics, kind)
+    assert compiled._recycle_passes
+    rng = np.random.default_rng(5)
+    kept = []
+    for k in range(3 * 4):  # three times the cache size: every slot is refilled
+        theta = Q0 + rng.uniform(-0.3, 0.3, 7)
+        cmd, y = rng.uniform(-0.5, 0.5, 7), rng.uniform(0.0, 0.5, compiled.n)
+        t = 0.01 * k
+        for problem in (compiled, numpy_twin):
+            problem.set_measurement(t, theta, cmd)
+        kept.append((compiled.data(t + 1e-3), compiled.rates(t + 1e-3, y)))
+        kept.append((numpy_twin.data(t + 1e-3), numpy_twin.rates(t + 1e-3, y)))
+    for k in range(0, len(kept), 2):
+        (data, rates), (data_np, rates_np) = kept[k], kept[k + 1]
+        _assert_same(data, data_np, f"kept data {k}")
+        _assert_same(rates, rates_np, f"kept rates {k}")

@@ -130,6 +130,10 @@ class MeasuredArmTVQP(TVQP):
     #: a model without ``evaluate_pass`` computes J_dot in the rates' kinematics call when the
     #: theta is new (True) or in a call of its own (False)
     _jdot_with_slot = True
+    #: the numpy rows copy the kinematics (J, w) into their own arrays (True) or hand J out
+    #: as A (False); the compiled rows always copy.  Only when nothing hands the pass's arrays
+    #: out are the buffers of an evicted slot's pass refilled for the next theta.
+    _rows_copy_kinematics = False
 
     def __init__(
         self,
@@ -182,7 +186,13 @@ class MeasuredArmTVQP(TVQP):
         self._flat_lower, self._flat_upper = bounds.eta1, bounds.eta2
         self._compiled_slot = _pk.AVAILABLE and self._one_pass
         self._compiled = _pk.AVAILABLE and type(task) is self.task_type
+        self._recycle_passes = self._compiled_slot and (
+            self._compiled or self._rows_copy_kinematics
+        )
         self._theta_buf = np.zeros(joints)
+        # the slot of the last compiled prediction and its t (data then rates at one t)
+        self._last_t = math.nan
+        self._last_slot: _Slot | None = None
 
     @classmethod
     def from_path(
@@ -246,6 +256,7 @@ class MeasuredArmTVQP(TVQP):
             np.copyto(self._cmd, finite_vector(theta_dot_cmd, self.joints, "theta_dot_cmd"))
         np.copyto(self._theta_meas, theta)
         self._t_meas = t_meas
+        self._last_slot = None
 
     @property
     def t_meas(self) -> float:
@@ -277,8 +288,11 @@ class MeasuredArmTVQP(TVQP):
     # ------------------------------------------------------------------ cached evaluations
     def _predicted_slot(self, t: float) -> tuple[Array, _Slot]:
         """(theta(t), its slot) on the compiled path: theta in a reused buffer (valid until
-        the next call), the flat-bounds test fused into the prediction."""
+        the next call), the flat-bounds test fused into the prediction; the same t as the
+        last call (the rates after the data) reuses both."""
         theta = self._theta_buf
+        if t == self._last_t and self._last_slot is not None:
+            return theta, self._last_slot
         flat = _pk.predict_theta(
             self._theta_meas,
             self._cmd,
@@ -288,13 +302,20 @@ class MeasuredArmTVQP(TVQP):
             theta,
         )
         key = theta.tobytes()
+        self._last_t = t
         for slot in self._slots:
             if slot.key == key:
+                self._last_slot = slot
                 return theta, slot
         self.kinematics_calls += 1
         d, slope = self.limit.flat_rows() if flat else self.limit.inequality(theta)
-        fp = self.kinematics.evaluate_pass(theta)  # fresh buffers: handed-out arrays stay
-        return theta, self._keep(_Slot(key, fp.position, fp.jacobian, d, slope, fp))
+        full = len(self._slots) >= self._cache_size
+        # the oldest slot's pass is refilled when no array of it was handed out
+        buffers = self._slots[0].kin_pass if full and self._recycle_passes else None
+        fp = self.kinematics.evaluate_pass(theta, buffers)
+        slot = self._keep(_Slot(key, fp.position, fp.jacobian, d, slope, fp))
+        self._last_slot = slot
+        return theta, slot
 
     def _slot(self, theta: Array, y: Array | None = None) -> _Slot:
         """Kinematics and bounds at theta (cached); with y, also fills the J_dot cache."""

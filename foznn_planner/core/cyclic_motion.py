@@ -128,7 +128,7 @@ class CyclicMotionTVQP(MeasuredArmTVQP):
                 p,
                 b,
             )
-            return p, slot.J, b
+            return p, slot.J.copy(), b  # a copy: the pass's buffers are refilled later
         A, b = self.task.equality(slot.w, slot.J, ref)  # w_dot = w_d_dot + k e
         return self.mu * (theta - self.theta0), A, b
 

@@ -129,6 +129,7 @@ class PoseMotionTVQP(CyclicMotionTVQP):
     """
 
     structure = "box"
+    _rows_copy_kinematics = True  # A and b are filled into new arrays
 
     def __init__(
         self,

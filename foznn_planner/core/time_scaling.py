@@ -201,6 +201,7 @@ class TimeScaledTVQP(MeasuredArmTVQP):
     structure = "box"  # Omega diagonal, C = [I; -I] (see TVQP.structure)
     task_type = TimeScaledFlangeTask
     _jdot_with_slot = False  # a model without evaluate_pass: J_dot in a call of its own
+    _rows_copy_kinematics = True  # A = [J, -w_d'(s)] is a new array
 
     def __init__(
         self,
