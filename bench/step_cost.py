@@ -8,7 +8,9 @@ random TVQP (7 variables, 3 equalities, 14 inequalities, dense Omega and C) and 
 callbacks, then tabulated (data precomputed per tick) so that the solver's own cost shows, with
 the compiled kernel (numba) and with the pure numpy path; then the numpy path's parts alone.
 Eq. 21 is timed with the dense and with the structured compiled step, per solver step and per
-whole tick (set_measurement + step), and tabulated; then each part of both steps alone.
+whole tick (set_measurement + step), and tabulated; then each part of both steps alone.  Last,
+the same tick on the time-scaled problem (TimeScaledTVQP, the planner's default problem) and a
+whole Planner.step with the default configuration (time scaling, 1 kHz clover, kinematic plant).
 Prints median and p99 in microseconds.
 
     python bench/step_cost.py [--steps 20000] [--json OUT.json]
@@ -29,10 +31,14 @@ from foznn_planner.core.examples import PaperExample, RandomTVQP
 from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
 from foznn_planner.core.kkt import KKTWorkspace
 from foznn_planner.core.paths import CloverPath
+from foznn_planner.core.planner import Planner
+from foznn_planner.core.plant import KinematicPlant
 from foznn_planner.core.problem import TVQP, QPData
 from foznn_planner.core.reference import reference_state
 from foznn_planner.core.schemes import SchemeParameters
 from foznn_planner.core.solver import SolverConfig, ZNNSolver
+from foznn_planner.core.time_scaling import TimeScaledTVQP
+from foznn_planner.parameters import planner_config
 
 RATE = 1000.0
 
@@ -175,6 +181,51 @@ def time_clover(structure: str | None, steps: int, warmup: int = 1000) -> dict[s
     return {"step": step_us, "tick": tick_us}
 
 
+def time_clover_scaled(steps: int, warmup: int = 1000) -> np.ndarray:
+    """The time-scaled problem on the clover in closed loop (ideal plant, the phase integrated
+    from the applied s_dot as the planner does): per-tick wall times [us] of set_measurement +
+    set_phase + step, after ``warmup`` ticks."""
+    h = 1.0 / RATE
+    kin = ArmKinematics()
+    theta = np.array(ROS_INITIAL_POSE)
+    path = CloverPath(kin.evaluate(theta).position, size=0.10, period=10.0)
+    problem = TimeScaledTVQP.from_path(kin, path, theta)
+    problem.set_measurement(0.0, theta, np.zeros(7))
+    solver = _clover_solver(problem)
+    s = 0.0
+    tick_us = np.empty(steps)
+    clock = time.perf_counter_ns
+    for k in range(warmup + steps):
+        y = solver.y.copy()
+        v, s_dot = y[:7], min(max(float(y[7]), 0.0), 1.0)
+        t0 = clock()
+        problem.set_measurement(solver.t, theta, v)
+        problem.set_phase(s, s_dot)
+        solver.step(h)
+        t1 = clock()
+        theta, s = theta + h * v, s + h * s_dot
+        if k >= warmup:
+            tick_us[k - warmup] = (t1 - t0) / 1e3
+    return tick_us
+
+
+def time_planner(steps: int, warmup: int = 1000) -> np.ndarray:
+    """Per-tick wall times [us] of Planner.step with the default configuration (time scaling,
+    1 kHz clover) on a kinematic plant from the ROS initial pose, after ``warmup`` ticks."""
+    planner = Planner(planner_config(), ArmKinematics())
+    plant = KinematicPlant(np.array(ROS_INITIAL_POSE), planner.config.period)
+    out_us = np.empty(steps)
+    clock = time.perf_counter_ns
+    for k in range(warmup + steps):
+        t0 = clock()
+        out = planner.step(plant.t, plant.theta, None, 0.0)
+        t1 = clock()
+        plant.step(out.velocities)
+        if k >= warmup:
+            out_us[k - warmup] = (t1 - t0) / 1e3
+    return out_us
+
+
 def clover_parts(steps: int) -> dict[str, np.ndarray]:
     """Each part of one eq. 21 tick alone on the state after 1.5 s of the closed loop; the
     compiled kernels of both steps as the solver calls them over ``steps`` steps."""
@@ -308,6 +359,20 @@ def main() -> int:
             rows.append(_row(name, f"step, {label}, solver only (recorded data)", us))
         for part, us in clover_parts(args.steps).items():
             rows.append(_row(name, f"  part: {part}", us))
+        rows.append(
+            _row(
+                name,
+                "tick (set_measurement + set_phase + step), time-scaled (TimeScaledTVQP, box)",
+                time_clover_scaled(args.steps),
+            )
+        )
+        rows.append(
+            _row(
+                name,
+                "Planner.step, default configuration (time scaling)",
+                time_planner(args.steps),
+            )
+        )
     width = max(len(r["what"]) for r in rows)
     current = None
     for r in rows:
