@@ -28,7 +28,8 @@ operations in the same order as the numpy expressions, so the same bits); withou
 from __future__ import annotations
 
 import math
-from typing import Protocol
+from collections.abc import Callable
+from typing import Generic, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,6 +45,7 @@ __all__ = [
     "DEFAULT_MU",
     "DEFAULT_TASK_GAIN",
     "KinematicsModel",
+    "LastSample",
     "MeasuredArmTVQP",
 ]
 
@@ -88,6 +90,28 @@ def _all_finite(x: Array) -> bool:
     if _pk.AVAILABLE and x.ndim == 1:
         return bool(_pk.all_finite(x))
     return bool(np.isfinite(x).all())
+
+
+SampleT = TypeVar("SampleT")
+
+
+class LastSample(Generic[SampleT]):
+    """A one-entry cache of a reference sampled in time: ``at(t)`` returns ``sample(t)``,
+    computed again only when t [s] differs from the last call's."""
+
+    __slots__ = ("_sample", "_t", "_value")
+
+    def __init__(self, sample: Callable[[float], SampleT]) -> None:
+        self._sample = sample
+        self._t = math.nan  # never equal: the first call computes
+        self._value: SampleT | None = None
+
+    def at(self, t: float) -> SampleT:
+        """sample(t), cached for the last t."""
+        if t != self._t:
+            self._value = self._sample(t)
+            self._t = t
+        return self._value  # type: ignore[return-value]  # set by the first call
 
 
 class _Slot:
@@ -177,8 +201,7 @@ class MeasuredArmTVQP(TVQP):
         self._slots: list[_Slot] = []
         self._jdot_key: bytes = b""
         self._jdot: Array = np.zeros((3, joints))
-        self._sample_t = math.nan
-        self._sample: PathSample | None = None
+        self._path_sample = LastSample(task.path.sample)
         self.kinematics_calls = 0  # number of kinematics passes (for profiling)
         # the compiled paths: the prediction and slot look-up (a one-pass model), the rows
         # (the subclass's own task type; see _data_rows / _rate_rows)
@@ -208,7 +231,19 @@ class MeasuredArmTVQP(TVQP):
         """The problem for ``path`` with the smoothed ``bounds`` (default: the paper's limits,
         +-0.65 rad/s) and feedback gain k = ``task_gain`` [1/s]; ``options`` are the
         constructor's keyword arguments (mu [1/s], cache_size, ...)."""
-        task = cls.task_type(path, task_gain)
+        return cls.with_task(kinematics, cls.task_type(path, task_gain), theta0, bounds, **options)
+
+    @classmethod
+    def with_task(
+        cls,
+        kinematics: KinematicsModel,
+        task: FlangePositionTask,
+        theta0: ArrayLike,
+        bounds: JointVelocityBounds | None = None,
+        **options: float,
+    ) -> MeasuredArmTVQP:
+        """The problem of the equality rows ``task`` with the inequality rows of the smoothed
+        ``bounds`` (default: the paper's limits, +-0.65 rad/s); ``options`` as in from_path."""
         joint = JointVelocityLimit(bounds if bounds is not None else JointVelocityBounds())
         return cls(kinematics, task, cls._rows_of(joint), theta0, **options)
 
@@ -355,10 +390,8 @@ class MeasuredArmTVQP(TVQP):
         return self._jdot
 
     def _path(self, t: float) -> PathSample:
-        if t != self._sample_t or self._sample is None:
-            self._sample = self.task.path.sample(t)
-            self._sample_t = t
-        return self._sample
+        """The path sample at path time t [s] (cached for the last t)."""
+        return self._path_sample.at(t)
 
     # ------------------------------------------------------------------ TVQP interface
     def data(self, t: float) -> QPData:

@@ -25,14 +25,13 @@ kinematics pass (:meth:`.kinematics.ArmKinematics.evaluate_pass`, :class:`.kinem
 
 from __future__ import annotations
 
-import math
 from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .arm_problem import _Slot
+from .arm_problem import LastSample, _Slot
 from .cyclic_motion import DEFAULT_MU, CyclicMotionTVQP, KinematicsModel
 from .kinematics import FlangePass
 from .paths import DesiredPath, PathSample
@@ -143,8 +142,7 @@ class PoseMotionTVQP(CyclicMotionTVQP):
             raise TypeError("the pose task needs a kinematics model with evaluate_pass")
         super().__init__(kinematics, task, limit, theta0, **options)
         self.task: FlangePoseTask = task
-        self._rot_t = math.nan
-        self._rot: OrientationSample | None = None
+        self._orientation_sample = LastSample(task.orientation.orientation)
 
     @classmethod
     def from_reference(
@@ -159,18 +157,12 @@ class PoseMotionTVQP(CyclicMotionTVQP):
         task_gain: float,
     ) -> PoseMotionTVQP:
         """The pose TVQP of a path and an orientation reference (bounds as in from_path)."""
-        from .joint_bounds import JointVelocityBounds
-
         task = FlangePoseTask(path, orientation, task_gain)
-        limit = JointVelocityLimit(bounds if bounds is not None else JointVelocityBounds())
-        return cls(kinematics, task, limit, theta0, mu=mu)
+        return cls.with_task(kinematics, task, theta0, bounds, mu=mu)
 
     def desired_orientation(self, t: float) -> OrientationSample:
         """R_d, omega_d, omega_d_dot at t [s] (cached per t)."""
-        if t != self._rot_t or self._rot is None:
-            self._rot = self.task.orientation.orientation(t)
-            self._rot_t = t
-        return self._rot
+        return self._orientation_sample.at(t)
 
     def _data_rows(
         self, theta: Array, slot: _Slot, ref: PathSample, t: float
