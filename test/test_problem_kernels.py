@@ -89,10 +89,20 @@ def test_compiled_rates_of_a_non_finite_y_are_nan(kinematics: ArmKinematics, kin
     y[2] = math.nan
     _assert_same(compiled.rates(0.0, y), numpy_twin.rates(0.0, y), "nan rates")
     assert np.isnan(compiled.rates(0.0, y).A).all()
+    compiled.set_measurement(0.5, Q0 + 0.1, np.full(7, 0.2))
+    before = (compiled.t_meas, compiled.theta_meas, compiled.command)
+    bad_theta = np.r_[Q0[:6], math.inf]
     with pytest.raises(ValueError, match="theta must be a finite"):
-        compiled.set_measurement(0.0, np.r_[Q0[:6], math.inf])
+        compiled.set_measurement(0.0, bad_theta)
+    with pytest.raises(ValueError, match="theta must be a finite"):
+        compiled.set_measurement(0.0, bad_theta, np.zeros(7))
     with pytest.raises(ValueError, match="theta_dot_cmd must be a finite"):
         compiled.set_measurement(0.0, Q0, np.full(7, math.nan))
+    with pytest.raises(ValueError, match="theta_dot_cmd must be a finite"):
+        compiled.set_measurement(0.0, Q0, np.zeros(6))
+    after = (compiled.t_meas, compiled.theta_meas, compiled.command)
+    assert before[0] == after[0]  # a rejected measurement changes nothing
+    assert np.array_equal(before[1], after[1]) and np.array_equal(before[2], after[2])
 
 
 def test_kernels_against_their_numpy_expressions() -> None:
@@ -129,6 +139,11 @@ def test_kernels_against_their_numpy_expressions() -> None:
         assert np.array_equal(A, np.c_[J_dot, -y[7] * acc])
         assert np.array_equal(b, gain * (y[7] * vel - jy))
         assert pk.all_finite(y) and not pk.all_finite(np.r_[y, -math.inf])
+        store, cmd_store = np.zeros(7), np.zeros(7)
+        assert pk.store_measurement(theta, cmd, store, cmd_store)
+        assert np.array_equal(store, theta) and np.array_equal(cmd_store, cmd)
+        assert not pk.store_measurement(theta * 0.5, np.r_[cmd[:6], math.nan], store, cmd_store)
+        assert np.array_equal(store, theta) and np.array_equal(cmd_store, cmd)  # untouched
 
 
 @pytest.mark.parametrize("kind", ["eq21", "scaled", "pose"])

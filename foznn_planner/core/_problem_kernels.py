@@ -28,6 +28,7 @@ __all__ = [
     "position_data_rows",
     "position_rate_rows",
     "predict_theta",
+    "store_measurement",
 ]
 
 
@@ -39,6 +40,22 @@ def all_finite(x):  # pragma: no cover - numba
         if not math.isfinite(x[i]):
             finite = False
             break
+    return finite
+
+
+@njit(cache=True, fastmath=False)
+def store_measurement(theta, command, theta_store, command_store):  # pragma: no cover - numba
+    """Copy the joint angles theta [rad] and the command [rad/s] (each (n,)) into their stores
+    when every entry of both is finite (True); otherwise change nothing (False)."""
+    finite = True
+    for i in range(theta.shape[0]):
+        if not (math.isfinite(theta[i]) and math.isfinite(command[i])):
+            finite = False
+            break
+    if finite:
+        for i in range(theta.shape[0]):
+            theta_store[i] = theta[i]
+            command_store[i] = command[i]
     return finite
 
 

@@ -286,6 +286,16 @@ class MeasuredArmTVQP(TVQP):
         t_meas = float(t_meas)
         if not math.isfinite(t_meas):
             raise ValueError(f"t_meas must be finite, got {t_meas}")
+        if _pk.AVAILABLE and theta_dot_cmd is not None:  # the tick's call: one compiled copy
+            theta, cmd = np.asarray(theta, dtype=float), np.asarray(theta_dot_cmd, dtype=float)
+            shape = (self.joints,)
+            if theta.shape == cmd.shape == shape and _pk.store_measurement(
+                theta, cmd, self._theta_meas, self._cmd
+            ):
+                self._t_meas = t_meas
+                self._last_slot = None
+                return
+            # a bad input: the checks below name it
         theta = finite_vector(theta, self.joints, "theta")
         if theta_dot_cmd is not None:
             np.copyto(self._cmd, finite_vector(theta_dot_cmd, self.joints, "theta_dot_cmd"))
