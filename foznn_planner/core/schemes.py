@@ -289,43 +289,46 @@ class Ref18(Scheme):
         return self.params.t_c
 
 
-class Ref19(Scheme):
+class Ref38(Scheme):
+    """[38]: gamma (e + |e|^r sign e) (finite time).
+
+    Base of :class:`Ref19`, which adds the |e|^(1/r) term (``fixed_time``); the rate and the
+    flow are written once for both, term by term in the same order.
+    """
+
+    name = "ref38"
+    reference = "scheme of ref. [38]"
+    summary = "e + |e|^r sign(e); finite-time, no noise rejection"
+    #: with the |e|^(1/r) sign(e) term (ref. [19]): fixed-time instead of finite-time
+    fixed_time = False
+
+    def rate(self, eps: Array, t: float) -> Array:
+        p = self.params
+        out = eps + _signed_power(eps, p.r)
+        if self.fixed_time:
+            out = out + _signed_power(eps, 1.0 / p.r)
+        return p.gamma * out
+
+    def flow(self, eps: Array, t0: float, t1: float) -> Array:
+        p = self.params
+        a = p.gamma * (t1 - t0)
+        x = np.abs(eps)
+        if self.fixed_time:  # splitting: the |e|^(1/r) part first, then e + |e|^r
+            x = _power_above_one(x, a, 1.0 / p.r)
+        return _by_magnitude(eps, _linear_plus_power(x, a, p.r))
+
+
+class Ref19(Ref38):
     """[19]: gamma (e + |e|^r sign e + |e|^(1/r) sign e) (fixed time)."""
 
     name = "ref19"
     reference = "scheme of ref. [19]"
     summary = "e + |e|^r sign(e) + |e|^(1/r) sign(e); fixed-time, no noise rejection"
-
-    def rate(self, eps: Array, t: float) -> Array:
-        p = self.params
-        return p.gamma * (eps + _signed_power(eps, p.r) + _signed_power(eps, 1.0 / p.r))
-
-    def flow(self, eps: Array, t0: float, t1: float) -> Array:
-        p = self.params
-        a = p.gamma * (t1 - t0)
-        x = _power_above_one(np.abs(eps), a, 1.0 / p.r)
-        x = _linear_plus_power(x, a, p.r)
-        return _by_magnitude(eps, x)
+    fixed_time = True
 
     def settling_time_bound(self) -> float:
         p = self.params  # fixed-time bound of the x^r and x^(1/r) terms alone
         return (1.0 / (1.0 - p.r) + 1.0 / (1.0 / p.r - 1.0)) / p.gamma
-
-
-class Ref38(Scheme):
-    """[38]: gamma (e + |e|^r sign e) (finite time)."""
-
-    name = "ref38"
-    reference = "scheme of ref. [38]"
-    summary = "e + |e|^r sign(e); finite-time, no noise rejection"
-
-    def rate(self, eps: Array, t: float) -> Array:
-        p = self.params
-        return p.gamma * (eps + _signed_power(eps, p.r))
-
-    def flow(self, eps: Array, t0: float, t1: float) -> Array:
-        p = self.params
-        return _by_magnitude(eps, _linear_plus_power(np.abs(eps), p.gamma * (t1 - t0), p.r))
 
 
 class Ref39(Scheme):
