@@ -65,9 +65,12 @@ def _moving(commands) -> bool:
 def test_plus_20_rad_on_joint_7_gives_zero_within_50_ms(tmp_path):
     """The arm pauses and a joint state with joint 7 at +20 rad (limit 2.97 rad) comes in at
     200 Hz: the first zero command arrives within 50 ms of the first such state (receive
-    times on the test's clock; in two of three trials, all within 0.3 s), the reason is
-    implausible_state (diagnostics and log), it latches, and ~/restart releases it."""
-    with planner_on_fake_arm(ENDLESS_CLOVER, log_path=tmp_path / "planner.log") as g:
+    times on the test's clock, every trial), the reason is implausible_state (diagnostics and
+    log), it latches, and ~/restart releases it.  The planner runs with ``realtime: auto``
+    (SCHED_FIFO where permitted), as on a robot: a loaded machine then delays its tick by
+    far less than the 50 ms."""
+    params = {**ENDLESS_CLOVER, "realtime": "auto"}
+    with planner_on_fake_arm(params, log_path=tmp_path / "planner.log") as g:
         commands = g.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
         diagnostics = g.ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray)
         states = g.ros.publisher(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
@@ -119,10 +122,8 @@ def test_plus_20_rad_on_joint_7_gives_zero_within_50_ms(tmp_path):
             assert reply.success and "implausible_state" in reply.message, reply
         shown = ", ".join(f"{d * 1e3:.1f} ms" for d in delays)
         print(f"\n+20 rad on joint 7 -> first zero command after {shown}")
-        # at the planner's next tick: two of the three trials within 50 ms (a loaded machine
-        # may deschedule the planner once), none later than a few ticks (no zero at all
-        # before: infinite)
-        assert sorted(delays)[1] < 0.050 and max(delays) < 0.3, delays
+        # at the planner's next tick, every trial (no zero at all: infinite)
+        assert max(delays) < 0.050, delays
 
 
 def test_an_extra_gripper_joint_keeps_the_arm_tracking(tmp_path):
