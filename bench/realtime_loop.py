@@ -11,10 +11,11 @@ at 1 kHz on simulation time) for the given clover cycles and prints what the iss
 * the flange tracking error under the physics (max, RMS after t_c), limit margins, closure.
 
     python bench/realtime_loop.py [--cycles 1] [--period 10] [--size 0.1] [--out DIR]
-        [--json OUT.json] [--planner-param NAME=VALUE ...]
+        [--json OUT.json] [--planner-param NAME:=VALUE ...] [--bridge-param NAME:=VALUE ...]
 
-``--planner-param`` sets a planner parameter for the run (YAML value syntax), for instance
-``--planner-param telemetry_rate=100 --planner-param realtime=auto``.
+``--planner-param`` / ``--bridge-param`` set a planner / sim_bridge parameter for the run (YAML
+value syntax), for instance ``--planner-param telemetry_rate:=100 --planner-param realtime:=auto
+--bridge-param realtime:=auto``.
 
 Numbers depend on the machine and on what else runs on it: the load average is printed, and
 the bare rclpy round trip (:mod:`rclpy_roundtrip`: JointState out, JointTrajectoryPoint back,
@@ -32,10 +33,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-import yaml
 from rclpy_roundtrip import measure as bare_round_trip
 
-from sim_bridge.demo import run_demo
+from sim_bridge.demo import parse_param, run_demo
 
 
 def _ms(stats: dict, key: str) -> str:
@@ -55,20 +55,17 @@ def main(argv: list[str] | None = None) -> int:
         default=10.0,
         help="length of the bare rclpy round trip [s] (0: skip it)",
     )
-    parser.add_argument(
-        "--planner-param",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="a planner parameter for the run (repeatable)",
-    )
+    for side in ("planner", "bridge"):
+        parser.add_argument(
+            f"--{side}-param",
+            type=parse_param,
+            action="append",
+            default=[],
+            metavar="NAME:=VALUE",
+            help=f"a {side} parameter for the run (repeatable)",
+        )
     args = parser.parse_args(argv)
-    extra = {}
-    for item in args.planner_param:
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            parser.error(f"--planner-param wants NAME=VALUE, got {item!r}")
-        extra[name.strip()] = yaml.safe_load(value)
+    extra, bridge_extra = dict(args.planner_param), dict(args.bridge_param)
     bare = bare_round_trip(args.bare_seconds) if args.bare_seconds > 0 else None
     out = args.out or Path(tempfile.mkdtemp(prefix="foznn_rt_"))
     load_before = os.getloadavg()
@@ -79,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         period=args.period,
         size=args.size,
         extra=extra,
+        bridge_extra=bridge_extra,
         log=lambda msg: print(msg, file=sys.stderr),
     )
     load_after = os.getloadavg()
@@ -116,8 +114,9 @@ def main(argv: list[str] | None = None) -> int:
         f"{platform.python_version()}; load average {load_before[0]:.2f} before, "
         f"{load_after[0]:.2f} after"
     )
-    if extra:
-        print("planner parameters: " + ", ".join(f"{k}={v}" for k, v in extra.items()))
+    for side, given in (("planner", extra), ("bridge", bridge_extra)):
+        if given:
+            print(f"{side} parameters: " + ", ".join(f"{k}={v}" for k, v in given.items()))
     if bare is not None:
         rows += [
             ("bare round trip p50 / p99 [ms]",

@@ -258,12 +258,14 @@ def run_demo(
     size: float | Sequence[float] = 0.10,
     extra: dict[str, Any] | None = None,
     log=print,
+    bridge_extra: dict[str, Any] | None = None,
     arms: int = 1,
     target: str | None = None,
     duration: float = 20.0,
 ) -> tuple[int, dict[str, Any]]:
     """Run the demo (see the module docstring); returns (exit status, summary).
 
+    ``extra``: planner parameters, ``bridge_extra``: sim_bridge parameters for every arm.
     ``target``: a ``foznn-target`` shape to follow for ``duration`` simulated seconds instead
     of the path (one arm).
 
@@ -317,7 +319,7 @@ def run_demo(
     for arm in team:
         arm.before = set(arm.out.glob("*.mcap"))
         arm.bridge = start_sim_bridge(
-            {"pacing": pacing, "log_dir": str(arm.out)},
+            {"pacing": pacing, "log_dir": str(arm.out), **(bridge_extra or {})},
             env=env,
             log_path=arm.out / "sim_bridge.log",
             namespace=arm.namespace,
@@ -485,7 +487,9 @@ def _arm_report(
     return summary
 
 
-def _param(text: str) -> tuple[str, Any]:
+def parse_param(text: str) -> tuple[str, Any]:
+    """``NAME:=VALUE`` (as ``ros2 run ... -p``) -> (name, value parsed as YAML); an
+    ArgumentTypeError otherwise (for argparse's ``type=``)."""
     name, sep, raw = text.partition(":=")
     if not sep or not name:
         raise argparse.ArgumentTypeError(f"expected name:=value, got {text!r}")
@@ -530,7 +534,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument(
         "--param",
-        type=_param,
+        type=parse_param,
         action="append",
         default=[],
         metavar="NAME:=VALUE",
