@@ -49,6 +49,9 @@ def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     out = tmp_path / "rt.json"
     args = ["--period", "2.0", "--size", "0.02", "--out", str(tmp_path / "run")]
     args += ["--bare-seconds", "2"]
+    # both nodes as on a robot: SCHED_FIFO where permitted, telemetry at 100 Hz
+    args += ["--planner-param", "realtime:=auto", "--planner-param", "telemetry_rate:=100"]
+    args += ["--bridge-param", "realtime:=auto"]
     text = run_script("bench/realtime_loop.py", *args, "--json", str(out))
     report = json.loads(out.read_text())
     summary, bare = report["summary"], report["bare"]
@@ -66,4 +69,6 @@ def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     assert bare["answered"] > 200, shown
     assert 0.0 < bare["latency_p50_s"] <= bare["latency_p99_s"], shown
     assert "loop p99 / bare p99" in text
+    assert "planner parameters: realtime=auto, telemetry_rate=100" in text
+    assert "bridge parameters: realtime=auto" in text
     assert list((tmp_path / "run").glob("*.mcap"))
