@@ -90,8 +90,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from . import _planner_kernels as _pk
 from .command_history import CommandHistory
 from .config import PlannerConfig
 from .cyclic_motion import CyclicMotionTVQP
@@ -128,6 +130,17 @@ TIME_SCALED_BELOW = 1.0 - 1e-6
 _MAX_STEP_PERIODS = 10.0  # a late tick advances the planner time by at most 10 periods
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
 _PERIOD_SNAP = 1e-9  # an interval within this relative distance of the period is the period
+# the status indices as plain ints (an IntEnum index costs an __index__ call per write)
+_T = int(Status.T)
+_RESIDUAL_NORM = int(Status.RESIDUAL_NORM)
+_TRACKING_ERROR = int(Status.TRACKING_ERROR)
+_STEP_TIME = int(Status.STEP_TIME)
+_DEADLINE_MISSES = int(Status.DEADLINE_MISSES)
+_ACTIVE_CONSTRAINTS = int(Status.ACTIVE_CONSTRAINTS)
+_RECOVERED = int(Status.RECOVERED)
+_STATE_AGE = int(Status.STATE_AGE)
+_COMMANDED = int(Status.COMMANDED)
+_PATH_RATE = int(Status.PATH_RATE)
 
 
 @dataclass
@@ -188,6 +201,7 @@ class Planner:
         if self.config.n != n:
             raise ValueError(f"the config has {self.config.n} joints, the arm {n}")
         self._clock = clock
+        self._period = self.config.period  # [s]: the rate is structural
         self._pending: PlannerConfig | None = None
         self._pending_path: PlannerConfig | None = None
         self._model_lower = np.array(self.kinematics.lower_limits, dtype=float)
@@ -200,6 +214,13 @@ class Planner:
         self._cmd = np.zeros(n)  # the command last published [rad/s]
         self._history = CommandHistory(n)
         self._q = np.zeros(n)  # theta of the current tick
+        self._reading = np.zeros(n)  # the tick's reading: the gate's next reference if plausible
+        # the measured flange position's own forward pass (Pinocchio data of the planner's
+        # model, so the kinematics' buffers stay the problem's)
+        self._fk_model = self.kinematics.model
+        self._fk_data = self._fk_model.createData()
+        self._fk_frame = self._fk_model.getFrameId(self.kinematics.flange_frame)
+        self._flange_error = np.zeros(3)  # w(q) - w_d [m]
         self._q_ref = np.zeros(n)
         self._theta0 = np.zeros(n)
         self._problem: CyclicMotionTVQP | TimeScaledTVQP | None = None
@@ -218,29 +239,28 @@ class Planner:
         self._latch: tuple[str, str] | None = None
         # the plausibility gate: the last plausible reading [rad] (n,), its state time [s]
         # (t - age; NaN: none yet) and the count of consecutive implausible ticks
-        self._ref_q: list[float] = [0.0] * n
+        self._ref_q = np.zeros(n)
         self._ref_s = math.nan
         self._implausible = 0
 
     def _apply_limits(self, config: PlannerConfig) -> None:
         lim = config.limits
         self._bounds = lim.velocity_bounds()
-        self._vlo = np.array(lim.velocity_lower)
-        self._vhi = np.array(lim.velocity_upper)
-        self._jlo = np.array(lim.joint_lower)
-        self._jhi = np.array(lim.joint_upper)
-        self._jlo_list, self._jhi_list = list(lim.joint_lower), list(lim.joint_upper)
-        self._vhw = lim.hardware_velocity  # a tuple: the gate and the guards loop over it
-        self._vhw_lo = np.array([-v for v in lim.hardware_velocity])
-        self._vhw_hi = np.array(lim.hardware_velocity)
+        self._vlo = np.array(lim.velocity_lower, dtype=float)
+        self._vhi = np.array(lim.velocity_upper, dtype=float)
+        self._jlo = np.array(lim.joint_lower, dtype=float)
+        self._jhi = np.array(lim.joint_upper, dtype=float)
+        self._vhw_lo = np.array([-v for v in lim.hardware_velocity], dtype=float)
+        self._vhw_hi = np.array(lim.hardware_velocity, dtype=float)
+        self._guard_rate = 1.0 / (lim.position_guard_periods * self._period)  # 1 / H [1/s]
         self._apply_gate(config)
 
     def _apply_gate(self, config: PlannerConfig) -> None:
         """The plausibility envelope [rad] (n,): the wider of the configured and the model's
         hard limits, widened by plausibility_margin."""
         margin = config.safety.plausibility_margin
-        self._plaus_lo = (np.minimum(self._jlo, self._model_lower) - margin).tolist()
-        self._plaus_hi = (np.maximum(self._jhi, self._model_upper) + margin).tolist()
+        self._plaus_lo = np.minimum(self._jlo, self._model_lower) - margin
+        self._plaus_hi = np.maximum(self._jhi, self._model_upper) + margin
 
     # ------------------------------------------------------------------ configuration
     def reconfigure(self, config: PlannerConfig) -> None:
@@ -411,7 +431,7 @@ class Planner:
         self._t_last = float(t)
         self.started, self.finished, self._needs_reset = True, False, False
         self._clear_latch()
-        self._ref_q = q.tolist()
+        np.copyto(self._ref_q, q)
         self._ref_s = float(t)
 
     # ------------------------------------------------------------------ read-only views
@@ -478,7 +498,8 @@ class Planner:
         checked for finiteness) and the age of that state [s].  Never raises; returns
         :attr:`out` (refilled in place).  When the clock did not advance since the last tick
         (the start tick, paused simulation time) the previous command is repeated."""
-        tic = self._clock()
+        clock = self._clock
+        tic = clock()
         out = self.out
         out.detail = ""
         t, state_age = float(t), float(state_age)
@@ -488,17 +509,18 @@ class Planner:
             self._zero("solver_error", f"{type(err).__name__}: {err}")
             self._needs_reset = True
         self._history.record(t, out.velocities)
-        elapsed = self._clock() - tic
-        if elapsed > self.config.period:
+        elapsed = clock() - tic
+        if elapsed > self._period:
             self.deadline_misses += 1
         s = out.status
-        s[Status.T] = self.tau
-        s[Status.STEP_TIME] = elapsed
-        s[Status.DEADLINE_MISSES] = self.deadline_misses
-        s[Status.STATE_AGE] = state_age if math.isfinite(state_age) else math.inf
-        s[Status.COMMANDED] = 1.0 if out.commanded else 0.0
-        s[Status.PATH_RATE] = self._s_dot
-        out.time_from_start = self.tau
+        tau = self.tau
+        s[_T] = tau
+        s[_STEP_TIME] = elapsed
+        s[_DEADLINE_MISSES] = self.deadline_misses
+        s[_STATE_AGE] = state_age if math.isfinite(state_age) else math.inf
+        s[_COMMANDED] = 1.0 if out.commanded else 0.0
+        s[_PATH_RATE] = self._s_dot
+        out.time_from_start = tau
         return out
 
     def _zero(self, reason: str, detail: str = "") -> None:
@@ -508,23 +530,16 @@ class Planner:
         out.commanded = False
         out.reason, out.detail = reason, detail
         out.guard_correction = 0.0
-        out.status[Status.RESIDUAL_NORM] = self.residual
-        out.status[Status.ACTIVE_CONSTRAINTS] = 0.0
-        out.status[Status.RECOVERED] = 0.0
+        out.status[_RESIDUAL_NORM] = self.residual
+        out.status[_ACTIVE_CONSTRAINTS] = 0.0
+        out.status[_RECOVERED] = 0.0
         self._cmd[:] = 0.0
         self._s_dot = 0.0  # a hold pauses the path
 
-    def _read_state(self, q_meas: ArrayLike, qd_meas: ArrayLike | None) -> bool:
-        """Copy q into the tick's buffer; False for a mis-shaped or non-finite state."""
-        q = np.asarray(q_meas, dtype=float)
-        if q.shape != (self.n,) or not np.isfinite(q).all():
-            return False
-        if qd_meas is not None:
-            qd = np.asarray(qd_meas, dtype=float)
-            if qd.shape != (self.n,) or not np.isfinite(qd).all():
-                return False
-        np.copyto(self._q, q)
-        return True
+    def _finite_velocities(self, qd_meas: ArrayLike) -> bool:
+        """True for a finite velocity reading [rad/s] of shape (n,)."""
+        qd = np.asarray(qd_meas, dtype=float)
+        return qd.shape == (self.n,) and bool(np.isfinite(qd).all())
 
     def _hold(self, reason: str, detail: str = "") -> None:
         """A zero command: a latched fault's reason wins over ``reason``."""
@@ -532,45 +547,80 @@ class Planner:
             reason, detail = self._latch
         self._zero(reason, detail)
 
-    def _implausible_reading(self, q: Array, s: float) -> str:
-        """'' when the reading q [rad] (n,) at state time s [s] is plausible, else why not:
-        a joint outside the plausibility envelope, or a move from the last plausible reading
-        the hardware velocity limits cannot explain within |s - s_ref| + the time tolerance.
-        (A loop over 7 floats: faster than numpy's per-call overhead on (7,) arrays.)"""
-        tolerance = self.config.safety.plausibility_time_tolerance
+    def _hold_nonfinite(self) -> None:
+        """The zero command for a non-finite or mis-shaped state or time."""
+        out = self.out
+        out.flange_actual[:] = math.nan
+        out.status[_TRACKING_ERROR] = math.nan
+        self._hold("nonfinite_state", "non-finite or mis-shaped joint state or time")
+
+    def _read_state(
+        self, q_meas: ArrayLike, qd_meas: ArrayLike | None, t: float, state_age: float
+    ) -> bool:
+        """Copy the reading q_meas [rad] (n,) into the tick's buffer and pass it through the
+        plausibility gate (state time t - state_age [s]); False (after the zero command) for a
+        mis-shaped or non-finite state (``nonfinite_state``) or an implausible reading (see
+        :meth:`_gate`)."""
+        q = np.asarray(q_meas, dtype=float)
+        if q.shape != (self.n,):
+            self._hold_nonfinite()
+            return False
+        s = t - state_age
         check_jump = math.isfinite(self._ref_s)
         ds = abs(s - self._ref_s) if check_jump else 0.0
-        window = ds + tolerance
-        for i, (x, lo, hi, ref, vmax) in enumerate(
-            zip(q.tolist(), self._plaus_lo, self._plaus_hi, self._ref_q, self._vhw, strict=True)
+        tolerance = self.config.safety.plausibility_time_tolerance
+        code = _pk.read_and_gate(
+            q,
+            self._q,
+            self._reading,
+            self._ref_q,
+            self._plaus_lo,
+            self._plaus_hi,
+            self._vhw_hi,
+            check_jump,
+            ds + tolerance,
+        )
+        if code == _pk.GATE_NONFINITE or (
+            qd_meas is not None and not self._finite_velocities(qd_meas)
         ):
-            if not lo <= x <= hi:
-                return (
-                    f"joint {i + 1} reads {x:.6g} rad, outside the plausible "
-                    f"[{lo:.4g}, {hi:.4g}] rad (limits +- plausibility_margin)"
-                )
-            if check_jump and abs(x - ref) > window * vmax:
-                return (
-                    f"joint {i + 1} moved {abs(x - ref):.4g} rad in {ds * 1e3:.4g} ms: more "
-                    f"than its hardware velocity {vmax:g} rad/s explains (with "
-                    f"{tolerance * 1e3:g} ms tolerance)"
-                )
-        return ""
-
-    def _gate(self, q: Array, s: float) -> bool:
-        """The plausibility gate: True (and q becomes the reference) for a plausible reading;
-        otherwise a zero command (``implausible_state``), latched after
-        ``implausible_latch_ticks`` consecutive implausible ticks."""
-        problem = self._implausible_reading(q, s)
-        if not problem:
+            self._hold_nonfinite()
+            return False
+        if code == _pk.GATE_OK:  # plausible: the reading becomes the gate's reference
             self._implausible = 0
-            self._ref_q = q.tolist()
+            self._ref_q, self._reading = self._reading, self._ref_q
             self._ref_s = s
             return True
+        self._gate(self._implausible_reading(code, ds, tolerance))
+        return False
+
+    def _implausible_reading(self, code: int, ds: float, tolerance: float) -> str:
+        """Why the tick's reading (self._q [rad] (n,)) is implausible, from the gate's code
+        (:func:`._planner_kernels.read_and_gate`): a joint outside the plausibility envelope,
+        or a move from the last plausible reading the hardware velocity limits cannot explain
+        within ds = |s - s_ref| [s] + the time tolerance [s]."""
+        i = code // 2
+        x = float(self._q[i])
+        if code % 2 == 0:
+            lo, hi = float(self._plaus_lo[i]), float(self._plaus_hi[i])
+            return (
+                f"joint {i + 1} reads {x:.6g} rad, outside the plausible "
+                f"[{lo:.4g}, {hi:.4g}] rad (limits +- plausibility_margin)"
+            )
+        ref, vmax = float(self._ref_q[i]), float(self._vhw_hi[i])
+        return (
+            f"joint {i + 1} moved {abs(x - ref):.4g} rad in {ds * 1e3:.4g} ms: more "
+            f"than its hardware velocity {vmax:g} rad/s explains (with "
+            f"{tolerance * 1e3:g} ms tolerance)"
+        )
+
+    def _gate(self, problem: str) -> None:
+        """The plausibility gate's answer to an implausible reading (``problem``: why): a zero
+        command (``implausible_state``), latched after ``implausible_latch_ticks``
+        consecutive implausible ticks."""
         self._implausible += 1
         out = self.out
         out.flange_actual[:] = math.nan
-        out.status[Status.TRACKING_ERROR] = math.nan
+        out.status[_TRACKING_ERROR] = math.nan
         limit = self.config.safety.implausible_latch_ticks
         if self._latch is None and self._implausible >= limit:
             self._latch = (
@@ -579,27 +629,24 @@ class Planner:
                 "restart",
             )
         self._hold("implausible_state", problem)
-        return False
 
     def _tick(
         self, t: float, q_meas: ArrayLike | None, qd_meas: ArrayLike | None, state_age: float
     ) -> None:
         out, cfg = self.out, self.config
-        self._apply_pending()
+        if self._pending is not None:
+            self._apply_pending()
         if q_meas is None:  # no joint state received yet
             self._hold("stale_state" if self.started else "waiting", "no joint state")
             return
-        if not (
-            math.isfinite(t) and math.isfinite(state_age) and self._read_state(q_meas, qd_meas)
-        ):
-            out.flange_actual[:] = math.nan
-            out.status[Status.TRACKING_ERROR] = math.nan
-            self._hold("nonfinite_state", "non-finite or mis-shaped joint state or time")
+        if not (math.isfinite(t) and math.isfinite(state_age)):
+            self._hold_nonfinite()
+            return
+        if not self._read_state(q_meas, qd_meas, t, state_age):
             return
         q = self._q
-        if not self._gate(q, t - state_age):
-            return
-        fresh = state_age <= cfg.safety.state_timeout
+        safety = cfg.safety
+        fresh = state_age <= safety.state_timeout
         if not self.started:
             if self._latch is not None:
                 self._hold("waiting")
@@ -610,17 +657,21 @@ class Planner:
             self.start(t, q)
             self._ref_s = t - state_age  # the reading's own time (start() takes t)
             cfg = self.config
-        late = t - self._t_last > _LATE_FACTOR * cfg.period
-        dt = min(max(t - self._t_last, 0.0), _MAX_STEP_PERIODS * cfg.period)
-        if abs(dt - cfg.period) <= _PERIOD_SNAP * cfg.period:
-            dt = cfg.period  # timer jitter below a nanosecond is rounding, not time
+            safety = cfg.safety
+        period = self._period  # the rate is structural: every config's period
+        elapsed = t - self._t_last
+        late = elapsed > _LATE_FACTOR * period
+        dt = min(max(elapsed, 0.0), _MAX_STEP_PERIODS * period)
+        if abs(dt - period) <= _PERIOD_SNAP * period:
+            dt = period  # timer jitter below a nanosecond is rounding, not time
         self._t_last = t
         # the arm applied the command published at the previous tick over the elapsed dt
-        self._q_ref += dt * self._cmd
-        self._measure(q)
-        if cfg.task.feedback == "reference":
+        _pk.advance_reference(self._q_ref, dt, self._cmd)
+        error = self._measure(q)
+        task = cfg.task
+        if task.feedback == "reference":
             q[:] = self._q_ref  # the integrated command: the arm's servo tracks it
-        elif cfg.task.latency_compensation and state_age > 0.0:
+        elif task.latency_compensation and state_age > 0.0:
             q += self._history.integral(t - state_age, t)
         if self._latch is not None:  # a latched fault wins over every other reason
             self._hold("tracking_fault")
@@ -628,8 +679,7 @@ class Planner:
         if not fresh:
             self._zero("stale_state", f"joint state {state_age:.3g} s old")
             return
-        limit = cfg.safety.max_tracking_error
-        error = out.status[Status.TRACKING_ERROR]
+        limit = safety.max_tracking_error
         if limit > 0.0 and error > limit:
             self._latch = ("tracking_fault", f"flange error {error:.3g} m > {limit:g} m")
             self._hold("tracking_fault")
@@ -658,25 +708,46 @@ class Planner:
         # the command for [tau, tau + h], computed at the previous tick: the joint part (and,
         # with time scaling, the path rate s_dot as its last entry)
         y_all = solver.y
-        y = y_all[: self.n]
-        if not np.isfinite(y_all).all():
-            self._zero("nonfinite_command", "the solver produced a non-finite y")
-            self._needs_reset = True
-            return
         v = out.velocities
-        guard = cfg.limits.command_guard
+        limits = cfg.limits
+        guard = limits.command_guard
         if guard == "flat":
-            np.clip(y, self._vlo, self._vhi, out=v)
+            low, high = self._vlo, self._vhi
         elif guard == "smoothed":
-            lower, upper = problem.velocity_bounds(q)
-            np.clip(y, lower, upper, out=v)
-        else:
-            v[:] = y
-        np.clip(v, self._vhw_lo, self._vhw_hi, out=v)  # never beyond the hardware limits
-        at_limit = self._position_guard(q, v)
-        correction = float(np.max(np.abs(v - y)))
+            if not np.isfinite(y_all).all():  # checked before the bounds are evaluated
+                self._nonfinite_command()
+                return
+            low, high = problem.velocity_bounds(q)
+        else:  # none: the hardware clip below is the only one
+            low, high = self._vhw_lo, self._vhw_hi
+        # one step ahead (as the experiment always did): the data at tau + h use the prediction
+        # theta + h v, exact when the arm applies v until the next tick.  h = the interval just
+        # elapsed (the best guess of the next one), at least 1 / rate; on late ticks the task
+        # gain drops to 1 / h so the sampled feedback stays stable (h k <= 1 < 2)
+        h = max(dt, period)
+        # the command guard, the hardware clip (never beyond the hardware limits), the
+        # position guard (H = position_guard_periods periods), the command kept for the next
+        # tick and the reference where it is at the next tick: positions = q_ref + h v
+        at_limit, correction = _pk.guard_command(
+            y_all,
+            low,
+            high,
+            self._vhw_lo,
+            self._vhw_hi,
+            q,
+            self._jlo,
+            self._jhi,
+            1.0 / (limits.position_guard_periods * period),  # 1 / H [1/s]
+            v,
+            self._cmd,
+            self._q_ref,
+            h,
+            out.positions,
+        )
+        if at_limit == _pk.GUARD_NONFINITE:
+            self._nonfinite_command()
+            return
         out.guard_correction = correction
-        self._cmd[:] = v
         # the path rate: clipped to its bounds [0, 1] (without time scaling the path runs at
         # 1); within 1e-6 of 1 it is 1: the FB perturbation eps_fb of eq. 4 leaves the active
         # bound s_dot <= 1 a slack of about eps_fb / (2 lambda) ~ 1e-7, which is not slowing
@@ -684,12 +755,7 @@ class Planner:
         if s_dot >= TIME_SCALED_BELOW:
             s_dot = 1.0
         self._s_dot = s_dot
-        # one step ahead (as the experiment always did): the data at tau + h use the prediction
-        # theta + h v, exact when the arm applies v until the next tick.  h = the interval just
-        # elapsed (the best guess of the next one), at least 1 / rate; on late ticks the task
-        # gain drops to 1 / h so the sampled feedback stays stable (h k <= 1 < 2)
-        h = max(dt, cfg.period)
-        problem.set_task_gain(min(cfg.task.task_gain, 1.0 / h))
+        problem.set_task_gain(min(task.task_gain, 1.0 / h))
         p_old = self.path_time
         _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
         problem.set_measurement(solver.t, q, v)
@@ -698,8 +764,8 @@ class Planner:
         report = solver.step(h)
         self.tau = solver.t
         self._phase = self._phase + h * s_dot if scaled else self.tau
-        self._maybe_change_shape(p_old, self.path_time)
-        out.positions[:] = self._q_ref + h * v  # where the reference is at the next tick
+        if self._pending_path is not None:
+            self._maybe_change_shape(p_old, self.path_time)
         out.commanded = True
         if correction > 0.0:
             out.reason = "clamped"
@@ -711,39 +777,42 @@ class Planner:
                 f"; {target_detail}" if target_detail else ""
             )
         s = out.status
-        s[Status.RESIDUAL_NORM] = report.residual
-        s[Status.ACTIVE_CONSTRAINTS] = float(solver.active_constraints())
-        s[Status.RECOVERED] = 1.0 if report.recovered else 0.0
+        s[_RESIDUAL_NORM] = report.residual
+        s[_ACTIVE_CONSTRAINTS] = float(solver.active_constraints())
+        s[_RECOVERED] = 1.0 if report.recovered else 0.0
+
+    def _nonfinite_command(self) -> None:
+        """The zero command for a non-finite solver output, and a re-initialisation."""
+        self._zero("nonfinite_command", "the solver produced a non-finite y")
+        self._needs_reset = True
 
     def _position_guard(self, q: Array, v: Array) -> int:
-        """Clip v [rad/s] (n,) in place so that q + v H stays within the joint limits, H =
-        position_guard_periods / rate (a joint already outside may only move back); returns
-        the first joint it clipped, or -1."""
-        cfg = self.config
-        rate = 1.0 / (cfg.limits.position_guard_periods * cfg.period)  # 1 / H [1/s]
-        first = -1
-        for i, (x, vi, lo, hi) in enumerate(
-            zip(q.tolist(), v.tolist(), self._jlo_list, self._jhi_list, strict=True)
-        ):
-            v_lo = min((lo - x) * rate, 0.0)
-            v_hi = max((hi - x) * rate, 0.0)
-            if vi < v_lo or vi > v_hi:
-                v[i] = min(max(vi, v_lo), v_hi)
-                first = i if first < 0 else first
-        return first
+        """Clip v [rad/s] (n,) in place so that q [rad] (n,) + v H stays within the joint
+        limits, H = position_guard_periods / rate (a joint already outside may only move
+        back); returns the first joint it clipped, or -1 (the tick's guard does the same in
+        :func:`._planner_kernels.guard_command`)."""
+        rate = 1.0 / (self.config.limits.position_guard_periods * self._period)  # 1 / H [1/s]
+        return int(_pk.position_guard(q, v, self._jlo, self._jhi, rate))
 
-    def _measure(self, q: Array) -> None:
-        """Flange desired (at tau) and actual (at q) into the output."""
+    def _measure(self, q: Array) -> float:
+        """Flange desired (at tau) and actual (at q [rad] (n,)) into the output; returns the
+        tracking error |w(q) - w_d| [m]."""
         out = self.out
         assert self._problem is not None
-        # position-only forward kinematics (no Jacobian, no bounds, no cache pollution); the
-        # desired sample at tau is the one the previous tick's data(tau) cached
-        out.flange_actual[:] = self.kinematics.flange_position(q)
-        out.flange_desired[:] = self._problem.desired(self._phase).position
-        out.status[Status.TRACKING_ERROR] = float(
-            np.linalg.norm(out.flange_actual - out.flange_desired)
-        )
+        # position-only forward kinematics (no Jacobian, no bounds, no cache pollution) on the
+        # planner's own Pinocchio data; the desired sample at tau is the one the previous
+        # tick's data(tau) cached
+        model, data = self._fk_model, self._fk_data
+        pin.forwardKinematics(model, data, q)
+        actual = out.flange_actual
+        actual[:] = pin.updateFramePlacement(model, data, self._fk_frame).translation
+        desired = out.flange_desired
+        desired[:] = self._problem.desired(self._phase).position
+        difference = np.subtract(actual, desired, out=self._flange_error)
+        error = math.sqrt(float(difference.dot(difference)))  # as np.linalg.norm forms it
+        out.status[_TRACKING_ERROR] = error
         self._live.measure(self._problem, self.tau, q, out.status)
+        return error
 
 
 def _shape(config: PlannerConfig) -> dict[str, object]:
