@@ -10,7 +10,8 @@ the compiled kernel (numba) and with the pure numpy path; then the numpy path's 
 Eq. 21 is timed with the dense and with the structured compiled step, per solver step and per
 whole tick (set_measurement + step), and tabulated; then each part of both steps alone.  Last,
 the same tick on the time-scaled problem (TimeScaledTVQP, the planner's default problem) and a
-whole Planner.step with the default configuration (time scaling, 1 kHz clover, kinematic plant).
+whole Planner.step with the default configuration (time scaling, 1 kHz clover, kinematic plant),
+in wall time and in the thread's CPU time (robust on a shared machine).
 Prints median and p99 in microseconds.
 
     python bench/step_cost.py [--steps 20000] [--json OUT.json]
@@ -22,6 +23,7 @@ import argparse
 import json
 import platform
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -209,13 +211,16 @@ def time_clover_scaled(steps: int, warmup: int = 1000) -> np.ndarray:
     return tick_us
 
 
-def time_planner(steps: int, warmup: int = 1000) -> np.ndarray:
-    """Per-tick wall times [us] of Planner.step with the default configuration (time scaling,
-    1 kHz clover) on a kinematic plant from the ROS initial pose, after ``warmup`` ticks."""
+def time_planner(
+    steps: int, warmup: int = 1000, clock: Callable[[], int] = time.perf_counter_ns
+) -> np.ndarray:
+    """Per-tick times [us] of Planner.step with the default configuration (time scaling,
+    1 kHz clover) on a kinematic plant from the ROS initial pose, after ``warmup`` ticks;
+    ``clock`` [ns]: wall time (default) or ``time.thread_time_ns``, the CPU time of this
+    thread (what the tick costs, not what the other processes of a shared machine take)."""
     planner = Planner(planner_config(), ArmKinematics())
     plant = KinematicPlant(np.array(ROS_INITIAL_POSE), planner.config.period)
     out_us = np.empty(steps)
-    clock = time.perf_counter_ns
     for k in range(warmup + steps):
         t0 = clock()
         out = planner.step(plant.t, plant.theta, None, 0.0)
@@ -371,6 +376,13 @@ def main() -> int:
                 name,
                 "Planner.step, default configuration (time scaling)",
                 time_planner(args.steps),
+            )
+        )
+        rows.append(
+            _row(
+                name,
+                "Planner.step, default configuration (time scaling), thread CPU time",
+                time_planner(args.steps, clock=time.thread_time_ns),
             )
         )
     width = max(len(r["what"]) for r in rows)

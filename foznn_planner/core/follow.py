@@ -42,6 +42,11 @@ from .targets import (
 
 __all__ = ["LiveTarget", "shoulder_position"]
 
+# the status indices the hooks write every tick, as plain ints (no IntEnum __index__ per write)
+_ORIENTATION_ERROR = int(Status.ORIENTATION_ERROR)
+_TARGETS_REJECTED = int(Status.TARGETS_REJECTED)
+_TARGET_FLAGS = int(Status.TARGET_FLAGS)
+
 
 class _Shifted:
     """The reference's orientation at path time t - shift (as RetimedPath samples it)."""
@@ -83,6 +88,7 @@ class LiveTarget:
         self.slot.configure(config.target)
         self.reference: TargetReference | None = None
         self.rotation = np.full((3, 3), math.nan)
+        self._rotation_measured = False  # rotation holds a measurement (else it is all NaN)
         self._shoulder = shoulder_position(kinematics)
         self._last_flags = -1
 
@@ -138,13 +144,14 @@ class LiveTarget:
         """The measured orientation (pose task) and ||log3(R_d R^T)|| at tau into ``status``."""
         if isinstance(problem, PoseMotionTVQP):
             self.rotation[:] = self.kinematics.flange_rotation(q)
+            self._rotation_measured = True
             R_d = problem.desired_orientation(tau).rotation
-            status[Status.ORIENTATION_ERROR] = float(
-                np.linalg.norm(pin.log3(R_d @ self.rotation.T))
-            )
+            status[_ORIENTATION_ERROR] = float(np.linalg.norm(pin.log3(R_d @ self.rotation.T)))
         else:
-            self.rotation[:] = math.nan
-            status[Status.ORIENTATION_ERROR] = math.nan
+            if self._rotation_measured:  # already all NaN otherwise
+                self.rotation[:] = math.nan
+                self._rotation_measured = False
+            status[_ORIENTATION_ERROR] = math.nan
 
     def advance(
         self, tau: float, h: float, now: float, w_meas: Array, status: Array
@@ -152,10 +159,10 @@ class LiveTarget:
         """Define the reference's piece [tau, tau + h] (tau: the path time) from the newest
         target; fills the target status fields.  Returns (flags, detail: '' or a sentence
         when the flags changed to out_of_reach / limited / stale)."""
-        status[Status.TARGETS_REJECTED] = float(self.slot.rejected)
+        status[_TARGETS_REJECTED] = float(self.slot.rejected)
         ref = self.reference
         if ref is None:
-            status[Status.TARGET_FLAGS] = 0.0
+            status[_TARGET_FLAGS] = 0.0
             return 0, ""
         target = self.slot.latest()
         R_meas = self.rotation if np.isfinite(self.rotation).all() else None

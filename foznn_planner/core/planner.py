@@ -221,6 +221,10 @@ class Planner:
         self._fk_data = self._fk_model.createData()
         self._fk_frame = self._fk_model.getFrameId(self.kinematics.flange_frame)
         self._flange_error = np.zeros(3)  # w(q) - w_d [m]
+        # the task gain last set on a problem (set again only when the value or the problem
+        # changes) and the path duration of a config (a property computed per call)
+        self._gain_set: tuple[object, float] = (None, math.nan)
+        self._duration_of: tuple[object, float] = (None, math.nan)
         self._q_ref = np.zeros(n)
         self._theta0 = np.zeros(n)
         self._problem: CyclicMotionTVQP | TimeScaledTVQP | None = None
@@ -684,7 +688,9 @@ class Planner:
             self._latch = ("tracking_fault", f"flange error {error:.3g} m > {limit:g} m")
             self._hold("tracking_fault")
             return
-        if self.finished or self.path_time >= cfg.path.duration - 1e-9:
+        if self._duration_of[0] is not cfg.path:
+            self._duration_of = (cfg.path, cfg.path.duration)
+        if self.finished or self.path_time >= self._duration_of[1] - 1e-9:
             self.finished = True
             self._zero("finished")
             return
@@ -755,7 +761,10 @@ class Planner:
         if s_dot >= TIME_SCALED_BELOW:
             s_dot = 1.0
         self._s_dot = s_dot
-        problem.set_task_gain(min(task.task_gain, 1.0 / h))
+        gain = min(task.task_gain, 1.0 / h)
+        if self._gain_set[0] is not problem or self._gain_set[1] != gain:
+            problem.set_task_gain(gain)
+            self._gain_set = (problem, gain)
         p_old = self.path_time
         _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
         problem.set_measurement(solver.t, q, v)

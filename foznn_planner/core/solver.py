@@ -41,7 +41,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import _kernels
+from . import _kernels, _planner_kernels
 from .kkt import KKTWorkspace
 from .noise import NoiseModel, NoNoise
 from .problem import TVQP, Array, QPData, check_structure
@@ -285,6 +285,8 @@ class ZNNSolver:
     def active_constraints(self) -> int:
         """Inequality rows active at the current state: the FB derivative lambda1 < 1/2
         (slack s small against the multiplier)."""
+        if _planner_kernels.AVAILABLE:  # one compiled loop, no temporary mask
+            return int(_planner_kernels.count_below(self.ws.lambda1, 0.5))
         return int(np.count_nonzero(self.ws.lambda1 < 0.5))
 
     # ------------------------------------------------------------------ stepping
@@ -369,14 +371,18 @@ class ZNNSolver:
             box.spiv,
             stats,
         )
-        rep.dense_fallbacks += int(stats[4])
-        rep.corrector_iterations = int(stats[1])
-        if stats[5] == 1.0:  # healthy: z, the fix, epsilon, Lambda and om0/A0 are updated
+        # [miss, iterations, solve failed, predictor failed, dense fallbacks, healthy,
+        # ||epsilon||^2] as Python floats (one conversion, not one numpy scalar per read)
+        miss_k, iterations, failed, predictor_failed, fallbacks, healthy, eps_sq = stats.tolist()
+        rep.dense_fallbacks += int(fallbacks)
+        rep.corrector_iterations = int(iterations)
+        if healthy == 1.0:  # healthy: z, the fix, epsilon, Lambda and om0/A0 are updated
             self.t = t1
             rep.recovered = False
-            rates = self.problem.rates(t1, self.z[: ws.n])
+            z = self.z
+            rates = self.problem.rates(t1, z[: ws.n])
             _kernels.rates_box(
-                self.z,
+                z,
                 rates.Omega,
                 rates.p,
                 rates.A,
@@ -387,17 +393,17 @@ class ZNNSolver:
                 ws.lambda1,
                 ws.qz_rho,
             )
-            rep.residual = math.sqrt(float(stats[6]))
-            rep.miss = float(stats[0])
+            rep.residual = math.sqrt(eps_sq)
+            rep.miss = miss_k
             if self.config.noise_observer_gain > 0.0:
                 self._observe(h, target)
             return rep
         cfg = self.config
-        if stats[2] == 0.0:  # solved, but not healthy: recovery below
-            z_lin, z, miss = box.vec[1].copy(), box.vec[0].copy(), float(stats[0])
+        if failed == 0.0:  # solved, but not healthy: recovery below
+            z_lin, z, miss = box.vec[1].copy(), box.vec[0].copy(), miss_k
         else:  # the dense fallback was singular too: least squares as on the dense path
             rep.fallback_solves += 1
-            if stats[3] == 1.0:  # predictor (epsilon, Lambda at z_k untouched; P_k formed)
+            if predictor_failed == 1.0:  # predictor (epsilon, Lambda at z_k untouched; P_k formed)
                 z_lin = self.z + self._solve(ws.P, goal - ws.eps - h * ws.qz_rho)
             else:
                 z_lin = box.vec[1].copy()

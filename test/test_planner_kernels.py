@@ -1,0 +1,142 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The planner's per-tick loops (core/_planner_kernels.py) against the numpy code they replace:
+the same results bit for bit, compiled and as plain Python, and the gate's codes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from foznn_planner.core import _planner_kernels as pk
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE
+from foznn_planner.core.planner import Planner
+from foznn_planner.parameters import planner_config
+
+N = 7
+# the compiled function and its plain-Python body (the FOZNN_PURE_NUMPY path)
+VARIANTS = {"compiled": lambda f: f}
+if pk.AVAILABLE:
+    VARIANTS["python"] = lambda f: f.py_func
+
+
+@pytest.fixture(params=sorted(VARIANTS))
+def kernel(request):
+    return VARIANTS[request.param]
+
+
+def _reference_position_guard(q, v, lower, upper, rate):
+    """The planner's former loop over Python floats."""
+    first = -1
+    for i, (x, vi, lo, hi) in enumerate(zip(q.tolist(), v.tolist(), lower, upper, strict=True)):
+        v_lo = min((lo - x) * rate, 0.0)
+        v_hi = max((hi - x) * rate, 0.0)
+        if vi < v_lo or vi > v_hi:
+            v[i] = min(max(vi, v_lo), v_hi)
+            first = i if first < 0 else first
+    return first
+
+
+def test_guard_command_matches_the_numpy_guards_bit_for_bit(kernel):
+    rng = np.random.default_rng(7)
+    lower, upper = -np.linspace(2.0, 3.0, N), np.linspace(2.2, 3.1, N)
+    hw = np.linspace(1.5, 2.5, N)
+    clipped = 0
+    for trial in range(400):
+        y = rng.normal(0.0, 2.0, N + trial % 2)  # with time scaling y has one entry more
+        low, high = -rng.uniform(0.5, 3.0, N), rng.uniform(0.5, 3.0, N)
+        q = rng.uniform(lower - 0.05, upper + 0.05)
+        rate = 1.0 / (10.0 * 1e-3)
+        q_ref, h = rng.normal(0.0, 1.0, N), 1e-3 * (1 + trial % 3)
+        expected = np.clip(y[:N], low, high)
+        np.clip(expected, -hw, hw, out=expected)
+        first_expected = _reference_position_guard(q, expected, lower, upper, rate)
+        v, command, positions = np.zeros(N), np.zeros(N), np.zeros(N)
+        first, correction = kernel(pk.guard_command)(
+            y, low, high, -hw, hw, q, lower, upper, rate, v, command, q_ref, h, positions
+        )
+        assert first == first_expected
+        assert np.array_equal(v, expected) and np.array_equal(command, expected)
+        assert correction == float(np.max(np.abs(expected - y[:N])))
+        assert np.array_equal(positions, q_ref + h * expected)
+        clipped += first >= 0
+    assert clipped > 10  # the position guard was exercised
+
+
+def test_guard_command_writes_nothing_for_a_nonfinite_command(kernel):
+    y = np.ones(N + 1)
+    y[N] = math.nan  # the path rate entry counts too
+    v, command, positions = np.full(N, 5.0), np.full(N, 6.0), np.full(N, 7.0)
+    one = np.ones(N)
+    first, correction = kernel(pk.guard_command)(
+        y, -one, one, -one, one, np.zeros(N), -one, one, 0.1, v, command, one, 1e-3, positions
+    )
+    assert (first, correction) == (pk.GUARD_NONFINITE, 0.0)
+    assert np.all(v == 5.0) and np.all(command == 6.0) and np.all(positions == 7.0)
+
+
+def test_position_guard_matches_the_python_loop(kernel):
+    rng = np.random.default_rng(3)
+    lower, upper = -np.full(N, 2.5), np.full(N, 2.5)
+    for _ in range(200):
+        q = rng.uniform(-2.6, 2.6, N)
+        v = rng.normal(0.0, 3.0, N)
+        expected = v.copy()
+        first_expected = _reference_position_guard(q, expected, lower, upper, 100.0)
+        assert kernel(pk.position_guard)(q, v, lower, upper, 100.0) == first_expected
+        assert np.array_equal(v, expected)
+
+
+def test_read_and_gate_codes(kernel):
+    gate = kernel(pk.read_and_gate)
+    lower, upper, vmax = -np.full(N, 3.0), np.full(N, 3.0), np.full(N, 2.0)
+    ref = np.array(ROS_INITIAL_POSE)
+    q_out, candidate = np.zeros(N), np.zeros(N)
+    q = ref + 1e-3
+    assert gate(q, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_OK
+    assert np.array_equal(q_out, q) and np.array_equal(candidate, q)
+    bad = q.copy()
+    bad[4] = math.inf
+    q_out[:] = -1.0
+    assert gate(bad, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_NONFINITE
+    assert np.all(q_out == -1.0)  # nothing copied
+    outside = q.copy()
+    outside[5] = 3.5
+    outside[6] = ref[6] + 1.0  # a jump on a later joint: the lowest failing joint is named
+    assert gate(outside, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == 2 * 5
+    jump = q.copy()
+    jump[2] = ref[2] + 0.01  # 10 mrad in a 1 ms window at 2 rad/s: implausible
+    assert gate(jump, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == 2 * 2 + 1
+    assert gate(jump, q_out, candidate, ref, lower, upper, vmax, False, 1e-3) == pk.GATE_OK
+    assert gate(jump, q_out, candidate, ref, lower, upper, vmax, True, 0.01) == pk.GATE_OK
+
+
+def test_advance_reference_and_count_below(kernel):
+    rng = np.random.default_rng(11)
+    q_ref, command = rng.normal(size=N), rng.normal(size=N)
+    expected = q_ref + 1e-3 * command
+    kernel(pk.advance_reference)(q_ref, 1e-3, command)
+    assert np.array_equal(q_ref, expected)
+    values = rng.uniform(0.0, 1.0, 16)
+    assert kernel(pk.count_below)(values, 0.5) == np.count_nonzero(values < 0.5)
+
+
+def test_the_gate_names_the_joint_and_keeps_its_reference():
+    """A jump is reported against the last plausible reading, which an implausible reading
+    does not replace (the double buffer of the tick)."""
+    cfg = planner_config()
+    planner = Planner(cfg)
+    q = np.array(ROS_INITIAL_POSE)
+    period = cfg.period
+    planner.step(period, q)
+    out = planner.step(2 * period, q)
+    assert out.reason in ("ok", "clamped", "time_scaled")
+    jumped = q.copy()
+    jumped[3] += 0.2
+    out = planner.step(3 * period, jumped)
+    assert out.reason == "implausible_state"
+    assert out.detail.startswith("joint 4 moved 0.2 rad in 1 ms")
+    out = planner.step(4 * period, q)  # back at the reference: plausible again
+    assert out.reason in ("ok", "clamped", "time_scaled")
+    assert np.array_equal(planner._ref_q, q)
