@@ -53,8 +53,9 @@ def test_guard_command_matches_the_numpy_guards_bit_for_bit(kernel):
         np.clip(expected, -hw, hw, out=expected)
         first_expected = _reference_position_guard(q, expected, lower, upper, rate)
         v, command, positions = np.zeros(N), np.zeros(N), np.zeros(N)
+        bounds = np.vstack((low, high, -hw, hw, lower, upper))
         first, correction = kernel(pk.guard_command)(
-            y, low, high, -hw, hw, q, lower, upper, rate, v, command, q_ref, h, positions
+            y, bounds, q, rate, v, command, q_ref, h, positions
         )
         assert first == first_expected
         assert np.array_equal(v, expected) and np.array_equal(command, expected)
@@ -69,8 +70,9 @@ def test_guard_command_writes_nothing_for_a_nonfinite_command(kernel):
     y[N] = math.nan  # the path rate entry counts too
     v, command, positions = np.full(N, 5.0), np.full(N, 6.0), np.full(N, 7.0)
     one = np.ones(N)
+    bounds = np.vstack((-one, one, -one, one, -one, one))
     first, correction = kernel(pk.guard_command)(
-        y, -one, one, -one, one, np.zeros(N), -one, one, 0.1, v, command, one, 1e-3, positions
+        y, bounds, np.zeros(N), 0.1, v, command, one, 1e-3, positions
     )
     assert (first, correction) == (pk.GUARD_NONFINITE, 0.0)
     assert np.all(v == 5.0) and np.all(command == 6.0) and np.all(positions == 7.0)

@@ -88,24 +88,25 @@ def position_guard(q, v, lower, upper, rate):
 
 
 @njit(cache=True, fastmath=False)
-def guard_command(
-    y, low, high, hw_low, hw_high, q, lower, upper, rate, v, command, q_ref, h, positions
-):
+def guard_command(y, bounds, q, rate, v, command, q_ref, h, positions):
     """The command guards of one tick on the solver's joint command y [rad/s] (n,).
 
-    v = y clipped to [low, high] (the command guard's bounds), then to the hardware limits
-    [hw_low, hw_high], then by :func:`position_guard` at q [rad] (n,); command = v; positions
-    = q_ref + h v [rad] (h [s]).  Returns (first joint the position guard clipped or -1,
-    max |v - y| [rad/s]); (:data:`GUARD_NONFINITE`, 0) with nothing written for a non-finite y.
+    bounds (6, n): the command guard's [low; high] [rad/s], the hardware limits [hw_low;
+    hw_high] [rad/s] and the joint limits [lower; upper] [rad].  v = y clipped to [low, high],
+    then to [hw_low, hw_high], then by :func:`position_guard` at q [rad] (n,) (rate = 1 / H
+    [1/s]); command = v; positions = q_ref + h v [rad] (h [s]).  Returns (first joint the
+    position guard clipped or -1, max |v - y| [rad/s]); (:data:`GUARD_NONFINITE`, 0) with
+    nothing written for a non-finite y (all its entries are checked: with time scaling y
+    holds s_dot as well).
     """
     n = v.shape[0]
     for i in range(y.shape[0]):
         if not math.isfinite(y[i]):
             return GUARD_NONFINITE, 0.0
     for i in range(n):
-        vi = min(max(y[i], low[i]), high[i])
-        v[i] = min(max(vi, hw_low[i]), hw_high[i])
-    first = position_guard(q, v, lower, upper, rate)
+        vi = min(max(y[i], bounds[0, i]), bounds[1, i])
+        v[i] = min(max(vi, bounds[2, i]), bounds[3, i])
+    first = position_guard(q, v, bounds[4], bounds[5], rate)
     correction = 0.0
     for i in range(n):
         d = abs(v[i] - y[i])

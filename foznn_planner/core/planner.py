@@ -256,7 +256,14 @@ class Planner:
         self._jhi = np.array(lim.joint_upper, dtype=float)
         self._vhw_lo = np.array([-v for v in lim.hardware_velocity], dtype=float)
         self._vhw_hi = np.array(lim.hardware_velocity, dtype=float)
-        self._guard_rate = 1.0 / (lim.position_guard_periods * self._period)  # 1 / H [1/s]
+        # the rows of _planner_kernels.guard_command per command guard: [its low; high; the
+        # hardware low; high; the joint lower; upper] (smoothed: rows 0, 1 filled per tick)
+        hardware_and_joints = (self._vhw_lo, self._vhw_hi, self._jlo, self._jhi)
+        self._guard_bounds = {
+            "flat": np.vstack((self._vlo, self._vhi, *hardware_and_joints)),
+            "smoothed": np.vstack((self._vlo, self._vhi, *hardware_and_joints)),
+            "none": np.vstack((self._vhw_lo, self._vhw_hi, *hardware_and_joints)),
+        }
         self._apply_gate(config)
 
     def _apply_gate(self, config: PlannerConfig) -> None:
@@ -717,15 +724,12 @@ class Planner:
         v = out.velocities
         limits = cfg.limits
         guard = limits.command_guard
-        if guard == "flat":
-            low, high = self._vlo, self._vhi
-        elif guard == "smoothed":
+        bounds = self._guard_bounds[guard]  # none: the hardware clip is the only one
+        if guard == "smoothed":
             if not np.isfinite(y_all).all():  # checked before the bounds are evaluated
                 self._nonfinite_command()
                 return
-            low, high = problem.velocity_bounds(q)
-        else:  # none: the hardware clip below is the only one
-            low, high = self._vhw_lo, self._vhw_hi
+            bounds[0], bounds[1] = problem.velocity_bounds(q)
         # one step ahead (as the experiment always did): the data at tau + h use the prediction
         # theta + h v, exact when the arm applies v until the next tick.  h = the interval just
         # elapsed (the best guess of the next one), at least 1 / rate; on late ticks the task
@@ -736,13 +740,8 @@ class Planner:
         # tick and the reference where it is at the next tick: positions = q_ref + h v
         at_limit, correction = _pk.guard_command(
             y_all,
-            low,
-            high,
-            self._vhw_lo,
-            self._vhw_hi,
+            bounds,
             q,
-            self._jlo,
-            self._jhi,
             1.0 / (limits.position_guard_periods * period),  # 1 / H [1/s]
             v,
             self._cmd,
