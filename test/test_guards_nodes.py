@@ -169,25 +169,40 @@ def _clock_thread(
 
 
 def _standing(commands, since: float, limit: float) -> list[tuple[float, list[float]]]:
-    """Non-zero commands after ``since`` that stood longer than ``limit`` s (the next command,
-    or now, came later than that)."""
-    msgs = [
-        (t, list(m.velocities))
-        for m, t in zip(commands.snapshot(), list(commands.times), strict=False)
-        if t > since
-    ]
+    """Non-zero commands after ``since`` that stood longer than ``limit`` s: the next command,
+    or now, came later than that on the test's clock.  A gap in which the planner ticked on
+    (the next command moves too and its time_from_start, the planner's clock, is within
+    10 ms of this one's) is the test process's own receive delay on a loaded machine, not a
+    command that stood: it does not count.  The fault this guards against stops the ticks
+    (no next command, or the command watchdog's zero next), which always counts."""
+
+    def tau(m) -> float:
+        return m.time_from_start.sec + 1e-9 * m.time_from_start.nanosec
+
+    received = zip(commands.snapshot(), list(commands.times), strict=False)
+    msgs = [(t, m) for m, t in received if t > since]
     stood = []
-    for (t, v), nxt in zip(msgs, [*(t for t, _ in msgs[1:]), time.perf_counter()], strict=True):
-        if any(v) and nxt - t > limit:
-            stood.append((nxt - t, v))
+    for k, (t, m) in enumerate(msgs):
+        if not any(m.velocities):
+            continue
+        if k + 1 < len(msgs):
+            t_next, m_next = msgs[k + 1]
+            if any(m_next.velocities) and 0.0 < tau(m_next) - tau(m) < 0.01:
+                continue  # the planner's next tick, received late
+        else:
+            t_next = time.perf_counter()
+        if t_next - t > limit:
+            stood.append((t_next - t, list(m.velocities)))
     return stood
 
 
 def test_flipping_use_sim_time_without_clock_never_leaves_a_command_standing(tmp_path):
     """use_sim_time true at runtime, no /clock: rejected with the reason (read-only while
     running); the ticks go on, and no non-zero command stands longer than 0.3 s."""
-    with planner_on_fake_arm(ENDLESS_CLOVER, log_path=tmp_path / "planner.log") as g:
-        commands = g.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
+    params = {**ENDLESS_CLOVER, "realtime": "auto"}  # as on a robot (SCHED_FIFO if permitted)
+    with planner_on_fake_arm(params, log_path=tmp_path / "planner.log") as g:
+        # a deep reader: a test process the load stalls still gets every command, late
+        commands = g.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint, qos=5000)
         commands.wait_for(lambda m: any(abs(v) > 1e-4 for v in m.velocities), 10)
         t0 = time.perf_counter()
         for value in (True, False, True):
