@@ -305,10 +305,15 @@ class ArmKinematics:
 
     def flange_position(self, q: ArrayLike) -> Array:
         """Flange origin w(q) in the base frame [m], shape (3,), for joint angles q [rad] (7,)."""
-        q = self._joint_vector(q, "q")
+        return self.flange_position_into(self._joint_vector(q, "q"), np.empty(3))
+
+    def flange_position_into(self, q: Array, out: Array) -> Array:
+        """:meth:`flange_position` for the real-time tick: position-only forward kinematics at
+        q [rad], float64 shape (n,), already validated by the caller (non-finite q gives
+        non-finite results), written into ``out`` (3,) [m], which is returned."""
         pin.forwardKinematics(self._model, self._data, q)
-        placement = pin.updateFramePlacement(self._model, self._data, self._flange_id)
-        return np.array(placement.translation)
+        out[:] = pin.updateFramePlacement(self._model, self._data, self._flange_id).translation
+        return out
 
     def flange_rotation(self, q: ArrayLike) -> Array:
         """Flange orientation in the base frame, rotation matrix (3, 3), at q [rad] (7,)."""

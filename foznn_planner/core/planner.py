@@ -90,7 +90,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from . import _planner_kernels as _pk
@@ -215,11 +214,6 @@ class Planner:
         self._history = CommandHistory(n)
         self._q = np.zeros(n)  # theta of the current tick
         self._reading = np.zeros(n)  # the tick's reading: the gate's next reference if plausible
-        # the measured flange position's own forward pass (Pinocchio data of the planner's
-        # model, so the kinematics' buffers stay the problem's)
-        self._fk_model = self.kinematics.model
-        self._fk_data = self._fk_model.createData()
-        self._fk_frame = self._fk_model.getFrameId(self.kinematics.flange_frame)
         self._flange_error = np.zeros(3)  # w(q) - w_d [m]
         # the task gain last set on a problem (set again only when the value or the problem
         # changes) and the path duration of a config (a property computed per call)
@@ -807,13 +801,9 @@ class Planner:
         tracking error |w(q) - w_d| [m]."""
         out = self.out
         assert self._problem is not None
-        # position-only forward kinematics (no Jacobian, no bounds, no cache pollution) on the
-        # planner's own Pinocchio data; the desired sample at tau is the one the previous
-        # tick's data(tau) cached
-        model, data = self._fk_model, self._fk_data
-        pin.forwardKinematics(model, data, q)
-        actual = out.flange_actual
-        actual[:] = pin.updateFramePlacement(model, data, self._fk_frame).translation
+        # position-only forward kinematics (q validated by the gate); the desired sample at
+        # tau is the one the previous tick's data(tau) cached
+        actual = self.kinematics.flange_position_into(q, out.flange_actual)
         desired = out.flange_desired
         desired[:] = self._problem.desired(self._phase).position
         difference = np.subtract(actual, desired, out=self._flange_error)
