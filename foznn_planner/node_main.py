@@ -90,13 +90,13 @@ def enter_realtime(node: Any, values: dict[str, Any]) -> None:
     from rclpy.clock import Clock, ClockType
 
     logger = node.get_logger()
-    for line in apply_realtime(
+    for applied, line in apply_realtime(
         values["realtime"], int(values["realtime_priority"]), int(values["realtime_cpu"])
     ):
-        if "refused" in line or "left as it was" in line:
-            logger.warning(f"realtime: {line}")
-        else:
+        if applied:
             logger.info(f"realtime: {line}")
+        else:
+            logger.warning(f"realtime: {line}")
     if values["garbage_collection"] == "scheduled":
         quiet_garbage_collector()
         node.create_timer(1.0, collect_garbage, clock=Clock(clock_type=ClockType.STEADY_TIME))

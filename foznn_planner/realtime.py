@@ -94,7 +94,7 @@ def _allowed_cpus() -> list[int]:
     return sorted(os.sched_getaffinity(0))
 
 
-def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[str]:
+def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[tuple[bool, str]]:
     """Pin the calling thread to one CPU and schedule it SCHED_FIFO, where the system permits.
 
     Args:
@@ -105,7 +105,8 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[str]:
             first, so that the two stay apart on a 2-core machine).
 
     Returns:
-        One line per setting, saying what was applied or why it was refused (empty for "off").
+        (applied, line) per setting: whether it took effect, and what was applied or why not
+        (empty for "off").
 
     Raises:
         ValueError: an unknown mode or a priority outside 1..99 (a configuration error, caught
@@ -117,32 +118,38 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[str]:
         return []
     if not 1 <= int(priority) <= 99:
         raise ValueError(f"realtime priority {priority} is outside 1..99")
-    lines = []
+    lines: list[tuple[bool, str]] = []
     allowed = _allowed_cpus()
     if not allowed:
-        lines.append("CPU affinity: not supported on this system; left as it was")
+        lines.append((False, "CPU affinity: not supported on this system; left as it was"))
     elif not -len(allowed) <= cpu < len(allowed):
         lines.append(
-            f"CPU affinity: no CPU number {cpu} among the {len(allowed)} allowed ({allowed}); "
-            "left as it was"
+            (
+                False,
+                f"CPU affinity: no CPU number {cpu} among the {len(allowed)} allowed "
+                f"({allowed}); left as it was",
+            )
         )
     else:
         target = allowed[cpu]
         try:
             os.sched_setaffinity(0, {target})
-            lines.append(f"CPU affinity: pinned to CPU {target} (of {allowed})")
+            lines.append((True, f"CPU affinity: pinned to CPU {target} (of {allowed})"))
         except OSError as err:
-            lines.append(f"CPU affinity: refused ({err.strerror or err}); left as it was")
+            lines.append((False, f"CPU affinity: refused ({err.strerror or err}); left as it was"))
     if not hasattr(os, "sched_setscheduler"):
-        lines.append("SCHED_FIFO: not supported on this system; default scheduler")
+        lines.append((False, "SCHED_FIFO: not supported on this system; default scheduler"))
     else:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
-            lines.append(f"SCHED_FIFO: priority {int(priority)}")
+            lines.append((True, f"SCHED_FIFO: priority {int(priority)}"))
         except OSError as err:
             lines.append(
-                f"SCHED_FIFO: refused ({err.strerror or err}; needs CAP_SYS_NICE or an rtprio "
-                "limit); default scheduler"
+                (
+                    False,
+                    f"SCHED_FIFO: refused ({err.strerror or err}; needs CAP_SYS_NICE or an "
+                    "rtprio limit); default scheduler",
+                )
             )
     return lines
 

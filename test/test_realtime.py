@@ -33,18 +33,19 @@ def test_auto_pins_one_cpu_and_applies_or_reports_sched_fifo():
         "import json, os\n"
         "from foznn_planner.realtime import apply_realtime\n"
         "before = sorted(os.sched_getaffinity(0))\n"
-        "lines = apply_realtime('auto', priority=5)\n"
+        "results = apply_realtime('auto', priority=5)\n"
         "print(json.dumps({'before': before, 'after': sorted(os.sched_getaffinity(0)),\n"
-        "  'policy': os.sched_getscheduler(0), 'fifo': os.SCHED_FIFO, 'lines': lines}))\n"
+        "  'policy': os.sched_getscheduler(0), 'fifo': os.SCHED_FIFO, 'results': results}))\n"
     )
     assert r["after"] == [r["before"][-1]], r  # the last allowed CPU
-    assert any("pinned to CPU" in line for line in r["lines"]), r
-    fifo = [line for line in r["lines"] if line.startswith("SCHED_FIFO")]
+    assert any(applied and "pinned to CPU" in line for applied, line in r["results"]), r
+    fifo = [(applied, line) for applied, line in r["results"] if line.startswith("SCHED_FIFO")]
     assert len(fifo) == 1, r
     if r["policy"] == r["fifo"]:
-        assert fifo[0] == "SCHED_FIFO: priority 5"
+        assert fifo[0] == (True, "SCHED_FIFO: priority 5")
     else:  # refused (no CAP_SYS_NICE): said so, and the process still runs
-        assert "refused" in fifo[0] and "default scheduler" in fifo[0]
+        applied, line = fifo[0]
+        assert not applied and "refused" in line and "default scheduler" in line
 
 
 def test_a_cpu_outside_the_allowed_set_is_reported_not_fatal():
@@ -52,12 +53,13 @@ def test_a_cpu_outside_the_allowed_set_is_reported_not_fatal():
         "import json, os\n"
         "from foznn_planner.realtime import apply_realtime\n"
         "before = sorted(os.sched_getaffinity(0))\n"
-        "lines = apply_realtime('auto', priority=1, cpu=1023)\n"
+        "results = apply_realtime('auto', priority=1, cpu=1023)\n"
         "print(json.dumps({'before': before, 'after': sorted(os.sched_getaffinity(0)),\n"
-        "  'lines': lines}))\n"
+        "  'results': results}))\n"
     )
     assert r["after"] == r["before"]
-    assert "no CPU number 1023 among the" in r["lines"][0]
+    applied, line = r["results"][0]
+    assert not applied and "no CPU number 1023 among the" in line
 
 
 def test_the_quiet_collector_collects_only_when_asked():
