@@ -42,6 +42,7 @@ from foznn_planner.harness import (
     random_domain_id,
     start_planner,
     start_sim_bridge,
+    wait_until,
 )
 from foznn_planner.interfaces import (
     COMMAND_TOPIC,
@@ -555,19 +556,25 @@ def test_zz_one_radian_jump_latches_zero_velocity(graph):
     assert len(late) > 20 and all(not any(m.velocities) for m in late)
     # the arm goes silent (stale states): the reported reason stays the latched one
     t1 = time.perf_counter()
+
+    def stale_reasons() -> list[str]:  # the diagnostics' reasons while the arm is silent
+        received = zip(graph.diagnostics.snapshot(), list(graph.diagnostics.times), strict=False)
+        return [
+            kv.value
+            for m, t in received
+            if t > t1 + 0.1
+            for kv in m.status[0].values
+            if kv.key == "reason"
+        ]
+
     graph.arm.paused = True
     try:
         graph.diagnostics.wait_for(lambda m: True, 5)
         time.sleep(1.2)  # two or more diagnostics at 2 Hz while stale
+        wait_until(lambda: len(stale_reasons()) >= 2, 10)  # later on a loaded machine
     finally:
         graph.arm.paused = False
-    reasons = [
-        kv.value
-        for m, t in zip(graph.diagnostics.snapshot(), list(graph.diagnostics.times), strict=False)
-        if t > t1 + 0.1
-        for kv in m.status[0].values
-        if kv.key == "reason"
-    ]
+    reasons = stale_reasons()
     assert len(reasons) >= 2 and set(reasons) == {"implausible_state"}, reasons
     graph.alive()
     assert graph.check_commands() > 1000
@@ -717,8 +724,16 @@ def test_bridge_rejects_bad_commands_and_clips_absurd_ones(tmp_path):
         held = np.array(fake.states[-1][1].position)
         np.testing.assert_allclose(held, start, atol=1e-4)
         n_before = len(fake.states)
-        t_end = time.monotonic() + 0.8
-        while time.monotonic() < t_end:
+
+        def moved() -> bool:  # a state the clipped commands moved more than 0.1 rad
+            return any(
+                np.abs(np.array(m.position) - held).max() > 0.1 for _, m in fake.states[n_before:]
+            )
+
+        # 0.8 s of absurd commands, longer until the bridge shows their motion (a loaded
+        # machine runs it at a fraction of real time, and its queue would end unread)
+        t_end, deadline = time.monotonic() + 0.8, time.monotonic() + 20.0
+        while time.monotonic() < t_end or (not moved() and time.monotonic() < deadline):
             fake.send([1e300, -1e300, 1e300, -1e300, 1e300, -1e300, 1e300])
             fake.spin_for(0.005)
         moving = [m for _, m in fake.states[n_before:]]
