@@ -57,7 +57,7 @@ from rclpy.exceptions import (
 )
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -94,8 +94,14 @@ COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: Status and flange points (one per tick, for people and loggers): reliable with a deep
 #: writer history, so that a reader that falls behind for a while (``ros2 topic echo``,
 #: printing) is not sent gaps ("A message was lost") by a writer that already dropped
-#: unacknowledged samples.
-MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: unacknowledged samples; transient local, so that a logger that subscribes once it has
+#: discovered the topic (the sim_bridge's MCAP log) still gets the first ticks (the newest
+#: ``depth`` samples).  Volatile subscribers (the default) match it and get live samples only.
+MONITOR_QOS = QoSProfile(
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
 #: /diagnostics (about 2 Hz; reliable as diagnostic_updater).
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: Diagnostic level of each planner reason: OK for the normal states (running, guarded,

@@ -108,6 +108,7 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
         err = run.status_column("tracking_error")
         out["tracking_error_after_tc_m"] = summary_stats(err[after])
         out["commanded_ticks"] = int(active.sum())
+        out["planner_time_start_s"] = float(np.nanmin(t))  # the first logged tick
         out["planner_time_end_s"] = float(np.nanmax(t))
         out["step_time_s"] = summary_stats(run.status_column("step_time"))
         out["state_age_s"] = summary_stats(run.status_column("state_age")[active])

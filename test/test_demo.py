@@ -33,8 +33,11 @@ def test_one_lockstep_clover_cycle_tracks_within_limits_and_closes(tmp_path):
     )
     assert code == 0, s.get("reason")
     assert s["finished"]
+    # the log starts at the planner's first tick (its status topic is transient local: the
+    # bridge subscribes once it discovered the topic, after the first ticks were published)
+    assert s["planner_time_start_s"] <= 2e-3
     assert s["planner_time_end_s"] == pytest.approx(3.0, abs=0.01)
-    assert s["commanded_ticks"] >= 2900
+    assert s["commanded_ticks"] >= 2990
     # the physics (MuJoCo servos, gravity) against the kinematic planner: below a millimetre
     err = s["tracking_error_after_tc_m"]
     assert err["max"] < 1.5e-3 and err["rms"] < 0.6e-3
