@@ -35,6 +35,10 @@ from .core.targets import BASE_FRAME, read_stream_csv
 __all__ = ["build_stream", "main", "parser"]
 
 
+#: The command-line options passed to :func:`target_stream` as they are (same names, units).
+_STREAM_OPTIONS = ("size", "speed", "angular_speed", "axis", "duration", "rate", "hold")
+
+
 def _point(text: str) -> tuple[float, float, float]:
     values = tuple(float(v) for v in text.split(","))
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
@@ -81,19 +85,8 @@ def build_stream(args: argparse.Namespace) -> np.ndarray:
     q0 = np.asarray(ROS_INITIAL_POSE)
     p0 = np.asarray(args.center) if args.center is not None else kin.flange_position(q0)
     R0 = kin.flange_rotation(q0) if (args.pose or args.angular_speed > 0.0) else None
-    return target_stream(
-        args.shape,
-        p0,
-        R0,
-        size=args.size,
-        speed=args.speed,
-        angular_speed=args.angular_speed,
-        axis=args.axis,
-        duration=args.duration,
-        rate=args.rate,
-        hold=args.hold,
-        tilt=math.radians(args.tilt_deg),
-    )
+    options = {name: getattr(args, name) for name in _STREAM_OPTIONS}
+    return target_stream(args.shape, p0, R0, tilt=math.radians(args.tilt_deg), **options)
 
 
 def _publish(stream: np.ndarray, args: argparse.Namespace) -> int:
