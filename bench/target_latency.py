@@ -7,10 +7,13 @@ A planner subprocess (``path_kind: target``, the 1 kHz timer) drives the harness
 client publishes ``geometry_msgs/PointStamped`` targets (a circle at ``--speed`` through the
 start point, ``--rate`` per second) and subscribes the status.  Per target:
 
-* end-to-end [ms]: client publish -> the client receives the first status whose
-  ``target_stamp`` is the message's stamp (the status is published right after the command of
-  the same tick, so this bounds "target message -> first command that uses it" from above,
-  with two DDS hops and the client's Python executor in it);
+* target -> command [ms]: the target's ``header.stamp`` (the client's clock just before it
+  publishes) -> the DDS source timestamp of the first status whose ``target_stamp`` is that
+  stamp: when the planner published the status of the first tick using the target, right
+  after that tick's command (both system clock, one machine); the latency the issue asks
+  for, without the client's own reception in it;
+* end-to-end [ms]: client publish -> the client's Python callback receives that status (adds
+  the second DDS hop and the client's executor: an upper bound);
 * in-node [ms]: that status's ``target_age`` = the tick's clock time - the arrival time in the
   node's callback (the wait in the slot for the next tick);
 
@@ -33,24 +36,40 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--count", type=int, default=500)
     p.add_argument("--rate", type=float, default=50.0)
     p.add_argument("--speed", type=float, default=0.1)
+    p.add_argument(
+        "--planner-param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="an extra planner parameter (repeatable), e.g. realtime:=auto",
+    )
     args = p.parse_args(argv)
 
     from geometry_msgs.msg import PointStamped
     from rclpy.qos import qos_profile_sensor_data
+    from std_msgs.msg import Float64MultiArray
 
     from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
     from foznn_planner.core.status import Status
     from foznn_planner.core.target_shapes import target_stream
     from foznn_planner.harness import planner_on_fake_arm
-    from foznn_planner.interfaces import TARGET_POINT_TOPIC
+    from foznn_planner.interfaces import STATUS_TOPIC, TARGET_POINT_TOPIC
+    from sim_bridge.demo import parse_param
 
     p0 = ArmKinematics().flange_position(np.asarray(ROS_INITIAL_POSE))
     rows = target_stream(
         "circle", p0, speed=args.speed, rate=args.rate, duration=args.count / args.rate
     )
     params = {"path_kind": "target", "state_timeout": 0.1}
+    params.update(parse_param(text) for text in args.planner_param)
+    published: dict[float, float] = {}  # target stamp [s] -> first status source stamp [s]
+
+    def on_status(msg: Float64MultiArray, info: dict) -> None:  # with the DDS message info
+        published.setdefault(msg.data[Status.TARGET_STAMP], info["source_timestamp"] * 1e-9)
+
     with planner_on_fake_arm(params) as g:
         node = g.ros.node
+        node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, 1000)
         pub = g.ros.publisher(TARGET_POINT_TOPIC, PointStamped, qos_profile_sensor_data)
         deadline = time.monotonic() + 10.0
         while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
@@ -79,13 +98,15 @@ def main(argv: list[str] | None = None) -> int:
             first[s] = (t, m.data[Status.TARGET_AGE])
         if m.data[Status.COMMANDED] == 1.0:
             distance.append((t, m.data[Status.TARGET_DISTANCE]))
-    e2e, innode, missing = [], [], 0
+    e2e, innode, command, missing = [], [], [], 0
     for stamp, t_pub in sent:
         if stamp in first:
             e2e.append(1e3 * (first[stamp][0] - t_pub))
             innode.append(1e3 * first[stamp][1])
         else:
             missing += 1
+        if stamp in published:
+            command.append(1e3 * (published[stamp] - stamp))
     steady = [d for t, d in distance if t - start > 3.0 and math.isfinite(d)]
 
     def stats(name: str, values: list[float], unit: str) -> None:
@@ -96,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
         )
 
     print(f"targets sent {len(sent)}, seen in the status {len(e2e)}, never used {missing}")
-    stats("end-to-end publish -> status of the first tick using it", e2e, "ms")
+    print(f"planner parameters: {params}")
+    stats("target -> command (status source timestamp of the first tick using it)", command, "ms")
+    stats("end-to-end publish -> client receives that status", e2e, "ms")
     stats("in-node arrival -> tick (target_age)", innode, "ms")
     if steady:
         mm = [1e3 * d for d in steady]
