@@ -7,11 +7,11 @@ A planner subprocess (``path_kind: target``, the 1 kHz timer) drives the harness
 client publishes ``geometry_msgs/PointStamped`` targets (a circle at ``--speed`` through the
 start point, ``--rate`` per second) and subscribes the status.  Per target:
 
-* target -> command [ms]: the target's ``header.stamp`` (the client's clock just before it
-  publishes) -> the DDS source timestamp of the first status whose ``target_stamp`` is that
-  stamp: when the planner published the status of the first tick using the target, right
-  after that tick's command (both system clock, one machine); the latency the issue asks
-  for, without the client's own reception in it;
+* target -> command [ms]: the target's DDS source timestamp (when DDS wrote it; the client
+  also subscribes its own targets to read it) -> the source timestamp of the first status
+  whose ``target_stamp`` is the target's stamp: when the planner published the status of the
+  first tick using the target, right after that tick's command (both the system clock of one
+  machine); the latency the issue asks for, without the client's own reception in it;
 * end-to-end [ms]: client publish -> the client's Python callback receives that status (adds
   the second DDS hop and the client's executor: an upper bound);
 * in-node [ms]: that status's ``target_age`` = the tick's clock time - the arrival time in the
@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     from geometry_msgs.msg import PointStamped
-    from rclpy.qos import qos_profile_sensor_data
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from std_msgs.msg import Float64MultiArray
 
     from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
@@ -64,12 +64,22 @@ def main(argv: list[str] | None = None) -> int:
     params.update(parse_param(text) for text in args.planner_param)
     published: dict[float, float] = {}  # target stamp [s] -> first status source stamp [s]
 
+    written: dict[float, float] = {}  # target stamp [s] -> its DDS source timestamp [s]
+
     def on_status(msg: Float64MultiArray, info: dict) -> None:  # with the DDS message info
         published.setdefault(msg.data[Status.TARGET_STAMP], info["source_timestamp"] * 1e-9)
+
+    def on_own_target(msg: PointStamped, info: dict) -> None:
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        written[stamp] = info["source_timestamp"] * 1e-9
 
     with planner_on_fake_arm(params) as g:
         node = g.ros.node
         node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, 1000)
+        # our own targets, for the time DDS wrote each (the main thread may wait for the GIL
+        # between taking the stamp and the write)
+        own = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        node.create_subscription(PointStamped, TARGET_POINT_TOPIC, on_own_target, own)
         pub = g.ros.publisher(TARGET_POINT_TOPIC, PointStamped, qos_profile_sensor_data)
         deadline = time.monotonic() + 10.0
         while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
@@ -105,8 +115,8 @@ def main(argv: list[str] | None = None) -> int:
             innode.append(1e3 * first[stamp][1])
         else:
             missing += 1
-        if stamp in published:
-            command.append(1e3 * (published[stamp] - stamp))
+        if stamp in published and stamp in written:
+            command.append(1e3 * (published[stamp] - written[stamp]))
     steady = [d for t, d in distance if t - start > 3.0 and math.isfinite(d)]
 
     def stats(name: str, values: list[float], unit: str) -> None:
