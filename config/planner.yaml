@@ -43,7 +43,7 @@ planner:
     rate: 1000.0  # [Hz] control rate: one solver step per timer tick
     joint_names: ["joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "joint7"]  # joint names of /joint_states and the command, mapped to URDF joint1..joint7
     use_events_executor: true  # spin with rclpy's EventsExecutor (lower latency)
-    trigger: "timer"  # what starts a tick: the timer at rate, or each joint state (event-driven; needed for a lockstep simulator)
+    trigger: "timer"  # what starts a tick: the timer at rate, or each joint state (event-driven, one tick per stamp; needed for a lockstep simulator)
     diagnostics_rate: 2.0  # [Hz] rate of /diagnostics
     telemetry_rate: 0.0  # [Hz] rate of the status vector and the flange points (0 = every tick, what the run report's loop-timing and tracking plots use; lower it to leave only the command on the hot path)
     realtime: "off"  # auto: pin the executor thread to one CPU and run it SCHED_FIFO where the system permits (a refusal is logged, never fatal); off: the default scheduler

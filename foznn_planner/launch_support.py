@@ -44,8 +44,23 @@ __all__ = [
 ]
 
 PACKAGE = "foznn_planner"
-#: sim_bridge ``pacing`` values and the planner ``trigger`` each needs.
-PACINGS = {"realtime": "timer", "lockstep": "joint_state"}
+#: The wall-clock watchdogs of a planner on a lockstep simulation [s]: 2 s.
+LOCKSTEP_WATCHDOG_S = 2.0
+#: sim_bridge ``pacing`` values and the planner settings each needs.  ``lockstep``: the planner
+#: ticks on each joint state (``trigger: joint_state``), and its two wall-clock watchdogs (no
+#: joint state for ``state_timeout``, no command for ``command_watchdog_periods``) wait
+#: :data:`LOCKSTEP_WATCHDOG_S` instead of 0.2 s / 50 ms: the simulated arm stands still while
+#: the simulation waits, so a stall of a process on a loaded machine is no hazard there, but a
+#: watchdog's zero command would step the simulation once more than the planner's ticks and
+#: leave it a period behind for the rest of the run (seen: 4.2 mm instead of 0.5 mm).
+PACINGS: dict[str, dict[str, Any]] = {
+    "realtime": {"trigger": "timer"},
+    "lockstep": {
+        "trigger": "joint_state",
+        "state_timeout": LOCKSTEP_WATCHDOG_S,
+        "command_watchdog_periods": 1000.0 * LOCKSTEP_WATCHDOG_S,  # at the default 1 kHz
+    },
+}
 #: absolute topics of the two nodes that are moved into a namespace by remapping (the
 #: relative ones move by themselves; ``/diagnostics`` stays global).
 NAMESPACED_TOPICS = (interfaces.CLOCK_TOPIC,)
@@ -165,7 +180,7 @@ def sim_nodes(
             source and runs on the wall clock itself).
         pacing: ``realtime`` (the planner ticks on its timer) or ``lockstep`` (one simulation
             period per command: the planner must tick on each joint state, ``trigger:
-            joint_state``).
+            joint_state``; its wall-clock watchdogs wait 2 s, :data:`PACINGS`).
     """
     if pacing not in PACINGS:
         raise ValueError(f"pacing: one of {sorted(PACINGS)}, got {pacing!r}")
@@ -173,7 +188,7 @@ def sim_nodes(
     ns = normalize_namespace(namespace)
     extra = {
         "sim_bridge": {"pacing": pacing},
-        "planner": {"use_sim_time": bool(use_sim_time), "trigger": PACINGS[pacing]},
+        "planner": {"use_sim_time": bool(use_sim_time), **PACINGS[pacing]},
     }
     return [_node(name, ns, config / f"{name}.yaml", extra[name]) for name in extra]
 

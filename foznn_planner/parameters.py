@@ -434,7 +434,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "trigger",
         "string",
         "what starts a tick: the timer at rate, or each joint state "
-        "(event-driven; needed for a lockstep simulator)",
+        "(event-driven, one tick per stamp; needed for a lockstep simulator)",
         group="loop",
         choices=("timer", "joint_state"),
         default="timer",

@@ -220,6 +220,7 @@ class PlannerNode(Node):
         self._act_msg = PointStamped()
         self._des_msg.header.frame_id = self._act_msg.header.frame_id = BASE_FRAME
         self._event_driven = values["trigger"] == "joint_state"
+        self._last_event_stamp = math.nan  # stamp of the last event-driven tick [s]
         rate = float(values["telemetry_rate"])
         self._telemetry_period = 1.0 / rate if rate > 0.0 else 0.0
         self._last_telemetry = -math.inf
@@ -410,12 +411,19 @@ class PlannerNode(Node):
             now = self._now()
             if stamp <= 0.0 or stamp > now + 0.01:  # unset or from a clock ahead of ours
                 stamp = now
+            # event-driven: tick at the state's own time (lockstep simulators), fresh by
+            # definition, nothing to compensate; once per stamp: a state re-sent with the
+            # stamp of one already answered (a lockstep simulator's resend after a slow
+            # answer) would make a second command, and the simulator one step too many
+            repeat = self._event_driven and stamp == self._last_event_stamp
             with self._lock:
                 self._q, self._qd, self._stamp = q, qd, stamp
-                self._wall_last_state = time.monotonic()
-                self._watchdog_fired = False
-            if self._event_driven:  # tick at the state's own time (lockstep simulators):
-                self._tick(stamp, q, qd, 0.0)  # fresh by definition, nothing to compensate
+                if not repeat:  # answered already: the watchdogs still wait for a new one
+                    self._wall_last_state = time.monotonic()
+                    self._watchdog_fired = False
+            if self._event_driven and not repeat:
+                self._last_event_stamp = stamp
+                self._tick(stamp, q, qd, 0.0)
         except Exception as err:
             self._log_throttled("js", f"joint state callback failed: {err!r}", "error")
 

@@ -78,6 +78,7 @@ from foznn_planner.interfaces import (
     resolve,
     status_index,
 )
+from foznn_planner.launch_support import PACINGS
 
 from .replay import summary_stats
 
@@ -297,9 +298,9 @@ def run_demo(
             "path_cycles": int(cycles),
             "path_period": float(period),
             "path_size": sizes[k],
-            # lockstep needs event-driven ticks; in real time the
+            # lockstep: event-driven ticks, wall-clock watchdogs at 2 s; in real time the
             # timer only ever uses the newest state
-            "trigger": "joint_state" if pacing == "lockstep" else "timer",
+            **PACINGS[pacing],
         }
         if target is not None:
             planner_params["path_kind"] = "target"

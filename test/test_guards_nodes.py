@@ -30,6 +30,7 @@ from foznn_planner.harness import (
     isolated_env,
     joint_state,
     planner_on_fake_arm,
+    start_planner,
     wait_until,
 )
 from foznn_planner.interfaces import (
@@ -274,3 +275,41 @@ def test_a_dying_clock_with_joint_states_coming_gives_zero_from_the_watchdog(tmp
         finally:
             stop.set()
             thread.join(timeout=2.0)
+
+
+def test_event_driven_ticks_answer_each_stamp_once(tmp_path):
+    """``trigger: joint_state`` (lockstep simulators): a joint state re-sent with a stamp already
+    answered (the bridge's ``lockstep_resend`` after a slow answer) gets no second command --
+    a lockstep simulation steps once per command, and a second one left it a period behind for
+    the rest of the run -- while a new stamp gets its command; the watchdogs stay quiet."""
+    env = isolated_env()
+    params = {**ENDLESS_CLOVER, "trigger": "joint_state", "state_timeout": 10.0}
+    q = np.asarray(RIZON4.initial_pose)
+    log = tmp_path / "planner.log"
+    with start_planner(params, env=env, log_path=log) as planner, RosClient(env) as ros:
+        commands = ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
+        states = ros.publisher(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
+        assert wait_until(lambda: states.get_subscription_count() > 0, 60), planner.output()
+
+        def fresh() -> JointState:
+            return joint_state(ros.node.get_clock().now(), q)
+
+        # the graph connected both ways: states (best effort, new stamps) until a command came
+        assert wait_until(lambda: states.publish(fresh()) or len(commands) > 0, 60, 0.2), (
+            planner.output()
+        )
+        time.sleep(0.3)  # whatever was in flight has arrived
+        before = len(commands)
+        first = fresh()
+        states.publish(first)
+        assert wait_until(lambda: len(commands) == before + 1, 10), planner.output()
+        answered = before + 1
+        for _ in range(5):  # the resends: the same stamp
+            states.publish(first)
+            time.sleep(0.1)
+        assert len(commands) == answered, planner.output()
+        states.publish(fresh())  # a new stamp
+        assert wait_until(lambda: len(commands) == answered + 1, 10), planner.output()
+        time.sleep(0.3)
+        assert len(commands) == answered + 1, planner.output()
+    assert "steady time" not in planner.output() and "no joint state" not in planner.output()

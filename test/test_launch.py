@@ -140,10 +140,12 @@ def test_sim_nodes_use_the_config_files_and_pacing(pacing):
     assert (planner.executable, planner.name) == ("planner", "planner")
     expected_bridge = _yaml_section("sim_bridge") | {"pacing": pacing}
     assert bridge.merged_parameters() == expected_bridge
-    expected_planner = _yaml_section("planner") | {
-        "use_sim_time": True,
-        "trigger": "joint_state" if pacing == "lockstep" else "timer",
-    }
+    lockstep = {"trigger": "joint_state", "state_timeout": 2.0, "command_watchdog_periods": 2000.0}
+    expected_planner = (
+        _yaml_section("planner")
+        | {"use_sim_time": True}
+        | (lockstep if pacing == "lockstep" else {"trigger": "timer"})
+    )
     assert planner.merged_parameters() == expected_planner
     assert bridge.remappings == planner.remappings == []
     assert "use_sim_time" not in bridge.merged_parameters()  # the clock source itself

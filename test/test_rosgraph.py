@@ -44,6 +44,7 @@ from foznn_planner.interfaces import (
     resolve,
     status_index,
 )
+from foznn_planner.launch_support import PACINGS
 
 pytestmark = pytest.mark.ros
 
@@ -359,7 +360,7 @@ def test_two_sim_pairs_in_namespaces_share_one_graph_without_crosstalk(tmp_path)
                 start_planner(
                     {
                         "use_sim_time": True,
-                        "trigger": "joint_state",
+                        **PACINGS["lockstep"],  # the demo's and the launch file's settings
                         "path_period": 3.0,
                         "path_size": size,
                         "path_cycles": 1,
