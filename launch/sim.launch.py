@@ -14,7 +14,8 @@
   ``/arm1/clock`` for both nodes);
 * ``use_sim_time`` (default true): the planner runs on the bridge's ``/clock``;
 * ``pacing`` (default realtime): the bridge's ``pacing``; ``lockstep`` (deterministic, one
-  simulation period per command) also sets the planner's ``trigger: joint_state``.
+  simulation period per command) also sets the planner's ``trigger: joint_state`` and its
+  wall-clock watchdogs to 2 s (``launch_support.PACINGS``).
 """
 
 from ament_index_python.packages import get_package_share_directory

@@ -8,7 +8,11 @@ summary the demo derives from the bridge's MCAP log.
 from __future__ import annotations
 
 import json
+import os
+import signal
+import time
 
+import numpy as np
 import pytest
 
 from sim_bridge.demo import main, run_demo
@@ -90,3 +94,84 @@ def test_bad_arguments_exit_with_status_2(tmp_path, capsys):
     assert "alpha" in capsys.readouterr().err
     assert main(["--arms", "2", "--size", "0.1", "0.1", "0.1", "--out", str(tmp_path)]) == 2
     assert "--size" in capsys.readouterr().err
+
+
+def _lockstep_pair(out, stalls: bool):
+    """One 3 s lockstep clover of a bridge and a planner (the demo's lockstep settings); with
+    ``stalls`` the planner, then the bridge, stopped for 0.3 s in mid-run.  Returns the run
+    (:func:`sim_bridge.replay.load_run`), its demo summary and the planner's output."""
+    from std_msgs.msg import Float64MultiArray
+
+    from foznn_planner import parameters as P
+    from foznn_planner.harness import RosClient, isolated_env, start_planner, start_sim_bridge
+    from foznn_planner.interfaces import STATUS_TOPIC, status_index
+    from foznn_planner.launch_support import PACINGS
+    from sim_bridge.demo import demo_summary
+    from sim_bridge.replay import load_run
+
+    T, CMD = status_index("t"), status_index("commanded")
+    out.mkdir()
+    env = isolated_env()
+    params = {
+        "use_sim_time": True,
+        **PACINGS["lockstep"],
+        "path_period": 3.0,
+        "path_size": 0.03,
+        "path_cycles": 1,
+        "task_gain": 200.0,
+    }
+    bridge = start_sim_bridge(
+        {"pacing": "lockstep", "log_dir": str(out)}, env=env, log_path=out / "bridge.log"
+    )
+    planner = None
+    try:
+        with RosClient(env) as ros:
+            status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
+            planner = start_planner(params, env=env, log_path=out / "planner.log")
+            for process, at in ((planner, 0.8), (bridge, 1.6)) if stalls else ():
+                status.wait_for(lambda m, at=at: m.data[T] >= at, 120)
+                os.kill(process.pid, signal.SIGSTOP)
+                time.sleep(0.3)
+                os.kill(process.pid, signal.SIGCONT)
+            status.wait_for(lambda m: m.data[CMD] == 0.0 and m.data[T] >= 3.0 - 1e-3, 120)
+            time.sleep(0.5)  # the final states into the log
+    finally:
+        if planner is not None:
+            planner.stop()
+        bridge.stop(timeout=20.0)
+    (log,) = sorted(out.glob("*.mcap"))
+    run = load_run(log)
+    return run, demo_summary(run, P.build_config(params)), planner.output()
+
+
+def test_lockstep_rides_out_stalled_processes(tmp_path):
+    """Lockstep is deterministic however the processes are scheduled: with the planner, then the
+    bridge, stopped for 0.3 s in mid-run (SIGSTOP / SIGCONT: longer than the bridge's
+    ``lockstep_resend``, 0.2 s, and than the real-time watchdogs, 50 ms and 0.2 s) the run is
+    the run without stalls, tick for tick.  (Before: the resent state got a second command and
+    a watchdog zero stepped the simulation: 3002 commanded ticks, the arm a period behind the
+    planner from there on; a loaded two-arm demo ended 4.2 mm off.)"""
+    calm, calm_summary, _ = _lockstep_pair(tmp_path / "calm", stalls=False)
+    run, s, output = _lockstep_pair(tmp_path / "stalled", stalls=True)
+    err = s["tracking_error_after_tc_m"]
+    print(
+        f"\nstalled lockstep run: {s['commanded_ticks']} commanded ticks, tracking after t_c "
+        f"max {err['max'] * 1e3:.3f} mm (without stalls "
+        f"{calm_summary['tracking_error_after_tc_m']['max'] * 1e3:.3f} mm)"
+    )
+    assert "steady time" not in output, output  # no command watchdog
+    assert "no joint state" not in output, output  # no stale-state watchdog
+    assert s["commanded_ticks"] == calm_summary["commanded_ticks"] == 3000, s  # one per state
+    commanded = run.status_column("commanded") == 1.0
+    calm_commanded = calm.status_column("commanded") == 1.0
+    # tick for tick: the planner's time and tracking error of every commanded tick
+    np.testing.assert_allclose(
+        run.status_column("t")[commanded], calm.status_column("t")[calm_commanded], atol=1e-12
+    )
+    np.testing.assert_allclose(
+        run.status_column("tracking_error")[commanded],
+        calm.status_column("tracking_error")[calm_commanded],
+        rtol=0.0,
+        atol=1e-9,
+    )
+    assert err["max"] < 1.5e-3 and err["rms"] < 0.6e-3, err
