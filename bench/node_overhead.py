@@ -34,13 +34,15 @@ def _listen() -> int:
     """The listener subprocess: subscribe the planner's outputs and spin until killed."""
     import rclpy
     from geometry_msgs.msg import PointStamped
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from std_msgs.msg import Float64MultiArray
     from trajectory_msgs.msg import JointTrajectoryPoint
 
     from foznn_planner.interfaces import TopicNames
+    from foznn_planner.ros_env import udp_localhost_transport
 
     topics = TopicNames()
+    udp_localhost_transport()  # as the sim_bridge, the logger of these topics
     rclpy.init()
     node = rclpy.create_node("node_overhead_listener")
     count = [0]
@@ -61,7 +63,7 @@ def _listen() -> int:
     try:
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # terminate(): rclpy's SIGTERM
         pass
     return 0
 
@@ -94,7 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
 
+    from foznn_planner.core.kinematics import ROS_INITIAL_POSE
     from foznn_planner.core.robot import RIZON4
+    from foznn_planner.interfaces import status_index
     from foznn_planner.planner_node import PlannerNode
     from sim_bridge.demo import parse_param
 
@@ -133,22 +137,33 @@ def main(argv: list[str] | None = None) -> int:
         planner.step = timed_step  # type: ignore[method-assign]
         period = planner.config.period
         names = list(RIZON4.joint_names)
-        q = np.asarray(planner.theta0, dtype=float)
+        q = np.asarray(ROS_INITIAL_POSE, dtype=float)  # where the simulated arm starts
         msg = JointState(name=names, position=q.tolist(), velocity=[0.0] * len(names))
         total: list[float] = []
+        reasons: dict[str, int] = {}
+        tracking: list[float] = []
+        rates: list[float] = []
+        ERROR, RATE = status_index("tracking_error"), status_index("path_rate")
         ticks = int(round((args.warmup + args.seconds) / period))
         skip = int(round(args.warmup / period))
         next_t = time.perf_counter()
-        for _ in range(ticks):
+        last_ns = node.get_clock().now().nanoseconds
+        for k in range(ticks):
             next_t += period
             now_ns = node.get_clock().now().nanoseconds
+            # the plant applied the last command over the time since the last tick
+            q = q + 1e-9 * (now_ns - last_ns) * planner.out.velocities
+            last_ns = now_ns
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
             msg.position = q.tolist()
             t0 = time.perf_counter()
             node._on_joint_state(msg)
             node._on_tick()
             total.append(time.perf_counter() - t0)
-            q = q + period * planner.out.velocities
+            if k >= skip:  # the reasons and tracking of the measured ticks
+                reasons[planner.out.reason] = reasons.get(planner.out.reason, 0) + 1
+                tracking.append(planner.out.status[ERROR])
+                rates.append(planner.out.status[RATE])
             delay = next_t - time.perf_counter()
             if delay > 0.0:
                 time.sleep(delay)
@@ -157,14 +172,17 @@ def main(argv: list[str] | None = None) -> int:
         overhead = node_us - core_us
         print(
             f"planner parameters: {params or 'defaults'}; listener: "
-            f"{'no' if listener is None else 'yes'}; ticks {node_us.size}; reason "
-            f"{planner.out.reason}"
+            f"{'no' if listener is None else 'yes'}; ticks {node_us.size}; reasons {reasons}"
         )
         for name, values in (("node", node_us), ("core", core_us), ("overhead", overhead)):
             print(
                 f"{name:9s} p50 {np.percentile(values, 50):7.1f}  p99 "
                 f"{np.percentile(values, 99):7.1f}  max {values.max():8.1f} us"
             )
+        print(
+            f"tracking error max {1e3 * max(tracking):.3f} mm; path rate s_dot min "
+            f"{min(rates):.6f}"
+        )
         print(
             f"overhead share of the node's tick (medians): "
             f"{np.median(overhead) / np.median(node_us):.0%}"
