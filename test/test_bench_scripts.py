@@ -72,3 +72,15 @@ def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     assert "planner parameters: realtime=auto, telemetry_rate=100" in text
     assert "bridge parameters: realtime=auto" in text
     assert list((tmp_path / "run").glob("*.mcap"))
+
+
+def test_node_overhead_times_the_node_around_the_core_tick() -> None:
+    text = run_script("bench/node_overhead.py", "--seconds", "1", "--warmup", "0.5")
+    rows = {
+        name: float(p50)
+        for name, p50 in re.findall(r"^(node|core|overhead)\s+p50\s+([0-9.]+)", text, re.M)
+    }
+    assert set(rows) == {"node", "core", "overhead"}, text
+    # the node's tick holds the core's step, and the overhead is what is left of it
+    assert 0.0 < rows["core"] < rows["node"], text
+    assert "listener: yes" in text and "tracking error max" in text, text
