@@ -181,9 +181,12 @@ def test_position_and_trajectory_adapters_for_ros2_control_and_diagnostics_level
         waiting = diagnostics.wait_for(lambda m: _reason(m) == "waiting", 10)
         assert _level(waiting) == 0  # OK: waiting for the first state is normal
         status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
-        commands = ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
-        positions = ros.subscribe(ADAPTERS["position_controller_topic"], Float64MultiArray)
-        trajectories = ros.subscribe(ADAPTERS["trajectory_controller_topic"], JointTrajectory)
+        # deep readers: a loaded test process falls behind without losing what it compares
+        commands = ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint, 1000)
+        positions = ros.subscribe(ADAPTERS["position_controller_topic"], Float64MultiArray, 1000)
+        trajectories = ros.subscribe(
+            ADAPTERS["trajectory_controller_topic"], JointTrajectory, 1000
+        )
         time.sleep(0.5)
         with FakeArm(env, RIZON4.initial_pose, joint_names=[PREFIX + n for n in NAMES]) as arm:
             status.wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > 0.5, 20)
@@ -219,16 +222,23 @@ def test_position_and_trajectory_adapters_for_ros2_control_and_diagnostics_level
             point = traj.points[0]
             q_ref = np.array(point.positions) - extrapolate * np.array(point.velocities)
             gap = np.abs(received - q_ref).max(axis=1)
-            if gap.min() > 1e-6:  # its command never reached this client (a loaded machine)
+            # the command this point was made from: the same reference to 1e-9 (on a slow
+            # stretch neighbouring commands are closer than 1e-6, so nothing looser); none
+            # when it never reached this client (a loaded machine)
+            if gap.min() > 1e-9:
                 continue
             cmd = snap[int(np.argmin(gap))]
-            np.testing.assert_allclose(cmd.positions, q_ref, atol=1e-9)
             np.testing.assert_allclose(cmd.velocities, point.velocities, atol=0)
             checked += 1
         assert checked >= 0.9 * min(100, len(moving))  # each one exact, not just most
-        # the hold after the end: zero velocity at the reference on every adapter
-        assert list(positions.latest().data) == list(commands.latest().positions)
-        assert list(trajectories.latest().points[0].velocities) == [0.0] * 7
+        # the hold after the end: zero velocity at the reference on every adapter (once the
+        # deep readers have caught up with the planner)
+        assert wait_until(
+            lambda: list(trajectories.latest().points[0].velocities) == [0.0] * 7, 20
+        ), trajectories.latest()
+        assert wait_until(
+            lambda: list(positions.latest().data) == list(commands.latest().positions), 20
+        ), (positions.latest(), commands.latest())
 
 
 def test_adapters_are_not_published_unless_configured(tmp_path):
