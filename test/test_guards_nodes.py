@@ -214,6 +214,11 @@ def test_flipping_use_sim_time_without_clock_never_leaves_a_command_standing(tmp
                 assert ok, reason  # its current value: no change, accepted
         assert g.ros.get_parameters(NODE, ["use_sim_time"]) == {"use_sim_time": False}
         time.sleep(1.0)
+        # the reader caught up: a command received from now on (a loaded test process gets
+        # them late; the last one received so far may be followed by others already sent).
+        # If the ticks had stopped, none comes, and the last one counts as standing till now.
+        t_check = time.perf_counter()
+        wait_until(lambda: commands.times and commands.times[-1] > t_check, 10)
         n = sum(1 for t in list(commands.times) if t > t0)
         assert n > 200, n  # the ticks went on
         assert not _standing(commands, t0, 0.3)
