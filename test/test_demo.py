@@ -159,8 +159,8 @@ def test_lockstep_rides_out_stalled_processes(tmp_path):
         f"max {err['max'] * 1e3:.3f} mm (without stalls "
         f"{calm_summary['tracking_error_after_tc_m']['max'] * 1e3:.3f} mm)"
     )
-    assert "steady time" not in output, output  # no command watchdog
-    assert "no joint state" not in output, output  # no stale-state watchdog
+    assert "of steady time" not in output, output  # no command watchdog
+    assert "s of wall time" not in output, output  # no stale-state watchdog
     assert s["commanded_ticks"] == calm_summary["commanded_ticks"] == 3000, s  # one per state
     commanded = run.status_column("commanded") == 1.0
     calm_commanded = calm.status_column("commanded") == 1.0

@@ -317,4 +317,7 @@ def test_event_driven_ticks_answer_each_stamp_once(tmp_path):
         assert wait_until(lambda: len(commands) == answered + 1, 10), planner.output()
         time.sleep(0.3)
         assert len(commands) == answered + 1, planner.output()
-    assert "steady time" not in planner.output() and "no joint state" not in planner.output()
+    # neither watchdog fired (their lines: "no command for ... ms of steady time", "no joint
+    # state for ... s of wall time"; "waiting (no joint state)" before the first is normal)
+    output = planner.output()
+    assert "of steady time" not in output and "s of wall time" not in output, output
