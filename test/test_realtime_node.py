@@ -40,9 +40,13 @@ def test_telemetry_rate_realtime_and_scheduled_collector(tmp_path):
         out = g.planner.output()
     assert status.shape[0] >= 5, out  # ~40 in 2 s at 20 Hz; a loaded machine ticks late
     # about telemetry_rate (every tick would be ~2000 in 2 s, 1 ms apart); "t" follows the
-    # joint states' stamps, so single gaps jitter by a few ms
-    gaps = np.diff(status[:, T])
-    assert status.shape[0] <= 60 and 0.045 <= np.median(gaps) <= 0.2, gaps
+    # joint states' stamps, so single gaps jitter by a few ms; it stands still while the
+    # planner holds (a fake arm the load stalls goes stale), so only the gaps between two
+    # commanding statuses say how often the status comes
+    moving = status[:, CMD] == 1.0
+    gaps = np.diff(status[:, T])[moving[:-1] & moving[1:]]
+    assert status.shape[0] <= 60 and gaps.size >= 3, (status.shape, gaps)
+    assert 0.045 <= np.median(gaps) <= 0.2, gaps
     assert n_commands > 5 * status.shape[0], (n_commands, status.shape[0])  # every tick
     running = status[status[:, CMD] == 1.0]
     assert running.shape[0] > 0 and np.median(running[:, ERR]) < 2e-3  # still tracking
