@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from foznn_planner.core.kinematics import ROS_INITIAL_POSE
     from foznn_planner.core.robot import RIZON4
-    from foznn_planner.interfaces import status_index
+    from foznn_planner.interfaces import TopicNames, status_index
     from foznn_planner.planner_node import PlannerNode
     from sim_bridge.demo import parse_param
 
@@ -117,11 +117,13 @@ def main(argv: list[str] | None = None) -> int:
     node = PlannerNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
     try:
         if listener is not None:  # wait until the listener matched every output
-            pubs = (node._cmd_pub, node._status_pub, node._des_pub, node._act_pub)
+            outputs = TopicNames()
+            topics = (outputs.command, outputs.status, outputs.flange_desired)
+            topics += (outputs.flange_actual,)
             deadline = time.monotonic() + 20.0
             while (
                 time.monotonic() < deadline
-                and min(pub.get_subscription_count() for pub in pubs) == 0
+                and min(node.count_subscribers(topic) for topic in topics) == 0
             ):
                 time.sleep(0.05)
         planner = node.planner
