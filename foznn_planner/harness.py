@@ -49,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .ros_env import DISCOVERY_RANGE_VARIABLE, localhost_discovery_default
 
@@ -560,6 +561,10 @@ class FakeArm:
     Attributes:
         q: current joint angles [rad] (7,) in joint_names order; commands: number received;
         paused: while True no joint state is published (the arm keeps integrating);
+        readings: {joint index: reading [rad]} published instead of the true angles of those
+        joints while set (a faulty encoder: the arm's own writer sends it, in order with its
+        true states); reading_since: perf_counter time of the first state published with the
+        current ``readings`` (None before);
         published: the joint angles [rad] (7,) of the last ``history`` joint states sent (read
         it with :meth:`published_poses`).
     """
@@ -594,6 +599,8 @@ class FakeArm:
         self.v = [0.0] * len(self.q)
         self.commands = 0
         self.paused = False
+        self._readings: dict[int, float] = {}
+        self.reading_since: float | None = None
         self.published: collections.deque[list[float]] = collections.deque(maxlen=int(history))
         self._lock = threading.Lock()
         self._JointState = JointState
@@ -642,8 +649,12 @@ class FakeArm:
         with self._lock:
             self._integrate(time.perf_counter())
             q, v = list(self.q), list(self.v)
+            readings = self._readings
         if self.paused:
             return
+        if readings:
+            for joint, reading in readings.items():
+                q[joint] = reading
         msg = self._JointState()
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.name = self.order
@@ -652,9 +663,24 @@ class FakeArm:
             for i, n in zip(self._perm, self.order, strict=True)
         ]
         msg.velocity = [v[i] if i >= 0 else 0.0 for i in self._perm]
+        sent = time.perf_counter()
         self._pub.publish(msg)
         with self._lock:
             self.published.append(q)
+            if readings and readings is self._readings and self.reading_since is None:
+                self.reading_since = sent
+
+    @property
+    def readings(self) -> dict[int, float]:
+        """The joint readings published instead of the true angles (a copy)."""
+        with self._lock:
+            return dict(self._readings)
+
+    @readings.setter
+    def readings(self, value: Mapping[int, float]) -> None:
+        with self._lock:
+            self._readings = {int(k): float(v) for k, v in value.items()}
+            self.reading_since = None
 
     def published_poses(self) -> np.ndarray:
         """The joint angles [rad] of the last published joint states, oldest first (n, 7)."""
@@ -763,4 +789,19 @@ def joint_state(
     return msg
 
 
-__all__ += ["ENDLESS_CLOVER", "joint_state", "wait_until"]
+def assert_fake_arm_tracks(error: ArrayLike) -> None:
+    """AssertionError unless the tracking errors [m] (k,) of a planner driving the
+    :class:`FakeArm` are finite, of median < 2 mm and 95th percentile < 1 cm.
+
+    A wall-clock arm in the test process on a shared 2-core machine: latency and jitter give
+    mm, not um, and a stall of the test process holds the arm (``command_timeout``) while the
+    path runs on: measured under load, one tick 4.6 cm off with the median at 0.3 mm.  So a
+    quantile, not the max; a planner that maps joints wrongly or does not track is off by
+    centimetres on most ticks."""
+    error = np.asarray(error, dtype=float)
+    assert error.size > 0 and np.isfinite(error).all(), error
+    median, p95 = float(np.median(error)), float(np.percentile(error, 95))
+    assert median < 2e-3 and p95 < 1e-2, f"median {median:.3g} m, p95 {p95:.3g} m"
+
+
+__all__ += ["ENDLESS_CLOVER", "assert_fake_arm_tracks", "joint_state", "wait_until"]

@@ -27,6 +27,7 @@ from foznn_planner.core.robot import RIZON4
 from foznn_planner.harness import (
     ENDLESS_CLOVER,
     RosClient,
+    assert_fake_arm_tracks,
     isolated_env,
     joint_state,
     planner_on_fake_arm,
@@ -64,49 +65,38 @@ def _moving(commands) -> bool:
 
 
 def test_plus_20_rad_on_joint_7_gives_zero_within_50_ms(tmp_path):
-    """The arm pauses and a joint state with joint 7 at +20 rad (limit 2.97 rad) comes in at
-    200 Hz: the first zero command arrives within 50 ms of the first such state (receive
-    times on the test's clock, every trial), the reason is implausible_state (diagnostics and
-    log), it latches, and ~/restart releases it.  The planner runs with ``realtime: auto``
-    (SCHED_FIFO where permitted), as on a robot: a loaded machine then delays its tick by
-    far less than the 50 ms."""
+    """The arm's joint 7 encoder reads +20 rad (limit 2.97 rad) from a moving arm: the first
+    zero command arrives within 50 ms of the first such state (publish and receive times on
+    the test's clock, every trial), every command after it is zero, the reason is
+    implausible_state (diagnostics and log), it latches over the true readings that follow,
+    and ~/restart releases it.  The fake arm's own writer sends the bad reading in order with
+    its true states (a second writer's in-flight true state could overtake it and be, rightly,
+    a valid tick).  The planner runs with ``realtime: auto`` (SCHED_FIFO where permitted), as
+    on a robot: a loaded machine then delays its tick by far less than the 50 ms."""
     params = {**ENDLESS_CLOVER, "realtime": "auto"}
     with planner_on_fake_arm(params, log_path=tmp_path / "planner.log") as g:
         commands = g.ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint)
         diagnostics = g.ros.subscribe(DIAGNOSTICS_TOPIC, DiagnosticArray)
-        states = g.ros.publisher(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
         commands.wait_for(lambda m: any(abs(v) > 1e-4 for v in m.velocities), 10)
         delays = []
         for _ in range(3):  # three trials: each one from a moving arm
             commands.clear()  # wait for moving commands of this trial
             commands.wait_for(lambda m: any(abs(v) > 1e-3 for v in m.velocities), 10)
-            assert _moving(commands)
-            g.arm.paused = True
-            q = list(g.arm.q)
-            q[6] = 20.0
-            t0 = time.perf_counter()
-            states.publish(joint_state(g.ros.node.get_clock().now(), q))
-            first = None
+            # the newest command moves (a loaded fake arm can go stale for a tick: a hold)
+            assert wait_until(lambda: _moving(commands), 10, interval=0.001)
+            g.arm.readings = {6: 20.0}
             try:
-                end = time.monotonic() + 0.4
-                while time.monotonic() < end:
-                    time.sleep(0.005)
-                    states.publish(joint_state(g.ros.node.get_clock().now(), q))
-                zeros = [
-                    t
-                    for m, t in zip(commands.snapshot(), list(commands.times), strict=False)
-                    if t > t0 and not any(m.velocities)
-                ]
+                assert wait_until(lambda: g.arm.reading_since is not None, 5)
+                t0 = g.arm.reading_since
+                time.sleep(0.4)
+                received = list(zip(commands.snapshot(), list(commands.times), strict=False))
+                zeros = [t for m, t in received if t > t0 and not any(m.velocities)]
                 first = zeros[0] if zeros else math.inf
-                late = [
-                    m
-                    for m, t in zip(commands.snapshot(), list(commands.times), strict=False)
-                    if t > first
-                ]
+                late = [m for m, t in received if t > first]
                 # zero from the first zero command on (receive order is publish order)
                 assert late and all(not any(m.velocities) for m in late), delays
             finally:
-                g.arm.paused = False
+                g.arm.readings = {}
             delays.append(first - t0)
             assert g.planner.wait_for_output("planner state: implausible_state", 5)
             assert "joint 7 reads 20 rad" in g.planner.output()
@@ -142,7 +132,7 @@ def test_an_extra_gripper_joint_keeps_the_arm_tracking(tmp_path):
         status = np.array([m.data for m in g.status.snapshot()])
         running = status[(status[:, CMD] == 1.0) & (status[:, T] > 0.3)]
         assert len(running) > 300
-        assert np.median(running[:, ERR]) < 2e-3 and running[:, ERR].max() < 2e-2
+        assert_fake_arm_tracks(running[:, ERR])
         out = g.planner.output()
         assert "joint state rejected" not in out
         assert "other joints ['gripper_finger']: ignored" in out, out[-2000:]

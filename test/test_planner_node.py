@@ -26,6 +26,7 @@ from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
 from foznn_planner.harness import (
     FakeArm,
     RosClient,
+    assert_fake_arm_tracks,
     isolated_env,
     planner_on_fake_arm,
     start_planner,
@@ -101,10 +102,7 @@ def test_tracks_the_path_and_publishes_every_output(graph):
     assert status.shape[1] == len(STATUS_FIELDS)
     running = (status[:, CMD] == 1.0) & (status[:, T] > 0.2)
     assert running.sum() > 300  # ticks in about 1 s of planner time (a loaded machine)
-    err = status[running, ERR]
-    assert np.isfinite(err).all()
-    # wall-clock fake arm on a shared 2-core machine: latency and jitter, so mm, not um
-    assert np.median(err) < 2e-3 and err.max() < 2e-2
+    assert_fake_arm_tracks(status[running, ERR])
     assert status[-1, status_index("step_time")] < 0.05
     cmds = q["command"].snapshot()[-200:]
     for msg in cmds:
