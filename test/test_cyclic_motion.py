@@ -35,7 +35,7 @@ def test_data_is_eq21_in_the_form_of_eq2(kinematics: ArmKinematics) -> None:
     ref = problem.desired(1.7)
     np.testing.assert_array_equal(data.Omega, np.eye(7))
     np.testing.assert_allclose(data.p, 2.0 * (theta - THETA0))  # psi = mu (theta - theta0)
-    np.testing.assert_allclose(data.A, fk.jacobian)
+    np.testing.assert_allclose(data.A, fk.jacobian, atol=1e-15)  # compiled pass: rounding
     np.testing.assert_allclose(data.b, ref.velocity + 50.0 * (ref.position - fk.position))
     np.testing.assert_array_equal(data.C, np.vstack([np.eye(7), -np.eye(7)]))
     lower, upper = problem.velocity_bounds(theta)

@@ -39,7 +39,7 @@ def test_one_pass_matches_evaluate_and_finite_differences(kinematics):
         out = kinematics.evaluate_pass(q, fp)
         assert out is fp
         ref = kinematics.evaluate(q)
-        np.testing.assert_array_equal(fp.position, ref.position)
+        np.testing.assert_allclose(fp.position, ref.position, rtol=0, atol=1e-15)
         np.testing.assert_allclose(fp.jacobian, ref.jacobian, rtol=0, atol=1e-15)
         for _ in range(3):  # any number of y from the one pass
             y = rng.normal(size=7)
@@ -72,6 +72,55 @@ def test_a_pass_is_independent_of_later_passes(kinematics):
     )
     with pytest.raises(ValueError, match="shape"):
         kinematics.evaluate_pass(np.zeros(6))
+
+
+def _pinocchio_twin(urdf=None, **options) -> ArmKinematics:
+    """The same model with every pass through Pinocchio (the compiled chain off)."""
+    kin = ArmKinematics(urdf, **options)
+    kin._compiled = False
+    return kin
+
+
+def _assert_passes_equal(kin: ArmKinematics, twin: ArmKinematics, qs) -> None:
+    for q in qs:
+        got, want = kin.evaluate_pass(q), twin.evaluate_pass(q)
+        for name in ("position", "rotation", "jacobian", "motion"):
+            np.testing.assert_allclose(
+                getattr(got, name), getattr(want, name), rtol=0, atol=1e-14, err_msg=name
+            )
+        out = np.empty(3)
+        assert kin.flange_position_into(q, out) is out
+        np.testing.assert_allclose(out, want.position, rtol=0, atol=1e-14)
+
+
+def test_the_compiled_pass_equals_pinocchio(kinematics, tmp_path):
+    """The compiled revolute chain (ArmKinematics.compiled) gives Pinocchio's position,
+    rotation, J and WORLD joint Jacobian to rounding: the Rizon, a branched tree with rotated
+    joint origins and an unaligned axis; a model with a prismatic joint stays on Pinocchio."""
+    from foznn_planner.core import _kernels
+
+    if not _kernels.AVAILABLE:
+        pytest.skip("numba not available")
+    assert kinematics.compiled
+    rng = np.random.default_rng(11)
+    _assert_passes_equal(
+        kinematics, _pinocchio_twin(), [Q0 + rng.uniform(-3, 3, 7) for _ in range(100)]
+    )
+    urdf = tmp_path / "tree.urdf"
+    urdf.write_text(
+        _branched_urdf()
+        .replace('type="prismatic"', 'type="revolute"')
+        .replace('axis xyz="1 0 0"', 'axis xyz="0.6 0.8 0"', 1)
+    )
+    names = ("joint1", "joint2", "joint3", "joint4")
+    tree = ArmKinematics(urdf, joint_names=names)
+    assert tree.compiled
+    _assert_passes_equal(
+        tree, _pinocchio_twin(urdf, joint_names=names), [rng.uniform(-2, 2, 4) for _ in range(50)]
+    )
+    prismatic = tmp_path / "prismatic.urdf"
+    prismatic.write_text(_branched_urdf())
+    assert not ArmKinematics(prismatic, joint_names=names).compiled
 
 
 def _branched_urdf() -> str:

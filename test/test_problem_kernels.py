@@ -166,3 +166,46 @@ def test_handed_out_data_survive_the_refilled_passes(kinematics: ArmKinematics, 
         (data, rates), (data_np, rates_np) = kept[k], kept[k + 1]
         _assert_same(data, data_np, f"kept data {k}")
         _assert_same(rates, rates_np, f"kept rates {k}")
+
+
+def test_compiled_smoothed_bounds_equal_numpy() -> None:
+    """JointVelocityBounds.rows_into (one compiled loop) gives the rows of the numpy evaluate:
+    inside the buffers, at their edges, at and beyond the limits; the flat case writes nothing
+    and a non-finite angle is reported, not evaluated."""
+    from foznn_planner.core.joint_bounds import JointVelocityBounds
+    from foznn_planner.core.tasks import JointVelocityLimit
+
+    bounds = JointVelocityBounds()
+    limit = JointVelocityLimit(bounds)
+    lo, hi = bounds.theta_lower, bounds.theta_upper
+    rng = np.random.default_rng(7)
+    thetas = [rng.uniform(lo - 0.2, hi + 0.2) for _ in range(200)]
+    thetas += [rng.uniform(bounds.eta1 - 0.05, bounds.eta1 + 0.05) for _ in range(100)]
+    thetas += [rng.uniform(bounds.eta2 - 0.05, bounds.eta2 + 0.05) for _ in range(100)]
+    edge = Q0.copy()
+    for value in (bounds.eta1[3], bounds.eta2[3], lo[3], hi[3]):
+        edge[3] = value
+        thetas.append(edge.copy())
+    filled = 0
+    for theta in thetas:
+        d, slope = np.full(14, np.nan), np.full(14, np.nan)
+        code = bounds.rows_into(theta, d, slope)
+        sb = bounds.evaluate(theta)
+        want_d = np.concatenate((sb.upper, -sb.lower))
+        want_slope = np.concatenate((sb.upper_slope, -sb.lower_slope))
+        if bounds.is_flat(theta):
+            assert code == _problem_kernels.ROWS_FLAT and np.isnan(d).all()
+            assert limit.inequality(theta)[1] is limit.flat_rows()[1]
+            continue
+        filled += 1
+        assert code == _problem_kernels.ROWS_FILLED
+        np.testing.assert_allclose(d, want_d, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(slope, want_slope, rtol=1e-14, atol=1e-15)
+        got_d, got_slope = limit.inequality(theta)
+        assert np.array_equal(got_d, d) and np.array_equal(got_slope, slope)
+    assert filled > 300
+    bad = Q0.copy()
+    bad[2] = math.nan
+    assert bounds.rows_into(bad, np.empty(14), np.empty(14)) == _problem_kernels.ROWS_NONFINITE
+    with pytest.raises(ValueError):
+        limit.inequality(bad)

@@ -137,7 +137,7 @@ def test_jacobian_dot_matches_finite_differences(kinematics: ArmKinematics) -> N
 def test_evaluate_is_consistent_with_separate_calls(kinematics: ArmKinematics) -> None:
     q, qd = random_configurations(1, seed=4)[0], np.linspace(-0.5, 0.5, 7)
     result = kinematics.evaluate(q, qd)
-    np.testing.assert_array_equal(result.position, kinematics.flange_position(q))
+    np.testing.assert_allclose(result.position, kinematics.flange_position(q), rtol=0, atol=1e-15)
     np.testing.assert_allclose(result.jacobian, kinematics.position_jacobian(q), atol=1e-15)
     assert result.jacobian_dot is not None
     np.testing.assert_allclose(

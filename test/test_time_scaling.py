@@ -42,7 +42,7 @@ def test_data_rows_and_the_box_structure(kinematics: ArmKinematics) -> None:
     np.testing.assert_array_equal(np.diag(data.Omega), [1.0] * 7 + [DEFAULT_PHASE_WEIGHT])
     np.testing.assert_allclose(data.p[:7], 2.0 * (theta - THETA0))
     assert data.p[7] == -DEFAULT_PHASE_PULL
-    np.testing.assert_allclose(data.A[:, :7], fk.jacobian)
+    np.testing.assert_allclose(data.A[:, :7], fk.jacobian, atol=1e-15)  # compiled pass: rounding
     np.testing.assert_array_equal(data.A[:, 7], -ref.velocity)  # -dw_d/ds
     np.testing.assert_allclose(data.b, 50.0 * (ref.position - fk.position))
     lower, upper = problem.velocity_bounds(theta)

@@ -28,8 +28,13 @@ __all__ = [
     "position_data_rows",
     "position_rate_rows",
     "predict_theta",
+    "smoothed_rows",
     "store_measurement",
 ]
+
+#: return codes of :func:`smoothed_rows`
+ROWS_FLAT, ROWS_FILLED, ROWS_NONFINITE = 1, 0, -1
+_HALF_PI = 0.5 * math.pi
 
 
 @njit(cache=True, fastmath=False)
@@ -41,6 +46,49 @@ def all_finite(x):  # pragma: no cover - numba
             finite = False
             break
     return finite
+
+
+@njit(cache=True, fastmath=False)
+def smoothed_rows(theta, start, width, velocity, d, slope):  # pragma: no cover - numba
+    """The smoothed joint-velocity bounds of :class:`.joint_bounds.JointVelocityBounds` as
+    inequality rows, in one loop: d = [d^+; -d^-] [rad/s] and the diagonal of dd/dtheta =
+    [d(d^+)/dtheta; -d(d^-)/dtheta] [1/s], each (2n,), at joint angles theta [rad] (n,).
+
+    start, width, velocity (2, n): the buffers' starts (eta1; eta2), widths (eta3; eta4) and the
+    velocity bounds (theta_dot^-; theta_dot^+).  Returns ROWS_FLAT (every joint outside both
+    buffers: nothing written, the caller's flat constants apply), ROWS_NONFINITE (nothing
+    written) or ROWS_FILLED.  The operations of ``JointVelocityBounds.evaluate`` in its order
+    (libm's sin and cos may differ from numpy's in the last bit).
+    """
+    n = theta.shape[0]
+    flat = True
+    for j in range(n):
+        q = theta[j]
+        if not math.isfinite(q):
+            return ROWS_NONFINITE
+        if not (q >= start[0, j] and q <= start[1, j]):
+            flat = False
+    if flat:
+        return ROWS_FLAT
+    for r in range(2):
+        for j in range(n):
+            s_raw = (theta[j] - start[r, j]) / width[r, j]  # 0 at eta, 1 at the limit
+            s = min(max(s_raw, 0.0), 1.0)
+            half = _HALF_PI * s
+            sin_half, cos_half = math.sin(half), math.cos(half)
+            outer = _HALF_PI * (sin_half * sin_half)
+            sin_outer, cos_outer = math.sin(outer), math.cos(outer)
+            f = sin_outer * sin_outer
+            df_ds = (math.pi * math.pi) * sin_outer * cos_outer * sin_half * cos_half
+            if not (s_raw > 0.0 and s_raw < 1.0):
+                df_ds *= 0.0
+            bound = velocity[r, j] * (1.0 - f)
+            rate = -velocity[r, j] * df_ds / width[r, j]
+            if r == 1:  # upper side: + rows
+                d[j], slope[j] = bound, rate
+            else:  # lower side: - rows
+                d[n + j], slope[n + j] = -bound, -rate
+    return ROWS_FILLED
 
 
 @njit(cache=True, fastmath=False)

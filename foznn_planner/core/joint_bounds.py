@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import _problem_kernels as _pk
 from .robot import RIZON4
 
 Array = NDArray[np.float64]
@@ -199,6 +200,19 @@ class JointVelocityBounds:
         bound = self._velocity * (1.0 - f)
         slope = -self._velocity * df_ds / self._buffer_width
         return SmoothedBounds(bound[0], bound[1], slope[0], slope[1])
+
+    def rows_into(self, theta: Array, d: Array, slope: Array) -> int:
+        """The compiled inequality rows at joint angles theta [rad], float64 (n,): d = [d^+;
+        -d^-] [rad/s] and dd/dtheta [1/s] (each (2n,)) written into ``d`` and ``slope``;
+        returns ``_problem_kernels.ROWS_FILLED``, ``ROWS_FLAT`` (nothing written: every joint
+        outside both buffers) or ``ROWS_NONFINITE`` (nothing written).  Needs numba
+        (``_problem_kernels.AVAILABLE``); equal to :meth:`evaluate`'s rows to the last bit of
+        sin and cos (``test/test_problem_kernels.py``)."""
+        return int(
+            _pk.smoothed_rows(
+                theta, self._buffer_start, self._buffer_width, self._velocity, d, slope
+            )
+        )
 
     def inequality_rhs(self, theta: ArrayLike, theta_dot: ArrayLike) -> tuple[Array, Array]:
         """Right-hand side d = [d^+; -d^-] of C y <= d with C = [I; -I] (eq. 2/21) and its rate.

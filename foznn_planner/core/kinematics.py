@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from foznn_planner.description import urdf_path
 
+from ._kernels import AVAILABLE as _COMPILED
 from ._kernels import njit
 from .robot import RIZON4
 
@@ -145,6 +146,100 @@ def _fill_pass(Jw, w, support, position, jacobian, motion):  # pragma: no cover 
             jacobian[2, j] = 0.0
 
 
+@njit(cache=True, fastmath=False)
+def _chain_pass(
+    q,
+    parent,
+    rot0,
+    pos0,
+    axis,
+    frame_joint,
+    frame_rot,
+    frame_pos,
+    support,
+    oR,
+    op,
+    position,
+    rotation,
+    jacobian,
+    motion,
+    with_jacobian,
+):  # pragma: no cover - numba
+    """Forward kinematics of a tree of revolute joints (Pinocchio's model, compiled).
+
+    Joint i (parents first, q[i] its angle [rad], column i of the velocity) sits at the
+    placement (rot0[i] (3, 3), pos0[i] (3,)) in its parent's frame (parent[i], -1: the base)
+    and turns about the unit axis[i] (3,) of its own frame.  oR (n, 3, 3), op (n, 3): the
+    joints' world placements (scratch).  The flange frame is (frame_rot, frame_pos) in joint
+    frame_joint's frame: its position (3,) [m] and rotation (3, 3) are written; with
+    with_jacobian, also the WORLD joint motion subspaces S = [p x a; a] (6, n) of the joints
+    that support the flange (support 1.0, zero columns else; Pinocchio's WORLD joint Jacobian)
+    and J (3, n) = v - w x omega, as :func:`_fill_pass` forms it.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        par = parent[i]
+        c, s = math.cos(q[i]), math.sin(q[i])
+        ax, ay, az = axis[i, 0], axis[i, 1], axis[i, 2]
+        t = 1.0 - c
+        # Rodrigues: the joint's rotation about its unit axis
+        j00, j01, j02 = c + t * ax * ax, t * ax * ay - s * az, t * ax * az + s * ay
+        j10, j11, j12 = t * ax * ay + s * az, c + t * ay * ay, t * ay * az - s * ax
+        j20, j21, j22 = t * ax * az - s * ay, t * ay * az + s * ax, c + t * az * az
+        for r in range(3):
+            if par < 0:
+                m0, m1, m2 = rot0[i, r, 0], rot0[i, r, 1], rot0[i, r, 2]
+                op[i, r] = pos0[i, r]
+            else:  # (parent rotation) x (placement rotation), row r
+                m0 = oR[par, r, 0] * rot0[i, 0, 0] + oR[par, r, 1] * rot0[i, 1, 0]
+                m0 += oR[par, r, 2] * rot0[i, 2, 0]
+                m1 = oR[par, r, 0] * rot0[i, 0, 1] + oR[par, r, 1] * rot0[i, 1, 1]
+                m1 += oR[par, r, 2] * rot0[i, 2, 1]
+                m2 = oR[par, r, 0] * rot0[i, 0, 2] + oR[par, r, 1] * rot0[i, 1, 2]
+                m2 += oR[par, r, 2] * rot0[i, 2, 2]
+                op[i, r] = op[par, r] + (
+                    oR[par, r, 0] * pos0[i, 0]
+                    + oR[par, r, 1] * pos0[i, 1]
+                    + oR[par, r, 2] * pos0[i, 2]
+                )
+            oR[i, r, 0] = m0 * j00 + m1 * j10 + m2 * j20
+            oR[i, r, 1] = m0 * j01 + m1 * j11 + m2 * j21
+            oR[i, r, 2] = m0 * j02 + m1 * j12 + m2 * j22
+    f = frame_joint
+    for r in range(3):
+        position[r] = op[f, r] + (
+            oR[f, r, 0] * frame_pos[0] + oR[f, r, 1] * frame_pos[1] + oR[f, r, 2] * frame_pos[2]
+        )
+        for k in range(3):
+            rotation[r, k] = (
+                oR[f, r, 0] * frame_rot[0, k]
+                + oR[f, r, 1] * frame_rot[1, k]
+                + oR[f, r, 2] * frame_rot[2, k]
+            )
+    if not with_jacobian:
+        return
+    w0, w1, w2 = position[0], position[1], position[2]
+    for i in range(n):
+        if support[i] == 0.0:
+            for r in range(6):
+                motion[r, i] = 0.0
+            jacobian[0, i] = 0.0
+            jacobian[1, i] = 0.0
+            jacobian[2, i] = 0.0
+            continue
+        # the world axis: the joint's rotation keeps its own axis
+        ox = oR[i, 0, 0] * axis[i, 0] + oR[i, 0, 1] * axis[i, 1] + oR[i, 0, 2] * axis[i, 2]
+        oy = oR[i, 1, 0] * axis[i, 0] + oR[i, 1, 1] * axis[i, 1] + oR[i, 1, 2] * axis[i, 2]
+        oz = oR[i, 2, 0] * axis[i, 0] + oR[i, 2, 1] * axis[i, 1] + oR[i, 2, 2] * axis[i, 2]
+        px, py, pz = op[i, 0], op[i, 1], op[i, 2]
+        vx, vy, vz = py * oz - pz * oy, pz * ox - px * oz, px * oy - py * ox  # p x a
+        motion[0, i], motion[1, i], motion[2, i] = vx, vy, vz
+        motion[3, i], motion[4, i], motion[5, i] = ox, oy, oz
+        jacobian[0, i] = vx - (w1 * oz - w2 * oy)
+        jacobian[1, i] = vy - (w2 * ox - w0 * oz)
+        jacobian[2, i] = vz - (w0 * oy - w1 * ox)
+
+
 class FlangePass:
     """Flange kinematics at one configuration q from one Pinocchio pass (see the module doc).
 
@@ -211,6 +306,58 @@ class FlangePass:
         return out
 
 
+@dataclass(frozen=True)
+class _RevoluteChain:
+    """The constants of :func:`_chain_pass`, read from a Pinocchio model once."""
+
+    parent: NDArray[np.int64]  # (n,) parent column, -1 at the base
+    rotation: Array  # (n, 3, 3) joint placements in the parent's frame
+    translation: Array  # (n, 3)
+    axis: Array  # (n, 3) unit joint axes in the joint frame
+    frame_joint: int  # column of the flange frame's joint
+    frame_rotation: Array  # (3, 3) flange frame placement in that joint's frame
+    frame_translation: Array  # (3,)
+
+
+_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0)}
+_AXES["JointModelRZ"] = (0.0, 0.0, 1.0)
+
+
+def _revolute_chain(model: pin.Model, frame_id: int) -> _RevoluteChain | None:
+    """The compiled pass's constants for a model whose joints are all revolute, one DoF
+    each, joint id j at q and velocity column j - 1; ``None`` for any other model (Pinocchio
+    then does every pass)."""
+    n = model.njoints - 1
+    parent = np.full(n, -1, dtype=np.int64)
+    rotation, translation, axis = np.zeros((n, 3, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        kind = joint.shortname()
+        if joint.idx_q != jid - 1 or joint.idx_v != jid - 1 or joint.nq != 1:
+            return None
+        if kind in _AXES:
+            axis[jid - 1] = _AXES[kind]
+        elif kind == "JointModelRevoluteUnaligned":
+            axis[jid - 1] = np.asarray(joint.extract().axis, dtype=float)
+        else:
+            return None
+        parent[jid - 1] = model.parents[jid] - 1
+        placement = model.jointPlacements[jid]
+        rotation[jid - 1], translation[jid - 1] = placement.rotation, placement.translation
+    frame = model.frames[frame_id]
+    if frame.parentJoint < 1:
+        return None
+    return _RevoluteChain(
+        parent,
+        rotation,
+        translation,
+        axis,
+        int(frame.parentJoint - 1),
+        np.array(frame.placement.rotation),
+        np.array(frame.placement.translation),
+    )
+
+
 class ArmKinematics:
     """Pinocchio kinematics of the 7-DoF arm, from a URDF (default: the package's Rizon 4).
 
@@ -272,6 +419,13 @@ class ArmKinematics:
                 self._pass_parent[col] = model.joints[parent].idx_v
             self._pass_support[col] = 1.0 if jid in supports else 0.0
 
+        self._chain = _revolute_chain(model, self._flange_id)
+        self._compiled = _COMPILED and self._chain is not None
+        self._chain_R = np.zeros((self.n_joints, 3, 3))  # the joints' world placements
+        self._chain_p = np.zeros((self.n_joints, 3))
+        self._chain_rotation = np.zeros((3, 3))
+        self._no_jacobian = np.zeros((0, 0))
+
         self.lower_limits: Array = np.array(model.lowerPositionLimit, dtype=float)
         self.upper_limits: Array = np.array(model.upperPositionLimit, dtype=float)
         self.velocity_limits: Array = np.array(model.velocityLimit, dtype=float)
@@ -310,7 +464,12 @@ class ArmKinematics:
     def flange_position_into(self, q: Array, out: Array) -> Array:
         """:meth:`flange_position` for the real-time tick: position-only forward kinematics at
         q [rad], float64 shape (n,), already validated by the caller (non-finite q gives
-        non-finite results), written into ``out`` (3,) [m], which is returned."""
+        non-finite results), written into ``out`` (3,) [m], which is returned.  Compiled
+        (:func:`_chain_pass`) for a tree of revolute joints when numba is there, else
+        Pinocchio."""
+        if self._compiled:
+            self._run_chain(q, out, self._chain_rotation, self._no_jacobian, self._no_jacobian)
+            return out
         pin.forwardKinematics(self._model, self._data, q)
         out[:] = pin.updateFramePlacement(self._model, self._data, self._flange_id).translation
         return out
@@ -371,6 +530,38 @@ class ArmKinematics:
         jacobian = pin.getFrameJacobian(model, data, frame_id, _LWA)[:3]
         return FlangeKinematics(np.array(placement.translation), jacobian, jacobian_dot)
 
+    def _run_chain(
+        self, q: Array, position: Array, rotation: Array, jacobian: Array, motion: Array
+    ) -> None:
+        """:func:`_chain_pass` at q [rad] (n,) into the given buffers; J and S only when
+        ``jacobian`` is (3, n)."""
+        chain = self._chain
+        assert chain is not None
+        _chain_pass(
+            q,
+            chain.parent,
+            chain.rotation,
+            chain.translation,
+            chain.axis,
+            chain.frame_joint,
+            chain.frame_rotation,
+            chain.frame_translation,
+            self._pass_support,
+            self._chain_R,
+            self._chain_p,
+            position,
+            rotation,
+            jacobian,
+            motion,
+            jacobian.shape[0] == 3,
+        )
+
+    @property
+    def compiled(self) -> bool:
+        """True when the real-time passes (:meth:`evaluate_pass`,
+        :meth:`flange_position_into`) run compiled instead of through Pinocchio."""
+        return self._compiled
+
     def new_pass(self) -> FlangePass:
         """Empty :class:`FlangePass` buffers for :meth:`evaluate_pass`."""
         return FlangePass(self.n_joints, self._pass_parent, self._pass_support)
@@ -394,6 +585,9 @@ class ArmKinematics:
         if q.shape != (self.n_joints,):
             raise ValueError(f"q must have shape ({self.n_joints},), got {q.shape}")
         fp = out if out is not None else self.new_pass()
+        if self._compiled:  # the same pass compiled (a tree of revolute joints)
+            self._run_chain(q, fp.position, fp.rotation, fp.jacobian, fp.motion)
+            return fp
         model, data, frame_id = self._model, self._data, self._flange_id
         pin.computeJointJacobians(model, data, q)
         placement = pin.updateFramePlacement(model, data, frame_id)

@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from . import _problem_kernels as _pk
 from .joint_bounds import JointVelocityBounds
 from .paths import DesiredPath, PathSample
 from .problem import Array
@@ -101,6 +102,19 @@ class JointVelocityLimit:
         Away from every limit buffer both are shared read-only constants (the flat bounds and
         zero slopes); :meth:`inequality_rate` recognises the zero slope by identity.
         """
+        if (
+            _pk.AVAILABLE
+            and isinstance(theta, np.ndarray)
+            and theta.dtype == np.float64
+            and theta.shape == (self.n,)
+        ):
+            d, slope = np.empty(self.l), np.empty(self.l)  # a slot keeps them: fresh arrays
+            filled = self.bounds.rows_into(theta, d, slope)
+            if filled == _pk.ROWS_FILLED:
+                return d, slope
+            if filled == _pk.ROWS_FLAT:
+                return self.flat_rows()
+            # non-finite: evaluate below names the problem
         if self.bounds.is_flat(theta):
             return self.flat_rows()
         sb = self.bounds.evaluate(theta)
