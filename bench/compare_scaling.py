@@ -461,7 +461,7 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
         (
             problem.kinematics,
             "evaluate_pass",
-            "  of which ArmKinematics.evaluate_pass (one Pinocchio pass)",
+            "  of which ArmKinematics.evaluate_pass (one kinematics pass)",
             True,
         ),
         (FlangePass, "jacobian_dot", "  of which FlangePass.jacobian_dot (no pass)", False),

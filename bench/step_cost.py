@@ -217,8 +217,10 @@ def time_planner(
     """Per-tick times [us] of Planner.step with the default configuration (time scaling,
     1 kHz clover) on a kinematic plant from the ROS initial pose, after ``warmup`` ticks;
     ``clock`` [ns]: wall time (default) or ``time.thread_time_ns``, the CPU time of this
-    thread (what the tick costs, not what the other processes of a shared machine take)."""
-    planner = Planner(planner_config(), ArmKinematics())
+    thread (what the tick costs, not what the other processes of a shared machine take).
+    The clover repeats (``path_cycles: 0``): a 10 s path would end after 10 000 ticks, and
+    the ticks after it (a zero command, ``finished``) cost a fraction of a solver tick."""
+    planner = Planner(planner_config(path_cycles=0), ArmKinematics())
     plant = KinematicPlant(np.array(ROS_INITIAL_POSE), planner.config.period)
     out_us = np.empty(steps)
     for k in range(warmup + steps):
@@ -228,6 +230,8 @@ def time_planner(
         plant.step(out.velocities)
         if k >= warmup:
             out_us[k - warmup] = (t1 - t0) / 1e3
+            if not out.commanded:  # a hold or a fault is not the tick this times
+                raise RuntimeError(f"tick {k}: no command ({out.reason}): not a solver tick")
     return out_us
 
 

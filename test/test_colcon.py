@@ -142,8 +142,8 @@ def test_installed_planner_executable_serves_its_parameters(workspace, tmp_path)
         with RosClient(env) as ros:
             assert ros.wait_for_service("/planner/get_parameters", 60), node.output()
             values = ros.get_parameters(
-                "/planner", ["alpha", "rate", "path_kind"], timeout=30.0
-            )  # a loaded machine
+                "/planner", ["alpha", "rate", "path_kind"], timeout=120.0
+            )  # a fresh install compiles the kernels (no numba cache) before it spins: slow
             assert values == {"alpha": 0.75, "rate": 1000.0, "path_kind": "clover"}
     finally:
         code = node.stop()

@@ -167,6 +167,9 @@ ADAPTERS = {
 }
 
 
+DEPTH = 5000  # samples a reader keeps (its QoS depth)
+
+
 def test_position_and_trajectory_adapters_for_ros2_control_and_diagnostics_levels(tmp_path):
     """The flexiv_ros2 set-up: prefixed joint names on joint_states, a position command for
     JointGroupPositionController and a zero-stamped one-point trajectory for
@@ -181,11 +184,13 @@ def test_position_and_trajectory_adapters_for_ros2_control_and_diagnostics_level
         waiting = diagnostics.wait_for(lambda m: _reason(m) == "waiting", 10)
         assert _level(waiting) == 0  # OK: waiting for the first state is normal
         status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
-        # deep readers: a loaded test process falls behind without losing what it compares
-        commands = ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint, 1000)
-        positions = ros.subscribe(ADAPTERS["position_controller_topic"], Float64MultiArray, 1000)
+        # deep readers (5 s at 1 kHz): a loaded test process falls behind without losing what
+        # it compares; the planner publishes on after the path finished, and readers keeping the
+        # newest 1000 lost every moving sample on a slow machine
+        commands = ros.subscribe(COMMAND_TOPIC, JointTrajectoryPoint, DEPTH)
+        positions = ros.subscribe(ADAPTERS["position_controller_topic"], Float64MultiArray, DEPTH)
         trajectories = ros.subscribe(
-            ADAPTERS["trajectory_controller_topic"], JointTrajectory, 1000
+            ADAPTERS["trajectory_controller_topic"], JointTrajectory, DEPTH
         )
         time.sleep(0.5)
         with FakeArm(env, RIZON4.initial_pose, joint_names=[PREFIX + n for n in NAMES]) as arm:

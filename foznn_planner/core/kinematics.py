@@ -22,6 +22,13 @@ spatial velocity of the link joint j moves,
     J_dot_j = v_dot_j + omega_dot_j x w + omega_j x (J y)
 
 for every joint j that supports the flange (zero columns elsewhere).
+
+The real-time passes (:meth:`ArmKinematics.evaluate_pass`,
+:meth:`ArmKinematics.flange_position_into`) run compiled (:func:`_chain_pass`, numba) when
+every joint of the model is revolute: the joint placements and axes are read from the
+Pinocchio model once, so the URDF stays the one source; the results equal Pinocchio's to
+rounding (``test/test_kinematics_pass.py``).  Any other model, or ``FOZNN_PURE_NUMPY=1``,
+takes Pinocchio for every pass.  Measured on this 2-core VM: ``evaluate_pass`` 25 -> 3.8 µs.
 """
 
 from __future__ import annotations
