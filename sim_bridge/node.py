@@ -209,6 +209,7 @@ class SimBridge(Node):
         self._last_step_wall = 0.0
         self._last_command_wall: float | None = None  # monotonic time of the last valid command
         self._wall_expired_age: float | None = None  # set when the wall-clock timeout fired
+        self._loop_start = -math.inf  # monotonic time the real-time loop started
         self._state_pub = self.create_publisher(JointState, TOPIC.joint_states, JOINT_STATES_QOS)
         self._clock_pub = self.create_publisher(Clock, TOPIC.clock, CLOCK_QOS)
         self._description_pub = self.create_publisher(
@@ -493,6 +494,7 @@ class SimBridge(Node):
 
     def _realtime_loop(self) -> None:
         period = self.sim.config.control_period
+        self._loop_start = time.monotonic()
         deadline = time.perf_counter()
         while not self.done.is_set():
             self._expire_on_wall_clock()
@@ -514,7 +516,9 @@ class SimBridge(Node):
         last = self._last_command_wall
         if last is None or self.sim.holding or self._wall_expired_age is not None:
             return
-        age = time.monotonic() - last
+        # a command that came while the loop was still starting is as old as the loop: a slow
+        # start (130 ms seen) must not read as a stale command right after the first step
+        age = time.monotonic() - max(last, self._loop_start)
         if age > self.sim.config.command_timeout:
             self._wall_expired_age = age
             self.sim.expire_command()
