@@ -448,7 +448,7 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
         (problem, "set_measurement", "CyclicMotionTVQP.set_measurement", True),
         (problem, "data", "CyclicMotionTVQP.data (QP data at t_k+1)", True),
         (problem, "rates", "CyclicMotionTVQP.rates (data rates, J_dot)", True),
-        (problem, "velocity_bounds", "command guard: CyclicMotionTVQP.velocity_bounds", True),
+        (problem, "velocity_bounds_into", "command guard: velocity_bounds_into", True),
         (solver.scheme, "flow", "scheme.flow (exact design-formula flow, numpy)", True),
         (solver.noise, "sample", "noise.sample", True),
         (_kernels, "exact_step", "compiled predictor + corrector kernel, dense (numba)", False),

@@ -169,7 +169,8 @@ def test_handed_out_data_survive_the_refilled_passes(kinematics: ArmKinematics, 
 
 
 def test_compiled_smoothed_bounds_equal_numpy() -> None:
-    """JointVelocityBounds.rows_into (one compiled loop) gives the rows of the numpy evaluate:
+    """JointVelocityBounds.rows_into and box_into (compiled loops) give the rows and the box of
+    the numpy evaluate:
     inside the buffers, at their edges, at and beyond the limits; the flat case writes nothing
     and a non-finite angle is reported, not evaluated."""
     from foznn_planner.core.joint_bounds import JointVelocityBounds
@@ -188,6 +189,11 @@ def test_compiled_smoothed_bounds_equal_numpy() -> None:
         thetas.append(edge.copy())
     filled = 0
     for theta in thetas:
+        lower, upper = np.full(7, np.nan), np.full(7, np.nan)
+        assert bounds.box_into(theta, lower, upper) != _problem_kernels.ROWS_NONFINITE
+        sb = bounds.evaluate(theta)
+        np.testing.assert_allclose(lower, sb.lower, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(upper, sb.upper, rtol=0, atol=1e-15)
         d, slope = np.full(14, np.nan), np.full(14, np.nan)
         code = bounds.rows_into(theta, d, slope)
         sb = bounds.evaluate(theta)
@@ -207,5 +213,6 @@ def test_compiled_smoothed_bounds_equal_numpy() -> None:
     bad = Q0.copy()
     bad[2] = math.nan
     assert bounds.rows_into(bad, np.empty(14), np.empty(14)) == _problem_kernels.ROWS_NONFINITE
+    assert bounds.box_into(bad, np.empty(7), np.empty(7)) == _problem_kernels.ROWS_NONFINITE
     with pytest.raises(ValueError):
         limit.inequality(bad)

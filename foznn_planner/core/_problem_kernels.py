@@ -28,6 +28,7 @@ __all__ = [
     "position_data_rows",
     "position_rate_rows",
     "predict_theta",
+    "smoothed_box",
     "smoothed_rows",
     "store_measurement",
 ]
@@ -49,6 +50,36 @@ def all_finite(x):  # pragma: no cover - numba
 
 
 @njit(cache=True, fastmath=False)
+def _flat_or_nonfinite(theta, start):  # pragma: no cover - numba
+    """ROWS_NONFINITE, ROWS_FLAT (every joint outside both buffers) or ROWS_FILLED."""
+    flat = True
+    for j in range(theta.shape[0]):
+        q = theta[j]
+        if not math.isfinite(q):
+            return ROWS_NONFINITE
+        if not (q >= start[0, j] and q <= start[1, j]):
+            flat = False
+    return ROWS_FLAT if flat else ROWS_FILLED
+
+
+@njit(cache=True, fastmath=False)
+def _smoothed_side(q, start, width, velocity):  # pragma: no cover - numba
+    """(bound [rad/s], d bound / d theta [1/s]) of one side of one joint at angle q [rad]:
+    the operations of ``JointVelocityBounds.evaluate`` in its order."""
+    s_raw = (q - start) / width  # 0 at eta, 1 at the limit
+    s = min(max(s_raw, 0.0), 1.0)
+    half = _HALF_PI * s
+    sin_half, cos_half = math.sin(half), math.cos(half)
+    outer = _HALF_PI * (sin_half * sin_half)
+    sin_outer, cos_outer = math.sin(outer), math.cos(outer)
+    f = sin_outer * sin_outer
+    df_ds = (math.pi * math.pi) * sin_outer * cos_outer * sin_half * cos_half
+    if not (s_raw > 0.0 and s_raw < 1.0):
+        df_ds *= 0.0
+    return velocity * (1.0 - f), -velocity * df_ds / width
+
+
+@njit(cache=True, fastmath=False)
 def smoothed_rows(theta, start, width, velocity, d, slope):  # pragma: no cover - numba
     """The smoothed joint-velocity bounds of :class:`.joint_bounds.JointVelocityBounds` as
     inequality rows, in one loop: d = [d^+; -d^-] [rad/s] and the diagonal of dd/dtheta =
@@ -60,35 +91,33 @@ def smoothed_rows(theta, start, width, velocity, d, slope):  # pragma: no cover 
     written) or ROWS_FILLED.  The operations of ``JointVelocityBounds.evaluate`` in its order
     (libm's sin and cos may differ from numpy's in the last bit).
     """
+    code = _flat_or_nonfinite(theta, start)
+    if code != ROWS_FILLED:
+        return code
     n = theta.shape[0]
-    flat = True
     for j in range(n):
-        q = theta[j]
-        if not math.isfinite(q):
-            return ROWS_NONFINITE
-        if not (q >= start[0, j] and q <= start[1, j]):
-            flat = False
-    if flat:
-        return ROWS_FLAT
-    for r in range(2):
-        for j in range(n):
-            s_raw = (theta[j] - start[r, j]) / width[r, j]  # 0 at eta, 1 at the limit
-            s = min(max(s_raw, 0.0), 1.0)
-            half = _HALF_PI * s
-            sin_half, cos_half = math.sin(half), math.cos(half)
-            outer = _HALF_PI * (sin_half * sin_half)
-            sin_outer, cos_outer = math.sin(outer), math.cos(outer)
-            f = sin_outer * sin_outer
-            df_ds = (math.pi * math.pi) * sin_outer * cos_outer * sin_half * cos_half
-            if not (s_raw > 0.0 and s_raw < 1.0):
-                df_ds *= 0.0
-            bound = velocity[r, j] * (1.0 - f)
-            rate = -velocity[r, j] * df_ds / width[r, j]
-            if r == 1:  # upper side: + rows
-                d[j], slope[j] = bound, rate
-            else:  # lower side: - rows
-                d[n + j], slope[n + j] = -bound, -rate
+        upper, upper_slope = _smoothed_side(theta[j], start[1, j], width[1, j], velocity[1, j])
+        lower, lower_slope = _smoothed_side(theta[j], start[0, j], width[0, j], velocity[0, j])
+        d[j], slope[j] = upper, upper_slope
+        d[n + j], slope[n + j] = -lower, -lower_slope
     return ROWS_FILLED
+
+
+@njit(cache=True, fastmath=False)
+def smoothed_box(theta, start, width, velocity, lower, upper):  # pragma: no cover - numba
+    """The smoothed bounds d^- (lower) and d^+ (upper) [rad/s], each (n,), at joint angles
+    theta [rad] (n,) (as :func:`smoothed_rows`; flat: the velocity bounds themselves).
+    Returns ROWS_NONFINITE (nothing written), ROWS_FLAT or ROWS_FILLED."""
+    code = _flat_or_nonfinite(theta, start)
+    if code == ROWS_NONFINITE:
+        return code
+    for j in range(theta.shape[0]):
+        if code == ROWS_FLAT:
+            lower[j], upper[j] = velocity[0, j], velocity[1, j]
+        else:
+            lower[j] = _smoothed_side(theta[j], start[0, j], width[0, j], velocity[0, j])[0]
+            upper[j] = _smoothed_side(theta[j], start[1, j], width[1, j], velocity[1, j])[0]
+    return code
 
 
 @njit(cache=True, fastmath=False)

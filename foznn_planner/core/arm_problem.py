@@ -465,3 +465,13 @@ class MeasuredArmTVQP(TVQP):
         (n_joints,) (the joint box's own evaluation: no kinematics pass)."""
         joint = self.joint_limit
         return joint.box(joint.inequality(np.asarray(theta, dtype=float))[0])
+
+    def velocity_bounds_into(self, theta: Array, lower: Array, upper: Array) -> None:
+        """:meth:`velocity_bounds` at theta [rad], float64 (n_joints,), written into ``lower``
+        and ``upper`` [rad/s] (each (n_joints,)): one compiled call on the tick's path
+        (``JointVelocityBounds.box_into``), the numpy evaluation without numba.  ValueError
+        for a non-finite theta."""
+        bounds = self.joint_limit.bounds
+        if _pk.AVAILABLE and bounds.box_into(theta, lower, upper) != _pk.ROWS_NONFINITE:
+            return
+        lower[:], upper[:] = self.velocity_bounds(theta)

@@ -214,6 +214,17 @@ class JointVelocityBounds:
             )
         )
 
+    def box_into(self, theta: Array, lower: Array, upper: Array) -> int:
+        """The compiled d^- and d^+ [rad/s] at joint angles theta [rad], float64 (n,), written
+        into ``lower`` and ``upper`` (each (n,)); returns ``_problem_kernels.ROWS_FILLED`` or
+        ``ROWS_FLAT`` (written either way) or ``ROWS_NONFINITE`` (nothing written).  Needs
+        numba (``_problem_kernels.AVAILABLE``)."""
+        return int(
+            _pk.smoothed_box(
+                theta, self._buffer_start, self._buffer_width, self._velocity, lower, upper
+            )
+        )
+
     def inequality_rhs(self, theta: ArrayLike, theta_dot: ArrayLike) -> tuple[Array, Array]:
         """Right-hand side d = [d^+; -d^-] of C y <= d with C = [I; -I] (eq. 2/21) and its rate.
 

@@ -723,7 +723,7 @@ class Planner:
             if not np.isfinite(y_all).all():  # checked before the bounds are evaluated
                 self._nonfinite_command()
                 return
-            bounds[0], bounds[1] = problem.velocity_bounds(q)
+            problem.velocity_bounds_into(q, bounds[0], bounds[1])
         # one step ahead (as the experiment always did): the data at tau + h use the prediction
         # theta + h v, exact when the arm applies v until the next tick.  h = the interval just
         # elapsed (the best guess of the next one), at least 1 / rate; on late ticks the task
