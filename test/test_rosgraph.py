@@ -157,7 +157,11 @@ def test_a_slow_echo_like_reader_loses_no_status_or_flange_message(reliability):
 # ---------------------------------------------------------------------------- ros2_control
 PREFIX = "rizon_"
 ADAPTERS = {
-    "path_period": 1.5,
+    # 250 Hz: four 1 kHz topics into this Python test process fell seconds behind on a loaded
+    # machine (deep readers drop nothing, so the backlog grew: every status read was from
+    # before the arm moved); what is checked does not depend on the rate
+    "rate": 250.0,
+    "path_period": 3.0,
     "path_size": 0.02,
     "path_cycles": 1,
     "joint_prefix": PREFIX,
@@ -168,6 +172,7 @@ ADAPTERS = {
 
 
 DEPTH = 5000  # samples a reader keeps (its QoS depth)
+ADAPTER_TOPICS = ("position_controller_topic", "trajectory_controller_topic")
 
 
 def test_position_and_trajectory_adapters_for_ros2_control_and_diagnostics_levels(tmp_path):
@@ -192,6 +197,10 @@ def test_position_and_trajectory_adapters_for_ros2_control_and_diagnostics_level
         trajectories = ros.subscribe(
             ADAPTERS["trajectory_controller_topic"], JointTrajectory, DEPTH
         )
+        # the readers see the planner's writers before the arm moves (volatile topics: a
+        # reader matched late on a slow machine missed the whole 1.5 s path)
+        for topic in (COMMAND_TOPIC, *(ADAPTERS[k] for k in ADAPTER_TOPICS)):
+            assert ros.wait_for_topic(topic, 30), topic
         time.sleep(0.5)
         with FakeArm(env, RIZON4.initial_pose, joint_names=[PREFIX + n for n in NAMES]) as arm:
             status.wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > 0.5, 20)
@@ -204,7 +213,8 @@ def test_position_and_trajectory_adapters_for_ros2_control_and_diagnostics_level
             for t in trajectories.snapshot()
             if any(abs(v) > 1e-4 for v in t.points[0].velocities)
         ]
-        assert moving, planner.output()[-2000:]
+        shown = f"{len(trajectories.snapshot())} trajectories, {len(commands.snapshot())} commands"
+        assert moving, shown + "\n" + planner.output()[-2000:]
         for traj in trajectories.snapshot():
             assert traj.joint_names == [PREFIX + n for n in NAMES]
             assert (traj.header.stamp.sec, traj.header.stamp.nanosec) == (0, 0)
@@ -219,7 +229,8 @@ def test_position_and_trajectory_adapters_for_ros2_control_and_diagnostics_level
             if cmd is not None:
                 matched += 1
         assert matched > 0.9 * len(positions.snapshot()) > 300
-        extrapolate = 0.01 - 1e-3  # horizon minus the one period the reference is ahead
+        # horizon minus the one period the reference is ahead
+        extrapolate = 0.01 - 1.0 / ADAPTERS["rate"]
         checked = 0
         snap = commands.snapshot()
         received = np.array([c.positions for c in snap])
