@@ -50,7 +50,8 @@ def test_stop_sends_sigint_then_kills(tmp_path):
         [
             sys.executable,
             "-c",
-            "import time\ntry:\n    time.sleep(60)\nexcept KeyboardInterrupt:\n    print('bye')\n",
+            "import time\ntry:\n    print('ready', flush=True)\n    time.sleep(60)\n"
+            "except KeyboardInterrupt:\n    print('bye')\n",
         ],
         env,
         "polite",
@@ -68,7 +69,9 @@ def test_stop_sends_sigint_then_kills(tmp_path):
         "stubborn",
         tmp_path / "stubborn.log",
     )
-    assert stubborn.wait_for_output("ready", 20)
+    # both wait in their sleep (a SIGINT during the interpreter's start-up, which the ROS wheels
+    # make slow, was not yet a KeyboardInterrupt: the polite one was killed, seen on a slow VM)
+    assert polite.wait_for_output("ready", 20) and stubborn.wait_for_output("ready", 20)
     time.sleep(0.3)
     assert polite.stop(timeout=10) == 0 and "bye" in polite.output()
     t0 = time.monotonic()
