@@ -101,10 +101,12 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(realtime_bridge_on
     assert np.abs(np.array(held[-1].velocity)).max() < 5e-3
     np.testing.assert_allclose(held[0].position, held[-1].position, atol=5e-4)
     assert np.abs(np.array(resumed[-1].velocity) - VELOCITY).max() < 0.05
-    # one hold between the move and the resume (a hold while the test tears down after the
-    # resumed phase is the same behaviour, on a loaded machine it may come before the stop)
-    first, last = out.index("command received: moving"), out.rindex("command received: moving")
-    assert first < last and out[first:last].count("holding position") == 1, out
+    # one hold between the move and the resume: up to the next "moving" (a loaded test
+    # process may also stall its answers in the resumed phase: a second hold, the same
+    # behaviour, seen under load_cores)
+    first = out.index("command received: moving")
+    resume = out.index("command received: moving", first + 1)
+    assert out[first:resume].count("holding position") == 1, out
     assert planner.description is not None and '<robot name="rizon4"' in planner.description
     # ~1 kHz: stamps of received states are 1 ms apart (best effort may drop some)
     times = np.array([stamp(m) for _, m in planner.states])
