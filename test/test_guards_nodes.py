@@ -209,8 +209,12 @@ def test_flipping_use_sim_time_without_clock_never_leaves_a_command_standing(tmp
         # If the ticks had stopped, none comes, and the last one counts as standing till now.
         t_check = time.perf_counter()
         wait_until(lambda: commands.times and commands.times[-1] > t_check, 10)
-        n = sum(1 for t in list(commands.times) if t > t0)
-        assert n > 200, n  # the ticks went on
+
+        def since_t0() -> int:
+            return sum(1 for t in list(commands.times) if t > t0)
+
+        # the ticks went on (a loaded test process receives them later: up to 10 s more)
+        assert wait_until(lambda: since_t0() > 200, 10), since_t0()
         assert not _standing(commands, t0, 0.3)
         g.status.wait_for(lambda m: m.data[CMD] == 1.0, 5)
 

@@ -30,6 +30,7 @@ from foznn_planner.harness import (
     isolated_env,
     planner_on_fake_arm,
     start_planner,
+    wait_until,
 )
 from foznn_planner.interfaces import (
     COMMAND_TOPIC,
@@ -109,7 +110,7 @@ def test_tracks_the_path_and_publishes_every_output(graph):
         assert len(msg.velocities) == 7 and len(msg.positions) == 7
         assert all(math.isfinite(v) and abs(v) <= 0.65 for v in msg.velocities)
     assert cmds[-1].time_from_start.sec + cmds[-1].time_from_start.nanosec * 1e-9 > 1.0
-    assert arm.commands > 500
+    assert wait_until(lambda: arm.commands > 500, 20), arm.commands  # a loaded arm is slower
     with RosClient(planner.env) as extra:  # the adapters and the flange topics
         vel = extra.subscribe(START["velocity_controller_topic"], Float64MultiArray)
         traj = extra.subscribe(START["trajectory_controller_topic"], JointTrajectory)
@@ -146,12 +147,13 @@ def test_accepted_changes_take_effect_at_the_next_ticks(graph):
         NODE, {"velocity_lower": [-0.002] * 7, "velocity_upper": [0.002] * 7}
     ) == [(True, ""), (True, "")]
     time.sleep(0.3)
-    cmds = [
-        m
-        for m, t in zip(q["command"].snapshot(), list(q["command"].times), strict=False)
-        if t > t_set + 0.05
-    ]
-    assert len(cmds) > 50
+
+    def after_set() -> list:
+        received = zip(q["command"].snapshot(), list(q["command"].times), strict=False)
+        return [m for m, t in received if t > t_set + 0.05]
+
+    assert wait_until(lambda: len(after_set()) > 50, 10)  # a loaded client receives late
+    cmds = after_set()
     assert all(max(abs(v) for v in m.velocities) <= 0.002 + 1e-12 for m in cmds)
     assert (
         ros.set_parameters(

@@ -168,9 +168,13 @@ def graph(tmp_path_factory):
 # ---------------------------------------------------------------------------- joint states
 def test_shuffled_joint_order_is_mapped_by_name(graph):
     """The arm publishes joint3, joint7, joint1, ...: the planner tracks (error in mm)."""
-    status = np.array([m.data for m in graph.status.snapshot()])
-    running = status[(status[:, CMD] == 1.0) & (status[:, T] > 0.3)]
-    assert len(running) > 100
+
+    def commanding() -> np.ndarray:
+        status = np.array([m.data for m in graph.status.snapshot()])
+        return status[(status[:, CMD] == 1.0) & (status[:, T] > 0.3)]
+
+    assert wait_until(lambda: len(commanding()) > 100, 20), len(commanding())  # loaded machine
+    running = commanding()
     assert np.median(running[:, status_index("tracking_error")]) < 5e-3
     graph.check_commands()
 

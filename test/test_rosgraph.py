@@ -150,6 +150,8 @@ def test_a_slow_echo_like_reader_loses_no_status_or_flange_message(reliability):
                 event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost),
             )
         time.sleep(6.0)
+        # a loaded test process formats fewer: read on until 500 each (what matters: none lost)
+        wait_until(lambda: min(received.values()) > 500, 30)
     assert min(received.values()) > 500, received
     assert lost == {STATUS_TOPIC: 0, FLANGE_ACTUAL_TOPIC: 0}, (lost, received)
 
