@@ -50,7 +50,10 @@ def test_stop_sends_sigint_then_kills(tmp_path):
         [
             sys.executable,
             "-c",
-            "import time\ntry:\n    print('ready', flush=True)\n    time.sleep(60)\n"
+            # Python's own SIGINT handler even when the parent ignores SIGINT (an ignored
+            # signal is inherited across exec, and Python then installs no handler)
+            "import signal, time\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+            "try:\n    print('ready', flush=True)\n    time.sleep(60)\n"
             "except KeyboardInterrupt:\n    print('bye')\n",
         ],
         env,
