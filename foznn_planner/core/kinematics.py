@@ -225,26 +225,20 @@ def _chain_pass(
             )
     if not with_jacobian:
         return
-    w0, w1, w2 = position[0], position[1], position[2]
-    for i in range(n):
-        if support[i] == 0.0:
-            for r in range(6):
-                motion[r, i] = 0.0
-            jacobian[0, i] = 0.0
-            jacobian[1, i] = 0.0
-            jacobian[2, i] = 0.0
-            continue
+    for i in range(n):  # the WORLD joint Jacobian S = [p x a; a]
         # the world axis: the joint's rotation keeps its own axis
         ox = oR[i, 0, 0] * axis[i, 0] + oR[i, 0, 1] * axis[i, 1] + oR[i, 0, 2] * axis[i, 2]
         oy = oR[i, 1, 0] * axis[i, 0] + oR[i, 1, 1] * axis[i, 1] + oR[i, 1, 2] * axis[i, 2]
         oz = oR[i, 2, 0] * axis[i, 0] + oR[i, 2, 1] * axis[i, 1] + oR[i, 2, 2] * axis[i, 2]
         px, py, pz = op[i, 0], op[i, 1], op[i, 2]
-        vx, vy, vz = py * oz - pz * oy, pz * ox - px * oz, px * oy - py * ox  # p x a
-        motion[0, i], motion[1, i], motion[2, i] = vx, vy, vz
+        motion[0, i], motion[1, i], motion[2, i] = (
+            py * oz - pz * oy,
+            pz * ox - px * oz,
+            px * oy - py * ox,
+        )
         motion[3, i], motion[4, i], motion[5, i] = ox, oy, oz
-        jacobian[0, i] = vx - (w1 * oz - w2 * oy)
-        jacobian[1, i] = vy - (w2 * ox - w0 * oz)
-        jacobian[2, i] = vz - (w0 * oy - w1 * ox)
+    # masked to the flange's supports and J formed as from Pinocchio's WORLD Jacobian
+    _fill_pass(motion, position, support, position, jacobian, motion)
 
 
 class FlangePass:
