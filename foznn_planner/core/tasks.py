@@ -90,6 +90,8 @@ class JointVelocityLimit:
         self.C_dot = _readonly(np.zeros((2 * n, n)))
         self._zero = _readonly(np.zeros(2 * n))
         self._d_flat = _readonly(np.concatenate((bounds.velocity_upper, -bounds.velocity_lower)))
+        # the compiled rows' buffers: copied out only when filled (the flat case allocates none)
+        self._rows_scratch = (np.empty(2 * n), np.empty(2 * n))
 
     def flat_rows(self) -> tuple[Array, Array]:
         """(d, dd/dtheta) (2n,) away from every limit buffer: the shared read-only flat bounds
@@ -108,10 +110,10 @@ class JointVelocityLimit:
             and theta.dtype == np.float64
             and theta.shape == (self.n,)
         ):
-            d, slope = np.empty(self.l), np.empty(self.l)  # a slot keeps them: fresh arrays
+            d, slope = self._rows_scratch
             filled = self.bounds.rows_into(theta, d, slope)
-            if filled == _pk.ROWS_FILLED:
-                return d, slope
+            if filled == _pk.ROWS_FILLED:  # a slot keeps them: fresh arrays
+                return d.copy(), slope.copy()
             if filled == _pk.ROWS_FLAT:
                 return self.flat_rows()
             # non-finite: evaluate below names the problem
