@@ -616,8 +616,11 @@ def run_benchmark(config: BenchConfig, log: Callable[[str], None] = print) -> tu
             for col in results[key]["timed"]
         }
         log(f"{key}:\n{_scaling_table(results[key])}")
-    log("profile of our step ...")
-    results["profile"] = profile_step(config.profile_seconds)
+    if config.profile_seconds > 0:
+        log("profile of our step ...")
+        results["profile"] = profile_step(config.profile_seconds)
+    else:  # --profile-seconds 0: no profile
+        results["profile"] = None
     log(_profile_text(results["profile"]))
     results["machine"]["load_average_end"] = list(os.getloadavg())
     results["wall_time_s"] = time.perf_counter() - start
@@ -817,7 +820,9 @@ def _scaling_table(block: dict) -> str:
     return "\n".join(lines)
 
 
-def _profile_text(profile: dict) -> str:
+def _profile_text(profile: dict | None) -> str:
+    if profile is None:
+        return "No profile of our step in this run (`--profile-seconds 0`)."
     lines = ["| part | µs per step | share of the step |", "|---|---|---|"]
     for p in profile["parts"]:
         lines.append(f"| {p['part']} | {p['us_per_step']:.1f} | {100 * p['share']:.0f} % |")
@@ -1110,7 +1115,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="wall time per size and method in the scaling runs [s]",
     )
     parser.add_argument("--chain-ticks", type=int, default=None)
-    parser.add_argument("--profile-seconds", type=float, default=None)
+    parser.add_argument(
+        "--profile-seconds",
+        type=float,
+        default=None,
+        help="simulated time per profile repeat [s] (0: no profile)",
+    )
     parser.add_argument(
         "--block", type=int, default=None, help="ticks per interleaving block (default 100)"
     )

@@ -73,9 +73,18 @@ __all__ = [
 _ROOT = str(Path(__file__).resolve().parents[1])
 
 
+_DOMAIN_IDS: list[int] = []
+
+
 def random_domain_id() -> int:
-    """A ROS domain id in 1..100 (other workers may run tests at the same time)."""
-    return random.SystemRandom().randint(1, 100)
+    """A ROS domain id in 1..100, random (other workers may run tests at the same time) but not
+    repeated within this process until all 100 were given out: a node that outlives its
+    test (or is still going away) then never shares a graph with the next tests' nodes."""
+    if not _DOMAIN_IDS:
+        ids = list(range(1, 101))
+        random.SystemRandom().shuffle(ids)
+        _DOMAIN_IDS.extend(ids)
+    return _DOMAIN_IDS.pop()
 
 
 def isolated_env(
@@ -728,7 +737,8 @@ def planner_on_fake_arm(
     try:
         if not ros.wait_for_service(f"/{PLANNER_NODE}/list_parameters", timeout):
             raise RuntimeError("the planner offers no parameter services:\n" + planner.output())
-        status = ros.subscribe(STATUS_TOPIC, Float64MultiArray)
+        # a deep reader: one status a tick, read by a test process that a loaded machine stalls
+        status = ros.subscribe(STATUS_TOPIC, Float64MultiArray, qos=1000)
         arm = FakeArm(
             env,
             q0 if q0 is not None else RIZON4.initial_pose,

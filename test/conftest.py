@@ -26,6 +26,65 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ.setdefault("MPLBACKEND", "Agg")
 # offscreen MuJoCo rendering (the run video): EGL, chosen before any test imports mujoco
 os.environ.setdefault("MUJOCO_GL", "egl")
+# every process a test starts inherits this mark; one still running after its test is a leak
+_SESSION_MARK = f"FOZNN_TEST_SESSION={os.getpid()}".encode()
+os.environ["FOZNN_TEST_SESSION"] = str(os.getpid())
+_LEAKS: list[str] = []
+
+
+def _marked_processes() -> dict[int, str]:
+    """Live processes (not zombies) other than this one that carry this session's mark:
+    pid -> command line."""
+    found = {}
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{entry.name}/environ", "rb") as f:
+                if _SESSION_MARK not in f.read().split(b"\0"):
+                    continue
+            with open(f"/proc/{entry.name}/stat", "rb") as f:
+                if f.read().rsplit(b")", 1)[1].split()[0] == b"Z":
+                    continue
+            with open(f"/proc/{entry.name}/cmdline", "rb") as f:
+                found[int(entry.name)] = f.read().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+    return found
+
+
+@pytest.fixture(autouse=True)
+def _no_process_outlives_its_test(request):
+    """After each test: a process it started that still runs 10 s later is killed and listed
+    at the end of the session (it would share the next tests' machine, and maybe a graph).
+    Processes of wider-scoped fixtures (a module's planner) started before the test: left."""
+    if not os.path.isdir("/proc"):
+        yield
+        return
+    before = set(_marked_processes())
+    yield
+    import signal
+    import time
+
+    def started() -> dict[int, str]:
+        return {pid: c for pid, c in _marked_processes().items() if pid not in before}
+
+    deadline = time.monotonic() + 10.0
+    left = started()
+    while left and time.monotonic() < deadline:
+        time.sleep(0.1)
+        left = started()
+    for pid, command in left.items():
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+        _LEAKS.append(f"{request.node.nodeid}: pid {pid}: {command[:200]}")
+
+
+def pytest_terminal_summary(terminalreporter):
+    if _LEAKS:
+        terminalreporter.section("processes that outlived their test (killed)")
+        for line in _LEAKS:
+            terminalreporter.write_line(line)
 
 
 @pytest.fixture(scope="session")

@@ -59,11 +59,13 @@ def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     assert summary["finished"] and summary["pacing"] == "realtime", shown
     assert 0.0 <= summary["state_period_on_time_share"] <= 1.0, shown
     assert summary["state_to_command_latency_s"]["median"] > 0.0, shown
-    # tracking, not just running: a 2 cm clover (4 cm extent) followed to a few mm in real
-    # time on a shared machine (about 1.5 mm max on a quiet one); the max allows one stall of
-    # a loaded machine, the median does not
+    # tracking, not just running: a 2 cm clover (4 cm extent) in 2 s is fast for the simulated
+    # servos; deterministic lockstep follows it to 1.3 mm median / 8.4 mm max (foznn-demo
+    # --period 2.0 --size 0.02), and real time on a shared machine adds the late commands of
+    # its load (2.2-3.4 mm median seen, 11-16 mm max).  An arm that does not follow is a
+    # centimetre or more off on most ticks; the max allows stalls of a loaded machine.
     err = summary["tracking_error_after_tc_m"]
-    assert err["median"] < 3e-3 and err["max"] < 2e-2, shown
+    assert err["median"] < 5e-3 and err["max"] < 3e-2, shown
     assert "state -> command latency" in text
     # the floor, measured in the same run (2 s at 1 kHz: ~2000 round trips, fewer under load)
     assert bare["answered"] > 200, shown

@@ -99,10 +99,15 @@ def test_tracks_the_path_and_publishes_every_output(graph):
     planner, _ros, arm, q = graph
     first = q["status"].latest().data[T]
     q["status"].wait_for(lambda m: m.data[T] > first + 1.0, 20)
-    status = np.array([m.data for m in q["status"].snapshot()])
+
+    def running_statuses() -> tuple[np.ndarray, np.ndarray]:
+        status = np.array([m.data for m in q["status"].snapshot()])
+        return status, (status[:, CMD] == 1.0) & (status[:, T] > 0.2)
+
+    # one status a tick: more than 300 commanding ones (a loaded test process reads late)
+    assert wait_until(lambda: running_statuses()[1].sum() > 300, 20)
+    status, running = running_statuses()
     assert status.shape[1] == len(STATUS_FIELDS)
-    running = (status[:, CMD] == 1.0) & (status[:, T] > 0.2)
-    assert running.sum() > 300  # ticks in about 1 s of planner time (a loaded machine)
     assert_fake_arm_tracks(status[running, ERR])
     assert status[-1, status_index("step_time")] < 0.05
     cmds = q["command"].snapshot()[-200:]
@@ -281,6 +286,8 @@ def test_shutdown_signal_publishes_zero_and_exits_cleanly(tmp_path, sig):
             {"path_period": 4.0, "path_size": 0.03}, env=env, log_path=tmp_path / "p.log"
         )
         try:
+            # the process to signal is the one that answers (its own start-up line first)
+            assert planner.wait_for_output("planner up", 60), planner.output()
             with FakeArm(env, ROS_INITIAL_POSE):
                 status.wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > 0.5, 30)
                 commands.wait_for(lambda m: any(abs(v) > 1e-4 for v in m.velocities), 10)

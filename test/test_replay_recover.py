@@ -67,17 +67,20 @@ def test_recover_cli_makes_a_killed_log_readable_by_plain_readers(killed_log, tm
     }
     assert "cut short" in result.stdout
     assert total > 1000 and sum(reported.values()) == total
+    # a channel whose first messages were still unwritten at the kill is listed with 0
+    # (seen for /diagnostics under load); readers list only what has messages
+    with_messages = {topic: n for topic, n in reported.items() if n > 0}
     with open(out, "rb") as stream:
         reader = make_reader(stream)
         assert reader.get_summary() is not None
         plain = Counter(channel.topic for _, channel, _ in reader.iter_messages())
-    assert dict(plain) == reported
+    assert dict(plain) == with_messages
     with AnyReader([out]) as reader:
         seen = Counter()
         for connection, _, raw in reader.messages():
             reader.deserialize(raw, connection.msgtype)
             seen[connection.topic] += 1
-    assert dict(seen) == reported
+    assert dict(seen) == with_messages
     assert {"/joint_states", "/clock"} <= set(reported)
 
 
