@@ -4,7 +4,7 @@
 Runs ``foznn-demo --pacing realtime`` (the bridge paced by the wall clock, the planner on a timer
 at 1 kHz on simulation time) for the given clover cycles and prints what the issue asks for:
 
-* the share of joint-state periods on time (within 0.5 ms of the 1 ms schedule),
+* the share of joint-state periods on time (within 0.5 ms of their median: 1 ms by default),
 * the latency from a joint state's publication to the command that answers it (p50, p99) and
   the share answered within 1 ms,
 * the planner's step compute time (p50, p99) and its deadline misses,
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     rows = [
         (
-            "joint-state periods on time (±0.5 ms of 1 ms) [%]",
+            "joint-state periods on time (±0.5 ms of their median) [%]",
             f"{100 * s['state_period_on_time_share']:.2f}",
         ),
         ("state -> command latency p50 / p99 [ms]", f"{_ms(lat, 'median')} / {_ms(lat, 'p99')}"),

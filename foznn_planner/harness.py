@@ -20,7 +20,11 @@ For users and for the tests (no ``launch``, no ``ros2`` CLI needed)::
   ``AMENT_PREFIX_PATH`` defaulting to this interpreter's prefix (where the ROS wheels keep
   their ``share/``).
 * :class:`NodeProcess` -- a node as a subprocess (output to a log file), context manager;
-  :meth:`NodeProcess.stop` sends SIGINT, waits, then kills.  :func:`start_planner` and
+  :meth:`NodeProcess.stop` sends SIGINT, waits, then kills; a node started from the main
+  thread also ends (SIGTERM) when the starting process dies
+  (:func:`~foznn_planner.ros_env.end_with_parent`), so a killed test leaves none running.
+  Ids from :func:`random_domain_id` do not repeat within a process until all 100 were
+  used.  :func:`start_planner` and
   :func:`start_sim_bridge` build the command lines (``-p name:=value`` overrides,
   ``--params-file``, remappings).
 * :class:`RosClient` -- an in-process rclpy node on its own context, spun by a background
@@ -51,7 +55,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .ros_env import DISCOVERY_RANGE_VARIABLE, localhost_discovery_default
+from .ros_env import DISCOVERY_RANGE_VARIABLE, PARENT_PID_VARIABLE, localhost_discovery_default
 
 __all__ = [
     "FakeArm",
@@ -161,6 +165,11 @@ class NodeProcess:
         cwd: str | Path | None = None,
     ) -> None:
         self.cmd, self.env, self.name = list(cmd), dict(env), name
+        # the node ends with the process that started it (node_main.end_with_parent); Linux
+        # ties that to the starting *thread*, so only a start from the main thread asks for it
+        self.env.pop(PARENT_PID_VARIABLE, None)
+        if threading.current_thread() is threading.main_thread():
+            self.env[PARENT_PID_VARIABLE] = str(os.getpid())
         self.cwd = Path(cwd) if cwd is not None else Path.cwd()
         self.cwd.mkdir(parents=True, exist_ok=True)
         if log_path is None:

@@ -80,7 +80,7 @@ from .interfaces import (
 )
 from .node_main import check_start_arguments, enter_realtime, init_ros
 from .paramspec import ParameterError
-from .ros_env import localhost_discovery_default
+from .ros_env import end_with_parent, localhost_discovery_default
 from .ros_params import declare_table, plain
 from .startup import EXIT_BAD_START, StartupError
 
@@ -692,6 +692,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argument checks run before ``rclpy.init``, so nothing is started."""
     args = list(sys.argv if argv is None else argv)
     localhost_discovery_default()  # unset or empty: LOCALHOST (rmw reads empty as SUBNET)
+    end_with_parent()  # started by the harness: ends with the process that started it
     if not check_start_arguments(args, PLANNER_NODE):
         return EXIT_BAD_START
     stop = init_ros(args, PLANNER_NODE)

@@ -12,16 +12,50 @@ point calls :func:`localhost_discovery_default` instead.
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import MutableMapping
 
 __all__ = [
     "DISCOVERY_RANGE_VARIABLE",
     "KEEP_SHM_VARIABLE",
     "LOCALHOST",
+    "PARENT_PID_VARIABLE",
     "UDP_LOCALHOST_PROFILE",
+    "end_with_parent",
     "localhost_discovery_default",
     "udp_localhost_transport",
 ]
+
+#: Set by :class:`~foznn_planner.harness.NodeProcess` for each node it starts: the pid of the
+#: starting process, with which the node then ends (see :func:`end_with_parent`).
+PARENT_PID_VARIABLE = "FOZNN_PARENT_PID"
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def end_with_parent(env: MutableMapping[str, str] = os.environ) -> None:
+    """If ``$FOZNN_PARENT_PID`` names this process's parent (a test or a demo that started it
+    through the harness), have Linux send SIGTERM when that parent ends (``prctl
+    PR_SET_PDEATHSIG``): a test process that is killed, or a CI job that times out, leaves no
+    node running (the harness starts nodes in their own session, out of reach of a terminal's
+    Ctrl-C).  The node's own handler then stops it as for any SIGTERM (zero command, log
+    closed).  If the parent is gone already: SIGTERM at once.  The variable is removed from
+    ``env``, so processes this one starts do not inherit it.  Not Linux, or no variable:
+    nothing happens.
+    """
+    expected = env.pop(PARENT_PID_VARIABLE, "")
+    if not expected.isdigit() or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):  # no prctl: the node lives on, as without the variable
+        return
+    if os.getppid() != int(expected):  # the parent ended before prctl took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
 
 DISCOVERY_RANGE_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 LOCALHOST = "LOCALHOST"

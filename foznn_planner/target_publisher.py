@@ -31,6 +31,7 @@ import numpy as np
 
 from .core.target_shapes import SHAPES, target_stream, write_stream_csv
 from .core.targets import BASE_FRAME, read_stream_csv
+from .ros_env import end_with_parent
 
 __all__ = ["build_stream", "main", "parser"]
 
@@ -164,6 +165,7 @@ def _publish(stream: np.ndarray, args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``foznn-target``; 0 on success, 2 on bad arguments."""
+    end_with_parent()  # started by the harness (the demo): ends with the process that did
     args = parser().parse_args(argv)
     try:
         if not (math.isfinite(args.rate) and args.rate > 0.0):

@@ -64,7 +64,11 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any
 
-from foznn_planner.ros_env import localhost_discovery_default, udp_localhost_transport
+from foznn_planner.ros_env import (
+    end_with_parent,
+    localhost_discovery_default,
+    udp_localhost_transport,
+)
 from foznn_planner.startup import EXIT_BAD_START, StartupError
 
 # before rclpy is imported: an unset *or empty* value gets LOCALHOST (empty means SUBNET to rmw)
@@ -610,6 +614,7 @@ def _make_executor(context: Any, kind: str) -> Any:
 def main(argv: list[str] | None = None) -> int:
     """Console script ``sim_bridge`` (``--ros-args --params-file config/sim_bridge.yaml``)."""
     args = sys.argv if argv is None else argv
+    end_with_parent()  # started by the harness: ends with the process that started it
     # a bad params file, -p rule or log directory: one line and exit 2, before anything starts
     if not check_start_arguments(args, SIM_BRIDGE_NODE):
         return EXIT_BAD_START

@@ -236,12 +236,16 @@ def test_joint_states_with_unknown_or_missing_joints_are_rejected(graph):
     planner, ros, _, _ = graph
     pub = ros.publisher(JOINT_STATES_TOPIC, JointState, qos_profile_sensor_data)
     bad = JointState(name=[f"joint{i}" for i in range(1, 7)] + ["gripper"], position=[0.0] * 7)
-    for _ in range(20):
+    rejected = "joint state rejected: missing joints ['joint7'], unknown joints ['gripper']"
+    # a new writer: messages sent before the planner's reader matched it are lost (best
+    # effort), so wait for the match, then send until the rejection is logged
+    assert wait_until(lambda: pub.get_subscription_count() > 0, 20)
+
+    def sent_and_rejected() -> bool:
         pub.publish(bad)
-        time.sleep(0.01)
-    assert planner.wait_for_output(
-        "joint state rejected: missing joints ['joint7'], unknown joints ['gripper']", 5
-    ), planner.output()[-2000:]
+        return rejected in planner.output()
+
+    assert wait_until(sent_and_rejected, 10), planner.output()[-2000:]
 
 
 def test_stale_joint_states_give_a_zero_hold_then_resume(graph):

@@ -114,3 +114,67 @@ def test_started_bridge_has_no_shared_memory_transport(tmp_path):
         names = {(t / "comm").read_text().strip() for t in tasks.iterdir()}
     assert any(n.startswith("dds.udp") for n in names), names
     assert not any(n.startswith("dds.shm") for n in names), names
+
+
+_CHILD = """
+import sys, time
+from foznn_planner.ros_env import PARENT_PID_VARIABLE, end_with_parent
+import os
+end_with_parent()
+print("ready", PARENT_PID_VARIABLE in os.environ, flush=True)
+time.sleep(120)
+"""
+
+_STARTER = """
+import os, sys, time
+from foznn_planner.harness import NodeProcess
+child = NodeProcess([sys.executable, "-c", sys.argv[1]], dict(os.environ), log_path=sys.argv[2])
+print(child.pid, flush=True)
+time.sleep(120)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return f.read().rsplit(b")", 1)[1].split()[0] != b"Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl PR_SET_PDEATHSIG: Linux")
+def test_a_process_the_harness_starts_ends_with_the_process_that_started_it(tmp_path):
+    """A killed test process (or a timed-out CI job) must leave no node running: the child
+    of a NodeProcess gets SIGTERM when its starter dies, and does not pass the variable on."""
+    log = tmp_path / "child.log"
+    starter = subprocess.Popen(
+        [sys.executable, "-c", _STARTER, _CHILD, str(log)],
+        env=isolated_env(),
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        child = int(starter.stdout.readline())
+        deadline = time.monotonic() + 60
+        while "ready" not in (log.read_text() if log.exists() else ""):
+            assert time.monotonic() < deadline and _alive(child), log.read_text()
+            time.sleep(0.05)
+        assert log.read_text().split() == ["ready", "False"]  # not inherited further
+        assert _alive(child)
+        starter.kill()  # SIGKILL: the starter cannot clean up
+        starter.wait(10)
+        deadline = time.monotonic() + 10
+        while _alive(child) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(child), "the child outlived the process that started it"
+    finally:
+        starter.kill()
+        starter.wait(10)
+
+
+def test_the_parent_variable_is_not_passed_on():
+    from foznn_planner.ros_env import PARENT_PID_VARIABLE, end_with_parent
+
+    env = {PARENT_PID_VARIABLE: "not a pid", "OTHER": "1"}
+    end_with_parent(env)  # not a pid: nothing to follow
+    assert env == {"OTHER": "1"}
