@@ -165,7 +165,7 @@ class NodeProcess:
         cwd: str | Path | None = None,
     ) -> None:
         self.cmd, self.env, self.name = list(cmd), dict(env), name
-        # the node ends with the process that started it (node_main.end_with_parent); Linux
+        # the node ends with the process that started it (ros_env.end_with_parent); Linux
         # ties that to the starting *thread*, so only a start from the main thread asks for it
         self.env.pop(PARENT_PID_VARIABLE, None)
         if threading.current_thread() is threading.main_thread():
