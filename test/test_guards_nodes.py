@@ -65,9 +65,9 @@ def _moving(commands) -> bool:
 
 
 def test_plus_20_rad_on_joint_7_gives_zero_within_50_ms(tmp_path):
-    """The arm's joint 7 encoder reads +20 rad (limit 2.97 rad) from a moving arm: the first
-    zero command arrives within 50 ms of the first such state (publish and receive times on
-    the test's clock, every trial), every command after it is zero, the reason is
+    """The arm's joint 7 encoder reads +20 rad (limit 2.97 rad) from a moving arm: from within
+    50 ms of the first such state on (publish and receive times on the test's clock, every
+    trial) every command is zero, the reason is
     implausible_state (diagnostics and log), it latches over the true readings that follow,
     and ~/restart releases it.  The fake arm's own writer sends the bad reading in order with
     its true states (a second writer's in-flight true state could overtake it and be, rightly,
@@ -90,11 +90,16 @@ def test_plus_20_rad_on_joint_7_gives_zero_within_50_ms(tmp_path):
                 t0 = g.arm.reading_since
                 time.sleep(0.4)
                 received = list(zip(commands.snapshot(), list(commands.times), strict=False))
-                zeros = [t for m, t in received if t > t0 and not any(m.velocities)]
-                first = zeros[0] if zeros else math.inf
-                late = [m for m, t in received if t > first]
-                # zero from the first zero command on (receive order is publish order)
-                assert late and all(not any(m.velocities) for m in late), delays
+                after = [(any(m.velocities), t) for m, t in received if t > t0]
+                # the fault's zero: the first of the zeros that last to the end of the window
+                # (receive order is publish order).  A zero before it can be a hold of a
+                # loaded arm's late true state, answered by a moving command in flight at t0;
+                # the 50 ms bound below covers both (a planner that ignores the bad reading
+                # moves on after it, and its zeros start late or never)
+                last_moving = max((i for i, (moving, _) in enumerate(after) if moving), default=-1)
+                latched = after[last_moving + 1 :]
+                first = latched[0][1] if latched else math.inf
+                assert len(latched) > 10, (delays, len(after), last_moving)  # zeros until now
             finally:
                 g.arm.readings = {}
             delays.append(first - t0)
