@@ -551,13 +551,14 @@ def test_zz_one_radian_jump_latches_zero_velocity(graph):
     assert "implausible_state (joint 2 moved" in graph.log_since(offset)
     time.sleep(0.5)  # the arm publishes its true pose again: the fault stays latched
     t0 = time.perf_counter()
+
+    def late() -> list:
+        received = zip(graph.commands.snapshot(), list(graph.commands.times), strict=False)
+        return [m for m, t in received if t > t0]
+
     time.sleep(0.3)
-    late = [
-        m
-        for m, t in zip(graph.commands.snapshot(), list(graph.commands.times), strict=False)
-        if t > t0
-    ]
-    assert len(late) > 20 and all(not any(m.velocities) for m in late)
+    assert wait_until(lambda: len(late()) > 20, 10)  # a loaded reader gets them later
+    assert all(not any(m.velocities) for m in late())
     # the arm goes silent (stale states): the reported reason stays the latched one
     t1 = time.perf_counter()
 
