@@ -64,17 +64,14 @@ def _no_process_outlives_its_test(request):
     before = set(_marked_processes())
     yield
     import signal
-    import time
+
+    from foznn_planner.harness import wait_until
 
     def started() -> dict[int, str]:
         return {pid: c for pid, c in _marked_processes().items() if pid not in before}
 
-    deadline = time.monotonic() + 10.0
-    left = started()
-    while left and time.monotonic() < deadline:
-        time.sleep(0.1)
-        left = started()
-    for pid, command in left.items():
+    wait_until(lambda: not started(), 10.0, interval=0.1)
+    for pid, command in started().items():
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)
         _LEAKS.append(f"{request.node.nodeid}: pid {pid}: {command[:200]}")

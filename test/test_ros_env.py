@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from foznn_planner.harness import isolated_env
+from foznn_planner.harness import isolated_env, wait_until
 from foznn_planner.ros_env import localhost_discovery_default
 
 pytestmark = pytest.mark.ros
@@ -155,18 +155,17 @@ def test_a_process_the_harness_starts_ends_with_the_process_that_started_it(tmp_
     )
     try:
         child = int(starter.stdout.readline())
-        deadline = time.monotonic() + 60
-        while "ready" not in (log.read_text() if log.exists() else ""):
-            assert time.monotonic() < deadline and _alive(child), log.read_text()
-            time.sleep(0.05)
+
+        def ready() -> bool:
+            return log.exists() and "ready" in log.read_text()
+
+        assert wait_until(ready, 60), log.read_text() if log.exists() else "no output"
         assert log.read_text().split() == ["ready", "False"]  # not inherited further
         assert _alive(child)
         starter.kill()  # SIGKILL: the starter cannot clean up
         starter.wait(10)
-        deadline = time.monotonic() + 10
-        while _alive(child) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not _alive(child), "the child outlived the process that started it"
+        gone = wait_until(lambda: not _alive(child), 10)
+        assert gone, "the child outlived the process that started it"
     finally:
         starter.kill()
         starter.wait(10)
