@@ -331,6 +331,12 @@ class MessageQueue:
         with self._cond:
             return list(self.messages)
 
+    def received(self) -> list[tuple[Any, float]]:
+        """The stored messages with their receive times (``time.perf_counter`` [s]), oldest
+        first; one copy under the lock, so each message keeps its own time."""
+        with self._cond:
+            return list(zip(self.messages, self.times, strict=True))
+
     def clear(self) -> None:
         """Forget the stored messages."""
         with self._cond:

@@ -68,7 +68,7 @@ class Loop:
         )
 
     def since(self, queue, t0: float) -> list:
-        return [m for m, t in zip(queue.snapshot(), list(queue.times), strict=False) if t > t0]
+        return [m for m, t in queue.received() if t > t0]
 
     def wait_tracking(self, after: float, seconds: float = 0.5, timeout: float = 40.0) -> None:
         """Status commanded = 1 with planner time advanced by ``seconds`` since ``after``."""
@@ -143,9 +143,7 @@ def bridge_kill_run(tmp_path_factory) -> dict:
         time.sleep(1.0)
         run["after_kill"] = loop.since(loop.commands, killed)
         zeros = [
-            t - killed
-            for m, t in zip(loop.commands.snapshot(), list(loop.commands.times), strict=False)
-            if t > killed and not any(m.velocities)
+            t - killed for m, t in loop.commands.received() if t > killed and not any(m.velocities)
         ]
         run["zero_delay"] = zeros[0] if zeros else math.inf
         run["last_after_kill"] = loop.commands.latest()

@@ -53,7 +53,7 @@ RELEASE = "command watchdog releases the arm"
 def _reasons(diagnostics, since: float) -> list[str]:
     """The diagnostics reasons received after ``since`` (perf_counter)."""
     found = []
-    for msg, t in zip(diagnostics.snapshot(), list(diagnostics.times), strict=False):
+    for msg, t in diagnostics.received():
         if t > since:
             found += [kv.value for kv in msg.status[0].values if kv.key == "reason"]
     return found
@@ -89,7 +89,7 @@ def test_plus_20_rad_on_joint_7_gives_zero_within_50_ms(tmp_path):
                 assert wait_until(lambda: g.arm.reading_since is not None, 5)
                 t0 = g.arm.reading_since
                 time.sleep(0.4)
-                received = list(zip(commands.snapshot(), list(commands.times), strict=False))
+                received = commands.received()
                 after = [(any(m.velocities), t) for m, t in received if t > t0]
                 # the fault's zero: the first of the zeros that last to the end of the window
                 # (receive order is publish order).  A zero before it can be a hold of a
@@ -175,7 +175,7 @@ def _standing(commands, since: float, limit: float) -> list[tuple[float, list[fl
     def tau(m) -> float:
         return m.time_from_start.sec + 1e-9 * m.time_from_start.nanosec
 
-    received = zip(commands.snapshot(), list(commands.times), strict=False)
+    received = commands.received()
     msgs = [(t, m) for m, t in received if t > since]
     stood = []
     for k, (t, m) in enumerate(msgs):
@@ -246,11 +246,7 @@ def test_a_dying_clock_with_joint_states_coming_gives_zero_from_the_watchdog(tmp
                     pause.set()
                     t0 = time.perf_counter()
                     time.sleep(0.5)
-                    zeros = [
-                        t
-                        for m, t in zip(commands.snapshot(), list(commands.times), strict=False)
-                        if t > t0 and not any(m.velocities)
-                    ]
+                    zeros = [t for m, t in commands.received() if t > t0 and not any(m.velocities)]
                     assert zeros, "no zero command after /clock stopped"
                     delays.append(zeros[0] - t0)
                     assert not _moving(commands)  # the zero stands, nothing after it

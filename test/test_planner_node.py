@@ -154,7 +154,7 @@ def test_accepted_changes_take_effect_at_the_next_ticks(graph):
     time.sleep(0.3)
 
     def after_set() -> list:
-        received = zip(q["command"].snapshot(), list(q["command"].times), strict=False)
+        received = q["command"].received()
         return [m for m, t in received if t > t_set + 0.05]
 
     assert wait_until(lambda: len(after_set()) > 50, 10)  # a loaded client receives late

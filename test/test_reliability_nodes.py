@@ -124,7 +124,7 @@ class Graph:
 
     def saw_reason(self, reason: str, since: float) -> bool:
         """A /diagnostics message received after ``since`` (perf_counter) gives ``reason``."""
-        for msg, t in zip(self.diagnostics.snapshot(), list(self.diagnostics.times), strict=False):
+        for msg, t in self.diagnostics.received():
             if t > since and any(
                 kv.key == "reason" and kv.value == reason for kv in msg.status[0].values
             ):
@@ -351,11 +351,7 @@ def test_stamps_jumping_backwards_keep_commands_bounded(graph):
 
     t0 = time.perf_counter()
     graph.inject(make, lambda: False, timeout=1.5, bad=1.5)
-    window = [
-        m.data
-        for m, t in zip(graph.status.snapshot(), list(graph.status.times), strict=False)
-        if t > t0
-    ]
+    window = [m.data for m, t in graph.status.received() if t > t0]
     assert window and all(math.isfinite(d[T]) for d in window)
     graph.wait_commanding()
     graph.alive()
@@ -553,7 +549,7 @@ def test_zz_one_radian_jump_latches_zero_velocity(graph):
     t0 = time.perf_counter()
 
     def late() -> list:
-        received = zip(graph.commands.snapshot(), list(graph.commands.times), strict=False)
+        received = graph.commands.received()
         return [m for m, t in received if t > t0]
 
     time.sleep(0.3)
@@ -563,7 +559,7 @@ def test_zz_one_radian_jump_latches_zero_velocity(graph):
     t1 = time.perf_counter()
 
     def stale_reasons() -> list[str]:  # the diagnostics' reasons while the arm is silent
-        received = zip(graph.diagnostics.snapshot(), list(graph.diagnostics.times), strict=False)
+        received = graph.diagnostics.received()
         return [
             kv.value
             for m, t in received
