@@ -197,5 +197,6 @@ def test_the_problem_runs_one_kinematics_pass_per_tick(kinematics):
         np.testing.assert_allclose(
             rates.A, kinematics.evaluate(theta, y).jacobian_dot, rtol=0, atol=1e-12
         )
-    # one pass per new theta (the first tick starts at rest at Q0: a cache hit), none for J_dot
-    assert problem.kinematics_calls - calls0 == ticks - 1
+    # one pass per new theta (the first tick starts at rest at Q0: a cache hit), none for J_dot;
+    # the compiled step (data, step and rates in one call) runs its own pass every tick
+    assert problem.kinematics_calls - calls0 == (ticks if solver.fused else ticks - 1)

@@ -386,3 +386,77 @@ def test_huge_and_nonfinite_box_data_never_raise():
                 solver.step(1e-3)
                 assert np.isfinite(solver.z).all()
                 assert np.abs(solver.z).max() <= solver.config.max_state
+
+
+def _clover_loop(compiled_step: bool, theta0, size, period, ticks, alpha=0.5, jump_at=None):
+    """The closed loop of eq. 21 (ideal plant) with or without the compiled step; rows of z,
+    the residual and the recovery flag per tick, and the solver."""
+    kin = ArmKinematics()
+    path = CloverPath(kin.evaluate(theta0).position, size=size, period=period)
+    problem = CyclicMotionTVQP.from_path(
+        kin, path, theta0, task_gain=200.0, compiled_step=compiled_step
+    )
+    problem.set_measurement(0.0, theta0, np.zeros(7))
+    solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=alpha)))
+    solver.reset(0.0, reference_state(problem.data(0.0)))
+    theta, h = np.array(theta0, dtype=float), 1e-3
+    zs, residuals, recovered = [], [], []
+    for k in range(ticks):
+        y = solver.y.copy()
+        theta = theta + h * y
+        if jump_at is not None and k == jump_at:
+            theta = theta + 0.05  # a measured jump: the step is not healthy, recovery runs
+        problem.set_measurement(solver.t + h, theta, y)
+        rep = solver.step(h)
+        zs.append(solver.z.copy())
+        residuals.append(rep.residual)
+        recovered.append(rep.recovered)
+    return np.array(zs), np.array(residuals), np.array(recovered), solver
+
+
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
+@pytest.mark.parametrize(
+    ("case", "start", "size", "period", "jump_at"),
+    [
+        ("clover, flat bounds", THETA0, 0.1, 10.0, None),
+        # joint 4 at 2.47 rad, in its upper buffer (2.43 .. 2.71 rad): smoothed bounds, slopes
+        ("joint 4 in its buffer", THETA0 + np.array([0, 0, 0, 0.9, 0, 0, 0]), 0.1, 10.0, None),
+        # faster than the bounds allow: the bounds are active, the task cannot be met
+        ("clover too fast", THETA0, 0.2, 1.5, None),
+        ("a measured jump", THETA0, 0.1, 10.0, 300),
+    ],
+)
+def test_the_compiled_step_equals_the_separate_calls(case, start, size, period, jump_at):
+    """CyclicMotionTVQP.fused_box_step (data, structured step and rates in one compiled call)
+    follows the solver's separate data / box_step / rates calls to rounding (the plain sums of
+    ||epsilon||^2 and J y may differ from BLAS's in the last bit), healthy or not."""
+    fused = _clover_loop(True, start, size, period, 1500, jump_at=jump_at)
+    separate = _clover_loop(False, start, size, period, 1500, jump_at=jump_at)
+    assert fused[3].fused and not separate[3].fused
+    zf, zs = fused[0], separate[0]
+    assert np.isfinite(zf).all()
+    np.testing.assert_allclose(zf, zs, rtol=0, atol=1e-9 * max(1.0, np.abs(zs).max()))
+    np.testing.assert_allclose(fused[1], separate[1], rtol=1e-6, atol=1e-12)
+    np.testing.assert_array_equal(fused[2], separate[2])
+    if jump_at is not None:  # the recovery ran on the compiled call's data
+        assert fused[2].any()
+
+
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled flow needs numba")
+def test_the_compiled_ptc_flow_equals_the_numpy_flow():
+    from foznn_planner.core.schemes import make_scheme
+
+    rng = np.random.default_rng(7)
+    out = np.empty(24)
+    for alpha, zeta in ((1.0, 0.0), (0.5, 3.0), (0.25, 17.0)):
+        scheme = make_scheme("ptc", SchemeParameters(alpha=alpha, zeta=zeta, t_c=1.0))
+        for scale in (1e-9, 1e-3, 1.0, 50.0, 1e100):
+            eps = rng.normal(size=24) * scale
+            for t0 in (0.0, 0.3, 2.0):
+                expected = scheme.flow(eps, t0, t0 + 1e-3)
+                got = scheme.flow_into(eps, t0, t0 + 1e-3, out)
+                assert got is out
+                np.testing.assert_allclose(got, expected, rtol=1e-13, atol=0)
+    tiny = np.full(24, 1e-160)  # outside the plain sum's range: the numpy flow answers
+    assert scheme.flow_into(tiny, 0.0, 1e-3, out) is not out
+    np.testing.assert_array_equal(scheme.flow_into(np.zeros(24), 0.0, 1e-3, out), np.zeros(24))

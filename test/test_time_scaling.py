@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from foznn_planner.core import _problem_kernels
 from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.paths import CirclePath, CloverPath, RetimedPath
 from foznn_planner.core.problem import check_structure
@@ -163,3 +164,28 @@ def test_experiment_time_scaling_flag_covers_the_curve(tmp_path) -> None:
     s = json.loads((tmp_path / "eq21" / "summary.json").read_text())["summary"]
     assert s["diverged"] and not s["time_scaling"]
     assert s["max_curve_distance_after_tc_m"] > 0.05
+
+
+@pytest.mark.skipif(not _problem_kernels.AVAILABLE, reason="the compiled step needs numba")
+@pytest.mark.parametrize(("period", "kind"), [(10.0, CloverPath), (2.0, CirclePath)])
+def test_the_compiled_time_scaled_step_equals_the_separate_calls(
+    kinematics: ArmKinematics, period: float, kind
+) -> None:
+    """The time-scaled problem's one-call step (data, structured step and rates,
+    ``fused_box_step``) against the solver's separate calls: the same run to rounding, on a
+    feasible clover and on a circle too fast for the bounds (s_dot < 1, phase rows active)."""
+    runs = []
+    for compiled in (True, False):
+        path = RetimedPath(kind(kinematics.evaluate(THETA0).position, 0.1, period), 0.0)
+        problem = TimeScaledTVQP.from_path(
+            kinematics, path, THETA0, mu=1.0, task_gain=200.0, compiled_step=compiled
+        )
+        assert problem.compiled_step == compiled
+        _theta, s, rates, dist = _closed_loop(kinematics, problem, 2.5)
+        runs.append((s, rates, dist))
+    (s1, r1, d1), (s2, r2, d2) = runs
+    assert s1 == pytest.approx(s2, abs=1e-9)
+    np.testing.assert_allclose(r1, r2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(d1, d2, rtol=0, atol=1e-9)
+    if period == 2.0:
+        assert r1.min() < 0.9  # the scaling acted

@@ -49,6 +49,7 @@ __all__ = [
     "evaluate_box",
     "exact_step",
     "lu_solve",
+    "ptc_flow",
     "rates",
     "rates_box",
 ]
@@ -684,3 +685,30 @@ def box_step(
         om0[i] = om[i]
         for k in range(m):
             A0[k, i] = A[k, i]
+
+
+@njit(cache=True, fastmath=False)
+def ptc_flow(eps, t0, t1, zeta, kappa, alpha, t_c, out):  # pragma: no cover - numba
+    """The exact PTC flow (eq. 12, :meth:`.schemes.PTC.flow`) of epsilon (N,) from t0 to t1
+    [s] into out (N,): V = ||epsilon|| drops by zeta (t1 - t0) and through arctan(V^kappa) by
+    (pi / (2 t_c^alpha)) (t1^alpha - t0^alpha) / alpha; the direction is kept.  Returns False
+    (nothing written) when ||epsilon||^2 leaves [1e-300, 1e300], where the numpy flow's
+    overflow-safe norm takes over (the sum of squares here is a plain loop: it may differ from
+    BLAS's dot in the last bit)."""
+    sq = 0.0
+    for i in range(eps.shape[0]):
+        sq += eps[i] * eps[i]
+    if not (sq > 1e-300 and sq < 1e300):
+        return False
+    v = math.sqrt(sq)
+    v1 = max(v - zeta * (t1 - t0), 0.0)
+    if v1 > 0.0:
+        drop = (
+            (math.pi / (2.0 * t_c**alpha)) * (max(t1, 0.0) ** alpha - max(t0, 0.0) ** alpha)
+        ) / alpha
+        angle = math.atan(v1**kappa) - drop
+        v1 = math.tan(angle) ** (1.0 / kappa) if angle > 0.0 else 0.0
+    scale = v1 / v
+    for i in range(eps.shape[0]):
+        out[i] = eps[i] * scale
+    return True

@@ -18,11 +18,13 @@ from __future__ import annotations
 
 import math
 
-from ._kernels import AVAILABLE, njit
+from ._kernels import AVAILABLE, box_step, njit, rates_box
+from .kinematics import _chain_pass, _flange_jacobian_dot
 
 __all__ = [
     "AVAILABLE",
     "all_finite",
+    "arm_box_step",
     "phase_data_rows",
     "phase_rate_rows",
     "position_data_rows",
@@ -215,3 +217,182 @@ def phase_rate_rows(
             A_dot[r, j] = J_dot[r, j]
         A_dot[r, nj] = minus_s_dot * ref_acceleration[r]
         b_dot[r] = gain * (s_dot * ref_velocity[r] - jy[r])
+
+
+@njit(cache=True, fastmath=False)
+def arm_box_step(
+    dt,
+    mu,
+    gain,
+    phase_pull,
+    theta_meas,
+    command,
+    theta0,
+    flat_lower,
+    flat_upper,
+    buffer_start,
+    buffer_width,
+    buffer_velocity,
+    d_flat,
+    chain,
+    pass_parent,
+    support,
+    ref_position,
+    ref_velocity,
+    ref_acceleration,
+    theta,
+    rows,
+    position,
+    rotation,
+    J,
+    S,
+    V,
+    J_dot,
+    A,
+    A_dot,
+    pb,
+    Om,
+    dOm,
+    z,
+    correction,
+    goal,
+    qz_rho,
+    om0,
+    A0,
+    prm,
+    eps,
+    lam1,
+    lam2,
+    vec,
+    mats,
+    piv,
+    smat,
+    spiv,
+    stats,
+):  # pragma: no cover - numba
+    """One structured solver step of an arm TVQP in one call: the data at t_k+1, the step, the
+    rates at t_k+1 (what ``MeasuredArmTVQP.data``, ``_kernels.box_step``,
+    ``MeasuredArmTVQP.rates`` and ``_kernels.rates_box`` do in turn, by the same kernels), for
+    eq. 21 (phase_pull < 0: y = theta_dot, n = n_joints) or the time-scaled problem
+    (phase_pull = w_s > 0: y = [theta_dot; s_dot], n = n_joints + 1, :mod:`.time_scaling`).
+
+    The data: theta = theta_meas + dt command [rad] (n_joints,) into ``theta``
+    (:func:`predict_theta`); the inequality rows d, dd/dtheta (2n,) into rows[0], rows[1]
+    (d_flat and zero slopes in the flat part, else :func:`smoothed_rows` with
+    buffer_start/width/velocity (2, n_joints) into rows[3], rows[4], then, time-scaled, the
+    rows of 0 <= s_dot <= 1 added); one kinematics pass (``kinematics._chain_pass``, ``chain``
+    = its constants and scratch) into position (3,), rotation (3, 3), J (m, n_joints), S (6,
+    n_joints); p into pb[0] (n,), A (m, n) (eq. 21: A is J, pass J itself) and b into pb[2, :m]
+    (:func:`position_data_rows` / :func:`phase_data_rows`, path sample ref_* (3,) at t_k+1 or
+    at the phase s(t_k+1), gain k [1/s]); Omega = Om (n, n).
+    The step: ``_kernels.box_step`` with the solver's buffers (z ... stats, as documented
+    there).  The rates, on a healthy step only (stats[5] == 1), along y = z[:n]: J_dot into
+    J_dot (m, n_joints) (V (6, n_joints) scratch), p_dot into pb[1], A_dot (m, n; eq. 21: pass
+    J_dot itself), b_dot into pb[3, :m], d_dot into rows[2], then Q z + rho into qz_rho
+    (``_kernels.rates_box``, Omega_dot = dOm = 0).
+
+    Returns False, having changed nothing but ``theta``, for a non-finite prediction (the
+    numpy path then names the problem).
+    """
+    nj = theta.shape[0]
+    n = Om.shape[0]
+    scaled = phase_pull >= 0.0
+    flat = predict_theta(theta_meas, command, dt, flat_lower, flat_upper, theta)
+    d, slope, d_dot = rows[0], rows[1], rows[2]
+    if not flat:
+        dj, sj = rows[3, : 2 * nj], rows[4, : 2 * nj]
+        code = smoothed_rows(theta, buffer_start, buffer_width, buffer_velocity, dj, sj)
+        if code == ROWS_NONFINITE:
+            return False
+        if code == ROWS_FLAT:  # (flat by the buffers' own test)
+            flat = True
+        elif scaled:  # d = [d^+; 1; -d^-; 0], the phase rows without slope
+            for j in range(nj):
+                d[j], slope[j] = dj[j], sj[j]
+                d[n + j], slope[n + j] = dj[nj + j], sj[nj + j]
+            d[nj], slope[nj] = 1.0, 0.0
+            d[n + nj], slope[n + nj] = 0.0, 0.0
+        else:
+            for k in range(2 * n):
+                d[k], slope[k] = dj[k], sj[k]
+    if flat:
+        for k in range(2 * n):
+            d[k] = d_flat[k]
+            slope[k] = 0.0
+    (parent, rot0, pos0, axis, frame_joint, frame_rot, frame_pos, oR, op) = chain
+    _chain_pass(
+        theta,
+        parent,
+        rot0,
+        pos0,
+        axis,
+        frame_joint,
+        frame_rot,
+        frame_pos,
+        support,
+        oR,
+        op,
+        position,
+        rotation,
+        J,
+        S,
+        True,
+    )
+    p, p_dot = pb[0, :n], pb[1, :n]
+    m = J.shape[0]
+    b, b_dot = pb[2, :m], pb[3, :m]
+    if scaled:
+        phase_data_rows(
+            theta, theta0, mu, phase_pull, position, J, ref_position, ref_velocity, gain, p, A, b
+        )
+    else:
+        position_data_rows(theta, theta0, mu, position, ref_position, ref_velocity, gain, p, b)
+    box_step(
+        z,
+        correction,
+        goal,
+        qz_rho,
+        om0,
+        A0,
+        Om,
+        p,
+        A,
+        b,
+        d,
+        prm,
+        eps,
+        lam1,
+        lam2,
+        vec,
+        mats,
+        piv,
+        smat,
+        spiv,
+        stats,
+    )
+    if stats[5] != 1.0:
+        return True
+    y = z[:n]
+    theta_dot = z[:nj]
+    _flange_jacobian_dot(S, pass_parent, support, position, J, theta_dot, V, J_dot)
+    jy = vec[8, :m]  # free after the step (box_step's sv scratch)
+    for r in range(m):
+        acc = 0.0
+        for j in range(nj):
+            acc += J[r, j] * theta_dot[j]
+        jy[r] = acc
+    if scaled:
+        phase_rate_rows(
+            y, jy, J_dot, mu, ref_velocity, ref_acceleration, gain, p_dot, A_dot, b_dot
+        )
+    else:
+        position_rate_rows(y, jy, mu, ref_velocity, ref_acceleration, gain, p_dot, b_dot)
+    for j in range(n):
+        if flat:
+            d_dot[j] = 0.0
+            d_dot[n + j] = 0.0
+        else:
+            d_dot[j] = slope[j] * y[j]
+            d_dot[n + j] = slope[n + j] * y[j]
+    rates_box(z, dOm, p_dot, A_dot, b_dot, d_dot, n, m, lam1, qz_rho)
+    return True

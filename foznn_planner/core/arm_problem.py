@@ -170,6 +170,7 @@ class MeasuredArmTVQP(TVQP):
         *,
         mu: float,
         cache_size: int,
+        compiled_step: bool = False,
     ) -> None:
         joints = int(kinematics.n_joints)
         theta0 = np.array(theta0, dtype=float)
@@ -216,6 +217,7 @@ class MeasuredArmTVQP(TVQP):
         # the slot of the last compiled prediction and its t (data then rates at one t)
         self._last_t = math.nan
         self._last_slot: _Slot | None = None
+        self._fused = self._fused_buffers() if compiled_step else None
 
     @classmethod
     def from_path(
@@ -455,6 +457,67 @@ class MeasuredArmTVQP(TVQP):
         """(p_dot (n,), A_dot (m, n), b_dot (m,)) along the finite primal y (n,)."""
         raise NotImplementedError
 
+    # ------------------------------------------------------------------ the compiled step
+    #: the phase weight w_s of the time-scaled rows in the compiled step; < 0: eq. 21's rows
+    _step_phase_pull = -1.0
+
+    def _fused_buffers(self) -> _FusedStep | None:
+        """The constants and buffers of :meth:`fused_box_step`, or ``None`` where it does not
+        apply (no numba, a kinematics model without a compiled pass, a task type the compiled
+        rows do not know)."""
+        operands = getattr(self.kinematics, "compiled_pass_operands", None)
+        compiled = operands() if callable(operands) and self._compiled_slot else None
+        if compiled is None or not self._compiled:
+            return None
+        return _FusedStep(self, *compiled)
+
+    @property
+    def compiled_step(self) -> bool:
+        """True when :meth:`fused_box_step` runs the compiled step (else it returns False)."""
+        return self._fused is not None
+
+    def fused_box_step(self, t1: float, step: tuple) -> bool:
+        """Data at t1 [s], the structured step and, if it is healthy, the rates at t1, in one
+        compiled call (:func:`._problem_kernels.arm_box_step`): ``step`` holds the solver's
+        buffers of ``_kernels.box_step`` (z, correction, goal, qz_rho, om0, A0, prm, eps,
+        lam1, lam2, vec, mats, piv, smat, spiv, stats) in that order, and they come back as
+        ``box_step`` leaves them, with qz_rho = Q z + rho at t1 after a healthy step.
+        Returns False, having run nothing, where the compiled step does not apply (then
+        :meth:`data`, ``box_step`` and :meth:`rates` do the same in turn)."""
+        fused = self._fused
+        if fused is None:
+            return False
+        ref = self._path(self._path_time(t1))
+        kin_pass = fused.kin_pass
+        if not _pk.arm_box_step(
+            t1 - self._t_meas,
+            self.mu,
+            self.task.gain,
+            self._step_phase_pull,
+            self._theta_meas,
+            self._cmd,
+            *fused.constants,
+            ref.position,
+            ref.velocity,
+            ref.acceleration,
+            *fused.buffers,
+            *step,
+        ):
+            return False
+        self.kinematics_calls += 1
+        # the data and rates at t1 of this measurement reuse the pass (no second one); d is
+        # copied because data() hands it out
+        self._last_t = t1
+        self._last_slot = _Slot(
+            self._theta_buf.tobytes(),
+            kin_pass.position,
+            kin_pass.jacobian,
+            fused.rows[0].copy(),
+            fused.rows[1],
+            kin_pass,
+        )
+        return True
+
     # ------------------------------------------------------------------ helpers
     def flange_position(self, theta: ArrayLike) -> Array:
         """Flange position w(theta) [m], (3,) (uses the cache)."""
@@ -475,3 +538,54 @@ class MeasuredArmTVQP(TVQP):
         if _pk.AVAILABLE and bounds.box_into(theta, lower, upper) != _pk.ROWS_NONFINITE:
             return
         lower[:], upper[:] = self.velocity_bounds(theta)
+
+
+class _FusedStep:
+    """Constants and buffers of :meth:`MeasuredArmTVQP.fused_box_step`, allocated once.
+
+    constants: theta0, the flat-part limits, the bounds' arrays, the flat rows, the
+    kinematics pass's constants (``compiled_pass_operands``); buffers: the predicted theta,
+    rows (5, 2n) [d, dd/dtheta, d_dot, joint d, joint slope], the pass (a
+    :class:`~.kinematics.FlangePass` filled by the compiled call), (6, n_joints) scratch,
+    J_dot (m, n_joints), A and A_dot (m, n; J and J_dot themselves for eq. 21), pb (4, n)
+    [p, p_dot, b, b_dot (first m entries)], Omega and Omega_dot.
+    """
+
+    __slots__ = ("buffers", "constants", "kin_pass", "rows")
+
+    def __init__(
+        self, problem: MeasuredArmTVQP, chain: tuple, pass_parent: Array, support: Array
+    ) -> None:
+        n, m, nj = problem.n, problem.m, problem.joints
+        joint = problem.joint_limit
+        self.constants = (
+            problem.theta0,
+            problem._flat_lower,
+            problem._flat_upper,
+            *joint.bounds.compiled_operands(),
+            np.ascontiguousarray(problem.limit.flat_rows()[0]),
+            chain,
+            pass_parent,
+            support,
+        )
+        self.kin_pass = kp = problem.kinematics.new_pass()
+        self.rows = np.zeros((5, 2 * n))
+        jacobian_dot = np.zeros((m, nj))
+        scaled = problem._step_phase_pull >= 0.0
+        A = np.zeros((m, n)) if scaled else kp.jacobian
+        A_dot = np.zeros((m, n)) if scaled else jacobian_dot
+        self.buffers = (
+            problem._theta_buf,
+            self.rows,
+            kp.position,
+            kp.rotation,
+            kp.jacobian,
+            kp.motion,
+            np.zeros((6, nj)),
+            jacobian_dot,
+            A,
+            A_dot,
+            np.zeros((4, max(n, m))),
+            problem._Omega,
+            problem._zero_nn,
+        )

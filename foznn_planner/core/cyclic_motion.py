@@ -86,6 +86,9 @@ class CyclicMotionTVQP(MeasuredArmTVQP):
             (psi = mu (theta - theta0)) and the first measurement (at t = 0, at rest).
         mu: weight mu >= 0 of psi [1/s] (paper: 1).
         cache_size: number of theta's whose kinematics and bounds are kept (>= 2).
+        compiled_step: offer :meth:`fused_box_step` (data, structured step and rates in one
+            compiled call) where numba and a compiled kinematics pass are there; False: the
+            solver calls :meth:`data`, the step kernel and :meth:`rates` in turn (same maths).
 
     :meth:`from_path` builds the task and the limit from a path, bounds (``bounds``) and a
     gain (``task_gain``).
@@ -105,10 +108,19 @@ class CyclicMotionTVQP(MeasuredArmTVQP):
         *,
         mu: float = DEFAULT_MU,
         cache_size: int = 4,
+        compiled_step: bool = True,
     ) -> None:
         joints = int(kinematics.n_joints)
         super().__init__(
-            kinematics, task, limit, limit, theta0, np.ones(joints), mu=mu, cache_size=cache_size
+            kinematics,
+            task,
+            limit,
+            limit,
+            theta0,
+            np.ones(joints),
+            mu=mu,
+            cache_size=cache_size,
+            compiled_step=compiled_step,
         )
 
     def _data_rows(

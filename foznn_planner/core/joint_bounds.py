@@ -201,6 +201,12 @@ class JointVelocityBounds:
         slope = -self._velocity * df_ds / self._buffer_width
         return SmoothedBounds(bound[0], bound[1], slope[0], slope[1])
 
+    def compiled_operands(self) -> tuple[Array, Array, Array]:
+        """The arrays :func:`._problem_kernels.smoothed_rows` takes for these bounds, each
+        (2, n): the buffer starts (eta1; eta2) [rad], their widths (eta3; eta4) [rad] and the
+        velocity bounds (theta_dot^-; theta_dot^+) [rad/s] (read-only use)."""
+        return self._buffer_start, self._buffer_width, self._velocity
+
     def rows_into(self, theta: Array, d: Array, slope: Array) -> int:
         """The compiled inequality rows at joint angles theta [rad], float64 (n,): d = [d^+;
         -d^-] [rad/s] and dd/dtheta [1/s] (each (2n,)) written into ``d`` and ``slope``;

@@ -557,6 +557,29 @@ class ArmKinematics:
             jacobian.shape[0] == 3,
         )
 
+    def compiled_pass_operands(self) -> tuple[tuple, NDArray[np.int64], Array] | None:
+        """What a compiled caller needs to run this model's pass itself (as
+        :meth:`evaluate_pass` does, then :meth:`FlangePass.jacobian_dot`): (the constants
+        and scratch of ``_chain_pass`` as one tuple (parent, rotation, translation, axis,
+        frame_joint, frame_rotation, frame_translation, joint rotations (n, 3, 3), joint
+        positions (n, 3)), the pass's parent columns (n,) int, its support mask (n,));
+        ``None`` when the passes run through Pinocchio."""
+        chain = self._chain
+        if not self._compiled or chain is None:
+            return None
+        constants = (
+            chain.parent,
+            chain.rotation,
+            chain.translation,
+            chain.axis,
+            chain.frame_joint,
+            chain.frame_rotation,
+            chain.frame_translation,
+            self._chain_R,
+            self._chain_p,
+        )
+        return constants, self._pass_parent, self._pass_support
+
     @property
     def compiled(self) -> bool:
         """True when the real-time passes (:meth:`evaluate_pass`,

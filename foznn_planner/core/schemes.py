@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import _kernels
 from .problem import Array
 
 __all__ = ["SCHEMES", "Scheme", "SchemeParameters", "make_scheme", "scheme_names"]
@@ -137,6 +138,12 @@ class Scheme:
         """Exact epsilon(t1) of d epsilon/dt = -g(t) Pi(epsilon, t) from epsilon(t0) = eps."""
         raise NotImplementedError
 
+    def flow_into(self, eps: Array, t0: float, t1: float, out: Array) -> Array:
+        """:meth:`flow` of eps (N,) from t0 to t1 [s], written into ``out`` (N,) (float64, not
+        aliasing eps) where the scheme has a compiled flow (then ``out`` is returned);
+        otherwise the array :meth:`flow` returns, which may be eps itself."""
+        return self.flow(eps, t0, t1)
+
     def settling_time_bound(self) -> float:
         """Upper bound on the noise-free settling time from any epsilon(0) [s] (inf if none)."""
         return math.inf
@@ -200,6 +207,14 @@ class PTC(Scheme):
             angle = math.atan(v1**p.kappa) - drop
             v1 = math.tan(angle) ** (1.0 / p.kappa) if angle > 0.0 else 0.0
         return eps * (v1 / v)
+
+    def flow_into(self, eps: Array, t0: float, t1: float, out: Array) -> Array:
+        p = self.params
+        if _kernels.AVAILABLE and _kernels.ptc_flow(
+            eps, t0, t1, p.zeta, p.kappa, p.alpha, p.t_c, out
+        ):  # one compiled call; the same operations (the norm's sum may differ in the last bit)
+            return out
+        return self.flow(eps, t0, t1)
 
     def settling_time_bound(self) -> float:
         # arctan(V^kappa) < pi/2 is used up once (t/t_c)^alpha / alpha >= 1

@@ -207,7 +207,8 @@ class ZNNSolver:
         recover: RecoverFn | None = None,
         use_jit: bool = True,
     ) -> None:
-        self.problem = problem
+        self._problem = problem
+        self._fused_step: Callable[[float, tuple], bool] | None = None
         self.noise = noise or NoNoise()
         self._recover = recover or _default_recover
         self.ws = KKTWorkspace(problem.n, problem.m, problem.l)
@@ -221,8 +222,28 @@ class ZNNSolver:
             self.ws.P = self._box.mats[0]  # P (when formed) lives in the kernel's buffer
         self._noiseless = type(self.noise) is NoNoise
         self._goal_buf = np.zeros(self.ws.dim)
+        self._target_buf = np.zeros(self.ws.dim)  # the flow's target (a compiled flow)
+        # data, step and rates in one compiled call, where the problem offers it
+        self._bind_compiled_step()
         self.configure(config or SolverConfig())
         self.reset()
+
+    @property
+    def problem(self) -> TVQP:
+        """The TVQP being solved; assigning another one (of the same sizes and structure, as
+        the planner does when it swaps the path) takes effect at the next step."""
+        return self._problem
+
+    @problem.setter
+    def problem(self, problem: TVQP) -> None:
+        self._problem = problem
+        self._bind_compiled_step()
+
+    def _bind_compiled_step(self) -> None:
+        """Use the problem's one-call step (``fused_box_step``) where it offers one."""
+        problem = self._problem
+        offered = self._box is not None and getattr(problem, "compiled_step", False)
+        self._fused_step = problem.fused_box_step if offered else None  # type: ignore[attr-defined]
 
     # ------------------------------------------------------------------ configuration
     def configure(self, config: SolverConfig) -> None:
@@ -273,6 +294,12 @@ class ZNNSolver:
 
     # ------------------------------------------------------------------ accessors
     @property
+    def fused(self) -> bool:
+        """True when each structured step runs as one compiled call of the problem's
+        (``fused_box_step``: data, step and rates together)."""
+        return self._fused_step is not None
+
+    @property
     def y(self) -> Array:
         """The primal part of the state, (n,)."""
         return self.z[: self.problem.n]
@@ -315,7 +342,8 @@ class ZNNSolver:
     def _goal(self, h: float) -> tuple[Array, Array]:
         """Steps 1-2: (target, goal) of the step from t to t + h."""
         t0 = self.t
-        target = self.scheme.flow(self.ws.eps, t0, t0 + h)  # 1. exact design-formula flow
+        # 1. exact design-formula flow
+        target = self.scheme.flow_into(self.ws.eps, t0, t0 + h, self._target_buf)
         if target is self.ws.eps:  # the step overwrites eps: the goal must not alias it
             target = target.copy()
         if self._noiseless and self.config.noise_observer_gain == 0.0:
@@ -343,34 +371,57 @@ class ZNNSolver:
         assert box is not None
         t1 = self.t + h
         target, goal = self._goal(h)
-        data1 = self.problem.data(t1)
         box.prm[0] = h
         stats = box.stats
-        # the data go in as they are (QPData holds float64 arrays; numba would specialise on
-        # another dtype and compute the same in float64)
-        _kernels.box_step(
-            self.z,
-            self._correction,
-            goal,
-            ws.qz_rho,
-            box.om0,
-            box.A0,
-            data1.Omega,
-            data1.p,
-            data1.A,
-            data1.b,
-            data1.d,
-            box.prm,
-            ws.eps,
-            ws.lambda1,
-            ws.lambda2,
-            box.vec,
-            box.mats,
-            box.piv,
-            box.smat,
-            box.spiv,
-            stats,
-        )
+        fused = self._fused_step
+        data1: QPData | None = None
+        if fused is None or not fused(
+            t1,
+            (
+                self.z,
+                self._correction,
+                goal,
+                ws.qz_rho,
+                box.om0,
+                box.A0,
+                box.prm,
+                ws.eps,
+                ws.lambda1,
+                ws.lambda2,
+                box.vec,
+                box.mats,
+                box.piv,
+                box.smat,
+                box.spiv,
+                stats,
+            ),
+        ):
+            data1 = self.problem.data(t1)
+            # the data go in as they are (QPData holds float64 arrays; numba would specialise
+            # on another dtype and compute the same in float64)
+            _kernels.box_step(
+                self.z,
+                self._correction,
+                goal,
+                ws.qz_rho,
+                box.om0,
+                box.A0,
+                data1.Omega,
+                data1.p,
+                data1.A,
+                data1.b,
+                data1.d,
+                box.prm,
+                ws.eps,
+                ws.lambda1,
+                ws.lambda2,
+                box.vec,
+                box.mats,
+                box.piv,
+                box.smat,
+                box.spiv,
+                stats,
+            )
         # [miss, iterations, solve failed, predictor failed, dense fallbacks, healthy,
         # ||epsilon||^2] as Python floats (one conversion, not one numpy scalar per read)
         miss_k, iterations, failed, predictor_failed, fallbacks, healthy, eps_sq = stats.tolist()
@@ -379,26 +430,29 @@ class ZNNSolver:
         if healthy == 1.0:  # healthy: z, the fix, epsilon, Lambda and om0/A0 are updated
             self.t = t1
             rep.recovered = False
-            z = self.z
-            rates = self.problem.rates(t1, z[: ws.n])
-            _kernels.rates_box(
-                z,
-                rates.Omega,
-                rates.p,
-                rates.A,
-                rates.b,
-                rates.d,
-                ws.n,
-                ws.m,
-                ws.lambda1,
-                ws.qz_rho,
-            )
+            if data1 is not None:  # (the compiled call formed Q z + rho itself)
+                z = self.z
+                rates = self.problem.rates(t1, z[: ws.n])
+                _kernels.rates_box(
+                    z,
+                    rates.Omega,
+                    rates.p,
+                    rates.A,
+                    rates.b,
+                    rates.d,
+                    ws.n,
+                    ws.m,
+                    ws.lambda1,
+                    ws.qz_rho,
+                )
             rep.residual = math.sqrt(eps_sq)
             rep.miss = miss_k
             if self.config.noise_observer_gain > 0.0:
                 self._observe(h, target)
             return rep
         cfg = self.config
+        if data1 is None:  # the compiled call's data, for the recovery (its pass is reused)
+            data1 = self.problem.data(t1)
         if failed == 0.0:  # solved, but not healthy: recovery below
             z_lin, z, miss = box.vec[1].copy(), box.vec[0].copy(), miss_k
         else:  # the dense fallback was singular too: least squares as on the dense path

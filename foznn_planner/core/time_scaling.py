@@ -190,6 +190,7 @@ class TimeScaledTVQP(MeasuredArmTVQP):
         theta0: start pose [rad] (n,) (psi = mu (theta - theta0), the first measurement).
         mu: psi weight [1/s]; phase_weight: eps_s > 0; phase_pull: w_s > 0.
         cache_size: theta's whose kinematics and bounds are kept (>= 2).
+        compiled_step: offer the compiled step (``MeasuredArmTVQP.fused_box_step``).
 
     :meth:`from_path` builds the task and the limit from a path, bounds (``bounds``) and a
     gain (``task_gain``).
@@ -214,14 +215,24 @@ class TimeScaledTVQP(MeasuredArmTVQP):
         phase_weight: float = DEFAULT_PHASE_WEIGHT,
         phase_pull: float = DEFAULT_PHASE_PULL,
         cache_size: int = 4,
+        compiled_step: bool = True,
     ) -> None:
         for name, value in (("phase_weight", phase_weight), ("phase_pull", phase_pull)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
         self.phase_weight, self.phase_pull = float(phase_weight), float(phase_pull)
         omega = np.r_[np.ones(limit.joints), self.phase_weight]  # diag(1, ..., 1, eps_s)
+        self._step_phase_pull = self.phase_pull  # the compiled step's time-scaled rows
         super().__init__(
-            kinematics, task, limit, limit.limit, theta0, omega, mu=mu, cache_size=cache_size
+            kinematics,
+            task,
+            limit,
+            limit.limit,
+            theta0,
+            omega,
+            mu=mu,
+            cache_size=cache_size,
+            compiled_step=compiled_step,
         )
         self._s_meas = 0.0
         self._s_dot_cmd = 0.0
