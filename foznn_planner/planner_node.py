@@ -127,16 +127,25 @@ _USE_SIM_TIME_READ_ONLY = (
 )
 
 
-def _stamp(seconds: float) -> TimeMsg:
-    """builtin_interfaces/Time of a time in seconds (clamped at 0)."""
-    ns = max(int(round(seconds * 1e9)), 0) if math.isfinite(seconds) else 0
-    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
 def _duration(seconds: float) -> DurationMsg:
+    """builtin_interfaces/Duration of a time span in seconds (clamped at 0)."""
+    return _set_duration(DurationMsg(), seconds)
+
+
+def _set_stamp(msg: TimeMsg, seconds: float) -> TimeMsg:
+    """Write the time ``seconds`` (clamped at 0) into the Time message ``msg`` (the hot
+    path's preallocated stamps: no message built per tick)."""
+    ns = max(int(round(seconds * 1e9)), 0) if math.isfinite(seconds) else 0
+    msg.sec, msg.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    return msg
+
+
+def _set_duration(msg: DurationMsg, seconds: float) -> DurationMsg:
+    """Write the Duration of ``seconds`` (clamped at 0) into ``msg``."""
     seconds = max(0.0, seconds) if math.isfinite(seconds) else 0.0
     sec = int(seconds)
-    return DurationMsg(sec=sec, nanosec=min(int(round((seconds - sec) * 1e9)), 999_999_999))
+    msg.sec, msg.nanosec = sec, min(int(round((seconds - sec) * 1e9)), 999_999_999)
+    return msg
 
 
 class PlannerNode(Node):
@@ -145,6 +154,8 @@ class PlannerNode(Node):
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(PLANNER_NODE, **node_kwargs)
+        # without sim time the ROS clock is the system clock (_now reads it directly)
+        self._wall_clock = not self.get_parameter("use_sim_time").value
         # one validation: the table checks each value, building the config checks the rules
         values = declare_table(self, params.TABLE, rules=False)
         config = params.build_config(values)
@@ -268,6 +279,11 @@ class PlannerNode(Node):
             self.get_logger().warning(f"warm-up failed: {err!r}")
 
     def _now(self) -> float:
+        """The node clock's time [s]: the ROS clock with ``use_sim_time`` (read-only while the
+        node runs), else the system time it equals, read without building an rclpy Time
+        (``Clock.now()`` costs about 8 us here, three times a tick)."""
+        if self._wall_clock:
+            return time.time_ns() * 1e-9
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _log(self, text: str, level: str = "info") -> None:
@@ -597,7 +613,7 @@ class PlannerNode(Node):
         vel = out.velocities.tolist()
         cmd.velocities = vel
         cmd.positions = out.positions.tolist()
-        cmd.time_from_start = _duration(out.time_from_start)
+        _set_duration(cmd.time_from_start, out.time_from_start)
         self._cmd_pub.publish(cmd)
         self._publish_adapters(vel, cmd.positions)
         if self._telemetry_period > 0.0:  # telemetry_rate: the command alone on most ticks
@@ -608,14 +624,14 @@ class PlannerNode(Node):
         self._status_pub.publish(self._status_msg)
         # both flange points carry the tick's own time (in event-driven ticks several ticks
         # can share one node-clock reading): a log pairs desired and actual by stamp
-        stamp = _stamp(now)
         for msg, pub, xyz in (
             (self._des_msg, self._des_pub, out.flange_desired),
             (self._act_msg, self._act_pub, out.flange_actual),
         ):
             if math.isfinite(xyz[0]):
-                msg.header.stamp = stamp
-                msg.point.x, msg.point.y, msg.point.z = (float(v) for v in xyz)
+                _set_stamp(msg.header.stamp, now)
+                point = msg.point
+                point.x, point.y, point.z = xyz.tolist()
                 pub.publish(msg)
 
     def publish_zero(self) -> None:
