@@ -93,6 +93,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _planner_kernels as _pk
+from . import _problem_kernels
 from .command_history import CommandHistory
 from .config import PlannerConfig
 from .cyclic_motion import CyclicMotionTVQP
@@ -720,7 +721,11 @@ class Planner:
         guard = limits.command_guard
         bounds = self._guard_bounds[guard]  # none: the hardware clip is the only one
         if guard == "smoothed":
-            if not np.isfinite(y_all).all():  # checked before the bounds are evaluated
+            if not (  # checked before the bounds are evaluated
+                _problem_kernels.all_finite(y_all)
+                if _problem_kernels.AVAILABLE
+                else np.isfinite(y_all).all()
+            ):
                 self._nonfinite_command()
                 return
             problem.velocity_bounds_into(q, bounds[0], bounds[1])
