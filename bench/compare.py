@@ -832,7 +832,8 @@ def _profile_text(profile: dict | None) -> str:
             "CyclicMotionTVQP",
             "command guard",
         ),
-        "solver numerics (flow, compiled kernels)": ("scheme.flow", "compiled"),
+        "data + solver step + rates in one compiled call": ("one compiled call",),
+        "solver numerics (flow, other compiled kernels)": ("scheme.flow", "compiled"),
         "Python glue and noise": ("rest of", "noise"),
     }
     lines.append("")

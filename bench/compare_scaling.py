@@ -26,11 +26,11 @@ import numpy as np
 from compare_entries import BENCH_TASK_GAIN
 from numpy.typing import NDArray
 
-from foznn_planner.core import _kernels
+from foznn_planner.core import _kernels, _problem_kernels
 from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.examples import RandomTVQP
 from foznn_planner.core.joint_bounds import JointVelocityBounds
-from foznn_planner.core.kinematics import ArmKinematics, FlangePass
+from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.paths import CirclePath
 from foznn_planner.core.problem import TVQP, QPData
 from foznn_planner.core.reference import reference_state
@@ -446,10 +446,16 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
     problem, solver = entry.planner.problem, entry.planner.solver
     top = [
         (problem, "set_measurement", "CyclicMotionTVQP.set_measurement", True),
-        (problem, "data", "CyclicMotionTVQP.data (QP data at t_k+1)", True),
-        (problem, "rates", "CyclicMotionTVQP.rates (data rates, J_dot)", True),
+        (
+            solver,
+            "_fused_step",
+            "one compiled call: MeasuredArmTVQP.fused_box_step (data + structured step + rates)",
+            False,  # the solver's bound reference to the problem's method
+        ),
+        (problem, "data", "CyclicMotionTVQP.data (QP data at t_k+1, separate calls)", True),
+        (problem, "rates", "CyclicMotionTVQP.rates (data rates, J_dot, separate calls)", True),
         (problem, "velocity_bounds_into", "command guard: velocity_bounds_into", True),
-        (solver.scheme, "flow", "scheme.flow (exact design-formula flow, numpy)", True),
+        (solver.scheme, "flow_into", "scheme.flow_into (exact design-formula flow)", True),
         (solver.noise, "sample", "noise.sample", True),
         (_kernels, "exact_step", "compiled predictor + corrector kernel, dense (numba)", False),
         (_kernels, "rates", "compiled Q z + rho kernel, dense (numba)", False),
@@ -457,16 +463,20 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
         (_kernels, "rates_box", "compiled Q z + rho kernel, structured (numba)", False),
     ]
     nested = [
-        (problem.kinematics, "evaluate", "  of which ArmKinematics.evaluate (Pinocchio)", True),
+        (
+            _problem_kernels,
+            "arm_box_step",
+            "  of which _problem_kernels.arm_box_step (the compiled call itself)",
+            False,
+        ),
+        (problem, "_path", "  of which the path sample (cached DesiredPath.sample)", True),
         (
             problem.kinematics,
             "evaluate_pass",
-            "  of which ArmKinematics.evaluate_pass (one kinematics pass)",
+            "  of which ArmKinematics.evaluate_pass (separate calls' kinematics pass)",
             True,
         ),
-        (FlangePass, "jacobian_dot", "  of which FlangePass.jacobian_dot (no pass)", False),
         (problem.bounds, "evaluate", "  of which JointVelocityBounds.evaluate", True),
-        (problem.path, "sample", "  of which DesiredPath.sample (clover)", True),
     ]
     best: dict[str, int] = {}
     plain = instrumented = math.inf
