@@ -227,48 +227,13 @@ def arm_box_step(
     phase_pull,
     theta_meas,
     command,
-    theta0,
-    flat_lower,
-    flat_upper,
-    buffer_start,
-    buffer_width,
-    buffer_velocity,
-    d_flat,
-    chain,
-    pass_parent,
-    support,
+    constants,
     ref_position,
     ref_velocity,
     ref_acceleration,
-    theta,
-    rows,
-    position,
-    rotation,
-    J,
-    S,
-    V,
-    J_dot,
-    A,
-    A_dot,
-    pb,
-    Om,
-    dOm,
-    z,
-    correction,
-    goal,
-    qz_rho,
-    om0,
-    A0,
-    prm,
-    eps,
-    lam1,
-    lam2,
-    vec,
-    mats,
-    piv,
-    smat,
-    spiv,
-    stats,
+    buffers,
+    state,
+    scratch,
 ):  # pragma: no cover - numba
     """One structured solver step of an arm TVQP in one call: the data at t_k+1, the step, the
     rates at t_k+1 (what ``MeasuredArmTVQP.data``, ``_kernels.box_step``,
@@ -276,32 +241,44 @@ def arm_box_step(
     eq. 21 (phase_pull < 0: y = theta_dot, n = n_joints) or the time-scaled problem
     (phase_pull = w_s > 0: y = [theta_dot; s_dot], n = n_joints + 1, :mod:`.time_scaling`).
 
-    The data: theta = theta_meas + dt command [rad] (n_joints,) into ``theta``
-    (:func:`predict_theta`); the inequality rows d, dd/dtheta (2n,) into rows[0], rows[1]
-    (d_flat and zero slopes in the flat part, else :func:`smoothed_rows` with
-    buffer_start/width/velocity (2, n_joints) into rows[3], rows[4], then, time-scaled, the
-    rows of 0 <= s_dot <= 1 added); one kinematics pass (``kinematics._chain_pass``, ``chain``
-    = its constants and scratch) into position (3,), rotation (3, 3), J (m, n_joints), S (6,
-    n_joints); p into pb[0] (n,), A (m, n) (eq. 21: A is J, pass J itself) and b into pb[2, :m]
-    (:func:`position_data_rows` / :func:`phase_data_rows`, path sample ref_* (3,) at t_k+1 or
-    at the phase s(t_k+1), gain k [1/s]); Omega = Om (n, n).
-    The step: ``_kernels.box_step`` with the solver's buffers (z ... stats, as documented
-    there).  The rates, on a healthy step only (stats[5] == 1), along y = z[:n]: J_dot into
-    J_dot (m, n_joints) (V (6, n_joints) scratch), p_dot into pb[1], A_dot (m, n; eq. 21: pass
-    J_dot itself), b_dot into pb[3, :m], d_dot into rows[2], then Q z + rho into qz_rho
-    (``_kernels.rates_box``, Omega_dot = dOm = 0).
+    Arguments: dt = t_k+1 - t_meas [s], mu [1/s], the task gain k [1/s], phase_pull, the
+    measurement theta_meas [rad] and command [rad/s] (n_joints,);
+    constants = (theta0 (n_joints,), flat_lower, flat_upper (n_joints,), the bounds' buffer
+    start, width and velocity (2, n_joints), d_flat (2n,), then the ten arguments of
+    ``kinematics._chain_pass`` from ``parent`` to ``op`` (support the eighth), then the
+    pass's parent columns (n_joints,));
+    ref_* = the path sample (position [m], velocity [m/s], acceleration [m/s^2]) (3,) each, at
+    t_k+1 or at the phase s(t_k+1);
+    buffers = (theta (n_joints,), rows (5, 2n), position (3,), rotation (3, 3), J (m,
+    n_joints), S (6, n_joints), V (6, n_joints), J_dot (m, n_joints), A and A_dot (m, n; J and
+    J_dot themselves for eq. 21), pb (4, >= n), Om (n, n), dOm (n, n) zero);
+    state = (z, correction, goal, qz_rho, om0, A0) and scratch = (prm, eps, lam1, lam2, vec,
+    mats, piv, smat, spiv, stats): ``_kernels.box_step``'s arguments before and after the data.
 
-    Returns False, having changed nothing but ``theta``, for a non-finite prediction (the
-    numpy path then names the problem).
+    The data: theta = theta_meas + dt command (:func:`predict_theta`); the inequality rows d,
+    dd/dtheta into rows[0], rows[1] (d_flat and zero slopes in the flat part, else
+    :func:`smoothed_rows` into rows[3], rows[4], then, time-scaled, the rows of
+    0 <= s_dot <= 1 added); one kinematics pass into position, rotation, J, S; p into pb[0], A
+    and b into pb[2, :m] (:func:`position_data_rows` / :func:`phase_data_rows`).  The step:
+    ``_kernels.box_step``.  The rates, on a healthy step only (stats[5] == 1), along y =
+    z[:n]: J_dot (V scratch), p_dot into pb[1], A_dot, b_dot into pb[3, :m], d_dot into
+    rows[2], then Q z + rho into qz_rho (``_kernels.rates_box``, Omega_dot = dOm = 0).
+
+    Returns False, having changed nothing but theta, for a non-finite prediction (the numpy
+    path then names the problem).
     """
+    theta0, flat_lower, flat_upper, start, width, velocity, d_flat = constants[:7]
+    chain, support, pass_parent = constants[7:17], constants[14], constants[17]
+    theta, rows, position, rotation, J, S, V, J_dot, A, A_dot, pb, Om, dOm = buffers
     nj = theta.shape[0]
     n = Om.shape[0]
+    m = J.shape[0]
     scaled = phase_pull >= 0.0
     flat = predict_theta(theta_meas, command, dt, flat_lower, flat_upper, theta)
     d, slope, d_dot = rows[0], rows[1], rows[2]
     if not flat:
         dj, sj = rows[3, : 2 * nj], rows[4, : 2 * nj]
-        code = smoothed_rows(theta, buffer_start, buffer_width, buffer_velocity, dj, sj)
+        code = smoothed_rows(theta, start, width, velocity, dj, sj)
         if code == ROWS_NONFINITE:
             return False
         if code == ROWS_FLAT:  # (flat by the buffers' own test)
@@ -319,57 +296,16 @@ def arm_box_step(
         for k in range(2 * n):
             d[k] = d_flat[k]
             slope[k] = 0.0
-    (parent, rot0, pos0, axis, frame_joint, frame_rot, frame_pos, oR, op) = chain
-    _chain_pass(
-        theta,
-        parent,
-        rot0,
-        pos0,
-        axis,
-        frame_joint,
-        frame_rot,
-        frame_pos,
-        support,
-        oR,
-        op,
-        position,
-        rotation,
-        J,
-        S,
-        True,
-    )
-    p, p_dot = pb[0, :n], pb[1, :n]
-    m = J.shape[0]
-    b, b_dot = pb[2, :m], pb[3, :m]
+    _chain_pass(theta, *chain, position, rotation, J, S, True)
+    p, p_dot, b, b_dot = pb[0, :n], pb[1, :n], pb[2, :m], pb[3, :m]
     if scaled:
         phase_data_rows(
             theta, theta0, mu, phase_pull, position, J, ref_position, ref_velocity, gain, p, A, b
         )
     else:
         position_data_rows(theta, theta0, mu, position, ref_position, ref_velocity, gain, p, b)
-    box_step(
-        z,
-        correction,
-        goal,
-        qz_rho,
-        om0,
-        A0,
-        Om,
-        p,
-        A,
-        b,
-        d,
-        prm,
-        eps,
-        lam1,
-        lam2,
-        vec,
-        mats,
-        piv,
-        smat,
-        spiv,
-        stats,
-    )
+    box_step(*state, Om, p, A, b, d, *scratch)
+    z, lam1, qz_rho, stats, vec = state[0], scratch[2], state[3], scratch[9], scratch[4]
     if stats[5] != 1.0:
         return True
     y = z[:n]

@@ -476,14 +476,15 @@ class MeasuredArmTVQP(TVQP):
         """True when :meth:`fused_box_step` runs the compiled step (else it returns False)."""
         return self._fused is not None
 
-    def fused_box_step(self, t1: float, step: tuple) -> bool:
+    def fused_box_step(self, t1: float, state: tuple, scratch: tuple) -> bool:
         """Data at t1 [s], the structured step and, if it is healthy, the rates at t1, in one
-        compiled call (:func:`._problem_kernels.arm_box_step`): ``step`` holds the solver's
-        buffers of ``_kernels.box_step`` (z, correction, goal, qz_rho, om0, A0, prm, eps,
-        lam1, lam2, vec, mats, piv, smat, spiv, stats) in that order, and they come back as
-        ``box_step`` leaves them, with qz_rho = Q z + rho at t1 after a healthy step.
-        Returns False, having run nothing, where the compiled step does not apply (then
-        :meth:`data`, ``box_step`` and :meth:`rates` do the same in turn)."""
+        compiled call (:func:`._problem_kernels.arm_box_step`): ``state`` and ``scratch`` are
+        the solver's arguments of ``_kernels.box_step`` before the data (z, correction, goal,
+        qz_rho, om0, A0) and after them (prm, eps, lam1, lam2, vec, mats, piv, smat, spiv,
+        stats); they come back as ``box_step`` leaves them, with qz_rho = Q z + rho at t1
+        after a healthy step.  Returns False, having run nothing, where the compiled step
+        does not apply (then :meth:`data`, ``box_step`` and :meth:`rates` do the same in
+        turn)."""
         fused = self._fused
         if fused is None:
             return False
@@ -496,12 +497,13 @@ class MeasuredArmTVQP(TVQP):
             self._step_phase_pull,
             self._theta_meas,
             self._cmd,
-            *fused.constants,
+            fused.constants,
             ref.position,
             ref.velocity,
             ref.acceleration,
-            *fused.buffers,
-            *step,
+            fused.buffers,
+            state,
+            scratch,
         ):
             return False
         self.kinematics_calls += 1
@@ -553,9 +555,7 @@ class _FusedStep:
 
     __slots__ = ("buffers", "constants", "kin_pass", "rows")
 
-    def __init__(
-        self, problem: MeasuredArmTVQP, chain: tuple, pass_parent: Array, support: Array
-    ) -> None:
+    def __init__(self, problem: MeasuredArmTVQP, chain: tuple, pass_parent: Array) -> None:
         n, m, nj = problem.n, problem.m, problem.joints
         joint = problem.joint_limit
         self.constants = (
@@ -564,9 +564,8 @@ class _FusedStep:
             problem._flat_upper,
             *joint.bounds.compiled_operands(),
             np.ascontiguousarray(problem.limit.flat_rows()[0]),
-            chain,
+            *chain,
             pass_parent,
-            support,
         )
         self.kin_pass = kp = problem.kinematics.new_pass()
         self.rows = np.zeros((5, 2 * n))

@@ -426,6 +426,24 @@ class ArmKinematics:
         self._chain_p = np.zeros((self.n_joints, 3))
         self._chain_rotation = np.zeros((3, 3))
         self._no_jacobian = np.zeros((0, 0))
+        # _chain_pass's arguments from parent to op (the constants and the scratch)
+        chain = self._chain
+        self._chain_args: tuple = (
+            ()
+            if chain is None
+            else (
+                chain.parent,
+                chain.rotation,
+                chain.translation,
+                chain.axis,
+                chain.frame_joint,
+                chain.frame_rotation,
+                chain.frame_translation,
+                self._pass_support,
+                self._chain_R,
+                self._chain_p,
+            )
+        )
 
         self.lower_limits: Array = np.array(model.lowerPositionLimit, dtype=float)
         self.upper_limits: Array = np.array(model.upperPositionLimit, dtype=float)
@@ -536,49 +554,21 @@ class ArmKinematics:
     ) -> None:
         """:func:`_chain_pass` at q [rad] (n,) into the given buffers; J and S only when
         ``jacobian`` is (3, n)."""
-        chain = self._chain
-        assert chain is not None
+        assert self._chain is not None
         _chain_pass(
-            q,
-            chain.parent,
-            chain.rotation,
-            chain.translation,
-            chain.axis,
-            chain.frame_joint,
-            chain.frame_rotation,
-            chain.frame_translation,
-            self._pass_support,
-            self._chain_R,
-            self._chain_p,
-            position,
-            rotation,
-            jacobian,
-            motion,
-            jacobian.shape[0] == 3,
+            q, *self._chain_args, position, rotation, jacobian, motion, jacobian.shape[0] == 3
         )
 
-    def compiled_pass_operands(self) -> tuple[tuple, NDArray[np.int64], Array] | None:
+    def compiled_pass_operands(self) -> tuple[tuple, NDArray[np.int64]] | None:
         """What a compiled caller needs to run this model's pass itself (as
-        :meth:`evaluate_pass` does, then :meth:`FlangePass.jacobian_dot`): (the constants
-        and scratch of ``_chain_pass`` as one tuple (parent, rotation, translation, axis,
-        frame_joint, frame_rotation, frame_translation, joint rotations (n, 3, 3), joint
-        positions (n, 3)), the pass's parent columns (n,) int, its support mask (n,));
+        :meth:`evaluate_pass` does, then :meth:`FlangePass.jacobian_dot`): (the arguments of
+        ``_chain_pass`` from ``parent`` to ``op`` as one tuple (parent, rotation, translation,
+        axis, frame_joint, frame_rotation, frame_translation, the support mask (n,), joint
+        rotations (n, 3, 3), joint positions (n, 3)), the pass's parent columns (n,) int);
         ``None`` when the passes run through Pinocchio."""
-        chain = self._chain
-        if not self._compiled or chain is None:
+        if not self._compiled or self._chain is None:
             return None
-        constants = (
-            chain.parent,
-            chain.rotation,
-            chain.translation,
-            chain.axis,
-            chain.frame_joint,
-            chain.frame_rotation,
-            chain.frame_translation,
-            self._chain_R,
-            self._chain_p,
-        )
-        return constants, self._pass_parent, self._pass_support
+        return self._chain_args, self._pass_parent
 
     @property
     def compiled(self) -> bool:

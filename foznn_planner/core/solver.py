@@ -164,7 +164,7 @@ class _BoxBuffers:
     parameters [h, eps_fb, iterations, tol, recovery_threshold, max_state].
     """
 
-    __slots__ = ("A0", "mats", "om0", "piv", "prm", "smat", "spiv", "stats", "vec")
+    __slots__ = ("A0", "mats", "om0", "piv", "prm", "scratch", "smat", "spiv", "stats", "vec")
 
     def __init__(self, n: int, m: int, dim: int) -> None:
         self.om0 = np.zeros(n)
@@ -176,6 +176,8 @@ class _BoxBuffers:
         self.smat = np.zeros((2, m, m))
         self.spiv = np.zeros(m, dtype=np.int64)
         self.stats = np.zeros(7)
+        # the kernel's scratch after eps, lam1, lam2 (in box_step's order)
+        self.scratch = (self.vec, self.mats, self.piv, self.smat, self.spiv, self.stats)
 
 
 def _default_recover(data: QPData) -> Array:
@@ -208,7 +210,7 @@ class ZNNSolver:
         use_jit: bool = True,
     ) -> None:
         self._problem = problem
-        self._fused_step: Callable[[float, tuple], bool] | None = None
+        self._fused_step: Callable[[float, tuple, tuple], bool] | None = None
         self.noise = noise or NoNoise()
         self._recover = recover or _default_recover
         self.ws = KKTWorkspace(problem.n, problem.m, problem.l)
@@ -375,53 +377,14 @@ class ZNNSolver:
         stats = box.stats
         fused = self._fused_step
         data1: QPData | None = None
-        if fused is None or not fused(
-            t1,
-            (
-                self.z,
-                self._correction,
-                goal,
-                ws.qz_rho,
-                box.om0,
-                box.A0,
-                box.prm,
-                ws.eps,
-                ws.lambda1,
-                ws.lambda2,
-                box.vec,
-                box.mats,
-                box.piv,
-                box.smat,
-                box.spiv,
-                stats,
-            ),
-        ):
+        # box_step's arguments before the data and after them
+        state = (self.z, self._correction, goal, ws.qz_rho, box.om0, box.A0)
+        scratch = (box.prm, ws.eps, ws.lambda1, ws.lambda2, *box.scratch)
+        if fused is None or not fused(t1, state, scratch):
             data1 = self.problem.data(t1)
             # the data go in as they are (QPData holds float64 arrays; numba would specialise
             # on another dtype and compute the same in float64)
-            _kernels.box_step(
-                self.z,
-                self._correction,
-                goal,
-                ws.qz_rho,
-                box.om0,
-                box.A0,
-                data1.Omega,
-                data1.p,
-                data1.A,
-                data1.b,
-                data1.d,
-                box.prm,
-                ws.eps,
-                ws.lambda1,
-                ws.lambda2,
-                box.vec,
-                box.mats,
-                box.piv,
-                box.smat,
-                box.spiv,
-                stats,
-            )
+            _kernels.box_step(*state, data1.Omega, data1.p, data1.A, data1.b, data1.d, *scratch)
         # [miss, iterations, solve failed, predictor failed, dense fallbacks, healthy,
         # ||epsilon||^2] as Python floats (one conversion, not one numpy scalar per read)
         miss_k, iterations, failed, predictor_failed, fallbacks, healthy, eps_sq = stats.tolist()
