@@ -116,12 +116,13 @@ def parts(problem: TVQP) -> dict[str, np.ndarray]:
     }
 
 
-def _clover(structure: str | None) -> CyclicMotionTVQP:
-    """Eq. 21 on the Rizon tracking the clover, with the given declared structure."""
+def _clover(structure: str | None, compiled_step: bool = True) -> CyclicMotionTVQP:
+    """Eq. 21 on the Rizon tracking the clover, with the given declared structure
+    (``compiled_step=False``: the solver's separate data / box_step / rates calls)."""
     kin = ArmKinematics()
     theta0 = np.array(ROS_INITIAL_POSE)
     path = CloverPath(kin.evaluate(theta0).position, size=0.10, period=10.0)
-    problem = CyclicMotionTVQP.from_path(kin, path, theta0)
+    problem = CyclicMotionTVQP.from_path(kin, path, theta0, compiled_step=compiled_step)
     problem.structure = structure  # the instance attribute overrides the class's "box"
     problem.set_measurement(0.0, theta0, np.zeros(7))
     return problem
@@ -161,11 +162,13 @@ class Recorded(TVQP):
         return self._rates[int(round(t / self._h))]
 
 
-def time_clover(structure: str | None, steps: int, warmup: int = 1000) -> dict[str, np.ndarray]:
+def time_clover(
+    structure: str | None, steps: int, warmup: int = 1000, compiled_step: bool = True
+) -> dict[str, np.ndarray]:
     """Closed loop on eq. 21 (ideal plant theta += h y): per-tick wall times [us] of the solver
     step alone and of the whole tick (set_measurement + step), after ``warmup`` ticks."""
     h = 1.0 / RATE
-    problem = _clover(structure)
+    problem = _clover(structure, compiled_step)
     solver = _clover_solver(problem)
     theta = np.array(ROS_INITIAL_POSE)
     step_us, tick_us = np.empty(steps), np.empty(steps)
@@ -358,8 +361,12 @@ def main() -> int:
             rows.append(_row(name, f"  numpy part: {part}", us))
     if _kernels.AVAILABLE:
         name = "eq. 21 clover closed loop (dim 24: n=7, m=3, l=14; Omega = I, C = [I; -I])"
-        for label, structure in (("dense", None), ("structured (box)", "box")):
-            times = time_clover(structure, args.steps)
+        for label, structure, compiled in (
+            ("dense", None, False),
+            ("structured (box), separate calls", "box", False),
+            ("structured (box), one compiled call", "box", True),
+        ):
+            times = time_clover(structure, args.steps, compiled_step=compiled)
             rows.append(_row(name, f"step, {label}", times["step"]))
             rows.append(_row(name, f"tick (set_measurement + step), {label}", times["tick"]))
         for label, structure in (("dense", None), ("structured (box)", "box")):
