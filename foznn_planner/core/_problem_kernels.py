@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ._kernels import AVAILABLE, box_step, njit, rates_box
 from .kinematics import _chain_pass, _flange_jacobian_dot
 
@@ -33,6 +35,7 @@ __all__ = [
     "smoothed_box",
     "smoothed_rows",
     "store_measurement",
+    "vector_all_finite",
 ]
 
 #: return codes of :func:`smoothed_rows`
@@ -49,6 +52,14 @@ def all_finite(x):  # pragma: no cover - numba
             finite = False
             break
     return finite
+
+
+def vector_all_finite(x) -> bool:
+    """``np.isfinite(x).all()`` for a float64 array x: one compiled loop for a vector (k,)
+    when numba is there, numpy otherwise."""
+    if AVAILABLE and x.ndim == 1:
+        return bool(all_finite(x))
+    return bool(np.isfinite(x).all())
 
 
 @njit(cache=True, fastmath=False)
@@ -257,7 +268,7 @@ def arm_box_step(
 
     The data: theta = theta_meas + dt command (:func:`predict_theta`); the inequality rows d,
     dd/dtheta into rows[0], rows[1] (d_flat and zero slopes in the flat part, else
-    :func:`smoothed_rows` into rows[3], rows[4], then, time-scaled, the rows of
+    :func:`smoothed_rows`, time-scaled into rows[3], rows[4] and then with the rows of
     0 <= s_dot <= 1 added); one kinematics pass into position, rotation, J, S; p into pb[0], A
     and b into pb[2, :m] (:func:`position_data_rows` / :func:`phase_data_rows`).  The step:
     ``_kernels.box_step``.  The rates, on a healthy step only (stats[5] == 1), along y =
@@ -277,7 +288,8 @@ def arm_box_step(
     flat = predict_theta(theta_meas, command, dt, flat_lower, flat_upper, theta)
     d, slope, d_dot = rows[0], rows[1], rows[2]
     if not flat:
-        dj, sj = rows[3, : 2 * nj], rows[4, : 2 * nj]
+        # eq. 21's rows are the joint rows; the time-scaled ones add s_dot's rows around them
+        dj, sj = (rows[3, : 2 * nj], rows[4, : 2 * nj]) if scaled else (d, slope)
         code = smoothed_rows(theta, start, width, velocity, dj, sj)
         if code == ROWS_NONFINITE:
             return False
@@ -289,9 +301,6 @@ def arm_box_step(
                 d[n + j], slope[n + j] = dj[nj + j], sj[nj + j]
             d[nj], slope[nj] = 1.0, 0.0
             d[n + nj], slope[n + nj] = 0.0, 0.0
-        else:
-            for k in range(2 * n):
-                d[k], slope[k] = dj[k], sj[k]
     if flat:
         for k in range(2 * n):
             d[k] = d_flat[k]
@@ -323,11 +332,11 @@ def arm_box_step(
         )
     else:
         position_rate_rows(y, jy, mu, ref_velocity, ref_acceleration, gain, p_dot, b_dot)
-    for j in range(n):
-        if flat:
-            d_dot[j] = 0.0
-            d_dot[n + j] = 0.0
-        else:
+    if flat:  # zero slopes: d_dot = 0 exactly
+        for k in range(2 * n):
+            d_dot[k] = 0.0
+    else:
+        for j in range(n):
             d_dot[j] = slope[j] * y[j]
             d_dot[n + j] = slope[n + j] * y[j]
     rates_box(z, dOm, p_dot, A_dot, b_dot, d_dot, n, m, lam1, qz_rho)

@@ -80,16 +80,9 @@ def readonly(a: Array) -> Array:
 def finite_vector(value: ArrayLike, size: int, name: str) -> Array:
     """``value`` as a float64 array; ValueError unless it is finite and of shape (size,)."""
     vector = np.asarray(value, dtype=float)
-    if vector.shape != (size,) or not _all_finite(vector):
+    if vector.shape != (size,) or not _pk.vector_all_finite(vector):
         raise ValueError(f"{name} must be a finite array of shape ({size},)")
     return vector
-
-
-def _all_finite(x: Array) -> bool:
-    """np.isfinite(x).all() for a vector x (k,) (compiled when numba is there)."""
-    if _pk.AVAILABLE and x.ndim == 1:
-        return bool(_pk.all_finite(x))
-    return bool(np.isfinite(x).all())
 
 
 SampleT = TypeVar("SampleT")
@@ -420,7 +413,7 @@ class MeasuredArmTVQP(TVQP):
         """Time derivatives of the data at t [s] along the primal y (n,) (its first n_joints
         entries are theta_dot [rad/s])."""
         y = np.asarray(y, dtype=float)
-        if not _all_finite(y):  # never raise inside the solver loop: NaN rates instead
+        if not _pk.vector_all_finite(y):  # never raise inside the solver loop: NaN rates instead
             return self._nan_rates()
         theta_dot = y[: self.joints]
         if self._compiled_slot:

@@ -721,11 +721,7 @@ class Planner:
         guard = limits.command_guard
         bounds = self._guard_bounds[guard]  # none: the hardware clip is the only one
         if guard == "smoothed":
-            if not (  # checked before the bounds are evaluated
-                _problem_kernels.all_finite(y_all)
-                if _problem_kernels.AVAILABLE
-                else np.isfinite(y_all).all()
-            ):
+            if not _problem_kernels.vector_all_finite(y_all):  # before the bounds are evaluated
                 self._nonfinite_command()
                 return
             problem.velocity_bounds_into(q, bounds[0], bounds[1])

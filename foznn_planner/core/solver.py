@@ -164,7 +164,7 @@ class _BoxBuffers:
     parameters [h, eps_fb, iterations, tol, recovery_threshold, max_state].
     """
 
-    __slots__ = ("A0", "mats", "om0", "piv", "prm", "scratch", "smat", "spiv", "stats", "vec")
+    __slots__ = ("A0", "mats", "om0", "piv", "prm", "smat", "spiv", "stats", "vec")
 
     def __init__(self, n: int, m: int, dim: int) -> None:
         self.om0 = np.zeros(n)
@@ -176,8 +176,6 @@ class _BoxBuffers:
         self.smat = np.zeros((2, m, m))
         self.spiv = np.zeros(m, dtype=np.int64)
         self.stats = np.zeros(7)
-        # the kernel's scratch after eps, lam1, lam2 (in box_step's order)
-        self.scratch = (self.vec, self.mats, self.piv, self.smat, self.spiv, self.stats)
 
 
 def _default_recover(data: QPData) -> Array:
@@ -222,6 +220,10 @@ class ZNNSolver:
         if self.structure == "box" and self._jit is not None:
             self._box = _BoxBuffers(problem.n, problem.m, self.ws.dim)
             self.ws.P = self._box.mats[0]  # P (when formed) lives in the kernel's buffer
+            box, ws = self._box, self.ws
+            # box_step's arguments after the data (the workspace's arrays are its own for good)
+            self._box_scratch = (box.prm, ws.eps, ws.lambda1, ws.lambda2, box.vec, box.mats)
+            self._box_scratch += (box.piv, box.smat, box.spiv, box.stats)
         self._noiseless = type(self.noise) is NoNoise
         self._goal_buf = np.zeros(self.ws.dim)
         self._target_buf = np.zeros(self.ws.dim)  # the flow's target (a compiled flow)
@@ -377,9 +379,9 @@ class ZNNSolver:
         stats = box.stats
         fused = self._fused_step
         data1: QPData | None = None
-        # box_step's arguments before the data and after them
+        # box_step's arguments before the data (z, the fix and the goal change) and after them
         state = (self.z, self._correction, goal, ws.qz_rho, box.om0, box.A0)
-        scratch = (box.prm, ws.eps, ws.lambda1, ws.lambda2, *box.scratch)
+        scratch = self._box_scratch
         if fused is None or not fused(t1, state, scratch):
             data1 = self.problem.data(t1)
             # the data go in as they are (QPData holds float64 arrays; numba would specialise
