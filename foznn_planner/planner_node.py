@@ -43,7 +43,6 @@ from typing import Any
 
 import rclpy
 from builtin_interfaces.msg import Duration as DurationMsg
-from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
 from rcl_interfaces.msg import (
@@ -132,12 +131,11 @@ def _duration(seconds: float) -> DurationMsg:
     return _set_duration(DurationMsg(), seconds)
 
 
-def _set_stamp(msg: TimeMsg, seconds: float) -> TimeMsg:
-    """Write the time ``seconds`` (clamped at 0) into the Time message ``msg`` (the hot
-    path's preallocated stamps: no message built per tick)."""
+def _time_fields(seconds: float) -> tuple[int, int]:
+    """(sec, nanosec) of builtin_interfaces/Time for a time in seconds (clamped at 0), to
+    write into the hot path's preallocated stamps (no message built per tick)."""
     ns = max(int(round(seconds * 1e9)), 0) if math.isfinite(seconds) else 0
-    msg.sec, msg.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
-    return msg
+    return ns // 1_000_000_000, ns % 1_000_000_000
 
 
 def _set_duration(msg: DurationMsg, seconds: float) -> DurationMsg:
@@ -624,12 +622,14 @@ class PlannerNode(Node):
         self._status_pub.publish(self._status_msg)
         # both flange points carry the tick's own time (in event-driven ticks several ticks
         # can share one node-clock reading): a log pairs desired and actual by stamp
+        sec, nanosec = _time_fields(now)
         for msg, pub, xyz in (
             (self._des_msg, self._des_pub, out.flange_desired),
             (self._act_msg, self._act_pub, out.flange_actual),
         ):
             if math.isfinite(xyz[0]):
-                _set_stamp(msg.header.stamp, now)
+                stamp = msg.header.stamp
+                stamp.sec, stamp.nanosec = sec, nanosec
                 point = msg.point
                 point.x, point.y, point.z = xyz.tolist()
                 pub.publish(msg)
