@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from foznn_planner.core import _planner_kernels as pk
-from foznn_planner.core.kinematics import ROS_INITIAL_POSE
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
 from foznn_planner.core.planner import Planner
 from foznn_planner.parameters import planner_config
 
@@ -142,3 +142,92 @@ def test_the_gate_names_the_joint_and_keeps_its_reference():
     out = planner.step(4 * period, q)  # back at the reference: plausible again
     assert out.reason in ("ok", "clamped", "time_scaled")
     assert np.array_equal(planner._ref_q, q)
+
+
+def test_advance_and_measure_matches_the_separate_calls(kernel):
+    """The tick's one compiled measurement: the reference integration, the flange position
+    (the model's position-only pass) and the error equal advance_reference, Pinocchio's
+    forward kinematics and the norm of the difference."""
+    kinematics = ArmKinematics()
+    operands = kinematics.compiled_pass_operands()
+    if operands is None:
+        pytest.skip("the kinematics pass is not compiled (no numba)")
+    chain = operands[0]
+    rng = np.random.default_rng(5)
+    rotation, no_jacobian = np.zeros((3, 3)), np.zeros((0, 0))
+    for _ in range(50):
+        q = np.array(ROS_INITIAL_POSE) + rng.normal(0.0, 0.5, N)
+        q_ref, command = rng.normal(size=N), rng.normal(size=N)
+        desired = rng.normal(0.0, 0.5, 3)
+        expected_ref = q_ref + 1e-3 * command
+        expected_w = kinematics.flange_position(q)  # Pinocchio
+        actual, difference = np.zeros(3), np.zeros(3)
+        error = kernel(pk.advance_and_measure)(
+            q_ref, 1e-3, command, q, chain, actual, rotation, no_jacobian, desired, difference
+        )
+        assert np.array_equal(q_ref, expected_ref)
+        np.testing.assert_allclose(actual, expected_w, rtol=0, atol=1e-13)
+        np.testing.assert_array_equal(difference, actual - desired)
+        assert error == pytest.approx(float(np.linalg.norm(actual - desired)), rel=1e-15)
+
+
+def test_bound_and_guard_matches_the_bounds_then_the_guard(kernel):
+    """The tick's compiled guard: the smoothed bounds at q (as the bounds object's numpy
+    evaluation gives them) and then guard_command; a non-finite y writes nothing, bounds included;
+    with ``smoothed`` off the given bounds are used as they are."""
+    bounds_model = planner_config().limits.velocity_bounds()
+    operands = bounds_model.compiled_operands()
+    lower, upper = -np.full(N, 2.8), np.full(N, 2.8)
+    hw = np.full(N, 2.0)
+    rng = np.random.default_rng(9)
+    guard = kernel(pk.bound_and_guard)
+    for trial in range(200):
+        q = rng.uniform(-2.9, 2.9, N)  # in and out of the smoothing buffers
+        y = rng.normal(0.0, 1.0, N + trial % 2)
+        q_ref, h, rate = rng.normal(size=N), 1e-3, 100.0
+        smoothed = bounds_model.evaluate(q)  # numpy
+        d_lo, d_hi = smoothed.lower, smoothed.upper
+        expected_bounds = np.vstack((d_lo, d_hi, -hw, hw, lower, upper))
+        v0, c0, p0 = np.zeros(N), np.zeros(N), np.zeros(N)
+        expected = pk.guard_command(y, expected_bounds, q, rate, v0, c0, q_ref, h, p0)
+        bounds = np.vstack((np.zeros(N), np.zeros(N), -hw, hw, lower, upper))
+        v, command, positions = np.zeros(N), np.zeros(N), np.zeros(N)
+        result = guard(y, True, *operands, bounds, q, rate, v, command, q_ref, h, positions)
+        assert result == expected
+        np.testing.assert_allclose(bounds[:2], expected_bounds[:2], rtol=0, atol=1e-15)
+        assert np.array_equal(v, v0) and np.array_equal(positions, p0)
+    bounds = np.vstack((-np.ones(N), np.ones(N), -hw, hw, lower, upper))
+    kept = bounds.copy()
+    y = np.full(N, 5.0)
+    v, positions = np.zeros(N), np.zeros(N)
+    first, correction = guard(
+        y,
+        False,
+        *operands,
+        bounds,
+        np.zeros(N),
+        100.0,
+        v,
+        np.zeros(N),
+        np.zeros(N),
+        1e-3,
+        positions,
+    )
+    assert np.array_equal(bounds, kept) and np.all(v == 1.0) and correction == 4.0
+    assert first == -1  # q = 0 is far from every joint limit
+    y[2] = math.nan
+    v[:] = 7.0
+    assert guard(
+        y,
+        True,
+        *operands,
+        bounds,
+        np.zeros(N),
+        100.0,
+        v,
+        np.zeros(N),
+        np.zeros(N),
+        1e-3,
+        positions,
+    ) == (pk.GUARD_NONFINITE, 0.0)
+    assert np.array_equal(bounds, kept) and np.all(v == 7.0)

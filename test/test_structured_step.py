@@ -12,7 +12,7 @@ from foznn_planner.core import _kernels
 from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.kkt import KKTWorkspace
-from foznn_planner.core.paths import CloverPath
+from foznn_planner.core.paths import CloverPath, DesiredPath, PathSample
 from foznn_planner.core.problem import FunctionTVQP, QPData, check_structure
 from foznn_planner.core.reference import reference_state
 from foznn_planner.core.schemes import SchemeParameters
@@ -388,11 +388,35 @@ def test_huge_and_nonfinite_box_data_never_raise():
                 assert np.abs(solver.z).max() <= solver.config.max_state
 
 
-def _clover_loop(compiled_step: bool, theta0, size, period, ticks, alpha=0.5, jump_at=None):
+class _StridedPath(DesiredPath):
+    """The clover with its samples as strided views (not C-ordered) after the first 2 ms (the
+    compiled step binds at its first call, on C-ordered arrays): such a path's arrays go
+    through numba's dispatch instead of the compiled step's bound call."""
+
+    def __init__(self, inner: CloverPath) -> None:
+        self.inner, self.p0 = inner, inner.p0
+
+    @property
+    def duration(self) -> float:
+        return self.inner.duration
+
+    def sample(self, t: float) -> PathSample:
+        if t < 2e-3:
+            return self.inner.sample(t)
+        spread = np.zeros((3, 6))
+        spread[:, ::2] = np.array(self.inner.sample(t))
+        return PathSample(spread[0, ::2], spread[1, ::2], spread[2, ::2])
+
+
+def _clover_loop(
+    compiled_step: bool, theta0, size, period, ticks, alpha=0.5, jump_at=None, strided=False
+):
     """The closed loop of eq. 21 (ideal plant) with or without the compiled step; rows of z,
     the residual and the recovery flag per tick, and the solver."""
     kin = ArmKinematics()
     path = CloverPath(kin.evaluate(theta0).position, size=size, period=period)
+    if strided:
+        path = _StridedPath(path)
     problem = CyclicMotionTVQP.from_path(
         kin, path, theta0, task_gain=200.0, compiled_step=compiled_step
     )
@@ -440,6 +464,18 @@ def test_the_compiled_step_equals_the_separate_calls(case, start, size, period, 
     np.testing.assert_array_equal(fused[2], separate[2])
     if jump_at is not None:  # the recovery ran on the compiled call's data
         assert fused[2].any()
+
+
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
+def test_a_path_of_other_array_layouts_takes_the_dispatched_call():
+    """The compiled step is bound to C-ordered float64 path samples; a path whose samples are
+    strided views is typed by numba's dispatch instead and gives the same trajectory."""
+    plain = _clover_loop(True, THETA0, 0.1, 10.0, 300)
+    strided = _clover_loop(True, THETA0, 0.1, 10.0, 300, strided=True)
+    assert strided[3].fused
+    sample = strided[3].problem._path(0.5)
+    assert not sample.position.flags.c_contiguous
+    np.testing.assert_array_equal(strided[0], plain[0])
 
 
 @pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled flow needs numba")

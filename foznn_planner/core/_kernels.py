@@ -42,6 +42,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = [
     "AVAILABLE",
+    "bind_overload",
     "box_fill_P",
     "box_solve",
     "box_step",
@@ -55,6 +56,26 @@ __all__ = [
 ]
 
 _PIVOT_TOL = 1e-300
+
+
+def bind_overload(kernel: Any, *args: Any) -> Any:
+    """The compiled ``kernel`` for exactly the types of ``args``, callable without numba's
+    per-call type dispatch; ``kernel`` itself without numba or if that fails.
+
+    A dispatcher types every argument of every call (about 2 us for a call with some fifty
+    arrays here) before it runs the machine code; the real-time tick calls a few kernels with
+    the same arrays every time, so it binds them once.  Only for arguments whose types never
+    change: the same arrays (float64, their layout fixed at allocation), Python floats and ints
+    where those were given; anything else must go through the dispatcher.
+    """
+    if not AVAILABLE:
+        return kernel
+    try:  # pragma: no cover - numba
+        from numba import typeof
+
+        return kernel.compile(tuple(typeof(a) for a in args))
+    except Exception:  # pragma: no cover - an unexpected numba: the dispatcher still works
+        return kernel
 
 
 @njit(cache=True, fastmath=False)

@@ -15,13 +15,17 @@ from __future__ import annotations
 import math
 
 from ._kernels import AVAILABLE, njit
+from ._problem_kernels import smoothed_box
+from .kinematics import _chain_pass
 
 __all__ = [
     "AVAILABLE",
     "GATE_NONFINITE",
     "GATE_OK",
     "GUARD_NONFINITE",
+    "advance_and_measure",
     "advance_reference",
+    "bound_and_guard",
     "count_below",
     "guard_command",
     "position_guard",
@@ -68,6 +72,41 @@ def advance_reference(q_ref, dt, command):
     command [rad/s] (n,)."""
     for i in range(q_ref.shape[0]):
         q_ref[i] += dt * command[i]
+
+
+@njit(cache=True, fastmath=False)
+def advance_and_measure(
+    q_ref, dt, command, q, chain, actual, rotation, no_jacobian, desired, difference
+):  # pragma: no cover - numba
+    """The tick's reference and tracking measurement in one call: :func:`advance_reference`
+    (q_ref [rad] (n,) += dt [s] x command [rad/s] (n,)), the flange position at q [rad] (n,)
+    into actual (3,) [m] (``kinematics._chain_pass`` with chain = its arguments from parent to
+    op, position only; rotation (3, 3) and no_jacobian (0, 0) scratch), difference = actual -
+    desired (3,) [m]; returns |difference| [m]."""
+    advance_reference(q_ref, dt, command)
+    _chain_pass(q, *chain, actual, rotation, no_jacobian, no_jacobian, False)
+    squares = 0.0
+    for i in range(3):
+        e = actual[i] - desired[i]
+        difference[i] = e
+        squares += e * e
+    return math.sqrt(squares)
+
+
+@njit(cache=True, fastmath=False)
+def bound_and_guard(
+    y, smoothed, start, width, velocity, bounds, q, rate, v, command, q_ref, h, positions
+):  # pragma: no cover - numba
+    """:func:`guard_command` with the smoothed command guard's bounds evaluated first (when
+    ``smoothed``): d^- and d^+ at q [rad] (n,) into bounds[0], bounds[1] by
+    ``_problem_kernels.smoothed_box`` (start, width, velocity: the bounds' compiled operands),
+    only once y is known finite; the same return values."""
+    for i in range(y.shape[0]):
+        if not math.isfinite(y[i]):
+            return GUARD_NONFINITE, 0.0
+    if smoothed:
+        smoothed_box(q, start, width, velocity, bounds[0], bounds[1])
+    return guard_command(y, bounds, q, rate, v, command, q_ref, h, positions)
 
 
 @njit(cache=True, fastmath=False)

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _problem_kernels as _pk
+from ._kernels import bind_overload
 from .joint_bounds import JointVelocityBounds
 from .kinematics import FlangeKinematics
 from .paths import DesiredPath, PathSample
@@ -210,6 +211,8 @@ class MeasuredArmTVQP(TVQP):
         # the slot of the last compiled prediction and its t (data then rates at one t)
         self._last_t = math.nan
         self._last_slot: _Slot | None = None
+        # the compiled step's pass at _last_t, made a slot only when asked (_fused_slot)
+        self._fused_pending = False
         self._fused = self._fused_buffers() if compiled_step else None
 
     @classmethod
@@ -288,7 +291,7 @@ class MeasuredArmTVQP(TVQP):
                 theta, cmd, self._theta_meas, self._cmd
             ):
                 self._t_meas = t_meas
-                self._last_slot = None
+                self._last_slot, self._fused_pending = None, False
                 return
             # a bad input: the checks below name it
         theta = finite_vector(theta, self.joints, "theta")
@@ -296,7 +299,7 @@ class MeasuredArmTVQP(TVQP):
             np.copyto(self._cmd, finite_vector(theta_dot_cmd, self.joints, "theta_dot_cmd"))
         np.copyto(self._theta_meas, theta)
         self._t_meas = t_meas
-        self._last_slot = None
+        self._last_slot, self._fused_pending = None, False
 
     @property
     def t_meas(self) -> float:
@@ -331,8 +334,13 @@ class MeasuredArmTVQP(TVQP):
         the next call), the flat-bounds test fused into the prediction; the same t as the
         last call (the rates after the data) reuses both."""
         theta = self._theta_buf
-        if t == self._last_t and self._last_slot is not None:
-            return theta, self._last_slot
+        if t == self._last_t:
+            if self._last_slot is not None:
+                return theta, self._last_slot
+            if self._fused_pending:
+                self._last_slot = slot = self._fused_slot()
+                return theta, slot
+        self._fused_pending = False
         flat = _pk.predict_theta(
             self._theta_meas,
             self._cmd,
@@ -482,11 +490,10 @@ class MeasuredArmTVQP(TVQP):
         if fused is None:
             return False
         ref = self._path(self._path_time(t1))
-        kin_pass = fused.kin_pass
-        if not _pk.arm_box_step(
+        args = (
             t1 - self._t_meas,
-            self.mu,
-            self.task.gain,
+            float(self.mu),
+            float(self.task.gain),
             self._step_phase_pull,
             self._theta_meas,
             self._cmd,
@@ -497,13 +504,28 @@ class MeasuredArmTVQP(TVQP):
             fused.buffers,
             state,
             scratch,
-        ):
+        )
+        # the problem's own arrays keep their types; a path sample's arrays are checked
+        # (a path of another make goes through numba's dispatch, which types them)
+        call = fused.call if _plain_vectors(ref) else _pk.arm_box_step
+        if call is None:
+            call = fused.call = bind_overload(_pk.arm_box_step, *args)
+        if not call(*args):
             return False
         self.kinematics_calls += 1
-        # the data and rates at t1 of this measurement reuse the pass (no second one); d is
-        # copied because data() hands it out
+        # the data and rates at t1 of this measurement reuse the pass (no second one): its
+        # slot is made when they are asked for (an unhealthy step's recovery), not every tick
         self._last_t = t1
-        self._last_slot = _Slot(
+        self._last_slot, self._fused_pending = None, True
+        return True
+
+    def _fused_slot(self) -> _Slot:
+        """The slot of the last compiled step's pass at theta(_last_t) (d copied: data()
+        hands it out; the pass's arrays are valid until the next compiled step)."""
+        fused = self._fused
+        assert fused is not None
+        kin_pass = fused.kin_pass
+        return _Slot(
             self._theta_buf.tobytes(),
             kin_pass.position,
             kin_pass.jacobian,
@@ -511,7 +533,6 @@ class MeasuredArmTVQP(TVQP):
             fused.rows[1],
             kin_pass,
         )
-        return True
 
     # ------------------------------------------------------------------ helpers
     def flange_position(self, theta: ArrayLike) -> Array:
@@ -535,6 +556,22 @@ class MeasuredArmTVQP(TVQP):
         lower[:], upper[:] = self.velocity_bounds(theta)
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
+def _plain_vectors(sample: PathSample) -> bool:
+    """True when the sample's three arrays are float64, one-dimensional and C-ordered (the
+    types the compiled step was bound to)."""
+    p, v, a = sample
+    return (
+        p.dtype is v.dtype is a.dtype is _FLOAT64
+        and p.ndim == v.ndim == a.ndim == 1
+        and p.flags.c_contiguous
+        and v.flags.c_contiguous
+        and a.flags.c_contiguous
+    )
+
+
 class _FusedStep:
     """Constants and buffers of :meth:`MeasuredArmTVQP.fused_box_step`, allocated once.
 
@@ -546,7 +583,7 @@ class _FusedStep:
     [p, p_dot, b, b_dot (first m entries)], Omega and Omega_dot.
     """
 
-    __slots__ = ("buffers", "constants", "kin_pass", "rows")
+    __slots__ = ("buffers", "call", "constants", "kin_pass", "rows")
 
     def __init__(self, problem: MeasuredArmTVQP, chain: tuple, pass_parent: Array) -> None:
         n, m, nj = problem.n, problem.m, problem.joints
@@ -561,6 +598,9 @@ class _FusedStep:
             pass_parent,
         )
         self.kin_pass = kp = problem.kinematics.new_pass()
+        # the compiled call bound to its argument types (_kernels.bind_overload) at the first
+        # step: the solver's arrays and these are float64 and C-ordered for good
+        self.call: Callable[..., bool] | None = None
         self.rows = np.zeros((5, 2 * n))
         jacobian_dot = np.zeros((m, nj))
         scaled = problem._step_phase_pull >= 0.0

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._kernels import AVAILABLE as _COMPILED
-from ._kernels import njit
+from ._kernels import bind_overload, njit
 
 Array = NDArray[np.float64]
 
@@ -203,6 +203,20 @@ class _CyclicPlanarPath(DesiredPath):
         self._e2_t = tuple(float(v) for v in self._e2)
         self._p0_t = tuple(float(v) for v in self.p0)
         self._frame = np.array((self._e1, self._e2, self.p0))  # rows e1, e2, p0 (compiled path)
+        # the compiled sample bound to its argument types once (a sample per control tick)
+        self._sample_call = (
+            bind_overload(
+                _planar_sample,
+                0.0,
+                self._period,
+                self._kind,
+                self.size,
+                self._frame,
+                np.empty((3, 3)),
+            )
+            if self._kind is not None and _COMPILED
+            else None
+        )
 
     #: curve code of the compiled sample (:func:`_planar_sample`): 0 clover, 1 circle; None for
     #: curves that only have :meth:`_curve`
@@ -228,10 +242,11 @@ class _CyclicPlanarPath(DesiredPath):
         t_in_cycle = math.fmod(t, self._period)
         if t_in_cycle == 0.0 and t > 0.0:
             t_in_cycle = self._period
-        if self._kind is not None and _COMPILED:  # one (3, 3) array, rows viewed
+        call = self._sample_call
+        if call is not None:  # one (3, 3) array, rows viewed
             out = np.empty((3, 3))
-            _planar_sample(t_in_cycle, self._period, self._kind, self.size, self._frame, out)
-            return PathSample(out[0], out[1], out[2])
+            call(t_in_cycle, self._period, self._kind, self.size, self._frame, out)
+            return PathSample(*out)
         phi, phi_dot, phi_ddot = _sin2_warp(t_in_cycle, self._period, 2.0 * math.pi)
         (c1, c2), (d1, d2), (dd1, dd2) = self._curve(phi)
         # w = p0 + c1 e1 + c2 e2, w' = phi_dot (d1 e1 + d2 e2),

@@ -94,6 +94,7 @@ from numpy.typing import ArrayLike
 
 from . import _planner_kernels as _pk
 from . import _problem_kernels
+from ._kernels import bind_overload
 from .command_history import CommandHistory
 from .config import PlannerConfig
 from .cyclic_motion import CyclicMotionTVQP
@@ -241,6 +242,7 @@ class Planner:
         self._ref_q = np.zeros(n)
         self._ref_s = math.nan
         self._implausible = 0
+        self._bind_tick_kernels()
 
     def _apply_limits(self, config: PlannerConfig) -> None:
         lim = config.limits
@@ -260,6 +262,50 @@ class Planner:
             "none": np.vstack((self._vhw_lo, self._vhw_hi, *hardware_and_joints)),
         }
         self._apply_gate(config)
+        # the smoothed command guard's bounds in the tick's compiled guard (bound_and_guard)
+        self._bounds_operands = self._bounds.compiled_operands()
+
+    def _bind_tick_kernels(self) -> None:
+        """The tick's compiled calls bound to their argument types once
+        (:func:`._kernels.bind_overload`): the reference and tracking measurement (with the
+        model's compiled kinematics pass; None: Pinocchio's, in :meth:`_measure`) and the
+        command guards (None without numba: the problem's bounds and :func:`guard_command`)."""
+        n = self.n
+        operands = getattr(self.kinematics, "compiled_pass_operands", None)
+        chain = operands() if _pk.AVAILABLE and callable(operands) else None
+        self._measure_call: Callable[..., float] | None = None
+        if chain is not None:
+            self._measure_scratch = (np.zeros((3, 3)), np.zeros((0, 0)))
+            self._measure_call = bind_overload(
+                _pk.advance_and_measure,
+                self._q_ref,
+                0.0,
+                self._cmd,
+                self._q,
+                chain[0],
+                self.out.flange_actual,
+                *self._measure_scratch,
+                self.out.flange_desired,
+                self._flange_error,
+            )
+            self._chain = chain[0]
+        self._guard_call: Callable[..., tuple[int, float]] | None = None
+        if _pk.AVAILABLE:
+            y = np.zeros(n + 1)  # the solver's y: a float64 vector (n or n + 1 entries)
+            self._guard_call = bind_overload(
+                _pk.bound_and_guard,
+                y,
+                True,
+                *self._bounds_operands,
+                self._guard_bounds["smoothed"],
+                self._q,
+                1.0,
+                self.out.velocities,
+                self._cmd,
+                self._q_ref,
+                1e-3,
+                self.out.positions,
+            )
 
     def _apply_gate(self, config: PlannerConfig) -> None:
         """The plausibility envelope [rad] (n,): the wider of the configured and the model's
@@ -671,9 +717,9 @@ class Planner:
         if abs(dt - period) <= _PERIOD_SNAP * period:
             dt = period  # timer jitter below a nanosecond is rounding, not time
         self._t_last = t
-        # the arm applied the command published at the previous tick over the elapsed dt
-        _pk.advance_reference(self._q_ref, dt, self._cmd)
-        error = self._measure(q)
+        # the arm applied the command published at the previous tick over the elapsed dt:
+        # the reference advances, and the flange error is measured at q
+        error = self._measure(q, dt)
         task = cfg.task
         if task.feedback == "reference":
             q[:] = self._q_ref  # the integrated command: the arm's servo tracks it
@@ -720,7 +766,9 @@ class Planner:
         limits = cfg.limits
         guard = limits.command_guard
         bounds = self._guard_bounds[guard]  # none: the hardware clip is the only one
-        if guard == "smoothed":
+        smoothed = guard == "smoothed"
+        guard_call = self._guard_call
+        if smoothed and guard_call is None:  # (the compiled guard evaluates them itself)
             if not _problem_kernels.vector_all_finite(y_all):  # before the bounds are evaluated
                 self._nonfinite_command()
                 return
@@ -733,17 +781,25 @@ class Planner:
         # the command guard, the hardware clip (never beyond the hardware limits), the
         # position guard (H = position_guard_periods periods), the command kept for the next
         # tick and the reference where it is at the next tick: positions = q_ref + h v
-        at_limit, correction = _pk.guard_command(
-            y_all,
-            bounds,
-            q,
-            1.0 / (limits.position_guard_periods * period),  # 1 / H [1/s]
-            v,
-            self._cmd,
-            self._q_ref,
-            h,
-            out.positions,
-        )
+        rate = 1.0 / (limits.position_guard_periods * period)  # 1 / H [1/s]
+        if guard_call is not None:  # the smoothed guard's bounds at q first, in the same call
+            at_limit, correction = guard_call(
+                y_all,
+                smoothed,
+                *self._bounds_operands,
+                bounds,
+                q,
+                rate,
+                v,
+                self._cmd,
+                self._q_ref,
+                h,
+                out.positions,
+            )
+        else:
+            at_limit, correction = _pk.guard_command(
+                y_all, bounds, q, rate, v, self._cmd, self._q_ref, h, out.positions
+            )
         if at_limit == _pk.GUARD_NONFINITE:
             self._nonfinite_command()
             return
@@ -797,18 +853,33 @@ class Planner:
         rate = 1.0 / (self.config.limits.position_guard_periods * self._period)  # 1 / H [1/s]
         return int(_pk.position_guard(q, v, self._jlo, self._jhi, rate))
 
-    def _measure(self, q: Array) -> float:
-        """Flange desired (at tau) and actual (at q [rad] (n,)) into the output; returns the
-        tracking error |w(q) - w_d| [m]."""
+    def _measure(self, q: Array, dt: float) -> float:
+        """Advance the reference by dt [s] of the last command, then the flange desired (at
+        tau) and actual (at q [rad] (n,)) into the output; returns the tracking error
+        |w(q) - w_d| [m]."""
         out = self.out
         assert self._problem is not None
-        # position-only forward kinematics (q validated by the gate); the desired sample at
-        # tau is the one the previous tick's data(tau) cached
-        actual = self.kinematics.flange_position_into(q, out.flange_actual)
+        # the desired sample at tau is the one the previous tick's data(tau) cached
         desired = out.flange_desired
         desired[:] = self._problem.desired(self._phase).position
-        difference = np.subtract(actual, desired, out=self._flange_error)
-        error = math.sqrt(float(difference.dot(difference)))  # as np.linalg.norm forms it
+        measure = self._measure_call
+        if measure is not None:  # one compiled call (position-only kinematics pass)
+            error = measure(
+                self._q_ref,
+                dt,
+                self._cmd,
+                q,
+                self._chain,
+                out.flange_actual,
+                *self._measure_scratch,
+                desired,
+                self._flange_error,
+            )
+        else:  # Pinocchio's forward kinematics (q validated by the gate)
+            _pk.advance_reference(self._q_ref, dt, self._cmd)
+            actual = self.kinematics.flange_position_into(q, out.flange_actual)
+            difference = np.subtract(actual, desired, out=self._flange_error)
+            error = math.sqrt(float(difference.dot(difference)))  # as np.linalg.norm forms it
         out.status[_TRACKING_ERROR] = error
         self._live.measure(self._problem, self.tau, q, out.status)
         return error
