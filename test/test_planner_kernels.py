@@ -198,36 +198,16 @@ def test_bound_and_guard_matches_the_bounds_then_the_guard(kernel):
         assert np.array_equal(v, v0) and np.array_equal(positions, p0)
     bounds = np.vstack((-np.ones(N), np.ones(N), -hw, hw, lower, upper))
     kept = bounds.copy()
-    y = np.full(N, 5.0)
     v, positions = np.zeros(N), np.zeros(N)
-    first, correction = guard(
-        y,
-        False,
-        *operands,
-        bounds,
-        np.zeros(N),
-        100.0,
-        v,
-        np.zeros(N),
-        np.zeros(N),
-        1e-3,
-        positions,
-    )
-    assert np.array_equal(bounds, kept) and np.all(v == 1.0) and correction == 4.0
-    assert first == -1  # q = 0 is far from every joint limit
+
+    def at_rest(y, smoothed):  # q = 0, far from every joint limit
+        q, command, q_ref = np.zeros(N), np.zeros(N), np.zeros(N)
+        return guard(y, smoothed, *operands, bounds, q, 100.0, v, command, q_ref, 1e-3, positions)
+
+    y = np.full(N, 5.0)
+    assert at_rest(y, False) == (-1, 4.0)  # the given bounds as they are: v = 1
+    assert np.array_equal(bounds, kept) and np.all(v == 1.0)
     y[2] = math.nan
     v[:] = 7.0
-    assert guard(
-        y,
-        True,
-        *operands,
-        bounds,
-        np.zeros(N),
-        100.0,
-        v,
-        np.zeros(N),
-        np.zeros(N),
-        1e-3,
-        positions,
-    ) == (pk.GUARD_NONFINITE, 0.0)
+    assert at_rest(y, True) == (pk.GUARD_NONFINITE, 0.0)
     assert np.array_equal(bounds, kept) and np.all(v == 7.0)

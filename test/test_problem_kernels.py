@@ -54,8 +54,10 @@ def _assert_same(got: QPData, want: QPData, what: str) -> None:
 @pytest.mark.parametrize("kind", ["eq21", "scaled", "pose"])
 def test_compiled_data_and_rates_equal_numpy(kinematics: ArmKinematics, kind: str) -> None:
     compiled, numpy_twin = _pair(kinematics, kind)
-    expect_rows = kind != "pose"  # the pose rows stay in numpy; its slot look-up is compiled
-    assert compiled._compiled_slot and compiled._compiled == expect_rows
+    # every kind's rows are known to the compiled step; the pose task's data() and rates()
+    # rows stay in numpy (its compiled rows run inside the compiled step), its slot look-up
+    # is compiled
+    assert compiled._compiled_slot and compiled._compiled
     rng = np.random.default_rng({"eq21": 1, "scaled": 2, "pose": 3}[kind])
     for trial in range(40):
         theta = Q0 + rng.uniform(-0.4, 0.4, 7)

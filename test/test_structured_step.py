@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from foznn_planner.core import _kernels
@@ -13,10 +14,12 @@ from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.kkt import KKTWorkspace
 from foznn_planner.core.paths import CloverPath, DesiredPath, PathSample
+from foznn_planner.core.pose_task import FlangePoseTask, PoseMotionTVQP
 from foznn_planner.core.problem import FunctionTVQP, QPData, check_structure
 from foznn_planner.core.reference import reference_state
 from foznn_planner.core.schemes import SchemeParameters
 from foznn_planner.core.solver import SolverConfig, ZNNSolver
+from foznn_planner.core.targets import OrientationSample
 
 pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba not installed")
 
@@ -408,18 +411,42 @@ class _StridedPath(DesiredPath):
         return PathSample(spread[0, ::2], spread[1, ::2], spread[2, ::2])
 
 
+class _TurningOrientation:
+    """R_d(t) = exp3(t omega) R0 at a constant angular velocity omega [rad/s] (3,)."""
+
+    def __init__(self, R0, omega) -> None:
+        self.R0, self.omega = np.array(R0), np.array(omega, dtype=float)
+
+    def orientation(self, t: float) -> OrientationSample:
+        return OrientationSample(pin.exp3(t * self.omega) @ self.R0, self.omega, np.zeros(3))
+
+
 def _clover_loop(
-    compiled_step: bool, theta0, size, period, ticks, alpha=0.5, jump_at=None, strided=False
+    compiled_step: bool,
+    theta0,
+    size,
+    period,
+    ticks,
+    alpha=0.5,
+    jump_at=None,
+    strided=False,
+    pose=False,
 ):
-    """The closed loop of eq. 21 (ideal plant) with or without the compiled step; rows of z,
-    the residual and the recovery flag per tick, and the solver."""
+    """The closed loop of eq. 21 (ideal plant; ``pose``: the pose task, turning at 0.2 rad/s)
+    with or without the compiled step; rows of z, the residual and the recovery flag per tick,
+    and the solver."""
     kin = ArmKinematics()
     path = CloverPath(kin.evaluate(theta0).position, size=size, period=period)
     if strided:
         path = _StridedPath(path)
-    problem = CyclicMotionTVQP.from_path(
-        kin, path, theta0, task_gain=200.0, compiled_step=compiled_step
-    )
+    if pose:
+        turning = _TurningOrientation(kin.flange_rotation(theta0), (0.0, 0.12, 0.16))
+        task = FlangePoseTask(path, turning, 200.0)
+        problem = PoseMotionTVQP.with_task(kin, task, theta0, compiled_step=compiled_step)
+    else:
+        problem = CyclicMotionTVQP.from_path(
+            kin, path, theta0, task_gain=200.0, compiled_step=compiled_step
+        )
     problem.set_measurement(0.0, theta0, np.zeros(7))
     solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=alpha)))
     solver.reset(0.0, reference_state(problem.data(0.0)))
@@ -464,6 +491,54 @@ def test_the_compiled_step_equals_the_separate_calls(case, start, size, period, 
     np.testing.assert_array_equal(fused[2], separate[2])
     if jump_at is not None:  # the recovery ran on the compiled call's data
         assert fused[2].any()
+
+
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
+@pytest.mark.parametrize(
+    ("case", "start", "size", "period", "jump_at"),
+    [
+        ("clover, flat bounds", THETA0, 0.1, 10.0, None),
+        ("joint 4 in its buffer", THETA0 + np.array([0, 0, 0, 0.9, 0, 0, 0]), 0.1, 10.0, None),
+        ("a measured jump", THETA0, 0.1, 10.0, 300),
+    ],
+)
+def test_the_compiled_pose_step_equals_the_separate_calls(case, start, size, period, jump_at):
+    """The pose task (m = 6) through the compiled step: log3 / Jlog3 of the orientation rows
+    compiled instead of Pinocchio's, the same trajectory to rounding, healthy or not."""
+    fused = _clover_loop(True, start, size, period, 1500, jump_at=jump_at, pose=True)
+    separate = _clover_loop(False, start, size, period, 1500, jump_at=jump_at, pose=True)
+    assert fused[3].fused and not separate[3].fused
+    assert fused[3].problem.m == 6
+    zf, zs = fused[0], separate[0]
+    assert np.isfinite(zf).all()
+    np.testing.assert_allclose(zf, zs, rtol=0, atol=1e-9 * max(1.0, np.abs(zs).max()))
+    np.testing.assert_allclose(fused[1], separate[1], rtol=1e-6, atol=1e-12)
+    np.testing.assert_array_equal(fused[2], separate[2])
+    if jump_at is not None:
+        assert fused[2].any()
+
+
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
+def test_the_compiled_log3_and_jlog3_match_pinocchio():
+    """The pose rows' log3 and Jlog3 against Pinocchio's, from 1e-9 rad to pi (near pi the
+    rotation vector is compared through exp3: its sign is ambiguous at pi)."""
+    from foznn_planner.core._problem_kernels import jlog3_into, log3_into
+
+    rng = np.random.default_rng(3)
+    log, J = np.zeros(3), np.zeros((3, 3))
+    for angle in (1e-9, 1e-6, 1e-4, 1e-3, 0.01, 0.5, 1.5, 2.5, 3.0, 3.1, math.pi - 1e-6, math.pi):
+        for _ in range(50):
+            axis = rng.normal(size=3)
+            R = pin.exp3(angle * axis / np.linalg.norm(axis))
+            theta = log3_into(R, log)
+            assert theta == pytest.approx(np.linalg.norm(log), abs=1e-12)
+            np.testing.assert_allclose(pin.exp3(log), R, rtol=0, atol=1e-12)
+            if angle <= 3.1:
+                np.testing.assert_allclose(log, pin.log3(R), rtol=0, atol=1e-12)
+                jlog3_into(theta, log, J)
+                # (Pinocchio's closed form loses ~1e-10 to cancellation near 1e-3 rad, where
+                # the compiled one takes the Taylor series)
+                np.testing.assert_allclose(J, pin.Jlog3(R), rtol=0, atol=1e-9)
 
 
 @pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")

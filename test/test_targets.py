@@ -306,8 +306,13 @@ def test_planner_pose_task_follows_a_rotating_target():
         while i < len(rows) and rows[i, 0] <= t + 1e-12:
             planner.targets.offer(t, rows[i, 0], "base_link", rows[i, 1:4], rows[i, 4:8])
             i += 1
+        tau, q = planner.tau, plant.theta.copy()
         out = planner.step(t, plant.theta)
         plant.step(out.velocities)
+        if k % 500 == 250:  # the status's error: R(q) from the tick's pass, as Pinocchio's
+            R_d = planner.problem.desired_orientation(tau).rotation
+            expected = np.linalg.norm(pin.log3(R_d @ kin.flange_rotation(q).T))
+            assert out.status[Status.ORIENTATION_ERROR] == pytest.approx(expected, abs=1e-10)
         if k > 1000:
             worst = max(worst, out.status[Status.ORIENTATION_ERROR])
             R_t = quaternion_matrix(rows[i - 1, 4:8])

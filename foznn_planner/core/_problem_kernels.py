@@ -27,8 +27,12 @@ __all__ = [
     "AVAILABLE",
     "all_finite",
     "arm_box_step",
+    "jlog3_into",
+    "log3_into",
     "phase_data_rows",
     "phase_rate_rows",
+    "pose_data_rows",
+    "pose_rate_rows",
     "position_data_rows",
     "position_rate_rows",
     "predict_theta",
@@ -230,6 +234,131 @@ def phase_rate_rows(
         b_dot[r] = gain * (s_dot * ref_velocity[r] - jy[r])
 
 
+#: below this angle [rad] log3 and Jlog3 use their Taylor series (the closed forms lose
+#: digits to cancellation there); above -0.99 for cos(theta), log3 reads the axis off the
+#: antisymmetric part, below it (theta > 171.9 deg, sin(theta) small) off the symmetric part
+_LOG3_TAYLOR, _JLOG3_TAYLOR, _LOG3_NEAR_PI_COS = 1e-4, 1e-3, -0.99
+
+
+@njit(cache=True, fastmath=False)
+def log3_into(R, out):  # pragma: no cover - numba
+    """The rotation vector log3(R) = theta a [rad] of a rotation matrix R (3, 3) into out (3,);
+    returns theta in [0, pi] (the angle Pinocchio's ``log3`` gives; theta = atan2(sin, cos)
+    from both parts of R, accurate at small angles too)."""
+    ax = R[2, 1] - R[1, 2]  # 2 sin(theta) a
+    ay = R[0, 2] - R[2, 0]
+    az = R[1, 0] - R[0, 1]
+    c = min(max(0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0), -1.0), 1.0)
+    theta = math.atan2(0.5 * math.sqrt(ax * ax + ay * ay + az * az), c)
+    if c > _LOG3_NEAR_PI_COS:
+        if theta < _LOG3_TAYLOR:  # theta / sin(theta) = 1 + theta^2 / 6 + O(theta^4)
+            t = 0.5 * (1.0 + theta * theta / 6.0)
+        else:
+            t = 0.5 * theta / math.sin(theta)
+        out[0], out[1], out[2] = t * ax, t * ay, t * az
+        return theta
+    # R = c I + (1 - c) a a^T + sin(theta) [a]x: the largest diagonal entry gives the best a_i
+    i = 0
+    if R[1, 1] > R[i, i]:
+        i = 1
+    if R[2, 2] > R[i, i]:
+        i = 2
+    j, k = (i + 1) % 3, (i + 2) % 3
+    one_c = 1.0 - c
+    ai = math.sqrt(max((R[i, i] - c) / one_c, 0.0))
+    aj = (R[i, j] + R[j, i]) / (2.0 * one_c * ai)
+    ak = (R[i, k] + R[k, i]) / (2.0 * one_c * ai)
+    out[i], out[j], out[k] = ai, aj, ak
+    norm = math.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2])
+    sign = 1.0 if out[0] * ax + out[1] * ay + out[2] * az >= 0.0 else -1.0
+    scale = sign * theta / norm
+    for r in range(3):
+        out[r] *= scale
+    return theta
+
+
+@njit(cache=True, fastmath=False)
+def jlog3_into(theta, log, out):  # pragma: no cover - numba
+    """Pinocchio's Jlog3 (the right Jacobian of log3) at the rotation vector log = theta a
+    (3,), theta [rad] its norm, into out (3, 3): alpha log log^T + beta I + [log]x / 2 with
+    beta = (theta / 2) cot(theta / 2) and alpha = (1 - beta) / theta^2."""
+    if theta < _JLOG3_TAYLOR:
+        t2 = theta * theta
+        alpha = 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0
+        beta = 1.0 - t2 / 12.0 - t2 * t2 / 720.0
+    else:
+        st_1mct = math.sin(theta) / (1.0 - math.cos(theta))
+        alpha = 1.0 / (theta * theta) - st_1mct / (2.0 * theta)
+        beta = 0.5 * theta * st_1mct
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = alpha * log[r] * log[c]
+        out[r, r] += beta
+    out[0, 1] -= 0.5 * log[2]
+    out[0, 2] += 0.5 * log[1]
+    out[1, 0] += 0.5 * log[2]
+    out[1, 2] -= 0.5 * log[0]
+    out[2, 0] -= 0.5 * log[1]
+    out[2, 1] += 0.5 * log[0]
+
+
+@njit(cache=True, fastmath=False)
+def pose_data_rows(
+    theta, theta0, mu, w, R, J, S, ref_position, ref_velocity, orientation, gain, p, A, b
+):  # pragma: no cover - numba
+    """The pose task's rows (:mod:`.pose_task`), m = 6: p = mu (theta - theta0) (n,),
+    A = [J; J_w] (6, n) with J_w = S[3:] (the angular rows of the pass's motion subspaces),
+    b = [w_d_dot + k (w_d - w); omega_d + k log3(R_d R^T)] (6,), at theta [rad] (n,), flange
+    position w [m] (3,) and rotation R (3, 3).  orientation = (R_d (3, 3), omega_d (3,),
+    alpha_d (3,), R_e (3, 3), e (4,), Jlog (3, 3), u (2, 3)): the desired orientation and
+    scratch; R_e = R_d R^T and e = [log3(R_e); its angle] are kept for the rates."""
+    R_d, omega_d, R_e, e = orientation[0], orientation[1], orientation[3], orientation[4]
+    n = theta.shape[0]
+    for i in range(n):
+        p[i] = mu * (theta[i] - theta0[i])
+    for r in range(3):
+        for j in range(n):
+            A[r, j] = J[r, j]
+            A[3 + r, j] = S[3 + r, j]
+        b[r] = ref_velocity[r] + gain * (ref_position[r] - w[r])
+        for c in range(3):
+            R_e[r, c] = R_d[r, 0] * R[c, 0] + R_d[r, 1] * R[c, 1] + R_d[r, 2] * R[c, 2]
+    e[3] = log3_into(R_e, e[:3])
+    for r in range(3):
+        b[3 + r] = omega_d[r] + gain * e[r]
+
+
+@njit(cache=True, fastmath=False)
+def pose_rate_rows(
+    y, jy, J_dot, S, V, mu, ref_velocity, ref_acceleration, orientation, gain, p_dot, A_dot, b_dot
+):  # pragma: no cover - numba
+    """The pose task's rates along theta_dot = y [rad/s] (n,): p_dot = mu y, A_dot = [J_dot;
+    J_w_dot] (6, n) (J_w_dot: the angular part of V_j x S_j, V (6, n) as
+    ``kinematics._flange_jacobian_dot`` left it), b_dot = [w_d_ddot + k (w_d_dot - J y);
+    alpha_d + k Jlog3(R_e) (R_e^T omega_d - J_w y)], with jy = J y (3,) and R_e, e from
+    :func:`pose_data_rows` (same orientation tuple)."""
+    omega_d, alpha_d, R_e, e, jlog, u = orientation[1:]
+    n = y.shape[0]
+    for i in range(n):
+        p_dot[i] = mu * y[i]
+    for j in range(n):
+        for r in range(3):
+            A_dot[r, j] = J_dot[r, j]
+        A_dot[3, j] = V[4, j] * S[5, j] - V[5, j] * S[4, j]
+        A_dot[4, j] = V[5, j] * S[3, j] - V[3, j] * S[5, j]
+        A_dot[5, j] = V[3, j] * S[4, j] - V[4, j] * S[3, j]
+    for r in range(3):
+        b_dot[r] = ref_acceleration[r] + gain * (ref_velocity[r] - jy[r])
+        omega = 0.0
+        for j in range(n):
+            omega += S[3 + r, j] * y[j]
+        u[0, r] = R_e[0, r] * omega_d[0] + R_e[1, r] * omega_d[1] + R_e[2, r] * omega_d[2] - omega
+    jlog3_into(e[3], e[:3], jlog)
+    for r in range(3):
+        e_dot = jlog[r, 0] * u[0, 0] + jlog[r, 1] * u[0, 1] + jlog[r, 2] * u[0, 2]
+        b_dot[3 + r] = alpha_d[r] + gain * e_dot
+
+
 @njit(cache=True, fastmath=False)
 def arm_box_step(
     dt,
@@ -242,6 +371,7 @@ def arm_box_step(
     ref_position,
     ref_velocity,
     ref_acceleration,
+    orientation,
     buffers,
     state,
     scratch,
@@ -249,8 +379,9 @@ def arm_box_step(
     """One structured solver step of an arm TVQP in one call: the data at t_k+1, the step, the
     rates at t_k+1 (what ``MeasuredArmTVQP.data``, ``_kernels.box_step``,
     ``MeasuredArmTVQP.rates`` and ``_kernels.rates_box`` do in turn, by the same kernels), for
-    eq. 21 (phase_pull < 0: y = theta_dot, n = n_joints) or the time-scaled problem
-    (phase_pull = w_s > 0: y = [theta_dot; s_dot], n = n_joints + 1, :mod:`.time_scaling`).
+    eq. 21 (phase_pull < 0: y = theta_dot, n = n_joints, m = 3), the pose task (phase_pull <
+    0 and A of 6 rows: m = 6, :mod:`.pose_task`) or the time-scaled problem (phase_pull = w_s
+    > 0: y = [theta_dot; s_dot], n = n_joints + 1, :mod:`.time_scaling`).
 
     Arguments: dt = t_k+1 - t_meas [s], mu [1/s], the task gain k [1/s], phase_pull, the
     measurement theta_meas [rad] and command [rad/s] (n_joints,);
@@ -259,9 +390,10 @@ def arm_box_step(
     ``kinematics._chain_pass`` from ``parent`` to ``op`` (support the eighth), then the
     pass's parent columns (n_joints,));
     ref_* = the path sample (position [m], velocity [m/s], acceleration [m/s^2]) (3,) each, at
-    t_k+1 or at the phase s(t_k+1);
-    buffers = (theta (n_joints,), rows (5, 2n), position (3,), rotation (3, 3), J (m,
-    n_joints), S (6, n_joints), V (6, n_joints), J_dot (m, n_joints), A and A_dot (m, n; J and
+    t_k+1 or at the phase s(t_k+1); orientation: the pose task's desired orientation and
+    scratch (:func:`pose_data_rows`; unused by the other rows);
+    buffers = (theta (n_joints,), rows (5, 2n), position (3,), rotation (3, 3), J (3,
+    n_joints), S (6, n_joints), V (6, n_joints), J_dot (3, n_joints), A and A_dot (m, n; J and
     J_dot themselves for eq. 21), pb (4, >= n), Om (n, n), dOm (n, n) zero);
     state = (z, correction, goal, qz_rho, om0, A0) and scratch = (prm, eps, lam1, lam2, vec,
     mats, piv, smat, spiv, stats): ``_kernels.box_step``'s arguments before and after the data.
@@ -283,8 +415,9 @@ def arm_box_step(
     theta, rows, position, rotation, J, S, V, J_dot, A, A_dot, pb, Om, dOm = buffers
     nj = theta.shape[0]
     n = Om.shape[0]
-    m = J.shape[0]
+    m = A.shape[0]
     scaled = phase_pull >= 0.0
+    pose = m == 6
     flat = predict_theta(theta_meas, command, dt, flat_lower, flat_upper, theta)
     d, slope, d_dot = rows[0], rows[1], rows[2]
     if not flat:
@@ -311,6 +444,23 @@ def arm_box_step(
         phase_data_rows(
             theta, theta0, mu, phase_pull, position, J, ref_position, ref_velocity, gain, p, A, b
         )
+    elif pose:
+        pose_data_rows(
+            theta,
+            theta0,
+            mu,
+            position,
+            rotation,
+            J,
+            S,
+            ref_position,
+            ref_velocity,
+            orientation,
+            gain,
+            p,
+            A,
+            b,
+        )
     else:
         position_data_rows(theta, theta0, mu, position, ref_position, ref_velocity, gain, p, b)
     box_step(*state, Om, p, A, b, d, *scratch)
@@ -320,8 +470,8 @@ def arm_box_step(
     y = z[:n]
     theta_dot = z[:nj]
     _flange_jacobian_dot(S, pass_parent, support, position, J, theta_dot, V, J_dot)
-    jy = vec[8, :m]  # free after the step (box_step's sv scratch)
-    for r in range(m):
+    jy = vec[8, :3]  # free after the step (box_step's sv scratch)
+    for r in range(3):
         acc = 0.0
         for j in range(nj):
             acc += J[r, j] * theta_dot[j]
@@ -329,6 +479,22 @@ def arm_box_step(
     if scaled:
         phase_rate_rows(
             y, jy, J_dot, mu, ref_velocity, ref_acceleration, gain, p_dot, A_dot, b_dot
+        )
+    elif pose:
+        pose_rate_rows(
+            y,
+            jy,
+            J_dot,
+            S,
+            V,
+            mu,
+            ref_velocity,
+            ref_acceleration,
+            orientation,
+            gain,
+            p_dot,
+            A_dot,
+            b_dot,
         )
     else:
         position_rate_rows(y, jy, mu, ref_velocity, ref_acceleration, gain, p_dot, b_dot)

@@ -490,6 +490,7 @@ class MeasuredArmTVQP(TVQP):
         if fused is None:
             return False
         ref = self._path(self._path_time(t1))
+        self._step_orientation(t1, fused.orientation)
         args = (
             t1 - self._t_meas,
             float(self.mu),
@@ -501,6 +502,7 @@ class MeasuredArmTVQP(TVQP):
             ref.position,
             ref.velocity,
             ref.acceleration,
+            fused.orientation,
             fused.buffers,
             state,
             scratch,
@@ -518,6 +520,10 @@ class MeasuredArmTVQP(TVQP):
         self._last_t = t1
         self._last_slot, self._fused_pending = None, True
         return True
+
+    def _step_orientation(self, t1: float, orientation: tuple) -> None:
+        """Fill the compiled step's desired orientation (R_d (3, 3), omega_d (3,), alpha_d
+        (3,): the first three of ``orientation``) at t1 [s]: the pose task's; nothing here."""
 
     def _fused_slot(self) -> _Slot:
         """The slot of the last compiled step's pass at theta(_last_t) (d copied: data()
@@ -579,11 +585,12 @@ class _FusedStep:
     kinematics pass's constants (``compiled_pass_operands``); buffers: the predicted theta,
     rows (5, 2n) [d, dd/dtheta, d_dot, joint d, joint slope], the pass (a
     :class:`~.kinematics.FlangePass` filled by the compiled call), (6, n_joints) scratch,
-    J_dot (m, n_joints), A and A_dot (m, n; J and J_dot themselves for eq. 21), pb (4, n)
-    [p, p_dot, b, b_dot (first m entries)], Omega and Omega_dot.
+    J_dot (3, n_joints), A and A_dot (m, n; J and J_dot themselves for eq. 21), pb (4, n)
+    [p, p_dot, b, b_dot (first m entries)], Omega and Omega_dot; orientation: the pose
+    task's desired orientation and its scratch.
     """
 
-    __slots__ = ("buffers", "call", "constants", "kin_pass", "rows")
+    __slots__ = ("buffers", "call", "constants", "kin_pass", "orientation", "rows")
 
     def __init__(self, problem: MeasuredArmTVQP, chain: tuple, pass_parent: Array) -> None:
         n, m, nj = problem.n, problem.m, problem.joints
@@ -602,10 +609,22 @@ class _FusedStep:
         # step: the solver's arrays and these are float64 and C-ordered for good
         self.call: Callable[..., bool] | None = None
         self.rows = np.zeros((5, 2 * n))
-        jacobian_dot = np.zeros((m, nj))
-        scaled = problem._step_phase_pull >= 0.0
-        A = np.zeros((m, n)) if scaled else kp.jacobian
-        A_dot = np.zeros((m, n)) if scaled else jacobian_dot
+        jacobian_dot = np.zeros((3, nj))
+        # eq. 21's A and A_dot are J and J_dot; the time-scaled and pose rows have their own
+        own_rows = problem._step_phase_pull >= 0.0 or m != 3
+        A = np.zeros((m, n)) if own_rows else kp.jacobian
+        A_dot = np.zeros((m, n)) if own_rows else jacobian_dot
+        # the pose task's R_d, omega_d, alpha_d (filled per step) and its scratch: R_e, e =
+        # [log3(R_e); angle], Jlog3, u (see _problem_kernels.pose_data_rows)
+        self.orientation = (
+            np.eye(3),
+            np.zeros(3),
+            np.zeros(3),
+            np.zeros((3, 3)),
+            np.zeros(4),
+            np.zeros((3, 3)),
+            np.zeros((2, 3)),
+        )
         self.buffers = (
             problem._theta_buf,
             self.rows,

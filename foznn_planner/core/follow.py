@@ -140,10 +140,21 @@ class LiveTarget:
             task_gain=task.task_gain,
         )
 
-    def measure(self, problem: CyclicMotionTVQP, tau: float, q: Array, status: Array) -> None:
-        """The measured orientation (pose task) and ||log3(R_d R^T)|| at tau into ``status``."""
+    def measure(
+        self,
+        problem: CyclicMotionTVQP,
+        tau: float,
+        q: Array,
+        status: Array,
+        rotation: Array | None = None,
+    ) -> None:
+        """The measured orientation (pose task) and ||log3(R_d R^T)|| at tau into ``status``;
+        ``rotation``: the flange orientation R(q) (3, 3) when the caller has it (else it is
+        computed here)."""
         if isinstance(problem, PoseMotionTVQP):
-            self.rotation[:] = self.kinematics.flange_rotation(q)
+            self.rotation[:] = (
+                rotation if rotation is not None else self.kinematics.flange_rotation(q)
+            )
             self._rotation_measured = True
             R_d = problem.desired_orientation(tau).rotation
             status[_ORIENTATION_ERROR] = float(np.linalg.norm(pin.log3(R_d @ self.rotation.T)))

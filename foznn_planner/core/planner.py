@@ -863,7 +863,9 @@ class Planner:
         desired = out.flange_desired
         desired[:] = self._problem.desired(self._phase).position
         measure = self._measure_call
+        rotation = None
         if measure is not None:  # one compiled call (position-only kinematics pass)
+            rotation = self._measure_scratch[0]  # R(q), which the pass forms on the way
             error = measure(
                 self._q_ref,
                 dt,
@@ -881,7 +883,7 @@ class Planner:
             difference = np.subtract(actual, desired, out=self._flange_error)
             error = math.sqrt(float(difference.dot(difference)))  # as np.linalg.norm forms it
         out.status[_TRACKING_ERROR] = error
-        self._live.measure(self._problem, self.tau, q, out.status)
+        self._live.measure(self._problem, self.tau, q, out.status, rotation)
         return error
 
 

@@ -129,6 +129,8 @@ class PoseMotionTVQP(CyclicMotionTVQP):
 
     structure = "box"
     _rows_copy_kinematics = True  # A and b are filled into new arrays
+    #: the task the compiled step's pose rows know (_problem_kernels.pose_data_rows)
+    task_type = FlangePoseTask
 
     def __init__(
         self,
@@ -160,9 +162,25 @@ class PoseMotionTVQP(CyclicMotionTVQP):
         task = FlangePoseTask(path, orientation, task_gain)
         return cls.with_task(kinematics, task, theta0, bounds, mu=mu)
 
+    @classmethod
+    def from_path(
+        cls, kinematics: KinematicsModel, path: DesiredPath, theta0: ArrayLike, **options: float
+    ) -> PoseMotionTVQP:
+        """The pose task on a position-only path, the start pose's orientation held
+        (``options`` as in :meth:`from_reference`)."""
+        R0 = kinematics.evaluate_pass(np.asarray(theta0, dtype=float)).rotation
+        return cls.from_reference(kinematics, path, ConstantOrientation(R0), theta0, **options)
+
     def desired_orientation(self, t: float) -> OrientationSample:
         """R_d, omega_d, omega_d_dot at t [s] (cached per t)."""
         return self._orientation_sample.at(t)
+
+    def _step_orientation(self, t1: float, orientation: tuple) -> None:
+        """R_d, omega_d, omega_d_dot at t1 [s] into the compiled step's orientation buffers."""
+        sample = self.desired_orientation(t1)
+        np.copyto(orientation[0], sample.rotation)
+        np.copyto(orientation[1], sample.angular_velocity)
+        np.copyto(orientation[2], sample.angular_acceleration)
 
     def _data_rows(
         self, theta: Array, slot: _Slot, ref: PathSample, t: float
