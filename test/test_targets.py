@@ -193,6 +193,53 @@ def test_filter_out_of_reach_stale_and_leash():
     assert np.linalg.norm(ref.sample(H * 402).position - p0) <= cfg.leash + 1e-9
 
 
+def test_filter_angular_leash_holds_the_orientation_near_the_arm():
+    """An arm whose orientation is stuck at R0 while the target turns 1 rad away: the
+    reference turns up to the angular leash and waits there (limited)."""
+    cfg = TargetConfig()
+    p0 = np.array([0.6, -0.1, 0.4])
+    ref = TargetReference(p0, np.eye(3), cfg, SHOULDER)
+    slot = TargetSlot()
+    turned = pin.exp3(np.array([0.0, 0.0, 1.0]))
+    slot.offer(0.0, 0.0, "base_link", p0, pin.Quaternion(turned).coeffs())
+    for k in range(3000):
+        ref.advance(k * H, H, 0.0, slot.latest(), w_meas=p0, R_meas=np.eye(3))
+    assert ref.flags & TargetFlag.LIMITED
+    angle = np.linalg.norm(pin.log3(ref.orientation(3000 * H).rotation))
+    assert 0.5 * cfg.angular_leash < angle <= cfg.angular_leash + 1e-6
+
+
+def test_filter_samples_are_fresh_arrays_and_the_maps_match_pinocchio():
+    """A sample handed out stays as it was after the next advance (the piece's state is
+    updated in place); the compiled exp3 matches Pinocchio's; R_d after an advance is
+    exp3(omega s + alpha s^2 / 2) R of the piece."""
+    from foznn_planner.core._target_kernels import exp3_into
+
+    rng = np.random.default_rng(4)
+    out = np.zeros((3, 3))
+    for angle in (0.0, 1e-9, 1e-5, 1e-4, 1e-3, 0.3, 2.0, math.pi):
+        x = rng.normal(size=3)
+        x *= angle / np.linalg.norm(x)
+        exp3_into(x, out)
+        np.testing.assert_allclose(out, pin.exp3(x), rtol=0, atol=1e-15)
+    ref = TargetReference([0.6, 0.0, 0.4], np.eye(3), TargetConfig(), SHOULDER)
+    slot = TargetSlot()
+    slot.offer(0.0, 0.0, "base_link", [0.5, 0.1, 0.45], [0.1, 0.0, 0.0, 0.995])
+    for k in range(20):
+        ref.advance(k * H, H, k * H, slot.latest())
+    s, o = ref.sample(20 * H), ref.orientation(20 * H)
+    kept = [a.copy() for a in (*s, *o)]
+    ref.advance(20 * H, H, 20 * H, slot.latest())
+    for a, b in zip((*s, *o), kept, strict=True):
+        assert np.array_equal(a, b)
+    start, later = ref.orientation(20 * H), ref.orientation(20.5 * H)
+    w, alpha = start.angular_velocity, start.angular_acceleration
+    dt = 0.5 * H
+    expected = pin.exp3(w * dt + 0.5 * dt * dt * alpha) @ start.rotation
+    np.testing.assert_allclose(later.rotation, expected, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(later.angular_velocity, w + dt * alpha, rtol=0, atol=1e-15)
+
+
 # ---------------------------------------------------------------- pose task
 class _SpinRef:
     """R_d(t) = exp3(w t) R0 (constant angular velocity: exactly consistent)."""

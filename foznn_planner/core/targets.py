@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Follow a live target: the target slot, its checks and the reference filter (pure: numpy and
-Pinocchio's SO(3) maps, no rclpy).
+"""Follow a live target: the target slot, its checks and the reference filter (pure: numpy,
+Pinocchio's SO(3) maps in the slot, no rclpy; the filter's piece and samples are compiled in
+:mod:`._target_kernels`).
 
 A target is a flange position p_t [m] (3,) and optionally an orientation R_t (3, 3), base frame,
 streamed at any rate (a ROS topic, a recorded CSV).  The planner does not feed it to the TVQP
@@ -74,6 +75,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from . import _target_kernels as _tk
 from .paths import EndlessPath, PathSample
 from .problem import Array
 
@@ -311,26 +313,6 @@ def _norm(x: Array) -> float:
     return math.sqrt(float(x @ x))
 
 
-def _clip_norm(x: Array, bound: float) -> Array:
-    norm = _norm(x)
-    return x * (bound / norm) if norm > bound else x
-
-
-def _filter_acceleration(
-    e: Array, v: Array, v_t: Array, v_max: float, a_max: float, lam: float, h: float
-) -> Array:
-    """The filter law of the module docstring: acceleration (3,) from the error e, the filter
-    velocity v and the target velocity v_t, for a piece of length h [s]."""
-    dist = _norm(e)
-    v_ref = v_t
-    if dist > 0.0:
-        speed = min(v_max, 0.5 * lam * dist, math.sqrt(a_max * dist))  # a_brake = a_max / 2
-        v_ref = v_t + (speed / dist) * e
-    v_ref = _clip_norm(v_ref, v_max)
-    gain = min(2.0 * lam, 1.0 / h)  # gain h <= 1: v stays between v and v_ref
-    return _clip_norm(gain * (v_ref - v), a_max)
-
-
 class TargetReference(EndlessPath):
     """The desired flange pose of ``path_kind: target`` (see the module docstring).
 
@@ -348,60 +330,48 @@ class TargetReference(EndlessPath):
         self, p0: ArrayLike, R0: ArrayLike, config: TargetConfig, shoulder: ArrayLike
     ) -> None:
         self.p0 = np.array(p0, dtype=float)
-        self.config = config
         self.shoulder = np.array(shoulder, dtype=float)
-        # the current piece: start time, position, velocity, acceleration, rotation, omega, alpha
+        # the current piece (_target_kernels): its start time, rows position, velocity,
+        # acceleration, omega, alpha and the filter input, and its start orientation
         self._t0 = 0.0
-        self._p = self.p0.copy()
-        self._v = np.zeros(3)
-        self._a = np.zeros(3)
+        self._state = np.zeros((6, 3))
+        self._state[_tk.P] = self.p0
+        self._state[_tk.INPUT] = self.p0
         self._R = np.array(R0, dtype=float)
-        self._w = np.zeros(3)
-        self._alpha = np.zeros(3)
         self._hold_p = self.p0.copy()  # the filter input without a fresh target
         self._hold_R = self._R.copy()
+        # the kernels' inputs (p_t, v_t, w_t, w_meas), (R_t, R_meas) and scratch
+        self._inputs = np.zeros((4, 3))
+        self._rotations = np.zeros((2, 3, 3))
+        self._work = np.zeros((5, 3, 3))
+        self._orientation_work = np.zeros((2, 3, 3))
+        self.configure(config)
         self.flags = 0
         self.target: Target | None = None
-        self.target_position = self.p0.copy()
+
+    @property
+    def target_position(self) -> Array:
+        """The filter input of the last :meth:`advance` [m] (3,) (a copy)."""
+        return self._state[_tk.INPUT].copy()
 
     def configure(self, config: TargetConfig) -> None:
         """New bounds from the next :meth:`advance` (the state stays)."""
         self.config = config
+        self._settings = np.array([float(getattr(config, name)) for name in _tk.SETTINGS])
 
     def sample(self, t: float) -> PathSample:
         """w_d, w_d_dot, w_d_ddot at planner time t [s] on the current piece (before it: its
         start; after it: extrapolated with its acceleration)."""
-        s = max(float(t) - self._t0, 0.0)
-        return PathSample(
-            self._p + s * self._v + (0.5 * s * s) * self._a, self._v + s * self._a, self._a
-        )
+        out = np.empty((3, 3))
+        _tk.piece_sample(max(float(t) - self._t0, 0.0), self._state, out)
+        return PathSample(*out)
 
     def orientation(self, t: float) -> OrientationSample:
         """R_d, omega_d, omega_d_dot at planner time t [s] on the current piece."""
+        rotation, rates = np.empty((3, 3)), np.empty((2, 3))
         s = max(float(t) - self._t0, 0.0)
-        if s == 0.0:
-            return OrientationSample(self._R, self._w, self._alpha)
-        rot = pin.exp3(s * self._w + (0.5 * s * s) * self._alpha)
-        return OrientationSample(rot @ self._R, self._w + s * self._alpha, self._alpha)
-
-    def _shape_position(self, p_t: Array, w_meas: Array | None) -> Array:
-        cfg = self.config
-        r = p_t - self.shoulder
-        dist = _norm(r)
-        if dist > cfg.reach_max or dist < cfg.reach_min:
-            self.flags |= TargetFlag.OUT_OF_REACH
-            if dist < 1e-9:  # straight above the shoulder: push up
-                r, dist = np.array([0.0, 0.0, 1.0]), 1.0
-            p_t = self.shoulder + r * (min(max(dist, cfg.reach_min), cfg.reach_max) / dist)
-        if w_meas is not None:
-            lead = p_t - w_meas
-            if _norm(lead) > cfg.leash:
-                p_desired = self.sample(self._t0).position
-                # limited only when the reference itself is at the end of the leash
-                if _norm(p_desired - w_meas) > 0.5 * cfg.leash:
-                    self.flags |= TargetFlag.LIMITED
-                    p_t = w_meas + _clip_norm(lead, cfg.leash)
-        return p_t
+        _tk.piece_orientation(s, self._state, self._R, self._orientation_work, rotation, rates)
+        return OrientationSample(rotation, rates[0], rates[1])
 
     def advance(
         self,
@@ -423,61 +393,51 @@ class TargetReference(EndlessPath):
         """
         cfg = self.config
         h = max(float(h), 1e-9)
-        # the state at tau (continuous: the end of the previous piece)
-        ps = self.sample(tau)
-        os = self.orientation(tau)
-        self._p, self._v = ps.position.copy(), ps.velocity.copy()
-        self._R, self._w = os.rotation.copy(), os.angular_velocity.copy()
+        s = max(float(tau) - self._t0, 0.0)  # the piece so far: the state at tau continues it
         self._t0 = float(tau)
-        self.flags = 0
-        v_t = w_t = _ZERO3
+        flags = 0
+        inputs, rotations = self._inputs, self._rotations
+        p_t, v_t, w_t, R_t = self._hold_p, _ZERO3, _ZERO3, self._hold_R
+        lead = 0.0
         if target is not None:
             self.target = target
             age = float(now) - target.received
-            self._hold_p = target.position
+            self._hold_p = p_t = target.position
             if target.rotation is not None:
-                self._hold_R = target.rotation
+                self._hold_R = R_t = target.rotation
             if age <= cfg.timeout:
-                self.flags |= TargetFlag.FRESH
+                flags |= TargetFlag.FRESH
                 lead = max(age, 0.0)  # extrapolate to now with the velocity estimate
                 p_t = target.position + lead * target.velocity
                 v_t, w_t = target.velocity, target.angular_velocity
-                R_t = self._hold_R
-                if target.rotation is not None and lead > 0.0:
-                    R_t = pin.exp3(lead * w_t) @ target.rotation
+                if target.rotation is None:
+                    lead = 0.0  # (the held orientation does not turn)
             else:
-                self.flags |= TargetFlag.STALE
+                flags |= TargetFlag.STALE
                 p_t, R_t = self._hold_p, self._hold_R
-        else:
-            p_t, R_t = self._hold_p, self._hold_R
-        p_t = self._shape_position(np.asarray(p_t, dtype=float), w_meas)
-        if self.flags & (TargetFlag.OUT_OF_REACH | TargetFlag.LIMITED):
-            v_t = _ZERO3
-        self.target_position = p_t
-        lam = cfg.bandwidth
-        self._a = _filter_acceleration(
-            p_t - self._p, self._v, v_t, cfg.max_velocity, cfg.max_acceleration, lam, h
-        )
-        e_rot = pin.log3(R_t @ self._R.T)
-        if R_meas is not None:
-            lead_rot = pin.log3(R_t @ R_meas.T)
-            if _norm(lead_rot) > cfg.angular_leash:
-                lag = _norm(pin.log3(self._R @ R_meas.T))
-                if lag > 0.5 * cfg.angular_leash:
-                    self.flags |= TargetFlag.LIMITED
-                    R_t = pin.exp3(_clip_norm(lead_rot, cfg.angular_leash)) @ R_meas
-                    e_rot = pin.log3(R_t @ self._R.T)
-                    w_t = _ZERO3
-        self._alpha = _filter_acceleration(
-            e_rot,
-            self._w,
-            w_t,
-            cfg.max_angular_velocity,
-            cfg.max_angular_acceleration,
-            lam,
+        inputs[0], inputs[1], inputs[2] = p_t, v_t, w_t
+        rotations[0] = R_t
+        use_leash, use_angular_leash = w_meas is not None, R_meas is not None
+        if use_leash:
+            inputs[3] = w_meas
+        if use_angular_leash:
+            rotations[1] = R_meas
+        flags |= _tk.advance_piece(
+            s,
+            self._state,
+            self._R,
+            inputs,
+            rotations,
+            lead,
+            use_leash,
+            use_angular_leash,
+            self._settings,
+            self.shoulder,
             h,
+            self._work,
         )
-        return self.flags
+        self.flags = flags
+        return flags
 
 
 def read_stream_csv(path: str) -> Array:
