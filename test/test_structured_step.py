@@ -518,6 +518,17 @@ def test_the_compiled_pose_step_equals_the_separate_calls(case, start, size, per
         assert fused[2].any()
 
 
+def test_the_pose_problem_from_a_path_holds_the_start_orientation():
+    kin = ArmKinematics()
+    path = CloverPath(kin.evaluate(THETA0).position, size=0.1, period=10.0)
+    problem = PoseMotionTVQP.from_path(kin, path, THETA0, task_gain=80.0, mu=1.0)
+    assert (problem.n, problem.m) == (7, 6) and problem.task_gain == 80.0
+    for t in (0.0, 3.0):
+        sample = problem.desired_orientation(t)
+        np.testing.assert_allclose(sample.rotation, kin.flange_rotation(THETA0), atol=1e-14)
+        assert not sample.angular_velocity.any()
+
+
 @pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
 def test_the_compiled_log3_and_jlog3_match_pinocchio():
     """The pose rows' log3 and Jlog3 against Pinocchio's, from 1e-9 rad to pi (near pi the
