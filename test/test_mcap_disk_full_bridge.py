@@ -8,6 +8,7 @@ fails with ``EFBIG``, as one past a full disk fails with ``ENOSPC``).
 
 from __future__ import annotations
 
+import bisect
 import os
 import re
 import resource
@@ -85,8 +86,17 @@ def test_disk_full_log_stops_cleanly_arm_held_exit_3(tmp_path):
                 planner.spin_for(1.0)  # still commanded after the failure
                 phase["send"] = False
                 assert _wait_for(err_path, "holding position", 5.0, planner)
-                planner.spin_for(1.0)
-                late = [m for t, m in planner.states if t > failed_at + 1.5]
+                planner.spin_for(1.0)  # the hold settles
+
+                def first_late() -> int:  # the first state received 1.5 s after the failure
+                    return bisect.bisect_right(
+                        planner.states, failed_at + 1.5, key=lambda state: state[0]
+                    )
+
+                # the simulation goes on: states keep coming (waited for until 100 came, as
+                # slowly as a loaded machine delivers them to this process)
+                planner.spin_until(lambda: len(planner.states) - first_late() > 100, 20.0)
+                late = [m for _, m in planner.states[first_late() :]]
             proc.send_signal(signal.SIGINT)
             rc = proc.wait(30.0)
         finally:
