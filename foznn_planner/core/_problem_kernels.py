@@ -29,6 +29,7 @@ __all__ = [
     "arm_box_step",
     "jlog3_into",
     "log3_into",
+    "log3_of_product",
     "phase_data_rows",
     "phase_rate_rows",
     "pose_data_rows",
@@ -278,6 +279,16 @@ def log3_into(R, out):  # pragma: no cover - numba
 
 
 @njit(cache=True, fastmath=False)
+def log3_of_product(R1, R2, product, out):  # pragma: no cover - numba
+    """out = log3(R1 R2^T) (3,) for rotations R1, R2 (3, 3); the product R1 R2^T is left in
+    ``product`` (3, 3); returns its angle [rad]."""
+    for r in range(3):
+        for k in range(3):
+            product[r, k] = R1[r, 0] * R2[k, 0] + R1[r, 1] * R2[k, 1] + R1[r, 2] * R2[k, 2]
+    return log3_into(product, out)
+
+
+@njit(cache=True, fastmath=False)
 def jlog3_into(theta, log, out):  # pragma: no cover - numba
     """Pinocchio's Jlog3 (the right Jacobian of log3) at the rotation vector log = theta a
     (3,), theta [rad] its norm, into out (3, 3): alpha log log^T + beta I + [log]x / 2 with
@@ -321,9 +332,7 @@ def pose_data_rows(
             A[r, j] = J[r, j]
             A[3 + r, j] = S[3 + r, j]
         b[r] = ref_velocity[r] + gain * (ref_position[r] - w[r])
-        for c in range(3):
-            R_e[r, c] = R_d[r, 0] * R[c, 0] + R_d[r, 1] * R[c, 1] + R_d[r, 2] * R[c, 2]
-    e[3] = log3_into(R_e, e[:3])
+    e[3] = log3_of_product(R_d, R, R_e, e[:3])
     for r in range(3):
         b[3 + r] = omega_d[r] + gain * e[r]
 

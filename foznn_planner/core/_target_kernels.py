@@ -7,7 +7,7 @@ times per tick (the data at t_k+1, the desired point at t_k).  In numpy and Pino
 (:func:`advance_piece`) and one call a sample (:func:`piece_sample`,
 :func:`piece_orientation`).  The maths is the module docstring's of :mod:`.targets`, in the
 same order; the SO(3) maps are :func:`exp3_into` (Rodrigues) and
-:func:`._problem_kernels.log3_into`.
+:func:`._problem_kernels.log3_of_product`.
 
 Without numba (``_kernels.AVAILABLE`` False) the same functions run as plain Python.
 """
@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 
 from ._kernels import njit
-from ._problem_kernels import log3_into
+from ._problem_kernels import log3_of_product
 
 __all__ = ["advance_piece", "exp3_into", "piece_orientation", "piece_sample"]
 
@@ -71,15 +71,6 @@ def _rotate(M, R, out):  # pragma: no cover - numba
     for r in range(3):
         for k in range(3):
             out[r, k] = M[r, 0] * R[0, k] + M[r, 1] * R[1, k] + M[r, 2] * R[2, k]
-
-
-@njit(cache=True, fastmath=False)
-def _log3_of_product(R1, R2, tmp, out):  # pragma: no cover - numba
-    """out = log3(R1 R2^T) (3,); tmp (3, 3) scratch; returns its angle [rad]."""
-    for r in range(3):
-        for k in range(3):
-            tmp[r, k] = R1[r, 0] * R2[k, 0] + R1[r, 1] * R2[k, 1] + R1[r, 2] * R2[k, 2]
-    return log3_into(tmp, out)
 
 
 @njit(cache=True, fastmath=False)
@@ -227,18 +218,18 @@ def advance_piece(
     for i in range(3):
         e[i] = x[i] - p[i]
     _filter_acceleration(e, v, v_t, v_max, a_max, lam, h, state[A])
-    _log3_of_product(R_t, R, tmp, e)
+    log3_of_product(R_t, R, tmp, e)
     if use_angular_leash:
         lead_r = vec[1]
-        _log3_of_product(R_t, R_meas, tmp, lead_r)
+        log3_of_product(R_t, R_meas, tmp, lead_r)
         if _norm3(lead_r) > angular_leash:
-            lag = _log3_of_product(R, R_meas, tmp, r)
+            lag = log3_of_product(R, R_meas, tmp, r)
             if lag > 0.5 * angular_leash:
                 flags |= _LIMITED
                 _clip_norm(lead_r, angular_leash)
                 exp3_into(lead_r, tmp)
                 _rotate(tmp, R_meas, R_t)
-                _log3_of_product(R_t, R, tmp, e)
+                log3_of_product(R_t, R, tmp, e)
                 for i in range(3):
                     w_t[i] = 0.0
     _filter_acceleration(e, w, w_t, w_max, alpha_max, lam, h, state[ALPHA])
