@@ -47,7 +47,14 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # compare_* modules next to this file
 
-from compare_entries import Entry, Scenario, StreamReference, desired_for, make_entry
+from compare_entries import (
+    Entry,
+    Scenario,
+    StreamReference,
+    ZNNCoreEntry,
+    desired_for,
+    make_entry,
+)
 from compare_scaling import (
     chain_scaling,
     fit_exponent,
@@ -78,6 +85,8 @@ __all__ = [
 
 #: The reference row every ratio is taken against.
 OURS = "FOZNN PTC"
+#: The solver tick alone (:class:`compare_entries.ZNNCoreEntry`).
+CORE = ZNNCoreEntry.name
 #: Median ratios within 1 +- TIE count as "on par" in the generated verdict.
 TIE = 0.05
 #: A command counts as violating the velocity bound when |y| > bound (1 + VEL_TOL).
@@ -158,6 +167,7 @@ def default_entries() -> tuple[tuple[str, dict], ...]:
     """Ours (PTC and ref39, without and with the paper's noise), the QP baselines, the peers."""
     return (
         ("znn", {"scheme": "ptc", "noise": "none"}),
+        ("znn-core", {}),
         ("znn", {"scheme": "ptc", "noise": "none", "time_scaling": True}),
         ("znn", {"scheme": "ref39", "noise": "none"}),
         ("znn", {"scheme": "ptc", "noise": _PAPER_NOISE}),
@@ -421,12 +431,15 @@ def build_entries(
                 )
                 continue
             kind, options = "pink", {"solver": pink_best}
-        if scenario.path == "stream" and (kind == "qp-ts" or options.get("time_scaling")):
-            continue  # time scaling is for the built-in paths; a stream has its own filter
+        if scenario.path == "stream" and (
+            kind in ("qp-ts", "znn-core") or options.get("time_scaling")
+        ):
+            continue  # time scaling and the bare solver tick are for the built-in paths
         e = make_entry(kind, scenario, **options)
         if isinstance(e, str):
             label = {
                 "znn": "FOZNN",
+                "znn-core": "FOZNN core",
                 "qp": "QP per tick",
                 "qp-ts": "QP per tick time-scaled",
                 "pink": "pink",
@@ -757,9 +770,29 @@ def _verdict(results: dict) -> list[str]:
                 else "; no entry tracks better by more than 10 %"
             )
             + f"; limit violations: {viol}."
+            + _core_sentence(rows)
             + infeasible
         )
     return out
+
+
+def _core_sentence(rows: dict[str, dict]) -> str:
+    """The solver tick alone against the QP per tick (DAQP) and OInK, where it ran."""
+    core = rows.get(CORE)
+    if core is None:
+        return ""
+    parts = [
+        f"{name} {rows[name]['step_median_us']:.1f} µs: core ÷ it "
+        f"{core['step_median_us'] / rows[name]['step_median_us']:.2f}"
+        for name in ("QP per tick (daqp)", "OInK (roboplan, ProxQP)")
+        if name in rows
+    ]
+    return (
+        f" The solver tick alone ({CORE}, the QP per tick's scope): median "
+        f"{core['step_median_us']:.1f} µs, p99 {core['step_p99_us']:.1f} µs"
+        + (f" against {'; '.join(parts)}" if parts else "")
+        + f"; tracking RMS {core['tracking_rms_m']:.2e} m."
+    )
 
 
 def _ratio_table(results: dict) -> str:
@@ -899,9 +932,14 @@ def write_report(
         "ψ = μ (θ − θ0) term of eq. 21, μ = 1).",
         "- Plant: θ_k+1 = θ_k + h θ̇_k (ideal, kinematic). Start: ROS initial pose "
         "[0, −40, 0, 90, 0, 40, 0] deg, at rest; ours starts from the QP reference z*(0).",
-        "- Ours is driven as in `experiments/rizon.py`: set_measurement + one ZNNSolver step per "
-        "tick, then the command guard (clip to the smoothed bounds d±(θ_k); counted as "
-        "'guard clips').",
+        "- Ours (the FOZNN rows) is the planner's robot tick, `Planner.step`, as in "
+        "`experiments/rizon.py` and the planner node: the plausibility gate, the safety checks, "
+        "the reference and the tracking error, the command guard (clip to the smoothed bounds "
+        "d±(θ_k); counted as 'guard clips') and the position guard, set_measurement + one "
+        "ZNNSolver step, the status. `FOZNN PTC core (solver tick only)` times the solver tick "
+        "alone, the QP per tick's scope: set_measurement + one ZNNSolver step on the planner's "
+        "own problem and solver, the command clipped to |θ̇| ≤ 0.65 rad/s; none of the planner's "
+        "layer around it (which no other entry has either).",
         "- Timed: everything an entry does to go from θ_k to θ̇_k (kinematics, QP data, solve). "
         f"All entries run in one process, interleaved in blocks of {results['config']['block']} "
         "ticks (order rotated each block; each entry has its own plant), GC off while timing.",
@@ -1099,7 +1137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--entries",
         nargs="+",
         default=None,
-        help="only entries of these kinds: znn qp qp-ts pink pink-best mink oink",
+        help="only entries of these kinds: znn znn-core qp qp-ts pink pink-best mink oink",
     )
     parser.add_argument(
         "--paths",

@@ -71,6 +71,7 @@ __all__ = [
     "QPEntry",
     "Scenario",
     "TimeScaledQPEntry",
+    "ZNNCoreEntry",
     "ZNNEntry",
     "limited_urdf_text",
     "make_entry",
@@ -329,6 +330,47 @@ class ZNNEntry(Entry):
     def path_time(self) -> float:
         """The path phase reached [s] (the time along the path)."""
         return self.planner.path_time
+
+
+class ZNNCoreEntry(Entry):
+    """The FOZNN's solver tick alone, in the scope of :class:`QPEntry`: the planner's own eq. 21
+    problem and PTC solver (built by ``Planner.start``, from the QP reference z*(0)), then per
+    tick ``problem.set_measurement`` with the command and one ``ZNNSolver.step``, as the
+    planner's tick calls them.  The command y_k is the one the previous step computed for the
+    predicted theta_k, clipped to |y| <= velocity_bound (the hardware clip).
+
+    Not included (the planner's layer around the solver, which no other entry has): the
+    plausibility gate, the safety checks, the reference and tracking error, the smoothed command
+    guard and the position guard, the command history and the status.  Built-in paths only (a
+    stream needs the planner's target filter).
+    """
+
+    family = "ours"
+    name = "FOZNN PTC core (solver tick only)"
+
+    def __init__(self, scenario: Scenario) -> None:
+        super().__init__(scenario)
+        if scenario.stream is not None:
+            raise ValueError("the core entry runs the built-in paths (a stream is filtered)")
+        spec = replace(scenario.spec("ptc", "none"), guard=False, time_scaling=False)
+        self._planner = Planner(spec.planner_config(), ArmKinematics())
+        self._bound = float(scenario.velocity_bound)
+        self._command = np.zeros(7)
+
+    def start(self, theta0: Array) -> Array:
+        self._planner.start(0.0, theta0)
+        problem, solver = self._planner.problem, self._planner.solver
+        assert problem is not None and solver is not None
+        self._problem, self._solver = problem, solver
+        return super().start(theta0)
+
+    def command(self, t: float, theta: Array) -> Array:
+        solver, y = self._solver, self._command
+        # the command for [t_k, t_k+1], computed at the previous tick, hardware-clipped
+        np.clip(solver.y[: y.shape[0]], -self._bound, self._bound, out=y)
+        self._problem.set_measurement(solver.t, theta, y)
+        solver.step(self.h)
+        return y
 
 
 # ---------------------------------------------------------------------------- QP per tick
@@ -685,10 +727,12 @@ class OinkEntry(Entry):
 
 def make_entry(kind: str, scenario: Scenario, **options: str) -> Entry | str:
     """Build an entry, or return ``"n/a: reason"`` when its tool is missing or cannot load the
-    robot.  kind: ``znn`` (scheme=, noise=, time_scaling=), ``qp`` (backend=), ``qp-ts`` (the
+    robot.  kind: ``znn`` (scheme=, noise=, time_scaling=), ``znn-core`` (the solver tick
+    alone), ``qp`` (backend=), ``qp-ts`` (the
     time-scaled QP by DAQP), ``pink`` / ``mink`` (solver=), ``oink``."""
     classes = {
         "znn": ZNNEntry,
+        "znn-core": ZNNCoreEntry,
         "qp": QPEntry,
         "qp-ts": TimeScaledQPEntry,
         "pink": PinkEntry,

@@ -3,17 +3,20 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 
 import numpy as np
 import pytest
 
+from foznn_planner.core._kernels import AVAILABLE as _COMPILED
 from foznn_planner.core.paths import (
     CirclePath,
     CloverPath,
     DesiredPath,
     PointToPointPath,
+    RetimedPath,
     tilted_plane_axes,
 )
 
@@ -216,3 +219,45 @@ def test_make_path_builds_every_kind_from_p0() -> None:
     )
     with pytest.raises(ValueError, match="path kind"):
         make_path("spiral", p0, 0.05, 4.0, 0.0)
+
+
+def _sample_times(period: float) -> list[float]:
+    """Before the start, the start, cycle boundaries and their neighbours, interior times."""
+    times = [-1.0, -0.0, 0.0, period, 2 * period, 3 * period + 1e-12, 7 * period - 1e-9]
+    times += list(np.random.default_rng(3).uniform(0.0, 5 * period, 60))
+    times += [k * 1e-3 for k in range(0, 25_000, 997)]  # the ticks of a 1 kHz loop
+    return times
+
+
+@pytest.mark.parametrize(
+    "path",
+    [CloverPath(P0), CloverPath(P0, size=0.08, period=4.0, tilt=0.3), CirclePath(P0, 0.12, 3.0)],
+    ids=["clover", "clover-fast", "circle"],
+)
+def test_the_compiled_planar_sample_is_the_python_one_bit_for_bit(path: DesiredPath) -> None:
+    """The compiled closed form (_path_kernels.planar_sample_at: the cycle logic and the
+    curve) gives the Python formulas' bits, at every kind of time."""
+    python = copy.copy(path)
+    python._sample_call = None  # type: ignore[attr-defined]  # the Python formulas
+    for t in _sample_times(path.period):
+        for got, expected in zip(path.sample(t), python.sample(t), strict=True):
+            np.testing.assert_array_equal(got, expected)
+
+
+@pytest.mark.skipif(not _COMPILED, reason="the planar form is the compiled sample")
+def test_the_planar_form_of_a_retimed_path_samples_the_same_bits() -> None:
+    """What the compiled solver step samples in its own call (planar_sample_at(t - shift)):
+    the re-timed path's sample, bit for bit; a second re-timing has no planar form."""
+    from foznn_planner.core._path_kernels import planar_sample_at
+
+    clover = CloverPath(P0, size=0.09, period=6.0)
+    retimed = RetimedPath(clover, 1.234)
+    form = retimed.planar_form()
+    assert form is not None and form.kind == 0 and form.shift == 1.234
+    assert clover.planar_form().shift == 0.0  # type: ignore[union-attr]
+    out = np.empty((3, 3))
+    for t in _sample_times(6.0):
+        planar_sample_at(t - form.shift, form.period, form.kind, form.size, form.frame, out)
+        np.testing.assert_array_equal(out, np.array(retimed.sample(t)))
+    assert RetimedPath(retimed, 0.5).planar_form() is None
+    assert PointToPointPath(P0, P1, 3.0).planar_form() is None

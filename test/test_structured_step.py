@@ -564,6 +564,29 @@ def test_a_path_of_other_array_layouts_takes_the_dispatched_call():
     np.testing.assert_array_equal(strided[0], plain[0])
 
 
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
+def test_the_compiled_step_samples_a_built_in_path_in_its_call_and_hands_out_copies():
+    """The clover is sampled inside the compiled call (its planar form): the problem's desired
+    sample at the step's time is the path's own, bit for bit, handed out as a copy that the
+    next step does not overwrite.  (That the trajectory is a Python-sampled path's, bit for
+    bit: the strided path's test above.)"""
+    solver = _clover_loop(True, THETA0, 0.1, 10.0, 200)[3]
+    problem = solver.problem
+    assert problem._planar is not None and solver.fused
+    t1 = solver.t
+    sample = problem.desired(t1)
+    path = problem.task.path
+    for got, expected in zip(sample, path.sample(t1), strict=True):
+        np.testing.assert_array_equal(got, expected)
+    kept = [a.copy() for a in sample]
+    problem.set_measurement(t1, problem.theta_meas, solver.y)
+    solver.step(1e-3)
+    for got, expected in zip(sample, kept, strict=True):  # not the call's buffer
+        np.testing.assert_array_equal(got, expected)
+    assert problem.desired(solver.t).position[0] != kept[0][0]
+    np.testing.assert_array_equal(problem.desired(solver.t).position, path.sample(solver.t)[0])
+
+
 @pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled flow needs numba")
 def test_the_compiled_ptc_flow_equals_the_numpy_flow():
     from foznn_planner.core.schemes import make_scheme

@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from ._kernels import AVAILABLE, box_step, njit, rates_box
+from ._path_kernels import planar_sample_at
 from .kinematics import _chain_pass, _flange_jacobian_dot
 
 __all__ = [
@@ -380,6 +381,7 @@ def arm_box_step(
     ref_position,
     ref_velocity,
     ref_acceleration,
+    path,
     orientation,
     buffers,
     state,
@@ -399,7 +401,10 @@ def arm_box_step(
     ``kinematics._chain_pass`` from ``parent`` to ``op`` (support the eighth), then the
     pass's parent columns (n_joints,));
     ref_* = the path sample (position [m], velocity [m/s], acceleration [m/s^2]) (3,) each, at
-    t_k+1 or at the phase s(t_k+1); orientation: the pose task's desired orientation and
+    t_k+1 or at the phase s(t_k+1); path = (kind, t, period, size, frame, out): kind >= 0
+    samples a built-in planar path first, ``_path_kernels.planar_sample_at(t, period, kind,
+    size, frame, out)``, into out (3, 3), whose rows ref_* then are (kind -1: ref_* as given,
+    the rest unused); orientation: the pose task's desired orientation and
     scratch (:func:`pose_data_rows`; unused by the other rows);
     buffers = (theta (n_joints,), rows (5, 2n), position (3,), rotation (3, 3), J (3,
     n_joints), S (6, n_joints), V (6, n_joints), J_dot (3, n_joints), A and A_dot (m, n; J and
@@ -416,9 +421,11 @@ def arm_box_step(
     z[:n]: J_dot (V scratch), p_dot into pb[1], A_dot, b_dot into pb[3, :m], d_dot into
     rows[2], then Q z + rho into qz_rho (``_kernels.rates_box``, Omega_dot = dOm = 0).
 
-    Returns False, having changed nothing but theta, for a non-finite prediction (the numpy
-    path then names the problem).
+    Returns False, having changed nothing but theta and the path sample, for a non-finite
+    prediction (the numpy path then names the problem).
     """
+    if path[0] >= 0:  # a built-in planar path, sampled here (ref_* are the rows of path[5])
+        planar_sample_at(path[1], path[2], path[0], path[3], path[4], path[5])
     theta0, flat_lower, flat_upper, start, width, velocity, d_flat = constants[:7]
     chain, support, pass_parent = constants[7:17], constants[14], constants[17]
     theta, rows, position, rotation, J, S, V, J_dot, A, A_dot, pb, Om, dOm = buffers

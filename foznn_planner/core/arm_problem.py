@@ -91,21 +91,40 @@ SampleT = TypeVar("SampleT")
 
 class LastSample(Generic[SampleT]):
     """A one-entry cache of a reference sampled in time: ``at(t)`` returns ``sample(t)``,
-    computed again only when t [s] differs from the last call's."""
+    computed again only when t [s] differs from the last call's; :meth:`hold` gives it a
+    sample computed elsewhere (``from_rows`` makes the sample of a copy of its rows)."""
 
-    __slots__ = ("_sample", "_t", "_value")
+    __slots__ = ("_from_rows", "_rows", "_sample", "_t", "_value")
 
-    def __init__(self, sample: Callable[[float], SampleT]) -> None:
-        self._sample = sample
+    def __init__(
+        self,
+        sample: Callable[[float], SampleT],
+        from_rows: Callable[[Array], SampleT] | None = None,
+    ) -> None:
+        self._sample, self._from_rows = sample, from_rows
         self._t = math.nan  # never equal: the first call computes
         self._value: SampleT | None = None
+        self._rows: Array | None = None
 
     def at(self, t: float) -> SampleT:
         """sample(t), cached for the last t."""
         if t != self._t:
             self._value = self._sample(t)
             self._t = t
+        elif self._value is None:  # held rows (hold): their copy, made on the first ask
+            assert self._from_rows is not None and self._rows is not None
+            self._value = self._from_rows(self._rows.copy())
         return self._value  # type: ignore[return-value]  # set by the first call
+
+    def hold(self, t: float, rows: Array) -> None:
+        """The sample at t [s] is in ``rows``, a buffer its owner refills later (needs
+        ``from_rows``): :meth:`at` copies it when first asked."""
+        self._t, self._value, self._rows = t, None, rows
+
+
+def _path_sample_of_rows(rows: Array) -> PathSample:
+    """The path sample of rows (3, 3): position, velocity, acceleration (views of rows)."""
+    return PathSample(rows[0], rows[1], rows[2])
 
 
 class _Slot:
@@ -196,7 +215,9 @@ class MeasuredArmTVQP(TVQP):
         self._slots: list[_Slot] = []
         self._jdot_key: bytes = b""
         self._jdot: Array = np.zeros((3, joints))
-        self._path_sample = LastSample(task.path.sample)
+        self._path_sample = LastSample(task.path.sample, _path_sample_of_rows)
+        # a built-in planar path is sampled inside the compiled step (fused_box_step)
+        self._planar = task.path.planar_form() if _pk.AVAILABLE else None
         self.kinematics_calls = 0  # number of kinematics passes (for profiling)
         # the compiled paths: the prediction and slot look-up (a one-pass model), the rows
         # (the subclass's own task type; see _data_rows / _rate_rows)
@@ -489,7 +510,19 @@ class MeasuredArmTVQP(TVQP):
         fused = self._fused
         if fused is None:
             return False
-        ref = self._path(self._path_time(t1))
+        t_path = self._path_time(t1)
+        planar = self._planar
+        in_call = planar is not None and math.isfinite(t_path)
+        if planar is not None and in_call:  # a built-in planar path: sampled in the call
+            ref = fused.sample_rows  # (the rows of fused.sample)
+            path = (planar.kind, t_path - planar.shift, planar.period, planar.size, planar.frame)
+            plain = True
+        else:
+            ref = self._path(t_path)
+            path = fused.no_path
+            # the problem's own arrays keep their types; a path sample's arrays are checked
+            # (a path of another make goes through numba's dispatch, which types them)
+            plain = _plain_vectors(ref)
         self._step_orientation(t1, fused.orientation)
         args = (
             t1 - self._t_meas,
@@ -502,17 +535,19 @@ class MeasuredArmTVQP(TVQP):
             ref.position,
             ref.velocity,
             ref.acceleration,
+            (*path, fused.sample),
             fused.orientation,
             fused.buffers,
             state,
             scratch,
         )
-        # the problem's own arrays keep their types; a path sample's arrays are checked
-        # (a path of another make goes through numba's dispatch, which types them)
-        call = fused.call if _plain_vectors(ref) else _pk.arm_box_step
+        call = fused.call if plain else _pk.arm_box_step
         if call is None:
             call = fused.call = bind_overload(_pk.arm_box_step, *args)
-        if not call(*args):
+        ok = call(*args)
+        if in_call:  # fused.sample holds the sample at t_path now (also if not ok)
+            self._path_sample.hold(t_path, fused.sample)
+        if not ok:
             return False
         self.kinematics_calls += 1
         # the data and rates at t1 of this measurement reuse the pass (no second one): its
@@ -587,10 +622,22 @@ class _FusedStep:
     :class:`~.kinematics.FlangePass` filled by the compiled call), (6, n_joints) scratch,
     J_dot (3, n_joints), A and A_dot (m, n; J and J_dot themselves for eq. 21), pb (4, n)
     [p, p_dot, b, b_dot (first m entries)], Omega and Omega_dot; orientation: the pose
-    task's desired orientation and its scratch.
+    task's desired orientation and its scratch; sample (3, 3): the path sample of a built-in
+    planar path, which the call fills (``sample_rows`` views its rows), and ``no_path`` the
+    call's path argument for any other path.
     """
 
-    __slots__ = ("buffers", "call", "constants", "kin_pass", "orientation", "rows")
+    __slots__ = (
+        "buffers",
+        "call",
+        "constants",
+        "kin_pass",
+        "no_path",
+        "orientation",
+        "rows",
+        "sample",
+        "sample_rows",
+    )
 
     def __init__(self, problem: MeasuredArmTVQP, chain: tuple, pass_parent: Array) -> None:
         n, m, nj = problem.n, problem.m, problem.joints
@@ -609,6 +656,10 @@ class _FusedStep:
         # step: the solver's arrays and these are float64 and C-ordered for good
         self.call: Callable[..., bool] | None = None
         self.rows = np.zeros((5, 2 * n))
+        # the path sample of a built-in planar path (filled by the call; its rows are ref_*)
+        self.sample = np.zeros((3, 3))
+        self.sample_rows = _path_sample_of_rows(self.sample)
+        self.no_path = (-1, 0.0, 1.0, 1.0, self.sample)  # another path: sampled by Python
         jacobian_dot = np.zeros((3, nj))
         # eq. 21's A and A_dot are J and J_dot; the time-scaled and pose rows have their own
         own_rows = problem._step_phase_pull >= 0.0 or m != 3

@@ -29,7 +29,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._kernels import AVAILABLE as _COMPILED
-from ._kernels import bind_overload, njit
+from ._kernels import bind_overload
+from ._path_kernels import planar_sample_at
 
 Array = NDArray[np.float64]
 
@@ -40,6 +41,7 @@ __all__ = [
     "DesiredPath",
     "EndlessPath",
     "PathSample",
+    "PlanarForm",
     "PointToPointPath",
     "RetimedPath",
     "make_path",
@@ -102,6 +104,22 @@ def _sin2_warp(t_in_cycle: float, period: float, total_angle: float) -> tuple[fl
     return phi, phi_dot, phi_ddot
 
 
+class PlanarForm(NamedTuple):
+    """The compiled closed form of a built-in planar path
+    (:func:`._path_kernels.planar_sample_at`): the path's sample at t [s] is
+    ``planar_sample_at(t - shift, period, kind, size, frame, out)``.
+
+    kind: 0 clover, 1 circle; period T [s]; size [m] (iota, r); frame (3, 3) rows e1, e2, p0;
+    shift [s].
+    """
+
+    kind: int
+    period: float
+    size: float
+    frame: Array
+    shift: float
+
+
 class DesiredPath(ABC):
     """A desired flange path w_d(t) (base frame) with its first two time derivatives.
 
@@ -134,6 +152,11 @@ class DesiredPath(ABC):
     def _at_rest(self, position: Array) -> PathSample:
         return PathSample(position.copy(), np.zeros(3), np.zeros(3))
 
+    def planar_form(self) -> PlanarForm | None:
+        """The compiled closed form of this path's samples, where it has one (the clover and
+        the circle with numba, also re-timed once); None otherwise."""
+        return None
+
 
 class EndlessPath(DesiredPath):
     """A path without an end (a live or recorded target stream): duration inf, not cyclic."""
@@ -141,39 +164,6 @@ class EndlessPath(DesiredPath):
     @property
     def duration(self) -> float:
         return math.inf
-
-
-@njit(cache=True, fastmath=False)
-def _planar_sample(t_in_cycle, period, kind, size, frame, out):  # pragma: no cover - numba
-    """Compiled closed form of :meth:`_CyclicPlanarPath.sample` for one t in (0, T].
-
-    kind 0: clover (size = iota), 1: circle (size = r); frame (3, 3) rows e1, e2, p0; out (3, 3)
-    rows position, velocity, acceleration.  The arithmetic is the Python path's, term by term
-    and in the same order (same libm cos/sin), so the values are bit for bit the same.
-    """
-    total_angle = 2.0 * math.pi
-    rate = math.pi / period
-    phi = 0.5 * total_angle * (1.0 - math.cos(rate * t_in_cycle))
-    phi_dot = 0.5 * total_angle * rate * math.sin(rate * t_in_cycle)
-    phi_ddot = 0.5 * total_angle * rate * rate * math.cos(rate * t_in_cycle)
-    if kind == 0:
-        iota = size
-        c2p, s2p, cp, sp = math.cos(2 * phi), math.sin(2 * phi), math.cos(phi), math.sin(phi)
-        c1, c2 = iota * (c2p * cp - 1.0), iota * c2p * sp
-        d1, d2 = iota * (-2 * s2p * cp - c2p * sp), iota * (-2 * s2p * sp + c2p * cp)
-        dd1 = iota * (-5 * c2p * cp + 4 * s2p * sp)
-        dd2 = iota * (-5 * c2p * sp - 4 * s2p * cp)
-    else:
-        r, cp, sp = size, math.cos(phi), math.sin(phi)
-        c1, c2, d1, d2, dd1, dd2 = r * (cp - 1.0), r * sp, -r * sp, r * cp, -r * cp, -r * sp
-    ta, tb = phi_dot * d1, phi_dot * d2
-    sq = phi_dot * phi_dot
-    qa, qb = sq * dd1 + phi_ddot * d1, sq * dd2 + phi_ddot * d2
-    for i in range(3):
-        a, b, p = frame[0, i], frame[1, i], frame[2, i]
-        out[0, i] = p + c1 * a + c2 * b
-        out[1, i] = ta * a + tb * b
-        out[2, i] = qa * a + qb * b
 
 
 class _CyclicPlanarPath(DesiredPath):
@@ -206,7 +196,7 @@ class _CyclicPlanarPath(DesiredPath):
         # the compiled sample bound to its argument types once (a sample per control tick)
         self._sample_call = (
             bind_overload(
-                _planar_sample,
+                planar_sample_at,
                 0.0,
                 self._period,
                 self._kind,
@@ -218,9 +208,15 @@ class _CyclicPlanarPath(DesiredPath):
             else None
         )
 
-    #: curve code of the compiled sample (:func:`_planar_sample`): 0 clover, 1 circle; None for
-    #: curves that only have :meth:`_curve`
+    #: curve code of the compiled sample (:func:`._path_kernels.planar_sample`): 0 clover, 1
+    #: circle; None for curves that only have :meth:`_curve`
     _kind: int | None = None
+
+    def planar_form(self) -> PlanarForm | None:
+        if self._sample_call is None:
+            return None
+        assert self._kind is not None
+        return PlanarForm(self._kind, self._period, self.size, self._frame, 0.0)
 
     @property
     def duration(self) -> float:
@@ -236,17 +232,17 @@ class _CyclicPlanarPath(DesiredPath):
 
     def sample(self, t: float) -> PathSample:
         t = _time(t)
+        call = self._sample_call
+        if call is not None:  # one (3, 3) array, rows viewed (the cycle logic below, compiled)
+            out = np.empty((3, 3))
+            call(t, self._period, self._kind, self.size, self._frame, out)
+            return PathSample(*out)
         if t < 0.0:
             return self._at_rest(self.p0)
         # cycle k covers (k T, (k + 1) T]; t = k T is the END of cycle k - 1 (at p0, at rest)
         t_in_cycle = math.fmod(t, self._period)
         if t_in_cycle == 0.0 and t > 0.0:
             t_in_cycle = self._period
-        call = self._sample_call
-        if call is not None:  # one (3, 3) array, rows viewed
-            out = np.empty((3, 3))
-            call(t_in_cycle, self._period, self._kind, self.size, self._frame, out)
-            return PathSample(*out)
         phi, phi_dot, phi_ddot = _sin2_warp(t_in_cycle, self._period, 2.0 * math.pi)
         (c1, c2), (d1, d2), (dd1, dd2) = self._curve(phi)
         # w = p0 + c1 e1 + c2 e2, w' = phi_dot (d1 e1 + d2 e2),
@@ -411,3 +407,8 @@ class RetimedPath(DesiredPath):
 
     def sample(self, t: float) -> PathSample:
         return self.inner.sample(t - self.shift)
+
+    def planar_form(self) -> PlanarForm | None:
+        # one re-timing (t - shift) only: a second would round differently from t - a - b
+        form = self.inner.planar_form()
+        return None if form is None or form.shift != 0.0 else form._replace(shift=self.shift)
