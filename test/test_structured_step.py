@@ -574,8 +574,13 @@ def test_the_compiled_step_samples_a_built_in_path_in_its_call_and_hands_out_cop
     problem = solver.problem
     assert problem._planar is not None and solver.fused
     t1 = solver.t
-    sample = problem.desired(t1)
     path = problem.task.path
+    assert problem._path_sample.held(t1) is not None  # the call's sample, not Python's
+    position = problem.desired_position_into(t1, np.empty(3))  # read in place
+    np.testing.assert_array_equal(position, path.sample(t1).position)
+    sample = problem.desired(t1)
+    assert problem._path_sample.held(t1) is None  # handed out: a copy from now on
+    np.testing.assert_array_equal(problem.desired_position_into(t1, np.empty(3)), position)
     for got, expected in zip(sample, path.sample(t1), strict=True):
         np.testing.assert_array_equal(got, expected)
     kept = [a.copy() for a in sample]

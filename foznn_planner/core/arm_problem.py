@@ -116,6 +116,11 @@ class LastSample(Generic[SampleT]):
             self._value = self._from_rows(self._rows.copy())
         return self._value  # type: ignore[return-value]  # set by the first call
 
+    def held(self, t: float) -> Array | None:
+        """The rows :meth:`hold` gave for t [s] (read-only use: the owner refills them), or
+        None (another t, or no rows held)."""
+        return self._rows if t == self._t and self._value is None else None
+
     def hold(self, t: float, rows: Array) -> None:
         """The sample at t [s] is in ``rows``, a buffer its owner refills later (needs
         ``from_rows``): :meth:`at` copies it when first asked."""
@@ -426,6 +431,13 @@ class MeasuredArmTVQP(TVQP):
     def _path(self, t: float) -> PathSample:
         """The path sample at path time t [s] (cached for the last t)."""
         return self._path_sample.at(t)
+
+    def desired_position_into(self, t: float, out: Array) -> Array:
+        """The desired flange position [m] of ``desired(t)`` (path time t [s]) into out (3,);
+        the compiled step's sample at t is read in place (no copy of the whole sample)."""
+        rows = self._path_sample.held(float(t))
+        np.copyto(out, rows[0] if rows is not None else self._path(float(t)).position)
+        return out
 
     # ------------------------------------------------------------------ TVQP interface
     def data(self, t: float) -> QPData:

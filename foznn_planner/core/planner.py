@@ -861,7 +861,7 @@ class Planner:
         assert self._problem is not None
         # the desired sample at tau is the one the previous tick's data(tau) cached
         desired = out.flange_desired
-        desired[:] = self._problem.desired(self._phase).position
+        self._problem.desired_position_into(self._phase, desired)
         measure = self._measure_call
         rotation = None
         if measure is not None:  # one compiled call (position-only kinematics pass)
