@@ -24,6 +24,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from . import _problem_kernels as _pk
 from .config import PlannerConfig
 from .cyclic_motion import CyclicMotionTVQP
 from .joint_bounds import JointVelocityBounds
@@ -89,6 +90,7 @@ class LiveTarget:
         self.reference: TargetReference | None = None
         self.rotation = np.full((3, 3), math.nan)
         self._rotation_measured = False  # rotation holds a measurement (else it is all NaN)
+        self._error_product, self._error_log = np.zeros((3, 3)), np.zeros(3)  # (scratch)
         self._shoulder = shoulder_position(kinematics)
         self._last_flags = -1
 
@@ -157,7 +159,12 @@ class LiveTarget:
             )
             self._rotation_measured = True
             R_d = problem.desired_orientation(tau).rotation
-            status[_ORIENTATION_ERROR] = float(np.linalg.norm(pin.log3(R_d @ self.rotation.T)))
+            if _pk.AVAILABLE:  # the angle of log3(R_d R^T), compiled (as the pose rows')
+                status[_ORIENTATION_ERROR] = _pk.log3_of_product(
+                    R_d, self.rotation, self._error_product, self._error_log
+                )
+            else:
+                status[_ORIENTATION_ERROR] = float(np.linalg.norm(pin.log3(R_d @ self.rotation.T)))
         else:
             if self._rotation_measured:  # already all NaN otherwise
                 self.rotation[:] = math.nan
