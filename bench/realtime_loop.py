@@ -78,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         extra=extra,
         bridge_extra=bridge_extra,
         log=lambda msg: print(msg, file=sys.stderr),
+        video=False,  # the figures are numbers; the report's plots stay
     )
     load_after = os.getloadavg()
     if code != 0 or not s:

@@ -4,7 +4,7 @@
 ::
 
     foznn-demo --cycles 1 --out results/demo [--pacing lockstep|realtime] [--period 10]
-               [--size 0.10 [0.05 ...]] [--arms 1] [--param name:=value ...]
+               [--size 0.10 [0.05 ...]] [--arms 1] [--no-video] [--param name:=value ...]
 
 Starts the MuJoCo ``sim_bridge`` and the ``planner`` as two processes (no launch files) on a
 private ROS domain with localhost discovery (:mod:`foznn_planner.harness`); the planner follows
@@ -12,8 +12,8 @@ the bridge's ``/clock`` (``use_sim_time``) and runs ``--cycles`` clover cycles, 
 zero velocity; both processes are stopped with SIGINT.  It leaves in ``--out``:
 
 * ``run_*.mcap`` -- the bridge's run log (joint states, commands, /clock, status, flange, ...);
-* ``report/`` -- figures and the log summary of ``foznn-replay --report``
-  (:func:`sim_bridge.replay.make_report`);
+* ``report/`` -- figures, the video (not with ``--no-video``) and the log summary of
+  ``foznn-replay --report`` (:func:`sim_bridge.replay.make_report`);
 * ``summary.json`` / ``summary.md`` -- the demo's figures of merit from the log: flange tracking
   error after t_c, joint-angle and joint-velocity margins to the planner's limits, cycle
   closure (|q_end - q_start|_inf), loop timing (planner step time, state age, deadline misses,
@@ -264,12 +264,13 @@ def run_demo(
     arms: int = 1,
     target: str | None = None,
     duration: float = 20.0,
+    video: bool = True,
 ) -> tuple[int, dict[str, Any]]:
     """Run the demo (see the module docstring); returns (exit status, summary).
 
     ``extra``: planner parameters, ``bridge_extra``: sim_bridge parameters for every arm.
     ``target``: a ``foznn-target`` shape to follow for ``duration`` simulated seconds instead
-    of the path (one arm).
+    of the path (one arm).  ``video``: the report renders the run's video (``run.mp4``).
 
     With ``arms`` > 1 the pairs run in one graph under the namespaces ``/arm1``, ``/arm2``, ...
     (each pair remaps ``/clock`` to ``/armN/clock``: its own simulation time), each in
@@ -419,7 +420,7 @@ def run_demo(
     wall = time.monotonic() - started
     summaries: dict[str, dict[str, Any]] = {}
     for arm in team:
-        arm_summary = _arm_report(arm, code, reason, pacing, wall, log)
+        arm_summary = _arm_report(arm, code, reason, pacing, wall, log, video)
         if not arm_summary:
             return 1, {}
         summaries[arm.label] = arm_summary
@@ -448,9 +449,10 @@ def run_demo(
 
 
 def _arm_report(
-    arm: _Arm, code: int, reason: str, pacing: str, wall: float, log
+    arm: _Arm, code: int, reason: str, pacing: str, wall: float, log, video: bool = True
 ) -> dict[str, Any]:
-    """The report and summary of one arm's run log ({} when no log was written)."""
+    """The report (with the video unless ``video`` is False) and summary of one arm's run log
+    ({} when no log was written)."""
     logs = sorted(set(arm.out.glob("*.mcap")) - arm.before, key=lambda p: p.stat().st_mtime)
     if not logs:
         log(f"foznn-demo: no MCAP log was written in {arm.out}. {reason}")
@@ -459,7 +461,7 @@ def _arm_report(
     from .replay import load_run, make_report
 
     report_dir = arm.out / "report"
-    report = make_report(mcap, report_dir)
+    report = make_report(mcap, report_dir, video=video)
     video = report.get("video", {})
     video_line = (
         f"  video {report_dir / video['file']}"
@@ -535,6 +537,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--duration", type=float, default=20.0, help="with --target: simulated time [s]"
     )
     parser.add_argument(
+        "--no-video", action="store_true", help="the report without the run's video (run.mp4)"
+    )
+    parser.add_argument(
         "--param",
         type=parse_param,
         action="append",
@@ -575,7 +580,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     code, _ = run_demo(
         args.cycles, args.out, args.pacing, args.period, sizes, extra, arms=args.arms,
-        target=args.target, duration=args.duration,
+        target=args.target, duration=args.duration, video=not args.no_video,
     )  # fmt: skip
     return code
 

@@ -69,6 +69,7 @@ def test_two_arms_in_namespaces_each_draw_their_own_clover(tmp_path):
         extra={"task_gain": 200.0},  # lockstep: the kinematic experiment's gain, as above
         log=lambda _m: None,
         arms=2,
+        video=False,  # (the single-arm run above renders it)
     )
     assert code == 0, s.get("reason")
     assert set(s["arms"]) == {"arm1", "arm2"}
@@ -86,6 +87,7 @@ def test_two_arms_in_namespaces_each_draw_their_own_clover(tmp_path):
         assert arm["cycle_closure_rad"] < 1e-2
         assert (out / name / "summary.json").is_file()
         assert (out / name / "report" / "tracking_error.png").is_file()
+        assert not list((out / name / "report").glob("run.*"))  # no video asked
     assert json.loads((out / "summary.json").read_text())["arms"]["arm2"]["size_m"] == 0.035
 
 
