@@ -431,10 +431,14 @@ def _clover_loop(
     jump_at=None,
     strided=False,
     pose=False,
+    tiny_at=None,
+    noise=None,
 ):
     """The closed loop of eq. 21 (ideal plant; ``pose``: the pose task, turning at 0.2 rad/s)
     with or without the compiled step; rows of z, the residual and the recovery flag per tick,
-    and the solver."""
+    and the solver.  ``tiny_at``: at that tick the residual is set to 1e-170 (below the range
+    of the compiled flow's plain sum); ``noise``: the solver's noise, assigned after it was
+    built."""
     kin = ArmKinematics()
     path = CloverPath(kin.evaluate(theta0).position, size=size, period=period)
     if strided:
@@ -450,6 +454,8 @@ def _clover_loop(
     problem.set_measurement(0.0, theta0, np.zeros(7))
     solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=alpha)))
     solver.reset(0.0, reference_state(problem.data(0.0)))
+    if noise is not None:
+        solver.noise = noise
     theta, h = np.array(theta0, dtype=float), 1e-3
     zs, residuals, recovered = [], [], []
     for k in range(ticks):
@@ -458,6 +464,8 @@ def _clover_loop(
         if jump_at is not None and k == jump_at:
             theta = theta + 0.05  # a measured jump: the step is not healthy, recovery runs
         problem.set_measurement(solver.t + h, theta, y)
+        if tiny_at is not None and k == tiny_at:
+            solver.ws.eps[:] = 1e-170
         rep = solver.step(h)
         zs.append(solver.z.copy())
         residuals.append(rep.residual)
@@ -590,6 +598,59 @@ def test_the_compiled_step_samples_a_built_in_path_in_its_call_and_hands_out_cop
         np.testing.assert_array_equal(got, expected)
     assert problem.desired(solver.t).position[0] != kept[0][0]
     np.testing.assert_array_equal(problem.desired(solver.t).position, path.sample(solver.t)[0])
+
+
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
+def test_the_flow_runs_in_the_compiled_call_and_the_numpy_flow_takes_a_tiny_residual(
+    monkeypatch,
+):
+    """Without noise the PTC flow (step 1) runs inside the compiled step's call: the solver's
+    own flow is not called, except at the tick whose residual is below the compiled sum's
+    range, where the call gives up and the numpy flow answers; the trajectory is the separate
+    calls' (which take the numpy flow at that tick too)."""
+    calls = []
+    original = ZNNSolver._goal
+
+    def counted(self, h):
+        calls.append(self.t)
+        return original(self, h)
+
+    monkeypatch.setattr(ZNNSolver, "_goal", counted)
+    fused = _clover_loop(True, THETA0, 0.1, 10.0, 400, tiny_at=250)
+    assert fused[3]._flow_in_call is not None
+    assert len(calls) == 1  # the tiny tick only
+    calls.clear()
+    separate = _clover_loop(False, THETA0, 0.1, 10.0, 400, tiny_at=250)
+    assert len(calls) == 400
+    np.testing.assert_allclose(fused[0], separate[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fused[1], separate[1], rtol=1e-6, atol=1e-12)
+
+
+def test_noise_assigned_after_construction_is_injected():
+    """A solver built noiseless and given a noise model later injects it (the planner assigns
+    its noise to a solver it keeps): the flow leaves the compiled call, and the trajectory is
+    that of a solver built with the noise."""
+    from foznn_planner.core.noise import ConstantNoise
+
+    later = _clover_loop(True, THETA0, 0.1, 10.0, 300, noise=ConstantNoise(0.5))
+    assert later[3]._flow_in_call is None
+    kin = ArmKinematics()
+    path = CloverPath(kin.evaluate(THETA0).position, size=0.1, period=10.0)
+    problem = CyclicMotionTVQP.from_path(kin, path, THETA0, task_gain=200.0, compiled_step=True)
+    problem.set_measurement(0.0, THETA0, np.zeros(7))
+    built = ZNNSolver(
+        problem, SolverConfig(params=SchemeParameters(alpha=0.5)), noise=ConstantNoise(0.5)
+    )
+    built.reset(0.0, reference_state(problem.data(0.0)))
+    theta, h = np.array(THETA0, dtype=float), 1e-3
+    for _ in range(300):
+        y = built.y.copy()
+        theta = theta + h * y
+        problem.set_measurement(built.t + h, theta, y)
+        built.step(h)
+    np.testing.assert_array_equal(later[3].z, built.z)
+    noiseless = _clover_loop(True, THETA0, 0.1, 10.0, 300)
+    assert np.abs(noiseless[3].z - built.z).max() > 1e-6  # the noise made a difference
 
 
 @pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled flow needs numba")

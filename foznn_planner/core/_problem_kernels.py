@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ._kernels import AVAILABLE, box_step, njit, rates_box
+from ._kernels import AVAILABLE, box_step, njit, ptc_flow, rates_box
 from ._path_kernels import planar_sample_at
 from .kinematics import _chain_pass, _flange_jacobian_dot
 
@@ -382,6 +382,7 @@ def arm_box_step(
     ref_velocity,
     ref_acceleration,
     path,
+    flow,
     orientation,
     buffers,
     state,
@@ -404,8 +405,10 @@ def arm_box_step(
     t_k+1 or at the phase s(t_k+1); path = (kind, t, period, size, frame, out): kind >= 0
     samples a built-in planar path first, ``_path_kernels.planar_sample_at(t, period, kind,
     size, frame, out)``, into out (3, 3), whose rows ref_* then are (kind -1: ref_* as given,
-    the rest unused); orientation: the pose task's desired orientation and
-    scratch (:func:`pose_data_rows`; unused by the other rows);
+    the rest unused); flow = (on, t0, t1, zeta, kappa, alpha, t_c): on > 0 runs the solver's
+    step 1 first, the PTC flow of eps (scratch[1]) from t0 to t1 [s] into the goal (state[2])
+    by ``_kernels.ptc_flow`` (on = 0: the goal as given); orientation: the pose task's
+    desired orientation and scratch (:func:`pose_data_rows`; unused by the other rows);
     buffers = (theta (n_joints,), rows (5, 2n), position (3,), rotation (3, 3), J (3,
     n_joints), S (6, n_joints), V (6, n_joints), J_dot (3, n_joints), A and A_dot (m, n; J and
     J_dot themselves for eq. 21), pb (4, >= n), Om (n, n), dOm (n, n) zero);
@@ -421,11 +424,16 @@ def arm_box_step(
     z[:n]: J_dot (V scratch), p_dot into pb[1], A_dot, b_dot into pb[3, :m], d_dot into
     rows[2], then Q z + rho into qz_rho (``_kernels.rates_box``, Omega_dot = dOm = 0).
 
-    Returns False, having changed nothing but theta and the path sample, for a non-finite
-    prediction (the numpy path then names the problem).
+    Returns False, having changed nothing but theta, the path sample and the goal, for a
+    non-finite prediction (the numpy path then names the problem) and for a flow that
+    ``ptc_flow`` leaves to the numpy flow (||eps||^2 outside [1e-300, 1e300]).
     """
     if path[0] >= 0:  # a built-in planar path, sampled here (ref_* are the rows of path[5])
         planar_sample_at(path[1], path[2], path[0], path[3], path[4], path[5])
+    if flow[0] > 0.0 and not ptc_flow(
+        scratch[1], flow[1], flow[2], flow[3], flow[4], flow[5], flow[6], state[2]
+    ):
+        return False
     theta0, flat_lower, flat_upper, start, width, velocity, d_flat = constants[:7]
     chain, support, pass_parent = constants[7:17], constants[14], constants[17]
     theta, rows, position, rotation, J, S, V, J_dot, A, A_dot, pb, Om, dOm = buffers

@@ -510,15 +510,17 @@ class MeasuredArmTVQP(TVQP):
         """True when :meth:`fused_box_step` runs the compiled step (else it returns False)."""
         return self._fused is not None
 
-    def fused_box_step(self, t1: float, state: tuple, scratch: tuple) -> bool:
+    def fused_box_step(self, t1: float, state: tuple, scratch: tuple, flow: tuple) -> bool:
         """Data at t1 [s], the structured step and, if it is healthy, the rates at t1, in one
         compiled call (:func:`._problem_kernels.arm_box_step`): ``state`` and ``scratch`` are
         the solver's arguments of ``_kernels.box_step`` before the data (z, correction, goal,
         qz_rho, om0, A0) and after them (prm, eps, lam1, lam2, vec, mats, piv, smat, spiv,
         stats); they come back as ``box_step`` leaves them, with qz_rho = Q z + rho at t1
-        after a healthy step.  Returns False, having run nothing, where the compiled step
-        does not apply (then :meth:`data`, ``box_step`` and :meth:`rates` do the same in
-        turn)."""
+        after a healthy step.  ``flow`` = (on, t0, t1, zeta, kappa, alpha, t_c): on = 1 runs
+        the solver's step 1 first, the PTC flow (``_kernels.ptc_flow``) of eps into the goal;
+        on = 0 takes the goal as given.  Returns False, having run nothing the solver keeps,
+        where the compiled step (or its flow) does not apply (then :meth:`data`, ``box_step``
+        and :meth:`rates` do the same in turn)."""
         fused = self._fused
         if fused is None:
             return False
@@ -548,6 +550,7 @@ class MeasuredArmTVQP(TVQP):
             ref.velocity,
             ref.acceleration,
             (*path, fused.sample),
+            flow,
             fused.orientation,
             fused.buffers,
             state,

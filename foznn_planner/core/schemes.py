@@ -144,6 +144,12 @@ class Scheme:
         otherwise the array :meth:`flow` returns, which may be eps itself."""
         return self.flow(eps, t0, t1)
 
+    def compiled_flow(self) -> tuple[float, float, float, float] | None:
+        """(zeta, kappa, alpha, t_c) when the scheme's flow is the compiled PTC flow
+        (``_kernels.ptc_flow``, which a compiled solver step may run in its own call), else
+        None."""
+        return None
+
     def settling_time_bound(self) -> float:
         """Upper bound on the noise-free settling time from any epsilon(0) [s] (inf if none)."""
         return math.inf
@@ -215,6 +221,10 @@ class PTC(Scheme):
         ):  # one compiled call; the same operations (the norm's sum may differ in the last bit)
             return out
         return self.flow(eps, t0, t1)
+
+    def compiled_flow(self) -> tuple[float, float, float, float] | None:
+        p = self.params
+        return (p.zeta, p.kappa, p.alpha, p.t_c) if _kernels.AVAILABLE else None
 
     def settling_time_bound(self) -> float:
         # arctan(V^kappa) < pi/2 is used up once (t/t_c)^alpha / alpha >= 1

@@ -178,6 +178,11 @@ class _BoxBuffers:
         self.stats = np.zeros(7)
 
 
+#: the compiled step's flow argument when the goal is given: (0, t0, t1, zeta, kappa, alpha,
+#: t_c) unused (see ``MeasuredArmTVQP.fused_box_step``)
+_NO_FLOW = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
 def _default_recover(data: QPData) -> Array:
     from .reference import reference_state
 
@@ -208,7 +213,8 @@ class ZNNSolver:
         use_jit: bool = True,
     ) -> None:
         self._problem = problem
-        self._fused_step: Callable[[float, tuple, tuple], bool] | None = None
+        self._fused_step: Callable[..., bool] | None = None
+        self._flow_in_call: tuple[float, float, float, float] | None = None
         self.noise = noise or NoNoise()
         self._recover = recover or _default_recover
         self.ws = KKTWorkspace(problem.n, problem.m, problem.l)
@@ -224,7 +230,6 @@ class ZNNSolver:
             # box_step's arguments after the data (the workspace's arrays are its own for good)
             self._box_scratch = (box.prm, ws.eps, ws.lambda1, ws.lambda2, box.vec, box.mats)
             self._box_scratch += (box.piv, box.smat, box.spiv, box.stats)
-        self._noiseless = type(self.noise) is NoNoise
         self._goal_buf = np.zeros(self.ws.dim)
         self._target_buf = np.zeros(self.ws.dim)  # the flow's target (a compiled flow)
         # data, step and rates in one compiled call, where the problem offers it
@@ -243,6 +248,25 @@ class ZNNSolver:
         self._problem = problem
         self._bind_compiled_step()
 
+    @property
+    def noise(self) -> NoiseModel:
+        """delta(t), the noise injected into the realised residual (takes effect at the next
+        step)."""
+        return self._noise
+
+    @noise.setter
+    def noise(self, noise: NoiseModel) -> None:
+        self._noise = noise
+        self._noiseless = type(noise) is NoNoise
+        self._choose_flow()
+
+    def _choose_flow(self) -> None:
+        """Step 1 (the flow) inside the compiled step's call where nothing follows it: a
+        compiled flow (PTC), no noise and no noise observer."""
+        config, scheme = getattr(self, "config", None), getattr(self, "scheme", None)
+        plain = self._noiseless and config is not None and config.noise_observer_gain == 0.0
+        self._flow_in_call = scheme.compiled_flow() if plain and scheme is not None else None
+
     def _bind_compiled_step(self) -> None:
         """Use the problem's one-call step (``fused_box_step``) where it offers one."""
         problem = self._problem
@@ -254,6 +278,7 @@ class ZNNSolver:
         """Swap the configuration (takes effect at the next step; state is kept)."""
         self.config = config.validated()
         self.scheme: Scheme = make_scheme(config.scheme, config.params)
+        self._choose_flow()
         if self._box is not None:
             c = self.config
             self._box.prm[1:] = (
@@ -373,16 +398,26 @@ class ZNNSolver:
         """The exact step with the structured kernel (``structure == "box"``)."""
         ws, rep, box = self.ws, self.report, self._box
         assert box is not None
-        t1 = self.t + h
-        target, goal = self._goal(h)
+        t0 = self.t
+        t1 = t0 + h
         box.prm[0] = h
         stats = box.stats
         fused = self._fused_step
         data1: QPData | None = None
+        flow = self._flow_in_call if fused is not None else None
+        if flow is not None:  # 1-2. the compiled flow of eps into the goal, in the call below
+            target = goal = self._target_buf
+            flow_arg = (1.0, t0, t1, *flow)
+        else:
+            target, goal = self._goal(h)
+            flow_arg = _NO_FLOW
         # box_step's arguments before the data (z, the fix and the goal change) and after them
         state = (self.z, self._correction, goal, ws.qz_rho, box.om0, box.A0)
         scratch = self._box_scratch
-        if fused is None or not fused(t1, state, scratch):
+        if fused is None or not fused(t1, state, scratch, flow_arg):
+            if flow is not None:  # (the call's flow did not apply: the numpy flow answers)
+                target, goal = self._goal(h)
+                state = (self.z, self._correction, goal, ws.qz_rho, box.om0, box.A0)
             data1 = self.problem.data(t1)
             # the data go in as they are (QPData holds float64 arrays; numba would specialise
             # on another dtype and compute the same in float64)
