@@ -161,10 +161,12 @@ def test_advance_and_measure_matches_the_separate_calls(kernel):
         desired = rng.normal(0.0, 0.5, 3)
         expected_ref = q_ref + 1e-3 * command
         expected_w = kinematics.flange_position(q)  # Pinocchio
-        actual, difference = np.zeros(3), np.zeros(3)
+        actual, difference, copied = np.zeros(3), np.zeros(3), np.zeros(3)
         error = kernel(pk.advance_and_measure)(
-            q_ref, 1e-3, command, q, chain, actual, rotation, no_jacobian, desired, difference
-        )
+            q_ref, 1e-3, command, q, chain, actual, rotation, no_jacobian, desired, copied,
+            difference,
+        )  # fmt: skip
+        assert np.array_equal(copied, desired)  # the output's desired point
         assert np.array_equal(q_ref, expected_ref)
         np.testing.assert_allclose(actual, expected_w, rtol=0, atol=1e-13)
         np.testing.assert_array_equal(difference, actual - desired)

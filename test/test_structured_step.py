@@ -570,6 +570,10 @@ def test_a_path_of_other_array_layouts_takes_the_dispatched_call():
     sample = strided[3].problem._path(0.5)
     assert not sample.position.flags.c_contiguous
     np.testing.assert_array_equal(strided[0], plain[0])
+    # the planner's measurement reads the desired point as a plain vector (the bound call's)
+    position = strided[3].problem.desired_position(0.5)
+    assert position.flags.c_contiguous and position.dtype == np.float64
+    np.testing.assert_array_equal(position, sample.position)
 
 
 @pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
@@ -584,11 +588,14 @@ def test_the_compiled_step_samples_a_built_in_path_in_its_call_and_hands_out_cop
     t1 = solver.t
     path = problem.task.path
     assert problem._path_sample.held(t1) is not None  # the call's sample, not Python's
-    position = problem.desired_position_into(t1, np.empty(3))  # read in place
+    position = problem.desired_position(t1)  # read in place: the call's buffer
+    assert np.shares_memory(position, problem._fused.sample)
     np.testing.assert_array_equal(position, path.sample(t1).position)
+    position = position.copy()
     sample = problem.desired(t1)
     assert problem._path_sample.held(t1) is None  # handed out: a copy from now on
-    np.testing.assert_array_equal(problem.desired_position_into(t1, np.empty(3)), position)
+    assert problem.desired_position(t1) is sample.position
+    np.testing.assert_array_equal(sample.position, position)
     for got, expected in zip(sample, path.sample(t1), strict=True):
         np.testing.assert_array_equal(got, expected)
     kept = [a.copy() for a in sample]

@@ -76,17 +76,19 @@ def advance_reference(q_ref, dt, command):
 
 @njit(cache=True, fastmath=False)
 def advance_and_measure(
-    q_ref, dt, command, q, chain, actual, rotation, no_jacobian, desired, difference
+    q_ref, dt, command, q, chain, actual, rotation, no_jacobian, source, desired, difference
 ):  # pragma: no cover - numba
     """The tick's reference and tracking measurement in one call: :func:`advance_reference`
     (q_ref [rad] (n,) += dt [s] x command [rad/s] (n,)), the flange position at q [rad] (n,)
     into actual (3,) [m] (``kinematics._chain_pass`` with chain = its arguments from parent to
-    op, position only; rotation (3, 3) and no_jacobian (0, 0) scratch), difference = actual -
-    desired (3,) [m]; returns |difference| [m]."""
+    op, position only; rotation (3, 3) and no_jacobian (0, 0) scratch), the desired position
+    source (3,) [m] into desired (3,), difference = actual - desired (3,) [m]; returns
+    |difference| [m]."""
     advance_reference(q_ref, dt, command)
     _chain_pass(q, *chain, actual, rotation, no_jacobian, no_jacobian, False)
     squares = 0.0
     for i in range(3):
+        desired[i] = source[i]
         e = actual[i] - desired[i]
         difference[i] = e
         squares += e * e

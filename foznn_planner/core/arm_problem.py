@@ -221,6 +221,7 @@ class MeasuredArmTVQP(TVQP):
         self._jdot_key: bytes = b""
         self._jdot: Array = np.zeros((3, joints))
         self._path_sample = LastSample(task.path.sample, _path_sample_of_rows)
+        self._desired_buf = np.zeros(3)  # (desired_position of a sample of another layout)
         # a built-in planar path is sampled inside the compiled step (fused_box_step)
         self._planar = task.path.planar_form() if _pk.AVAILABLE else None
         self.kinematics_calls = 0  # number of kinematics passes (for profiling)
@@ -432,12 +433,19 @@ class MeasuredArmTVQP(TVQP):
         """The path sample at path time t [s] (cached for the last t)."""
         return self._path_sample.at(t)
 
-    def desired_position_into(self, t: float, out: Array) -> Array:
-        """The desired flange position [m] of ``desired(t)`` (path time t [s]) into out (3,);
-        the compiled step's sample at t is read in place (no copy of the whole sample)."""
-        rows = self._path_sample.held(float(t))
-        np.copyto(out, rows[0] if rows is not None else self._path(float(t)).position)
-        return out
+    def desired_position(self, t: float) -> Array:
+        """The desired flange position [m] of ``desired(t)`` (path time t [s]), (3,) float64
+        and C-ordered, for reading only and valid until the next step: the compiled step's
+        sample at t in place (no copy), else the sample's own array (copied into a buffer of
+        the problem's when it is of another layout)."""
+        fused = self._fused
+        if fused is not None and self._path_sample.held(t) is not None:
+            return fused.sample_rows.position
+        position = self._path(float(t)).position
+        if position.dtype is _FLOAT64 and position.ndim == 1 and position.flags.c_contiguous:
+            return position
+        np.copyto(self._desired_buf, position)
+        return self._desired_buf
 
     # ------------------------------------------------------------------ TVQP interface
     def data(self, t: float) -> QPData:

@@ -285,6 +285,7 @@ class Planner:
                 chain[0],
                 self.out.flange_actual,
                 *self._measure_scratch,
+                self.out.flange_desired,  # (the problem's desired position: of this type)
                 self.out.flange_desired,
                 self._flange_error,
             )
@@ -859,9 +860,10 @@ class Planner:
         |w(q) - w_d| [m]."""
         out = self.out
         assert self._problem is not None
-        # the desired sample at tau is the one the previous tick's data(tau) cached
+        # the desired sample at tau is the one the previous tick's data(tau) cached (read in
+        # place: float64, C-ordered, (3,))
+        source = self._problem.desired_position(self._phase)
         desired = out.flange_desired
-        self._problem.desired_position_into(self._phase, desired)
         measure = self._measure_call
         rotation = None
         if measure is not None:  # one compiled call (position-only kinematics pass)
@@ -874,10 +876,12 @@ class Planner:
                 self._chain,
                 out.flange_actual,
                 *self._measure_scratch,
+                source,
                 desired,
                 self._flange_error,
             )
         else:  # Pinocchio's forward kinematics (q validated by the gate)
+            np.copyto(desired, source)
             _pk.advance_reference(self._q_ref, dt, self._cmd)
             actual = self.kinematics.flange_position_into(q, out.flange_actual)
             difference = np.subtract(actual, desired, out=self._flange_error)
