@@ -95,23 +95,57 @@ def test_read_and_gate_codes(kernel):
     lower, upper, vmax = -np.full(N, 3.0), np.full(N, 3.0), np.full(N, 2.0)
     ref = np.array(ROS_INITIAL_POSE)
     q_out, candidate = np.zeros(N), np.zeros(N)
+    none = np.zeros(0)  # no velocity reading
     q = ref + 1e-3
-    assert gate(q, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_OK
+    assert gate(q, none, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_OK
     assert np.array_equal(q_out, q) and np.array_equal(candidate, q)
     bad = q.copy()
     bad[4] = math.inf
     q_out[:] = -1.0
-    assert gate(bad, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_NONFINITE
+    assert gate(bad, none, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == (
+        pk.GATE_NONFINITE
+    )
     assert np.all(q_out == -1.0)  # nothing copied
+    qd = np.full(N, 0.1)
+    assert gate(q, qd, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_OK
+    for velocities in (np.r_[qd[:6], math.nan], qd[:6], np.r_[qd, 0.0]):  # NaN, mis-shaped
+        q_out[:] = -1.0
+        code = gate(q, velocities, q_out, candidate, ref, lower, upper, vmax, True, 1e-3)
+        assert code == pk.GATE_NONFINITE and np.all(q_out == -1.0)
     outside = q.copy()
     outside[5] = 3.5
     outside[6] = ref[6] + 1.0  # a jump on a later joint: the lowest failing joint is named
-    assert gate(outside, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == 2 * 5
+    assert gate(outside, qd, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == 2 * 5
     jump = q.copy()
     jump[2] = ref[2] + 0.01  # 10 mrad in a 1 ms window at 2 rad/s: implausible
-    assert gate(jump, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == 2 * 2 + 1
-    assert gate(jump, q_out, candidate, ref, lower, upper, vmax, False, 1e-3) == pk.GATE_OK
-    assert gate(jump, q_out, candidate, ref, lower, upper, vmax, True, 0.01) == pk.GATE_OK
+    assert gate(jump, none, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == 2 * 2 + 1
+    assert gate(jump, none, q_out, candidate, ref, lower, upper, vmax, False, 1e-3) == pk.GATE_OK
+    assert gate(jump, none, q_out, candidate, ref, lower, upper, vmax, True, 0.01) == pk.GATE_OK
+
+
+def test_the_planner_gates_readings_of_any_layout_and_bad_velocities():
+    """The tick's bound gate takes plain float64 vectors; lists, strided views and other
+    dtypes go through numba's dispatch with the same answer; a non-finite or mis-shaped
+    velocity reading holds with ``nonfinite_state``."""
+    config = planner_config(rate=1000.0)
+    q0 = np.array(ROS_INITIAL_POSE)
+    outputs = []
+    for make in (
+        lambda q: q.copy(),
+        lambda q: list(q),
+        lambda q: np.repeat(q, 2)[::2],  # a strided view
+    ):
+        planner = Planner(config, ArmKinematics())
+        q = q0.copy()
+        for k in range(20):
+            out = planner.step(k * 1e-3, make(q), np.zeros(N) if k % 2 else None)
+            q = q + 1e-3 * out.velocities
+        outputs.append(q)
+        assert out.reason in ("ok", "clamped", "time_scaled"), out.detail
+        for velocities in ([0.0] * 6, [0.0] * 6 + [math.nan], np.zeros((N, 1))):
+            assert planner.step(0.021, make(q), velocities).reason == "nonfinite_state"
+    for q in outputs[1:]:
+        np.testing.assert_array_equal(q, outputs[0])
 
 
 def test_advance_reference_and_count_below(kernel):

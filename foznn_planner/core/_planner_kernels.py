@@ -41,18 +41,25 @@ GUARD_NONFINITE = -2
 
 
 @njit(cache=True, fastmath=False)
-def read_and_gate(q_in, q_out, candidate, ref, lower, upper, vmax, check_jump, window):
+def read_and_gate(q_in, qd_in, q_out, candidate, ref, lower, upper, vmax, check_jump, window):
     """Copy the reading q_in [rad] (n,) and check it against the plausibility gate.
 
-    Returns :data:`GATE_NONFINITE` (nothing copied) for a non-finite entry; otherwise copies
-    q_in into q_out and candidate and returns :data:`GATE_OK`, or ``2 i`` when joint i lies
-    outside [lower_i, upper_i] [rad], or ``2 i + 1`` when (check_jump) |q_i - ref_i| exceeds
-    window [s] x vmax_i [rad/s] (the first failing check of the lowest joint, in the order
-    of the planner's message).
+    Returns :data:`GATE_NONFINITE` (nothing copied) for a non-finite entry of q_in or of the
+    velocity reading qd_in [rad/s] (n,; empty: no velocities) or a qd_in of another length;
+    otherwise copies q_in into q_out and candidate and returns :data:`GATE_OK`, or ``2 i``
+    when joint i lies outside [lower_i, upper_i] [rad], or ``2 i + 1`` when (check_jump)
+    |q_i - ref_i| exceeds window [s] x vmax_i [rad/s] (the first failing check of the lowest
+    joint, in the order of the planner's message).
     """
     n = q_in.shape[0]
     for i in range(n):
         if not math.isfinite(q_in[i]):
+            return GATE_NONFINITE
+    m = qd_in.shape[0]
+    if m != 0 and m != n:
+        return GATE_NONFINITE
+    for i in range(m):
+        if not math.isfinite(qd_in[i]):
             return GATE_NONFINITE
     for i in range(n):
         q_out[i] = q_in[i]

@@ -129,6 +129,8 @@ REASONS: tuple[str, ...] = (
 #: network's s_dot within about 1e-7 of 1, the FB perturbation's slack).
 TIME_SCALED_BELOW = 1.0 - 1e-6
 _MAX_STEP_PERIODS = 10.0  # a late tick advances the planner time by at most 10 periods
+#: the dtype the bound gate call takes (a reading of another is typed by numba's dispatch)
+_FLOAT64 = np.dtype(np.float64)
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
 _PERIOD_SNAP = 1e-9  # an interval within this relative distance of the period is the period
 # the status indices as plain ints (an IntEnum index costs an __index__ call per write)
@@ -269,8 +271,16 @@ class Planner:
         """The tick's compiled calls bound to their argument types once
         (:func:`._kernels.bind_overload`): the reference and tracking measurement (with the
         model's compiled kinematics pass; None: Pinocchio's, in :meth:`_measure`) and the
-        command guards (None without numba: the problem's bounds and :func:`guard_command`)."""
+        command guards (None without numba: the problem's bounds and :func:`guard_command`),
+        and the plausibility gate."""
         n = self.n
+        # the plausibility gate: the reading and its velocities checked per call (plain
+        # float64 vectors take this binding; without velocities an empty vector)
+        self._no_velocities = np.zeros(0)
+        q = self._q
+        self._gate_call = bind_overload(
+            _pk.read_and_gate, q, self._no_velocities, q, q, q, q, q, q, True, 1e-3
+        )
         operands = getattr(self.kinematics, "compiled_pass_operands", None)
         chain = operands() if _pk.AVAILABLE and callable(operands) else None
         self._measure_call: Callable[..., float] | None = None
@@ -589,11 +599,6 @@ class Planner:
         self._cmd[:] = 0.0
         self._s_dot = 0.0  # a hold pauses the path
 
-    def _finite_velocities(self, qd_meas: ArrayLike) -> bool:
-        """True for a finite velocity reading [rad/s] of shape (n,)."""
-        qd = np.asarray(qd_meas, dtype=float)
-        return qd.shape == (self.n,) and bool(np.isfinite(qd).all())
-
     def _hold(self, reason: str, detail: str = "") -> None:
         """A zero command: a latched fault's reason wins over ``reason``."""
         if self._latch is not None:
@@ -615,15 +620,19 @@ class Planner:
         mis-shaped or non-finite state (``nonfinite_state``) or an implausible reading (see
         :meth:`_gate`)."""
         q = np.asarray(q_meas, dtype=float)
-        if q.shape != (self.n,):
+        qd = self._no_velocities if qd_meas is None else np.asarray(qd_meas, dtype=float)
+        if q.shape != (self.n,) or qd.ndim != 1:
             self._hold_nonfinite()
             return False
         s = t - state_age
         check_jump = math.isfinite(self._ref_s)
         ds = abs(s - self._ref_s) if check_jump else 0.0
         tolerance = self.config.safety.plausibility_time_tolerance
-        code = _pk.read_and_gate(
+        # bound to plain vectors (a reading of another layout: numba's dispatch types it)
+        plain = q.dtype is qd.dtype is _FLOAT64 and q.flags.c_contiguous and qd.flags.c_contiguous
+        code = (self._gate_call if plain else _pk.read_and_gate)(
             q,
+            qd,
             self._q,
             self._reading,
             self._ref_q,
@@ -633,9 +642,7 @@ class Planner:
             check_jump,
             ds + tolerance,
         )
-        if code == _pk.GATE_NONFINITE or (
-            qd_meas is not None and not self._finite_velocities(qd_meas)
-        ):
+        if code == _pk.GATE_NONFINITE:  # (q, or the velocities: non-finite or mis-shaped)
             self._hold_nonfinite()
             return False
         if code == _pk.GATE_OK:  # plausible: the reading becomes the gate's reference
