@@ -183,7 +183,7 @@ class LiveTarget:
             status[_TARGET_FLAGS] = 0.0
             return 0, ""
         target = self.slot.latest()
-        R_meas = self.rotation if np.isfinite(self.rotation).all() else None
+        R_meas = self.rotation if self._rotation_measured else None  # (finite: measured)
         flags = ref.advance(tau, h, now, target, w_meas, R_meas)
         status[Status.TARGET_FLAGS] = float(flags)
         if target is not None:

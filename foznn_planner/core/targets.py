@@ -76,6 +76,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from . import _target_kernels as _tk
+from ._kernels import bind_overload
 from .paths import EndlessPath, PathSample
 from .problem import Array
 
@@ -348,6 +349,17 @@ class TargetReference(EndlessPath):
         self.configure(config)
         self.flags = 0
         self.target: Target | None = None
+        # the per-tick kernels bound to these arrays' types once (_kernels.bind_overload:
+        # float64, C-ordered, the reference's own for good; a sample's out is made here)
+        self._advance_call = bind_overload(
+            _tk.advance_piece, 0.0, self._state, self._R, self._inputs, self._rotations, 0.0,
+            True, True, self._settings, self.shoulder, 1e-3, self._work,
+        )  # fmt: skip
+        self._sample_call = bind_overload(_tk.piece_sample, 0.0, self._state, np.empty((3, 3)))
+        self._orientation_call = bind_overload(
+            _tk.piece_orientation, 0.0, self._state, self._R, self._orientation_work,
+            np.empty((3, 3)), np.empty((2, 3)),
+        )  # fmt: skip
 
     @property
     def target_position(self) -> Array:
@@ -363,14 +375,14 @@ class TargetReference(EndlessPath):
         """w_d, w_d_dot, w_d_ddot at planner time t [s] on the current piece (before it: its
         start; after it: extrapolated with its acceleration)."""
         out = np.empty((3, 3))
-        _tk.piece_sample(max(float(t) - self._t0, 0.0), self._state, out)
-        return PathSample(*out)
+        self._sample_call(max(float(t) - self._t0, 0.0), self._state, out)
+        return PathSample(out[0], out[1], out[2])
 
     def orientation(self, t: float) -> OrientationSample:
         """R_d, omega_d, omega_d_dot at planner time t [s] on the current piece."""
         rotation, rates = np.empty((3, 3)), np.empty((2, 3))
         s = max(float(t) - self._t0, 0.0)
-        _tk.piece_orientation(s, self._state, self._R, self._orientation_work, rotation, rates)
+        self._orientation_call(s, self._state, self._R, self._orientation_work, rotation, rates)
         return OrientationSample(rotation, rates[0], rates[1])
 
     def advance(
@@ -422,7 +434,7 @@ class TargetReference(EndlessPath):
             inputs[3] = w_meas
         if use_angular_leash:
             rotations[1] = R_meas
-        flags |= _tk.advance_piece(
+        flags |= self._advance_call(
             s,
             self._state,
             self._R,
