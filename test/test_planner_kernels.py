@@ -142,7 +142,7 @@ def test_the_planner_gates_readings_of_any_layout_and_bad_velocities():
             q = q + 1e-3 * out.velocities
         outputs.append(q)
         assert out.reason in ("ok", "clamped", "time_scaled"), out.detail
-        for velocities in ([0.0] * 6, [0.0] * 6 + [math.nan], np.zeros((N, 1))):
+        for velocities in ([0.0] * 6, [0.0] * 6 + [math.nan], np.zeros((N, 1)), []):
             assert planner.step(0.021, make(q), velocities).reason == "nonfinite_state"
     for q in outputs[1:]:
         np.testing.assert_array_equal(q, outputs[0])

@@ -621,8 +621,8 @@ class Planner:
         :meth:`_gate`)."""
         q = np.asarray(q_meas, dtype=float)
         qd = self._no_velocities if qd_meas is None else np.asarray(qd_meas, dtype=float)
-        if q.shape != (self.n,) or qd.ndim != 1:
-            self._hold_nonfinite()
+        if q.shape != (self.n,) or (qd_meas is not None and qd.shape != q.shape):
+            self._hold_nonfinite()  # (a velocity reading has n entries too)
             return False
         s = t - state_age
         check_jump = math.isfinite(self._ref_s)
