@@ -86,21 +86,29 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(realtime_bridge_on
 
     with realtime_bridge_on_fake_planner(command) as (bridge, planner):
         _spin_simulated(planner, 0.6)
-        moving = [m for _, m in planner.states[-50:]]
+        moving = [m for _, m in planner.states]
         phase["send"] = False
         _spin_simulated(planner, 1.3)  # the servo brings J1 to rest in ~0.7 s after the timeout
         held = [m for _, m in planner.states[-50:]]
         phase["send"] = True
+        resume_at = len(planner.states)
         _spin_simulated(planner, 0.6)
-        resumed = [m for _, m in planner.states[-50:]]
+        resumed = [m for _, m in planner.states[resume_at:]]
         assert planner.spin_until(lambda: planner.description is not None, 30.0)
         rc = bridge.stop(sig=signal.SIGTERM)
         out = bridge.output()
     assert rc == 0, out
-    assert np.abs(np.array(moving[-1].velocity) - VELOCITY).max() < 0.05
+
+    def off_command(m) -> float:  # |joint velocity - the command|_inf [rad/s]
+        return float(np.abs(np.array(m.velocity) - VELOCITY).max())
+
+    # moving at the command, in the phase that sends it and again after the resume: some
+    # state of each phase (a loaded test process may stall its answers late in a phase, and
+    # the bridge then holds for a while: the last state alone can be a hold's)
+    assert min(off_command(m) for m in moving) < 0.05, off_command(moving[-1])
     assert np.abs(np.array(held[-1].velocity)).max() < 5e-3
     np.testing.assert_allclose(held[0].position, held[-1].position, atol=5e-4)
-    assert np.abs(np.array(resumed[-1].velocity) - VELOCITY).max() < 0.05
+    assert min(off_command(m) for m in resumed) < 0.05, off_command(resumed[-1])
     # one hold between the move and the resume: up to the next "moving" (a loaded test
     # process may also stall its answers in the resumed phase: a second hold, the same
     # behaviour, seen under load_cores)
