@@ -17,6 +17,8 @@ import math
 import os
 from typing import Any, NamedTuple
 
+import numpy as np
+
 try:  # pragma: no cover - exercised through AVAILABLE
     if os.environ.get("FOZNN_PURE_NUMPY", "") not in ("", "0"):
         raise ImportError("disabled by FOZNN_PURE_NUMPY")
@@ -50,6 +52,7 @@ __all__ = [
     "evaluate_box",
     "exact_step",
     "lu_solve",
+    "plain_vector",
     "ptc_flow",
     "rates",
     "rates_box",
@@ -76,6 +79,16 @@ def bind_overload(kernel: Any, *args: Any) -> Any:
         return kernel.compile(tuple(typeof(a) for a in args))
     except Exception:  # pragma: no cover - an unexpected numba: the dispatcher still works
         return kernel
+
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+def plain_vector(a: Any) -> bool:
+    """True for a float64, one-dimensional, C-ordered array: the vector type the tick's calls
+    are bound to (:func:`bind_overload`); an input of another owner is checked with this
+    before a bound call, and anything else goes through numba's dispatch."""
+    return a.dtype is _FLOAT64 and a.ndim == 1 and a.flags.c_contiguous
 
 
 @njit(cache=True, fastmath=False)

@@ -35,10 +35,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _problem_kernels as _pk
-from ._kernels import bind_overload
+from ._kernels import bind_overload, plain_vector
 from .joint_bounds import JointVelocityBounds
 from .kinematics import FlangeKinematics
-from .paths import DesiredPath, PathSample
+from .paths import DesiredPath, PathSample, path_sample_of_rows
 from .problem import TVQP, Array, QPData
 from .tasks import FlangePositionTask, JointVelocityLimit
 
@@ -125,11 +125,6 @@ class LastSample(Generic[SampleT]):
         """The sample at t [s] is in ``rows``, a buffer its owner refills later (needs
         ``from_rows``): :meth:`at` copies it when first asked."""
         self._t, self._value, self._rows = t, None, rows
-
-
-def _path_sample_of_rows(rows: Array) -> PathSample:
-    """The path sample of rows (3, 3): position, velocity, acceleration (views of rows)."""
-    return PathSample(rows[0], rows[1], rows[2])
 
 
 class _Slot:
@@ -220,7 +215,7 @@ class MeasuredArmTVQP(TVQP):
         self._slots: list[_Slot] = []
         self._jdot_key: bytes = b""
         self._jdot: Array = np.zeros((3, joints))
-        self._path_sample = LastSample(task.path.sample, _path_sample_of_rows)
+        self._path_sample = LastSample(task.path.sample, path_sample_of_rows)
         self._desired_buf = np.zeros(3)  # (desired_position of a sample of another layout)
         # a built-in planar path is sampled inside the compiled step (fused_box_step)
         self._planar = task.path.planar_form() if _pk.AVAILABLE else None
@@ -442,7 +437,7 @@ class MeasuredArmTVQP(TVQP):
         if fused is not None and self._path_sample.held(t) is not None:
             return fused.sample_rows.position
         position = self._path(float(t)).position
-        if position.dtype is _FLOAT64 and position.ndim == 1 and position.flags.c_contiguous:
+        if plain_vector(position):
             return position
         np.copyto(self._desired_buf, position)
         return self._desired_buf
@@ -537,7 +532,8 @@ class MeasuredArmTVQP(TVQP):
         in_call = planar is not None and math.isfinite(t_path)
         if planar is not None and in_call:  # a built-in planar path: sampled in the call
             ref = fused.sample_rows  # (the rows of fused.sample)
-            path = (planar.kind, t_path - planar.shift, planar.period, planar.size, planar.frame)
+            t_sample = t_path - planar.shift
+            path = (planar.kind, t_sample, planar.period, planar.size, planar.frame, fused.sample)
             plain = True
         else:
             ref = self._path(t_path)
@@ -557,7 +553,7 @@ class MeasuredArmTVQP(TVQP):
             ref.position,
             ref.velocity,
             ref.acceleration,
-            (*path, fused.sample),
+            path,
             flow,
             fused.orientation,
             fused.buffers,
@@ -620,20 +616,11 @@ class MeasuredArmTVQP(TVQP):
         lower[:], upper[:] = self.velocity_bounds(theta)
 
 
-_FLOAT64 = np.dtype(np.float64)
-
-
 def _plain_vectors(sample: PathSample) -> bool:
-    """True when the sample's three arrays are float64, one-dimensional and C-ordered (the
-    types the compiled step was bound to)."""
+    """True when the sample's three arrays are plain vectors (:func:`._kernels.plain_vector`:
+    the types the compiled step was bound to)."""
     p, v, a = sample
-    return (
-        p.dtype is v.dtype is a.dtype is _FLOAT64
-        and p.ndim == v.ndim == a.ndim == 1
-        and p.flags.c_contiguous
-        and v.flags.c_contiguous
-        and a.flags.c_contiguous
-    )
+    return plain_vector(p) and plain_vector(v) and plain_vector(a)
 
 
 class _FusedStep:
@@ -681,8 +668,9 @@ class _FusedStep:
         self.rows = np.zeros((5, 2 * n))
         # the path sample of a built-in planar path (filled by the call; its rows are ref_*)
         self.sample = np.zeros((3, 3))
-        self.sample_rows = _path_sample_of_rows(self.sample)
-        self.no_path = (-1, 0.0, 1.0, 1.0, self.sample)  # another path: sampled by Python
+        self.sample_rows = path_sample_of_rows(self.sample)
+        # another path (sampled by Python): the call's path argument, its arrays unused
+        self.no_path = (-1, 0.0, 1.0, 1.0, self.sample, self.sample)
         jacobian_dot = np.zeros((3, nj))
         # eq. 21's A and A_dot are J and J_dot; the time-scaled and pose rows have their own
         own_rows = problem._step_phase_pull >= 0.0 or m != 3

@@ -45,6 +45,7 @@ __all__ = [
     "PointToPointPath",
     "RetimedPath",
     "make_path",
+    "path_sample_of_rows",
     "tilted_plane_axes",
 ]
 
@@ -102,6 +103,12 @@ def _sin2_warp(t_in_cycle: float, period: float, total_angle: float) -> tuple[fl
     phi_dot = 0.5 * total_angle * rate * math.sin(rate * t_in_cycle)
     phi_ddot = 0.5 * total_angle * rate * rate * math.cos(rate * t_in_cycle)
     return phi, phi_dot, phi_ddot
+
+
+def path_sample_of_rows(rows: Array) -> PathSample:
+    """The path sample whose position, velocity and acceleration are the rows of rows (3, 3)
+    (views: a kernel's (3, 3) output read as a sample)."""
+    return PathSample(rows[0], rows[1], rows[2])
 
 
 class PlanarForm(NamedTuple):
@@ -236,7 +243,7 @@ class _CyclicPlanarPath(DesiredPath):
         if call is not None:  # one (3, 3) array, rows viewed (the cycle logic below, compiled)
             out = np.empty((3, 3))
             call(t, self._period, self._kind, self.size, self._frame, out)
-            return PathSample(*out)
+            return path_sample_of_rows(out)
         if t < 0.0:
             return self._at_rest(self.p0)
         # cycle k covers (k T, (k + 1) T]; t = k T is the END of cycle k - 1 (at p0, at rest)

@@ -94,7 +94,7 @@ from numpy.typing import ArrayLike
 
 from . import _planner_kernels as _pk
 from . import _problem_kernels
-from ._kernels import bind_overload
+from ._kernels import bind_overload, plain_vector
 from .command_history import CommandHistory
 from .config import PlannerConfig
 from .cyclic_motion import CyclicMotionTVQP
@@ -129,8 +129,6 @@ REASONS: tuple[str, ...] = (
 #: network's s_dot within about 1e-7 of 1, the FB perturbation's slack).
 TIME_SCALED_BELOW = 1.0 - 1e-6
 _MAX_STEP_PERIODS = 10.0  # a late tick advances the planner time by at most 10 periods
-#: the dtype the bound gate call takes (a reading of another is typed by numba's dispatch)
-_FLOAT64 = np.dtype(np.float64)
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
 _PERIOD_SNAP = 1e-9  # an interval within this relative distance of the period is the period
 # the status indices as plain ints (an IntEnum index costs an __index__ call per write)
@@ -629,7 +627,7 @@ class Planner:
         ds = abs(s - self._ref_s) if check_jump else 0.0
         tolerance = self.config.safety.plausibility_time_tolerance
         # bound to plain vectors (a reading of another layout: numba's dispatch types it)
-        plain = q.dtype is qd.dtype is _FLOAT64 and q.flags.c_contiguous and qd.flags.c_contiguous
+        plain = plain_vector(q) and plain_vector(qd)
         code = (self._gate_call if plain else _pk.read_and_gate)(
             q,
             qd,

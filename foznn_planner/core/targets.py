@@ -77,7 +77,7 @@ from numpy.typing import ArrayLike
 
 from . import _target_kernels as _tk
 from ._kernels import bind_overload
-from .paths import EndlessPath, PathSample
+from .paths import EndlessPath, PathSample, path_sample_of_rows
 from .problem import Array
 
 __all__ = [
@@ -376,7 +376,7 @@ class TargetReference(EndlessPath):
         start; after it: extrapolated with its acceleration)."""
         out = np.empty((3, 3))
         self._sample_call(max(float(t) - self._t0, 0.0), self._state, out)
-        return PathSample(out[0], out[1], out[2])
+        return path_sample_of_rows(out)
 
     def orientation(self, t: float) -> OrientationSample:
         """R_d, omega_d, omega_d_dot at planner time t [s] on the current piece."""
