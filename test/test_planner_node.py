@@ -262,7 +262,8 @@ def test_stale_joint_states_give_a_zero_hold_then_resume(graph):
     finally:
         arm.paused = False
     t_resume = q["status"].latest().data[T]
-    q["status"].wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > t_resume, 5)
+    # (20 s: with both cores busy the resumed states took longer than 5 s to come through once)
+    q["status"].wait_for(lambda m: m.data[CMD] == 1.0 and m.data[T] > t_resume, 20)
 
 
 def test_dump_loads_back_with_params_file(graph, tmp_path):

@@ -88,7 +88,9 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(realtime_bridge_on
         _spin_simulated(planner, 0.6)
         moving = [m for _, m in planner.states]
         phase["send"] = False
-        _spin_simulated(planner, 1.3)  # the servo brings J1 to rest in ~0.7 s after the timeout
+        # the servo brings J1 to rest in ~0.7 s after the timeout; 2 s: with both cores busy it
+        # was still settling (0.65 mrad in the last 50 states) after 1.3 s once
+        _spin_simulated(planner, 2.0)
         held = [m for _, m in planner.states[-50:]]
         phase["send"] = True
         resume_at = len(planner.states)
