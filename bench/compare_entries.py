@@ -367,7 +367,9 @@ class ZNNCoreEntry(Entry):
     def command(self, t: float, theta: Array) -> Array:
         solver, y = self._solver, self._command
         # the command for [t_k, t_k+1], computed at the previous tick, hardware-clipped
-        np.clip(solver.y[: y.shape[0]], -self._bound, self._bound, out=y)
+        # (np.minimum and np.maximum: the same values as np.clip, whose Python wrapper costs
+        # numpy 2 a few microseconds per call on a 7-vector)
+        np.maximum(np.minimum(solver.y[: y.shape[0]], self._bound, out=y), -self._bound, out=y)
         self._problem.set_measurement(solver.t, theta, y)
         solver.step(self.h)
         return y

@@ -448,9 +448,10 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
         (problem, "set_measurement", "CyclicMotionTVQP.set_measurement", True),
         (
             solver,
-            "_fused_step",
-            "one compiled call: MeasuredArmTVQP.fused_box_step (data + structured step + rates)",
-            False,  # the solver's bound reference to the problem's method
+            "_bound_step",
+            "one compiled call: the solver's bound step, MeasuredArmTVQP.bound_box_step "
+            "(data + structured step + rates)",
+            False,  # the solver's own attribute (the problem's step with its arrays bound)
         ),
         (problem, "data", "CyclicMotionTVQP.data (QP data at t_k+1, separate calls)", True),
         (problem, "rates", "CyclicMotionTVQP.rates (data rates, J_dot, separate calls)", True),

@@ -433,12 +433,16 @@ def _clover_loop(
     pose=False,
     tiny_at=None,
     noise=None,
+    packed=True,
+    reset_at=None,
 ):
     """The closed loop of eq. 21 (ideal plant; ``pose``: the pose task, turning at 0.2 rad/s)
     with or without the compiled step; rows of z, the residual and the recovery flag per tick,
     and the solver.  ``tiny_at``: at that tick the residual is set to 1e-170 (below the range
     of the compiled flow's plain sum); ``noise``: the solver's noise, assigned after it was
-    built."""
+    built; ``packed`` False: the problem offers no bound step (the solver calls
+    ``fused_box_step`` with its arrays every step); ``reset_at``: at that tick the solver is
+    reset to its own state (a new z array)."""
     kin = ArmKinematics()
     path = CloverPath(kin.evaluate(theta0).position, size=size, period=period)
     if strided:
@@ -452,6 +456,8 @@ def _clover_loop(
             kin, path, theta0, task_gain=200.0, compiled_step=compiled_step
         )
     problem.set_measurement(0.0, theta0, np.zeros(7))
+    if not packed:
+        problem.bound_box_step = None  # (shadows the method: the solver finds none to call)
     solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=alpha)))
     solver.reset(0.0, reference_state(problem.data(0.0)))
     if noise is not None:
@@ -466,6 +472,8 @@ def _clover_loop(
         problem.set_measurement(solver.t + h, theta, y)
         if tiny_at is not None and k == tiny_at:
             solver.ws.eps[:] = 1e-170
+        if reset_at is not None and k == reset_at:
+            solver.reset(solver.t, solver.z.copy())
         rep = solver.step(h)
         zs.append(solver.z.copy())
         residuals.append(rep.residual)
@@ -524,6 +532,23 @@ def test_the_compiled_pose_step_equals_the_separate_calls(case, start, size, per
     np.testing.assert_array_equal(fused[2], separate[2])
     if jump_at is not None:
         assert fused[2].any()
+
+
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
+@pytest.mark.parametrize("pose", [False, True], ids=["eq. 21", "pose task"])
+def test_the_packed_step_equals_the_unpacked_one_across_a_reset(pose):
+    """The solver's bound step (its arrays passed as one StepOperands record) gives the
+    trajectory of fused_box_step with the arrays passed one by one, bit for bit, through a
+    measured jump (recovery) and a reset, which makes a new z: a bound step still holding the
+    old one would leave the solver's state frozen after it."""
+    kwargs = dict(jump_at=200, reset_at=500, pose=pose)
+    packed = _clover_loop(True, THETA0, 0.1, 10.0, 900, **kwargs)
+    unpacked = _clover_loop(True, THETA0, 0.1, 10.0, 900, packed=False, **kwargs)
+    assert packed[3]._bound_step is not None and unpacked[3]._bound_step is None
+    np.testing.assert_array_equal(packed[0], unpacked[0])
+    np.testing.assert_array_equal(packed[2], unpacked[2])
+    assert packed[2][200]  # the jump's recovery ran
+    assert np.abs(np.diff(packed[0][500:, :7], axis=0)).max() > 0.0  # moving after the reset
 
 
 def test_the_pose_problem_from_a_path_holds_the_start_orientation():

@@ -26,8 +26,10 @@ from .kinematics import _chain_pass, _flange_jacobian_dot
 
 __all__ = [
     "AVAILABLE",
+    "StepOperands",
     "all_finite",
     "arm_box_step",
+    "arm_box_step_packed",
     "jlog3_into",
     "log3_into",
     "log3_of_product",
@@ -531,3 +533,70 @@ def arm_box_step(
             d_dot[n + j] = slope[n + j] * y[j]
     rates_box(z, dOm, p_dot, A_dot, b_dot, d_dot, n, m, lam1, qz_rho)
     return True
+
+
+# ------------------------------------------------------------------ the step's operands, packed
+if AVAILABLE:  # pragma: no cover - numba
+    from numba.core import types as _types
+    from numba.experimental import structref as _structref
+
+    @_structref.register
+    class _StepOperandsType(_types.StructRef):
+        def preprocess_fields(self, fields: tuple) -> tuple:  # (numba: fields unliteral)
+            return tuple((name, _types.unliteral(typ)) for name, typ in fields)
+
+    class StepOperands(_structref.StructRefProxy):
+        """The fixed arrays of :func:`arm_box_step` in one native record, made once per solver
+        state: ``arm_box_step_packed`` takes it as one argument, where the same fifty-odd
+        arrays in tuples cost numba about 3 us of unboxing per call.  The record holds
+        references to the caller's arrays (the same memory), so the kernel writes into them.
+
+        Fields: constants, orientation, buffers (as :func:`arm_box_step`), theta_meas and
+        command (n_joints,), state = (z, correction, qz_rho, om0, A0) (the solver's state but
+        the goal) and scratch (as :func:`arm_box_step`).
+        """
+
+    _structref.define_proxy(
+        StepOperands,
+        _StepOperandsType,
+        ["constants", "orientation", "buffers", "theta_meas", "command", "state", "scratch"],
+    )
+else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1
+    StepOperands = None
+
+
+@njit(cache=True, fastmath=False)
+def arm_box_step_packed(
+    dt,
+    mu,
+    gain,
+    phase_pull,
+    ref_position,
+    ref_velocity,
+    ref_acceleration,
+    path,
+    flow,
+    goal,
+    operands,
+):  # pragma: no cover - numba
+    """:func:`arm_box_step` with its fixed arrays in ``operands`` (a :class:`StepOperands`);
+    the goal (the solver's state[2]) and the per-step values as :func:`arm_box_step`'s."""
+    s = operands.state
+    return arm_box_step(
+        dt,
+        mu,
+        gain,
+        phase_pull,
+        operands.theta_meas,
+        operands.command,
+        operands.constants,
+        ref_position,
+        ref_velocity,
+        ref_acceleration,
+        path,
+        flow,
+        operands.orientation,
+        operands.buffers,
+        (s[0], s[1], goal, s[2], s[3], s[4]),
+        operands.scratch,
+    )

@@ -524,6 +524,37 @@ class MeasuredArmTVQP(TVQP):
         on = 0 takes the goal as given.  Returns False, having run nothing the solver keeps,
         where the compiled step (or its flow) does not apply (then :meth:`data`, ``box_step``
         and :meth:`rates` do the same in turn)."""
+        return self._run_fused_step(t1, state[2], flow, state[:2] + state[3:], scratch, None)
+
+    def bound_box_step(self, state: tuple, scratch: tuple) -> Callable[..., bool] | None:
+        """:meth:`fused_box_step` with the solver's arrays bound once: ``state`` = (z,
+        correction, qz_rho, om0, A0) (fused_box_step's state without the goal) and
+        ``scratch`` as there, arrays the solver keeps until it rebinds (a reset).  Returns
+        ``step(t1, goal, flow) -> bool``, the same step as ``fused_box_step(t1, (z,
+        correction, goal, qz_rho, om0, A0), scratch, flow)``, whose call passes the fixed
+        arrays to the compiled kernel as one record (:class:`._problem_kernels.StepOperands`)
+        instead of fifty-odd arrays; ``None`` where the compiled step does not apply."""
+        fused = self._fused
+        if fused is None or _pk.StepOperands is None:
+            return None
+        operands = _BoundOperands(fused, self._theta_meas, self._cmd, state, scratch)
+
+        def step(t1: float, goal: Array, flow: tuple) -> bool:
+            return self._run_fused_step(t1, goal, flow, state, scratch, operands)
+
+        return step
+
+    def _run_fused_step(
+        self,
+        t1: float,
+        goal: Array,
+        flow: tuple,
+        state: tuple,
+        scratch: tuple,
+        operands: _BoundOperands | None,
+    ) -> bool:
+        """The compiled step (:meth:`fused_box_step`; state without the goal), through the
+        packed kernel where ``operands`` bind the arrays and the path sample is plain."""
         fused = self._fused
         if fused is None:
             return False
@@ -542,28 +573,23 @@ class MeasuredArmTVQP(TVQP):
             # (a path of another make goes through numba's dispatch, which types them)
             plain = _plain_vectors(ref)
         self._step_orientation(t1, fused.orientation)
-        args = (
-            t1 - self._t_meas,
-            float(self.mu),
-            float(self.task.gain),
-            self._step_phase_pull,
-            self._theta_meas,
-            self._cmd,
-            fused.constants,
-            ref.position,
-            ref.velocity,
-            ref.acceleration,
-            path,
-            flow,
-            fused.orientation,
-            fused.buffers,
-            state,
-            scratch,
-        )
-        call = fused.call if plain else _pk.arm_box_step
-        if call is None:
-            call = fused.call = bind_overload(_pk.arm_box_step, *args)
-        ok = call(*args)
+        dt, mu, gain = t1 - self._t_meas, float(self.mu), float(self.task.gain)
+        if operands is not None and plain:  # the fixed arrays as one record
+            packed = (dt, mu, gain, self._step_phase_pull, ref.position, ref.velocity)
+            packed += (ref.acceleration, path, flow, goal, operands.native)
+            call = operands.call
+            if call is None:
+                call = operands.call = bind_overload(_pk.arm_box_step_packed, *packed)
+            ok = call(*packed)
+        else:
+            args = (dt, mu, gain, self._step_phase_pull, self._theta_meas, self._cmd)
+            args += (fused.constants, ref.position, ref.velocity, ref.acceleration, path, flow)
+            args += (fused.orientation, fused.buffers)
+            args += ((state[0], state[1], goal, state[2], state[3], state[4]), scratch)
+            call = fused.call if plain else _pk.arm_box_step
+            if call is None:
+                call = fused.call = bind_overload(_pk.arm_box_step, *args)
+            ok = call(*args)
         if in_call:  # fused.sample holds the sample at t_path now (also if not ok)
             self._path_sample.hold(t_path, fused.sample)
         if not ok:
@@ -614,6 +640,28 @@ class MeasuredArmTVQP(TVQP):
         if _pk.AVAILABLE and bounds.box_into(theta, lower, upper) != _pk.ROWS_NONFINITE:
             return
         lower[:], upper[:] = self.velocity_bounds(theta)
+
+
+class _BoundOperands:
+    """A :class:`._problem_kernels.StepOperands` record of one problem's compiled-step arrays
+    and one solver's state and scratch (see :meth:`MeasuredArmTVQP.bound_box_step`), and the
+    packed kernel bound to its types at the first step."""
+
+    __slots__ = ("call", "native")
+
+    def __init__(
+        self, fused: _FusedStep, theta_meas: Array, command: Array, state: tuple, scratch: tuple
+    ) -> None:
+        self.native = _pk.StepOperands(
+            fused.constants,
+            fused.orientation,
+            fused.buffers,
+            theta_meas,
+            command,
+            state,
+            scratch,
+        )
+        self.call: Callable[..., bool] | None = None
 
 
 def _plain_vectors(sample: PathSample) -> bool:

@@ -272,6 +272,15 @@ class ZNNSolver:
         problem = self._problem
         offered = self._box is not None and getattr(problem, "compiled_step", False)
         self._fused_step = problem.fused_box_step if offered else None  # type: ignore[attr-defined]
+        # the same step with this solver's state and scratch bound (rebound by reset, which
+        # makes a new z): the call passes them as one record
+        self._bound_step: Callable[..., bool] | None = None
+        bind = getattr(problem, "bound_box_step", None)
+        z = getattr(self, "z", None)
+        if offered and callable(bind) and z is not None and self._box is not None:
+            box, ws = self._box, self.ws
+            state = (z, self._correction, ws.qz_rho, box.om0, box.A0)
+            self._bound_step = bind(state, self._box_scratch)
 
     # ------------------------------------------------------------------ configuration
     def configure(self, config: SolverConfig) -> None:
@@ -299,6 +308,7 @@ class ZNNSolver:
         self.t = float(t0)
         self.delta_hat = np.zeros(dim)
         self._correction = np.zeros(dim)  # z_final - z_predictor of the last step
+        self._bind_compiled_step()  # (the bound step holds z and the fix)
         self._refresh()
 
     def _refresh(self) -> None:
@@ -412,12 +422,17 @@ class ZNNSolver:
             target, goal = self._goal(h)
             flow_arg = _NO_FLOW
         # box_step's arguments before the data (z, the fix and the goal change) and after them
-        state = (self.z, self._correction, goal, ws.qz_rho, box.om0, box.A0)
         scratch = self._box_scratch
-        if fused is None or not fused(t1, state, scratch, flow_arg):
+        bound = self._bound_step
+        if bound is not None:
+            ran = bound(t1, goal, flow_arg)
+        else:
+            state = (self.z, self._correction, goal, ws.qz_rho, box.om0, box.A0)
+            ran = fused is not None and fused(t1, state, scratch, flow_arg)
+        if not ran:
             if flow is not None:  # (the call's flow did not apply: the numpy flow answers)
                 target, goal = self._goal(h)
-                state = (self.z, self._correction, goal, ws.qz_rho, box.om0, box.A0)
+            state = (self.z, self._correction, goal, ws.qz_rho, box.om0, box.A0)
             data1 = self.problem.data(t1)
             # the data go in as they are (QPData holds float64 arrays; numba would specialise
             # on another dtype and compute the same in float64)
