@@ -44,6 +44,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = [
     "AVAILABLE",
+    "RecordType",
     "bind_overload",
     "box_fill_P",
     "box_solve",
@@ -79,6 +80,22 @@ def bind_overload(kernel: Any, *args: Any) -> Any:
         return kernel.compile(tuple(typeof(a) for a in args))
     except Exception:  # pragma: no cover - an unexpected numba: the dispatcher still works
         return kernel
+
+
+if AVAILABLE:  # pragma: no cover - numba
+    from numba.core import types as _types
+
+    class RecordType(_types.StructRef):
+        """Base of the native records (numba structrefs) that carry a kernel's fixed arrays
+        as one argument: numba unboxes a record as one pointer, where it unboxes the arrays
+        of a tuple one by one (about 0.1 us each).  Subclasses are registered with
+        ``numba.experimental.structref.register`` next to the kernels that take them."""
+
+        def preprocess_fields(self, fields: tuple) -> tuple:
+            return tuple((name, _types.unliteral(typ)) for name, typ in fields)
+
+else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1
+    RecordType = None
 
 
 _FLOAT64 = np.dtype(np.float64)

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ._kernels import AVAILABLE, box_step, njit, ptc_flow, rates_box
+from ._kernels import AVAILABLE, RecordType, box_step, njit, ptc_flow, rates_box
 from ._path_kernels import planar_sample_at
 from .kinematics import _chain_pass, _flange_jacobian_dot
 
@@ -537,13 +537,11 @@ def arm_box_step(
 
 # ------------------------------------------------------------------ the step's operands, packed
 if AVAILABLE:  # pragma: no cover - numba
-    from numba.core import types as _types
     from numba.experimental import structref as _structref
 
     @_structref.register
-    class _StepOperandsType(_types.StructRef):
-        def preprocess_fields(self, fields: tuple) -> tuple:  # (numba: fields unliteral)
-            return tuple((name, _types.unliteral(typ)) for name, typ in fields)
+    class _StepOperandsType(RecordType):
+        pass
 
     class StepOperands(_structref.StructRefProxy):
         """The fixed arrays of :func:`arm_box_step` in one native record, made once per solver
