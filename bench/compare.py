@@ -87,6 +87,8 @@ __all__ = [
 OURS = "FOZNN PTC"
 #: The solver tick alone (:class:`compare_entries.ZNNCoreEntry`).
 CORE = ZNNCoreEntry.name
+#: ... and its time-scaled form.
+CORE_TS = "FOZNN PTC core time-scaled (solver tick only)"
 #: Median ratios within 1 +- TIE count as "on par" in the generated verdict.
 TIE = 0.05
 #: A command counts as violating the velocity bound when |y| > bound (1 + VEL_TOL).
@@ -169,6 +171,7 @@ def default_entries() -> tuple[tuple[str, dict], ...]:
         ("znn", {"scheme": "ptc", "noise": "none"}),
         ("znn-core", {}),
         ("znn", {"scheme": "ptc", "noise": "none", "time_scaling": True}),
+        ("znn-core", {"time_scaling": True}),
         ("znn", {"scheme": "ref39", "noise": "none"}),
         ("znn", {"scheme": "ptc", "noise": _PAPER_NOISE}),
         ("znn", {"scheme": "ref39", "noise": _PAPER_NOISE}),
@@ -756,6 +759,7 @@ def _verdict(results: dict) -> list[str]:
                         if ts_qp is not None
                         else ""
                     )
+                    + _core_ts_clause(rows.get(CORE_TS), ts_qp)
                     + "."
                 )
         out.append(
@@ -774,6 +778,17 @@ def _verdict(results: dict) -> list[str]:
             + infeasible
         )
     return out
+
+
+def _core_ts_clause(core: dict | None, qp: dict | None) -> str:
+    """The time-scaled solver tick alone against the same time-scaled QP by DAQP."""
+    if core is None:
+        return ""
+    return f"; the time-scaled solver tick alone ({CORE_TS}) {core['step_median_us']:.1f} µs" + (
+        f", ÷ the time-scaled QP {core['step_median_us'] / qp['step_median_us']:.2f}"
+        if qp is not None
+        else ""
+    )
 
 
 def _core_sentence(rows: dict[str, dict]) -> str:

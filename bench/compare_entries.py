@@ -339,6 +339,10 @@ class ZNNCoreEntry(Entry):
     planner's tick calls them.  The command y_k is the one the previous step computed for the
     predicted theta_k, clipped to |y| <= velocity_bound (the hardware clip).
 
+    ``time_scaling``: the planner's time-scaled problem instead, in the scope of
+    :class:`TimeScaledQPEntry`: s_dot = y[7] clipped to [0, 1], ``set_phase(s, s_dot)``
+    before the step and s <- s + h s_dot after it, as the planner does.
+
     Not included (the planner's layer around the solver, which no other entry has): the
     plausibility gate, the safety checks, the reference and tracking error, the smoothed command
     guard and the position guard, the command history and the status.  Built-in paths only (a
@@ -348,19 +352,25 @@ class ZNNCoreEntry(Entry):
     family = "ours"
     name = "FOZNN PTC core (solver tick only)"
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, time_scaling: bool = False) -> None:
         super().__init__(scenario)
         if scenario.stream is not None:
             raise ValueError("the core entry runs the built-in paths (a stream is filtered)")
-        spec = replace(scenario.spec("ptc", "none"), guard=False, time_scaling=False)
+        spec = replace(scenario.spec("ptc", "none"), guard=False, time_scaling=time_scaling)
         self._planner = Planner(spec.planner_config(), ArmKinematics())
         self._bound = float(scenario.velocity_bound)
         self._command = np.zeros(7)
+        self._scaled = bool(time_scaling)
+        if self._scaled:
+            self.name = "FOZNN PTC core time-scaled (solver tick only)"
+        self._s = 0.0
 
     def start(self, theta0: Array) -> Array:
         self._planner.start(0.0, theta0)
         problem, solver = self._planner.problem, self._planner.solver
         assert problem is not None and solver is not None
+        if self._scaled and not isinstance(problem, TimeScaledTVQP):
+            raise ValueError("the planner built no time-scaled problem for this scenario")
         self._problem, self._solver = problem, solver
         return super().start(theta0)
 
@@ -371,8 +381,19 @@ class ZNNCoreEntry(Entry):
         # numpy 2 a few microseconds per call on a 7-vector)
         np.maximum(np.minimum(solver.y[: y.shape[0]], self._bound, out=y), -self._bound, out=y)
         self._problem.set_measurement(solver.t, theta, y)
+        if self._scaled:  # the path rate applied over [t_k, t_k+1], and the phase after it
+            s_dot = min(max(float(solver.z[7]), 0.0), 1.0)
+            self._problem.set_phase(self._s, s_dot)
+            solver.step(self.h)
+            self._s += self.h * s_dot
+            return y
         solver.step(self.h)
         return y
+
+    @property
+    def path_time(self) -> float:
+        """The path phase reached [s] (the clock without time scaling)."""
+        return self._s if self._scaled else self._solver.t
 
 
 # ---------------------------------------------------------------------------- QP per tick

@@ -83,6 +83,10 @@ def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
         assert ours["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3, abs=1e-9)
         assert ours["angle_limit_violations"] == 0 and ours["velocity_limit_violations"] == 0
         assert ours["max_velocity_ratio"] <= 1.0 + compare.VEL_TOL
+        if sc["scenario"]["path"] != "stream":  # the solver tick alone: the same QP solved
+            core = _row(sc, compare.CORE)
+            assert core["completed"] and core["family"] == "ours"
+            assert core["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3)
 
 
 def test_time_scaled_rows_and_the_distance_to_the_curve(tiny_run):
@@ -91,14 +95,17 @@ def test_time_scaled_rows_and_the_distance_to_the_curve(tiny_run):
         if sc["scenario"]["path"] == "stream":  # time scaling applies to the built-in paths
             assert not any("time-scaled" in r["entry"] for r in sc["rows"]), sc["label"]
             continue
-        ours = _row(sc, "FOZNN PTC time-scaled")
         qp = _row(sc, "QP per tick (daqp) time-scaled")
-        assert ours["completed"] and qp["completed"]
-        # the same time-scaled QP: the same flange path and the same phase
-        assert ours["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3, abs=1e-9)
-        # (the planner's phase is the one after its step, one tick ahead of the QP entry's)
         tick = 1.0 / (sc["rate_hz"] * sc["scenario"]["period"])
-        assert ours["path_covered"] == pytest.approx(qp["path_covered"], abs=1.01 * tick)
+        for name in ("FOZNN PTC time-scaled", compare.CORE_TS):  # the planner, the solver tick
+            ours = _row(sc, name)
+            assert ours["completed"] and qp["completed"]
+            # the same time-scaled QP: the same flange path and the same phase
+            assert ours["tracking_rms_m"] == pytest.approx(
+                qp["tracking_rms_m"], rel=1e-3, abs=1e-9
+            )
+            # (ours integrate the phase after the step, one tick ahead of the QP entry's)
+            assert ours["path_covered"] == pytest.approx(qp["path_covered"], abs=1.01 * tick)
         covered = sc["scenario"]["duration"] / sc["scenario"]["period"]
         assert 0.0 < qp["path_covered"] <= covered + 1e-9
         for r in sc["rows"]:  # every entry: the distance to the curve, at most the error
