@@ -572,11 +572,23 @@ class MeasuredArmTVQP(TVQP):
             # the problem's own arrays keep their types; a path sample's arrays are checked
             # (a path of another make goes through numba's dispatch, which types them)
             plain = _plain_vectors(ref)
-        self._step_orientation(t1, fused.orientation)
+        if self._step_orients:
+            self._step_orientation(t1, fused.orientation)
         dt, mu, gain = t1 - self._t_meas, float(self.mu), float(self.task.gain)
         if operands is not None and plain:  # the fixed arrays as one record
-            packed = (dt, mu, gain, self._step_phase_pull, ref.position, ref.velocity)
-            packed += (ref.acceleration, path, flow, goal, operands.native)
+            packed = (
+                dt,
+                mu,
+                gain,
+                self._step_phase_pull,
+                ref.position,
+                ref.velocity,
+                ref.acceleration,
+                path,
+                flow,
+                goal,
+                operands.native,
+            )
             call = operands.call
             if call is None:
                 call = operands.call = bind_overload(_pk.arm_box_step_packed, *packed)
@@ -601,9 +613,13 @@ class MeasuredArmTVQP(TVQP):
         self._last_slot, self._fused_pending = None, True
         return True
 
+    #: the compiled step calls :meth:`_step_orientation` (a problem with orientation rows)
+    _step_orients = False
+
     def _step_orientation(self, t1: float, orientation: tuple) -> None:
         """Fill the compiled step's desired orientation (R_d (3, 3), omega_d (3,), alpha_d
-        (3,): the first three of ``orientation``) at t1 [s]: the pose task's; nothing here."""
+        (3,): the first three of ``orientation``) at t1 [s]: the pose task's (which sets
+        ``_step_orients``); nothing here."""
 
     def _fused_slot(self) -> _Slot:
         """The slot of the last compiled step's pass at theta(_last_t) (d copied: data()

@@ -175,6 +175,8 @@ class PoseMotionTVQP(CyclicMotionTVQP):
         """R_d, omega_d, omega_d_dot at t [s] (cached per t)."""
         return self._orientation_sample.at(t)
 
+    _step_orients = True
+
     def _step_orientation(self, t1: float, orientation: tuple) -> None:
         """R_d, omega_d, omega_d_dot at t1 [s] into the compiled step's orientation buffers."""
         sample = self.desired_orientation(t1)

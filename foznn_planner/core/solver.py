@@ -287,6 +287,14 @@ class ZNNSolver:
         """Swap the configuration (takes effect at the next step; state is kept)."""
         self.config = config.validated()
         self.scheme: Scheme = make_scheme(config.scheme, config.params)
+        # the step of this discretisation (and structure), chosen here, not per step
+        self._step_kind: Callable[[float], StepReport] = (
+            self._step_euler
+            if self.config.discretisation == "euler"
+            else self._step_box
+            if self._box is not None
+            else self._step_exact
+        )
         self._choose_flow()
         if self._box is not None:
             c = self.config
@@ -360,11 +368,7 @@ class ZNNSolver:
         """Advance the state from t to t + h [s]; never raises for numerical trouble."""
         if not (h > 0.0 and math.isfinite(h)):
             raise ValueError(f"step must be finite and > 0, got {h}")
-        if self.config.discretisation == "euler":
-            return self._step_euler(h)
-        if self._box is not None:
-            return self._step_box(h)
-        return self._step_exact(h)
+        return self._step_kind(h)
 
     def _solve(self, P: Array, rhs: Array) -> Array:
         try:
