@@ -6,7 +6,11 @@ system that refuses a setting (no CAP_SYS_NICE, a container's CPU set, a non-Lin
 the process as it was, and the refusal comes back as a line for the node's log.
 
 * :func:`apply_realtime` -- ``mode`` "off" (nothing) or "auto": pin the calling thread (the
-  executor's) to one CPU and give it SCHED_FIFO at ``priority``, each where permitted;
+  executor's) to one CPU and give it SCHED_FIFO at ``priority``, each where permitted, and
+  shorten the interpreter's thread switch interval to :data:`SWITCH_INTERVAL_S` (the GIL:
+  a thread whose sleep ended waits at most about that long for a thread running Python
+  code, instead of the default 5 ms -- the simulator's control thread shares the process
+  with its executor and its MCAP writer);
 * :func:`quiet_garbage_collector` -- collect once, freeze what start-up built (``gc.freeze``)
   and turn automatic collection off; the node then calls :func:`collect_garbage` from a slow
   timer, between ticks, so a collection never lands inside a tick.
@@ -19,12 +23,14 @@ from __future__ import annotations
 
 import gc
 import os
+import sys
 import time
 
 from .paramspec import ParamSpec
 
 __all__ = [
     "REALTIME_MODES",
+    "SWITCH_INTERVAL_S",
     "apply_realtime",
     "collect_garbage",
     "quiet_garbage_collector",
@@ -33,6 +39,8 @@ __all__ = [
 
 #: values of the nodes' ``realtime`` parameter
 REALTIME_MODES = ("off", "auto")
+#: the interpreter's thread switch interval [s] with ``realtime: auto`` (Python's default 5e-3)
+SWITCH_INTERVAL_S = 2e-4
 #: values of the nodes' ``garbage_collection`` parameter
 GARBAGE_COLLECTION_MODES = ("scheduled", "automatic")
 
@@ -48,7 +56,8 @@ def realtime_parameters(cpu_default: int, group: str = "") -> tuple[ParamSpec, .
             "string",
             "off",
             "auto: pin the executor thread to one CPU and run it SCHED_FIFO where the system "
-            "permits (a refusal is logged, never fatal); off: the default scheduler",
+            "permits (a refusal is logged, never fatal), and a 0.2 ms interpreter thread switch "
+            "interval; off: the default scheduler",
             group=group,
             read_only=True,
             choices=REALTIME_MODES,
@@ -151,6 +160,15 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[tuple[b
                     "rtprio limit); default scheduler",
                 )
             )
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
+    lines.append(
+        (
+            True,
+            f"thread switch interval: {1e3 * SWITCH_INTERVAL_S:.1f} ms (was "
+            f"{1e3 * before:.1f} ms)",
+        )
+    )
     return lines
 
 

@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from foznn_planner.realtime import apply_realtime
+from foznn_planner.realtime import SWITCH_INTERVAL_S, apply_realtime
 
 
 def _child(code: str) -> dict:
@@ -33,10 +33,17 @@ def test_auto_pins_one_cpu_and_applies_or_reports_sched_fifo():
         "import json, os\n"
         "from foznn_planner.realtime import apply_realtime\n"
         "before = sorted(os.sched_getaffinity(0))\n"
+        "import sys\n"
+        "switch = sys.getswitchinterval()\n"
         "results = apply_realtime('auto', priority=5)\n"
         "print(json.dumps({'before': before, 'after': sorted(os.sched_getaffinity(0)),\n"
-        "  'policy': os.sched_getscheduler(0), 'fifo': os.SCHED_FIFO, 'results': results}))\n"
+        "  'policy': os.sched_getscheduler(0), 'fifo': os.SCHED_FIFO, 'results': results,\n"
+        "  'switch': [switch, sys.getswitchinterval()]}))\n"
     )
+    # the interpreter hands the GIL on within 0.2 ms (from Python's 5 ms), and says so
+    assert r["switch"] == [pytest.approx(5e-3), pytest.approx(SWITCH_INTERVAL_S)], r
+    assert SWITCH_INTERVAL_S == 2e-4
+    assert [True, "thread switch interval: 0.2 ms (was 5.0 ms)"] in r["results"], r  # (JSON)
     assert r["after"] == [r["before"][-1]], r  # the last allowed CPU
     assert any(applied and "pinned to CPU" in line for applied, line in r["results"]), r
     fifo = [(applied, line) for applied, line in r["results"] if line.startswith("SCHED_FIFO")]
