@@ -37,6 +37,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from foznn_planner.core._kernels import bind_overload, njit
 from foznn_planner.core.robot import RIZON4
 from foznn_planner.description import urdf_path
 
@@ -180,6 +181,30 @@ class SimState:
     step: int
 
 
+@njit(cache=True, fastmath=False)
+def _servo_substep(
+    q_ref, v_ref, h, lower, upper, qpos, qvel, q_index, v_index, kp, kv, ctrl
+):  # pragma: no cover - numba
+    """One physics substep's servo input, in place (numba; without it the same loops in
+    Python): q_ref += h v_ref, clipped to [lower, upper] with v_ref zeroed where it clipped,
+    then the PD torque ctrl = kp (q_ref - q) + kv (v_ref - qd) at q = qpos[q_index], qd =
+    qvel[v_index] (the numpy expressions' operations, element by element)."""
+    n = q_ref.shape[0]
+    for j in range(n):
+        q_ref[j] += h * v_ref[j]
+    clipped = False
+    for j in range(n):
+        if q_ref[j] < lower[j] or q_ref[j] > upper[j]:
+            clipped = True
+    if clipped:  # (as np.clip, then v_ref zeroed where it was outside)
+        for j in range(n):
+            if q_ref[j] < lower[j] or q_ref[j] > upper[j]:
+                q_ref[j] = min(max(q_ref[j], lower[j]), upper[j])
+                v_ref[j] = 0.0
+    for j in range(n):
+        ctrl[j] = kp[j] * (q_ref[j] - qpos[q_index[j]]) + kv[j] * (v_ref[j] - qvel[v_index[j]])
+
+
 class Simulator:
     """The velocity-commanded arm (see the module docstring).
 
@@ -241,6 +266,22 @@ class Simulator:
         self._active = np.zeros(NUM_JOINTS)
         self._pending: deque[tuple[int, Array]] = deque()
         self._efforts = np.zeros(NUM_JOINTS)
+        # the substep's servo input in one compiled call, bound to these arrays' types (the
+        # MjData arrays are views of its memory: the same objects for the model's life)
+        self._servo_args = (
+            self.lower_limits,
+            self.upper_limits,
+            self.data.qpos,
+            self.data.qvel,
+            self._qpos,
+            self._dof,
+            self._kp,
+            self._kv,
+            self.data.ctrl,
+        )
+        self._servo = bind_overload(
+            _servo_substep, self._q_ref, self._v_ref, cfg.timestep, *self._servo_args
+        )
         self.reset()
 
     # ------------------------------------------------------------------ lifecycle
@@ -328,22 +369,16 @@ class Simulator:
         self._holding = timed_out
         if timed_out:
             self._v_ref[:] = 0.0
-        else:
-            np.clip(self._active, -self._vmax, self._vmax, out=self._v_ref)
-        h = cfg.timestep
-        q_idx, dof = self._qpos, self._dof
+        else:  # (np.minimum / np.maximum: np.clip's values without its wrapper's cost)
+            np.minimum(
+                np.maximum(self._active, -self._vmax, out=self._v_ref), self._vmax, out=self._v_ref
+            )
+        h, servo, servo_args = cfg.timestep, self._servo, self._servo_args
+        model, data = self.model, self.data
         for _ in range(cfg.substeps):
-            self._q_ref += h * self._v_ref
-            low = self._q_ref < self.lower_limits
-            high = self._q_ref > self.upper_limits
-            if low.any() or high.any():
-                np.clip(self._q_ref, self.lower_limits, self.upper_limits, out=self._q_ref)
-                self._v_ref[low | high] = 0.0
-            q = self.data.qpos[q_idx]
-            qd = self.data.qvel[dof]
-            self.data.ctrl[:] = self._kp * (self._q_ref - q) + self._kv * (self._v_ref - qd)
-            mujoco.mj_step(self.model, self.data)
-        self._efforts[:] = self.data.qfrc_actuator[dof]
+            servo(self._q_ref, self._v_ref, h, *servo_args)
+            mujoco.mj_step(model, data)
+        self._efforts[:] = data.qfrc_actuator[self._dof]
         self._step += 1
         return self.state()
 

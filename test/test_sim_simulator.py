@@ -177,3 +177,32 @@ def test_flange_position_matches_the_fact_sheet_at_the_initial_pose():
     np.testing.assert_allclose(sim.flange_position(), (0.687, -0.113, 0.327), atol=1e-3)
     run(sim, None, 100)  # held: stays there
     np.testing.assert_allclose(sim.flange_position(), (0.687, -0.113, 0.327), atol=1e-3)
+
+
+def test_the_compiled_servo_substep_is_the_numpy_expressions_bit_for_bit():
+    """Simulator's per-substep servo input (``_servo_substep``: reference integration, the
+    joint-limit clip that zeroes v_ref, the PD torque) against the numpy expressions it
+    replaced, on random states with joints driven past both limits."""
+    from sim_bridge.simulator import _servo_substep
+
+    rng = np.random.default_rng(11)
+    lower, upper = -np.linspace(1.0, 3.0, 7), np.linspace(1.5, 2.5, 7)
+    kp, kv = rng.uniform(10, 700, 7), rng.uniform(5, 150, 7)
+    qpos, qvel = rng.normal(size=9), rng.normal(size=9)  # (MjData-like: more entries)
+    q_index, v_index = np.arange(1, 8, dtype=np.intp), np.arange(2, 9, dtype=np.intp)
+    for k in range(300):
+        q_ref = rng.uniform(lower - 0.2, upper + 0.2) if k % 3 else rng.uniform(lower, upper)
+        v_ref = rng.normal(scale=50.0, size=7)
+        h = float(rng.choice([5e-4, 1e-3, 0.3]))
+        want_q, want_v = q_ref.copy(), v_ref.copy()
+        want_q += h * want_v
+        low, high = want_q < lower, want_q > upper
+        if low.any() or high.any():
+            np.clip(want_q, lower, upper, out=want_q)
+            want_v[low | high] = 0.0
+        want_ctrl = kp * (want_q - qpos[q_index]) + kv * (want_v - qvel[v_index])
+        ctrl = np.full(7, np.nan)
+        _servo_substep(q_ref, v_ref, h, lower, upper, qpos, qvel, q_index, v_index, kp, kv, ctrl)
+        np.testing.assert_array_equal(q_ref, want_q)
+        np.testing.assert_array_equal(v_ref, want_v)
+        np.testing.assert_array_equal(ctrl, want_ctrl)
