@@ -6,7 +6,7 @@ sim_bridge:
     publish_rate: 1000.0  # joint_states and /clock rate [Hz]; 1/(publish_rate*control_period) must be a whole number of control periods
     pacing: "realtime"  # 'realtime': wall-clock paced; 'lockstep': one control period per received command
     executor: "events"  # 'events': rclpy.experimental.EventsExecutor (falls back to 'single' if unavailable); 'single': SingleThreadedExecutor
-    realtime: "off"  # auto: pin the executor thread to one CPU and run it SCHED_FIFO where the system permits (a refusal is logged, never fatal), and a 0.2 ms interpreter thread switch interval; off: the default scheduler
+    realtime: "off"  # auto: pin the process's threads to one CPU and run the executor thread SCHED_FIFO where the system permits (a refusal is logged, never fatal), and a 0.2 ms interpreter thread switch interval; off: the default scheduler
     realtime_priority: 80  # SCHED_FIFO priority with realtime: auto
     realtime_cpu: 0  # CPU for the executor thread with realtime: auto, an index into the CPUs the process may use (0 = the first, -1 = the last; the planner's: -1)
     garbage_collection: "scheduled"  # scheduled: freeze start-up objects, automatic collection off, one collection per second between callbacks (no collector pause inside a tick); automatic: Python's default

@@ -6,7 +6,8 @@ system that refuses a setting (no CAP_SYS_NICE, a container's CPU set, a non-Lin
 the process as it was, and the refusal comes back as a line for the node's log.
 
 * :func:`apply_realtime` -- ``mode`` "off" (nothing) or "auto": pin the calling thread (the
-  executor's) to one CPU and give it SCHED_FIFO at ``priority``, each where permitted, and
+  executor's) and the process's other threads to one CPU and give the calling thread
+  SCHED_FIFO at ``priority``, each where permitted, and
   shorten the interpreter's thread switch interval to :data:`SWITCH_INTERVAL_S` (the GIL:
   a thread whose sleep ended waits at most about that long for a thread running Python
   code, instead of the default 5 ms -- the simulator's control thread shares the process
@@ -24,6 +25,7 @@ from __future__ import annotations
 import gc
 import os
 import sys
+import threading
 import time
 
 from .paramspec import ParamSpec
@@ -55,9 +57,9 @@ def realtime_parameters(cpu_default: int, group: str = "") -> tuple[ParamSpec, .
             "realtime",
             "string",
             "off",
-            "auto: pin the executor thread to one CPU and run it SCHED_FIFO where the system "
-            "permits (a refusal is logged, never fatal), and a 0.2 ms interpreter thread switch "
-            "interval; off: the default scheduler",
+            "auto: pin the process's threads to one CPU and run the executor thread "
+            "SCHED_FIFO where the system permits (a refusal is logged, never fatal), and a "
+            "0.2 ms interpreter thread switch interval; off: the default scheduler",
             group=group,
             read_only=True,
             choices=REALTIME_MODES,
@@ -143,7 +145,14 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[tuple[b
         target = allowed[cpu]
         try:
             os.sched_setaffinity(0, {target})
-            lines.append((True, f"CPU affinity: pinned to CPU {target} (of {allowed})"))
+            others = _pin_other_threads(target)
+            lines.append(
+                (
+                    True,
+                    f"CPU affinity: pinned to CPU {target} (of {allowed}), with the "
+                    f"process's {others} other threads",
+                )
+            )
         except OSError as err:
             lines.append((False, f"CPU affinity: refused ({err.strerror or err}); left as it was"))
     if not hasattr(os, "sched_setscheduler"):
@@ -170,6 +179,35 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[tuple[b
         )
     )
     return lines
+
+
+def _pin_other_threads(cpu: int) -> int:
+    """Pin the process's other threads (the middleware's, the node's helpers, those started
+    before) to ``cpu`` too; returns how many took it (Linux: ``/proc/self/task``; 0 elsewhere).
+
+    Measured with both nodes on ``realtime: auto`` (`bench/realtime_loop.py`, two runs each):
+    with only the executor thread pinned the planner missed 13-84 deadlines in 16 000 ticks and
+    97.6-98.9 % of the bridge's state periods were on time; with every thread of each process
+    on its node's CPU, 1 and 1 and 99.4-99.8 %.  A helper that floats onto the other node's
+    CPU waits there behind that node's SCHED_FIFO thread, and a thread handing it the GIL
+    waits with it; on the node's own CPU it runs while the node's thread waits, as a helper
+    should.
+    """
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return 0
+    own, pinned = threading.get_native_id(), 0
+    for name in tasks:
+        tid = int(name)
+        if tid == own:
+            continue
+        try:
+            os.sched_setaffinity(tid, {cpu})
+            pinned += 1
+        except OSError:  # (a thread that ended meanwhile)
+            pass
+    return pinned
 
 
 def quiet_garbage_collector() -> None:

@@ -33,13 +33,21 @@ def test_auto_pins_one_cpu_and_applies_or_reports_sched_fifo():
         "import json, os\n"
         "from foznn_planner.realtime import apply_realtime\n"
         "before = sorted(os.sched_getaffinity(0))\n"
-        "import sys\n"
+        "import sys, threading\n"
         "switch = sys.getswitchinterval()\n"
+        "stop = threading.Event()\n"
+        "helper = threading.Thread(target=stop.wait, daemon=True)  # started before\n"
+        "helper.start()\n"
         "results = apply_realtime('auto', priority=5)\n"
         "print(json.dumps({'before': before, 'after': sorted(os.sched_getaffinity(0)),\n"
+        "  'helper': sorted(os.sched_getaffinity(helper.native_id)),\n"
         "  'policy': os.sched_getscheduler(0), 'fifo': os.SCHED_FIFO, 'results': results,\n"
         "  'switch': [switch, sys.getswitchinterval()]}))\n"
     )
+    # the process's other threads on the same CPU (a helper started before included)
+    assert r["helper"] == r["after"], r
+    pinned = next(line for applied, line in r["results"] if "pinned to CPU" in line)
+    assert "with the process's" in pinned and "other threads" in pinned, r
     # the interpreter hands the GIL on within 0.2 ms (from Python's 5 ms), and says so
     assert r["switch"] == [pytest.approx(5e-3), pytest.approx(SWITCH_INTERVAL_S)], r
     assert SWITCH_INTERVAL_S == 2e-4
