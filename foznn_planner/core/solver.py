@@ -444,7 +444,8 @@ class ZNNSolver:
         # [miss, iterations, solve failed, predictor failed, dense fallbacks, healthy,
         # ||epsilon||^2] as Python floats (one conversion, not one numpy scalar per read)
         miss_k, iterations, failed, predictor_failed, fallbacks, healthy, eps_sq = stats.tolist()
-        rep.dense_fallbacks += int(fallbacks)
+        if fallbacks:
+            rep.dense_fallbacks += int(fallbacks)
         rep.corrector_iterations = int(iterations)
         if healthy == 1.0:  # healthy: z, the fix, epsilon, Lambda and om0/A0 are updated
             self.t = t1
