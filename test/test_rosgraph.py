@@ -90,6 +90,13 @@ def test_reliable_and_best_effort_joint_states_both_drive_the_planner(tmp_path):
             qos_profile_sensor_data,  # best effort
         ):
             pub = ros.publisher(JOINT_STATES_TOPIC, JointState, qos)
+            # matched first: states published before discovery completes are lost to a new
+            # reader (a busy machine took more than the 1.5 s of states to match, and the
+            # planner never saw one)
+            deadline = time.monotonic() + 20.0
+            while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert pub.get_subscription_count() >= 1, qos
             t_before = status.latest().data[T] if status.latest() else -1.0
             _publish_states(pub, 1.5)
             moving = status.wait_for(
