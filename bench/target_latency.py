@@ -126,7 +126,12 @@ def main(argv: list[str] | None = None) -> int:
             f"max {a.max():.3f} {unit}"
         )
 
-    print(f"targets sent {len(sent)}, seen in the status {len(e2e)}, never used {missing}")
+    # (a target in no status did not reach the planner: the targets are best-effort, as
+    # sensor streams are; the client's own reader did receive them)
+    print(
+        f"targets sent {len(sent)}, seen in the status {len(e2e)}, in no status (lost on the "
+        f"way to the planner: best effort) {missing}"
+    )
     print(f"planner parameters: {params}")
     stats("target -> command (status source timestamp of the first tick using it)", command, "ms")
     stats("end-to-end publish -> client receives that status", e2e, "ms")
