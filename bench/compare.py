@@ -88,7 +88,7 @@ OURS = "FOZNN PTC"
 #: The solver tick alone (:class:`compare_entries.ZNNCoreEntry`).
 CORE = ZNNCoreEntry.name
 #: ... and its time-scaled form.
-CORE_TS = "FOZNN PTC core time-scaled (solver tick only)"
+CORE_TS = ZNNCoreEntry.scaled_name
 #: Median ratios within 1 +- TIE count as "on par" in the generated verdict.
 TIE = 0.05
 #: A command counts as violating the velocity bound when |y| > bound (1 + VEL_TOL).

@@ -351,6 +351,8 @@ class ZNNCoreEntry(Entry):
 
     family = "ours"
     name = "FOZNN PTC core (solver tick only)"
+    #: the name with ``time_scaling``
+    scaled_name = "FOZNN PTC core time-scaled (solver tick only)"
 
     def __init__(self, scenario: Scenario, time_scaling: bool = False) -> None:
         super().__init__(scenario)
@@ -362,7 +364,7 @@ class ZNNCoreEntry(Entry):
         self._command = np.zeros(7)
         self._scaled = bool(time_scaling)
         if self._scaled:
-            self.name = "FOZNN PTC core time-scaled (solver tick only)"
+            self.name = self.scaled_name
         self._s = 0.0
 
     def start(self, theta0: Array) -> Array:

@@ -185,13 +185,13 @@ def _pin_other_threads(cpu: int) -> int:
     """Pin the process's other threads (the middleware's, the node's helpers, those started
     before) to ``cpu`` too; returns how many took it (Linux: ``/proc/self/task``; 0 elsewhere).
 
-    Measured with both nodes on ``realtime: auto`` (`bench/realtime_loop.py`, two runs each):
-    with only the executor thread pinned the planner missed 13-84 deadlines in 16 000 ticks and
-    97.6-98.9 % of the bridge's state periods were on time; with every thread of each process
-    on its node's CPU, 1 and 1 and 99.4-99.8 %.  A helper that floats onto the other node's
-    CPU waits there behind that node's SCHED_FIFO thread, and a thread handing it the GIL
-    waits with it; on the node's own CPU it runs while the node's thread waits, as a helper
-    should.
+    Measured with both nodes on ``realtime: auto`` (`bench/realtime_loop.py`, two runs each,
+    alternating): with only the executor thread pinned the planner missed 13-84 deadlines in
+    16 000 ticks and 98.8-98.9 % of the bridge's state periods were on time; with every thread
+    of each process on its node's CPU, 1 and 1 and 99.4-99.8 %.  The likely reason (not
+    measured thread by thread): a helper that floats onto the other node's CPU waits there
+    behind that node's SCHED_FIFO thread, and a thread handing it the GIL waits with it; on
+    the node's own CPU it runs while the node's thread waits, as a helper should.
     """
     try:
         tasks = os.listdir("/proc/self/task")

@@ -13,7 +13,8 @@ into a copy of those bytes.
 
 The encoder checks itself at construction: a second, different message encoded both ways must
 give the same bytes; :attr:`JointStateEncoder.exact` is False otherwise (a middleware with
-another encoding), and the bridge then builds and serialises every message as before.
+another encoding), and then :meth:`~JointStateEncoder.encode` and
+:meth:`~JointStateEncoder.clock` build and serialise every message as before.
 """
 
 from __future__ import annotations
@@ -39,13 +40,13 @@ def clock_bytes(sec: int, nanosec: int) -> bytes:
     return _CLOCK.pack(_CDR_LE, sec, nanosec)
 
 
-def _clock_is_exact(sec: int, nanosec: int) -> bool:
-    """:func:`clock_bytes` gives rclpy's bytes of this Clock message."""
+def _clock_serialized(sec: int, nanosec: int) -> bytes:
+    """rclpy's bytes of ``rosgraph_msgs/Clock`` at (sec, nanosec)."""
     from rosgraph_msgs.msg import Clock
 
     msg = Clock()
     msg.clock.sec, msg.clock.nanosec = sec, nanosec
-    return clock_bytes(sec, nanosec) == serialize_exact(msg)
+    return serialize_exact(msg)
 
 
 def _joint_state(names: Sequence[str], sec: int, nanosec: int, arrays: Sequence[Any]) -> Any:
@@ -62,14 +63,15 @@ def _joint_state(names: Sequence[str], sec: int, nanosec: int, arrays: Sequence[
 
 class JointStateEncoder:
     """Exact CDR bytes of ``sensor_msgs/JointState`` with fixed ``names`` (n joints) and an
-    empty frame id, from per-period values.
+    empty frame id, and of ``rosgraph_msgs/Clock``, from per-period values.
 
     Args:
         names: the joint names, in message order (n of them).
 
     Attributes:
         exact: the template (and :func:`clock_bytes`) reproduced ``serialize_exact`` on
-            the self-check (use :meth:`encode` only then).
+            the self-check: :meth:`encode` and :meth:`clock` write the bytes themselves;
+            otherwise they build the messages and serialise them with rclpy.
     """
 
     def __init__(self, names: Sequence[str]) -> None:
@@ -78,9 +80,7 @@ class JointStateEncoder:
         # distinct probe values: each array's bytes (and the stamp's) occur exactly once
         probe = [np.arange(n) * 1.25 + base for base in (1.0e3 + 0.125, 2.0e3 + 0.375, 3.0e3)]
         sec, nanosec = 0x1234567, 0x2345678
-        template = serialize_exact(_joint_state(self.names, sec, nanosec, probe))
-        self._template = bytes(template)
-        self._buffer = bytearray(template)
+        self._buffer = bytearray(serialize_exact(_joint_state(self.names, sec, nanosec, probe)))
         offsets = [self._find(_STAMP.pack(sec, nanosec))]
         offsets += [self._find(np.asarray(a, dtype="<f8").tobytes()) for a in probe]
         self._stamp_offset = offsets[0]
@@ -90,8 +90,8 @@ class JointStateEncoder:
         self.exact = None not in offsets and self._check()
 
     def _find(self, needle: bytes) -> int | None:
-        at = self._template.find(needle)
-        if at < 0 or self._template.find(needle, at + 1) >= 0:
+        at = self._buffer.find(needle)
+        if at < 0 or self._buffer.find(needle, at + 1) >= 0:
             return None  # absent or ambiguous: no template
         return at
 
@@ -100,13 +100,27 @@ class JointStateEncoder:
         arrays = [rng.normal(size=self.n) for _ in range(3)]
         sec, nanosec = 98_765, 432_109_876
         expected = serialize_exact(_joint_state(self.names, sec, nanosec, arrays))
-        return self.encode(sec, nanosec, *arrays) == expected and _clock_is_exact(sec, nanosec)
+        return self._from_template(sec, nanosec, *arrays) == expected and clock_bytes(
+            sec, nanosec
+        ) == _clock_serialized(sec, nanosec)
 
     def encode(
         self, sec: int, nanosec: int, positions: Any, velocities: Any, efforts: Any
     ) -> bytes:
-        """The message's CDR bytes: stamp (sec, nanosec), positions [rad], velocities
+        """The JointState's CDR bytes: stamp (sec, nanosec), positions [rad], velocities
         [rad/s] and efforts [N m], (n,) each (float64)."""
+        if self.exact:
+            return self._from_template(sec, nanosec, positions, velocities, efforts)
+        arrays = (positions, velocities, efforts)
+        return serialize_exact(_joint_state(self.names, sec, nanosec, arrays))
+
+    def clock(self, sec: int, nanosec: int) -> bytes:
+        """The Clock's CDR bytes at (sec, nanosec)."""
+        return clock_bytes(sec, nanosec) if self.exact else _clock_serialized(sec, nanosec)
+
+    def _from_template(
+        self, sec: int, nanosec: int, positions: Any, velocities: Any, efforts: Any
+    ) -> bytes:
         buffer = self._buffer
         _STAMP.pack_into(buffer, self._stamp_offset, sec, nanosec)
         position_view, velocity_view, effort_view = self._views

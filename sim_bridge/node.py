@@ -51,7 +51,6 @@ messages the file holds and how many were dropped; after a write error the file 
 
 from __future__ import annotations
 
-import array
 import json
 import math
 import os
@@ -97,8 +96,8 @@ from foznn_planner.interfaces import SIM_BRIDGE_NODE, STATUS_FIELDS, TopicNames
 from foznn_planner.node_main import check_start_arguments, enter_realtime, init_ros
 from foznn_planner.ros_params import declare_table
 
-from .cdr_template import JointStateEncoder, clock_bytes
-from .mcap_log import RunLogger, git_revision, serialize_exact, type_name_of
+from .cdr_template import JointStateEncoder
+from .mcap_log import RunLogger, git_revision, type_name_of
 from .params import TABLE, ParameterError, publish_divider, sim_config
 from .simulator import SimState, Simulator
 
@@ -197,7 +196,7 @@ class SimBridge(Node):
             raise ParameterError(name if name in TABLE else "model", str(exc)) from None
         self.joint_names = list(self.values["joint_names"])
         # the per-period JointState and Clock as CDR bytes from a template (checked against
-        # rclpy's serialisation here; without a match, messages are built and serialised)
+        # rclpy's serialisation here; without a match, it builds and serialises messages)
         self._encoder = JointStateEncoder(self.joint_names)
         self.lockstep = self.values["pacing"] == "lockstep"
         self.divider = 1 if self.lockstep else publish_divider(self.values)
@@ -401,22 +400,10 @@ class SimBridge(Node):
             sec, nanosec = sec + 1, nanosec - 1_000_000_000
         # serialise once: the same bytes are published and logged (no second serialisation
         # on the writer thread)
-        encoder = self._encoder
-        if encoder.exact:  # the template's bytes (the same bytes, see cdr_template.py)
-            state_data = encoder.encode(
-                sec, nanosec, state.positions, state.velocities, state.efforts
-            )
-            clock_data = clock_bytes(sec, nanosec)
-        else:
-            msg = JointState()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-            msg.name = self.joint_names
-            msg.position = array.array("d", state.positions.tobytes())
-            msg.velocity = array.array("d", state.velocities.tobytes())
-            msg.effort = array.array("d", state.efforts.tobytes())
-            clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = sec, nanosec
-            state_data, clock_data = serialize_exact(msg), serialize_exact(clock)
+        state_data = self._encoder.encode(
+            sec, nanosec, state.positions, state.velocities, state.efforts
+        )
+        clock_data = self._encoder.clock(sec, nanosec)
         self._state_pub.publish(state_data)
         self._clock_pub.publish(clock_data)
         if self.logger is not None:

@@ -189,19 +189,11 @@ def _servo_substep(
     Python): q_ref += h v_ref, clipped to [lower, upper] with v_ref zeroed where it clipped,
     then the PD torque ctrl = kp (q_ref - q) + kv (v_ref - qd) at q = qpos[q_index], qd =
     qvel[v_index] (the numpy expressions' operations, element by element)."""
-    n = q_ref.shape[0]
-    for j in range(n):
+    for j in range(q_ref.shape[0]):
         q_ref[j] += h * v_ref[j]
-    clipped = False
-    for j in range(n):
-        if q_ref[j] < lower[j] or q_ref[j] > upper[j]:
-            clipped = True
-    if clipped:  # (as np.clip, then v_ref zeroed where it was outside)
-        for j in range(n):
-            if q_ref[j] < lower[j] or q_ref[j] > upper[j]:
-                q_ref[j] = min(max(q_ref[j], lower[j]), upper[j])
-                v_ref[j] = 0.0
-    for j in range(n):
+        if q_ref[j] < lower[j] or q_ref[j] > upper[j]:  # (np.clip leaves the others as they are)
+            q_ref[j] = min(max(q_ref[j], lower[j]), upper[j])
+            v_ref[j] = 0.0
         ctrl[j] = kp[j] * (q_ref[j] - qpos[q_index[j]]) + kv[j] * (v_ref[j] - qvel[v_index[j]])
 
 

@@ -1,7 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The bridge's template-encoded JointState and Clock bytes are rclpy's bytes: the same CDR as
 ``serialize_exact`` of the built message, for any values, stamps and joint names, and they
-read back as the values; a template that does not reproduce rclpy's bytes says so."""
+read back as the values; a template that does not reproduce rclpy's bytes says so, and the
+encoder then serialises with rclpy."""
 
 from __future__ import annotations
 
@@ -81,4 +82,11 @@ def test_a_template_that_does_not_reproduce_rclpy_is_not_used(monkeypatch):
         return data if len(calls) == 1 else data + b"\x00"
 
     monkeypatch.setattr(cdr_template, "serialize_exact", other_encoding)
-    assert not JointStateEncoder(NAME_SETS[0]).exact
+    encoder = JointStateEncoder(NAME_SETS[0])
+    assert not encoder.exact
+    # ... and its messages are the middleware's own bytes
+    p, v, e = np.arange(7.0), -np.arange(7.0), np.ones(7)
+    assert encoder.encode(5, 6, p, v, e) == _built(NAME_SETS[0], 5, 6, p, v, e) + b"\x00"
+    clock = Clock()
+    clock.clock.sec, clock.clock.nanosec = 5, 6
+    assert encoder.clock(5, 6) == serialize_exact(clock) + b"\x00"
