@@ -538,11 +538,46 @@ class MeasuredArmTVQP(TVQP):
         if fused is None or _pk.StepOperands is None:
             return None
         operands = _BoundOperands(fused, self._theta_meas, self._cmd, state, scratch)
+        planar = self._planar
 
         def step(t1: float, goal: Array, flow: tuple) -> bool:
             return self._run_fused_step(t1, goal, flow, state, scratch, operands)
 
-        return step
+        if planar is None:
+            return step
+        # a built-in planar path (the real-time tick's case): its constants looked up here
+        # once, so that a step is the path time, one tuple and the call
+        ref = fused.sample_rows
+        position, velocity, acceleration = ref.position, ref.velocity, ref.acceleration
+        kind, shift, period, size = planar.kind, planar.shift, planar.period, planar.size
+        frame, sample, native = planar.frame, fused.sample, operands.native
+        path_time, hold, task = self._path_time, self._path_sample.hold, self.task
+
+        def planar_step(t1: float, goal: Array, flow: tuple) -> bool:
+            t_path = path_time(t1)
+            if self._step_orients or not math.isfinite(t_path):
+                return step(t1, goal, flow)
+            packed = (
+                t1 - self._t_meas,
+                float(self.mu),
+                task.gain,
+                self._step_phase_pull,
+                position,
+                velocity,
+                acceleration,
+                (kind, t_path - shift, period, size, frame, sample),
+                flow,
+                goal,
+                native,
+            )
+            call = operands.call
+            if call is None:
+                call = operands.call = bind_overload(_pk.arm_box_step_packed, *packed)
+            ok = call(*packed)
+            hold(t_path, sample)  # the sample at t_path is in fused.sample now (also if not ok)
+            return ok and self._fused_done(t1)
+
+        return planar_step
 
     def _run_fused_step(
         self,
@@ -604,8 +639,10 @@ class MeasuredArmTVQP(TVQP):
             ok = call(*args)
         if in_call:  # fused.sample holds the sample at t_path now (also if not ok)
             self._path_sample.hold(t_path, fused.sample)
-        if not ok:
-            return False
+        return ok and self._fused_done(t1)
+
+    def _fused_done(self, t1: float) -> bool:
+        """The bookkeeping after a compiled step at t1 [s] that ran (True)."""
         self.kinematics_calls += 1
         # the data and rates at t1 of this measurement reuse the pass (no second one): its
         # slot is made when they are asked for (an unhealthy step's recovery), not every tick

@@ -224,6 +224,7 @@ class Planner:
         self._q_ref = np.zeros(n)
         self._theta0 = np.zeros(n)
         self._problem: CyclicMotionTVQP | TimeScaledTVQP | None = None
+        self._scaled = False  # the problem is a TimeScaledTVQP
         self._phase = 0.0  # the path phase at tau [s] (= tau without time scaling)
         self._s_dot = 0.0  # the path rate s_dot applied since the last tick
         self._solver: ZNNSolver | None = None
@@ -404,6 +405,7 @@ class Planner:
             s_meas = old.phase[0] if isinstance(old, TimeScaledTVQP) else self._phase
             problem.set_phase(s_meas, self._s_dot)
         self._problem = problem
+        self._scaled = isinstance(problem, TimeScaledTVQP)  # (looked up once, not per tick)
         if problem.n == old.n:
             solver.problem = problem
             solver.reset(solver.t, solver.z)
@@ -483,6 +485,7 @@ class Planner:
             self._solver.configure(self._solver_config)
             self._solver.noise = self._noise
         self._problem = problem
+        self._scaled = isinstance(problem, TimeScaledTVQP)  # (looked up once, not per tick)
         self._solver.reset(0.0, z0)
         self._cmd[:] = 0.0
         self._history.clear()
@@ -754,7 +757,7 @@ class Planner:
             return
         problem, solver = self._problem, self._solver
         assert problem is not None and solver is not None
-        scaled = isinstance(problem, TimeScaledTVQP)
+        scaled = self._scaled
         if self._needs_reset:
             self._needs_reset = False
             problem.set_measurement(solver.t, q, np.zeros(self.n))

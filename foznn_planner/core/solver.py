@@ -232,6 +232,11 @@ class ZNNSolver:
             self._box_scratch += (box.piv, box.smat, box.spiv, box.stats)
         self._goal_buf = np.zeros(self.ws.dim)
         self._target_buf = np.zeros(self.ws.dim)  # the flow's target (a compiled flow)
+        self._count_below = (  # active_constraints' count, bound to lambda1's type
+            _kernels.bind_overload(_planner_kernels.count_below, self.ws.lambda1, 0.5)
+            if _planner_kernels.AVAILABLE
+            else None
+        )
         # data, step and rates in one compiled call, where the problem offers it
         self._bind_compiled_step()
         self.configure(config or SolverConfig())
@@ -359,8 +364,9 @@ class ZNNSolver:
     def active_constraints(self) -> int:
         """Inequality rows active at the current state: the FB derivative lambda1 < 1/2
         (slack s small against the multiplier)."""
-        if _planner_kernels.AVAILABLE:  # one compiled loop, no temporary mask
-            return int(_planner_kernels.count_below(self.ws.lambda1, 0.5))
+        count = self._count_below
+        if count is not None:  # one compiled loop, no temporary mask
+            return int(count(self.ws.lambda1, 0.5))
         return int(np.count_nonzero(self.ws.lambda1 < 0.5))
 
     # ------------------------------------------------------------------ stepping
@@ -410,12 +416,32 @@ class ZNNSolver:
 
     def _step_box(self, h: float) -> StepReport:
         """The exact step with the structured kernel (``structure == "box"``)."""
-        ws, rep, box = self.ws, self.report, self._box
+        box = self._box
         assert box is not None
         t0 = self.t
         t1 = t0 + h
         box.prm[0] = h
-        stats = box.stats
+        bound, flow = self._bound_step, self._flow_in_call
+        if bound is not None and flow is not None:  # the real-time tick: one compiled call
+            if bound(t1, self._target_buf, (1.0, t0, t1, *flow)):
+                stats = box.stats.tolist()  # as in _box_outcome
+                if stats[5] == 1.0 and not stats[4]:  # healthy, no dense fallback: done
+                    rep = self.report
+                    self.t = t1
+                    rep.recovered = False
+                    rep.corrector_iterations = int(stats[1])
+                    rep.residual = math.sqrt(stats[6])
+                    rep.miss = stats[0]
+                    return rep
+                return self._box_outcome(h, t1, None, self._target_buf, self._target_buf)
+            return self._step_box_general(h, t0, t1, tried=True)
+        return self._step_box_general(h, t0, t1, tried=False)
+
+    def _step_box_general(self, h: float, t0: float, t1: float, tried: bool) -> StepReport:
+        """:meth:`_step_box` where its one-call branch did not apply (``tried``: it ran and
+        did nothing, so the numpy data answer)."""
+        ws, box = self.ws, self._box
+        assert box is not None
         fused = self._fused_step
         data1: QPData | None = None
         flow = self._flow_in_call if fused is not None else None
@@ -428,7 +454,9 @@ class ZNNSolver:
         # box_step's arguments before the data (z, the fix and the goal change) and after them
         scratch = self._box_scratch
         bound = self._bound_step
-        if bound is not None:
+        if tried:
+            ran = False
+        elif bound is not None:
             ran = bound(t1, goal, flow_arg)
         else:
             state = (self.z, self._correction, goal, ws.qz_rho, box.om0, box.A0)
@@ -441,6 +469,16 @@ class ZNNSolver:
             # the data go in as they are (QPData holds float64 arrays; numba would specialise
             # on another dtype and compute the same in float64)
             _kernels.box_step(*state, data1.Omega, data1.p, data1.A, data1.b, data1.d, *scratch)
+        return self._box_outcome(h, t1, data1, target, goal)
+
+    def _box_outcome(
+        self, h: float, t1: float, data1: QPData | None, target: Array, goal: Array
+    ) -> StepReport:
+        """After the structured kernel ran (``data1``: its data, or None where the compiled
+        call formed them): the new state or the recovery, and the report."""
+        ws, rep, box = self.ws, self.report, self._box
+        assert box is not None
+        stats = box.stats
         # [miss, iterations, solve failed, predictor failed, dense fallbacks, healthy,
         # ||epsilon||^2] as Python floats (one conversion, not one numpy scalar per read)
         miss_k, iterations, failed, predictor_failed, fallbacks, healthy, eps_sq = stats.tolist()
