@@ -5,15 +5,16 @@
 
 One :class:`~foznn_planner.planner_node.PlannerNode` (default parameters unless given) in this
 process, driven at its rate in real time from the main thread, as its executor would: each
-control period one ``sensor_msgs/JointState`` into the joint-state callback, then the timer
-callback (the tick).  A kinematic plant integrates the published velocities.  A listener
-subprocess on the same isolated graph subscribes the command, the status and both flange
-topics, so every publication is serialised and sent over the loopback as in a real graph
-(``--no-listener``: nobody matched).  Per tick, on the wall clock (``perf_counter``):
+control period one ``sensor_msgs/JointState``'s bytes into the joint-state callback (the
+node's subscription is raw: it reads the bytes itself), then the timer callback (the tick).
+A kinematic plant integrates the published velocities.  A listener subprocess on the same
+isolated graph subscribes the command, the status and both flange topics, so every
+publication is sent over the loopback as in a real graph (``--no-listener``: nobody
+matched).  Per tick, on the wall clock (``perf_counter``):
 
 * node = the joint-state callback + the tick callback;
 * core = ``Planner.step`` inside that tick (timed by a wrapper around it);
-* overhead = node - core: message conversion, the guards around the step, the publications.
+* overhead = node - core: reading the state, the guards around the step, the publications.
 
 Prints p50 / p99 / max of each [us] and the overhead's share.  What it leaves out: DDS
 reception and the executor's dispatch (the bare round trip of ``bench/realtime_loop.py``
@@ -96,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
 
+    from foznn_planner.cdr import serialize_exact
     from foznn_planner.core.kinematics import ROS_INITIAL_POSE
     from foznn_planner.core.robot import RIZON4
     from foznn_planner.interfaces import TopicNames, status_index
@@ -158,8 +160,9 @@ def main(argv: list[str] | None = None) -> int:
             last_ns = now_ns
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now_ns, 1_000_000_000)
             msg.position = q.tolist()
+            data = serialize_exact(msg)  # the bytes the raw subscription hands over
             t0 = time.perf_counter()
-            node._on_joint_state(msg)
+            node._on_joint_state_raw(data)
             node._on_tick()
             total.append(time.perf_counter() - t0)
             if k >= skip:  # the reasons and tracking of the measured ticks

@@ -41,6 +41,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration as DurationMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -57,12 +58,14 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from . import parameters as params
+from .cdr import CdrTemplate, JointStateReader
 from .core.planner import Planner
 from .interfaces import (
     COMMAND_TOPIC,
@@ -138,12 +141,30 @@ def _time_fields(seconds: float) -> tuple[int, int]:
     return ns // 1_000_000_000, ns % 1_000_000_000
 
 
+def _duration_fields(seconds: float) -> tuple[int, int]:
+    """(sec, nanosec) of builtin_interfaces/Duration for ``seconds`` (clamped to [0, 2^31 s))."""
+    seconds = min(max(0.0, seconds), _INT32_MAX) if math.isfinite(seconds) else 0.0
+    sec = int(seconds)
+    return sec, min(int(round((seconds - sec) * 1e9)), 999_999_999)
+
+
+_INT32_MAX = 2**31 - 1
+
+
 def _set_duration(msg: DurationMsg, seconds: float) -> DurationMsg:
     """Write the Duration of ``seconds`` (clamped at 0) into ``msg``."""
-    seconds = max(0.0, seconds) if math.isfinite(seconds) else 0.0
-    sec = int(seconds)
-    msg.sec, msg.nanosec = sec, min(int(round((seconds - sec) * 1e9)), 999_999_999)
+    msg.sec, msg.nanosec = _duration_fields(seconds)
     return msg
+
+
+def _command_point(arrays: Sequence[Any], fields: Sequence[tuple[int, int]]) -> Any:
+    """The command message: positions [rad] and velocities [rad/s] (arrays[0], arrays[1])
+    at time_from_start (sec, nanosec) = fields[0] (the command template's ``build``)."""
+    point = JointTrajectoryPoint()
+    point.positions = [float(x) for x in arrays[0]]
+    point.velocities = [float(x) for x in arrays[1]]
+    point.time_from_start.sec, point.time_from_start.nanosec = fields[0]
+    return point
 
 
 class PlannerNode(Node):
@@ -165,9 +186,11 @@ class PlannerNode(Node):
         self._lock = threading.Lock()
         self._map_key: tuple[str, ...] | None = None
         self._map: list[int] | None = None
+        self._map_index = np.zeros(0, dtype=np.intp)  # self._map as an index array
+        self._state_reader = JointStateReader()
         self._map_error = ""
-        self._q: list[float] | None = None
-        self._qd: list[float] | None = None
+        self._q: np.ndarray | None = None
+        self._qd: np.ndarray | None = None
         self._stamp = math.nan  # stamp (or receive time) of the latest accepted state [s]
         self._last_log: dict[str, float] = {}
         self._last_reason = ""
@@ -195,8 +218,11 @@ class PlannerNode(Node):
         self._traj_pub = (
             self.create_publisher(JointTrajectory, ttopic, COMMAND_QOS) if ttopic else None
         )
+        self._adapters = bool(vtopic or ptopic or ttopic)
+        # raw: the bytes are read without a message object (rclpy's conversion of a 7-joint
+        # JointState costs tens of microseconds a message)
         self.create_subscription(
-            JointState, JOINT_STATES_TOPIC, self._on_joint_state, JOINT_STATES_QOS
+            JointState, JOINT_STATES_TOPIC, self._on_joint_state_raw, JOINT_STATES_QOS, raw=True
         )
         # the live target (path_kind: target): checked and stored in the planner's slot
         self.create_subscription(
@@ -207,7 +233,8 @@ class PlannerNode(Node):
         )
         self.create_service(Trigger, "~/restart", self._on_restart)
         # preallocated messages, refilled every tick
-        self._cmd_msg = JointTrajectoryPoint()
+        n = self.planner.n
+        self._cmd_template = CdrTemplate(_command_point, (n, n), ("<iI",))
         self._status_msg = Float64MultiArray()
         self._status_msg.layout.dim = [
             MultiArrayDimension(
@@ -376,8 +403,8 @@ class PlannerNode(Node):
         """Index in ``names`` of each of our joints (joint_names order), or None when one of
         ours is missing or listed twice.  Other joints (a gripper: joint_state_broadcaster
         publishes every joint) are ignored, said once per new name list."""
-        key = tuple(names)
-        if key != self._map_key:
+        key = names if type(names) is tuple else tuple(names)
+        if key is not self._map_key and key != self._map_key:
             self._map_key = key
             ours = set(self._joint_names)
             index = {n: i for i, n in enumerate(key) if n in ours}
@@ -393,6 +420,7 @@ class PlannerNode(Node):
                 )
             else:
                 self._map = [index[n] for n in self._joint_names]
+                self._map_index = np.array(self._map, dtype=np.intp)
                 self._map_error = ""
                 if unknown:
                     self._log_throttled(
@@ -402,44 +430,70 @@ class PlannerNode(Node):
                     )
         return self._map
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state_raw(self, data: bytes) -> None:
+        """The joint-state subscription's bytes (``raw=True``): read without a message object
+        (:class:`~foznn_planner.cdr.JointStateReader`), or deserialised where the reader does
+        not take them."""
         try:
-            mapping = self._joint_map(msg.name)
-            if mapping is None:
-                self._log_throttled("map", self._map_error)
+            values = self._state_reader.read(data)
+            if values is None:
+                self._on_joint_state(deserialize_message(data, JointState))
                 return
-            if len(msg.position) != len(msg.name):
-                self._log_throttled(
-                    "len",
-                    f"joint state rejected: {len(msg.position)} "
-                    f"positions for {len(msg.name)} names",
-                )
-                return
-            q = [float(msg.position[i]) for i in mapping]
-            qd = (
-                [float(msg.velocity[i]) for i in mapping]
-                if len(msg.velocity) == len(msg.name)
-                else None
+            self._accept_state(
+                values.names, values.position, values.velocity, values.sec, values.nanosec
             )
-            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            now = self._now()
-            if stamp <= 0.0 or stamp > now + 0.01:  # unset or from a clock ahead of ours
-                stamp = now
-            # event-driven: tick at the state's own time (lockstep simulators), fresh by
-            # definition, nothing to compensate; once per stamp: a state re-sent with the
-            # stamp of one already answered (a lockstep simulator's resend after a slow
-            # answer) would make a second command, and the simulator one step too many
-            repeat = self._event_driven and stamp == self._last_event_stamp
-            with self._lock:
-                self._q, self._qd, self._stamp = q, qd, stamp
-                if not repeat:  # answered already: the watchdogs still wait for a new one
-                    self._wall_last_state = time.monotonic()
-                    self._watchdog_fired = False
-            if self._event_driven and not repeat:
-                self._last_event_stamp = stamp
-                self._tick(stamp, q, qd, 0.0)
         except Exception as err:
             self._log_throttled("js", f"joint state callback failed: {err!r}", "error")
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        """A joint state as a message object."""
+        try:
+            stamp = msg.header.stamp
+            self._accept_state(
+                msg.name,
+                np.asarray(msg.position, dtype=float),
+                np.asarray(msg.velocity, dtype=float),
+                stamp.sec,
+                stamp.nanosec,
+            )
+        except Exception as err:
+            self._log_throttled("js", f"joint state callback failed: {err!r}", "error")
+
+    def _accept_state(
+        self, names: Sequence[str], position: Any, velocity: Any, sec: int, nanosec: int
+    ) -> None:
+        """Our joints' positions [rad] and velocities [rad/s] (float64 arrays in the order of
+        ``names``; a velocity of another length is left out) stamped (sec, nanosec): stored for
+        the tick, and the tick itself when joint states drive it."""
+        if self._joint_map(names) is None:
+            self._log_throttled("map", self._map_error)
+            return
+        if len(position) != len(names):
+            self._log_throttled(
+                "len",
+                f"joint state rejected: {len(position)} positions for {len(names)} names",
+            )
+            return
+        index = self._map_index
+        q = position[index]  # (a new array: the tick owns it)
+        qd = velocity[index] if len(velocity) == len(names) else None
+        stamp = sec + 1e-9 * nanosec
+        now = self._now()
+        if stamp <= 0.0 or stamp > now + 0.01:  # unset or from a clock ahead of ours
+            stamp = now
+        # event-driven: tick at the state's own time (lockstep simulators), fresh by
+        # definition, nothing to compensate; once per stamp: a state re-sent with the
+        # stamp of one already answered (a lockstep simulator's resend after a slow
+        # answer) would make a second command, and the simulator one step too many
+        repeat = self._event_driven and stamp == self._last_event_stamp
+        with self._lock:
+            self._q, self._qd, self._stamp = q, qd, stamp
+            if not repeat:  # answered already: the watchdogs still wait for a new one
+                self._wall_last_state = time.monotonic()
+                self._watchdog_fired = False
+        if self._event_driven and not repeat:
+            self._last_event_stamp = stamp
+            self._tick(stamp, q, qd, 0.0)
 
     # ------------------------------------------------------------------ tick
     def _on_tick(self) -> None:
@@ -607,13 +661,14 @@ class PlannerNode(Node):
             self._traj_pub.publish(self._traj_msg)
 
     def _publish(self, out, now: float) -> None:
-        cmd = self._cmd_msg
-        vel = out.velocities.tolist()
-        cmd.velocities = vel
-        cmd.positions = out.positions.tolist()
-        _set_duration(cmd.time_from_start, out.time_from_start)
-        self._cmd_pub.publish(cmd)
-        self._publish_adapters(vel, cmd.positions)
+        # the command's bytes from its template (rclpy's message conversion costs more than
+        # the rest of the publication)
+        data = self._cmd_template.encode(
+            (out.positions, out.velocities), (_duration_fields(out.time_from_start),)
+        )
+        self._cmd_pub.publish(data)
+        if self._adapters:
+            self._publish_adapters(out.velocities.tolist(), out.positions.tolist())
         if self._telemetry_period > 0.0:  # telemetry_rate: the command alone on most ticks
             if now - self._last_telemetry < self._telemetry_period:
                 return

@@ -4,15 +4,16 @@
 Every control period the bridge publishes a ``sensor_msgs/JointState`` (the same joint names,
 n positions, velocities and efforts) and a ``rosgraph_msgs/Clock``, and logs the same bytes.
 Building the message, serialising it and cutting it to its exact length
-(:func:`~sim_bridge.mcap_log.serialize_exact`) costs tens of microseconds of Python per
+(:func:`foznn_planner.cdr.serialize_exact`) costs tens of microseconds of Python per
 message, on the control thread.  Only the stamp and the three arrays change between periods,
 and in CDR they sit at fixed offsets once the names are fixed, so :class:`JointStateEncoder`
-serialises one probe message with ``serialize_exact`` at construction, finds where the stamp
-and the arrays landed (by their distinct probe values), and then writes each period's values
-into a copy of those bytes.
+is a :class:`foznn_planner.cdr.CdrTemplate`: one probe message serialised at construction,
+the stamp and the arrays found by their distinct probe values, each period's values written
+into a copy of those bytes (the planner node sends its command the same way).
 
-The encoder checks itself at construction: a second, different message encoded both ways must
-give the same bytes; :attr:`JointStateEncoder.exact` is False otherwise (a middleware with
+The encoder checks itself at construction: two other messages written into the template must
+read back (rclpy's ``deserialize_message``) as built, at their exact length, and the Clock's
+bytes must be rclpy's; :attr:`JointStateEncoder.exact` is False otherwise (a middleware with
 another encoding), and then :meth:`~JointStateEncoder.encode` and
 :meth:`~JointStateEncoder.clock` build and serialise every message as before.
 """
@@ -25,13 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from .mcap_log import serialize_exact
+from foznn_planner.cdr import CdrTemplate, serialize_exact
 
 __all__ = ["JointStateEncoder", "clock_bytes"]
 
 #: XCDR1 little-endian encapsulation header (what rmw_fastrtps writes)
 _CDR_LE = b"\x00\x01\x00\x00"
-_STAMP = struct.Struct("<iI")
 _CLOCK = struct.Struct("<4siI")
 
 
@@ -63,7 +63,8 @@ def _joint_state(names: Sequence[str], sec: int, nanosec: int, arrays: Sequence[
 
 class JointStateEncoder:
     """Exact CDR bytes of ``sensor_msgs/JointState`` with fixed ``names`` (n joints) and an
-    empty frame id, and of ``rosgraph_msgs/Clock``, from per-period values.
+    empty frame id, and of ``rosgraph_msgs/Clock``, from per-period values (a
+    :class:`foznn_planner.cdr.CdrTemplate`: the stamp and three arrays).
 
     Args:
         names: the joint names, in message order (n of them).
@@ -77,32 +78,15 @@ class JointStateEncoder:
     def __init__(self, names: Sequence[str]) -> None:
         self.names = list(names)
         n = self.n = len(self.names)
-        # distinct probe values: each array's bytes (and the stamp's) occur exactly once
-        probe = [np.arange(n) * 1.25 + base for base in (1.0e3 + 0.125, 2.0e3 + 0.375, 3.0e3)]
-        sec, nanosec = 0x1234567, 0x2345678
-        self._buffer = bytearray(serialize_exact(_joint_state(self.names, sec, nanosec, probe)))
-        offsets = [self._find(_STAMP.pack(sec, nanosec))]
-        offsets += [self._find(np.asarray(a, dtype="<f8").tobytes()) for a in probe]
-        self._stamp_offset = offsets[0]
-        self._views = [
-            np.frombuffer(self._buffer, dtype="<f8", count=n, offset=o) for o in offsets[1:]
-        ]
-        self.exact = None not in offsets and self._check()
 
-    def _find(self, needle: bytes) -> int | None:
-        at = self._buffer.find(needle)
-        if at < 0 or self._buffer.find(needle, at + 1) >= 0:
-            return None  # absent or ambiguous: no template
-        return at
+        def build(arrays: Sequence[Any], fields: Sequence[tuple[int, ...]]) -> Any:
+            return _joint_state(self.names, *fields[0], arrays)
 
-    def _check(self) -> bool:
-        rng = np.random.default_rng(7)
-        arrays = [rng.normal(size=self.n) for _ in range(3)]
+        self._template = CdrTemplate(build, (n, n, n), ("<iI",))
         sec, nanosec = 98_765, 432_109_876
-        expected = serialize_exact(_joint_state(self.names, sec, nanosec, arrays))
-        return self._from_template(sec, nanosec, *arrays) == expected and clock_bytes(
+        self.exact = self._template.exact and clock_bytes(sec, nanosec) == _clock_serialized(
             sec, nanosec
-        ) == _clock_serialized(sec, nanosec)
+        )
 
     def encode(
         self, sec: int, nanosec: int, positions: Any, velocities: Any, efforts: Any
@@ -110,21 +94,10 @@ class JointStateEncoder:
         """The JointState's CDR bytes: stamp (sec, nanosec), positions [rad], velocities
         [rad/s] and efforts [N m], (n,) each (float64)."""
         if self.exact:
-            return self._from_template(sec, nanosec, positions, velocities, efforts)
+            return self._template.encode((positions, velocities, efforts), ((sec, nanosec),))
         arrays = (positions, velocities, efforts)
         return serialize_exact(_joint_state(self.names, sec, nanosec, arrays))
 
     def clock(self, sec: int, nanosec: int) -> bytes:
         """The Clock's CDR bytes at (sec, nanosec)."""
         return clock_bytes(sec, nanosec) if self.exact else _clock_serialized(sec, nanosec)
-
-    def _from_template(
-        self, sec: int, nanosec: int, positions: Any, velocities: Any, efforts: Any
-    ) -> bytes:
-        buffer = self._buffer
-        _STAMP.pack_into(buffer, self._stamp_offset, sec, nanosec)
-        position_view, velocity_view, effort_view = self._views
-        position_view[:] = positions
-        velocity_view[:] = velocities
-        effort_view[:] = efforts
-        return bytes(buffer)

@@ -59,6 +59,8 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
+from foznn_planner.cdr import cdr_length, serialize_exact
+
 __all__ = [
     "RUN_METADATA_NAME",
     "RecoveryReport",
@@ -232,112 +234,6 @@ def git_revision(path: str | Path | None = None) -> str:
     except (OSError, subprocess.SubprocessError):
         return ""
     return out.stdout.strip() if out.returncode == 0 else ""
-
-
-# ---------------------------------------------------------------------------- CDR length
-_BASIC_SIZES = {
-    "boolean": 1,
-    "octet": 1,
-    "char": 1,
-    "int8": 1,
-    "uint8": 1,
-    "int16": 2,
-    "uint16": 2,
-    "int32": 4,
-    "uint32": 4,
-    "float": 4,
-    "int64": 8,
-    "uint64": 8,
-    "double": 8,
-    "long double": 16,
-    "wchar": 2,
-}
-
-
-_Sizer = Callable[[Any, int], int]
-_CLASS_SIZERS: dict[type, _Sizer] = {}
-
-
-def _make_sizer(slot: Any) -> _Sizer:
-    """``f(value, pos) -> end``: where a value of rosidl type ``slot`` ends when serialised at
-    ``pos`` (offset after the 4-byte encapsulation header) in XCDR1 (classic CDR: alignment
-    = size, 8 for 64-bit types)."""
-    from rosidl_parser import definition as d
-
-    if isinstance(slot, d.BasicType):
-        size = _BASIC_SIZES[slot.typename]
-        align = min(size, 8)
-        return lambda value, pos: pos + (-pos) % align + size
-    if isinstance(slot, d.AbstractWString):
-        return lambda value, pos: pos + (-pos) % 4 + 4 + 4 * len(value)
-    if isinstance(slot, d.AbstractString):
-        return lambda value, pos: pos + (-pos) % 4 + 5 + len(value.encode("utf-8"))
-    if isinstance(slot, d.NamespacedType):
-        return lambda value, pos: _class_sizer(type(value))(value, pos)
-    if isinstance(slot, d.AbstractNestedType):
-        sequence = isinstance(slot, d.AbstractSequence)
-        inner = slot.value_type
-        if isinstance(inner, d.BasicType):
-            size = _BASIC_SIZES[inner.typename]
-            align = min(size, 8)
-
-            def basic_items(value: Any, pos: int) -> int:
-                if sequence:
-                    pos += (-pos) % 4 + 4
-                count = len(value)
-                if count == 0:
-                    return pos
-                return pos + (-pos) % align + size * count
-
-            return basic_items
-        item_sizer = _make_sizer(inner)
-
-        def items(value: Any, pos: int) -> int:
-            if sequence:
-                pos += (-pos) % 4 + 4
-            for item in value:
-                pos = item_sizer(item, pos)
-            return pos
-
-        return items
-    raise TypeError(f"unsupported rosidl type {slot!r}")
-
-
-def _class_sizer(cls: type) -> _Sizer:
-    sizer = _CLASS_SIZERS.get(cls)
-    if sizer is None:
-        fields = [
-            (name, _make_sizer(slot))
-            for name, slot in zip(cls.__slots__, cls.SLOT_TYPES, strict=False)
-        ]
-
-        def sizer(value: Any, pos: int) -> int:
-            for name, field_sizer in fields:
-                pos = field_sizer(getattr(value, name), pos)
-            return pos
-
-        _CLASS_SIZERS[cls] = sizer
-    return sizer
-
-
-def cdr_length(message: Any) -> int:
-    """Exact XCDR1 length [bytes] of an rclpy message, with the 4-byte encapsulation header."""
-    return 4 + _class_sizer(type(message))(message, 0)
-
-
-def serialize_exact(message: Any) -> bytes:
-    """``rclpy.serialization.serialize_message`` cut to the exact CDR length.
-
-    rmw_fastrtps sizes the serialised buffer by its *estimate* (a few bytes too long for
-    messages with strings); strict readers (``rosbags``) reject the trailing bytes.
-    """
-    from rclpy.serialization import serialize_message
-
-    data = serialize_message(message)
-    end = cdr_length(message)
-    if end > len(data):  # never pad: trust the middleware if our walk disagrees
-        return data
-    return data[:end]
 
 
 # ---------------------------------------------------------------------------- bag metadata

@@ -12,6 +12,7 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from foznn_planner import cdr
 from sim_bridge import cdr_template
 from sim_bridge.cdr_template import JointStateEncoder, clock_bytes
 from sim_bridge.mcap_log import serialize_exact
@@ -71,17 +72,16 @@ def test_clock_bytes_are_rclpys():
 
 
 def test_a_template_that_does_not_reproduce_rclpy_is_not_used(monkeypatch):
-    """A middleware that encodes differently (here: a trailing byte on every message after the
-    probe) fails the self-check: ``exact`` is False and the bridge serialises as before."""
+    """A middleware that encodes differently (here: a trailing byte on every message) fails
+    the self-check (the template's bytes are not the message's exact length): ``exact`` is
+    False and the bridge serialises as before."""
     real = cdr_template.serialize_exact
-    calls = []
 
     def other_encoding(message):
-        calls.append(message)
-        data = real(message)
-        return data if len(calls) == 1 else data + b"\x00"
+        return real(message) + b"\x00"
 
-    monkeypatch.setattr(cdr_template, "serialize_exact", other_encoding)
+    monkeypatch.setattr(cdr, "serialize_exact", other_encoding)  # the template's probe
+    monkeypatch.setattr(cdr_template, "serialize_exact", other_encoding)  # the fallback
     encoder = JointStateEncoder(NAME_SETS[0])
     assert not encoder.exact
     # ... and its messages are the middleware's own bytes
