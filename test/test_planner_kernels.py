@@ -247,3 +247,43 @@ def test_bound_and_guard_matches_the_bounds_then_the_guard(kernel):
     v[:] = 7.0
     assert at_rest(y, True) == (pk.GUARD_NONFINITE, 0.0)
     assert np.array_equal(bounds, kept) and np.all(v == 7.0)
+
+
+def _piecewise_integral(times, velocities, t0, t1):
+    """The integral of a held command signal over [t0, t1], by its definition: command k holds
+    on [t_k, t_k+1) (the newest until t1)."""
+    out = np.zeros(velocities.shape[1])
+    order = np.argsort(times)
+    ts, vs = times[order], velocities[order]
+    for k, (start, v) in enumerate(zip(ts, vs, strict=True)):
+        end = ts[k + 1] if k + 1 < ts.size else math.inf
+        lo, hi = max(start, t0), min(end, t1)
+        if hi > lo:
+            out += (hi - lo) * v
+    return out
+
+
+def test_the_command_history_integral_compiled_equals_numpy_and_the_definition():
+    """Latency compensation's integral of the published commands: the compiled loop gives the
+    numpy loop's values bit for bit and the held signal's integral, also after the ring
+    buffer wrapped and over intervals before, across and beyond the recorded commands."""
+    from foznn_planner.core.command_history import CommandHistory
+
+    rng = np.random.default_rng(4)
+    for size, count in ((8, 5), (8, 21), (512, 300)):
+        history = CommandHistory(N, size=size)
+        times = np.cumsum(rng.uniform(1e-4, 2e-3, count))
+        velocities = rng.normal(size=(count, N))
+        for t, v in zip(times, velocities, strict=True):
+            history.record(float(t), v)
+        kept = slice(max(0, count - size), count)  # what the ring still holds
+        for _ in range(40):
+            t1 = float(times[-1] + rng.uniform(0.0, 3e-3))
+            t0 = t1 - float(rng.uniform(0.0, (times[-1] - times[0]) * 1.2))
+            compiled = history.integral(t0, t1).copy()
+            numpy = history.integral_numpy(t0, t1).copy()
+            assert np.array_equal(compiled, numpy)
+            expected = _piecewise_integral(times[kept], velocities[kept], t0, t1)
+            np.testing.assert_allclose(compiled, expected, rtol=1e-12, atol=1e-15)
+    empty = CommandHistory(N)
+    assert not empty.integral(0.0, 1.0).any()

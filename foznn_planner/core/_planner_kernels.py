@@ -28,6 +28,7 @@ __all__ = [
     "bound_and_guard",
     "count_below",
     "guard_command",
+    "history_integral",
     "position_guard",
     "read_and_gate",
 ]
@@ -173,3 +174,30 @@ def count_below(values, threshold):
         if values[i] < threshold:
             count += 1
     return count
+
+
+@njit(cache=True, fastmath=False)
+def history_integral(times, velocities, newest, t0, t1, out):  # pragma: no cover - numba
+    """Integral over [t0, t1] [s] of the commands in a ring buffer (``times`` (size,) [s],
+    -inf where empty; ``velocities`` (size, n) [rad/s]; ``newest`` the newest entry's index),
+    each command holding until the next one, into ``out`` (n,) [rad]: the loop of
+    :meth:`.command_history.CommandHistory.integral`, newest first."""
+    size = times.shape[0]
+    for j in range(out.shape[0]):
+        out[j] = 0.0
+    end = t1
+    i = newest
+    for _ in range(size):
+        ti = times[i]
+        if not math.isfinite(ti):
+            break
+        start = max(ti, t0)
+        if end > start:
+            w = end - start
+            for j in range(out.shape[0]):
+                out[j] += w * velocities[i, j]
+        if ti <= t0:
+            break
+        end = min(end, ti)
+        i = (i - 1) % size
+    return out

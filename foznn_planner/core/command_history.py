@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import _planner_kernels as _pk
+from ._kernels import bind_overload
 from .problem import Array
 
 __all__ = ["CommandHistory"]
@@ -27,6 +29,11 @@ class CommandHistory:
         self._i = 0
         self._size = size
         self._out = np.zeros(n)
+        self._integral = (  # the compiled loop bound to these buffers' types
+            bind_overload(_pk.history_integral, self._t, self._v, 0, 0.0, 0.0, self._out)
+            if _pk.AVAILABLE
+            else None
+        )
 
     def clear(self) -> None:
         """Forget every command."""
@@ -43,7 +50,14 @@ class CommandHistory:
 
     def integral(self, t0: float, t1: float) -> Array:
         """Integral of the published command over [t0, t1] [rad] (n,), each command holding
-        until the next one; a view refilled by the next call."""
+        until the next one; a view refilled by the next call (one compiled loop,
+        :func:`._planner_kernels.history_integral`, where numba is available)."""
+        if self._integral is not None:
+            return self._integral(self._t, self._v, self._i, float(t0), float(t1), self._out)
+        return self.integral_numpy(t0, t1)
+
+    def integral_numpy(self, t0: float, t1: float) -> Array:
+        """:meth:`integral` in numpy (the reference of the compiled loop)."""
         out = self._out
         out[:] = 0.0
         end = t1

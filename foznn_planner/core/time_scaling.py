@@ -249,7 +249,8 @@ class TimeScaledTVQP(MeasuredArmTVQP):
         """Measured joint angles theta [rad] (n_joints,) at t_meas [s] and the joint command
         [rad/s] (n_joints,) applied from then on (None keeps it).  The phase is kept at its
         prediction s(t_meas); :meth:`set_phase` sets it.  ValueError for bad input."""
-        s_meas = self.phase_at(t_meas)  # on the previous measurement's prediction
+        # phase_at(t_meas): on the previous measurement's prediction (inline: once a tick)
+        s_meas = self._s_meas + (float(t_meas) - self._t_meas) * self._s_dot_cmd
         super().set_measurement(t_meas, theta, theta_dot_cmd)
         self._s_meas = s_meas
 
@@ -257,9 +258,9 @@ class TimeScaledTVQP(MeasuredArmTVQP):
         """The phase s [s] at the last measurement's time and the applied rate s_dot_cmd in
         [0, 1] (ValueError otherwise)."""
         s, s_dot_cmd = float(s), float(s_dot_cmd)
-        if not math.isfinite(s):
-            raise ValueError(f"s must be finite, got {s}")
-        if not 0.0 <= s_dot_cmd <= 1.0:
+        if not (math.isfinite(s) and 0.0 <= s_dot_cmd <= 1.0):
+            if not math.isfinite(s):
+                raise ValueError(f"s must be finite, got {s}")
             raise ValueError(f"s_dot_cmd must lie in [0, 1], got {s_dot_cmd}")
         self._s_meas, self._s_dot_cmd = s, s_dot_cmd
 
