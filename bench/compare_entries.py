@@ -37,6 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
+from foznn_planner.core._kernels import bind_overload, njit
 from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.follow import shoulder_position
 from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
@@ -332,6 +333,15 @@ class ZNNEntry(Entry):
         return self.planner.path_time
 
 
+@njit(cache=True, fastmath=False)
+def _clip_into(values, bound, out):  # pragma: no cover - numba
+    """out[i] = min(max(values[i], -bound), bound) for the first out.shape[0] values (the
+    hardware clip of the core entry's command, the values np.clip gives)."""
+    for i in range(out.shape[0]):
+        out[i] = min(max(values[i], -bound), bound)
+    return out
+
+
 class ZNNCoreEntry(Entry):
     """The FOZNN's solver tick alone, in the scope of :class:`QPEntry`: the planner's own eq. 21
     problem and PTC solver (built by ``Planner.start``, from the QP reference z*(0)), then per
@@ -374,14 +384,15 @@ class ZNNCoreEntry(Entry):
         if self._scaled and not isinstance(problem, TimeScaledTVQP):
             raise ValueError("the planner built no time-scaled problem for this scenario")
         self._problem, self._solver = problem, solver
+        self._clip = bind_overload(_clip_into, solver.z, self._bound, self._command)
         return super().start(theta0)
 
     def command(self, t: float, theta: Array) -> Array:
         solver, y = self._solver, self._command
-        # the command for [t_k, t_k+1], computed at the previous tick, hardware-clipped
-        # (np.minimum and np.maximum: the same values as np.clip, whose Python wrapper costs
-        # numpy 2 a few microseconds per call on a 7-vector)
-        np.maximum(np.minimum(solver.y[: y.shape[0]], self._bound, out=y), -self._bound, out=y)
+        # the command for [t_k, t_k+1], computed at the previous tick, hardware-clipped in one
+        # compiled loop (numpy's minimum and maximum with the slice cost 3 us a tick in the
+        # loop, more than the arithmetic)
+        self._clip(solver.z, self._bound, y)
         self._problem.set_measurement(solver.t, theta, y)
         if self._scaled:  # the path rate applied over [t_k, t_k+1], and the phase after it
             s_dot = min(max(float(solver.z[7]), 0.0), 1.0)
