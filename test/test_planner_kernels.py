@@ -263,10 +263,29 @@ def _piecewise_integral(times, velocities, t0, t1):
     return out
 
 
-def test_the_command_history_integral_compiled_equals_numpy_and_the_definition():
-    """Latency compensation's integral of the published commands: the compiled loop gives the
-    numpy loop's values bit for bit and the held signal's integral, also after the ring
-    buffer wrapped and over intervals before, across and beyond the recorded commands."""
+def _reference_integral(times, velocities, newest, t0, t1):
+    """The planner's former numpy loop of CommandHistory.integral."""
+    out = np.zeros(velocities.shape[1])
+    end, i, size = t1, newest, times.size
+    for _ in range(size):
+        ti = times[i]
+        if not math.isfinite(ti):
+            break
+        start = max(ti, t0)
+        if end > start:
+            out += (end - start) * velocities[i]
+        if ti <= t0:
+            break
+        end = min(end, ti)
+        i = (i - 1) % size
+    return out
+
+
+def test_the_command_history_integral_equals_numpy_and_the_definition(kernel):
+    """Latency compensation's integral of the published commands: the loop (compiled and as
+    plain Python) gives the numpy loop's values bit for bit and the held signal's integral,
+    also after the ring buffer wrapped and over intervals before, across and beyond the
+    recorded commands."""
     from foznn_planner.core.command_history import CommandHistory
 
     rng = np.random.default_rng(4)
@@ -281,8 +300,11 @@ def test_the_command_history_integral_compiled_equals_numpy_and_the_definition()
             t1 = float(times[-1] + rng.uniform(0.0, 3e-3))
             t0 = t1 - float(rng.uniform(0.0, (times[-1] - times[0]) * 1.2))
             compiled = history.integral(t0, t1).copy()
-            numpy = history.integral_numpy(t0, t1).copy()
-            assert np.array_equal(compiled, numpy)
+            loop = kernel(pk.history_integral)(
+                history._t, history._v, history._i, t0, t1, np.empty(N)
+            )
+            numpy = _reference_integral(history._t, history._v, history._i, t0, t1)
+            assert np.array_equal(compiled, numpy) and np.array_equal(loop, numpy)
             expected = _piecewise_integral(times[kept], velocities[kept], t0, t1)
             np.testing.assert_allclose(compiled, expected, rtol=1e-12, atol=1e-15)
     empty = CommandHistory(N)

@@ -29,10 +29,9 @@ class CommandHistory:
         self._i = 0
         self._size = size
         self._out = np.zeros(n)
-        self._integral = (  # the compiled loop bound to these buffers' types
-            bind_overload(_pk.history_integral, self._t, self._v, 0, 0.0, 0.0, self._out)
-            if _pk.AVAILABLE
-            else None
+        # the loop bound to these buffers' types (without numba, the same loop in Python)
+        self._integral = bind_overload(
+            _pk.history_integral, self._t, self._v, 0, 0.0, 0.0, self._out
         )
 
     def clear(self) -> None:
@@ -50,27 +49,6 @@ class CommandHistory:
 
     def integral(self, t0: float, t1: float) -> Array:
         """Integral of the published command over [t0, t1] [rad] (n,), each command holding
-        until the next one; a view refilled by the next call (one compiled loop,
-        :func:`._planner_kernels.history_integral`, where numba is available)."""
-        if self._integral is not None:
-            return self._integral(self._t, self._v, self._i, float(t0), float(t1), self._out)
-        return self.integral_numpy(t0, t1)
-
-    def integral_numpy(self, t0: float, t1: float) -> Array:
-        """:meth:`integral` in numpy (the reference of the compiled loop)."""
-        out = self._out
-        out[:] = 0.0
-        end = t1
-        i = self._i
-        for _ in range(self._size):
-            ti = self._t[i]
-            if not math.isfinite(ti):
-                break
-            start = max(ti, t0)
-            if end > start:
-                out += (end - start) * self._v[i]
-            if ti <= t0:
-                break
-            end = min(end, ti)
-            i = (i - 1) % self._size
-        return out
+        until the next one; a view refilled by the next call (one loop,
+        :func:`._planner_kernels.history_integral`)."""
+        return self._integral(self._t, self._v, self._i, float(t0), float(t1), self._out)
