@@ -186,8 +186,7 @@ class PlannerNode(Node):
         self._joint_names = tuple(values["joint_prefix"] + n for n in values["joint_names"])
         self._lock = threading.Lock()
         self._map_key: tuple[str, ...] | None = None
-        self._map: list[int] | None = None
-        self._map_index = np.zeros(0, dtype=np.intp)  # self._map as an index array
+        self._map: np.ndarray | None = None  # index in the names of each of our joints
         self._state_reader = JointStateReader()
         self._map_error = ""
         self._q: np.ndarray | None = None
@@ -400,7 +399,7 @@ class PlannerNode(Node):
         except Exception as err:  # never out of a callback
             self._log_throttled("target", f"target callback failed: {err!r}", "error")
 
-    def _joint_map(self, names: Sequence[str]) -> list[int] | None:
+    def _joint_map(self, names: Sequence[str]) -> np.ndarray | None:
         """Index in ``names`` of each of our joints (joint_names order), or None when one of
         ours is missing or listed twice.  Other joints (a gripper: joint_state_broadcaster
         publishes every joint) are ignored, said once per new name list."""
@@ -420,8 +419,7 @@ class PlannerNode(Node):
                     f"{list(self._joint_names)})"
                 )
             else:
-                self._map = [index[n] for n in self._joint_names]
-                self._map_index = np.array(self._map, dtype=np.intp)
+                self._map = np.array([index[n] for n in self._joint_names], dtype=np.intp)
                 self._map_error = ""
                 if unknown:
                     self._log_throttled(
@@ -466,7 +464,8 @@ class PlannerNode(Node):
         """Our joints' positions [rad] and velocities [rad/s] (float64 arrays in the order of
         ``names``; a velocity of another length is left out) stamped (sec, nanosec): stored for
         the tick, and the tick itself when joint states drive it."""
-        if self._joint_map(names) is None:
+        index = self._joint_map(names)
+        if index is None:
             self._log_throttled("map", self._map_error)
             return
         if len(position) != len(names):
@@ -475,7 +474,6 @@ class PlannerNode(Node):
                 f"joint state rejected: {len(position)} positions for {len(names)} names",
             )
             return
-        index = self._map_index
         q = position[index]  # (a new array: the tick owns it)
         qd = velocity[index] if len(velocity) == len(names) else None
         stamp = sec + 1e-9 * nanosec
