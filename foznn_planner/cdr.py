@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "CDR_LE",
     "CdrTemplate",
     "JointStateReader",
     "JointStateValues",

@@ -14,8 +14,9 @@ into a copy of those bytes (the planner node sends its command the same way).
 The encoder checks itself at construction: two other messages written into the template must
 read back (rclpy's ``deserialize_message``) as built, at their exact length, and the Clock's
 bytes must be rclpy's; :attr:`JointStateEncoder.exact` is False otherwise (a middleware with
-another encoding), and then :meth:`~JointStateEncoder.encode` and
-:meth:`~JointStateEncoder.clock` build and serialise every message as before.
+another encoding), and then :meth:`~JointStateEncoder.encode` (where the template failed) and
+:meth:`~JointStateEncoder.clock` (where the Clock's check failed) build and serialise every
+message as before.
 """
 
 from __future__ import annotations
@@ -26,18 +27,16 @@ from typing import Any
 
 import numpy as np
 
-from foznn_planner.cdr import CdrTemplate, serialize_exact
+from foznn_planner.cdr import CDR_LE, CdrTemplate, serialize_exact
 
 __all__ = ["JointStateEncoder", "clock_bytes"]
 
-#: XCDR1 little-endian encapsulation header (what rmw_fastrtps writes)
-_CDR_LE = b"\x00\x01\x00\x00"
 _CLOCK = struct.Struct("<4siI")
 
 
 def clock_bytes(sec: int, nanosec: int) -> bytes:
     """The CDR bytes of ``rosgraph_msgs/Clock`` at (sec, nanosec): header, int32, uint32."""
-    return _CLOCK.pack(_CDR_LE, sec, nanosec)
+    return _CLOCK.pack(CDR_LE, sec, nanosec)
 
 
 def _clock_serialized(sec: int, nanosec: int) -> bytes:
@@ -70,9 +69,9 @@ class JointStateEncoder:
         names: the joint names, in message order (n of them).
 
     Attributes:
-        exact: the template (and :func:`clock_bytes`) reproduced ``serialize_exact`` on
-            the self-check: :meth:`encode` and :meth:`clock` write the bytes themselves;
-            otherwise they build the messages and serialise them with rclpy.
+        exact: the template passed its self-check and :func:`clock_bytes` reproduced
+            ``serialize_exact``: :meth:`encode` and :meth:`clock` write the bytes themselves;
+            otherwise the one that failed builds its messages and serialises them with rclpy.
     """
 
     def __init__(self, names: Sequence[str]) -> None:
@@ -93,10 +92,8 @@ class JointStateEncoder:
     ) -> bytes:
         """The JointState's CDR bytes: stamp (sec, nanosec), positions [rad], velocities
         [rad/s] and efforts [N m], (n,) each (float64)."""
-        if self.exact:
-            return self._template.encode((positions, velocities, efforts), ((sec, nanosec),))
-        arrays = (positions, velocities, efforts)
-        return serialize_exact(_joint_state(self.names, sec, nanosec, arrays))
+        # (the template serialises the message itself where its check failed)
+        return self._template.encode((positions, velocities, efforts), ((sec, nanosec),))
 
     def clock(self, sec: int, nanosec: int) -> bytes:
         """The Clock's CDR bytes at (sec, nanosec)."""
