@@ -434,10 +434,8 @@ def build_entries(
                 )
                 continue
             kind, options = "pink", {"solver": pink_best}
-        if scenario.path == "stream" and (
-            kind in ("qp-ts", "znn-core") or options.get("time_scaling")
-        ):
-            continue  # time scaling and the bare solver tick are for the built-in paths
+        if scenario.path == "stream" and (kind == "qp-ts" or options.get("time_scaling")):
+            continue  # time scaling is for the built-in paths
         e = make_entry(kind, scenario, **options)
         if isinstance(e, str):
             label = {
@@ -953,8 +951,10 @@ def write_report(
         "d±(θ_k); counted as 'guard clips') and the position guard, set_measurement + one "
         "ZNNSolver step, the status. `FOZNN PTC core (solver tick only)` times the solver tick "
         "alone, the QP per tick's scope: set_measurement + one ZNNSolver step on the planner's "
-        "own problem and solver, the command clipped to |θ̇| ≤ 0.65 rad/s; none of the planner's "
-        "layer around it (which no other entry has either).",
+        "own problem and solver, the command clipped to |θ̇| ≤ 0.65 rad/s (a target stream: "
+        "the stream's reference filter fed per tick and the problem the QP per tick solves on "
+        "it, with the planner's solver configuration); none of the planner's layer around it "
+        "(which no other entry has either).",
         "- Timed: everything an entry does to go from θ_k to θ̇_k (kinematics, QP data, solve). "
         f"All entries run in one process, interleaved in blocks of {results['config']['block']} "
         "ticks (order rotated each block; each entry has its own plant), GC off while timing.",

@@ -46,7 +46,9 @@ from foznn_planner.core.paths import DesiredPath, EndlessPath, PathSample
 from foznn_planner.core.planner import Planner
 from foznn_planner.core.pose_task import PoseMotionTVQP
 from foznn_planner.core.problem import QPData
+from foznn_planner.core.reference import solve_qp
 from foznn_planner.core.robot import RIZON4
+from foznn_planner.core.solver import ZNNSolver
 from foznn_planner.core.status import Status
 from foznn_planner.core.targets import (
     OrientationSample,
@@ -76,6 +78,7 @@ __all__ = [
     "ZNNEntry",
     "limited_urdf_text",
     "make_entry",
+    "stream_problem",
 ]
 
 #: Position-task cost over posture cost for the weighted tools (makes the task nearly hard).
@@ -180,6 +183,24 @@ class StreamReference(EndlessPath):
     def orientation(self, t: float) -> OrientationSample:
         """R_d, omega_d, omega_d_dot at t [s]."""
         return self.reference.orientation(t)
+
+
+def stream_problem(
+    scenario: Scenario, kin: ArmKinematics, desired: StreamReference
+) -> CyclicMotionTVQP:
+    """The TVQP a stream scenario solves on its filtered reference ``desired``: eq. 21's
+    position task, or the pose task (m = 6) for ``task="pose"``, with the planner's bounds,
+    mu and task gain, from the start pose (the QP per tick's problem and the core entry's)."""
+    theta0 = np.asarray(scenario.start_pose, dtype=float)
+    spec = scenario.spec()
+    bounds = spec.planner_config().limits.velocity_bounds()
+    if scenario.task == "pose":
+        return PoseMotionTVQP.from_reference(
+            kin, desired, desired, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
+        )
+    return CyclicMotionTVQP.from_path(
+        kin, desired, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
+    )
 
 
 def desired_for(scenario: Scenario, kin: ArmKinematics) -> DesiredPath:
@@ -353,10 +374,14 @@ class ZNNCoreEntry(Entry):
     :class:`TimeScaledQPEntry`: s_dot = y[7] clipped to [0, 1], ``set_phase(s, s_dot)``
     before the step and s <- s + h s_dot after it, as the planner does.
 
+    A target stream (``scenario.stream``), in the scope of :class:`QPEntry` on the same
+    stream: the stream's :class:`StreamReference` (the planner's reference filter, fed per
+    tick) and the problem :func:`stream_problem` builds on it (position or pose task), solved
+    by a ZNN solver with the planner's solver configuration, from the QP reference z*(0).
+
     Not included (the planner's layer around the solver, which no other entry has): the
-    plausibility gate, the safety checks, the reference and tracking error, the smoothed command
-    guard and the position guard, the command history and the status.  Built-in paths only (a
-    stream needs the planner's target filter).
+    plausibility gate, the safety checks, the tracking error, the smoothed command guard and
+    the position guard, the command history and the status.
     """
 
     family = "ours"
@@ -366,10 +391,18 @@ class ZNNCoreEntry(Entry):
 
     def __init__(self, scenario: Scenario, time_scaling: bool = False) -> None:
         super().__init__(scenario)
-        if scenario.stream is not None:
-            raise ValueError("the core entry runs the built-in paths (a stream is filtered)")
+        if scenario.stream is not None and time_scaling:
+            raise ValueError("a stream has no time-scaled problem (time scaling is for paths)")
         spec = replace(scenario.spec("ptc", "none"), guard=False, time_scaling=time_scaling)
-        self._planner = Planner(spec.planner_config(), ArmKinematics())
+        config = spec.planner_config()
+        kin = ArmKinematics()
+        self._stream: StreamReference | None = None
+        if scenario.stream is not None:
+            self._stream = StreamReference(scenario, kin)
+            self._solver_config, self._noise = config.solver_config(), config.noise_model()
+            self._stream_problem = stream_problem(scenario, kin, self._stream)
+        else:
+            self._planner = Planner(config, kin)
         self._bound = float(scenario.velocity_bound)
         self._command = np.zeros(7)
         self._scaled = bool(time_scaling)
@@ -378,9 +411,16 @@ class ZNNCoreEntry(Entry):
         self._s = 0.0
 
     def start(self, theta0: Array) -> Array:
-        self._planner.start(0.0, theta0)
-        problem, solver = self._planner.problem, self._planner.solver
-        assert problem is not None and solver is not None
+        if self._stream is not None:  # as Planner.start: the QP reference z*(0) at rest
+            self._stream.tick(0.0)
+            problem = self._stream_problem
+            problem.set_measurement(0.0, theta0, np.zeros(7))
+            solver = ZNNSolver(problem, self._solver_config, self._noise)
+            solver.reset(0.0, solve_qp(problem.data(0.0)).state())
+        else:
+            self._planner.start(0.0, theta0)
+            problem, solver = self._planner.problem, self._planner.solver
+            assert problem is not None and solver is not None
         if self._scaled and not isinstance(problem, TimeScaledTVQP):
             raise ValueError("the planner built no time-scaled problem for this scenario")
         self._problem, self._solver = problem, solver
@@ -389,6 +429,8 @@ class ZNNCoreEntry(Entry):
 
     def command(self, t: float, theta: Array) -> Array:
         solver, y = self._solver, self._command
+        if self._stream is not None:  # the stream's rows due now, the reference's piece
+            self._stream.tick(t)
         # the command for [t_k, t_k+1], computed at the previous tick, hardware-clipped in one
         # compiled loop (numpy's minimum and maximum with the slice cost 3 us a tick in the
         # loop, more than the arithmetic)
@@ -455,23 +497,7 @@ class QPEntry(Entry):
         kin = ArmKinematics()
         if scenario.stream is not None:
             self._desired = StreamReference(scenario, kin)
-            theta0 = np.asarray(scenario.start_pose, dtype=float)
-            spec = scenario.spec()
-            bounds = spec.planner_config().limits.velocity_bounds()
-            if scenario.task == "pose":
-                self.problem = PoseMotionTVQP.from_reference(
-                    kin,
-                    self._desired,
-                    self._desired,
-                    theta0,
-                    bounds=bounds,
-                    mu=spec.mu,
-                    task_gain=spec.task_gain,
-                )
-            else:
-                self.problem = CyclicMotionTVQP.from_path(
-                    kin, self._desired, theta0, bounds=bounds, mu=spec.mu, task_gain=spec.task_gain
-                )
+            self.problem = stream_problem(scenario, kin, self._desired)
         else:
             self.problem, self._desired = build_problem(scenario.spec(), kin)
         n, m = 7, self.problem.m

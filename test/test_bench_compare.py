@@ -83,10 +83,10 @@ def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
         assert ours["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3, abs=1e-9)
         assert ours["angle_limit_violations"] == 0 and ours["velocity_limit_violations"] == 0
         assert ours["max_velocity_ratio"] <= 1.0 + compare.VEL_TOL
-        if sc["scenario"]["path"] != "stream":  # the solver tick alone: the same QP solved
-            core = _row(sc, compare.CORE)
-            assert core["completed"] and core["family"] == "ours"
-            assert core["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3)
+        # the solver tick alone (a stream: on the same filtered reference): the same QP solved
+        core = _row(sc, compare.CORE)
+        assert core["completed"] and core["family"] == "ours"
+        assert core["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3)
 
 
 def test_time_scaled_rows_and_the_distance_to_the_curve(tiny_run):

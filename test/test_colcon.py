@@ -131,6 +131,11 @@ def test_sourced_workspace_resolves_the_package_from_the_install(workspace):
 
 def test_installed_planner_executable_serves_its_parameters(workspace, tmp_path):
     env = isolated_env()
+    # the install tree's copy of the kernels has no numba cache (numba keys it by the source
+    # file's path): compiling them before the node spins took 37-42 s of this test; what it
+    # checks is the installed executable and its parameters, so it runs the numpy path (the
+    # compiled kernels are tested on the source tree, against that same numpy path)
+    env["FOZNN_PURE_NUMPY"] = "1"
     install = workspace / "install" / "foznn_planner"
     exe = install / "lib" / "foznn_planner" / "planner"
     yaml_file = install / "share" / "foznn_planner" / "config" / "planner.yaml"
@@ -141,9 +146,7 @@ def test_installed_planner_executable_serves_its_parameters(workspace, tmp_path)
     try:
         with RosClient(env) as ros:
             assert ros.wait_for_service("/planner/get_parameters", 60), node.output()
-            values = ros.get_parameters(
-                "/planner", ["alpha", "rate", "path_kind"], timeout=120.0
-            )  # a fresh install compiles the kernels (no numba cache) before it spins: slow
+            values = ros.get_parameters("/planner", ["alpha", "rate", "path_kind"], timeout=60.0)
             assert values == {"alpha": 0.75, "rate": 1000.0, "path_kind": "clover"}
     finally:
         code = node.stop()

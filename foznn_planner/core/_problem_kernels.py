@@ -33,6 +33,7 @@ __all__ = [
     "jlog3_into",
     "log3_into",
     "log3_of_product",
+    "make_step_operands",
     "phase_data_rows",
     "phase_rate_rows",
     "pose_data_rows",
@@ -559,8 +560,18 @@ if AVAILABLE:  # pragma: no cover - numba
         _StepOperandsType,
         ["constants", "orientation", "buffers", "theta_meas", "command", "state", "scratch"],
     )
+
+    @njit(cache=True, fastmath=False)
+    def make_step_operands(constants, orientation, buffers, theta_meas, command, state, scratch):
+        """A :class:`StepOperands` record of these arrays, made in compiled code: calling the
+        proxy class from Python compiles its constructor afresh in every process (numba keeps
+        it in memory only: 2.3 s at each start of a planner process), this function is
+        cached on disk like the kernels."""
+        return StepOperands(constants, orientation, buffers, theta_meas, command, state, scratch)
+
 else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1
     StepOperands = None
+    make_step_operands = None
 
 
 @njit(cache=True, fastmath=False)

@@ -705,7 +705,7 @@ class _BoundOperands:
     def __init__(
         self, fused: _FusedStep, theta_meas: Array, command: Array, state: tuple, scratch: tuple
     ) -> None:
-        self.native = _pk.StepOperands(
+        self.native = _pk.make_step_operands(
             fused.constants,
             fused.orientation,
             fused.buffers,
