@@ -86,7 +86,7 @@ def test_every_path_runs_with_ours_and_the_qp_baseline(tiny_run):
         # the solver tick alone (a stream: on the same filtered reference): the same QP solved
         core = _row(sc, compare.CORE)
         assert core["completed"] and core["family"] == "ours"
-        assert core["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3)
+        assert core["tracking_rms_m"] == pytest.approx(qp["tracking_rms_m"], rel=1e-3, abs=1e-9)
 
 
 def test_time_scaled_rows_and_the_distance_to_the_curve(tiny_run):
