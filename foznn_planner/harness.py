@@ -387,7 +387,10 @@ class RosClient:
         localhost_discovery_default(os.environ)
         self.domain_id = int(env.get("ROS_DOMAIN_ID", "0"))
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=self.domain_id)
+        # args: the program name only -- rclpy's default (sys.argv) would read the calling
+        # script's own options as ROS arguments (a bench's "--planner-param realtime:=auto"
+        # became a deprecated remap rule of this client's node, with a warning)
+        rclpy.init(args=sys.argv[:1], context=self.context, domain_id=self.domain_id)
         self.node = rclpy.create_node(
             f"{name}_{os.getpid()}_{random.randint(0, 99999)}", context=self.context
         )
