@@ -3,21 +3,27 @@
 
     python bench/target_latency.py [--count 500] [--rate 50] [--speed 0.1]
 
-A planner subprocess (``path_kind: target``, the 1 kHz timer) drives the harness's FakeArm; a
-client publishes ``geometry_msgs/PointStamped`` targets (a circle at ``--speed`` through the
-start point, ``--rate`` per second) and subscribes the status.  Per target:
+A planner subprocess (``path_kind: target``, the 1 kHz timer) drives the harness's FakeArm;
+``foznn-target`` in a process of its own publishes ``geometry_msgs/PointStamped`` targets (a
+circle at ``--speed`` through the start point, ``--rate`` per second), as a user's target
+source would; this process subscribes the targets and the status.  (The targets used to be
+published from this process, whose Python threads also serve the FakeArm and two 1 kHz status
+readers: its publishing thread woke 20-90 ms late for about 5 % of the targets and then wrote
+two at once, the older superseded before any tick.)  Per target:
 
-* target -> command [ms]: the target's DDS source timestamp (when DDS wrote it; the client
-  also subscribes its own targets to read it) -> the source timestamp of the first status
-  whose ``target_stamp`` is the target's stamp: when the planner published the status of the
-  first tick using the target, right after that tick's command (both the system clock of one
-  machine); the latency the issue asks for, without the client's own reception in it;
-* end-to-end [ms]: client publish -> the client's Python callback receives that status (adds
-  the second DDS hop and the client's executor: an upper bound);
+* target -> command [ms]: the target's DDS source timestamp (when DDS wrote it, read by this
+  process's own target reader) -> the source timestamp of the first status whose
+  ``target_stamp`` is the target's stamp: when the planner published the status of the first
+  tick using the target, right after that tick's command (both the system clock of one
+  machine); the latency the issue asks for, without this process's own reception in it;
+* end-to-end [ms]: the target's DDS write -> this process's Python callback receives that
+  status (system clock; adds the second DDS hop and this executor: an upper bound);
 * in-node [ms]: that status's ``target_age`` = the tick's clock time - the arrival time in the
   node's callback (the wait in the slot for the next tick);
 
-and the flange's distance to the target at each status (steady after 3 s).  Prints p50, p99
+and the flange's distance to the target at each status (steady: from 3 s after the first
+target to the last one; after it the planner extrapolates the last target for its timeout,
+then holds it).  Prints p50, p99
 and max of each.
 """
 
@@ -25,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import subprocess
 import sys
 import time
 
@@ -46,78 +53,76 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     from geometry_msgs.msg import PointStamped
-    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64MultiArray
 
     from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
     from foznn_planner.core.status import Status
-    from foznn_planner.core.target_shapes import target_stream
-    from foznn_planner.harness import planner_on_fake_arm
+    from foznn_planner.harness import isolated_env, planner_on_fake_arm
     from foznn_planner.interfaces import STATUS_TOPIC, TARGET_POINT_TOPIC
     from sim_bridge.demo import parse_param
 
     p0 = ArmKinematics().flange_position(np.asarray(ROS_INITIAL_POSE))
-    rows = target_stream(
-        "circle", p0, speed=args.speed, rate=args.rate, duration=args.count / args.rate
-    )
+    duration = args.count / args.rate
     params = {"path_kind": "target", "state_timeout": 0.1}
     params.update(parse_param(text) for text in args.planner_param)
-    published: dict[float, float] = {}  # target stamp [s] -> first status source stamp [s]
-
+    # target stamp [s] -> (first status source stamp [s], its reception here, time.time [s])
+    published: dict[float, tuple[float, float]] = {}
     written: dict[float, float] = {}  # target stamp [s] -> its DDS source timestamp [s]
 
     def on_status(msg: Float64MultiArray, info: dict) -> None:  # with the DDS message info
-        published.setdefault(msg.data[Status.TARGET_STAMP], info["source_timestamp"] * 1e-9)
+        stamp = msg.data[Status.TARGET_STAMP]
+        if stamp not in published:
+            published[stamp] = (info["source_timestamp"] * 1e-9, time.time())
 
-    def on_own_target(msg: PointStamped, info: dict) -> None:
+    def on_target(msg: PointStamped, info: dict) -> None:
         stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         written[stamp] = info["source_timestamp"] * 1e-9
 
-    with planner_on_fake_arm(params) as g:
+    env = isolated_env()
+    publisher_argv = [sys.executable, "-m", "foznn_planner.target_publisher", "--shape"]
+    publisher_argv += ["circle", "--speed", str(args.speed), "--rate", str(args.rate)]
+    publisher_argv += ["--duration", str(duration), "--center", ",".join(map(str, p0))]
+    publisher_argv += ["--wait-subscribers", "2"]  # the planner and this process
+    with planner_on_fake_arm(params, env=env) as g:
         node = g.ros.node
         node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, 1000)
-        # our own targets, for the time DDS wrote each (the main thread may wait for the GIL
-        # between taking the stamp and the write)
-        own = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
-        node.create_subscription(PointStamped, TARGET_POINT_TOPIC, on_own_target, own)
-        pub = g.ros.publisher(TARGET_POINT_TOPIC, PointStamped, qos_profile_sensor_data)
-        deadline = time.monotonic() + 10.0
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            time.sleep(0.05)
-        msg = PointStamped()
-        msg.header.frame_id = "base_link"
-        sent: list[tuple[float, float]] = []  # (stamp [s], publish perf_counter [s])
-        start = time.perf_counter()
-        for row in rows:
-            delay = start + row[0] - time.perf_counter()
-            if delay > 0.0:
-                time.sleep(delay)
-            msg.header.stamp = node.get_clock().now().to_msg()
-            msg.point.x, msg.point.y, msg.point.z = (float(v) for v in row[1:4])
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            sent.append((stamp, time.perf_counter()))
-            pub.publish(msg)
+        targets = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+        node.create_subscription(PointStamped, TARGET_POINT_TOPIC, on_target, targets)
+        source = subprocess.run(
+            publisher_argv, env=env, capture_output=True, text=True, timeout=duration + 60.0
+        )
         time.sleep(0.2)
         with g.status._cond:
             msgs, times = list(g.status.messages), list(g.status.times)
-    first: dict[float, tuple[float, float]] = {}
+    if source.returncode != 0:
+        print(source.stderr[-2000:], file=sys.stderr)
+        return 1
+    first: dict[float, float] = {}  # target stamp -> target_age of the first status using it
+    used_at: dict[float, float] = {}  # target stamp -> that status's reception [s]
     distance = []
     for m, t in zip(msgs, times, strict=True):
-        s = m.data[Status.TARGET_STAMP]
-        if s not in first:
-            first[s] = (t, m.data[Status.TARGET_AGE])
+        stamp = m.data[Status.TARGET_STAMP]
+        if stamp not in first:
+            first[stamp], used_at[stamp] = m.data[Status.TARGET_AGE], t
         if m.data[Status.COMMANDED] == 1.0:
             distance.append((t, m.data[Status.TARGET_DISTANCE]))
-    e2e, innode, command, missing = [], [], [], 0
-    for stamp, t_pub in sent:
+    e2e, innode, command, missing, superseded = [], [], [], 0, 0
+    stamps = sorted(written)
+    for k, stamp in enumerate(stamps):
         if stamp in first:
-            e2e.append(1e3 * (first[stamp][0] - t_pub))
-            innode.append(1e3 * first[stamp][1])
+            innode.append(1e3 * first[stamp])
+        elif k + 1 < len(stamps) and written[stamps[k + 1]] - written[stamp] < 2e-3:
+            superseded += 1  # the next one was written within two ticks: used instead
         else:
             missing += 1
-        if stamp in published and stamp in written:
-            command.append(1e3 * (published[stamp] - written[stamp]))
-    steady = [d for t, d in distance if t - start > 3.0 and math.isfinite(d)]
+        if stamp in published:
+            command.append(1e3 * (published[stamp][0] - written[stamp]))
+            e2e.append(1e3 * (published[stamp][1] - written[stamp]))
+    seen = [used_at[stamp] for stamp in sorted(written) if stamp in used_at]
+    begin, end = (seen[0] + 3.0, seen[-1]) if seen else (math.inf, -math.inf)
+    steady = [d for t, d in distance if begin < t <= end and math.isfinite(d)]
+    sent = source.stderr.strip().splitlines()[-1] if source.stderr.strip() else ""
 
     def stats(name: str, values: list[float], unit: str) -> None:
         a = np.asarray(values)
@@ -126,11 +131,12 @@ def main(argv: list[str] | None = None) -> int:
             f"max {a.max():.3f} {unit}"
         )
 
-    # (a target in no status did not reach the planner: the targets are best-effort, as
-    # sensor streams are; the client's own reader did receive them)
+    # (a target in no status and not superseded did not reach the planner: the targets are
+    # best-effort, as sensor streams are; this process's own reader did receive them)
     print(
-        f"targets sent {len(sent)}, seen in the status {len(e2e)}, in no status (lost on the "
-        f"way to the planner: best effort) {missing}"
+        f"{sent}; targets seen here {len(stamps)}, in the status {len(innode)}, superseded "
+        f"before a tick by the next one {superseded}, in no status (lost on the way to the "
+        f"planner: best effort) {missing}"
     )
     print(f"planner parameters: {params}")
     stats("target -> command (status source timestamp of the first tick using it)", command, "ms")
@@ -138,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     stats("in-node arrival -> tick (target_age)", innode, "ms")
     if steady:
         mm = [1e3 * d for d in steady]
-        stats("flange distance to the last target (steady, t > 3 s)", mm, "mm")
+        stats("flange distance to the last target (steady, while the stream runs)", mm, "mm")
     return 0
 
 

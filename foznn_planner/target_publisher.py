@@ -17,6 +17,9 @@ orientation: the flange orientation at the ROS initial pose).  ``--loop`` repeat
 (shifted to continue from its last row); otherwise the node exits after the last row.
 ``--sim-time`` schedules and stamps the rows on the node clock following ``/clock``
 (``use_sim_time``; the stream starts at the first clock message), for a lockstep simulation.
+``--wait-subscribers N`` holds the first row until N subscribers matched (the targets are best
+effort: rows written before discovery reach nobody); exit code 1 when they do not within
+``--wait-timeout``.
 """
 
 from __future__ import annotations
@@ -73,6 +76,16 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="schedule rows and stamp them on /clock (use_sim_time; e.g. a lockstep simulator)",
     )
+    p.add_argument(
+        "--wait-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="before the first row, wait (up to --wait-timeout) until N subscribers matched "
+        "the topic (the targets are best effort: rows written before discovery are lost); "
+        "default 0: start at once",
+    )
+    p.add_argument("--wait-timeout", type=float, default=30.0, help="for --wait-subscribers [s]")
     return p
 
 
@@ -122,6 +135,18 @@ def _publish(stream: np.ndarray, args: argparse.Namespace) -> int:
         (PoseStamped, TARGET_POSE_TOPIC) if args.pose else (PointStamped, TARGET_POINT_TOPIC)
     )
     pub = node.create_publisher(msg_type, topic, qos_profile_sensor_data)
+    if args.wait_subscribers > 0:
+        deadline = time.monotonic() + args.wait_timeout
+        while pub.get_subscription_count() < args.wait_subscribers:
+            if time.monotonic() > deadline:
+                node.get_logger().error(
+                    f"{pub.get_subscription_count()} of {args.wait_subscribers} subscribers "
+                    f"on {topic} after {args.wait_timeout:g} s"
+                )
+                node.destroy_node()
+                rclpy.shutdown()
+                return 1
+            rclpy.spin_once(node, timeout_sec=0.02)
     msg = msg_type()
     msg.header.frame_id = args.frame
     span = float(stream[-1, 0] - stream[0, 0]) + (1.0 / args.rate if len(stream) > 1 else 0.0)

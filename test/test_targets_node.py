@@ -104,3 +104,27 @@ def test_point_and_pose_targets_are_followed_and_bad_ones_rejected(tmp_path):
             angle = float(np.linalg.norm(pin.log3(R_target @ R.T)))
         assert angle <= 2e-3
         assert status.latest().data[Status.COMMANDED] == 1.0
+
+
+def test_foznn_target_waits_for_its_subscribers_before_the_first_row():
+    """--wait-subscribers: no row is written before the reader matched (best-effort rows
+    written before discovery reach nobody: without the wait a reader started beside the
+    publisher missed the first seconds of its stream); exit 1 when nobody comes."""
+    import subprocess
+    import sys
+
+    from foznn_planner.harness import RosClient, isolated_env
+
+    env = isolated_env()
+    argv = [sys.executable, "-m", "foznn_planner.target_publisher", "--rate", "50"]
+    argv += ["--duration", "0.5", "--wait-subscribers", "1"]
+    with RosClient(env) as ros:
+        targets = ros.subscribe(TARGET_POINT_TOPIC, PointStamped, qos=qos_profile_sensor_data)
+        done = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=60.0)
+        assert done.returncode == 0, done.stderr
+        time.sleep(0.2)
+        assert len(targets.messages) == 26, done.stderr  # rows at t = 0, 0.02, ..., 0.5 s
+    alone = subprocess.run(
+        [*argv, "--wait-timeout", "0.5"], env=isolated_env(), capture_output=True, text=True
+    )
+    assert alone.returncode == 1 and "0 of 1 subscribers" in alone.stderr, alone.stderr
