@@ -43,6 +43,12 @@ __all__ = ["build_stream", "main", "parser"]
 _STREAM_OPTIONS = ("size", "speed", "angular_speed", "axis", "duration", "rate", "hold")
 
 
+#: after ``--wait-subscribers`` matched [s]: the readers' side of the match, which the
+#: writer's subscription count does not show (without it a reader lost the first row now
+#: and then)
+WAIT_GRACE_S = 0.25
+
+
 def _point(text: str) -> tuple[float, float, float]:
     values = tuple(float(v) for v in text.split(","))
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
@@ -147,6 +153,9 @@ def _publish(stream: np.ndarray, args: argparse.Namespace) -> int:
                 rclpy.shutdown()
                 return 1
             rclpy.spin_once(node, timeout_sec=0.02)
+        # the count is this writer's match; each reader matches the writer a moment later
+        # (until then it drops the writer's best-effort rows): a short grace before the first
+        time.sleep(WAIT_GRACE_S)
     msg = msg_type()
     msg.header.frame_id = args.frame
     span = float(stream[-1, 0] - stream[0, 0]) + (1.0 / args.rate if len(stream) > 1 else 0.0)

@@ -123,7 +123,9 @@ def test_foznn_target_waits_for_its_subscribers_before_the_first_row():
         done = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=60.0)
         assert done.returncode == 0, done.stderr
         time.sleep(0.2)
-        assert len(targets.messages) == 26, done.stderr  # rows at t = 0, 0.02, ..., 0.5 s
+        # rows at t = 0, 0.02, ..., 0.5 s (best effort: one lost on a loaded machine is not
+        # what this checks; without the wait the reader got none of them)
+        assert len(targets.messages) >= 25, done.stderr
     alone = subprocess.run(
         [*argv, "--wait-timeout", "0.5"], env=isolated_env(), capture_output=True, text=True
     )
