@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         if stamp in published:
             command.append(1e3 * (published[stamp][0] - written[stamp]))
             e2e.append(1e3 * (published[stamp][1] - written[stamp]))
-    seen = [used_at[stamp] for stamp in sorted(written) if stamp in used_at]
+    seen = [used_at[stamp] for stamp in stamps if stamp in used_at]
     begin, end = (seen[0] + 3.0, seen[-1]) if seen else (math.inf, -math.inf)
     steady = [d for t, d in distance if begin < t <= end and math.isfinite(d)]
     sent = source.stderr.strip().splitlines()[-1] if source.stderr.strip() else ""
