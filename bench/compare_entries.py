@@ -42,7 +42,7 @@ from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.follow import shoulder_position
 from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
 from foznn_planner.core.kinematics import ArmKinematics
-from foznn_planner.core.paths import DesiredPath, EndlessPath, PathSample
+from foznn_planner.core.paths import CompiledForm, DesiredPath, EndlessPath, PathSample
 from foznn_planner.core.planner import Planner
 from foznn_planner.core.pose_task import PoseMotionTVQP
 from foznn_planner.core.problem import QPData
@@ -183,6 +183,15 @@ class StreamReference(EndlessPath):
     def orientation(self, t: float) -> OrientationSample:
         """R_d, omega_d, omega_d_dot at t [s]."""
         return self.reference.orientation(t)
+
+    def compiled_form(self) -> CompiledForm | None:
+        """The reference's (the compiled solver step samples the piece in its call, as the
+        planner's does)."""
+        return self.reference.compiled_form()
+
+    def compiled_orientation(self) -> CompiledForm | None:
+        """The reference's."""
+        return self.reference.compiled_orientation()
 
 
 def stream_problem(

@@ -245,19 +245,19 @@ def test_the_compiled_planar_sample_is_the_python_one_bit_for_bit(path: DesiredP
 
 
 @pytest.mark.skipif(not _COMPILED, reason="the planar form is the compiled sample")
-def test_the_planar_form_of_a_retimed_path_samples_the_same_bits() -> None:
+def test_the_compiled_form_of_a_retimed_path_samples_the_same_bits() -> None:
     """What the compiled solver step samples in its own call (planar_sample_at(t - shift)):
     the re-timed path's sample, bit for bit; a second re-timing has no planar form."""
     from foznn_planner.core._path_kernels import planar_sample_at
 
     clover = CloverPath(P0, size=0.09, period=6.0)
     retimed = RetimedPath(clover, 1.234)
-    form = retimed.planar_form()
+    form = retimed.compiled_form()
     assert form is not None and form.kind == 0 and form.shift == 1.234
-    assert clover.planar_form().shift == 0.0  # type: ignore[union-attr]
+    assert clover.compiled_form().shift == 0.0  # type: ignore[union-attr]
     out = np.empty((3, 3))
     for t in _sample_times(6.0):
         planar_sample_at(t - form.shift, form.period, form.kind, form.size, form.frame, out)
         np.testing.assert_array_equal(out, np.array(retimed.sample(t)))
-    assert RetimedPath(retimed, 0.5).planar_form() is None
-    assert PointToPointPath(P0, P1, 3.0).planar_form() is None
+    assert RetimedPath(retimed, 0.5).compiled_form() is None
+    assert PointToPointPath(P0, P1, 3.0).compiled_form() is None

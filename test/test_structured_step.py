@@ -10,7 +10,9 @@ import pinocchio as pin
 import pytest
 
 from foznn_planner.core import _kernels
+from foznn_planner.core._path_kernels import PIECE, PIECE_POSE
 from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
+from foznn_planner.core.follow import shoulder_position
 from foznn_planner.core.kinematics import ArmKinematics
 from foznn_planner.core.kkt import KKTWorkspace
 from foznn_planner.core.paths import CloverPath, DesiredPath, PathSample
@@ -19,7 +21,12 @@ from foznn_planner.core.problem import FunctionTVQP, QPData, check_structure
 from foznn_planner.core.reference import reference_state
 from foznn_planner.core.schemes import SchemeParameters
 from foznn_planner.core.solver import SolverConfig, ZNNSolver
-from foznn_planner.core.targets import OrientationSample
+from foznn_planner.core.targets import (
+    OrientationSample,
+    TargetConfig,
+    TargetReference,
+    TargetSlot,
+)
 
 pytestmark = pytest.mark.skipif(not _kernels.AVAILABLE, reason="numba not installed")
 
@@ -609,7 +616,7 @@ def test_the_compiled_step_samples_a_built_in_path_in_its_call_and_hands_out_cop
     bit: the strided path's test above.)"""
     solver = _clover_loop(True, THETA0, 0.1, 10.0, 200)[3]
     problem = solver.problem
-    assert problem._planar is not None and solver.fused
+    assert problem._compiled_path is not None and solver.fused
     t1 = solver.t
     path = problem.task.path
     assert problem._path_sample.held(t1) is not None  # the call's sample, not Python's
@@ -630,6 +637,92 @@ def test_the_compiled_step_samples_a_built_in_path_in_its_call_and_hands_out_cop
         np.testing.assert_array_equal(got, expected)
     assert problem.desired(solver.t).position[0] != kept[0][0]
     np.testing.assert_array_equal(problem.desired(solver.t).position, path.sample(solver.t)[0])
+
+
+class _PythonSampledTarget:
+    """A target reference without a compiled form: its samples come from Python (the
+    compiled step then takes them as arguments, as for any other path)."""
+
+    def __init__(self, reference: TargetReference) -> None:
+        self.reference, self.p0 = reference, reference.p0
+        self.duration, self.is_cyclic = math.inf, False
+
+    def sample(self, t: float) -> PathSample:
+        return self.reference.sample(t)
+
+    def orientation(self, t: float) -> OrientationSample:
+        return self.reference.orientation(t)
+
+    def compiled_form(self) -> None:
+        return None
+
+
+def _target_loop(mode: str, pose: bool, ticks: int = 1500):
+    """The closed loop (ideal plant) on a live target: a 0.1 m/s point moving and turning
+    at 0.2 rad/s, then a 0.1 m jump with a 0.3 rad turn at tick 600, the reference advanced
+    once per tick as the planner does.  mode: "in-call" (the compiled step samples the piece
+    in its call), "python" (the compiled step with the samples from Python), "separate" (no
+    compiled step).  Rows of z and the solver."""
+    kin = ArmKinematics()
+    p0, R0 = kin.evaluate(THETA0).position, kin.flange_rotation(THETA0)
+    reference = TargetReference(p0, R0, TargetConfig(), shoulder_position(kin))
+    desired = _PythonSampledTarget(reference) if mode == "python" else reference
+    compiled = mode != "separate"
+    if pose:
+        task = FlangePoseTask(desired, desired, 200.0)
+        problem = PoseMotionTVQP.with_task(kin, task, THETA0, compiled_step=compiled)
+    else:
+        problem = CyclicMotionTVQP.from_path(
+            kin, desired, THETA0, task_gain=200.0, compiled_step=compiled
+        )
+    slot, h = TargetSlot(), 1e-3
+    axis = np.array([0.0, 0.6, 0.8])
+    problem.set_measurement(0.0, THETA0, np.zeros(7))
+    reference.advance(0.0, h, 0.0, None)
+    solver = ZNNSolver(problem, SolverConfig())
+    solver.reset(0.0, reference_state(problem.data(0.0)))
+    theta, zs = THETA0.copy(), []
+    for k in range(ticks):
+        t = solver.t
+        jump = 0.1 if k >= 600 else 0.0
+        position = p0 + np.array([0.1 * t + jump, 0.0, 0.0])
+        rotation = pin.exp3((0.2 * t + 1.5 * jump) * axis) @ R0
+        quaternion = pin.Quaternion(rotation).coeffs() if pose else None
+        slot.offer(t, t, "base_link", position, quaternion)
+        y = solver.y.copy()
+        theta = theta + h * y
+        problem.set_measurement(t + h, theta, y)
+        reference.advance(t, h, t, slot.latest())
+        solver.step(h)
+        zs.append(solver.z.copy())
+    return np.array(zs), solver
+
+
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
+@pytest.mark.parametrize("pose", [False, True], ids=["point target", "pose target"])
+def test_the_compiled_step_samples_a_live_target_in_its_call(pose):
+    """A live target's piece (and, for the pose task, its orientation) is sampled inside the
+    compiled call: the same trajectory, bit for bit, as the compiled step given the samples
+    from Python, and to rounding as the separate data / step / rates calls, through a moving,
+    turning target and a jump."""
+    in_call, solver = _target_loop("in-call", pose)
+    problem = solver.problem
+    assert solver.fused and problem._compiled_path is not None
+    assert problem._compiled_path.kind == (PIECE_POSE if pose else PIECE)
+    assert not problem._step_orients  # no orientation sample in Python per tick
+    python, python_solver = _target_loop("python", pose)
+    assert python_solver.fused and python_solver.problem._compiled_path is None
+    np.testing.assert_array_equal(in_call, python)
+    separate, separate_solver = _target_loop("separate", pose)
+    assert not separate_solver.fused
+    assert np.isfinite(in_call).all()
+    scale = max(1.0, np.abs(separate).max())
+    np.testing.assert_allclose(in_call, separate, rtol=0, atol=1e-9 * scale)
+    # the problem's desired sample at the last step's time is the piece's
+    t1 = solver.t
+    np.testing.assert_array_equal(
+        problem.desired_position(t1), problem.task.path.sample(t1).position
+    )
 
 
 @pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")

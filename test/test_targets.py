@@ -11,6 +11,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from foznn_planner.core import _kernels
+from foznn_planner.core._path_kernels import PIECE_POSE
 from foznn_planner.core.config import PathConfig, PlannerConfig, SafetyConfig, TaskConfig
 from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
 from foznn_planner.core.paths import CirclePath
@@ -367,6 +369,9 @@ def test_planner_pose_task_follows_a_rotating_target():
             assert lag < 0.02  # within one stream sample of the target
     assert worst < 1e-4
     assert isinstance(planner.problem, PoseMotionTVQP)
+    if _kernels.AVAILABLE:  # the piece's pose sampled inside the compiled call
+        assert planner.problem._compiled_path.kind == PIECE_POSE
+        assert not planner.problem._step_orients
 
 
 # ---------------------------------------------------------------- streams

@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from ._kernels import AVAILABLE, RecordType, box_step, njit, ptc_flow, rates_box
-from ._path_kernels import planar_sample_at
+from ._path_kernels import PIECE_POSE, path_sample_at, piece_pose_at
 from .kinematics import _chain_pass, _flange_jacobian_dot
 
 __all__ = [
@@ -406,11 +406,13 @@ def arm_box_step(
     pass's parent columns (n_joints,));
     ref_* = the path sample (position [m], velocity [m/s], acceleration [m/s^2]) (3,) each, at
     t_k+1 or at the phase s(t_k+1); path = (kind, t, period, size, frame, out): kind >= 0
-    samples a built-in planar path first, ``_path_kernels.planar_sample_at(t, period, kind,
+    samples the path's compiled form first, ``_path_kernels.path_sample_at(t, period, kind,
     size, frame, out)``, into out (3, 3), whose rows ref_* then are (kind -1: ref_* as given,
-    the rest unused); flow = (on, t0, t1, zeta, kappa, alpha, t_c): on > 0 runs the solver's
-    step 1 first, the PTC flow of eps (scratch[1]) from t0 to t1 [s] into the goal (state[2])
-    by ``_kernels.ptc_flow`` (on = 0: the goal as given); orientation: the pose task's
+    the rest unused), and kind PIECE_POSE also the target piece's R_d, omega_d, omega_d_dot
+    into orientation[:3] (``_path_kernels.piece_pose_at``); flow = (on, t0, t1, zeta, kappa,
+    alpha, t_c): on > 0 runs the solver's step 1 first, the PTC flow of eps (scratch[1]) from
+    t0 to t1 [s] into the goal (state[2]) by ``_kernels.ptc_flow`` (on = 0: the goal as
+    given); orientation: the pose task's
     desired orientation and scratch (:func:`pose_data_rows`; unused by the other rows);
     buffers = (theta (n_joints,), rows (5, 2n), position (3,), rotation (3, 3), J (3,
     n_joints), S (6, n_joints), V (6, n_joints), J_dot (3, n_joints), A and A_dot (m, n; J and
@@ -431,8 +433,11 @@ def arm_box_step(
     non-finite prediction (the numpy path then names the problem) and for a flow that
     ``ptc_flow`` leaves to the numpy flow (||eps||^2 outside [1e-300, 1e300]).
     """
-    if path[0] >= 0:  # a built-in planar path, sampled here (ref_* are the rows of path[5])
-        planar_sample_at(path[1], path[2], path[0], path[3], path[4], path[5])
+    kind = path[0]
+    if kind >= 0:  # a compiled path form, sampled here (ref_* are the rows of path[5])
+        path_sample_at(path[1], path[2], kind, path[3], path[4], path[5])
+        if kind == PIECE_POSE:  # and the target piece's orientation, for the pose rows
+            piece_pose_at(path[1], path[4], orientation[0], orientation[1], orientation[2])
     if flow[0] > 0.0 and not ptc_flow(
         scratch[1], flow[1], flow[2], flow[3], flow[4], flow[5], flow[6], state[2]
     ):

@@ -4,9 +4,11 @@
 :class:`~.targets.TargetReference` integrates its filter once per tick and is sampled a few
 times per tick (the data at t_k+1, the desired point at t_k).  In numpy and Pinocchio each
 3-vector expression and each SO(3) map is a call of its own; here one call does a piece
-(:func:`advance_piece`) and one call a sample (:func:`piece_sample`,
-:func:`piece_orientation`).  The maths is the module docstring's of :mod:`.targets`, in the
-same order; the SO(3) maps are :func:`exp3_into` (Rodrigues) and
+(:func:`advance_piece`).  Its samples (:func:`._path_kernels.piece_sample`,
+:func:`._path_kernels.piece_orientation`, re-exported here) live with the other paths' closed
+forms, which the compiled solver step samples inside its call.  The piece is one array, rows as
+:mod:`._path_kernels` lays them out.  The maths is the module docstring's of :mod:`.targets`,
+in the same order; the SO(3) maps are :func:`exp3_into` (Rodrigues) and
 :func:`._problem_kernels.log3_of_product`.
 
 Without numba (``_kernels.AVAILABLE`` False) the same functions run as plain Python.
@@ -17,16 +19,42 @@ from __future__ import annotations
 import math
 
 from ._kernels import njit
+from ._path_kernels import (
+    ALPHA,
+    INPUT,
+    PIECE_ROWS,
+    R_START,
+    T_START,
+    A,
+    P,
+    V,
+    W,
+    exp3_into,
+    piece_orientation,
+    piece_sample,
+    rotate_into,
+)
 from ._problem_kernels import log3_of_product
 
-__all__ = ["advance_piece", "exp3_into", "piece_orientation", "piece_sample"]
+__all__ = [
+    "ALPHA",
+    "INPUT",
+    "PIECE_ROWS",
+    "R_START",
+    "SETTINGS",
+    "T_START",
+    "A",
+    "P",
+    "V",
+    "W",
+    "advance_piece",
+    "exp3_into",
+    "piece_orientation",
+    "piece_sample",
+]
 
 # the TargetFlag bits (targets.py), as the kernel returns them
 _OUT_OF_REACH, _LIMITED = 4, 8
-#: below this angle [rad] exp3 takes the Taylor series of sin(t)/t and (1 - cos t)/t^2
-_EXP3_TAYLOR = 1e-4
-#: rows of ``state`` (advance_piece): position, velocity, acceleration, omega, alpha, input
-P, V, A, W, ALPHA, INPUT = range(6)
 #: entries of ``settings``: the TargetConfig fields the filter reads
 SETTINGS = (
     "max_velocity",
@@ -39,38 +67,6 @@ SETTINGS = (
     "leash",
     "angular_leash",
 )
-
-
-@njit(cache=True, fastmath=False)
-def exp3_into(x, out):  # pragma: no cover - numba
-    """The rotation matrix exp3(x) (3, 3) of a rotation vector x [rad] (3,) into out."""
-    t2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
-    t = math.sqrt(t2)
-    if t < _EXP3_TAYLOR:
-        a = 1.0 - t2 / 6.0  # sin(t) / t
-        b = 0.5 - t2 / 24.0  # (1 - cos t) / t^2
-    else:
-        a = math.sin(t) / t
-        b = (1.0 - math.cos(t)) / t2
-    c = 1.0 - b * t2  # cos(t)
-    for r in range(3):
-        for k in range(3):
-            out[r, k] = b * x[r] * x[k]
-        out[r, r] += c
-    out[0, 1] -= a * x[2]
-    out[0, 2] += a * x[1]
-    out[1, 0] += a * x[2]
-    out[1, 2] -= a * x[0]
-    out[2, 0] -= a * x[1]
-    out[2, 1] += a * x[0]
-
-
-@njit(cache=True, fastmath=False)
-def _rotate(M, R, out):  # pragma: no cover - numba
-    """out = M R for (3, 3) matrices (out must not alias R or M)."""
-    for r in range(3):
-        for k in range(3):
-            out[r, k] = M[r, 0] * R[0, k] + M[r, 1] * R[1, k] + M[r, 2] * R[2, k]
 
 
 @njit(cache=True, fastmath=False)
@@ -107,45 +103,15 @@ def _filter_acceleration(e, v, v_t, v_max, a_max, lam, h, out):  # pragma: no co
 
 
 @njit(cache=True, fastmath=False)
-def piece_sample(s, state, out):  # pragma: no cover - numba
-    """w_d, w_d_dot, w_d_ddot at s [s] >= 0 into the current piece (``state`` rows P, V, A)
-    into out (3, 3) rows position, velocity, acceleration."""
-    half = 0.5 * s * s
-    for i in range(3):
-        out[0, i] = state[P, i] + s * state[V, i] + half * state[A, i]
-        out[1, i] = state[V, i] + s * state[A, i]
-        out[2, i] = state[A, i]
-
-
-@njit(cache=True, fastmath=False)
-def piece_orientation(s, state, R, tmp, rotation, rates):  # pragma: no cover - numba
-    """R_d = exp3(omega s + alpha s^2 / 2) R into rotation (3, 3), and omega_d = omega +
-    alpha s, alpha into rates (2, 3), at s [s] >= 0 into the piece (``state`` rows W, ALPHA;
-    R (3, 3) its start orientation; tmp (2, 3, 3) scratch)."""
-    half = 0.5 * s * s
-    x = tmp[1, 0]
-    for i in range(3):
-        x[i] = s * state[W, i] + half * state[ALPHA, i]
-        rates[0, i] = state[W, i] + s * state[ALPHA, i]
-        rates[1, i] = state[ALPHA, i]
-    if s == 0.0:
-        for r in range(3):
-            for k in range(3):
-                rotation[r, k] = R[r, k]
-        return
-    exp3_into(x, tmp[0])
-    _rotate(tmp[0], R, rotation)
-
-
-@njit(cache=True, fastmath=False)
 def advance_piece(
-    s, state, R, inputs, rotations, lead, use_leash, use_angular_leash, settings, shoulder, h, work
+    tau, piece, inputs, rotations, lead, use_leash, use_angular_leash, settings, shoulder, h, work
 ):  # pragma: no cover - numba
     """One tick of :meth:`.targets.TargetReference.advance` after the target's choice.
 
-    s [s] >= 0: from the start of the current piece to the new one's (its tau); state (6, 3):
-    rows P, V, A, W, ALPHA of the piece and INPUT (the filter input, written); R (3, 3): the
-    piece's start orientation (both moved to tau in place, then the new accelerations);
+    tau [s]: the new piece's start (planner time; the piece so far is continued to it, none
+    of it before its own start); piece (PIECE_ROWS, 3): rows P, V, A, W, ALPHA, INPUT (the
+    filter input, written), the start orientation R and the start time (all moved to tau in
+    place, then the new accelerations);
     inputs (4, 3): the target position p_t [m], its velocity v_t [m/s] and angular velocity
     w_t [rad/s], the measured flange position (use_leash); rotations (2, 3, 3): the target
     orientation R_t (turned by exp3(lead w_t) when lead > 0 [s]) and the measured flange
@@ -161,6 +127,9 @@ def advance_piece(
         settings[4],
     )
     reach_min, reach_max, leash, angular_leash = settings[5], settings[6], settings[7], settings[8]
+    state, R = piece[: INPUT + 1], piece[R_START : R_START + 3]
+    s = max(tau - piece[T_START, 0], 0.0)  # the piece so far: the state at tau continues it
+    piece[T_START, 0] = tau
     p, v, w = state[P], state[V], state[W]
     p_t, v_t, w_t, w_meas = inputs[0], inputs[1], inputs[2], inputs[3]
     R_t, R_meas = rotations[0], rotations[1]
@@ -168,7 +137,7 @@ def advance_piece(
     # the state at tau (continuous: the end of the previous piece)
     if s > 0.0:
         piece_sample(s, state, work[4])
-        piece_orientation(s, state, R, work[2:4], tmp, vec[:2])
+        piece_orientation(s, state, R, work[2], work[3, 0], tmp, vec[0], vec[1])
         for i in range(3):
             p[i], v[i], w[i] = work[4, 0, i], work[4, 1, i], vec[0, i]
         for r in range(3):
@@ -178,7 +147,7 @@ def advance_piece(
         for i in range(3):
             vec[2, i] = lead * w_t[i]
         exp3_into(vec[2], tmp)
-        _rotate(tmp, R_t, work[2])
+        rotate_into(tmp, R_t, work[2])
         for r in range(3):
             for k in range(3):
                 R_t[r, k] = work[2, r, k]
@@ -228,7 +197,7 @@ def advance_piece(
                 flags |= _LIMITED
                 _clip_norm(lead_r, angular_leash)
                 exp3_into(lead_r, tmp)
-                _rotate(tmp, R_meas, R_t)
+                rotate_into(tmp, R_meas, R_t)
                 log3_of_product(R_t, R, tmp, e)
                 for i in range(3):
                     w_t[i] = 0.0

@@ -218,7 +218,7 @@ class MeasuredArmTVQP(TVQP):
         self._path_sample = LastSample(task.path.sample, path_sample_of_rows)
         self._desired_buf = np.zeros(3)  # (desired_position of a sample of another layout)
         # a built-in planar path is sampled inside the compiled step (fused_box_step)
-        self._planar = task.path.planar_form() if _pk.AVAILABLE else None
+        self._compiled_path = task.path.compiled_form() if _pk.AVAILABLE else None
         self.kinematics_calls = 0  # number of kinematics passes (for profiling)
         # the compiled paths: the prediction and slot look-up (a one-pass model), the rows
         # (the subclass's own task type; see _data_rows / _rate_rows)
@@ -538,7 +538,7 @@ class MeasuredArmTVQP(TVQP):
         if fused is None or _pk.StepOperands is None:
             return None
         operands = _BoundOperands(fused, self._theta_meas, self._cmd, state, scratch)
-        planar = self._planar
+        planar = self._compiled_path
 
         def step(t1: float, goal: Array, flow: tuple) -> bool:
             return self._run_fused_step(t1, goal, flow, state, scratch, operands)
@@ -594,7 +594,7 @@ class MeasuredArmTVQP(TVQP):
         if fused is None:
             return False
         t_path = self._path_time(t1)
-        planar = self._planar
+        planar = self._compiled_path
         in_call = planar is not None and math.isfinite(t_path)
         if planar is not None and in_call:  # a built-in planar path: sampled in the call
             ref = fused.sample_rows  # (the rows of fused.sample)

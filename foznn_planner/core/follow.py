@@ -29,7 +29,7 @@ from .config import PlannerConfig
 from .cyclic_motion import CyclicMotionTVQP
 from .joint_bounds import JointVelocityBounds
 from .kinematics import ArmKinematics
-from .paths import DesiredPath
+from .paths import CompiledForm, DesiredPath
 from .pose_task import ConstantOrientation, PoseMotionTVQP
 from .problem import Array
 from .status import Status
@@ -57,6 +57,11 @@ class _Shifted:
 
     def orientation(self, t: float) -> OrientationSample:
         return self.reference.orientation(t - self.shift)
+
+    def compiled_orientation(self) -> CompiledForm | None:
+        """The reference's compiled orientation form, shifted (None where it has none)."""
+        form = self.reference.compiled_orientation()
+        return None if form is None or form.shift != 0.0 else form._replace(shift=self.shift)
 
 
 _SHOULDER_JOINT = 2  # the workspace shell is centred on joint 2 (the shoulder)

@@ -38,10 +38,10 @@ __all__ = [
     "PATH_KINDS",
     "CirclePath",
     "CloverPath",
+    "CompiledForm",
     "DesiredPath",
     "EndlessPath",
     "PathSample",
-    "PlanarForm",
     "PointToPointPath",
     "RetimedPath",
     "make_path",
@@ -111,13 +111,13 @@ def path_sample_of_rows(rows: Array) -> PathSample:
     return PathSample(rows[0], rows[1], rows[2])
 
 
-class PlanarForm(NamedTuple):
-    """The compiled closed form of a built-in planar path
-    (:func:`._path_kernels.planar_sample_at`): the path's sample at t [s] is
-    ``planar_sample_at(t - shift, period, kind, size, frame, out)``.
+class CompiledForm(NamedTuple):
+    """The compiled closed form of a path (:func:`._path_kernels.path_sample_at`): the path's
+    sample at t [s] is ``path_sample_at(t - shift, period, kind, size, frame, out)``.
 
-    kind: 0 clover, 1 circle; period T [s]; size [m] (iota, r); frame (3, 3) rows e1, e2, p0;
-    shift [s].
+    kind: 0 clover, 1 circle (period T [s]; size [m] iota, r; frame (3, 3) rows e1, e2, p0),
+    2 a live target's current piece (frame the piece array, rewritten in place once per tick:
+    :class:`.targets.TargetReference`; period and size unused); shift [s].
     """
 
     kind: int
@@ -159,9 +159,9 @@ class DesiredPath(ABC):
     def _at_rest(self, position: Array) -> PathSample:
         return PathSample(position.copy(), np.zeros(3), np.zeros(3))
 
-    def planar_form(self) -> PlanarForm | None:
+    def compiled_form(self) -> CompiledForm | None:
         """The compiled closed form of this path's samples, where it has one (the clover and
-        the circle with numba, also re-timed once); None otherwise."""
+        the circle with numba, also re-timed once; a live target's piece); None otherwise."""
         return None
 
 
@@ -219,11 +219,11 @@ class _CyclicPlanarPath(DesiredPath):
     #: circle; None for curves that only have :meth:`_curve`
     _kind: int | None = None
 
-    def planar_form(self) -> PlanarForm | None:
+    def compiled_form(self) -> CompiledForm | None:
         if self._sample_call is None:
             return None
         assert self._kind is not None
-        return PlanarForm(self._kind, self._period, self.size, self._frame, 0.0)
+        return CompiledForm(self._kind, self._period, self.size, self._frame, 0.0)
 
     @property
     def duration(self) -> float:
@@ -415,7 +415,7 @@ class RetimedPath(DesiredPath):
     def sample(self, t: float) -> PathSample:
         return self.inner.sample(t - self.shift)
 
-    def planar_form(self) -> PlanarForm | None:
+    def compiled_form(self) -> CompiledForm | None:
         # one re-timing (t - shift) only: a second would round differently from t - a - b
-        form = self.inner.planar_form()
+        form = self.inner.compiled_form()
         return None if form is None or form.shift != 0.0 else form._replace(shift=self.shift)

@@ -31,6 +31,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from ._path_kernels import PIECE, PIECE_POSE
 from .arm_problem import LastSample, _Slot
 from .cyclic_motion import DEFAULT_MU, CyclicMotionTVQP, KinematicsModel
 from .kinematics import FlangePass
@@ -49,7 +50,9 @@ __all__ = [
 
 
 class OrientationReference(Protocol):
-    """What the pose task needs of the desired orientation."""
+    """What the pose task needs of the desired orientation (a reference may also offer
+    ``compiled_orientation() -> CompiledForm | None``, :class:`.targets.TargetReference`: when
+    it is its path's own piece, the compiled step samples both)."""
 
     def orientation(self, t: float) -> OrientationSample:
         """R_d (3, 3), omega_d (3,) [rad/s], omega_d_dot (3,) [rad/s^2] at t [s]."""
@@ -145,6 +148,19 @@ class PoseMotionTVQP(CyclicMotionTVQP):
         super().__init__(kinematics, task, limit, theta0, **options)
         self.task: FlangePoseTask = task
         self._orientation_sample = LastSample(task.orientation.orientation)
+        # a live target's piece as both the path and the orientation: the compiled step
+        # samples both inside its call (kind PIECE_POSE), none of it in Python per tick
+        form = self._compiled_path
+        compiled = getattr(task.orientation, "compiled_orientation", None)
+        orientation = compiled() if form is not None and callable(compiled) else None
+        if (
+            orientation is not None
+            and form.kind == orientation.kind == PIECE
+            and orientation.frame is form.frame
+            and orientation.shift == form.shift
+        ):
+            self._compiled_path = form._replace(kind=PIECE_POSE)
+            self._step_orients = False
 
     @classmethod
     def from_reference(

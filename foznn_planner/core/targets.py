@@ -75,9 +75,11 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from . import _kernels
+from . import _path_kernels as _pathk
 from . import _target_kernels as _tk
 from ._kernels import bind_overload
-from .paths import EndlessPath, PathSample, path_sample_of_rows
+from .paths import CompiledForm, EndlessPath, PathSample, path_sample_of_rows
 from .problem import Array
 
 __all__ = [
@@ -332,39 +334,52 @@ class TargetReference(EndlessPath):
     ) -> None:
         self.p0 = np.array(p0, dtype=float)
         self.shoulder = np.array(shoulder, dtype=float)
-        # the current piece (_target_kernels): its start time, rows position, velocity,
-        # acceleration, omega, alpha and the filter input, and its start orientation
-        self._t0 = 0.0
-        self._state = np.zeros((6, 3))
-        self._state[_tk.P] = self.p0
-        self._state[_tk.INPUT] = self.p0
-        self._R = np.array(R0, dtype=float)
+        # the current piece (_path_kernels' layout): rows position, velocity, acceleration,
+        # omega, alpha, the filter input, its start orientation, its start time, scratch
+        self._piece = np.zeros((_tk.PIECE_ROWS, 3))
+        self._piece[_tk.P] = self.p0
+        self._piece[_tk.INPUT] = self.p0
+        self._piece[_tk.R_START : _tk.R_START + 3] = R0
         self._hold_p = self.p0.copy()  # the filter input without a fresh target
-        self._hold_R = self._R.copy()
+        self._hold_R = self._piece[_tk.R_START : _tk.R_START + 3].copy()
         # the kernels' inputs (p_t, v_t, w_t, w_meas), (R_t, R_meas) and scratch
         self._inputs = np.zeros((4, 3))
         self._rotations = np.zeros((2, 3, 3))
         self._work = np.zeros((5, 3, 3))
-        self._orientation_work = np.zeros((2, 3, 3))
         self.configure(config)
         self.flags = 0
         self.target: Target | None = None
         # the per-tick kernels bound to these arrays' types once (_kernels.bind_overload:
         # float64, C-ordered, the reference's own for good; a sample's out is made here)
         self._advance_call = bind_overload(
-            _tk.advance_piece, 0.0, self._state, self._R, self._inputs, self._rotations, 0.0,
+            _tk.advance_piece, 0.0, self._piece, self._inputs, self._rotations, 0.0,
             True, True, self._settings, self.shoulder, 1e-3, self._work,
         )  # fmt: skip
-        self._sample_call = bind_overload(_tk.piece_sample, 0.0, self._state, np.empty((3, 3)))
+        self._sample_call = bind_overload(
+            _pathk.path_sample_at, 0.0, 1.0, _pathk.PIECE, 0.0, self._piece, np.empty((3, 3))
+        )
         self._orientation_call = bind_overload(
-            _tk.piece_orientation, 0.0, self._state, self._R, self._orientation_work,
-            np.empty((3, 3)), np.empty((2, 3)),
-        )  # fmt: skip
+            _pathk.piece_pose_at, 0.0, self._piece, np.empty((3, 3)), np.empty(3), np.empty(3)
+        )
+
+    def compiled_form(self) -> CompiledForm | None:
+        """The compiled form of the samples (kind PIECE: the piece array itself, which
+        :meth:`advance` rewrites in place, so that the solver step samples the current piece
+        inside its call); None without numba."""
+        if not _kernels.AVAILABLE:
+            return None
+        return CompiledForm(_pathk.PIECE, 1.0, 0.0, self._piece, 0.0)
+
+    def compiled_orientation(self) -> CompiledForm | None:
+        """The compiled form of :meth:`orientation`: the same as :meth:`compiled_form` (the
+        pose task's compiled step samples R_d, omega_d, omega_d_dot of its piece in the call,
+        :func:`._path_kernels.piece_pose_at`); None without numba."""
+        return self.compiled_form()
 
     @property
     def target_position(self) -> Array:
         """The filter input of the last :meth:`advance` [m] (3,) (a copy)."""
-        return self._state[_tk.INPUT].copy()
+        return self._piece[_tk.INPUT].copy()
 
     def configure(self, config: TargetConfig) -> None:
         """New bounds from the next :meth:`advance` (the state stays)."""
@@ -375,15 +390,14 @@ class TargetReference(EndlessPath):
         """w_d, w_d_dot, w_d_ddot at planner time t [s] on the current piece (before it: its
         start; after it: extrapolated with its acceleration)."""
         out = np.empty((3, 3))
-        self._sample_call(max(float(t) - self._t0, 0.0), self._state, out)
+        self._sample_call(float(t), 1.0, _pathk.PIECE, 0.0, self._piece, out)
         return path_sample_of_rows(out)
 
     def orientation(self, t: float) -> OrientationSample:
         """R_d, omega_d, omega_d_dot at planner time t [s] on the current piece."""
-        rotation, rates = np.empty((3, 3)), np.empty((2, 3))
-        s = max(float(t) - self._t0, 0.0)
-        self._orientation_call(s, self._state, self._R, self._orientation_work, rotation, rates)
-        return OrientationSample(rotation, rates[0], rates[1])
+        rotation, omega, alpha = np.empty((3, 3)), np.empty(3), np.empty(3)
+        self._orientation_call(float(t), self._piece, rotation, omega, alpha)
+        return OrientationSample(rotation, omega, alpha)
 
     def advance(
         self,
@@ -405,8 +419,6 @@ class TargetReference(EndlessPath):
         """
         cfg = self.config
         h = max(float(h), 1e-9)
-        s = max(float(tau) - self._t0, 0.0)  # the piece so far: the state at tau continues it
-        self._t0 = float(tau)
         flags = 0
         inputs, rotations = self._inputs, self._rotations
         p_t, v_t, w_t, R_t = self._hold_p, _ZERO3, _ZERO3, self._hold_R
@@ -435,9 +447,8 @@ class TargetReference(EndlessPath):
         if use_angular_leash:
             rotations[1] = R_meas
         flags |= self._advance_call(
-            s,
-            self._state,
-            self._R,
+            float(tau),
+            self._piece,
             inputs,
             rotations,
             lead,
