@@ -71,6 +71,7 @@ planner:
     target_max_angular_velocity: 0.6  # [rad/s] reference filter: bound on |omega_d| (pose targets)
     target_max_angular_acceleration: 3.0  # [rad/s^2] reference filter: bound on |omega_d_dot| (pose targets)
     target_bandwidth: 20.0  # [1/s] reference filter: double pole lambda of its linear (critically damped) region
+    target_extrapolation: 0.05  # [s] a target is extrapolated with its velocity estimate over at most this age; older, its last value is held (a paused or ended stream is not run past)
     target_timeout: 0.5  # [s] a target older than this is held (its last value, zero velocity)
     target_reach_min: 0.2  # [m] workspace shell about the shoulder (joint 2): targets nearer are projected onto it
     target_reach_max: 0.85  # [m] workspace shell about the shoulder: targets farther are projected onto it

@@ -602,6 +602,16 @@ _TARGET = (
         maximum=200.0,
     ),
     _p(
+        "target_extrapolation",
+        "double",
+        "a target is extrapolated with its velocity estimate over at most this age; older, "
+        "its last value is held (a paused or ended stream is not run past)",
+        unit="s",
+        group="target",
+        minimum=0.001,
+        maximum=60.0,
+    ),
+    _p(
         "target_timeout",
         "double",
         "a target older than this is held (its last value, zero velocity)",

@@ -175,6 +175,40 @@ def test_filter_follows_a_moving_target_without_lag():
     np.testing.assert_allclose(v[-1], vel, atol=1e-6)
 
 
+def _stream_that_stops(extrapolation: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 50 Hz point stream moving at 0.1 m/s along y for 1 s, then silent: the reference's
+    positions (3000, 3), the last target and the direction."""
+    cfg = TargetConfig(extrapolation=extrapolation)
+    p0, direction = np.array([0.6, -0.1, 0.4]), np.array([0.0, 1.0, 0.0])
+    ref, slot = TargetReference(p0, np.eye(3), cfg, SHOULDER), TargetSlot()
+    last, positions = p0, np.empty((3000, 3))
+    for k in range(3000):
+        t = k * H
+        if k % 20 == 0 and k <= 1000:
+            last = p0 + 0.1 * t * direction
+            slot.offer(t, t, "base_link", last)
+        ref.advance(t, H, t, slot.latest())
+        positions[k] = ref.sample(t).position
+    return positions, last, direction
+
+
+def test_a_stream_that_stops_is_not_run_past():
+    """Between messages the target is extrapolated with its velocity (no lag in motion); a
+    stream that ends is extrapolated for target_extrapolation only, then its last target is
+    held: the reference stops within extrapolation x v + the braking distance v^2 / (2 a_max)
+    past it and settles on it.  Extrapolating over the whole timeout (0.5 s) ran 55 mm past."""
+    cfg = TargetConfig()
+    positions, last, direction = _stream_that_stops(cfg.extrapolation)
+    moving = positions[500:1000] - (positions[500] + 0.1 * H * np.arange(500)[:, None] * direction)
+    assert np.abs(moving).max() < 1e-4  # 20 ms between messages: followed without lag
+    braking = 0.1**2 / (2 * cfg.max_acceleration)
+    overrun = float(((positions - last) @ direction).max())
+    assert overrun <= cfg.extrapolation * 0.1 + braking + 1e-4
+    np.testing.assert_allclose(positions[-1], last, atol=1e-6)
+    whole_timeout, _, _ = _stream_that_stops(cfg.timeout)
+    assert float(((whole_timeout - last) @ direction).max()) > 4 * overrun
+
+
 def test_filter_out_of_reach_stale_and_leash():
     cfg = TargetConfig(timeout=0.1)
     p0 = np.array([0.6, -0.1, 0.4])

@@ -55,6 +55,11 @@ when omega and alpha are parallel (a jump, a rotation about a fixed axis), other
 relation omega_d = the angular velocity of R_d holds to O(s^2 |omega x alpha|) on a piece
 (1e-9 rad/s at 1 kHz for the bounds' values).
 
+Between two messages the target is extrapolated over its age with its velocity estimate
+(p_t + age v_t, R_t turned by age omega_t), for at most ``extrapolation`` seconds: a stream that
+pauses or ends leaves its last value held, so the reference stops there (after the filter's
+braking distance |v|^2 / (2 a_max)) instead of running on with the last velocity.
+
 Safety shaping of the filter input (flags in the status, :data:`TARGET_FLAGS`): a target
 outside the workspace shell (``reach_min`` <= |p - shoulder| <= ``reach_max``) is projected onto
 it (``out_of_reach``); the input is kept within ``leash`` of the measured flange position
@@ -132,7 +137,9 @@ class TargetConfig:
 
     max_velocity [m/s], max_acceleration [m/s^2], max_angular_velocity [rad/s],
     max_angular_acceleration [rad/s^2]: the filter's bounds (> 0); bandwidth lambda [1/s] (> 0):
-    the double pole of the linear region; timeout [s]: an older target is held; reach_min <
+    the double pole of the linear region; extrapolation [s]: a target is extrapolated with its
+    velocity estimate over at most this age, older its last value is held; timeout [s]: an
+    older target is stale (held, flagged); reach_min <
     reach_max [m]: the workspace shell about the shoulder (joint 2); leash [m] and
     angular_leash [rad]: how far the filter input may lead the measured flange.
     """
@@ -142,6 +149,7 @@ class TargetConfig:
     max_angular_velocity: float = 0.6
     max_angular_acceleration: float = 3.0
     bandwidth: float = 20.0
+    extrapolation: float = 0.05
     timeout: float = 0.5
     reach_min: float = 0.2
     reach_max: float = 0.85
@@ -431,11 +439,13 @@ class TargetReference(EndlessPath):
                 self._hold_R = R_t = target.rotation
             if age <= cfg.timeout:
                 flags |= TargetFlag.FRESH
-                lead = max(age, 0.0)  # extrapolate to now with the velocity estimate
-                p_t = target.position + lead * target.velocity
-                v_t, w_t = target.velocity, target.angular_velocity
-                if target.rotation is None:
-                    lead = 0.0  # (the held orientation does not turn)
+                if age <= cfg.extrapolation:  # extrapolated to now with the velocity estimate
+                    lead = max(age, 0.0)
+                    p_t = target.position + lead * target.velocity
+                    v_t, w_t = target.velocity, target.angular_velocity
+                    if target.rotation is None:
+                        lead = 0.0  # (the held orientation does not turn)
+                # older: the stream paused or ended, its last value held (not run past)
             else:
                 flags |= TargetFlag.STALE
                 p_t, R_t = self._hold_p, self._hold_R
