@@ -723,6 +723,11 @@ def test_the_compiled_step_samples_a_live_target_in_its_call(pose):
     np.testing.assert_array_equal(
         problem.desired_position(t1), problem.task.path.sample(t1).position
     )
+    if pose:  # and its orientation, read in place from the call's buffer
+        rotation = problem.desired_rotation(t1)
+        assert np.shares_memory(rotation, problem._fused.orientation[0])
+        np.testing.assert_array_equal(rotation, problem.task.orientation.orientation(t1)[0])
+        np.testing.assert_array_equal(rotation, problem.desired_orientation(t1).rotation)
 
 
 @pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")

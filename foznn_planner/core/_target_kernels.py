@@ -40,21 +40,24 @@ __all__ = [
     "ALPHA",
     "INPUT",
     "PIECE_ROWS",
+    "ROTATION",
     "R_START",
     "SETTINGS",
+    "TARGET_ROWS",
     "T_START",
     "A",
     "P",
     "V",
     "W",
     "advance_piece",
+    "advance_target",
     "exp3_into",
     "piece_orientation",
     "piece_sample",
 ]
 
-# the TargetFlag bits (targets.py), as the kernel returns them
-_OUT_OF_REACH, _LIMITED = 4, 8
+# the TargetFlag bits (targets.py), as the kernels return them
+_FRESH, _STALE, _OUT_OF_REACH, _LIMITED = 1, 2, 4, 8
 #: entries of ``settings``: the TargetConfig fields the filter reads
 SETTINGS = (
     "max_velocity",
@@ -66,7 +69,12 @@ SETTINGS = (
     "reach_max",
     "leash",
     "angular_leash",
+    "timeout",
+    "extrapolation",
 )
+#: rows of ``target`` (advance_target): the latest target's position, velocity estimate,
+#: angular velocity estimate, then its orientation (rows ROTATION..ROTATION+2)
+TARGET_ROWS, ROTATION = 6, 3
 
 
 @njit(cache=True, fastmath=False)
@@ -115,7 +123,7 @@ def advance_piece(
     inputs (4, 3): the target position p_t [m], its velocity v_t [m/s] and angular velocity
     w_t [rad/s], the measured flange position (use_leash); rotations (2, 3, 3): the target
     orientation R_t (turned by exp3(lead w_t) when lead > 0 [s]) and the measured flange
-    orientation (use_angular_leash); settings (9,): :data:`SETTINGS`; shoulder (3,) [m];
+    orientation (use_angular_leash); settings (11,): :data:`SETTINGS`; shoulder (3,) [m];
     h [s] > 0 the piece's length; work (5, 3, 3) scratch.  Returns the OUT_OF_REACH and
     LIMITED flag bits it set.
     """
@@ -203,3 +211,70 @@ def advance_piece(
                     w_t[i] = 0.0
     _filter_acceleration(e, w, w_t, w_max, alpha_max, lam, h, state[ALPHA])
     return flags
+
+
+@njit(cache=True, fastmath=False)
+def advance_target(
+    tau,
+    age,
+    valid,
+    has_rotation,
+    piece,
+    target,
+    inputs,
+    rotations,
+    use_leash,
+    use_angular_leash,
+    settings,
+    shoulder,
+    h,
+    work,
+):  # pragma: no cover - numba
+    """One tick of :meth:`.targets.TargetReference.advance`: the target's choice, then
+    :func:`advance_piece`.  Returns the :class:`.targets.TargetFlag` bits.
+
+    valid: a target was received, age [s] its age (now - received); has_rotation: it has an
+    orientation; target (TARGET_ROWS, 3): its rows (position [m], velocity [m/s], angular
+    velocity [rad/s], orientation), the position and orientation those of the start pose (the
+    held input) before the first target, and the orientation the last pose target's after a
+    point target.  A target no older than ``timeout`` is FRESH: no older than
+    ``extrapolation`` (settings), extrapolated to now with its velocities (the position by age
+    v, the orientation by exp3(age omega) in :func:`advance_piece`), older its position and
+    orientation held (zero velocity); older than the timeout it is STALE, held.  inputs
+    (rows 0-2 written; row 3 the measured flange position) and the rest: as advance_piece's.
+    """
+    flags = 0
+    lead = 0.0
+    for i in range(3):
+        inputs[0, i] = target[0, i]
+        inputs[1, i] = 0.0
+        inputs[2, i] = 0.0
+    for r in range(3):
+        for k in range(3):
+            rotations[0, r, k] = target[ROTATION + r, k]
+    if valid:
+        if age <= settings[9]:  # timeout
+            flags |= _FRESH
+            if age <= settings[10]:  # extrapolation
+                lead = max(age, 0.0)
+                for i in range(3):
+                    inputs[0, i] = target[0, i] + lead * target[1, i]
+                    inputs[1, i] = target[1, i]
+                    inputs[2, i] = target[2, i]
+                if not has_rotation:
+                    lead = 0.0  # (the held orientation does not turn)
+        else:
+            flags |= _STALE
+    return flags | advance_piece(
+        tau,
+        piece,
+        inputs,
+        rotations,
+        lead,
+        use_leash,
+        use_angular_leash,
+        settings,
+        shoulder,
+        h,
+        work,
+    )

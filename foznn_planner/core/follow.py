@@ -47,6 +47,10 @@ __all__ = ["LiveTarget", "shoulder_position"]
 _ORIENTATION_ERROR = int(Status.ORIENTATION_ERROR)
 _TARGETS_REJECTED = int(Status.TARGETS_REJECTED)
 _TARGET_FLAGS = int(Status.TARGET_FLAGS)
+_TARGET_STAMP = int(Status.TARGET_STAMP)
+_TARGET_AGE = int(Status.TARGET_AGE)
+_TARGET_DISTANCE = int(Status.TARGET_DISTANCE)
+_ATTENTION = TargetFlag.OUT_OF_REACH | TargetFlag.LIMITED | TargetFlag.STALE
 
 
 class _Shifted:
@@ -163,7 +167,7 @@ class LiveTarget:
                 rotation if rotation is not None else self.kinematics.flange_rotation(q)
             )
             self._rotation_measured = True
-            R_d = problem.desired_orientation(tau).rotation
+            R_d = problem.desired_rotation(tau)
             if _pk.AVAILABLE:  # the angle of log3(R_d R^T), compiled (as the pose rows')
                 status[_ORIENTATION_ERROR] = _pk.log3_of_product(
                     R_d, self.rotation, self._error_product, self._error_log
@@ -190,18 +194,17 @@ class LiveTarget:
         target = self.slot.latest()
         R_meas = self.rotation if self._rotation_measured else None  # (finite: measured)
         flags = ref.advance(tau, h, now, target, w_meas, R_meas)
-        status[Status.TARGET_FLAGS] = float(flags)
+        status[_TARGET_FLAGS] = flags
         if target is not None:
-            status[Status.TARGET_STAMP] = target.stamp
-            status[Status.TARGET_AGE] = now - target.received
-            d = target.position - w_meas
-            status[Status.TARGET_DISTANCE] = math.sqrt(float(d @ d))
+            status[_TARGET_STAMP] = target.stamp
+            status[_TARGET_AGE] = now - target.received
+            status[_TARGET_DISTANCE] = ref.target_distance(w_meas)
         else:
-            status[Status.TARGET_STAMP] = 0.0
-            status[Status.TARGET_AGE] = math.inf
-            status[Status.TARGET_DISTANCE] = math.nan
+            status[_TARGET_STAMP] = 0.0
+            status[_TARGET_AGE] = math.inf
+            status[_TARGET_DISTANCE] = math.nan
         detail = ""
-        bad = flags & (TargetFlag.OUT_OF_REACH | TargetFlag.LIMITED | TargetFlag.STALE)
+        bad = flags & _ATTENTION
         if bad:
             detail = f"target: {describe_flags(bad)}"
             if flags & TargetFlag.OUT_OF_REACH:

@@ -191,6 +191,15 @@ class PoseMotionTVQP(CyclicMotionTVQP):
         """R_d, omega_d, omega_d_dot at t [s] (cached per t)."""
         return self._orientation_sample.at(t)
 
+    def desired_rotation(self, t: float) -> Array:
+        """R_d (3, 3) at path time t [s], for reading only and valid until the next step: the
+        compiled step's own sample at t in place where it sampled the orientation in its
+        call at t (kind PIECE_POSE), else :meth:`desired_orientation`'s."""
+        fused = self._fused
+        if fused is not None and not self._step_orients and self._path_sample.held(t) is not None:
+            return fused.orientation[0]
+        return self.desired_orientation(t).rotation
+
     _step_orients = True
 
     def _step_orientation(self, t1: float, orientation: tuple) -> None:

@@ -348,8 +348,11 @@ class TargetReference(EndlessPath):
         self._piece[_tk.P] = self.p0
         self._piece[_tk.INPUT] = self.p0
         self._piece[_tk.R_START : _tk.R_START + 3] = R0
-        self._hold_p = self.p0.copy()  # the filter input without a fresh target
-        self._hold_R = self._piece[_tk.R_START : _tk.R_START + 3].copy()
+        # the latest target's rows (_target_kernels.advance_target): the start pose's
+        # position and orientation before the first, the held input
+        self._target_rows = np.zeros((_tk.TARGET_ROWS, 3))
+        self._target_rows[0] = self.p0
+        self._target_rows[_tk.ROTATION :] = R0
         # the kernels' inputs (p_t, v_t, w_t, w_meas), (R_t, R_meas) and scratch
         self._inputs = np.zeros((4, 3))
         self._rotations = np.zeros((2, 3, 3))
@@ -360,8 +363,9 @@ class TargetReference(EndlessPath):
         # the per-tick kernels bound to these arrays' types once (_kernels.bind_overload:
         # float64, C-ordered, the reference's own for good; a sample's out is made here)
         self._advance_call = bind_overload(
-            _tk.advance_piece, 0.0, self._piece, self._inputs, self._rotations, 0.0,
-            True, True, self._settings, self.shoulder, 1e-3, self._work,
+            _tk.advance_target, 0.0, 0.0, True, True, self._piece, self._target_rows,
+            self._inputs, self._rotations, True, True, self._settings, self.shoulder, 1e-3,
+            self._work,
         )  # fmt: skip
         self._sample_call = bind_overload(
             _pathk.path_sample_at, 0.0, 1.0, _pathk.PIECE, 0.0, self._piece, np.empty((3, 3))
@@ -388,6 +392,13 @@ class TargetReference(EndlessPath):
     def target_position(self) -> Array:
         """The filter input of the last :meth:`advance` [m] (3,) (a copy)."""
         return self._piece[_tk.INPUT].copy()
+
+    def target_distance(self, w: Array) -> float:
+        """|p_target - w| [m] of the latest target's position (the start position before
+        the first) to a point w [m] (3,)."""
+        p = self._target_rows[0]
+        dx, dy, dz = p[0] - w[0], p[1] - w[1], p[2] - w[2]
+        return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def configure(self, config: TargetConfig) -> None:
         """New bounds from the next :meth:`advance` (the state stays)."""
@@ -425,43 +436,33 @@ class TargetReference(EndlessPath):
             w_meas, R_meas: the measured flange position (3,) and orientation (3, 3) for the
                 leash (None: no leash).
         """
-        cfg = self.config
         h = max(float(h), 1e-9)
-        flags = 0
-        inputs, rotations = self._inputs, self._rotations
-        p_t, v_t, w_t, R_t = self._hold_p, _ZERO3, _ZERO3, self._hold_R
-        lead = 0.0
+        age, has_rotation = 0.0, False
         if target is not None:
-            self.target = target
+            if target is not self.target:  # a new one: its rows, once
+                rows = self._target_rows
+                rows[0], rows[1] = target.position, target.velocity
+                rows[2] = target.angular_velocity
+                if target.rotation is not None:  # (a point target keeps the last orientation)
+                    rows[_tk.ROTATION :] = target.rotation
+                self.target = target
             age = float(now) - target.received
-            self._hold_p = p_t = target.position
-            if target.rotation is not None:
-                self._hold_R = R_t = target.rotation
-            if age <= cfg.timeout:
-                flags |= TargetFlag.FRESH
-                if age <= cfg.extrapolation:  # extrapolated to now with the velocity estimate
-                    lead = max(age, 0.0)
-                    p_t = target.position + lead * target.velocity
-                    v_t, w_t = target.velocity, target.angular_velocity
-                    if target.rotation is None:
-                        lead = 0.0  # (the held orientation does not turn)
-                # older: the stream paused or ended, its last value held (not run past)
-            else:
-                flags |= TargetFlag.STALE
-                p_t, R_t = self._hold_p, self._hold_R
-        inputs[0], inputs[1], inputs[2] = p_t, v_t, w_t
-        rotations[0] = R_t
+            has_rotation = target.rotation is not None
+        inputs, rotations = self._inputs, self._rotations
         use_leash, use_angular_leash = w_meas is not None, R_meas is not None
         if use_leash:
             inputs[3] = w_meas
         if use_angular_leash:
             rotations[1] = R_meas
-        flags |= self._advance_call(
+        flags = self._advance_call(
             float(tau),
+            age,
+            target is not None,
+            has_rotation,
             self._piece,
+            self._target_rows,
             inputs,
             rotations,
-            lead,
             use_leash,
             use_angular_leash,
             self._settings,
