@@ -61,11 +61,11 @@ def test_an_unreachable_path_with_the_fault_off_never_passes_a_joint_limit(guard
         qs.min(axis=0) - lower,
         upper - qs.max(axis=0),
     )
-    if guard != "smoothed":  # (the smoothed bounds alone keep this one 35 mrad away)
-        # the guard was needed: some joint came within 1 mrad of a limit and was held there
-        closest = np.minimum(qs - lower, upper - qs).min()
-        assert closest < 1e-3, closest
-        assert "clamped" in reasons
+    # the QP is infeasible once the arm is stretched out: the recovery's least squares within
+    # the TVQP's bounds stretches it as far as it goes, without pushing a joint into a limit
+    # (before it, the frozen command drove a joint onto its limit, where the guard held it:
+    # the position guard's own tests below)
+    assert not {"nonfinite_command", "solver_error"} & set(reasons), set(reasons)
     assert np.all(np.abs(vs) <= HW + 1e-12)
 
 

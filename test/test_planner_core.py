@@ -164,13 +164,23 @@ def test_solver_failure_gives_zero_then_recovers(kinematics):
     assert rows[-1][0][ERR] < 1e-3
 
 
+def _keep_the_network_state(data):
+    """A recovery that fails: the solver keeps the network's own state (no QP answer)."""
+    raise RuntimeError("no recovery in this test")
+
+
 def _kicked_residuals(kinematics, change: dict, at: int = 2000, ticks: int = 2500):
-    """Run alpha = 1; at tick ``at`` reconfigure with ``change`` and kick the arm by 0.02 rad."""
+    """Run alpha = 1; at tick ``at`` reconfigure with ``change`` and kick the arm by 0.02 rad.
+    The kick makes the QP infeasible for some ticks, whose recovery (least squares within the
+    bounds) would be the same for both alphas: the network keeps its own state here, so that
+    its decay shows the scheme."""
     base = planner_config(alpha=1.0, feedback="measured")
     planner = Planner(base, kinematics)
     q = Q0.copy()
     res, configs = [], []
     for k in range(ticks):
+        if planner.solver is not None:
+            planner.solver._recover = _keep_the_network_state
         if k == at:
             planner.reconfigure(updated(base, **change))
             q = q + 0.02

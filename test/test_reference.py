@@ -10,7 +10,7 @@ import pytest
 
 from foznn_planner.core.examples import PaperExample, RandomTVQP
 from foznn_planner.core.problem import QPData
-from foznn_planner.core.reference import solve_qp
+from foznn_planner.core.reference import RELAXED_WEIGHT, recovery_state, relaxed_state, solve_qp
 
 
 def brute_force(data: QPData) -> np.ndarray:
@@ -74,3 +74,32 @@ def test_infeasible_problem_raises() -> None:
     )  # y = 5 and y <= 1
     with pytest.raises(RuntimeError, match="reference QP"):
         solve_qp(data)
+
+
+def _box_data(b: float) -> QPData:
+    """Omega = I (2 joints), A y = y1 + y2 = b, |y| <= 1 as C = [I; -I], d = 1."""
+    C = np.vstack([np.eye(2), -np.eye(2)])
+    return QPData(np.eye(2), np.zeros(2), np.ones((1, 2)), np.array([b]), C, np.ones(4))
+
+
+def test_relaxed_state_does_what_the_bounds_allow_on_an_infeasible_qp() -> None:
+    """y1 + y2 = 10 with |y| <= 1 cannot hold: the recovery's relaxed state is the command
+    the bounds allow that comes nearest (y = (1, 1)), with the KKT stationarity row exact
+    (lambda_1 = w (A y - b)); a feasible QP keeps the exact reference."""
+    data = _box_data(10.0)
+    with pytest.raises(RuntimeError):
+        solve_qp(data)
+    z = recovery_state(data)
+    np.testing.assert_array_equal(z, relaxed_state(data))
+    y, lam1, lam2 = z[:2], z[2:3], z[3:]
+    np.testing.assert_allclose(y, [1.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(lam1, RELAXED_WEIGHT * (data.A @ y - data.b))
+    assert np.all(lam2 >= 0.0) and np.all(data.C @ y <= data.d + 1e-12)
+    stationarity = data.Omega @ y + data.p + data.A.T @ lam1 + data.C.T @ lam2
+    assert np.abs(stationarity).max() <= 1e-9 * np.abs(lam1).max()
+    # partly reachable along another direction: the least squares in A y - b
+    box = _box_data(0.0)
+    data = QPData(np.eye(2), np.zeros(2), np.array([[1.0, 0.0]]), np.array([3.0]), box.C, box.d)
+    np.testing.assert_allclose(relaxed_state(data)[:2], [1.0, 0.0], atol=1e-9)
+    feasible = _box_data(1.0)
+    np.testing.assert_array_equal(recovery_state(feasible), solve_qp(feasible).state())

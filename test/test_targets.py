@@ -408,6 +408,48 @@ def test_planner_pose_task_follows_a_rotating_target():
         assert not planner.problem._step_orients
 
 
+@pytest.mark.parametrize(
+    ("jump", "turn"), [(0.2, 0.0), (0.1, 0.5)], ids=["0.2 m out of reach", "0.1 m and 0.5 rad"]
+)
+def test_planner_pose_task_reaches_a_jumping_target_it_cannot_follow_at_once(jump, turn):
+    """A pose target jumps (the filter moves the reference at up to 0.25 m/s, faster than the
+    joint velocity bounds let the arm move with its orientation held): the QP is infeasible for
+    a while, the recovery's least squares moves the arm as fast as the bounds allow, and the
+    arm reaches the target (the one projected onto the workspace shell when out of reach)
+    without a tracking fault.  Before the relaxed recovery the network's last state was kept,
+    the command froze, the arm drifted off and the fault latched at 0.1 m."""
+    planner, plant = _planner("pose")
+    kin = ArmKinematics()
+    p0, R0 = kin.flange_position(Q0), kin.flange_rotation(Q0)
+    goal = p0 + np.array([jump, 0.0, 0.0])
+    R_goal = pin.exp3(turn * np.array([0.0, 0.6, 0.8])) @ R0
+    quaternion = pin.Quaternion(R_goal).coeffs()
+    reasons, recovered, worst = set(), 0, 0.0
+    for k in range(4000):
+        t = plant.t
+        if k % 20 == 0:
+            at_goal = k >= 500
+            planner.targets.offer(
+                t, t, "base_link", goal if at_goal else p0, quaternion if at_goal else
+                pin.Quaternion(R0).coeffs()
+            )  # fmt: skip
+        out = planner.step(t, plant.theta)
+        plant.step(out.velocities)
+        reasons.add(out.reason)
+        recovered += out.status[Status.RECOVERED] > 0.0
+        worst = max(worst, out.status[Status.TRACKING_ERROR])
+        assert np.abs(out.velocities).max() <= 0.65 + 1e-12
+    assert "tracking_fault" not in reasons and recovered > 50, (reasons, recovered)
+    assert worst < 0.05  # the leash keeps the reference near the arm meanwhile
+    reached = planner.desired().position  # the reference, settled on the (projected) target
+    assert np.linalg.norm(kin.flange_position(plant.theta) - reached) < 1e-6
+    assert out.status[Status.ORIENTATION_ERROR] < 1e-6
+    if jump > 0.15:
+        assert int(out.status[Status.TARGET_FLAGS]) & TargetFlag.OUT_OF_REACH
+    else:
+        assert np.linalg.norm(reached - goal) < 1e-9
+
+
 # ---------------------------------------------------------------- streams
 def test_shapes_start_at_p0_and_round_trip_csv(tmp_path):
     p0 = np.array([0.6, -0.1, 0.4])

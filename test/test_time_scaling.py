@@ -138,12 +138,14 @@ def test_infeasible_path_slows_down_and_stays_on_the_curve(kinematics: ArmKinema
 
 def test_experiment_time_scaling_flag_covers_the_curve(tmp_path) -> None:
     """``rizon --time-scaling`` on a too-fast circle: exit 0, the whole curve, the new columns
-    and summary entries; without the flag eq. 21 diverges: a warning and exit code 3."""
+    and summary entries.  Without the flag eq. 21 cannot hold the curve: the QP is infeasible
+    on the fast part, the recovery does what the bounds allow (least squares) and the flange
+    cuts the curve by centimetres (before the relaxed recovery the frozen command left it by
+    decimetres: exit code 3, :data:`EXIT_DIVERGED`)."""
     import csv
     import json
 
     from foznn_planner.cli import main as cli_main
-    from foznn_planner.experiments.rizon import EXIT_DIVERGED
 
     common = ["rizon", "--path", "circle", "--period", "2", "--noise", "none", "--rate", "500"]
     common += ["--no-plots", "--quiet"]
@@ -160,10 +162,11 @@ def test_experiment_time_scaling_flag_covers_the_curve(tmp_path) -> None:
         rows = list(csv.DictReader(fh))
     assert float(rows[-1]["path_time"]) >= 2.0 - 1e-9
     assert min(float(r["path_rate"]) for r in rows[:-1]) < 0.9
-    assert cli_main([*common, "--out", str(tmp_path / "eq21")]) == EXIT_DIVERGED
+    assert cli_main([*common, "--out", str(tmp_path / "eq21")]) == 0
     s = json.loads((tmp_path / "eq21" / "summary.json").read_text())["summary"]
-    assert s["diverged"] and not s["time_scaling"]
-    assert s["max_curve_distance_after_tc_m"] > 0.05
+    assert not s["time_scaling"] and not s["diverged"] and s["recoveries"] > 0
+    assert s["max_tracking_error_after_tc_m"] < 0.05
+    assert s["max_curve_distance_after_tc_m"] > 5e-3  # off the curve, time scaling on it
 
 
 @pytest.mark.skipif(not _problem_kernels.AVAILABLE, reason="the compiled step needs numba")

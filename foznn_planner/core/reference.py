@@ -95,3 +95,48 @@ def _kkt_error(data: QPData, s: QPSolution) -> float:
 def reference_state(data: QPData) -> Array:
     """z* = [y*; lambda_1*; lambda_2*] at one instant (see :func:`solve_qp`)."""
     return solve_qp(data).state()
+
+
+#: weight w of the equality rows in :func:`relaxed_state` (eq. 2 with A y = b as a penalty)
+RELAXED_WEIGHT = 1e4
+
+
+def relaxed_state(data: QPData, weight: float = RELAXED_WEIGHT) -> Array:
+    """z = [y; lambda_1; lambda_2] of eq. 2 with the equality as a penalty, for an instant
+    whose QP is infeasible (a task the bounds cannot meet: the command then does as much of
+    it as the bounds allow, least squares in A y - b):
+
+        min 1/2 y^T Omega y + p^T y + w/2 |A y - b|^2   s.t.  C y <= d
+
+    lambda_1 = w (A y - b) makes the stationarity row of eq. 2's KKT system hold exactly
+    (Omega y + p + A^T lambda_1 + C^T lambda_2 = 0); only A y = b is missed.  Raises
+    RuntimeError when even the bounds C y <= d cannot hold.
+    """
+    import daqp
+
+    l = data.sizes[2]
+    A, b = np.asarray(data.A, dtype=float), np.asarray(data.b, dtype=float)
+    H = np.asarray(data.Omega, dtype=float) + weight * (A.T @ A)
+    H = np.ascontiguousarray(0.5 * (H + H.T))
+    f = np.array(data.p, dtype=float) - weight * (A.T @ b)
+    C = np.array(data.C, dtype=float, order="C")  # (DAQP wants writable buffers)
+    upper = np.array(data.d, dtype=float)
+    lower = np.full(l, -1e30)
+    sense = np.zeros(l, dtype=np.intc)
+    y, _, exitflag, info = daqp.solve(
+        H, f, C, upper, lower, sense, primal_tol=1e-12, dual_tol=1e-12
+    )
+    if exitflag < 1:
+        raise RuntimeError(f"relaxed QP failed (DAQP exit flag {exitflag})")
+    y = np.asarray(y, dtype=float)
+    lam2 = np.maximum(np.asarray(info["lam"], dtype=float), 0.0)
+    return np.concatenate([y, weight * (A @ y - b), lam2])
+
+
+def recovery_state(data: QPData) -> Array:
+    """The solver's recovery state: :func:`reference_state`, or :func:`relaxed_state` where
+    the QP is infeasible."""
+    try:
+        return reference_state(data)
+    except RuntimeError:
+        return relaxed_state(data)

@@ -184,9 +184,9 @@ _NO_FLOW = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def _default_recover(data: QPData) -> Array:
-    from .reference import reference_state
+    from .reference import recovery_state
 
-    return reference_state(data)
+    return recovery_state(data)
 
 
 class ZNNSolver:
