@@ -144,6 +144,24 @@ def test_experiment_cli_writes_the_documented_outputs(tmp_path) -> None:
     assert cli_main(["rizon", "--k", "5000", "--out", str(out), "--quiet"]) == 2
 
 
+def test_experiment_all_runs_in_worker_processes(tmp_path) -> None:
+    """``rizon --all`` runs its eight runs on worker processes, whose results (with the
+    path, whose compiled sample is bound machine code) come back to the parent pickled: a
+    path pickles, and samples the same after it."""
+    import pickle
+
+    path = CloverPath(np.array([0.5, 0.0, 0.4]))
+    clone = pickle.loads(pickle.dumps(path))
+    for t in (0.3, 4.2):
+        for got, expected in zip(clone.sample(t), path.sample(t), strict=True):
+            np.testing.assert_array_equal(got, expected)
+    out = tmp_path / "all"
+    args = "rizon --all --jobs 2 --rate 500 --duration 0.2 --no-plots --quiet"
+    assert cli_main([*args.split(), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(list((out / "runs").glob("*.csv"))) == 8, summary.keys()
+
+
 def test_build_problem_paths(kinematics: ArmKinematics) -> None:
     for kind in ("clover", "circle", "p2p"):
         _problem, path = build_problem(RizonSpec(path=kind), kinematics)

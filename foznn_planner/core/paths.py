@@ -200,7 +200,10 @@ class _CyclicPlanarPath(DesiredPath):
         self._e2_t = tuple(float(v) for v in self._e2)
         self._p0_t = tuple(float(v) for v in self.p0)
         self._frame = np.array((self._e1, self._e2, self.p0))  # rows e1, e2, p0 (compiled path)
-        # the compiled sample bound to its argument types once (a sample per control tick)
+        self._bind()
+
+    def _bind(self) -> None:
+        """The compiled sample bound to its argument types once (a sample per control tick)."""
         self._sample_call = (
             bind_overload(
                 planar_sample_at,
@@ -214,6 +217,17 @@ class _CyclicPlanarPath(DesiredPath):
             if self._kind is not None and _COMPILED
             else None
         )
+
+    def __getstate__(self) -> dict:
+        # the bound machine code does not pickle (experiment runs return their path from a
+        # worker process): it is bound again on unpickling
+        state = self.__dict__.copy()
+        del state["_sample_call"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     #: curve code of the compiled sample (:func:`._path_kernels.planar_sample`): 0 clover, 1
     #: circle; None for curves that only have :meth:`_curve`

@@ -360,8 +360,13 @@ class TargetReference(EndlessPath):
         self.configure(config)
         self.flags = 0
         self.target: Target | None = None
-        # the per-tick kernels bound to these arrays' types once (_kernels.bind_overload:
-        # float64, C-ordered, the reference's own for good; a sample's out is made here)
+        self._bind()
+
+    _BOUND = ("_advance_call", "_sample_call", "_orientation_call")
+
+    def _bind(self) -> None:
+        """The per-tick kernels bound to these arrays' types once (_kernels.bind_overload:
+        float64, C-ordered, the reference's own for good; a sample's out is made here)."""
         self._advance_call = bind_overload(
             _tk.advance_target, 0.0, 0.0, True, True, self._piece, self._target_rows,
             self._inputs, self._rotations, True, True, self._settings, self.shoulder, 1e-3,
@@ -373,6 +378,14 @@ class TargetReference(EndlessPath):
         self._orientation_call = bind_overload(
             _pathk.piece_pose_at, 0.0, self._piece, np.empty((3, 3)), np.empty(3), np.empty(3)
         )
+
+    def __getstate__(self) -> dict:
+        # the bound machine code does not pickle: bound again on unpickling
+        return {k: v for k, v in self.__dict__.items() if k not in self._BOUND}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def compiled_form(self) -> CompiledForm | None:
         """The compiled form of the samples (kind PIECE: the piece array itself, which
