@@ -3,8 +3,10 @@
 slows down instead of leaving the curve (issue 12).
 
 Eq. 21 asks J theta_dot = w_d_dot + k (w_d - w) with d^- <= theta_dot <= d^+.  When the path is
-faster than the bounds allow, that equality has no solution: every QP re-initialisation fails,
-and the feedback k (w_d - w) keeps the problem infeasible once the flange has fallen behind.
+faster than the bounds allow, that equality has no solution, and the feedback k (w_d - w) keeps
+the problem infeasible once the flange has fallen behind: the solver's recovery then does what
+the bounds allow (:func:`.reference.relaxed_state`, least squares), so the flange lags and cuts
+the curve (10 mm on a 4 s clover) until the path slows again.
 
 Here the path advances by a phase s (path time [s]) whose rate s_dot is a decision variable of
 the same TVQP (eq. 2), solved by the same FOZNN.  Neural variable y = [theta_dot; s_dot]
