@@ -552,7 +552,7 @@ def test_the_compiled_pose_step_equals_the_separate_calls(case, start, size, per
     if not separate[2].any():
         assert end == 1500
     if jump_at is not None:  # recovery ticks compared: the jump's own and some after it
-        assert end > jump_at + 20 and fused[2][jump_at:end].all()
+        assert end > jump_at + 20 and fused[2][jump_at : jump_at + 20].all()
 
 
 @pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
@@ -651,6 +651,33 @@ def test_the_compiled_step_samples_a_built_in_path_in_its_call_and_hands_out_cop
         np.testing.assert_array_equal(got, expected)
     assert problem.desired(solver.t).position[0] != kept[0][0]
     np.testing.assert_array_equal(problem.desired(solver.t).position, path.sample(solver.t)[0])
+
+
+@pytest.mark.skipif(not _kernels.AVAILABLE, reason="the compiled step needs numba")
+def test_an_infeasible_qp_goes_straight_to_the_recovery(monkeypatch):
+    """A clover faster than the bounds: its QP has no solution on most ticks.  After a
+    recovery that found none (the relaxed state: solver.infeasible), the next failed step
+    does not run the numpy Newton corrector (which has no solution to find either, about
+    0.45 ms a tick) but the recovery, whose QP reference tells when a solution exists again."""
+    calls = {"correct": 0, "infeasible recoveries": 0}
+    real_correct, real_recover = ZNNSolver.correct, ZNNSolver.recover_state
+
+    def correct(self, *args):
+        calls["correct"] += 1
+        return real_correct(self, *args)
+
+    def recover_state(self, data, fallback):
+        z = real_recover(self, data, fallback)
+        calls["infeasible recoveries"] += self.infeasible
+        return z
+
+    monkeypatch.setattr(ZNNSolver, "correct", correct)
+    monkeypatch.setattr(ZNNSolver, "recover_state", recover_state)
+    zs, _, recovered, solver = _clover_loop(True, THETA0, 0.2, 1.5, 1500)
+    assert np.isfinite(zs).all() and recovered.sum() > 500
+    assert calls["infeasible recoveries"] > 0.9 * recovered.sum()
+    assert calls["correct"] < 0.05 * recovered.sum(), calls
+    assert np.abs(zs[:, :7]).max() <= 0.65 + 1e-4  # (the FB smoothing: ~1e-5 over)
 
 
 class _PythonSampledTarget:

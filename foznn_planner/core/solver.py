@@ -183,6 +183,10 @@ class _BoxBuffers:
 _NO_FLOW = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
+#: |A y - b|_inf above which a recovered state counts as infeasible (the relaxed state's)
+_INFEASIBLE_MISS = 1e-6
+
+
 def _default_recover(data: QPData) -> Array:
     from .reference import recovery_state
 
@@ -321,6 +325,8 @@ class ZNNSolver:
         self.t = float(t0)
         self.delta_hat = np.zeros(dim)
         self._correction = np.zeros(dim)  # z_final - z_predictor of the last step
+        #: the last recovery's state misses A y = b: that QP had no solution (relaxed state)
+        self.infeasible = False
         self._bind_compiled_step()  # (the bound step holds z and the fix)
         self._refresh()
 
@@ -488,6 +494,7 @@ class ZNNSolver:
         if healthy == 1.0:  # healthy: z, the fix, epsilon, Lambda and om0/A0 are updated
             self.t = t1
             rep.recovered = False
+            self.infeasible = False
             if data1 is not None:  # (the compiled call formed Q z + rho itself)
                 z = self.z
                 rates = self.problem.rates(t1, z[: ws.n])
@@ -513,6 +520,11 @@ class ZNNSolver:
             data1 = self.problem.data(t1)
         if failed == 0.0:  # solved, but not healthy: recovery below
             z_lin, z, miss = box.vec[1].copy(), box.vec[0].copy(), miss_k
+        elif self.infeasible:  # the last tick's QP had no solution: nor has the Newton
+            # corrector's system likely (about 0.45 ms of numpy here): straight to recovery,
+            # whose QP reference tells whether this tick's QP has one again
+            rep.fallback_solves += 1
+            z_lin, z, miss = self.z.copy(), self.z.copy(), math.inf
         else:  # the dense fallback was singular too: least squares as on the dense path
             rep.fallback_solves += 1
             if predictor_failed == 1.0:  # predictor (epsilon, Lambda at z_k untouched; P_k formed)
@@ -720,11 +732,16 @@ class ZNNSolver:
         return z, miss
 
     def recover_state(self, data: QPData, fallback: Array) -> Array:
-        """z* (n+m+l,) of the data by the recovery callback (default: the DAQP reference);
-        when that fails, the current z if finite, else zeros.  Never raises."""
+        """z* (n+m+l,) of the data by the recovery callback (default: the DAQP reference, or
+        the relaxed state where the QP has no solution); when that fails, the current z if
+        finite, else zeros.  Never raises.  Notes whether the state misses A y = b (the QP
+        had no solution: :attr:`infeasible`)."""
+        self.infeasible = False
         try:
             z = np.asarray(self._recover(data), dtype=float)
             if z.shape == (self.ws.dim,) and np.isfinite(z).all():
+                miss = data.A @ z[: self.ws.n] - data.b
+                self.infeasible = bool(miss.size) and float(np.abs(miss).max()) > _INFEASIBLE_MISS
                 return z
         except Exception:
             pass
