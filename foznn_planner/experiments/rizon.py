@@ -471,6 +471,8 @@ def summarise(result: RizonResult) -> dict:
     max_err = float(np.max(err[after])) if finite else math.nan
     steps_us = 1e6 * result.step_time
     dist = result.curve_distance()
+    # a stream has no curve (all NaN): no distance to it, and no nan-reduction warning
+    has_curve = finite and bool(np.isfinite(dist[after]).any())
     nominal = spec.total_duration
     covered = bool(result.finished) if spec.open_ended else True
     moving = np.any(result.qd != 0.0, axis=1)
@@ -525,9 +527,11 @@ def summarise(result: RizonResult) -> dict:
         ),
         "min_path_rate": float(np.min(rate)) if len(rate) else None,
         "time_scaled_s": float(np.count_nonzero(rate < SLOWED_RATE) / spec.rate),
-        "max_curve_distance_after_tc_m": (float(np.nanmax(dist[after])) if finite else math.nan),
+        "max_curve_distance_after_tc_m": (
+            float(np.nanmax(dist[after])) if has_curve else math.nan
+        ),
         "rms_curve_distance_after_tc_m": (
-            float(np.sqrt(np.nanmean(dist[after] ** 2))) if finite else math.nan
+            float(np.sqrt(np.nanmean(dist[after] ** 2))) if has_curve else math.nan
         ),
         "end_distance_to_start_m": float(np.linalg.norm(result.ee[-1] - result.ee[0])),
         "longest_frozen_command_s": frozen,
