@@ -102,7 +102,7 @@ from .follow import LiveTarget
 from .kinematics import ArmKinematics
 from .paths import PathSample, RetimedPath
 from .problem import Array
-from .reference import solve_qp
+from .reference import recovery_state
 from .solver import StepReport, ZNNSolver
 from .status import STATUS_FIELDS, Status
 from .targets import TargetSlot
@@ -411,8 +411,8 @@ class Planner:
             solver.reset(solver.t, solver.z)
         else:  # time scaling switched: a network of the new size, from the QP reference
             self._solver = ZNNSolver(problem, self._solver_config, self._noise)
-            try:
-                z0 = solve_qp(problem.data(solver.t)).state()
+            try:  # (the relaxed state where that QP has no solution)
+                z0 = recovery_state(problem.data(solver.t))
             except (RuntimeError, ValueError):
                 z0 = None
             self._solver.reset(solver.t, z0)
@@ -472,8 +472,11 @@ class Planner:
         problem.set_measurement(0.0, q, np.zeros(self.n))
         z0, self.init_used = None, cfg.init
         if cfg.init == "reference":
-            try:
-                z0 = solve_qp(problem.data(0.0)).state()
+            try:  # the QP reference, or the relaxed state where that QP has no solution
+                data = problem.data(0.0)
+                z0 = recovery_state(data)
+                if np.abs(data.A @ z0[: problem.n] - data.b).max(initial=0.0) > 1e-6:
+                    self.init_used = "relaxed (the reference QP has no solution)"
             except (RuntimeError, ValueError):
                 self.init_used = "zero (reference QP failed)"
         if isinstance(problem, TimeScaledTVQP):
@@ -763,8 +766,8 @@ class Planner:
             problem.set_measurement(solver.t, q, np.zeros(self.n))
             if scaled:
                 problem.set_phase(self._phase, 0.0)
-            try:
-                z0 = solve_qp(problem.data(solver.t)).state()
+            try:  # (the relaxed state where that QP has no solution)
+                z0 = recovery_state(problem.data(solver.t))
             except (RuntimeError, ValueError):
                 z0 = None
             solver.reset(solver.t, z0)
