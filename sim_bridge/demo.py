@@ -164,10 +164,15 @@ def _markdown(s: dict[str, Any], mcap: Path, report_dir: Path) -> str:
             v = v.get(sub)
         return "n/a" if v is None else format(v * scale, fmt)
 
+    what = (
+        "a live target (path_kind target; the path's size and period unused)"
+        if s["path"] == "target"
+        else f"{s['cycles']} x {s['path']} ({s['size_m']:g} m, {s['period_s']:g} s)"
+    )
     return "\n".join(
         [
             f"# foznn-demo{' ' + s['namespace'] if s.get('namespace', '/') != '/' else ''}: "
-            f"{s['cycles']} x {s['path']} ({s['size_m']:g} m, {s['period_s']:g} s)",
+            f"{what}",
             "",
             "| figure | value |",
             "|---|---|",
