@@ -674,7 +674,7 @@ def test_an_infeasible_qp_goes_straight_to_the_recovery(monkeypatch):
     monkeypatch.setattr(ZNNSolver, "correct", correct)
     monkeypatch.setattr(ZNNSolver, "recover_state", recover_state)
     zs, _, recovered, solver = _clover_loop(True, THETA0, 0.2, 1.5, 1500)
-    assert np.isfinite(zs).all() and recovered.sum() > 500
+    assert solver.fused and np.isfinite(zs).all() and recovered.sum() > 500
     assert calls["infeasible recoveries"] > 0.9 * recovered.sum()
     assert calls["correct"] < 0.05 * recovered.sum(), calls
     assert np.abs(zs[:, :7]).max() <= 0.65 + 1e-4  # (the FB smoothing: ~1e-5 over)
