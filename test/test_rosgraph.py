@@ -99,12 +99,15 @@ def test_reliable_and_best_effort_joint_states_both_drive_the_planner(tmp_path):
             assert pub.get_subscription_count() >= 1, qos
             t_before = status.latest().data[T] if status.latest() else -1.0
             _publish_states(pub, 1.5)
+            # (generous timeouts: under load this client's Python executor thread can lag
+            # the planner's 1 kHz status by seconds -- a fresh-clone run with both cores
+            # busy timed out at 5 s although the planner's log shows it went stale at once)
             moving = status.wait_for(
-                lambda m, t0=t_before: m.data[CMD] == 1.0 and m.data[T] > t0, 5
+                lambda m, t0=t_before: m.data[CMD] == 1.0 and m.data[T] > t0, 30
             )
             assert moving.data[status_index("state_age")] < 0.05, qos
             ros.node.destroy_publisher(pub)
-            status.wait_for(lambda m: m.data[CMD] == 0.0, 5)  # no states: stale, zero
+            status.wait_for(lambda m: m.data[CMD] == 0.0, 30)  # no states: stale, zero
 
 
 def test_a_default_qos_subscriber_receives_the_bridges_joint_states(tmp_path):
