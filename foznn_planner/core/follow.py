@@ -65,7 +65,7 @@ class _Shifted:
     def compiled_orientation(self) -> CompiledForm | None:
         """The reference's compiled orientation form, shifted (None where it has none)."""
         form = self.reference.compiled_orientation()
-        return None if form is None or form.shift != 0.0 else form._replace(shift=self.shift)
+        return None if form is None else form.retimed(self.shift)
 
 
 _SHOULDER_JOINT = 2  # the workspace shell is centred on joint 2 (the shoulder)

@@ -126,6 +126,11 @@ class CompiledForm(NamedTuple):
     frame: Array
     shift: float
 
+    def retimed(self, shift: float) -> CompiledForm | None:
+        """This form sampled at t - shift [s]; None when it is re-timed already (one
+        re-timing only: a second would round t - a - b differently from the path's own)."""
+        return None if self.shift != 0.0 else self._replace(shift=shift)
+
 
 class DesiredPath(ABC):
     """A desired flange path w_d(t) (base frame) with its first two time derivatives.
@@ -430,6 +435,5 @@ class RetimedPath(DesiredPath):
         return self.inner.sample(t - self.shift)
 
     def compiled_form(self) -> CompiledForm | None:
-        # one re-timing (t - shift) only: a second would round differently from t - a - b
         form = self.inner.compiled_form()
-        return None if form is None or form.shift != 0.0 else form._replace(shift=self.shift)
+        return None if form is None else form.retimed(self.shift)
