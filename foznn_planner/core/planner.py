@@ -102,7 +102,7 @@ from .follow import LiveTarget
 from .kinematics import ArmKinematics
 from .paths import PathSample, RetimedPath
 from .problem import Array
-from .reference import recovery_state
+from .reference import misses_equality, recovery_state
 from .solver import StepReport, ZNNSolver
 from .status import STATUS_FIELDS, Status
 from .targets import TargetSlot
@@ -475,7 +475,7 @@ class Planner:
             try:  # the QP reference, or the relaxed state where that QP has no solution
                 data = problem.data(0.0)
                 z0 = recovery_state(data)
-                if np.abs(data.A @ z0[: problem.n] - data.b).max(initial=0.0) > 1e-6:
+                if misses_equality(data, z0):
                     self.init_used = "relaxed (the reference QP has no solution)"
             except (RuntimeError, ValueError):
                 self.init_used = "zero (reference QP failed)"

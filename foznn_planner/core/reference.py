@@ -133,6 +133,18 @@ def relaxed_state(data: QPData, weight: float = RELAXED_WEIGHT) -> Array:
     return np.concatenate([y, weight * (A @ y - b), lam2])
 
 
+#: |A y - b|_inf [the task rows' units] above which a state misses the equality: the relaxed
+#: state of a QP without a solution (:func:`misses_equality`)
+EQUALITY_MISS = 1e-6
+
+
+def misses_equality(data: QPData, z: Array) -> bool:
+    """True when z (n+m+l,) misses A y = b of the data by more than :data:`EQUALITY_MISS`
+    (a :func:`relaxed_state`: the QP had no solution)."""
+    miss = data.A @ z[: data.Omega.shape[0]] - data.b
+    return bool(miss.size) and float(np.abs(miss).max()) > EQUALITY_MISS
+
+
 def recovery_state(data: QPData) -> Array:
     """The solver's recovery state: :func:`reference_state`, or :func:`relaxed_state` where
     the QP is infeasible."""

@@ -45,6 +45,7 @@ from . import _kernels, _planner_kernels
 from .kkt import KKTWorkspace
 from .noise import NoiseModel, NoNoise
 from .problem import TVQP, Array, QPData, check_structure
+from .reference import misses_equality, recovery_state
 from .schemes import Scheme, SchemeParameters, make_scheme
 
 __all__ = [
@@ -183,16 +184,6 @@ class _BoxBuffers:
 _NO_FLOW = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-#: |A y - b|_inf above which a recovered state counts as infeasible (the relaxed state's)
-_INFEASIBLE_MISS = 1e-6
-
-
-def _default_recover(data: QPData) -> Array:
-    from .reference import recovery_state
-
-    return recovery_state(data)
-
-
 class ZNNSolver:
     """Fixed-step ZNN solver with a preallocated workspace (the "Data" of the split).
 
@@ -220,7 +211,7 @@ class ZNNSolver:
         self._fused_step: Callable[..., bool] | None = None
         self._flow_in_call: tuple[float, float, float, float] | None = None
         self.noise = noise or NoNoise()
-        self._recover = recover or _default_recover
+        self._recover = recover or recovery_state
         self.ws = KKTWorkspace(problem.n, problem.m, problem.l)
         self.report = StepReport()
         self._jit = _kernel_buffers(self.ws) if (use_jit and _kernels.AVAILABLE) else None
@@ -740,8 +731,7 @@ class ZNNSolver:
         try:
             z = np.asarray(self._recover(data), dtype=float)
             if z.shape == (self.ws.dim,) and np.isfinite(z).all():
-                miss = data.A @ z[: self.ws.n] - data.b
-                self.infeasible = bool(miss.size) and float(np.abs(miss).max()) > _INFEASIBLE_MISS
+                self.infeasible = misses_equality(data, z)
                 return z
         except Exception:
             pass
