@@ -217,7 +217,8 @@ class MeasuredArmTVQP(TVQP):
         self._jdot: Array = np.zeros((3, joints))
         self._path_sample = LastSample(task.path.sample, path_sample_of_rows)
         self._desired_buf = np.zeros(3)  # (desired_position of a sample of another layout)
-        # a built-in planar path is sampled inside the compiled step (fused_box_step)
+        # a path with a compiled form (the clover, the circle, a live target's piece) is
+        # sampled inside the compiled step (fused_box_step)
         self._compiled_path = task.path.compiled_form() if _pk.AVAILABLE else None
         self.kinematics_calls = 0  # number of kinematics passes (for profiling)
         # the compiled paths: the prediction and slot look-up (a one-pass model), the rows
@@ -538,22 +539,22 @@ class MeasuredArmTVQP(TVQP):
         if fused is None or _pk.StepOperands is None:
             return None
         operands = _BoundOperands(fused, self._theta_meas, self._cmd, state, scratch)
-        planar = self._compiled_path
+        form = self._compiled_path
 
         def step(t1: float, goal: Array, flow: tuple) -> bool:
             return self._run_fused_step(t1, goal, flow, state, scratch, operands)
 
-        if planar is None:
+        if form is None:
             return step
-        # a built-in planar path (the real-time tick's case): its constants looked up here
+        # a path with a compiled form (the real-time tick's case): its constants looked up here
         # once, so that a step is the path time, one tuple and the call
         ref = fused.sample_rows
         position, velocity, acceleration = ref.position, ref.velocity, ref.acceleration
-        kind, shift, period, size = planar.kind, planar.shift, planar.period, planar.size
-        frame, sample, native = planar.frame, fused.sample, operands.native
+        kind, shift, period, size = form.kind, form.shift, form.period, form.size
+        frame, sample, native = form.frame, fused.sample, operands.native
         path_time, hold, task = self._path_time, self._path_sample.hold, self.task
 
-        def planar_step(t1: float, goal: Array, flow: tuple) -> bool:
+        def form_step(t1: float, goal: Array, flow: tuple) -> bool:
             t_path = path_time(t1)
             if self._step_orients or not math.isfinite(t_path):
                 return step(t1, goal, flow)
@@ -577,7 +578,7 @@ class MeasuredArmTVQP(TVQP):
             hold(t_path, sample)  # the sample at t_path is in fused.sample now (also if not ok)
             return ok and self._fused_done(t1)
 
-        return planar_step
+        return form_step
 
     def _run_fused_step(
         self,
@@ -594,12 +595,12 @@ class MeasuredArmTVQP(TVQP):
         if fused is None:
             return False
         t_path = self._path_time(t1)
-        planar = self._compiled_path
-        in_call = planar is not None and math.isfinite(t_path)
-        if planar is not None and in_call:  # a built-in planar path: sampled in the call
+        form = self._compiled_path
+        in_call = form is not None and math.isfinite(t_path)
+        if form is not None and in_call:  # a path with a compiled form: sampled in the call
             ref = fused.sample_rows  # (the rows of fused.sample)
-            t_sample = t_path - planar.shift
-            path = (planar.kind, t_sample, planar.period, planar.size, planar.frame, fused.sample)
+            t_sample = t_path - form.shift
+            path = (form.kind, t_sample, form.period, form.size, form.frame, fused.sample)
             plain = True
         else:
             ref = self._path(t_path)
@@ -733,8 +734,8 @@ class _FusedStep:
     :class:`~.kinematics.FlangePass` filled by the compiled call), (6, n_joints) scratch,
     J_dot (3, n_joints), A and A_dot (m, n; J and J_dot themselves for eq. 21), pb (4, n)
     [p, p_dot, b, b_dot (first m entries)], Omega and Omega_dot; orientation: the pose
-    task's desired orientation and its scratch; sample (3, 3): the path sample of a built-in
-    planar path, which the call fills (``sample_rows`` views its rows), and ``no_path`` the
+    task's desired orientation and its scratch; sample (3, 3): the path sample of a path with
+    a compiled form, which the call fills (``sample_rows`` views its rows), and ``no_path`` the
     call's path argument for any other path.
     """
 
@@ -767,7 +768,7 @@ class _FusedStep:
         # step: the solver's arrays and these are float64 and C-ordered for good
         self.call: Callable[..., bool] | None = None
         self.rows = np.zeros((5, 2 * n))
-        # the path sample of a built-in planar path (filled by the call; its rows are ref_*)
+        # the path sample of a path with a compiled form (filled by the call; rows ref_*)
         self.sample = np.zeros((3, 3))
         self.sample_rows = path_sample_of_rows(self.sample)
         # another path (sampled by Python): the call's path argument, its arrays unused
