@@ -72,6 +72,7 @@ SETTINGS = (
     "timeout",
     "extrapolation",
 )
+_TIMEOUT, _EXTRAPOLATION = SETTINGS.index("timeout"), SETTINGS.index("extrapolation")
 #: rows of ``target`` (advance_target): the latest target's position, velocity estimate,
 #: angular velocity estimate, then its orientation (rows ROTATION..ROTATION+2)
 TARGET_ROWS, ROTATION = 6, 3
@@ -253,9 +254,9 @@ def advance_target(
         for k in range(3):
             rotations[0, r, k] = target[ROTATION + r, k]
     if valid:
-        if age <= settings[9]:  # timeout
+        if age <= settings[_TIMEOUT]:
             flags |= _FRESH
-            if age <= settings[10]:  # extrapolation
+            if age <= settings[_EXTRAPOLATION]:
                 lead = max(age, 0.0)
                 for i in range(3):
                     inputs[0, i] = target[0, i] + lead * target[1, i]
