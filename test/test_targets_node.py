@@ -113,19 +113,28 @@ def test_foznn_target_waits_for_its_subscribers_before_the_first_row():
     import subprocess
     import sys
 
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
     from foznn_planner.harness import RosClient, isolated_env
+    from foznn_planner.target_publisher import build_stream, parser
 
     env = isolated_env()
-    argv = [sys.executable, "-m", "foznn_planner.target_publisher", "--rate", "50"]
-    argv += ["--duration", "0.5", "--wait-subscribers", "1"]
+    options = ["--rate", "50", "--duration", "0.5", "--wait-subscribers", "1"]
+    argv = [sys.executable, "-m", "foznn_planner.target_publisher", *options]
+    rows = build_stream(parser().parse_args(options))  # t = 0, 0.02, ..., 0.5 s
+    # best effort as the publisher's, but deep: on a loaded machine the publisher catches up
+    # late rows in a burst, which a 5-deep reader history would partly overwrite (that is not
+    # what this checks)
+    deep = QoSProfile(depth=len(rows), reliability=ReliabilityPolicy.BEST_EFFORT)
     with RosClient(env) as ros:
-        targets = ros.subscribe(TARGET_POINT_TOPIC, PointStamped, qos=qos_profile_sensor_data)
+        targets = ros.subscribe(TARGET_POINT_TOPIC, PointStamped, qos=deep)
         done = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=60.0)
         assert done.returncode == 0, done.stderr
         time.sleep(0.2)
-        # rows at t = 0, 0.02, ..., 0.5 s (best effort: one lost on a loaded machine is not
-        # what this checks; without the wait the reader got none of them)
-        assert len(targets.messages) >= 25, done.stderr
+        got = np.array([[m.point.x, m.point.y, m.point.z] for m in targets.snapshot()])
+    assert len(got) >= len(rows) - 1, done.stderr
+    # the stream's first rows arrived (without the wait the reader got none of them)
+    assert np.allclose(got[0], rows[0, 1:4]) or np.allclose(got[0], rows[1, 1:4]), got[:3]
     alone = subprocess.run(
         [*argv, "--wait-timeout", "0.5"], env=isolated_env(), capture_output=True, text=True
     )
