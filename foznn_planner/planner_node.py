@@ -84,7 +84,7 @@ from .node_main import check_start_arguments, enter_realtime, init_ros
 from .paramspec import ParameterError
 from .ros_env import end_with_parent, localhost_discovery_default
 from .ros_params import declare_table, plain
-from .startup import EXIT_BAD_START, StartupError
+from .startup import EXIT_BAD_START, StartupError, reported_while_slow
 
 __all__ = ["WATCHDOG_REASON", "PlannerNode", "main"]
 
@@ -180,8 +180,16 @@ class PlannerNode(Node):
         values = declare_table(self, params.TABLE, rules=False)
         config = params.build_config(values)
         self._values = values
-        self.planner = Planner(config)
-        self._warm_up(config)
+        # the first start after an install compiles the numba kernels (35-50 s on the
+        # 2-core reference machine; later starts load them from numba's cache in 1 s or less)
+        with reported_while_slow(
+            self.get_logger().info,
+            "preparing the compiled solver step",
+            "the first start after an install compiles it, up to about a minute; later "
+            "starts load it from numba's cache",
+        ):
+            self.planner = Planner(config)
+            self._warm_up(config)
         # the names on joint_states and in the trajectory: joint_prefix + joint_names
         self._joint_names = tuple(values["joint_prefix"] + n for n in values["joint_names"])
         self._lock = threading.Lock()
@@ -294,7 +302,8 @@ class PlannerNode(Node):
     # ------------------------------------------------------------------ helpers
     def _warm_up(self, config) -> None:
         """A few throwaway steps so the compiled kernels (numba) and the QP reference are
-        ready before the first real tick (the first step compiles for about 0.5 s)."""
+        ready before the first real tick (their first call loads them from numba's cache, or
+        compiles them on the first start after an install)."""
         try:
             warm = Planner(config, self.planner.kinematics)
             pose = list(config.path.start_pose)

@@ -25,6 +25,9 @@ Checked:
 
 :func:`check_writable_dir` is the same probe for a node's own output directory (the bridge's
 ``log_dir``).
+
+:func:`reported_while_slow` logs progress while a slow start-up step runs (the planner's first
+start after an install compiles its numba kernels for up to about a minute).
 """
 
 from __future__ import annotations
@@ -32,7 +35,10 @@ from __future__ import annotations
 import os
 import re
 import tempfile
-from collections.abc import Mapping, Sequence
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +50,7 @@ __all__ = [
     "check_ros_args",
     "check_ros_log_dir",
     "check_writable_dir",
+    "reported_while_slow",
     "ros_arguments",
 ]
 
@@ -232,3 +239,38 @@ def check_ros_args(
         i += 1
     if "--disable-external-lib-logs" not in args:
         check_ros_log_dir(env)
+
+
+@contextmanager
+def reported_while_slow(
+    log: Callable[[str], None],
+    what: str,
+    why: str = "",
+    first_after: float = 2.0,
+    every: float = 10.0,
+) -> Iterator[None]:
+    """Progress of a start-up step that may be slow: nothing when the ``with`` block ends
+    within ``first_after`` [s]; else ``log(f"{what} ({why})...")`` at ``first_after``, the
+    elapsed time every ``every`` [s] after that, and the total when the block ends (also when
+    it raises).  ``log`` is called from a watcher thread (rclpy's loggers are thread-safe).
+    """
+    done = threading.Event()
+    start = time.monotonic()
+
+    def watch() -> None:
+        if done.wait(first_after):
+            return
+        log(f"{what} ({why})..." if why else f"{what}...")
+        while not done.wait(every):
+            log(f"still {what}: {time.monotonic() - start:.0f} s")
+
+    watcher = threading.Thread(target=watch, name="start_up_progress", daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        done.set()
+        watcher.join()
+        elapsed = time.monotonic() - start
+        if elapsed >= first_after:
+            log(f"{what}: done in {elapsed:.1f} s")

@@ -257,6 +257,15 @@ def _graph(ros: RosClient, arms: list[_Arm]) -> dict[str, Any]:
     }
 
 
+def _last_line(text: str) -> str:
+    """The last non-empty line of a node's output, without rcl's ``[LEVEL] [stamp] [name]: ``
+    prefix (or "starting" when it printed nothing yet)."""
+    lines = [line for line in text.splitlines() if line.strip()]
+    if not lines:
+        return "starting"
+    return lines[-1].split("]: ", 1)[-1].strip()
+
+
 def run_demo(
     cycles: int,
     out: Path,
@@ -366,7 +375,7 @@ def run_demo(
                 )  # fmt: skip
             budget = 60.0 + (3.0 if pacing == "realtime" else 30.0 * arms) * total
             deadline = time.monotonic() + budget
-            last_print = 0.0
+            last_print, last_wait = 0.0, time.monotonic()
             while True:
                 latest = [arm.status.latest() for arm in team]
                 if all(
@@ -396,6 +405,10 @@ def run_demo(
                     raise RuntimeError(
                         f"the run did not finish within {budget:.0f} s (planner time {times} s)"
                     )
+                if latest[0] is None and time.monotonic() - last_wait > 10.0:
+                    last_wait = time.monotonic()  # (the first start after an install
+                    # compiles the planner's kernels for up to a minute: say so)
+                    log(f"  waiting for the planner: {_last_line(team[0].planner.output())}")
                 if latest[0] is not None and time.monotonic() - last_print > 2.0:
                     last_print = time.monotonic()
                     log(

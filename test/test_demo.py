@@ -177,3 +177,17 @@ def test_lockstep_rides_out_stalled_processes(tmp_path):
         atol=1e-9,
     )
     assert err["max"] < 1.5e-3 and err["rms"] < 0.6e-3, err
+
+
+def test_the_demo_relays_the_planners_last_line_while_it_waits():
+    """While the planner prepares (its first start compiles for up to a minute) the demo
+    prints its last log line, without rcl's prefix."""
+    from sim_bridge.demo import _last_line
+
+    text = (
+        "[INFO] [1798131093.91] [planner]: preparing the compiled solver step (...)...\n"
+        "[INFO] [1798131103.91] [planner]: still preparing the compiled solver step: 12 s\n\n"
+    )
+    assert _last_line(text) == "still preparing the compiled solver step: 12 s"
+    assert _last_line("") == "starting"
+    assert _last_line("plain line") == "plain line"

@@ -176,3 +176,38 @@ CASES = [
 def test_bad_bridge_start_is_one_line_and_exit_2(tmp_path, case):
     run_bad_start(BRIDGE, tmp_path, _case(tmp_path, case))
     assert not list(tmp_path.rglob("*.mcap"))  # no run log left behind
+
+
+def test_a_slow_start_up_step_reports_progress_and_a_fast_one_stays_quiet():
+    """The planner's first start after an install compiles for up to about a minute: the
+    user sees what it is doing, how long it took, also when it fails; a cached start logs
+    nothing extra."""
+    import threading
+    import time
+
+    from foznn_planner.startup import reported_while_slow
+
+    lines: list[str] = []
+    lock = threading.Lock()
+
+    def log(text: str) -> None:
+        with lock:
+            lines.append(text)
+
+    with reported_while_slow(log, "preparing", "why", first_after=5.0):
+        pass
+    assert lines == []
+    with reported_while_slow(log, "preparing", "why", first_after=0.05, every=0.1):
+        time.sleep(0.6)
+    assert lines[0] == "preparing (why)..."
+    assert lines[-1].startswith("preparing: done in ")
+    assert float(lines[-1].split()[-2]) >= 0.6
+    assert all(line.startswith("still preparing: ") for line in lines[1:-1])
+    lines.clear()
+    try:
+        with reported_while_slow(log, "failing", first_after=0.05):
+            time.sleep(0.3)
+            raise RuntimeError("boom")
+    except RuntimeError:
+        pass
+    assert lines[0] == "failing..." and lines[-1].startswith("failing: done in ")
