@@ -372,3 +372,76 @@ def test_reference_feedback_plans_on_the_integrated_command(kinematics):
         runs.append((np.array(vel), np.array(err)))
     np.testing.assert_array_equal(runs[0][0], runs[1][0])  # same commands
     assert runs[0][1][200:].max() < 1e-4 < runs[1][1][200:].min()  # the lag is reported
+
+
+_RECOVERY_LOADS = """
+import json, sys, time
+import numpy as np
+import numba.core.dispatcher as dispatcher
+from foznn_planner.core.planner import Planner
+from foznn_planner.core.status import Status
+from foznn_planner.core.targets import BASE_FRAME
+from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.parameters import defaults, build_config
+
+values = defaults()
+values.update(path_kind=sys.argv[1])
+config = build_config(values)
+q = np.asarray(config.path.start_pose, dtype=float)
+p0 = ArmKinematics().flange_position(q)
+planner = Planner(config)
+t, k = 0.0, 0
+def tick():
+    global q, t, k
+    out = planner.step(t, q)
+    q = q + config.period * out.velocities
+    t, k = t + config.period, k + 1
+    return out
+if sys.argv[1] == "target":
+    planner.targets.offer(0.0, 0.0, BASE_FRAME, p0 + np.array([0.0, 0.0, -0.05]), None)
+while k < 300:  # start-up, as the node's: the kernels this run needs are loaded by now
+    tick()
+loads = []
+original = dispatcher.Dispatcher._compile_for_args
+def counted(self, *args, **kws):
+    loads.append(self.py_func.__name__)
+    return original(self, *args, **kws)
+dispatcher.Dispatcher._compile_for_args = counted
+recoveries, slowest = 0, 0.0
+for jump in range(3):  # the arm jumps (a late state): the QP asks more than the bounds allow
+    q = q + 0.02
+    for _ in range(100):
+        begin = time.perf_counter()
+        out = tick()
+        if out.status[Status.RECOVERED] > 0.0:
+            recoveries += 1
+            slowest = max(slowest, time.perf_counter() - begin)
+print(json.dumps({"recoveries": recoveries, "loads": loads, "slowest_ms": 1e3 * slowest}))
+"""
+
+
+@pytest.mark.parametrize("path_kind", ["clover", "target"])
+def test_a_recovery_tick_loads_no_compiled_kernel_inside_the_loop(path_kind):
+    """The compiled step forms Q z + rho in its own call, so the kernel the recovery uses for
+    it first ran at the first recovery, and the limits' d and d_dot were read-only away from
+    their buffers and writable within: that tick loaded a kernel from numba's cache inside the
+    1 kHz loop (8.6-10 ms, against 0.3-0.6 ms for later recovery ticks; on the first start
+    after an install it compiled one).  A fresh process: earlier tests cannot have loaded it."""
+    import json
+    import subprocess
+    import sys
+
+    from foznn_planner.core import _kernels
+
+    if not _kernels.AVAILABLE:
+        pytest.skip("numba is not installed: nothing is compiled")
+    run = subprocess.run(
+        [sys.executable, "-c", _RECOVERY_LOADS, path_kind],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    result = json.loads(run.stdout.strip().splitlines()[-1])
+    assert result["recoveries"] > 0, result  # the jumps did make the solver recover
+    assert result["loads"] == [], result

@@ -320,6 +320,7 @@ class ZNNSolver:
         self.infeasible = False
         self._bind_compiled_step()  # (the bound step holds z and the fix)
         self._refresh()
+        self._load_rates_kernel()
 
     def _refresh(self) -> None:
         """Evaluate epsilon, P and Q z + rho at the current (z, t).
@@ -644,6 +645,24 @@ class ZNNSolver:
             z_lin + self._correction, data, goal, cfg.corrector_iterations, cfg.corrector_tol
         )
         return z_lin, z, miss
+
+    def _load_rates_kernel(self) -> None:
+        """Load (or compile) now, at a reset, the compiled Q z + rho that
+        :meth:`_evaluate_rates` calls, for the types of this problem's rates.  A fused step
+        forms Q z + rho in its own call, so the first call of this kernel used to come with
+        the first recovery: that tick then loaded it from numba's cache inside the 1 kHz loop
+        (9-10 ms measured, against 0.3-0.6 ms for a later recovery tick), or compiled it on
+        the first start after an install."""
+        ws, f64 = self.ws, _as_float64
+        rates = self.problem.rates(self.t, self.z[: self.problem.n])
+        if self._box is not None:
+            args: tuple = (f64(rates.Omega), f64(rates.p), f64(rates.A), f64(rates.b))
+            args += (f64(rates.d), ws.n, ws.m, ws.lambda1, ws.qz_rho)
+            _kernels.bind_overload(_kernels.rates_box, self.z, *args)
+        elif self._jit is not None:
+            args = (f64(rates.Omega), f64(rates.p), f64(rates.A), f64(rates.b), f64(rates.C))
+            args += (f64(rates.d), ws.n, ws.m, ws.l, ws.lambda1, ws.qz_rho)
+            _kernels.bind_overload(_kernels.rates, self.z, *args)
 
     def _evaluate_rates(self, z: Array, rates: QPData) -> None:
         ws = self.ws

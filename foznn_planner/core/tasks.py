@@ -102,7 +102,10 @@ class JointVelocityLimit:
         """(d (2n,) [rad/s], dd/dtheta (2n,) [1/s]) at joint angles theta [rad] (n,).
 
         Away from every limit buffer both are shared read-only constants (the flat bounds and
-        zero slopes); :meth:`inequality_rate` recognises the zero slope by identity.
+        zero slopes); :meth:`inequality_rate` recognises the zero slope by identity.  Within
+        a buffer they are fresh arrays, read-only too: the compiled kernels that take them
+        see one array type wherever the arm is (each flag is a signature of its own, loaded
+        or compiled at its first call, which would come inside the real-time loop).
         """
         if (
             _pk.AVAILABLE
@@ -113,7 +116,7 @@ class JointVelocityLimit:
             d, slope = self._rows_scratch
             filled = self.bounds.rows_into(theta, d, slope)
             if filled == _pk.ROWS_FILLED:  # a slot keeps them: fresh arrays
-                return d.copy(), slope.copy()
+                return _readonly(d.copy()), _readonly(slope.copy())
             if filled == _pk.ROWS_FLAT:
                 return self.flat_rows()
             # non-finite: evaluate below names the problem
@@ -122,13 +125,13 @@ class JointVelocityLimit:
         sb = self.bounds.evaluate(theta)
         d = np.concatenate((sb.upper, -sb.lower))  # d = [d^+; -d^-]
         slope = np.concatenate((sb.upper_slope, -sb.lower_slope))  # diagonal of dd/dtheta
-        return d, slope
+        return _readonly(d), _readonly(slope)
 
     def inequality_rate(self, slope: Array, y: Array) -> Array:
         """d_dot = (dd/dtheta) y (2n,) [rad/s^2] along the joint velocity y [rad/s] (n,)."""
         if slope is self._zero:
             return self._zero
-        return slope * np.concatenate((y, y))
+        return _readonly(slope * np.concatenate((y, y)))
 
     def box(self, d: Array) -> tuple[Array, Array]:
         """(d^-, d^+) [rad/s], each (n,), of an inequality right-hand side d (2n,)."""

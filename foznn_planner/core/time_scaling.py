@@ -156,7 +156,7 @@ class PhaseRateLimit:
         slope = np.zeros(2 * n)
         slope[:nj] = slope_joint[:nj]
         slope[n : n + nj] = slope_joint[nj:]
-        return d, slope
+        return readonly(d), readonly(slope)  # (read-only, as the joint limit's)
 
     def flat_rows(self) -> tuple[Array, Array]:
         """(d, dd/dtheta) (2 (n_joints + 1),) away from every limit buffer: the shared read-only
@@ -174,7 +174,7 @@ class PhaseRateLimit:
         """d_dot = (dd/dtheta) theta_dot (2 (n_joints + 1),) along y = [theta_dot; s_dot]."""
         if slope is self._zero:
             return self._zero
-        return slope * np.concatenate((y, y))
+        return readonly(slope * np.concatenate((y, y)))
 
     def box(self, d: Array) -> tuple[Array, Array]:
         """The joint bounds (d^-, d^+) [rad/s], each (n_joints,), of a right-hand side d."""
