@@ -653,50 +653,28 @@ class ZNNSolver:
         the first recovery: that tick then loaded it from numba's cache inside the 1 kHz loop
         (9-10 ms measured, against 0.3-0.6 ms for a later recovery tick), or compiled it on
         the first start after an install."""
+        call = self._rates_call(self.z, self.problem.rates(self.t, self.z[: self.problem.n]))
+        if call is not None:
+            _kernels.bind_overload(call[0], *call[1])
+
+    def _rates_call(self, z: Array, rates: QPData) -> tuple[Callable[..., None], tuple] | None:
+        """The compiled Q z + rho (eq. 7) into ws.qz_rho at z (n+m+l,) with these data rates:
+        (kernel, its arguments), or None without a compiled kernel (the numpy path)."""
         ws, f64 = self.ws, _as_float64
-        rates = self.problem.rates(self.t, self.z[: self.problem.n])
         if self._box is not None:
-            args: tuple = (f64(rates.Omega), f64(rates.p), f64(rates.A), f64(rates.b))
-            args += (f64(rates.d), ws.n, ws.m, ws.lambda1, ws.qz_rho)
-            _kernels.bind_overload(_kernels.rates_box, self.z, *args)
-        elif self._jit is not None:
-            args = (f64(rates.Omega), f64(rates.p), f64(rates.A), f64(rates.b), f64(rates.C))
-            args += (f64(rates.d), ws.n, ws.m, ws.l, ws.lambda1, ws.qz_rho)
-            _kernels.bind_overload(_kernels.rates, self.z, *args)
+            args: tuple = (z, f64(rates.Omega), f64(rates.p), f64(rates.A), f64(rates.b))
+            return _kernels.rates_box, (*args, f64(rates.d), ws.n, ws.m, ws.lambda1, ws.qz_rho)
+        if self._jit is not None:
+            args = (z, f64(rates.Omega), f64(rates.p), f64(rates.A), f64(rates.b), f64(rates.C))
+            return _kernels.rates, (*args, f64(rates.d), ws.n, ws.m, ws.l, ws.lambda1, ws.qz_rho)
+        return None
 
     def _evaluate_rates(self, z: Array, rates: QPData) -> None:
-        ws = self.ws
-        f64 = _as_float64
-        if self._box is not None:
-            _kernels.rates_box(
-                z,
-                f64(rates.Omega),
-                f64(rates.p),
-                f64(rates.A),
-                f64(rates.b),
-                f64(rates.d),
-                ws.n,
-                ws.m,
-                ws.lambda1,
-                ws.qz_rho,
-            )
-        elif self._jit is not None:
-            _kernels.rates(
-                z,
-                f64(rates.Omega),
-                f64(rates.p),
-                f64(rates.A),
-                f64(rates.b),
-                f64(rates.C),
-                f64(rates.d),
-                ws.n,
-                ws.m,
-                ws.l,
-                ws.lambda1,
-                ws.qz_rho,
-            )
+        call = self._rates_call(z, rates)
+        if call is not None:
+            call[0](*call[1])
         else:
-            ws.evaluate_rates(z, rates)
+            self.ws.evaluate_rates(z, rates)
 
     def _healthy(self, z: Array, miss: float) -> bool:
         """Finite, within max_state, and a miss within the recovery threshold (NaN fails)."""
