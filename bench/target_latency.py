@@ -20,22 +20,87 @@ two at once, the older superseded before any tick.)  Per target:
   status (system clock; adds the second DDS hop and this executor: an upper bound);
 * in-node [ms]: that status's ``target_age`` = the tick's clock time - the arrival time in the
   node's callback (the wait in the slot for the next tick);
+* the rest [ms]: target -> command less in-node: the DDS hop to the node's callback and the
+  tick (its step time, ``Planner.step``, printed beside it);
 
 and the flange's distance to the target at each status (steady: from 3 s after the first
 target to the last one; after it the planner extrapolates the last target for its timeout,
-then holds it).  Prints p50, p99
-and max of each.
+then holds it).  Prints p50, p99 and max of each.
+
+The planner runs with ``telemetry_rate: 100`` unless ``--planner-param`` says otherwise: its
+status at 100 Hz and at every tick that takes up a new target, which is all this measures.
+With a status every tick (``telemetry_rate: 0``) this process's executor, which also serves
+the FakeArm, took 2000 statuses a second on its two readers; the arm's states then came 20 ms
+late or more on 5-19 % of the ticks (measured in the planner), the solver recovered after the
+state jumps, and the flange's p99 distance to the target was 4-8 mm instead of 1.1-1.3 mm.
+
+The floor (``--floor-count`` targets first, 0: none): the same ``foznn-target`` stream into a
+bare subscriber process (EventsExecutor, the planner's QoS and its ``realtime`` setting), the
+header stamp -> its callback.  On this machine that hop depends on the stream's rate (p50
+0.24 ms at 1 kHz, 0.41 ms at 200 Hz, 0.55-0.72 ms at 50 Hz: at a low rate both processes wake
+from idle), and a target then waits up to one period for the next tick: the floor of target ->
+command is about the floor's hop plus one period.  The planner's hop + tick is compared with
+it from the same instant, the header stamp.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
+
+
+def _floor_subscriber(seconds: float, realtime: str) -> None:
+    """The floor's receiving side: a bare node that only notes, per target, the wall time from
+    its header stamp to its callback (EventsExecutor, the planner's QoS and, with ``realtime``
+    "auto", its CPU and SCHED_FIFO setting); prints them [s] as one JSON list when the
+    stream ends."""
+    import rclpy
+    from geometry_msgs.msg import PointStamped
+    from rclpy.experimental import EventsExecutor
+    from rclpy.qos import qos_profile_sensor_data
+
+    from foznn_planner.interfaces import TARGET_POINT_TOPIC
+    from foznn_planner.realtime import apply_realtime
+
+    rclpy.init()
+    node = rclpy.create_node("target_floor")
+    hops: list[float] = []
+
+    def on_target(msg: PointStamped) -> None:
+        hops.append(time.time() - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec))
+
+    node.create_subscription(PointStamped, TARGET_POINT_TOPIC, on_target, qos_profile_sensor_data)
+    apply_realtime(realtime, 80, -1)
+    executor = EventsExecutor()
+    executor.add_node(node)
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.1)
+    print(json.dumps(hops))
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def _floor(publisher_argv: list[str], env: dict, seconds: float, realtime: str) -> list[float]:
+    """The same target stream into a bare subscriber instead of the planner: its stamp ->
+    callback times [s], the floor of the DDS hop at this stream's rate on this machine."""
+    script = str(Path(__file__).resolve())
+    argv = [sys.executable, script, "--role", "floor", "--seconds", str(seconds + 6.0)]
+    sink = subprocess.Popen(argv + ["--realtime", realtime], env=env, stdout=subprocess.PIPE)
+    source = subprocess.run(
+        publisher_argv, env=env, capture_output=True, text=True, timeout=seconds + 60.0
+    )
+    out, _ = sink.communicate(timeout=seconds + 60.0)
+    if source.returncode != 0 or sink.returncode != 0:
+        raise RuntimeError(f"the floor run failed: {source.stderr[-2000:]}")
+    return json.loads(out.decode().strip().splitlines()[-1])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,7 +115,19 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME:=VALUE",
         help="an extra planner parameter (repeatable), e.g. realtime:=auto",
     )
+    p.add_argument(
+        "--floor-count",
+        type=int,
+        default=250,
+        help="targets of the floor run before the planner's (0: none)",
+    )
+    p.add_argument("--role", choices=("main", "floor"), default="main", help=argparse.SUPPRESS)
+    p.add_argument("--seconds", type=float, default=10.0, help=argparse.SUPPRESS)
+    p.add_argument("--realtime", default="off", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
+    if args.role == "floor":
+        _floor_subscriber(args.seconds, args.realtime)
+        return 0
 
     from geometry_msgs.msg import PointStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -64,7 +141,11 @@ def main(argv: list[str] | None = None) -> int:
 
     p0 = ArmKinematics().flange_position(np.asarray(ROS_INITIAL_POSE))
     duration = args.count / args.rate
-    params = {"path_kind": "target", "state_timeout": 0.1}
+    # telemetry_rate: the status at 100 Hz and at each tick that takes up a new target (what
+    # this measures): at every tick, 1000 statuses a second kept this process's executor, which
+    # also serves the FakeArm, so busy that the arm's states came 20 ms late or more on up to a
+    # fifth of the ticks (and its jumps made the solver recover)
+    params = {"path_kind": "target", "state_timeout": 0.1, "telemetry_rate": 100.0}
     params.update(parse_param(text) for text in args.planner_param)
     # target stamp [s] -> (first status source stamp [s], its reception here, time.time [s])
     published: dict[float, tuple[float, float]] = {}
@@ -83,6 +164,16 @@ def main(argv: list[str] | None = None) -> int:
     publisher_argv = [sys.executable, "-m", "foznn_planner.target_publisher", "--shape"]
     publisher_argv += ["circle", "--speed", str(args.speed), "--rate", str(args.rate)]
     publisher_argv += ["--duration", str(duration), "--center", ",".join(map(str, p0))]
+    floor: list[float] = []
+    if args.floor_count > 0:  # the same stream, into a bare subscriber first
+        floor_argv = list(publisher_argv)
+        floor_argv[floor_argv.index("--duration") + 1] = str(args.floor_count / args.rate)
+        floor = _floor(
+            floor_argv + ["--wait-subscribers", "1"],
+            env,
+            args.floor_count / args.rate,
+            str(params.get("realtime", "off")),
+        )
     publisher_argv += ["--wait-subscribers", "2"]  # the planner and this process
     with planner_on_fake_arm(params, env=env) as g:
         node = g.ros.node
@@ -100,14 +191,18 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     first: dict[float, float] = {}  # target stamp -> target_age of the first status using it
     used_at: dict[float, float] = {}  # target stamp -> that status's reception [s]
+    step_ms: list[float] = []  # the planner's own step time at those ticks [ms]
     distance = []
     for m, t in zip(msgs, times, strict=True):
         stamp = m.data[Status.TARGET_STAMP]
         if stamp not in first:
             first[stamp], used_at[stamp] = m.data[Status.TARGET_AGE], t
+            step_ms.append(1e3 * m.data[Status.STEP_TIME])
         if m.data[Status.COMMANDED] == 1.0:
             distance.append((t, m.data[Status.TARGET_DISTANCE]))
     e2e, innode, command, missing, superseded = [], [], [], 0, 0
+    hop = []  # target -> command less the wait in the node: the DDS hop and the tick
+    stamped = []  # the target's header stamp -> that status (as the floor is measured)
     stamps = sorted(written)
     for k, stamp in enumerate(stamps):
         if stamp in first:
@@ -118,6 +213,9 @@ def main(argv: list[str] | None = None) -> int:
             missing += 1
         if stamp in published:
             command.append(1e3 * (published[stamp][0] - written[stamp]))
+            if stamp in first:
+                hop.append(command[-1] - 1e3 * first[stamp])
+                stamped.append(1e3 * (published[stamp][0] - stamp) - 1e3 * first[stamp])
             e2e.append(1e3 * (published[stamp][1] - written[stamp]))
     seen = [used_at[stamp] for stamp in stamps if stamp in used_at]
     begin, end = (seen[0] + 3.0, seen[-1]) if seen else (math.inf, -math.inf)
@@ -142,6 +240,24 @@ def main(argv: list[str] | None = None) -> int:
     stats("target -> command (status source timestamp of the first tick using it)", command, "ms")
     stats("end-to-end publish -> client receives that status", e2e, "ms")
     stats("in-node arrival -> tick (target_age)", innode, "ms")
+    stats("the rest: DDS hop to the node's callback and the tick", hop, "ms")
+    stats("  from the target's header stamp instead (as the floor below)", stamped, "ms")
+    in_publisher = [1e3 * (written[k] - k) for k in stamps]
+    stats("  (header stamp -> DDS write, in the publisher)", in_publisher, "ms")
+    stats("  the tick's step (Planner.step) at those ticks", step_ms, "ms")
+    if floor:
+        stats(
+            f"floor: the same stream's header stamp -> a bare subscriber's callback "
+            f"({args.floor_count} targets, realtime {params.get('realtime', 'off')})",
+            [1e3 * x for x in floor],
+            "ms",
+        )
+        a, b = np.percentile(stamped, 99), np.percentile(1e3 * np.asarray(floor), 99)
+        print(
+            f"  hop + tick p99 / the floor's p99: {a / b:.2f}; the floor plus one period "
+            f"({1e3 / float(params.get('rate', 1000.0)):.1f} ms, the longest wait for a tick): "
+            f"{b + 1e3 / float(params.get('rate', 1000.0)):.3f} ms"
+        )
     if steady:
         mm = [1e3 * d for d in steady]
         stats("flange distance to the last target (steady, while the stream runs)", mm, "mm")

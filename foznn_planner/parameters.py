@@ -454,7 +454,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
         "double",
         "rate of the status vector and the flange points (0 = every tick, what the run "
         "report's loop-timing and tracking plots use; lower it to leave only the command "
-        "on the hot path)",
+        "on the hot path; the status still comes at the first tick that takes up a new "
+        "live target)",
         unit="Hz",
         group="loop",
         minimum=0.0,

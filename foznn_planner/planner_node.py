@@ -67,6 +67,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from . import parameters as params
 from .cdr import CdrTemplate, JointStateReader
 from .core.planner import Planner
+from .core.status import Status
 from .interfaces import (
     COMMAND_TOPIC,
     DIAGNOSTICS_TOPIC,
@@ -89,6 +90,7 @@ from .startup import EXIT_BAD_START, StartupError, reported_while_slow
 __all__ = ["WATCHDOG_REASON", "PlannerNode", "main"]
 
 BASE_FRAME = "base_link"
+_TARGET_STAMP = int(Status.TARGET_STAMP)
 #: Joint-state subscription: best-effort matches reliable and best-effort publishers.
 JOINT_STATES_QOS = qos_profile_sensor_data
 #: Command and ros2_control adapters: reliable, depth 10 (a controller takes the newest).
@@ -268,6 +270,7 @@ class PlannerNode(Node):
         rate = float(values["telemetry_rate"])
         self._telemetry_period = 1.0 / rate if rate > 0.0 else 0.0
         self._last_telemetry = -math.inf
+        self._status_stamp = 0.0  # the target stamp in the last status published
         self._timer = self.create_timer(1.0 / float(values["rate"]), self._on_tick)
         # wall-clock watchdog: with use_sim_time the tick timer stops with the simulator's
         # /clock, so a dead simulator would leave the last command standing
@@ -678,9 +681,13 @@ class PlannerNode(Node):
         if self._adapters:
             self._publish_adapters(out.velocities.tolist(), out.positions.tolist())
         if self._telemetry_period > 0.0:  # telemetry_rate: the command alone on most ticks
-            if now - self._last_telemetry < self._telemetry_period:
+            # (but the first tick that uses a new live target publishes its status: a
+            # client sees when each target took effect, as at every tick)
+            stamp = out.status[_TARGET_STAMP]
+            if now - self._last_telemetry < self._telemetry_period and stamp == self._status_stamp:
                 return
             self._last_telemetry = now
+            self._status_stamp = stamp
         self._status_msg.data = out.status.tolist()
         self._status_pub.publish(self._status_msg)
         # both flange points carry the tick's own time (in event-driven ticks several ticks

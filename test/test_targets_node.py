@@ -139,3 +139,36 @@ def test_foznn_target_waits_for_its_subscribers_before_the_first_row():
         [*argv, "--wait-timeout", "0.5"], env=isolated_env(), capture_output=True, text=True
     )
     assert alone.returncode == 1 and "0 of 1 subscribers" in alone.stderr, alone.stderr
+
+
+def test_a_low_telemetry_rate_still_reports_the_first_tick_of_each_target():
+    """telemetry_rate 2 Hz: the status comes twice a second, and at the first tick that
+    takes up a new target (a client times its targets by it; bench/target_latency.py)."""
+    params = {"path_kind": "target", "state_timeout": 0.5, "telemetry_rate": 2.0}
+    with planner_on_fake_arm(params) as g:
+        ros, node = g.ros, g.ros.node
+        point = ros.publisher(TARGET_POINT_TOPIC, PointStamped, qos_profile_sensor_data)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not point.get_subscription_count():
+            time.sleep(0.05)
+        msg = PointStamped()
+        msg.header.frame_id = "base_link"
+        stamps = []
+        g.status.clear()
+        for k in range(20):  # 1 mm steps, one every 50 ms (50 ticks apart)
+            msg.point.x, msg.point.y, msg.point.z = 0.687 - 1e-3 * k, -0.113, 0.327
+            stamps.append(_stamp(msg, node))
+            point.publish(msg)
+            time.sleep(0.05)
+        time.sleep(0.6)
+        status = [m.data for m in g.status.snapshot()]
+    first = {}
+    for s in status:
+        first.setdefault(s[Status.TARGET_STAMP], s[Status.TARGET_AGE])
+    reported = [t for t in stamps if t in first]
+    # (best effort: allow one lost on the way); at 2 Hz alone 2-3 of the 20 would show
+    assert len(reported) >= len(stamps) - 1, (len(reported), len(status))
+    # each first status is that of the tick that took the target up: a target arrived within
+    # about a tick before it (not up to the 0.5 s of the telemetry period)
+    assert np.median([first[t] for t in reported]) < 0.01, [first[t] for t in reported]
+    assert len(status) <= len(stamps) + 6, len(status)  # not a status every tick
