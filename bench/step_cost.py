@@ -11,7 +11,8 @@ Eq. 21 is timed with the dense and with the structured compiled step, per solver
 whole tick (set_measurement + step), and tabulated; then each part of both steps alone.  Last,
 the same tick on the time-scaled problem (TimeScaledTVQP, the planner's default problem) and a
 whole Planner.step with the default configuration (time scaling, 1 kHz clover, kinematic plant),
-in wall time and in the thread's CPU time (robust on a shared machine).
+in wall time and in the thread's CPU time (robust on a shared machine), and paced at one
+tick per millisecond (sleeping between ticks, as the node's timer does).
 Prints median and p99 in microseconds.
 
     python bench/step_cost.py [--steps 20000] [--json OUT.json]
@@ -215,18 +216,30 @@ def time_clover_scaled(steps: int, warmup: int = 1000) -> np.ndarray:
 
 
 def time_planner(
-    steps: int, warmup: int = 1000, clock: Callable[[], int] = time.perf_counter_ns
+    steps: int,
+    warmup: int = 1000,
+    clock: Callable[[], int] = time.perf_counter_ns,
+    paced: bool = False,
 ) -> np.ndarray:
     """Per-tick times [us] of Planner.step with the default configuration (time scaling,
     1 kHz clover) on a kinematic plant from the ROS initial pose, after ``warmup`` ticks;
     ``clock`` [ns]: wall time (default) or ``time.thread_time_ns``, the CPU time of this
     thread (what the tick costs, not what the other processes of a shared machine take).
-    The clover repeats (``path_cycles: 0``): a 10 s path would end after 10 000 ticks, and
-    the ticks after it (a zero command, ``finished``) cost a fraction of a solver tick."""
+    ``paced``: one tick per period (sleeping until the next, as the node's timer does)
+    instead of back to back.  The clover repeats (``path_cycles: 0``): a 10 s path would end
+    after 10 000 ticks, and the ticks after it (a zero command, ``finished``) cost a fraction
+    of a solver tick."""
     planner = Planner(planner_config(path_cycles=0), ArmKinematics())
     plant = KinematicPlant(np.array(ROS_INITIAL_POSE), planner.config.period)
     out_us = np.empty(steps)
+    period_ns = round(1e9 * planner.config.period)
+    next_ns = time.perf_counter_ns()
     for k in range(warmup + steps):
+        if paced:
+            next_ns += period_ns
+            pause = next_ns - time.perf_counter_ns()
+            if pause > 0:
+                time.sleep(pause * 1e-9)
         t0 = clock()
         out = planner.step(plant.t, plant.theta, None, 0.0)
         t1 = clock()
@@ -394,6 +407,13 @@ def main() -> int:
                 name,
                 "Planner.step, default configuration (time scaling), thread CPU time",
                 time_planner(args.steps, clock=time.thread_time_ns),
+            )
+        )
+        rows.append(
+            _row(
+                name,
+                "Planner.step, default configuration, one tick per 1 ms (sleeping between)",
+                time_planner(min(args.steps, 5000), warmup=500, paced=True),
             )
         )
     width = max(len(r["what"]) for r in rows)
