@@ -266,7 +266,7 @@ class PlannerNode(Node):
         self._act_msg = PointStamped()
         self._des_msg.header.frame_id = self._act_msg.header.frame_id = BASE_FRAME
         self._event_driven = values["trigger"] == "joint_state"
-        self._last_event_stamp = math.nan  # stamp of the last event-driven tick [s]
+        self._last_event_stamp = math.nan  # own stamp of the last state that ticked [s]
         rate = float(values["telemetry_rate"])
         self._telemetry_period = 1.0 / rate if rate > 0.0 else 0.0
         self._last_telemetry = -math.inf
@@ -488,22 +488,28 @@ class PlannerNode(Node):
             return
         q = position[index]  # (a new array: the tick owns it)
         qd = velocity[index] if len(velocity) == len(names) else None
-        stamp = sec + 1e-9 * nanosec
+        sent = sec + 1e-9 * nanosec  # the state's own stamp [s]
+        stamp = sent
         now = self._now()
-        if stamp <= 0.0 or stamp > now + 0.01:  # unset or from a clock ahead of ours
+        # unset, or from a clock ahead of ours; but before the first /clock message our
+        # simulated clock reads 0 and the stamp is the only time there is (a lockstep
+        # simulator's states often come before the planner has matched its /clock)
+        if stamp <= 0.0 or (stamp > now + 0.01 and now > 0.0):
             stamp = now
         # event-driven: tick at the state's own time (lockstep simulators), fresh by
         # definition, nothing to compensate; once per stamp: a state re-sent with the
         # stamp of one already answered (a lockstep simulator's resend after a slow
-        # answer) would make a second command, and the simulator one step too many
-        repeat = self._event_driven and stamp == self._last_event_stamp
+        # answer) would make a second command, and the simulator one step too many.  The
+        # state's own stamp says which state it is (unstamped ones are all new): two states
+        # whose stamps were both replaced by one clock reading are still two states
+        repeat = self._event_driven and sent > 0.0 and sent == self._last_event_stamp
         with self._lock:
             self._q, self._qd, self._stamp = q, qd, stamp
             if not repeat:  # answered already: the watchdogs still wait for a new one
                 self._wall_last_state = time.monotonic()
                 self._watchdog_fired = False
         if self._event_driven and not repeat:
-            self._last_event_stamp = stamp
+            self._last_event_stamp = sent
             self._tick(stamp, q, qd, 0.0)
 
     # ------------------------------------------------------------------ tick

@@ -7,8 +7,11 @@ parameter services and topics, as ``ros2 param`` and a controller would.
 
 from __future__ import annotations
 
+import json
 import math
 import signal
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -314,3 +317,48 @@ def test_bad_start_up_parameters_exit_with_status_2(tmp_path):
         planner.stop()
     assert planner.returncode == 2
     assert "task_gain / rate" in planner.output()
+
+
+#: a lockstep planner node in a process of its own, before any /clock message: 40 joint
+#: states 1 ms apart, then the last one re-sent; prints the node's tick count after each
+LOCKSTEP_BEFORE_CLOCK = """
+import json, sys
+import numpy as np
+import rclpy
+from rclpy.parameter import Parameter
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE
+from foznn_planner.launch_support import PACINGS
+from foznn_planner.planner_node import PlannerNode
+rclpy.init()
+params = {"use_sim_time": True, **PACINGS["lockstep"]}
+node = PlannerNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+names = list(node._joint_names)
+q, qd = np.array(ROS_INITIAL_POSE), np.zeros(7)
+ticks = []
+for k in list(range(40)) + [39]:  # (the last: a lockstep simulator's resend)
+    node._accept_state(names, q, qd, 0, k * 1_000_000)  # the state callback's part
+    ticks.append(node.ticks)
+print(json.dumps([node.get_clock().now().nanoseconds, ticks]))
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def test_lockstep_states_before_the_first_clock_message_are_each_answered():
+    """Seen in a fresh-clone run: a lockstep run stood still for 2 s until the watchdog's zero
+    stepped it.  Before the planner had matched the simulator's /clock its clock read 0, every
+    state more than 10 ms ahead of it took the stamp 0, and the second of those counted as a
+    re-sent one: no command, so no step, so no new state or clock.  Each state is answered
+    once, by its own stamp; a re-sent one still gets no second command."""
+    out = subprocess.run(
+        [sys.executable, "-c", LOCKSTEP_BEFORE_CLOCK],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        env=isolated_env(),
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    clock_ns, ticks = json.loads(out.stdout.strip().splitlines()[-1])
+    assert clock_ns == 0  # no /clock on this graph: the premise
+    assert ticks[:40] == list(range(1, 41)), ticks  # every state ticked once
+    assert ticks[40] == 40, ticks  # the resend did not
