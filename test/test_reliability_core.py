@@ -634,3 +634,33 @@ def test_simulator_holds_after_invalid_commands_only(sim):
     for _ in range(20):
         sim.step_control_period()
     np.testing.assert_array_equal(sim.position_reference, ref)
+
+
+@pytest.mark.parametrize("stale_first", [False, True])
+def test_after_a_stale_state_the_gate_starts_again_from_the_next_reading(stale_first):
+    """Seen in a loaded fresh-clone run: the simulator killed and restarted (its clock back
+    at 0, the arm in the initial pose), the planner's first reading of the new one 4.5 ms of
+    stamp time from its reference and 0.062 rad away: implausible_state, latched.  After a
+    stale state (contact lost) the next fresh reading starts the gate's reference, as at
+    start-up; without one the same jump is still implausible."""
+    planner = Planner(BASE)
+    q = np.array(ROS_INITIAL_POSE)
+    for k in range(1, 300):
+        out = planner.step(k * PERIOD, q, None, 0.0)
+        q = q + PERIOD * out.velocities
+    t = 300 * PERIOD
+    age = 2.05 * BASE.safety.state_timeout
+    if stale_first:  # the watchdog's hold: the last reading, older than the timeout
+        out = planner.step(t, q, None, age)
+        assert out.reason == "stale_state"
+    jumped = q.copy()
+    jumped[1] += 0.062  # more than 2.0944 rad/s x (4.5 ms + 20 ms tolerance) = 51 mrad
+    reference = t - age if stale_first else t - PERIOD  # the gate's last reading time
+    out = planner.step(reference + 4.5e-3, jumped, None, 0.0)
+    if stale_first:
+        assert out.commanded, (out.reason, out.detail)
+        for k in range(1, 20):  # and it tracks on from there
+            out = planner.step(reference + 4.5e-3 + k * PERIOD, jumped, None, 0.0)
+            assert out.commanded, (k, out.reason, out.detail)
+    else:
+        assert out.reason == "implausible_state" and "joint 2 moved" in out.detail, out.detail

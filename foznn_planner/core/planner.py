@@ -741,6 +741,10 @@ class Planner:
             self._hold("tracking_fault")
             return
         if not fresh:
+            # contact with the arm is lost: the next fresh reading starts the plausibility
+            # gate's reference, as at start-up (a restarted simulator or driver, whose clock
+            # may have run past the old one, has the arm elsewhere: no glitch to judge)
+            self._ref_s = math.nan
             self._zero("stale_state", f"joint state {state_age:.3g} s old")
             return
         limit = safety.max_tracking_error
