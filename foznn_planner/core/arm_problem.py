@@ -39,7 +39,7 @@ from ._kernels import bind_overload, plain_vector
 from .joint_bounds import JointVelocityBounds
 from .kinematics import FlangeKinematics
 from .paths import DesiredPath, PathSample, path_sample_of_rows
-from .problem import TVQP, Array, QPData
+from .problem import TVQP, Array, QPData, readonly
 from .tasks import FlangePositionTask, JointVelocityLimit
 
 __all__ = [
@@ -70,12 +70,6 @@ class KinematicsModel(Protocol):
 
     # optional: evaluate_pass(q) -> an object with position (3,), jacobian (3, n) and
     # jacobian_dot(y) -> (3, n) (:class:`.kinematics.FlangePass`); used when present
-
-
-def readonly(a: Array) -> Array:
-    """``a`` marked read-only (a shared constant block), returned."""
-    a.flags.writeable = False
-    return a
 
 
 def finite_vector(value: ArrayLike, size: int, name: str) -> Array:

@@ -25,6 +25,14 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
+
+def readonly(a: Array) -> Array:
+    """``a`` marked read-only (a shared constant block, or rows the compiled kernels must
+    see as one array type), returned."""
+    a.flags.writeable = False
+    return a
+
+
 __all__ = [
     "STRUCTURES",
     "TVQP",

@@ -21,14 +21,9 @@ import numpy as np
 from . import _problem_kernels as _pk
 from .joint_bounds import JointVelocityBounds
 from .paths import DesiredPath, PathSample
-from .problem import Array
+from .problem import Array, readonly
 
 __all__ = ["FlangePositionTask", "JointVelocityLimit"]
-
-
-def _readonly(a: Array) -> Array:
-    a.flags.writeable = False
-    return a
 
 
 class FlangePositionTask:
@@ -86,10 +81,10 @@ class JointVelocityLimit:
         self.bounds = bounds
         n = self.n = bounds.n
         self.l = 2 * n
-        self.C = _readonly(np.vstack((np.eye(n), -np.eye(n))))  # C = [I; -I]
-        self.C_dot = _readonly(np.zeros((2 * n, n)))
-        self._zero = _readonly(np.zeros(2 * n))
-        self._d_flat = _readonly(np.concatenate((bounds.velocity_upper, -bounds.velocity_lower)))
+        self.C = readonly(np.vstack((np.eye(n), -np.eye(n))))  # C = [I; -I]
+        self.C_dot = readonly(np.zeros((2 * n, n)))
+        self._zero = readonly(np.zeros(2 * n))
+        self._d_flat = readonly(np.concatenate((bounds.velocity_upper, -bounds.velocity_lower)))
         # the compiled rows' buffers: copied out only when filled (the flat case allocates none)
         self._rows_scratch = (np.empty(2 * n), np.empty(2 * n))
 
@@ -116,7 +111,7 @@ class JointVelocityLimit:
             d, slope = self._rows_scratch
             filled = self.bounds.rows_into(theta, d, slope)
             if filled == _pk.ROWS_FILLED:  # a slot keeps them: fresh arrays
-                return _readonly(d.copy()), _readonly(slope.copy())
+                return readonly(d.copy()), readonly(slope.copy())
             if filled == _pk.ROWS_FLAT:
                 return self.flat_rows()
             # non-finite: evaluate below names the problem
@@ -125,13 +120,13 @@ class JointVelocityLimit:
         sb = self.bounds.evaluate(theta)
         d = np.concatenate((sb.upper, -sb.lower))  # d = [d^+; -d^-]
         slope = np.concatenate((sb.upper_slope, -sb.lower_slope))  # diagonal of dd/dtheta
-        return _readonly(d), _readonly(slope)
+        return readonly(d), readonly(slope)
 
     def inequality_rate(self, slope: Array, y: Array) -> Array:
         """d_dot = (dd/dtheta) y (2n,) [rad/s^2] along the joint velocity y [rad/s] (n,)."""
         if slope is self._zero:
             return self._zero
-        return _readonly(slope * np.concatenate((y, y)))
+        return readonly(slope * np.concatenate((y, y)))
 
     def box(self, d: Array) -> tuple[Array, Array]:
         """(d^-, d^+) [rad/s], each (n,), of an inequality right-hand side d (2n,)."""

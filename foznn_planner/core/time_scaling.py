@@ -64,9 +64,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _problem_kernels as _pk
-from .arm_problem import DEFAULT_MU, KinematicsModel, MeasuredArmTVQP, _Slot, readonly
+from .arm_problem import DEFAULT_MU, KinematicsModel, MeasuredArmTVQP, _Slot
 from .paths import PathSample
-from .problem import Array
+from .problem import Array, readonly
 from .tasks import FlangePositionTask, JointVelocityLimit
 
 __all__ = [
