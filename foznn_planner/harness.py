@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import json
 import math
 import os
 import random
@@ -782,6 +783,30 @@ def planner_on_fake_arm(
         planner.stop()
 
 
+def python_json(
+    code: str,
+    *args: str,
+    env: Mapping[str, str] | None = None,
+    cwd: str | Path | None = None,
+    timeout: float = 60.0,
+) -> Any:
+    """Run ``code`` with this Python in a process of its own (``python -c code args``; ``env``
+    None: this one's) and return the JSON value on the last line of its output, for what
+    must not run in the calling process (another rclpy context, a fresh numba dispatcher).
+    RuntimeError with the end of its stderr when it exits non-zero."""
+    out = subprocess.run(
+        [sys.executable, "-c", code, *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=None if env is None else dict(env),
+        cwd=cwd,
+    )
+    if out.returncode != 0:
+        raise RuntimeError(f"exit {out.returncode}:\n{out.stderr[-3000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def wait_until(predicate: Callable[[], bool], timeout: float, interval: float = 0.05) -> bool:
     """Poll ``predicate()`` every ``interval`` [s] until it holds or ``timeout`` [s] of wall time
     passed; returns its last value (for conditions no ROS executor has to spin for)."""
@@ -832,4 +857,4 @@ def assert_fake_arm_tracks(error: ArrayLike) -> None:
     assert median < 2e-3 and p95 < 1e-2, f"median {median:.3g} m, p95 {p95:.3g} m"
 
 
-__all__ += ["ENDLESS_CLOVER", "assert_fake_arm_tracks", "joint_state", "wait_until"]
+__all__ += ["ENDLESS_CLOVER", "assert_fake_arm_tracks", "joint_state", "python_json", "wait_until"]

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import ast
 import importlib.util
-import json
 import subprocess
 import sys
 from pathlib import Path
@@ -16,7 +15,7 @@ import pytest
 import yaml
 
 from foznn_planner import interfaces
-from foznn_planner.harness import isolated_env
+from foznn_planner.harness import isolated_env, python_json
 from foznn_planner.launch_support import (
     namespace_remappings,
     node_parameters,
@@ -47,11 +46,7 @@ def _setup_distribution():
         "print(json.dumps({'data_files': d.data_files, "
         "'scripts': d.entry_points['console_scripts']}))\n"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60
-    )
-    assert out.returncode == 0, out.stderr
-    data = json.loads(out.stdout.strip().splitlines()[-1])
+    data = python_json(code, cwd=ROOT)
     scripts = {line.split("=")[0].strip() for line in data["scripts"]}
     return {dest: files for dest, files in data["data_files"]}, scripts
 

@@ -427,21 +427,12 @@ def test_a_recovery_tick_loads_no_compiled_kernel_inside_the_loop(path_kind):
     their buffers and writable within: that tick loaded a kernel from numba's cache inside the
     1 kHz loop (8.6-10 ms, against 0.3-0.6 ms for later recovery ticks; on the first start
     after an install it compiled one).  A fresh process: earlier tests cannot have loaded it."""
-    import json
-    import subprocess
-    import sys
 
     from foznn_planner.core import _kernels
+    from foznn_planner.harness import python_json
 
     if not _kernels.AVAILABLE:
         pytest.skip("numba is not installed: nothing is compiled")
-    run = subprocess.run(
-        [sys.executable, "-c", _RECOVERY_LOADS, path_kind],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert run.returncode == 0, run.stderr[-3000:]
-    result = json.loads(run.stdout.strip().splitlines()[-1])
+    result = python_json(_RECOVERY_LOADS, path_kind, timeout=300)
     assert result["recoveries"] > 0, result  # the jumps did make the solver recover
     assert result["loads"] == [], result

@@ -7,11 +7,8 @@ parameter services and topics, as ``ros2 param`` and a controller would.
 
 from __future__ import annotations
 
-import json
 import math
 import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -32,6 +29,7 @@ from foznn_planner.harness import (
     assert_fake_arm_tracks,
     isolated_env,
     planner_on_fake_arm,
+    python_json,
     start_planner,
     wait_until,
 )
@@ -350,15 +348,7 @@ def test_lockstep_states_before_the_first_clock_message_are_each_answered():
     state more than 10 ms ahead of it took the stamp 0, and the second of those counted as a
     re-sent one: no command, so no step, so no new state or clock.  Each state is answered
     once, by its own stamp; a re-sent one still gets no second command."""
-    out = subprocess.run(
-        [sys.executable, "-c", LOCKSTEP_BEFORE_CLOCK],
-        capture_output=True,
-        text=True,
-        timeout=180,
-        env=isolated_env(),
-    )
-    assert out.returncode == 0, out.stderr[-3000:]
-    clock_ns, ticks = json.loads(out.stdout.strip().splitlines()[-1])
+    clock_ns, ticks = python_json(LOCKSTEP_BEFORE_CLOCK, env=isolated_env(), timeout=180)
     assert clock_ns == 0  # no /clock on this graph: the premise
     assert ticks[:40] == list(range(1, 41)), ticks  # every state ticked once
     assert ticks[40] == 40, ticks  # the resend did not

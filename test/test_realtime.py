@@ -4,20 +4,10 @@ that the test process keeps its own scheduler, CPU set and collector."""
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-
 import pytest
 
+from foznn_planner.harness import python_json
 from foznn_planner.realtime import SWITCH_INTERVAL_S, apply_realtime
-
-
-def _child(code: str) -> dict:
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
-    )
-    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def test_off_changes_nothing_and_bad_settings_are_rejected():
@@ -29,7 +19,7 @@ def test_off_changes_nothing_and_bad_settings_are_rejected():
 
 
 def test_auto_pins_one_cpu_and_applies_or_reports_sched_fifo():
-    r = _child(
+    r = python_json(
         "import json, os\n"
         "from foznn_planner.realtime import apply_realtime\n"
         "before = sorted(os.sched_getaffinity(0))\n"
@@ -64,7 +54,7 @@ def test_auto_pins_one_cpu_and_applies_or_reports_sched_fifo():
 
 
 def test_a_cpu_outside_the_allowed_set_is_reported_not_fatal():
-    r = _child(
+    r = python_json(
         "import json, os\n"
         "from foznn_planner.realtime import apply_realtime\n"
         "before = sorted(os.sched_getaffinity(0))\n"
@@ -78,7 +68,7 @@ def test_a_cpu_outside_the_allowed_set_is_reported_not_fatal():
 
 
 def test_the_quiet_collector_collects_only_when_asked():
-    r = _child(
+    r = python_json(
         "import gc, json, weakref\n"
         "from foznn_planner.realtime import collect_garbage, quiet_garbage_collector\n"
         "quiet_garbage_collector()\n"

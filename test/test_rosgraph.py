@@ -8,10 +8,7 @@ the test process only runs :class:`~foznn_planner.harness.RosClient` nodes.
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -31,6 +28,7 @@ from foznn_planner.harness import (
     RosClient,
     isolated_env,
     planner_on_fake_arm,
+    python_json,
     start_planner,
     start_sim_bridge,
     wait_until,
@@ -318,15 +316,7 @@ print(json.dumps(rows))
 def test_params_file_sections_match_nodes_as_rcl_does():
     """``params_file.section_matches`` against rcl itself: a plain ``planner:`` section is
     ``/planner`` only (the old check took it for ``/arm1/planner`` too)."""
-    out = subprocess.run(
-        [sys.executable, "-c", RCL_MATCH],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        env=isolated_env(),
-    )
-    assert out.returncode == 0, out.stderr
-    rows = json.loads(out.stdout.strip().splitlines()[-1])
+    rows = python_json(RCL_MATCH, env=isolated_env(), timeout=120)
     assert len(rows) == 33
     assert [r for r in rows if r[2] != r[3]] == []
     assert ["/arm1/planner", "planner", False, False] in rows
