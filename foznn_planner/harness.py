@@ -24,7 +24,7 @@ For users and for the tests (no ``launch``, no ``ros2`` CLI needed)::
   thread also ends (SIGTERM) when the starting process dies
   (:func:`~foznn_planner.ros_env.end_with_parent`), so a killed test leaves none running.
   Ids from :func:`random_domain_id` do not repeat within a process until all 100 were
-  used.  :func:`start_planner` and
+  used (or all of this worker's share, :data:`DOMAIN_SLICE_VARIABLE`).  :func:`start_planner` and
   :func:`start_sim_bridge` build the command lines (``-p name:=value`` overrides,
   ``--params-file``, remappings).
 * :class:`RosClient` -- an in-process rclpy node on its own context, spun by a background
@@ -59,11 +59,13 @@ from numpy.typing import ArrayLike
 from .ros_env import DISCOVERY_RANGE_VARIABLE, PARENT_PID_VARIABLE, localhost_discovery_default
 
 __all__ = [
+    "DOMAIN_SLICE_VARIABLE",
     "FakeArm",
     "MessageQueue",
     "NodeProcess",
     "PlannerGraph",
     "RosClient",
+    "domain_slice",
     "isolated_env",
     "namespace_remap",
     "node_command",
@@ -79,14 +81,31 @@ _ROOT = str(Path(__file__).resolve().parents[1])
 
 
 _DOMAIN_IDS: list[int] = []
+#: ``"i/n"``: :func:`random_domain_id` gives only the ids k in 1..100 with (k - 1) % n == i, so
+#: that n test workers running at the same time (and the processes they start, which inherit
+#: it) never draw the same domain; set by the test suite's conftest for pytest-xdist workers.
+DOMAIN_SLICE_VARIABLE = "FOZNN_DOMAIN_SLICE"
+
+
+def domain_slice(value: str | None) -> tuple[int, int]:
+    """(i, n) from a :data:`DOMAIN_SLICE_VARIABLE` value ``"i/n"`` (0 <= i < n <= 100);
+    (0, 1), all ids, for None, empty or malformed text."""
+    try:
+        index, _, count = (value or "").partition("/")
+        i, n = int(index), int(count)
+    except ValueError:
+        return 0, 1
+    return (i, n) if 0 <= i < n <= 100 else (0, 1)
 
 
 def random_domain_id() -> int:
     """A ROS domain id in 1..100, random (other workers may run tests at the same time) but not
-    repeated within this process until all 100 were given out: a node that outlives its
-    test (or is still going away) then never shares a graph with the next tests' nodes."""
+    repeated within this process until all were given out: a node that outlives its
+    test (or is still going away) then never shares a graph with the next tests' nodes.
+    Only this worker's share of the ids when :data:`DOMAIN_SLICE_VARIABLE` is set."""
     if not _DOMAIN_IDS:
-        ids = list(range(1, 101))
+        i, n = domain_slice(os.environ.get(DOMAIN_SLICE_VARIABLE))
+        ids = [k for k in range(1, 101) if (k - 1) % n == i]
         random.SystemRandom().shuffle(ids)
         _DOMAIN_IDS.extend(ids)
     return _DOMAIN_IDS.pop()

@@ -18,10 +18,22 @@ import sys
 
 import pytest
 
+from foznn_planner.harness import DOMAIN_SLICE_VARIABLE
 from foznn_planner.ros_env import localhost_discovery_default
 
 localhost_discovery_default(os.environ)  # unset or empty (empty means SUBNET to rmw)
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+# pytest-xdist (pytest_cmdline_main below: -n auto): worker i of n runs its tests beside the
+# others', so each gets its own session domain and its own share of the harness's random
+# domain ids (inherited by every process it starts); the controller's session domain (set
+# above, inherited) is the base.
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
+if _WORKER.startswith("gw") and _WORKER[2:].isdigit():
+    _index, _count = int(_WORKER[2:]), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    with contextlib.suppress(ValueError):
+        _base = int(os.environ["ROS_DOMAIN_ID"])
+        os.environ["ROS_DOMAIN_ID"] = str(100 + (_base - 100 + _index) % 100)
+    os.environ[DOMAIN_SLICE_VARIABLE] = f"{_index}/{max(_count, _index + 1)}"
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ.setdefault("MPLBACKEND", "Agg")
 # offscreen MuJoCo rendering (the run video): EGL, chosen before any test imports mujoco
@@ -75,6 +87,31 @@ def _no_process_outlives_its_test(request):
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)
         _LEAKS.append(f"{request.node.nodeid}: pid {pid}: {command[:200]}")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_cmdline_main(config):
+    """With pytest-xdist installed and no ``-n`` given: ``-n auto --dist loadfile`` (each test
+    file on one worker, so its module fixtures start once).  Without xdist (a ROS machine's
+    ``colcon test``) the suite runs in one process as before; ``-n 0`` asks for that too."""
+    option = config.option
+    if (
+        config.pluginmanager.hasplugin("xdist")
+        and getattr(option, "numprocesses", 0) is None
+        and not os.environ.get("PYTEST_XDIST_WORKER")
+        and not getattr(option, "collectonly", False)
+    ):
+        option.numprocesses = "auto"
+        if option.dist == "no":
+            option.dist = "loadfile"
+
+
+@pytest.hookimpl(optionalhook=True)  # (an xdist hook: unknown without it)
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: two workers, or one per CPU where there are fewer.  Most of a test's time is
+    ROS nodes starting and talking, not computing: two at once fill two cores; more would
+    crowd the real-time tests' processes."""
+    return max(1, min(2, os.cpu_count() or 1))
 
 
 def pytest_terminal_summary(terminalreporter):

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import threading
@@ -12,12 +13,15 @@ import pytest
 from std_msgs.msg import String
 
 from foznn_planner.harness import (
+    DOMAIN_SLICE_VARIABLE,
     MessageQueue,
     NodeProcess,
     RosClient,
+    domain_slice,
     isolated_env,
     node_command,
     param_arg,
+    python_json,
 )
 
 pytestmark = pytest.mark.ros
@@ -30,6 +34,31 @@ def test_isolated_env_picks_a_private_domain_and_localhost():
     assert env["AMENT_PREFIX_PATH"] == sys.prefix and env["PATH"] == "/usr/bin"
     kept = isolated_env(42, base={"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})
     assert kept["ROS_DOMAIN_ID"] == "42" and kept["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+
+
+def test_parallel_test_workers_draw_their_domains_from_disjoint_shares():
+    """Two pytest-xdist workers (and the processes they start) never share a random domain:
+    each draws all of its own share, and only that, before any id repeats."""
+    code = (
+        "import json; from foznn_planner.harness import random_domain_id as r; "
+        "print(json.dumps([r() for _ in range(60)]))"
+    )
+
+    def draws_with(share: str) -> list[int]:
+        return python_json(code, env={**os.environ, DOMAIN_SLICE_VARIABLE: share})
+
+    draws = [draws_with(f"{i}/2") for i in range(2)]
+    first = [set(d[:50]) for d in draws]
+    assert first[0] == set(range(1, 101, 2)) and first[1] == set(range(2, 101, 2))
+    assert set(draws[0][50:]) <= first[0] and set(draws[1][50:]) <= first[1]
+    assert len(set(draws_with(""))) == 60 and max(draws_with("")) > 50  # from all 100 ids
+    assert domain_slice("1/3") == (1, 3)
+    worker = os.environ.get("PYTEST_XDIST_WORKER")  # this suite's own share (conftest)
+    if worker:
+        count = int(os.environ["PYTEST_XDIST_WORKER_COUNT"])
+        assert domain_slice(os.environ[DOMAIN_SLICE_VARIABLE]) == (int(worker[2:]), count)
+    for text in (None, "", "3/3", "x/2", "1", "0/0", "0/101"):
+        assert domain_slice(text) == (0, 1), text
 
 
 def test_param_overrides_keep_their_ros_types():
