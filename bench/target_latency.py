@@ -25,7 +25,10 @@ two at once, the older superseded before any tick.)  Per target:
 
 and the flange's distance to the target at each status (steady: from 3 s after the first
 target to the last one; after it the planner extrapolates the last target for its timeout,
-then holds it).  Prints p50, p99 and max of each.
+then holds it).  Prints p50, p99 and max of each, then the hypervisor's steal during the run
+(``bench/steal.py``: the CPU time the host of this shared VM gave to others) and how many of
+the targets slower than ``--slow-ms`` (default 2, the issue's bound) had steal counted around
+their time, beside the same share for the others.
 
 The planner runs with ``telemetry_rate: 100`` unless ``--planner-param`` says otherwise: its
 status at 100 Hz and at every tick that takes up a new target, which is all this measures.
@@ -121,6 +124,12 @@ def main(argv: list[str] | None = None) -> int:
         default=250,
         help="targets of the floor run before the planner's (0: none)",
     )
+    p.add_argument(
+        "--slow-ms",
+        type=float,
+        default=2.0,
+        help="a target slower than this to its command [ms] is set beside the host's steal",
+    )
     p.add_argument("--role", choices=("main", "floor"), default="main", help=argparse.SUPPRESS)
     p.add_argument("--seconds", type=float, default=10.0, help=argparse.SUPPRESS)
     p.add_argument("--realtime", default="off", help=argparse.SUPPRESS)
@@ -175,7 +184,10 @@ def main(argv: list[str] | None = None) -> int:
             str(params.get("realtime", "off")),
         )
     publisher_argv += ["--wait-subscribers", "2"]  # the planner and this process
-    with planner_on_fake_arm(params, env=env) as g:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))  # steal.py next to this file
+    from steal import StealSampler
+
+    with planner_on_fake_arm(params, env=env) as g, StealSampler() as steal:
         node = g.ros.node
         node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, 1000)
         targets = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -261,6 +273,23 @@ def main(argv: list[str] | None = None) -> int:
     if steady:
         mm = [1e3 * d for d in steady]
         stats("flange distance to the last target (steady, while the stream runs)", mm, "mm")
+    print(steal.summary())
+    if steal.windows:  # the slow targets beside the host's steal at their time
+        late = [
+            steal.stolen_between(written[k], published[k][0])
+            for k in stamps
+            if k in published and published[k][0] - written[k] > args.slow_ms * 1e-3
+        ]
+        rest = [
+            steal.stolen_between(written[k], published[k][0])
+            for k in stamps
+            if k in published and published[k][0] - written[k] <= args.slow_ms * 1e-3
+        ]
+        print(
+            f"  targets over {args.slow_ms:g} ms to their command: {len(late)}, with steal in "
+            f"their windows {sum(late)}; the others: {len(rest)}, with steal in theirs "
+            f"{sum(rest)} ({100.0 * sum(rest) / max(len(rest), 1):.0f} %)"
+        )
     return 0
 
 

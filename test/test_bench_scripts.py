@@ -9,6 +9,7 @@ import math
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -91,3 +92,35 @@ def test_node_overhead_times_the_node_around_the_core_tick() -> None:
     # the node's tick holds the core's step, and the overhead is what is left of it
     assert 0.0 < rows["core"] < rows["node"], text
     assert "listener: yes" in text and "tracking error max" in text, text
+
+
+def test_target_latency_reports_the_latency_the_floor_and_the_steal() -> None:
+    text = run_script(
+        "bench/target_latency.py", "--count", "60", "--floor-count", "30", timeout=180.0
+    )
+    for name in ("target -> command", "in-node arrival -> tick", "floor: the same stream"):
+        line = next(x for x in text.splitlines() if x.startswith(name))
+        p50, p99 = (float(v) for v in re.findall(r"p(?:50|99) ([0-9.]+)", line))
+        assert 0.0 < p50 <= p99 < 1e3, line
+    assert re.search(r"in the status (\d+)", text) and "hypervisor steal" in text
+    if "not measured" not in text:  # a Linux /proc/stat: the slow targets set beside it
+        assert re.search(r"targets over 2 ms to their command: \d+, with steal", text)
+
+
+def test_steal_sampler_reads_the_counters_and_matches_intervals_to_windows() -> None:
+    sys.path.insert(0, str(ROOT / "bench"))
+    from steal import StealSampler, read_counters
+
+    stat = "cpu  10 1 5 100 2 0 1 7 0 0\ncpu0 5 0 2 50 1 0 0 3 0 0\nintr 1\n"
+    assert read_counters(stat) == (7, 126)  # steal, the sum of the first eight
+    assert read_counters("cpu  1 2 3\n") is None and read_counters("intr 1\n") is None
+    sampler = StealSampler(period=0.02)
+    sampler.windows = [(10.00, 0, 4), (10.02, 1, 4), (10.04, 0, 4), (10.10, 0, 4)]
+    assert sampler.share() == 1 / 16 and sampler.windows_with_steal() == 0.25
+    assert sampler.stolen_between(10.005, 10.006)  # its window (ends 10.02) saw steal
+    assert sampler.stolen_between(10.03, 10.031)  # one period after it: still matched
+    assert not sampler.stolen_between(10.08, 10.09)  # only windows without steal near it
+    with StealSampler(period=0.01) as live:  # the thread samples this machine
+        time.sleep(0.1)
+    assert not live.available or 3 <= len(live.windows) <= 12
+    assert 0.0 <= live.share() <= 1.0 and live.summary()
