@@ -20,22 +20,55 @@ value syntax), for instance ``--planner-param telemetry_rate:=100 --planner-para
 Numbers depend on the machine and on what else runs on it: the load average is printed, and
 the bare rclpy round trip (:mod:`rclpy_roundtrip`: JointState out, JointTrajectoryPoint back,
 EventsExecutor on both sides, our topics and QoS) is measured in the same run, just before the
-loop, so that the loop's figures read as ratios to what any Python loop can reach here.
+loop, so that the loop's figures read as ratios to what any Python loop can reach here.  When
+the planner runs with ``realtime: auto`` and a ``realtime_idle_latency`` >= 0 (the default, 0:
+idle CPUs poll while it runs), the bare round trip runs a second time with that request held,
+and the loop is compared with both: the brief's bare floor and the floor under the same kernel
+setting.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
+import struct
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from rclpy_roundtrip import measure as bare_round_trip
 
+from foznn_planner.realtime import CPU_LATENCY_DEVICE
 from sim_bridge.demo import parse_param, run_demo
+
+
+@contextlib.contextmanager
+def _idle_latency(microseconds: int) -> Iterator[bool]:
+    """Hold the kernel's CPU latency request (PM QoS, as the nodes' ``realtime_idle_latency``
+    does) while the block runs; yields whether it was granted."""
+    try:
+        fd: int | None = os.open(CPU_LATENCY_DEVICE, os.O_WRONLY)
+        os.write(fd, struct.pack("i", int(microseconds)))
+    except OSError:
+        fd = None
+    try:
+        yield fd is not None
+    finally:
+        if fd is not None:
+            os.close(fd)
+
+
+def _nodes_idle_latency(params: dict) -> int | None:
+    """The CPU latency [us] the planner requests with these parameters (``realtime: auto`` and
+    ``realtime_idle_latency`` >= 0, default 0), or None."""
+    if params.get("realtime", "off") != "auto":
+        return None
+    value = int(params.get("realtime_idle_latency", 0))
+    return value if value >= 0 else None
 
 
 def _ms(stats: dict, key: str) -> str:
@@ -67,6 +100,12 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     extra, bridge_extra = dict(args.planner_param), dict(args.bridge_param)
     bare = bare_round_trip(args.bare_seconds) if args.bare_seconds > 0 else None
+    # the same bare round trip with the CPU latency request the planner will hold (its
+    # realtime_idle_latency): the floor under the same kernel setting as the loop
+    idle, bare_idle = _nodes_idle_latency(extra), None
+    if bare is not None and idle is not None:
+        with _idle_latency(idle) as granted:
+            bare_idle = bare_round_trip(args.bare_seconds) if granted else None
     out = args.out or Path(tempfile.mkdtemp(prefix="foznn_rt_"))
     load_before = os.getloadavg()
     code, s = run_demo(
@@ -127,6 +166,16 @@ def main(argv: list[str] | None = None) -> int:
             ("bare: within 1 ms / periods on time [%]",
              f"{100 * bare['within_1ms_share']:.2f} / {100 * bare['period_on_time_share']:.2f}"),
         ]  # fmt: skip
+    if bare_idle is not None:
+        rows += [
+            (f"bare, CPU latency {idle} us held (as the planner): p50 / p99 [ms]",
+             f"{1e3 * bare_idle['latency_p50_s']:.2f} / {1e3 * bare_idle['latency_p99_s']:.2f}"),
+            ("loop p99 / that bare p99",
+             f"{lat['p99'] / bare_idle['latency_p99_s']:.2f}"),
+            ("that bare: within 1 ms / periods on time [%]",
+             f"{100 * bare_idle['within_1ms_share']:.2f} / "
+             f"{100 * bare_idle['period_on_time_share']:.2f}"),
+        ]  # fmt: skip
     width = max(len(r[0]) for r in rows)
     for name, value in rows:
         print(f"{name:<{width}}  {value}")
@@ -134,7 +183,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         args.json.write_text(
             json.dumps(
-                {"load_average": [load_before, load_after], "summary": s, "bare": bare},
+                {
+                    "load_average": [load_before, load_after],
+                    "summary": s,
+                    "bare": bare,
+                    "bare_idle_latency": bare_idle,
+                },
                 indent=2,
                 default=str,
             )

@@ -80,7 +80,7 @@ def _floor_subscriber(seconds: float, realtime: str) -> None:
         hops.append(time.time() - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec))
 
     node.create_subscription(PointStamped, TARGET_POINT_TOPIC, on_target, qos_profile_sensor_data)
-    apply_realtime(realtime, 80, -1)
+    apply_realtime(realtime, 80, -1, 0)  # (the planner's defaults with realtime: auto)
     executor = EventsExecutor()
     executor.add_node(node)
     end = time.monotonic() + seconds

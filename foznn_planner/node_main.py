@@ -77,21 +77,25 @@ def init_ros(args: list[str], node_name: str) -> threading.Event | None:
 
 
 def enter_realtime(node: Any, values: dict[str, Any]) -> None:
-    """Once, after start-up, on the thread that will spin ``node``: ``realtime`` (CPU affinity
-    and SCHED_FIFO, :func:`~foznn_planner.realtime.apply_realtime`; each outcome logged, a
-    refusal as a warning) and ``garbage_collection`` ("scheduled": freeze what start-up built,
-    automatic collection off, one collection a second from a steady-clock timer of the node,
-    so between its callbacks).
+    """Once, after start-up, on the thread that will spin ``node``: ``realtime`` (CPU affinity,
+    SCHED_FIFO and the CPU idle latency, :func:`~foznn_planner.realtime.apply_realtime`; each
+    outcome logged, a refusal as a warning) and ``garbage_collection`` ("scheduled": freeze
+    what start-up built, automatic collection off, one collection a second from a steady-clock
+    timer of the node, so between its callbacks).
 
     Args:
         node: an rclpy Node; values: its parameters by name (``realtime``,
-            ``realtime_priority``, ``realtime_cpu``, ``garbage_collection``).
+            ``realtime_priority``, ``realtime_cpu``, ``realtime_idle_latency``,
+            ``garbage_collection``).
     """
     from rclpy.clock import Clock, ClockType
 
     logger = node.get_logger()
     for applied, line in apply_realtime(
-        values["realtime"], int(values["realtime_priority"]), int(values["realtime_cpu"])
+        values["realtime"],
+        int(values["realtime_priority"]),
+        int(values["realtime_cpu"]),
+        int(values["realtime_idle_latency"]),
     ):
         if applied:
             logger.info(f"realtime: {line}")

@@ -12,11 +12,14 @@ the process as it was, and the refusal comes back as a line for the node's log.
   a thread whose sleep ended waits at most about that long for a thread running Python
   code, instead of the default 5 ms -- the simulator's control thread shares the process
   with its executor and its MCAP writer);
+  and, with ``idle_latency_us`` >= 0, ask the kernel's PM QoS for that CPU wake-up latency
+  (``/dev/cpu_dma_latency``, held while the process runs): at 0 an idle CPU polls instead of
+  halting, so the next tick starts on a CPU that did not sleep (as ``cyclictest`` does);
 * :func:`quiet_garbage_collector` -- collect once, freeze what start-up built (``gc.freeze``)
   and turn automatic collection off; the node then calls :func:`collect_garbage` from a slow
   timer, between ticks, so a collection never lands inside a tick.
 
-Both nodes declare the same four parameters, :func:`realtime_parameters` (one definition for
+Both nodes declare the same five parameters, :func:`realtime_parameters` (one definition for
 the two parameter tables).  No ROS imports: the functions are tested in-process.
 """
 
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import gc
 import os
+import struct
 import sys
 import threading
 import time
@@ -37,6 +41,7 @@ __all__ = [
     "collect_garbage",
     "quiet_garbage_collector",
     "realtime_parameters",
+    "request_idle_latency",
 ]
 
 #: values of the nodes' ``realtime`` parameter
@@ -45,12 +50,17 @@ REALTIME_MODES = ("off", "auto")
 SWITCH_INTERVAL_S = 2e-4
 #: values of the nodes' ``garbage_collection`` parameter
 GARBAGE_COLLECTION_MODES = ("scheduled", "automatic")
+#: the kernel's PM QoS interface for the CPU wake-up latency (Linux): a request holds while
+#: its file stays open, and the kernel honours the smallest one of all processes
+CPU_LATENCY_DEVICE = "/dev/cpu_dma_latency"
+_LATENCY_REQUEST: list[int] = []  # the open request's file descriptor (this process's life)
 
 
 def realtime_parameters(cpu_default: int, group: str = "") -> tuple[ParamSpec, ...]:
     """The parameters :func:`~foznn_planner.node_main.enter_realtime` reads, read-only (set at
     start): ``realtime``, ``realtime_priority``, ``realtime_cpu`` (default ``cpu_default``, an
-    index into the allowed CPUs) and ``garbage_collection``; ``group``: their docs heading."""
+    index into the allowed CPUs), ``realtime_idle_latency`` and ``garbage_collection``;
+    ``group``: their docs heading."""
     other = "the simulator's default is the first" if cpu_default < 0 else "the planner's: -1"
     return (
         ParamSpec(
@@ -58,8 +68,9 @@ def realtime_parameters(cpu_default: int, group: str = "") -> tuple[ParamSpec, .
             "string",
             "off",
             "auto: pin the process's threads to one CPU and run the executor thread "
-            "SCHED_FIFO where the system permits (a refusal is logged, never fatal), and a "
-            "0.2 ms interpreter thread switch interval; off: the default scheduler",
+            "SCHED_FIFO where the system permits (a refusal is logged, never fatal), a "
+            "0.2 ms interpreter thread switch interval and the CPU idle latency "
+            "realtime_idle_latency; off: the default scheduler",
             group=group,
             read_only=True,
             choices=REALTIME_MODES,
@@ -86,6 +97,20 @@ def realtime_parameters(cpu_default: int, group: str = "") -> tuple[ParamSpec, .
             read_only=True,
         ),
         ParamSpec(
+            "realtime_idle_latency",
+            "integer",
+            0,
+            "with realtime: auto, the CPU wake-up latency requested from the kernel "
+            f"({CPU_LATENCY_DEVICE}, held while the node runs; needs root, a refusal is "
+            "logged): 0 = idle CPUs poll instead of sleeping, so a tick never starts on a CPU "
+            "waking up (costs power, and on a VM host CPU time); -1 = no request",
+            unit="us",
+            group=group,
+            minimum=-1,
+            maximum=2_000_000_000,
+            read_only=True,
+        ),
+        ParamSpec(
             "garbage_collection",
             "string",
             "scheduled",
@@ -105,7 +130,9 @@ def _allowed_cpus() -> list[int]:
     return sorted(os.sched_getaffinity(0))
 
 
-def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[tuple[bool, str]]:
+def apply_realtime(
+    mode: str, priority: int = 80, cpu: int = -1, idle_latency_us: int = -1
+) -> list[tuple[bool, str]]:
     """Pin the calling thread to one CPU and schedule it SCHED_FIFO, where the system permits.
 
     Args:
@@ -114,6 +141,8 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[tuple[b
         cpu: which of the CPUs the process may run on, as a Python index into their sorted
             list: 0 the first, -1 the last (the planner takes the last, the simulator the
             first, so that the two stay apart on a 2-core machine).
+        idle_latency_us: the CPU wake-up latency [us] to request (:func:`request_idle_latency`);
+            -1: none.
 
     Returns:
         (applied, line) per setting: whether it took effect, and what was applied or why not
@@ -169,6 +198,8 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[tuple[b
                     "rtprio limit); default scheduler",
                 )
             )
+    if int(idle_latency_us) >= 0:
+        lines.append(request_idle_latency(int(idle_latency_us)))
     before = sys.getswitchinterval()
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     lines.append(
@@ -179,6 +210,44 @@ def apply_realtime(mode: str, priority: int = 80, cpu: int = -1) -> list[tuple[b
         )
     )
     return lines
+
+
+def request_idle_latency(microseconds: int) -> tuple[bool, str]:
+    """Ask the kernel (PM QoS, :data:`CPU_LATENCY_DEVICE`) to keep every CPU's wake-up latency
+    at or below ``microseconds`` [us] while this process runs: the request is this process's
+    open file, released when it exits (a second call replaces the first).  At 0 the idle
+    governor keeps to its polling state: the CPU spins in the kernel's idle loop until work
+    comes, where it would halt (on a VM the host then takes the virtual CPU away and hands it
+    back late, and cold).  Returns (applied, line for the log); a system without the device,
+    or a user without the permission (root), leaves the CPUs as they were.
+
+    Measured (2-core VM, cpuidle driver haltpoll, ``Planner.step`` paced at 1 kHz on a kinematic
+    plant, alternating runs): p99 136-155 us without the request and 75-88 us with 0, median
+    40-57 us against 20-42 us; back to back (no idle between ticks) 17-24 us either way.
+    """
+    value = struct.pack("i", int(microseconds))
+    try:
+        if _LATENCY_REQUEST:
+            os.write(_LATENCY_REQUEST[0], value)
+        else:
+            fd = os.open(CPU_LATENCY_DEVICE, os.O_WRONLY | os.O_CLOEXEC)
+            try:
+                os.write(fd, value)
+            except OSError:
+                os.close(fd)
+                raise
+            _LATENCY_REQUEST.append(fd)
+    except OSError as err:
+        return (
+            False,
+            f"CPU idle latency: {CPU_LATENCY_DEVICE} refused ({err.strerror or err}; needs root "
+            "and Linux PM QoS); CPUs left as they were",
+        )
+    return (
+        True,
+        f"CPU idle latency: {int(microseconds)} us requested from {CPU_LATENCY_DEVICE} (held "
+        "while this process runs" + ("; idle CPUs poll)" if microseconds == 0 else ")"),
+    )
 
 
 def _pin_other_threads(cpu: int) -> int:
