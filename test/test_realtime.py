@@ -88,24 +88,10 @@ def test_the_quiet_collector_collects_only_when_asked():
     assert r["after"] == 2000 and r["took"] >= 0.0
 
 
-def _cpu_latency_request() -> int | None:
-    """The kernel's current CPU latency target [us] (the smallest request of all processes),
-    or None where it cannot be read here."""
-    import struct
-
-    from foznn_planner.realtime import CPU_LATENCY_DEVICE
-
-    try:
-        with open(CPU_LATENCY_DEVICE, "rb") as f:
-            return struct.unpack("i", f.read(4))[0]
-    except OSError:
-        return None
-
-
 def test_auto_requests_the_idle_latency_while_the_process_runs_or_reports_why_not():
-    """``realtime_idle_latency`` 0: idle CPUs poll while the node runs, and no longer after.
-    Where the device is missing or not permitted, the refusal is one line and nothing else
-    changes."""
+    """``realtime_idle_latency`` 0: the kernel's CPU latency target is 0 (idle CPUs poll) while
+    the process runs.  Where the device is missing or not permitted, the refusal is one line
+    and nothing else changes."""
     code = (
         "import json, struct, sys, os\n"
         "from foznn_planner.realtime import CPU_LATENCY_DEVICE, apply_realtime\n"
@@ -117,14 +103,13 @@ def test_auto_requests_the_idle_latency_while_the_process_runs_or_reports_why_no
         "    now = None\n"
         "print(json.dumps({'results': results, 'now': now}))\n"
     )
-    before = _cpu_latency_request()
     r = python_json(code, "0")
     lines = [(a, line) for a, line in r["results"] if line.startswith("CPU idle latency")]
     assert len(lines) == 1, r
     applied, line = lines[0]
-    if applied:  # held while the child ran: the kernel's target was 0 then
+    if applied:  # held while the child ran: the kernel's target was 0 then (the kernel drops
+        # the request with the child's file; another worker's node may hold one meanwhile)
         assert r["now"] == 0 and "0 us requested" in line and "idle CPUs poll" in line, r
-        assert _cpu_latency_request() == before  # released with the child (no other holder)
     else:
         assert "refused" in line and "left as they were" in line, r
     none = python_json(code, "-1")  # -1: no request, no line
