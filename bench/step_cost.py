@@ -12,7 +12,9 @@ whole tick (set_measurement + step), and tabulated; then each part of both steps
 the same tick on the time-scaled problem (TimeScaledTVQP, the planner's default problem) and a
 whole Planner.step with the default configuration (time scaling, 1 kHz clover, kinematic plant),
 in wall time and in the thread's CPU time (robust on a shared machine), and paced at one
-tick per millisecond (sleeping between ticks, as the node's timer does).
+tick per millisecond (sleeping between ticks, as the node's timer does), and paced again with
+the CPU idle-latency request of the nodes' ``realtime_idle_latency`` (0 us) held where the
+system permits it (root): idle CPUs poll between the ticks.
 Prints median and p99 in microseconds.
 
     python bench/step_cost.py [--steps 20000] [--json OUT.json]
@@ -416,6 +418,18 @@ def main() -> int:
                 time_planner(min(args.steps, 5000), warmup=500, paced=True),
             )
         )
+        # the same with the nodes' realtime_idle_latency request (0 us) held: idle CPUs poll
+        # between the ticks (last: the request holds until this process exits)
+        from foznn_planner.realtime import request_idle_latency
+
+        if request_idle_latency(0)[0]:
+            rows.append(
+                _row(
+                    name,
+                    "Planner.step, one tick per 1 ms, CPU idle latency 0 held (idle CPUs poll)",
+                    time_planner(min(args.steps, 5000), warmup=500, paced=True),
+                )
+            )
     width = max(len(r["what"]) for r in rows)
     current = None
     for r in rows:
