@@ -25,7 +25,11 @@ two at once, the older superseded before any tick.)  Per target:
 
 and the flange's distance to the target at each status (steady: from 3 s after the first
 target to the last one; after it the planner extrapolates the last target for its timeout,
-then holds it).  Prints p50, p99 and max of each, then the hypervisor's steal during the run
+then holds it).  Prints p50, p99 and max of each.  Beside the planner (``--beside``, the
+default) a bare subscriber process on the same stream, at the default scheduler, notes each
+target's hop to it at the same instant: of the targets whose hop and tick to the planner took
+longer than the bound less one period, how many were as late to it says whether the machine or
+the planner held them.  Then the hypervisor's steal during the run
 (``bench/steal.py``: the CPU time the host of this shared VM gave to others) and how many of
 the targets slower than ``--slow-ms`` (default 2, the issue's bound) had steal counted around
 their time, beside the same share for the others.
@@ -62,8 +66,8 @@ import numpy as np
 def _floor_subscriber(seconds: float, realtime: str) -> None:
     """The floor's receiving side: a bare node that only notes, per target, the wall time from
     its header stamp to its callback (EventsExecutor, the planner's QoS and, with ``realtime``
-    "auto", its CPU and SCHED_FIFO setting); prints them [s] as one JSON list when the
-    stream ends."""
+    "auto", its CPU and SCHED_FIFO setting); prints them as one JSON list of [stamp [s], hop
+    [s]] when the stream ends (2 s without a target) or after ``seconds``."""
     import rclpy
     from geometry_msgs.msg import PointStamped
     from rclpy.experimental import EventsExecutor
@@ -74,36 +78,53 @@ def _floor_subscriber(seconds: float, realtime: str) -> None:
 
     rclpy.init()
     node = rclpy.create_node("target_floor")
-    hops: list[float] = []
+    hops: list[tuple[float, float]] = []
+
+    last = [math.inf]  # monotonic time of the last target
 
     def on_target(msg: PointStamped) -> None:
-        hops.append(time.time() - (msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec))
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        hops.append((stamp, time.time() - stamp))
+        last[0] = time.monotonic()
 
     node.create_subscription(PointStamped, TARGET_POINT_TOPIC, on_target, qos_profile_sensor_data)
     apply_realtime(realtime, 80, -1, 0)  # (the planner's defaults with realtime: auto)
     executor = EventsExecutor()
     executor.add_node(node)
     end = time.monotonic() + seconds
-    while time.monotonic() < end:
+    while time.monotonic() < end and not time.monotonic() - last[0] > 2.0:  # (stream over)
         executor.spin_once(timeout_sec=0.1)
     print(json.dumps(hops))
     node.destroy_node()
     rclpy.try_shutdown()
 
 
+def _start_floor(env: dict, seconds: float, realtime: str) -> subprocess.Popen:
+    """A bare subscriber process (:func:`_floor_subscriber`) on the targets for ``seconds``."""
+    script = str(Path(__file__).resolve())
+    argv = [sys.executable, script, "--role", "floor", "--seconds", str(seconds)]
+    return subprocess.Popen(argv + ["--realtime", realtime], env=env, stdout=subprocess.PIPE)
+
+
+def _floor_hops(sink: subprocess.Popen, timeout: float) -> dict[float, float]:
+    """The bare subscriber's target stamp [s] -> its stamp -> callback time [s]."""
+    out, _ = sink.communicate(timeout=timeout)
+    if sink.returncode != 0:
+        raise RuntimeError(f"the floor subscriber failed (exit {sink.returncode})")
+    return {stamp: hop for stamp, hop in json.loads(out.decode().strip().splitlines()[-1])}
+
+
 def _floor(publisher_argv: list[str], env: dict, seconds: float, realtime: str) -> list[float]:
     """The same target stream into a bare subscriber instead of the planner: its stamp ->
     callback times [s], the floor of the DDS hop at this stream's rate on this machine."""
-    script = str(Path(__file__).resolve())
-    argv = [sys.executable, script, "--role", "floor", "--seconds", str(seconds + 6.0)]
-    sink = subprocess.Popen(argv + ["--realtime", realtime], env=env, stdout=subprocess.PIPE)
+    sink = _start_floor(env, seconds + 6.0, realtime)
     source = subprocess.run(
         publisher_argv, env=env, capture_output=True, text=True, timeout=seconds + 60.0
     )
-    out, _ = sink.communicate(timeout=seconds + 60.0)
-    if source.returncode != 0 or sink.returncode != 0:
+    hops = _floor_hops(sink, seconds + 60.0)
+    if source.returncode != 0:
         raise RuntimeError(f"the floor run failed: {source.stderr[-2000:]}")
-    return json.loads(out.decode().strip().splitlines()[-1])
+    return list(hops.values())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -129,6 +150,13 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         default=2.0,
         help="a target slower than this to its command [ms] is set beside the host's steal",
+    )
+    p.add_argument(
+        "--beside",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="a bare subscriber on the same stream during the planner's run: each target's "
+        "hop to it beside the planner's (--no-beside: none)",
     )
     p.add_argument("--role", choices=("main", "floor"), default="main", help=argparse.SUPPRESS)
     p.add_argument("--seconds", type=float, default=10.0, help=argparse.SUPPRESS)
@@ -183,11 +211,16 @@ def main(argv: list[str] | None = None) -> int:
             args.floor_count / args.rate,
             str(params.get("realtime", "off")),
         )
-    publisher_argv += ["--wait-subscribers", "2"]  # the planner and this process
+    # the planner, this process and (--beside) a bare subscriber during the planner's run
+    publisher_argv += ["--wait-subscribers", "3" if args.beside else "2"]
     sys.path.insert(0, str(Path(__file__).resolve().parent))  # steal.py next to this file
     from steal import StealSampler
 
+    beside: dict[float, float] = {}
     with planner_on_fake_arm(params, env=env) as g, StealSampler() as steal:
+        # the bare subscriber beside the planner (default scheduler: not on the planner's CPU
+        # at SCHED_FIFO), so each target's hop to it is known at the same instant
+        sink = _start_floor(env, duration + 30.0, "off") if args.beside else None
         node = g.ros.node
         node.create_subscription(Float64MultiArray, STATUS_TOPIC, on_status, 1000)
         targets = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -198,6 +231,8 @@ def main(argv: list[str] | None = None) -> int:
         time.sleep(0.2)
         with g.status._cond:
             msgs, times = list(g.status.messages), list(g.status.times)
+        if sink is not None:  # (it ends 2 s after the stream)
+            beside = _floor_hops(sink, 40.0)
     if source.returncode != 0:
         print(source.stderr[-2000:], file=sys.stderr)
         return 1
@@ -273,6 +308,27 @@ def main(argv: list[str] | None = None) -> int:
     if steady:
         mm = [1e3 * d for d in steady]
         stats("flange distance to the last target (steady, while the stream runs)", mm, "mm")
+    if beside:  # the same targets' hop to a bare subscriber at the same time
+        pairs = [
+            (stamped[j], 1e3 * beside[k])
+            for j, k in enumerate(k for k in stamps if k in published and k in first)
+            if k in beside
+        ]
+        stats(
+            "beside: the same targets' header stamp -> a bare subscriber's callback, during "
+            "the planner's run",
+            [b for _, b in pairs],
+            "ms",
+        )
+        # over the bound less the longest wait for a tick: the hop and the tick alone
+        bound = args.slow_ms - 1e3 / float(params.get("rate", 1000.0))
+        slow = [b for a, b in pairs if a > bound]
+        print(
+            f"  targets whose hop + tick took over {bound:g} ms (the bound less one period): "
+            f"{len(slow)} of {len(pairs)}; of them over {bound:g} ms to the bare subscriber "
+            f"too: {sum(b > bound for b in slow)}; of the others: "
+            f"{sum(b > bound for a, b in pairs if a <= bound)}"
+        )
     print(steal.summary())
     if steal.windows:  # the slow targets beside the host's steal at their time
         late = [

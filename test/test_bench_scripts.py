@@ -98,11 +98,17 @@ def test_target_latency_reports_the_latency_the_floor_and_the_steal() -> None:
     text = run_script(
         "bench/target_latency.py", "--count", "60", "--floor-count", "30", timeout=180.0
     )
-    for name in ("target -> command", "in-node arrival -> tick", "floor: the same stream"):
+    for name in (
+        "target -> command",
+        "in-node arrival -> tick",
+        "floor: the same stream",
+        "beside: the same targets",
+    ):
         line = next(x for x in text.splitlines() if x.startswith(name))
         p50, p99 = (float(v) for v in re.findall(r"p(?:50|99) ([0-9.]+)", line))
         assert 0.0 < p50 <= p99 < 1e3, line
     assert re.search(r"in the status (\d+)", text) and "hypervisor steal" in text
+    assert re.search(r"took over 1 ms \(the bound less one period\): \d+ of \d+", text)
     if "not measured" not in text:  # a Linux /proc/stat: the slow targets set beside it
         assert re.search(r"targets over 2 ms to their command: \d+, with steal", text)
 

@@ -115,7 +115,7 @@ def test_foznn_target_waits_for_its_subscribers_before_the_first_row():
 
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from foznn_planner.harness import RosClient, isolated_env
+    from foznn_planner.harness import RosClient, isolated_env, wait_until
     from foznn_planner.target_publisher import build_stream, parser
 
     env = isolated_env()
@@ -130,7 +130,9 @@ def test_foznn_target_waits_for_its_subscribers_before_the_first_row():
         targets = ros.subscribe(TARGET_POINT_TOPIC, PointStamped, qos=deep)
         done = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=60.0)
         assert done.returncode == 0, done.stderr
-        time.sleep(0.2)
+        # the rows on the way to this client's reader (its executor thread lags on a loaded
+        # machine: a fixed 0.2 s wait saw 23 of 26 there)
+        wait_until(lambda: len(targets) >= len(rows) - 1, 10.0)
         got = np.array([[m.point.x, m.point.y, m.point.z] for m in targets.snapshot()])
     assert len(got) >= len(rows) - 1, done.stderr
     # the stream's first rows arrived (without the wait the reader got none of them)
