@@ -36,6 +36,7 @@ __all__ = [
     "JointStateReader",
     "JointStateValues",
     "cdr_length",
+    "cdr_padding",
     "serialize_exact",
 ]
 
@@ -59,26 +60,37 @@ _BASIC_SIZES = {
 }
 
 
-_Sizer = Callable[[Any, int], int]
+#: ``f(value, pos, pads) -> end``; ``pads``: None, or a list that gets the (start, end) of each
+#: alignment padding on the way
+_Sizer = Callable[[Any, int, "list[tuple[int, int]] | None"], int]
 _CLASS_SIZERS: dict[type, _Sizer] = {}
 
 
+def _align(pos: int, align: int, pads: list[tuple[int, int]] | None) -> int:
+    """``pos`` moved up to a multiple of ``align`` (noting the skipped bytes in ``pads``)."""
+    skip = (-pos) % align
+    if skip and pads is not None:
+        pads.append((pos, pos + skip))
+    return pos + skip
+
+
 def _make_sizer(slot: Any) -> _Sizer:
-    """``f(value, pos) -> end``: where a value of rosidl type ``slot`` ends when serialised at
-    ``pos`` (offset after the 4-byte encapsulation header) in XCDR1 (classic CDR: alignment
-    = size, 8 for 64-bit types)."""
+    """``f(value, pos, pads) -> end``: where a value of rosidl type ``slot`` ends when
+    serialised at ``pos`` (offset after the 4-byte encapsulation header) in XCDR1 (classic CDR:
+    alignment = size, 8 for 64-bit types); the alignment padding skipped on the way goes into
+    ``pads`` (a list, or None)."""
     from rosidl_parser import definition as d
 
     if isinstance(slot, d.BasicType):
         size = _BASIC_SIZES[slot.typename]
         align = min(size, 8)
-        return lambda value, pos: pos + (-pos) % align + size
+        return lambda value, pos, pads: _align(pos, align, pads) + size
     if isinstance(slot, d.AbstractWString):
-        return lambda value, pos: pos + (-pos) % 4 + 4 + 4 * len(value)
+        return lambda value, pos, pads: _align(pos, 4, pads) + 4 + 4 * len(value)
     if isinstance(slot, d.AbstractString):
-        return lambda value, pos: pos + (-pos) % 4 + 5 + len(value.encode("utf-8"))
+        return lambda value, pos, pads: _align(pos, 4, pads) + 5 + len(value.encode("utf-8"))
     if isinstance(slot, d.NamespacedType):
-        return lambda value, pos: _class_sizer(type(value))(value, pos)
+        return lambda value, pos, pads: _class_sizer(type(value))(value, pos, pads)
     if isinstance(slot, d.AbstractNestedType):
         sequence = isinstance(slot, d.AbstractSequence)
         inner = slot.value_type
@@ -86,22 +98,22 @@ def _make_sizer(slot: Any) -> _Sizer:
             size = _BASIC_SIZES[inner.typename]
             align = min(size, 8)
 
-            def basic_items(value: Any, pos: int) -> int:
+            def basic_items(value: Any, pos: int, pads: list[tuple[int, int]] | None) -> int:
                 if sequence:
-                    pos += (-pos) % 4 + 4
+                    pos = _align(pos, 4, pads) + 4
                 count = len(value)
                 if count == 0:
                     return pos
-                return pos + (-pos) % align + size * count
+                return _align(pos, align, pads) + size * count
 
             return basic_items
         item_sizer = _make_sizer(inner)
 
-        def items(value: Any, pos: int) -> int:
+        def items(value: Any, pos: int, pads: list[tuple[int, int]] | None) -> int:
             if sequence:
-                pos += (-pos) % 4 + 4
+                pos = _align(pos, 4, pads) + 4
             for item in value:
-                pos = item_sizer(item, pos)
+                pos = item_sizer(item, pos, pads)
             return pos
 
         return items
@@ -116,9 +128,9 @@ def _class_sizer(cls: type) -> _Sizer:
             for name, slot in zip(cls.__slots__, cls.SLOT_TYPES, strict=False)
         ]
 
-        def sizer(value: Any, pos: int) -> int:
+        def sizer(value: Any, pos: int, pads: list[tuple[int, int]] | None) -> int:
             for name, field_sizer in fields:
-                pos = field_sizer(getattr(value, name), pos)
+                pos = field_sizer(getattr(value, name), pos, pads)
             return pos
 
         _CLASS_SIZERS[cls] = sizer
@@ -127,7 +139,16 @@ def _class_sizer(cls: type) -> _Sizer:
 
 def cdr_length(message: Any) -> int:
     """Exact XCDR1 length [bytes] of an rclpy message, with the 4-byte encapsulation header."""
-    return 4 + _class_sizer(type(message))(message, 0)
+    return 4 + _class_sizer(type(message))(message, 0, None)
+
+
+def cdr_padding(message: Any) -> tuple[int, ...]:
+    """The positions [bytes, from the start of the encapsulation header] of the alignment
+    padding in an rclpy message's XCDR1 bytes: rmw_fastrtps skips them without writing, so
+    its bytes there are whatever its buffer held."""
+    pads: list[tuple[int, int]] = []
+    _class_sizer(type(message))(message, 0, pads)
+    return tuple(4 + i for start, end in pads for i in range(start, end))
 
 
 def serialize_exact(message: Any) -> bytes:
@@ -182,6 +203,10 @@ class CdrTemplate:
             (``deserialize_message``) as ``build`` makes them, at ``serialize_exact``'s length;
             :meth:`encode` then writes the bytes itself, otherwise it builds and serialises
             each message.
+        padding: the positions of the alignment padding (bytes no reader looks at), zero in
+            the template.  rmw_fastrtps skips them without writing, so a serialised message
+            carries whatever its buffer held there; the template's bytes are the same for the
+            same values.
     """
 
     def __init__(
@@ -207,6 +232,10 @@ class CdrTemplate:
         self._spans = [
             (at or 0, (at or 0) + 8 * n) for n, at in zip(self.sizes, array_at, strict=True)
         ]
+        self.padding = cdr_padding(build(arrays, fields))  # (zero here; the same every call)
+        for i in self.padding:
+            if i < len(self._buffer):
+                self._buffer[i] = 0
         self.exact = found and self._check(np.random.default_rng(7))
 
     def _find(self, needle: bytes) -> int | None:

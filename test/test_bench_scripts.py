@@ -126,7 +126,10 @@ def test_steal_sampler_reads_the_counters_and_matches_intervals_to_windows() -> 
     assert sampler.stolen_between(10.005, 10.006)  # its window (ends 10.02) saw steal
     assert sampler.stolen_between(10.03, 10.031)  # one period after it: still matched
     assert not sampler.stolen_between(10.08, 10.09)  # only windows without steal near it
-    with StealSampler(period=0.01) as live:  # the thread samples this machine
-        time.sleep(0.1)
-    assert not live.available or 3 <= len(live.windows) <= 12
+    with StealSampler(period=0.01) as live:  # the thread samples this machine (late when
+        # the machine is busy: wait for its windows, not for a fixed time)
+        deadline = time.monotonic() + 10.0
+        while live.available and len(live.windows) < 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+    assert not live.available or len(live.windows) >= 3
     assert 0.0 <= live.share() <= 1.0 and live.summary()

@@ -14,7 +14,13 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectoryPoint  # noqa: E402
 
 from foznn_planner import cdr  # noqa: E402
-from foznn_planner.cdr import CdrTemplate, JointStateReader, cdr_length, serialize_exact  # noqa: E402
+from foznn_planner.cdr import (  # noqa: E402
+    CdrTemplate,
+    JointStateReader,
+    cdr_length,
+    cdr_padding,
+    serialize_exact,
+)
 
 deserialize_message = rclpy_serialization.deserialize_message
 serialize_message = rclpy_serialization.serialize_message
@@ -127,3 +133,31 @@ def test_a_template_that_fails_its_check_serialises_every_message(monkeypatch):
     assert not template.exact
     arrays, fields = (np.arange(7.0), -np.arange(7.0)), ((5, 6),)
     assert template.encode(arrays, fields) == real(_point(arrays, fields)) + b"\x00"
+
+
+def test_the_padding_is_what_no_reader_looks_at_and_the_template_writes_it_zero():
+    """cdr_padding: changing a byte there leaves the message as it was, changing any byte just
+    before or after a padding run does not (the run is exact); a template's bytes are zero
+    there, whatever rmw_fastrtps's buffer held."""
+    msg = JointState()
+    msg.name = ["j", "joint2", "a_prefix/joint3"]
+    msg.position, msg.velocity, msg.effort = [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [7.0, 8.0, 9.0]
+    data = serialize_exact(msg)
+    padding = cdr_padding(msg)
+    assert padding and max(padding) < len(data) == cdr_length(msg)
+
+    def reads_as_msg(i: int, flip: int) -> bool:
+        changed = bytearray(data)
+        changed[i] ^= flip
+        try:
+            return deserialize_message(bytes(changed), JointState) == msg
+        except RuntimeError:  # (a reader that refuses it: it looked at the byte)
+            return False
+
+    assert all(reads_as_msg(i, 0xFF) for i in padding)
+    # just before each run: a string's NUL or a value's last byte, which a reader does look at
+    assert not any(reads_as_msg(i, 0x01) for i in {i - 1 for i in padding} - set(padding))
+    template = CdrTemplate(_point, (7, 7), ("<iI",))
+    data = template.encode((np.ones(7), np.ones(7)), ((1, 2),))
+    assert template.padding == cdr_padding(_point((np.ones(7), np.ones(7)), ((1, 2),)))
+    assert all(data[i] == 0 for i in template.padding)

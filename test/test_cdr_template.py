@@ -25,12 +25,28 @@ NAME_SETS = [
 ]
 
 
-def _built(names, sec, nanosec, p, v, e) -> bytes:
+def _message(names, sec, nanosec, p, v, e) -> JointState:
     msg = JointState()
     msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
     msg.name = list(names)
     msg.position, msg.velocity, msg.effort = (a.tolist() for a in (p, v, e))
-    return serialize_exact(msg)
+    return msg
+
+
+def _zeroed(data: bytes, msg) -> bytes:
+    """``data`` with the message's alignment padding zeroed: rmw_fastrtps skips those bytes
+    without writing them, so its own bytes there are whatever its buffer held (a loaded run
+    saw 0x40 in one)."""
+    out = bytearray(data)
+    for i in cdr.cdr_padding(msg):
+        out[i] = 0
+    return bytes(out)
+
+
+def _built(names, sec, nanosec, p, v, e) -> bytes:
+    """rclpy's bytes of the message, its padding zeroed (as the template writes it)."""
+    msg = _message(names, sec, nanosec, p, v, e)
+    return _zeroed(serialize_exact(msg), msg)
 
 
 @pytest.mark.parametrize("names", NAME_SETS, ids=lambda n: f"{len(n)} joints, {n[0]!r}")
@@ -45,7 +61,7 @@ def test_the_template_gives_rclpys_bytes_for_any_values(names):
             p, v, e = np.zeros(n), np.full(n, -0.0), np.full(n, np.inf)
         sec, nanosec = int(rng.integers(0, 2**31 - 1)), int(rng.integers(0, 10**9))
         data = encoder.encode(sec, nanosec, p, v, e)
-        assert data == _built(names, sec, nanosec, p, v, e)
+        assert data == _built(names, sec, nanosec, p, v, e)  # the padding zero, as the template's
         back = deserialize_message(data, JointState)
         assert list(back.name) == names
         assert (back.header.stamp.sec, back.header.stamp.nanosec) == (sec, nanosec)
@@ -86,7 +102,11 @@ def test_a_template_that_does_not_reproduce_rclpy_is_not_used(monkeypatch):
     assert not encoder.exact
     # ... and its messages are the middleware's own bytes
     p, v, e = np.arange(7.0), -np.arange(7.0), np.ones(7)
-    assert encoder.encode(5, 6, p, v, e) == _built(NAME_SETS[0], 5, 6, p, v, e) + b"\x00"
+    msg = _message(NAME_SETS[0], 5, 6, p, v, e)
+    assert (
+        _zeroed(encoder.encode(5, 6, p, v, e), msg)
+        == _built(NAME_SETS[0], 5, 6, p, v, e) + b"\x00"
+    )
     clock = Clock()
     clock.clock.sec, clock.clock.nanosec = 5, 6
     assert encoder.clock(5, 6) == serialize_exact(clock) + b"\x00"
