@@ -87,7 +87,11 @@ def test_a_loaded_machine_runs_the_suite_in_one_process():
         command = [sys.executable, SCRIPT, "--duration", "60", "--", sys.executable, "-m"]
         command += ["pytest", "-p", "no:cacheprovider", "test/test_names.py", *args]
         command += ["-k", "nothing_matches_this"]  # (the header and the workers, no test)
-        done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120)
+        # not as a worker of this run's own pytest-xdist (the check skips inside a worker)
+        env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_XDIST")}
+        done = subprocess.run(
+            command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120
+        )
         return done.stdout
 
     plain = loaded_pytest()
