@@ -30,36 +30,17 @@ setting.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import platform
-import struct
 import sys
 import tempfile
-from collections.abc import Iterator
 from pathlib import Path
 
 from rclpy_roundtrip import measure as bare_round_trip
 
-from foznn_planner.realtime import CPU_LATENCY_DEVICE
+from foznn_planner.realtime import release_idle_latency, request_idle_latency
 from sim_bridge.demo import parse_param, run_demo
-
-
-@contextlib.contextmanager
-def _idle_latency(microseconds: int) -> Iterator[bool]:
-    """Hold the kernel's CPU latency request (PM QoS, as the nodes' ``realtime_idle_latency``
-    does) while the block runs; yields whether it was granted."""
-    try:
-        fd: int | None = os.open(CPU_LATENCY_DEVICE, os.O_WRONLY)
-        os.write(fd, struct.pack("i", int(microseconds)))
-    except OSError:
-        fd = None
-    try:
-        yield fd is not None
-    finally:
-        if fd is not None:
-            os.close(fd)
 
 
 def _nodes_idle_latency(params: dict) -> int | None:
@@ -104,8 +85,11 @@ def main(argv: list[str] | None = None) -> int:
     # realtime_idle_latency): the floor under the same kernel setting as the loop
     idle, bare_idle = _nodes_idle_latency(extra), None
     if bare is not None and idle is not None:
-        with _idle_latency(idle) as granted:
-            bare_idle = bare_round_trip(args.bare_seconds) if granted else None
+        try:  # (held by this process only for the bare run)
+            if request_idle_latency(idle)[0]:
+                bare_idle = bare_round_trip(args.bare_seconds)
+        finally:
+            release_idle_latency()
     out = args.out or Path(tempfile.mkdtemp(prefix="foznn_rt_"))
     load_before = os.getloadavg()
     code, s = run_demo(

@@ -250,6 +250,10 @@ def main(argv: list[str] | None = None) -> int:
     e2e, innode, command, missing, superseded = [], [], [], 0, 0
     hop = []  # target -> command less the wait in the node: the DDS hop and the tick
     stamped = []  # the target's header stamp -> that status (as the floor is measured)
+    # (stamped, the same target's hop to the bare subscriber beside the planner) [ms]
+    pairs: list[tuple[float, float]] = []
+    # (over --slow-ms to the command, steal counted around it) per target with a status
+    slow_steal: list[tuple[bool, bool]] = []
     stamps = sorted(written)
     for k, stamp in enumerate(stamps):
         if stamp in first:
@@ -260,9 +264,18 @@ def main(argv: list[str] | None = None) -> int:
             missing += 1
         if stamp in published:
             command.append(1e3 * (published[stamp][0] - written[stamp]))
+            if steal.windows:
+                slow_steal.append(
+                    (
+                        command[-1] > args.slow_ms,
+                        steal.stolen_between(written[stamp], published[stamp][0]),
+                    )
+                )
             if stamp in first:
                 hop.append(command[-1] - 1e3 * first[stamp])
                 stamped.append(1e3 * (published[stamp][0] - stamp) - 1e3 * first[stamp])
+                if stamp in beside:
+                    pairs.append((stamped[-1], 1e3 * beside[stamp]))
             e2e.append(1e3 * (published[stamp][1] - written[stamp]))
     seen = [used_at[stamp] for stamp in stamps if stamp in used_at]
     begin, end = (seen[0] + 3.0, seen[-1]) if seen else (math.inf, -math.inf)
@@ -309,11 +322,6 @@ def main(argv: list[str] | None = None) -> int:
         mm = [1e3 * d for d in steady]
         stats("flange distance to the last target (steady, while the stream runs)", mm, "mm")
     if beside:  # the same targets' hop to a bare subscriber at the same time
-        pairs = [
-            (stamped[j], 1e3 * beside[k])
-            for j, k in enumerate(k for k in stamps if k in published and k in first)
-            if k in beside
-        ]
         stats(
             "beside: the same targets' header stamp -> a bare subscriber's callback, during "
             "the planner's run",
@@ -331,16 +339,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     print(steal.summary())
     if steal.windows:  # the slow targets beside the host's steal at their time
-        late = [
-            steal.stolen_between(written[k], published[k][0])
-            for k in stamps
-            if k in published and published[k][0] - written[k] > args.slow_ms * 1e-3
-        ]
-        rest = [
-            steal.stolen_between(written[k], published[k][0])
-            for k in stamps
-            if k in published and published[k][0] - written[k] <= args.slow_ms * 1e-3
-        ]
+        late = [stolen for slow, stolen in slow_steal if slow]
+        rest = [stolen for slow, stolen in slow_steal if not slow]
         print(
             f"  targets over {args.slow_ms:g} ms to their command: {len(late)}, with steal in "
             f"their windows {sum(late)}; the others: {len(rest)}, with steal in theirs "

@@ -223,7 +223,8 @@ class CdrTemplate:
             tuple(0x1234567 + 0x10203 * (8 * k + j) for j in range(_count(s)))
             for k, s in enumerate(self._structs)
         ]
-        self._buffer = bytearray(serialize_exact(build(arrays, fields)))
+        probe = build(arrays, fields)
+        self._buffer = bytearray(serialize_exact(probe))
         array_at = [self._find(a.astype("<f8").tobytes()) for a in arrays]
         field_at = [self._find(s.pack(*v)) for s, v in zip(self._structs, fields, strict=True)]
         found = None not in array_at + field_at and min(self.sizes, default=1) > 0
@@ -232,7 +233,7 @@ class CdrTemplate:
         self._spans = [
             (at or 0, (at or 0) + 8 * n) for n, at in zip(self.sizes, array_at, strict=True)
         ]
-        self.padding = cdr_padding(build(arrays, fields))  # (zero here; the same every call)
+        self.padding = cdr_padding(probe)  # (zero here; the same every call)
         for i in self.padding:
             if i < len(self._buffer):
                 self._buffer[i] = 0

@@ -41,6 +41,7 @@ __all__ = [
     "collect_garbage",
     "quiet_garbage_collector",
     "realtime_parameters",
+    "release_idle_latency",
     "request_idle_latency",
 ]
 
@@ -248,6 +249,12 @@ def request_idle_latency(microseconds: int) -> tuple[bool, str]:
         f"CPU idle latency: {int(microseconds)} us requested from {CPU_LATENCY_DEVICE} (held "
         "while this process runs" + ("; idle CPUs poll)" if microseconds == 0 else ")"),
     )
+
+
+def release_idle_latency() -> None:
+    """Withdraw this process's :func:`request_idle_latency` (close its file), if it holds one."""
+    while _LATENCY_REQUEST:
+        os.close(_LATENCY_REQUEST.pop())
 
 
 def _pin_other_threads(cpu: int) -> int:

@@ -127,7 +127,7 @@ def pytest_cmdline_main(config):
     if (
         config.pluginmanager.hasplugin("xdist")
         and getattr(option, "numprocesses", 0) is None
-        and not os.environ.get("PYTEST_XDIST_WORKER")
+        and not _WORKER
         and not getattr(option, "collectonly", False)
     ):
         busy = _cpu_busy_share()
