@@ -23,7 +23,7 @@ from foznn_planner.ros_env import localhost_discovery_default
 
 localhost_discovery_default(os.environ)  # unset or empty (empty means SUBNET to rmw)
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
-# pytest-xdist (pytest_cmdline_main below: -n auto): worker i of n runs its tests beside the
+# pytest-xdist (on request: -n 2 or -n auto): worker i of n runs its tests beside the
 # others', so each gets its own session domain and its own share of the harness's random
 # domain ids (inherited by every process it starts); the controller's session domain (set
 # above, inherited) is the base.
@@ -87,63 +87,6 @@ def _no_process_outlives_its_test(request):
         with contextlib.suppress(OSError):
             os.kill(pid, signal.SIGKILL)
         _LEAKS.append(f"{request.node.nodeid}: pid {pid}: {command[:200]}")
-
-
-#: above this share of all CPUs busy with other work at the start, the suite runs in one
-#: process: two workers on a busy machine crowd the real-time tests' nodes (measured: with
-#: both cores busy two workers failed two timing tests that one process passes)
-BUSY_FOR_ONE_PROCESS = 0.5
-_WORKERS_NOTE: list[str] = []
-
-
-def _cpu_busy_share(seconds: float = 0.5) -> float | None:
-    """The share of all CPU time spent busy (not idle, not waiting for I/O) over ``seconds``
-    of wall time, from ``/proc/stat``; None where it cannot be read (not Linux)."""
-    import time
-
-    def counters() -> tuple[int, int]:
-        with open("/proc/stat") as f:
-            values = [int(v) for v in f.readline().split()[1:9]]
-        return sum(values), values[3] + values[4]  # all, idle + iowait
-
-    try:
-        total0, idle0 = counters()
-        time.sleep(seconds)
-        total1, idle1 = counters()
-    except (OSError, ValueError, IndexError):
-        return None
-    total = total1 - total0
-    return 1.0 - (idle1 - idle0) / total if total > 0 else None
-
-
-@pytest.hookimpl(tryfirst=True)
-def pytest_cmdline_main(config):
-    """With pytest-xdist installed and no ``-n`` given: ``-n auto --dist loadfile`` (each test
-    file on one worker, so its module fixtures start once), unless the CPUs are already busy
-    (over :data:`BUSY_FOR_ONE_PROCESS` in half a second at the start: other jobs, a load
-    test): then one process, as without xdist (a ROS machine's ``colcon test``) or with
-    ``-n 0``.  ``-n 2`` forces two workers."""
-    option = config.option
-    if (
-        config.pluginmanager.hasplugin("xdist")
-        and getattr(option, "numprocesses", 0) is None
-        and not _WORKER
-        and not getattr(option, "collectonly", False)
-    ):
-        busy = _cpu_busy_share()
-        if busy is not None and busy > BUSY_FOR_ONE_PROCESS:
-            _WORKERS_NOTE.append(
-                f"the CPUs were {100 * busy:.0f} % busy at the start: one test process "
-                "(-n 2 forces two workers)"
-            )
-            return
-        option.numprocesses = "auto"
-        if option.dist == "no":
-            option.dist = "loadfile"
-
-
-def pytest_report_header(config):
-    return _WORKERS_NOTE or None
 
 
 @pytest.hookimpl(optionalhook=True)  # (an xdist hook: unknown without it)

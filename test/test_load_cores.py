@@ -77,25 +77,3 @@ def test_bad_arguments_are_refused():
             [sys.executable, SCRIPT, *args], capture_output=True, text=True, timeout=30
         )
         assert out.returncode == 2, args
-
-
-def test_a_loaded_machine_runs_the_suite_in_one_process():
-    """The conftest's start-up check: with every core kept busy, pytest (no -n given) says the
-    CPUs are busy and runs in one process; with -n 2 it starts two workers all the same."""
-
-    def loaded_pytest(*args: str) -> str:
-        command = [sys.executable, SCRIPT, "--duration", "60", "--", sys.executable, "-m"]
-        command += ["pytest", "-p", "no:cacheprovider", "test/test_names.py", *args]
-        command += ["-k", "nothing_matches_this"]  # (the header and the workers, no test)
-        # not as a worker of this run's own pytest-xdist (the check skips inside a worker)
-        env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_XDIST")}
-        done = subprocess.run(
-            command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120
-        )
-        return done.stdout
-
-    plain = loaded_pytest()
-    assert "% busy at the start: one test process" in plain, plain[-2000:]
-    assert "created:" not in plain, plain[-2000:]  # (xdist's line when it starts workers)
-    forced = loaded_pytest("-n", "2")
-    assert "busy at the start" not in forced and "created: 2/2 workers" in forced, forced
