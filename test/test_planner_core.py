@@ -436,3 +436,64 @@ def test_a_recovery_tick_loads_no_compiled_kernel_inside_the_loop(path_kind):
     result = python_json(_RECOVERY_LOADS, path_kind, timeout=300)
     assert result["recoveries"] > 0, result  # the jumps did make the solver recover
     assert result["loads"] == [], result
+
+
+def _slow_tick_only(planner: Planner) -> Planner:
+    planner._tick_in_one_call = lambda *args: False  # every tick through Planner._tick's Python
+    return planner
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {"command_guard": "smoothed", "feedback": "reference"},
+        {"path_period": 3.0, "max_tracking_error": 0.02, "time_scaling": False},
+    ],
+    ids=["default", "smoothed guard, reference feedback", "tracking fault"],
+)
+def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(overrides):
+    """The compiled planner part of a tick (Planner._tick_in_one_call) against the same tick
+    in Python, every output bit-identical: delayed states (latency compensation), velocity
+    readings, a NaN reading, an implausible jump, a non-finite solver state, a clock that
+    stands still, a stale state and a tracking fault."""
+    from foznn_planner.core import _planner_kernels as pk
+    from foznn_planner.core.kinematics import ArmKinematics
+
+    config = planner_config(**overrides)
+    clock = lambda: 0.0  # noqa: E731 - no compute-time deadline misses: only late ticks count
+    fast = Planner(config, ArmKinematics(), clock=clock)
+    slow = _slow_tick_only(Planner(config, ArmKinematics(), clock=clock))
+    plants = [KinematicPlant(Q0.copy(), H), KinematicPlant(Q0.copy(), H)]
+    step_time = status_index("step_time")
+    for k in range(2500):
+        outs = []
+        for planner, plant in zip((fast, slow), plants, strict=True):
+            q, qd, age, t = plant.theta.copy(), None, 0.002 if k % 3 else 0.0, plant.t
+            if k % 5 == 0:
+                qd = np.full(7, 0.01)
+            if k == 300:
+                q[3] = math.nan
+            if k == 400:
+                q[2] += 0.2  # an implausible jump
+            if k == 500:
+                planner.solver.z[0] = math.nan  # a non-finite command: re-initialised
+            if k == 600:
+                age = 1.0  # stale
+            if k == 700:
+                t = plant.t - H  # the clock goes back a period: no step (dt 0)
+            out = planner.step(t, q, qd, age)
+            outs.append(out)
+            plant.step(out.velocities)
+        a, b = outs
+        assert (a.reason, a.detail, a.commanded) == (b.reason, b.detail, b.commanded), k
+        for name in ("velocities", "positions", "flange_desired", "flange_actual"):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), (k, name)
+        sa, sb = a.status.copy(), b.status.copy()
+        sa[step_time] = sb[step_time] = 0.0
+        assert np.array_equal(sa, sb, equal_nan=True), k
+        assert a.guard_correction == b.guard_correction
+    assert np.array_equal(plants[0].theta, plants[1].theta)
+    assert fast.deadline_misses == slow.deadline_misses
+    if pk.TickOperands is not None:  # with numba the common tick took the one call
+        assert fast._tick_call is not None

@@ -91,36 +91,40 @@ def test_position_guard_matches_the_python_loop(kernel):
 
 
 def test_read_and_gate_codes(kernel):
+    """The gate's codes; a plausible reading becomes the reference, any other leaves it."""
     gate = kernel(pk.read_and_gate)
     lower, upper, vmax = -np.full(N, 3.0), np.full(N, 3.0), np.full(N, 2.0)
-    ref = np.array(ROS_INITIAL_POSE)
-    q_out, candidate = np.zeros(N), np.zeros(N)
+    start = np.array(ROS_INITIAL_POSE)
+    ref = start.copy()
+    q_out = np.zeros(N)
     none = np.zeros(0)  # no velocity reading
-    q = ref + 1e-3
-    assert gate(q, none, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_OK
-    assert np.array_equal(q_out, q) and np.array_equal(candidate, q)
+    q = start + 1e-3
+    assert gate(q, none, q_out, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_OK
+    assert np.array_equal(q_out, q) and np.array_equal(ref, q)
     bad = q.copy()
     bad[4] = math.inf
     q_out[:] = -1.0
-    assert gate(bad, none, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == (
-        pk.GATE_NONFINITE
-    )
-    assert np.all(q_out == -1.0)  # nothing copied
+    assert gate(bad, none, q_out, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_NONFINITE
+    assert np.all(q_out == -1.0) and np.array_equal(ref, q)  # nothing copied
     qd = np.full(N, 0.1)
-    assert gate(q, qd, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_OK
+    assert gate(q, qd, q_out, ref, lower, upper, vmax, True, 1e-3) == pk.GATE_OK
     for velocities in (np.r_[qd[:6], math.nan], qd[:6], np.r_[qd, 0.0]):  # NaN, mis-shaped
         q_out[:] = -1.0
-        code = gate(q, velocities, q_out, candidate, ref, lower, upper, vmax, True, 1e-3)
+        code = gate(q, velocities, q_out, ref, lower, upper, vmax, True, 1e-3)
         assert code == pk.GATE_NONFINITE and np.all(q_out == -1.0)
     outside = q.copy()
     outside[5] = 3.5
     outside[6] = ref[6] + 1.0  # a jump on a later joint: the lowest failing joint is named
-    assert gate(outside, qd, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == 2 * 5
+    assert gate(outside, qd, q_out, ref, lower, upper, vmax, True, 1e-3) == 2 * 5
+    assert np.array_equal(q_out, outside) and np.array_equal(ref, q)  # (read, not accepted)
     jump = q.copy()
     jump[2] = ref[2] + 0.01  # 10 mrad in a 1 ms window at 2 rad/s: implausible
-    assert gate(jump, none, q_out, candidate, ref, lower, upper, vmax, True, 1e-3) == 2 * 2 + 1
-    assert gate(jump, none, q_out, candidate, ref, lower, upper, vmax, False, 1e-3) == pk.GATE_OK
-    assert gate(jump, none, q_out, candidate, ref, lower, upper, vmax, True, 0.01) == pk.GATE_OK
+    assert gate(jump, none, q_out, ref, lower, upper, vmax, True, 1e-3) == 2 * 2 + 1
+    assert np.array_equal(ref, q)
+    assert gate(jump, none, q_out, ref, lower, upper, vmax, False, 1e-3) == pk.GATE_OK
+    assert np.array_equal(ref, jump)
+    ref[:] = q
+    assert gate(jump, none, q_out, ref, lower, upper, vmax, True, 0.01) == pk.GATE_OK
 
 
 def test_the_planner_gates_readings_of_any_layout_and_bad_velocities():

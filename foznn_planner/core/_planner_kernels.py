@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from ._kernels import AVAILABLE, njit
+from ._kernels import AVAILABLE, RecordType, njit
 from ._problem_kernels import smoothed_box
 from .kinematics import _chain_pass
 
@@ -23,12 +23,17 @@ __all__ = [
     "GATE_NONFINITE",
     "GATE_OK",
     "GUARD_NONFINITE",
+    "TICK_NONFINITE_COMMAND",
+    "TICK_TRACKING",
+    "TickOperands",
     "advance_and_measure",
     "advance_reference",
     "bound_and_guard",
     "count_below",
+    "gate_measure_guard",
     "guard_command",
     "history_integral",
+    "make_tick_operands",
     "position_guard",
     "read_and_gate",
 ]
@@ -39,18 +44,26 @@ GATE_OK = -1
 GATE_NONFINITE = -2
 #: :func:`guard_command`: the solver's y has a non-finite entry (nothing was written).
 GUARD_NONFINITE = -2
+#: :func:`gate_measure_guard`: the flange error is above the tracking limit (no guard ran).
+TICK_TRACKING = -3
+#: :func:`gate_measure_guard`: the solver's y has a non-finite entry (no guard output).
+TICK_NONFINITE_COMMAND = -4
+#: :func:`gate_measure_guard`'s feedback: theta = the measured q, plus (compensated) the
+#: integral of the commands published over the state's age, or (reference) q_ref.
+FEEDBACK_MEASURED, FEEDBACK_COMPENSATED, FEEDBACK_REFERENCE = 0, 1, 2
 
 
 @njit(cache=True, fastmath=False)
-def read_and_gate(q_in, qd_in, q_out, candidate, ref, lower, upper, vmax, check_jump, window):
+def read_and_gate(q_in, qd_in, q_out, ref, lower, upper, vmax, check_jump, window):
     """Copy the reading q_in [rad] (n,) and check it against the plausibility gate.
 
     Returns :data:`GATE_NONFINITE` (nothing copied) for a non-finite entry of q_in or of the
     velocity reading qd_in [rad/s] (n,; empty: no velocities) or a qd_in of another length;
-    otherwise copies q_in into q_out and candidate and returns :data:`GATE_OK`, or ``2 i``
-    when joint i lies outside [lower_i, upper_i] [rad], or ``2 i + 1`` when (check_jump)
-    |q_i - ref_i| exceeds window [s] x vmax_i [rad/s] (the first failing check of the lowest
-    joint, in the order of the planner's message).
+    otherwise copies q_in into q_out and returns :data:`GATE_OK` with q_in copied into ref
+    too (a plausible reading is the gate's next reference), or ``2 i`` when joint i lies
+    outside [lower_i, upper_i] [rad], or ``2 i + 1`` when (check_jump) |q_i - ref_i| exceeds
+    window [s] x vmax_i [rad/s] (the first failing check of the lowest joint, in the order of
+    the planner's message; ref unchanged).
     """
     n = q_in.shape[0]
     for i in range(n):
@@ -64,13 +77,14 @@ def read_and_gate(q_in, qd_in, q_out, candidate, ref, lower, upper, vmax, check_
             return GATE_NONFINITE
     for i in range(n):
         q_out[i] = q_in[i]
-        candidate[i] = q_in[i]
     for i in range(n):
         x = q_in[i]
         if not lower[i] <= x <= upper[i]:
             return 2 * i
         if check_jump and abs(x - ref[i]) > window * vmax[i]:
             return 2 * i + 1
+    for i in range(n):
+        ref[i] = q_in[i]
     return GATE_OK
 
 
@@ -117,6 +131,200 @@ def bound_and_guard(
     if smoothed:
         smoothed_box(q, start, width, velocity, bounds[0], bounds[1])
     return guard_command(y, bounds, q, rate, v, command, q_ref, h, positions)
+
+
+# ------------------------------------------------------------------ the tick's planner part
+if AVAILABLE:  # pragma: no cover - numba
+    from numba.experimental import structref as _structref
+
+    @_structref.register
+    class _TickOperandsType(RecordType):
+        pass
+
+    class TickOperands(_structref.StructRefProxy):
+        """The planner's fixed arrays of :func:`gate_measure_guard` in one native record
+        (numba unboxes it as one pointer, not some twenty arrays), made where the planner
+        (re)allocates them; it references the planner's arrays (the same memory).
+
+        Fields: q (the tick's theta), ref (the gate's last plausible reading), lower, upper
+        (the plausibility envelope), vmax (hardware velocity) (n,); q_ref, command (n,);
+        chain (``kinematics._chain_pass``'s arguments), actual (3,), rotation (3, 3),
+        no_jacobian (0, 0), desired, difference (3,) (:func:`advance_and_measure`); times,
+        velocities, integral (the command history's ring and output,
+        :func:`history_integral`); start, width, velocity (the smoothed bounds' operands),
+        bounds (6, n) (the active command guard's), v, positions (n,)
+        (:func:`bound_and_guard`); result (3,): [flange
+        error [m], first joint the position guard clipped or -1, max |v - y| [rad/s]].
+        """
+
+    _TICK_FIELDS = [
+        "q",
+        "ref",
+        "lower",
+        "upper",
+        "vmax",
+        "q_ref",
+        "command",
+        "chain",
+        "actual",
+        "rotation",
+        "no_jacobian",
+        "desired",
+        "difference",
+        "times",
+        "velocities",
+        "integral",
+        "start",
+        "width",
+        "velocity",
+        "bounds",
+        "v",
+        "positions",
+        "result",
+    ]
+    _structref.define_proxy(TickOperands, _TickOperandsType, _TICK_FIELDS)
+
+    @njit(cache=True, fastmath=False)
+    def make_tick_operands(
+        q,
+        ref,
+        lower,
+        upper,
+        vmax,
+        q_ref,
+        command,
+        chain,
+        actual,
+        rotation,
+        no_jacobian,
+        desired,
+        difference,
+        times,
+        velocities,
+        integral,
+        start,
+        width,
+        velocity,
+        bounds,
+        v,
+        positions,
+        result,
+    ):
+        """A :class:`TickOperands` record, made in compiled code (cached on disk, as
+        ``_problem_kernels.make_step_operands``)."""
+        return TickOperands(
+            q,
+            ref,
+            lower,
+            upper,
+            vmax,
+            q_ref,
+            command,
+            chain,
+            actual,
+            rotation,
+            no_jacobian,
+            desired,
+            difference,
+            times,
+            velocities,
+            integral,
+            start,
+            width,
+            velocity,
+            bounds,
+            v,
+            positions,
+            result,
+        )
+
+    @njit(cache=True, fastmath=False)
+    def gate_measure_guard(
+        rec,
+        q_in,
+        qd_in,
+        smoothed,
+        check_jump,
+        window,
+        dt,
+        source,
+        feedback,
+        t0,
+        t1,
+        newest,
+        limit,
+        y,
+        rate,
+        h,
+    ):
+        """The planner's part of one commanding tick in one call, in the order of
+        ``Planner._tick``: :func:`read_and_gate` (q_in, qd_in, window [s]); on a plausible
+        reading :func:`advance_and_measure` (dt [s], the desired position source (3,) [m])
+        into result[0]; theta for the TVQP (``feedback``: q, q + :func:`history_integral`
+        over [t0, t1] [s] of the ring's entries up to ``newest``, or q_ref); the tracking
+        limit [m] (<= 0: none); :func:`bound_and_guard` (``smoothed``: the smoothed bounds
+        first, else rec.bounds as they are) on the solver's y with rate = 1 / H [1/s] and h
+        [s] into result[1], result[2].
+
+        Returns the gate's code where it fails (nothing after it done), :data:`TICK_TRACKING`
+        (measured, no guard), :data:`TICK_NONFINITE_COMMAND` (measured, guard output
+        unwritten) or :data:`GATE_OK`.
+        """
+        code = read_and_gate(
+            q_in, qd_in, rec.q, rec.ref, rec.lower, rec.upper, rec.vmax, check_jump, window
+        )
+        if code != GATE_OK:
+            return code
+        result = rec.result
+        error = advance_and_measure(
+            rec.q_ref,
+            dt,
+            rec.command,
+            rec.q,
+            rec.chain,
+            rec.actual,
+            rec.rotation,
+            rec.no_jacobian,
+            source,
+            rec.desired,
+            rec.difference,
+        )
+        result[0] = error
+        q = rec.q
+        if feedback == FEEDBACK_REFERENCE:
+            for i in range(q.shape[0]):
+                q[i] = rec.q_ref[i]
+        elif feedback == FEEDBACK_COMPENSATED:
+            moved = history_integral(rec.times, rec.velocities, newest, t0, t1, rec.integral)
+            for i in range(q.shape[0]):
+                q[i] += moved[i]
+        if limit > 0.0 and error > limit:
+            return TICK_TRACKING
+        first, correction = bound_and_guard(
+            y,
+            smoothed,
+            rec.start,
+            rec.width,
+            rec.velocity,
+            rec.bounds,
+            q,
+            rate,
+            rec.v,
+            rec.command,
+            rec.q_ref,
+            h,
+            rec.positions,
+        )
+        if first == GUARD_NONFINITE:
+            return TICK_NONFINITE_COMMAND
+        result[1] = first
+        result[2] = correction
+        return GATE_OK
+
+else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1
+    TickOperands = None
+    make_tick_operands = None
+    gate_measure_guard = None
 
 
 @njit(cache=True, fastmath=False)

@@ -34,6 +34,18 @@ class CommandHistory:
             _pk.history_integral, self._t, self._v, 0, 0.0, 0.0, self._out
         )
 
+    @property
+    def newest(self) -> int:
+        """The ring index of the newest command (what :func:`._planner_kernels.history_integral`
+        starts from)."""
+        return self._i
+
+    def compiled_operands(self) -> tuple[Array, Array, Array]:
+        """The ring's arrays for a compiled caller of :func:`._planner_kernels.history_integral`:
+        the times [s] (size,), the commands [rad/s] (size, n) and the output (n,) (allocated
+        once; read-only use but the output)."""
+        return self._t, self._v, self._out
+
     def clear(self) -> None:
         """Forget every command."""
         self._t[:] = -math.inf

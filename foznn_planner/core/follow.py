@@ -99,6 +99,7 @@ class LiveTarget:
         self.reference: TargetReference | None = None
         self.rotation = np.full((3, 3), math.nan)
         self._rotation_measured = False  # rotation holds a measurement (else it is all NaN)
+        self._measured_problem: tuple[object, bool] = (None, False)  # (problem, a pose task)
         self._error_product, self._error_log = np.zeros((3, 3)), np.zeros(3)  # (scratch)
         self._shoulder = shoulder_position(kinematics)
         self._last_flags = -1
@@ -162,7 +163,9 @@ class LiveTarget:
         """The measured orientation (pose task) and ||log3(R_d R^T)|| at tau into ``status``;
         ``rotation``: the flange orientation R(q) (3, 3) when the caller has it (else it is
         computed here)."""
-        if isinstance(problem, PoseMotionTVQP):
+        if problem is not self._measured_problem[0]:  # (the ABC's isinstance: once a problem)
+            self._measured_problem = (problem, isinstance(problem, PoseMotionTVQP))
+        if self._measured_problem[1]:
             self.rotation[:] = (
                 rotation if rotation is not None else self.kinematics.flange_rotation(q)
             )

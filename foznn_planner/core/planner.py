@@ -215,8 +215,9 @@ class Planner:
         self._cmd = np.zeros(n)  # the command last published [rad/s]
         self._history = CommandHistory(n)
         self._q = np.zeros(n)  # theta of the current tick
-        self._reading = np.zeros(n)  # the tick's reading: the gate's next reference if plausible
         self._flange_error = np.zeros(3)  # w(q) - w_d [m]
+        self._tick_result = np.zeros(3)  # the one-call tick's [error, at_limit, correction]
+        self._tick_constants: tuple = (None,)  # (config, what the one-call tick reads of it)
         # the task gain last set on a problem (set again only when the value or the problem
         # changes) and the path duration of a config (a property computed per call)
         self._gain_set: tuple[object, float] = (None, math.nan)
@@ -244,6 +245,7 @@ class Planner:
         self._ref_s = math.nan
         self._implausible = 0
         self._bind_tick_kernels()
+        self._bind_tick_call()
 
     def _apply_limits(self, config: PlannerConfig) -> None:
         lim = config.limits
@@ -278,7 +280,7 @@ class Planner:
         self._no_velocities = np.zeros(0)
         q = self._q
         self._gate_call = bind_overload(
-            _pk.read_and_gate, q, self._no_velocities, q, q, q, q, q, q, True, 1e-3
+            _pk.read_and_gate, q, self._no_velocities, q, q, q, q, q, True, 1e-3
         )
         operands = getattr(self.kinematics, "compiled_pass_operands", None)
         chain = operands() if _pk.AVAILABLE and callable(operands) else None
@@ -323,6 +325,63 @@ class Planner:
         margin = config.safety.plausibility_margin
         self._plaus_lo = np.minimum(self._jlo, self._model_lower) - margin
         self._plaus_hi = np.maximum(self._jhi, self._model_upper) + margin
+        self._tick_call: Callable[..., int] | None = None  # the one-call tick: made again
+
+    def _bind_tick_call(self) -> bool:
+        """The one-call planner part of a tick (:func:`._planner_kernels.gate_measure_guard`)
+        on a :class:`._planner_kernels.TickOperands` record of this planner's current arrays
+        (made at the construction and again where a limit or gate change replaced some of
+        them); False where it cannot run (no numba, kinematics through Pinocchio)."""
+        if self._measure_call is None or self._guard_call is None or _pk.TickOperands is None:
+            return False
+        times, velocities, integral = self._history.compiled_operands()
+        out = self.out
+        start, width, velocity = self._bounds_operands
+        self._tick_record = _pk.make_tick_operands(
+            self._q,
+            self._ref_q,
+            self._plaus_lo,
+            self._plaus_hi,
+            self._vhw_hi,
+            self._q_ref,
+            self._cmd,
+            self._chain,
+            out.flange_actual,
+            *self._measure_scratch,
+            out.flange_desired,
+            self._flange_error,
+            times,
+            velocities,
+            integral,
+            start,
+            width,
+            velocity,
+            self._guard_bounds[self.config.limits.command_guard],
+            out.velocities,
+            out.positions,
+            self._tick_result,
+        )
+        q = self._q
+        self._tick_call = bind_overload(
+            _pk.gate_measure_guard,
+            self._tick_record,
+            q,
+            self._no_velocities,
+            True,
+            True,
+            1e-3,
+            1e-3,
+            out.flange_desired,  # (the problem's desired position: of this type)
+            0,
+            0.0,
+            0.0,
+            0,
+            0.0,
+            np.zeros(self.n + 1),  # the solver's y (n or n + 1 entries)
+            1.0,
+            1e-3,
+        )
+        return True
 
     # ------------------------------------------------------------------ configuration
     def reconfigure(self, config: PlannerConfig) -> None:
@@ -353,6 +412,8 @@ class Planner:
             self._apply_limits(new)
         elif new.safety != old.safety:
             self._apply_gate(new)
+        if self._tick_call is None:  # (the limits' or the gate's arrays are new)
+            self._bind_tick_call()
         if new.target != old.target:
             self._live.configure(new)
         rebuild = new.task != old.task or new.limits != old.limits
@@ -638,7 +699,6 @@ class Planner:
             q,
             qd,
             self._q,
-            self._reading,
             self._ref_q,
             self._plaus_lo,
             self._plaus_hi,
@@ -649,9 +709,8 @@ class Planner:
         if code == _pk.GATE_NONFINITE:  # (q, or the velocities: non-finite or mis-shaped)
             self._hold_nonfinite()
             return False
-        if code == _pk.GATE_OK:  # plausible: the reading becomes the gate's reference
+        if code == _pk.GATE_OK:  # plausible: the reading is the gate's reference now (copied)
             self._implausible = 0
-            self._ref_q, self._reading = self._reading, self._ref_q
             self._ref_s = s
             return True
         self._gate(self._implausible_reading(code, ds, tolerance))
@@ -694,9 +753,111 @@ class Planner:
             )
         self._hold("implausible_state", problem)
 
+    def _tick_in_one_call(
+        self, t: float, q_meas: ArrayLike | None, qd_meas: ArrayLike | None, state_age: float
+    ) -> bool:
+        """:meth:`_tick` for the common commanding tick, with the planner's part (the gate,
+        the reference and tracking measurement, theta for the TVQP, the tracking limit and
+        the command guards) as one compiled call (:meth:`_bind_tick_call`); the same
+        results to the last bit.  False, having changed nothing, where :meth:`_tick` must
+        run: a pending reconfiguration, no start yet, a latched fault, a stale, mis-shaped
+        or non-finite input, the path's end, a paused clock, a re-initialisation, no numba
+        or kinematics through Pinocchio."""
+        if (
+            self._pending is not None
+            or self._latch is not None
+            or self._needs_reset
+            or self.finished
+            or not self.started
+            or q_meas.__class__ is not np.ndarray
+            or not (plain_vector(q_meas) and q_meas.shape[0] == self.n)
+        ):
+            return False
+        if qd_meas is None:
+            qd = self._no_velocities
+        elif qd_meas.__class__ is np.ndarray and plain_vector(qd_meas):
+            qd = qd_meas
+        else:
+            return False
+        cfg = self.config
+        constants = self._tick_constants
+        if constants[0] is not cfg:
+            constants = self._tick_constants = _tick_constants(cfg)
+        _, timeout, duration, smoothed, feedback, compensate, tolerance, limit, rate = constants
+        if (
+            not (math.isfinite(t) and math.isfinite(state_age))
+            or state_age > timeout  # (stale)
+            or self._phase - self._path.shift >= duration  # (the path's end)
+        ):
+            return False
+        period = self._period
+        elapsed = t - self._t_last
+        dt = min(max(elapsed, 0.0), _MAX_STEP_PERIODS * period)
+        if abs(dt - period) <= _PERIOD_SNAP * period:
+            dt = period
+        if dt <= 1e-9:
+            return False
+        call = self._tick_call
+        if call is None:  # (no numba, or kinematics through Pinocchio)
+            return False
+        problem, solver = self._problem, self._solver
+        assert problem is not None and solver is not None and call is not None
+        if compensate and state_age > 0.0:
+            feedback = _pk.FEEDBACK_COMPENSATED
+        s = t - state_age
+        ref_s = self._ref_s
+        check_jump = math.isfinite(ref_s)
+        ds = abs(s - ref_s) if check_jump else 0.0
+        h = max(dt, period)
+        y_all = solver.y
+        code = call(
+            self._tick_record,
+            q_meas,
+            qd,
+            smoothed,
+            check_jump,
+            ds + tolerance,
+            dt,
+            problem.desired_position(self._phase),
+            feedback,
+            s,
+            t,
+            self._history.newest,
+            limit,
+            y_all,
+            rate,
+            h,
+        )
+        if code >= 0:  # an implausible reading (the gate's code)
+            self._gate(self._implausible_reading(code, ds, tolerance))
+            return True
+        if code == _pk.GATE_NONFINITE:
+            self._hold_nonfinite()
+            return True
+        self._implausible = 0  # a plausible reading: the gate's reference now
+        self._ref_s = s
+        self._t_last = t
+        error, at_limit, correction = self._tick_result.tolist()
+        out = self.out
+        out.status[_TRACKING_ERROR] = error
+        self._live.measure(problem, self.tau, self._q, out.status, self._measure_scratch[0])
+        if code == _pk.TICK_TRACKING:
+            self._latch = ("tracking_fault", f"flange error {error:.3g} m > {limit:g} m")
+            self._hold("tracking_fault")
+            return True
+        if elapsed > _LATE_FACTOR * period:
+            self.deadline_misses += 1
+        if code == _pk.TICK_NONFINITE_COMMAND:
+            self._nonfinite_command()
+            return True
+        self._command(t, h, y_all, int(at_limit), correction)
+        return True
+
     def _tick(
         self, t: float, q_meas: ArrayLike | None, qd_meas: ArrayLike | None, state_age: float
     ) -> None:
+        if self._tick_in_one_call(t, q_meas, qd_meas, state_age):
+            return
         out, cfg = self.out, self.config
         if self._pending is not None:
             self._apply_pending()
@@ -819,6 +980,18 @@ class Planner:
         if at_limit == _pk.GUARD_NONFINITE:
             self._nonfinite_command()
             return
+        self._command(t, h, y_all, at_limit, correction)
+
+    def _command(self, t: float, h: float, y_all: Array, at_limit: int, correction: float) -> None:
+        """The commanding tick after its guards (at clock time t [s], step h [s]): the path
+        rate from the solver's y_all (n,) or (n + 1,), the task gain, the live target, the
+        measurement, the solver step and the output's reason and status (at_limit: the joint
+        the position guard held or -1; correction: max |v - y| [rad/s])."""
+        out, task = self.out, self.config.task
+        problem, solver = self._problem, self._solver
+        assert problem is not None and solver is not None
+        scaled = self._scaled
+        v = out.velocities
         out.guard_correction = correction
         # the path rate: clipped to its bounds [0, 1] (without time scaling the path runs at
         # 1); within 1e-6 of 1 it is 1: the FB perturbation eps_fb of eq. 4 leaves the active
@@ -833,7 +1006,7 @@ class Planner:
             self._gain_set = (problem, gain)
         p_old = self.path_time
         _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
-        problem.set_measurement(solver.t, q, v)
+        problem.set_measurement(solver.t, self._q, v)
         if scaled:
             problem.set_phase(self._phase, s_dot)
         report = solver.step(h)
@@ -904,6 +1077,27 @@ class Planner:
         out.status[_TRACKING_ERROR] = error
         self._live.measure(self._problem, self.tau, q, out.status, rotation)
         return error
+
+
+def _tick_constants(config: PlannerConfig) -> tuple:
+    """What :meth:`Planner._tick_in_one_call` reads of a config, looked up once per config:
+    (config, state timeout [s], path duration - 1e-9 [s], smoothed command guard, the
+    feedback (:data:`._planner_kernels.FEEDBACK_REFERENCE` or ``FEEDBACK_MEASURED``), the
+    latency compensation on, the plausibility time tolerance [s], the tracking limit [m],
+    1 / H [1/s] of the position guard)."""
+    safety, limits, task = config.safety, config.limits, config.task
+    reference = task.feedback == "reference"
+    return (
+        config,
+        safety.state_timeout,
+        config.path.duration - 1e-9,
+        limits.command_guard == "smoothed",
+        _pk.FEEDBACK_REFERENCE if reference else _pk.FEEDBACK_MEASURED,
+        task.latency_compensation and not reference,
+        safety.plausibility_time_tolerance,
+        safety.max_tracking_error,
+        1.0 / (limits.position_guard_periods * config.period),
+    )
 
 
 def _shape(config: PlannerConfig) -> dict[str, object]:
