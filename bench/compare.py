@@ -878,7 +878,7 @@ def _profile_text(profile: dict | None) -> str:
             "CyclicMotionTVQP",
             "command guard",
         ),
-        "data + solver step + rates in one compiled call": ("one compiled call",),
+        "the compiled call (the tick or the solver's step)": ("one compiled call",),
         "solver numerics (flow, other compiled kernels)": ("scheme.flow", "compiled"),
         "Python glue and noise": ("rest of", "noise"),
     }

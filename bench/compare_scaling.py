@@ -442,17 +442,30 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
             total += clock() - tic
         return total * 1e-3 / steps
 
+    run(1)  # warm-up (binds the planner's one-call tick)
     timers = _Timers()
     problem, solver = entry.planner.problem, entry.planner.solver
+    planner = entry.planner
+    # the planner's one-call tick (bound at its first commanding tick: the solver's step in
+    # the planner's compiled call), else the solver's bound step (wrapping that would hide
+    # the record the one-call tick reads from it)
+    one_call = (
+        planner,
+        "_step_tick",
+        "one compiled call: the planner's tick (gate, measurement, guards) with the "
+        "solver's step (data + structured step + rates), Planner._tick_in_one_call",
+        False,  # the planner's own attribute
+    )
+    bound_step = (
+        solver,
+        "_bound_step",
+        "one compiled call: the solver's bound step, MeasuredArmTVQP.bound_box_step "
+        "(data + structured step + rates)",
+        False,  # the solver's own attribute (the problem's step with its arrays bound)
+    )
     top = [
+        one_call if planner._step_tick is not None else bound_step,
         (problem, "set_measurement", "CyclicMotionTVQP.set_measurement", True),
-        (
-            solver,
-            "_bound_step",
-            "one compiled call: the solver's bound step, MeasuredArmTVQP.bound_box_step "
-            "(data + structured step + rates)",
-            False,  # the solver's own attribute (the problem's step with its arrays bound)
-        ),
         (problem, "data", "CyclicMotionTVQP.data (QP data at t_k+1, separate calls)", True),
         (problem, "rates", "CyclicMotionTVQP.rates (data rates, J_dot, separate calls)", True),
         (problem, "velocity_bounds_into", "command guard: velocity_bounds_into", True),
@@ -481,7 +494,6 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
     ]
     best: dict[str, int] = {}
     plain = instrumented = math.inf
-    run(1)  # warm-up
     k0 = 1 + steps
     for _ in range(repeats):  # plain and instrumented alternate; keep the least disturbed
         plain = min(plain, run(k0))
@@ -514,7 +526,7 @@ def profile_step(seconds: float = 0.7, repeats: int = 3) -> dict:
     glue = max(0.0, instrumented - covered)
     parts.append(
         {
-            "part": "rest of ZNNSolver.step + entry glue (Python)",
+            "part": "rest of Planner.step, ZNNSolver + entry glue (Python)",
             "us_per_step": glue,
             "share": glue / instrumented,
             "top_level": True,

@@ -118,14 +118,14 @@ def test_commands_are_clamped_to_the_velocity_limits(kinematics):
     planner = Planner(planner_config(), kinematics)
     q, _ = _run(planner, 100, Q0.copy())
     solver = planner.solver
-    real_step = solver.step
+    real_finish = solver.finish_measured_step  # (every tick's step ends here)
 
-    def wild_step(h):  # a solver that violates its own bounds
-        report = real_step(h)
+    def wild_step(*args):  # a solver that violates its own bounds
+        report = real_finish(*args)
         solver.z[:7] = np.array([5.0, -5.0, 0.1, 5.0, -5.0, 0.0, 3.0])
         return report
 
-    solver.step = wild_step
+    solver.finish_measured_step = wild_step
     out = planner.step(0.1, q, None, 0.0)  # steps into the wild y
     assert out.reason == "ok"
     out = planner.step(0.101, q, None, 0.0)  # and publishes it, clamped
@@ -137,27 +137,27 @@ def test_solver_failure_gives_zero_then_recovers(kinematics):
     planner = Planner(planner_config(), kinematics)
     q, _ = _run(planner, 100, Q0.copy())
     solver = planner.solver
-    real_step = solver.step
+    real_finish = solver.finish_measured_step  # (every tick's step ends here)
 
-    def broken(h):
+    def broken(*args):
         raise np.linalg.LinAlgError("boom")
 
-    solver.step = broken
+    solver.finish_measured_step = broken
     out = planner.step(0.1, q, None, 0.0)
     assert out.reason == "solver_error" and "boom" in out.detail
     assert not out.velocities.any()
 
-    def nan_step(h):
-        report = real_step(h)
+    def nan_step(*args):
+        report = real_finish(*args)
         solver.z[2] = math.nan
         return report
 
-    solver.step = nan_step
+    solver.finish_measured_step = nan_step
     out = planner.step(0.101, q, None, 0.0)  # re-initialised after the error, steps into NaN
     assert out.reason == "ok"
     out = planner.step(0.102, q, None, 0.0)
     assert out.reason == "nonfinite_command" and not out.velocities.any()
-    solver.step = real_step  # next active tick re-initialises from the QP reference
+    solver.finish_measured_step = real_finish  # the next active tick re-initialises
     q, rows = _run(planner, 50, q, k0=103)
     assert all(r[2] == "ok" for r in rows)
     assert np.isfinite(solver.z).all()
@@ -453,10 +453,11 @@ def _slow_tick_only(planner: Planner) -> Planner:
     ids=["default", "smoothed guard, reference feedback", "tracking fault"],
 )
 def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(overrides):
-    """The compiled planner part of a tick (Planner._tick_in_one_call) against the same tick
-    in Python, every output bit-identical: delayed states (latency compensation), velocity
-    readings, a NaN reading, an implausible jump, a non-finite solver state, a clock that
-    stands still, a stale state and a tracking fault."""
+    """The one-call tick (Planner._tick_in_one_call: the planner's part and the solver's
+    step in one compiled call) against the same tick in Python, every output bit-identical:
+    delayed states (latency compensation), velocity readings, a NaN reading, an implausible
+    jump, a non-finite solver state, a clock that goes back, a stale state and a tracking
+    fault."""
     from foznn_planner.core import _planner_kernels as pk
     from foznn_planner.core.kinematics import ArmKinematics
 
@@ -497,3 +498,4 @@ def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(overri
     assert fast.deadline_misses == slow.deadline_misses
     if pk.TickOperands is not None:  # with numba the common tick took the one call
         assert fast._tick_call is not None
+        assert fast._step_tick is not None  # with the solver's step in it

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from ._kernels import AVAILABLE, RecordType, njit
-from ._problem_kernels import smoothed_box
+from ._problem_kernels import measured_step, smoothed_box
 from .kinematics import _chain_pass
 
 __all__ = [
@@ -34,6 +34,7 @@ __all__ = [
     "guard_command",
     "history_integral",
     "make_tick_operands",
+    "planner_tick",
     "position_guard",
     "read_and_gate",
 ]
@@ -153,8 +154,9 @@ if AVAILABLE:  # pragma: no cover - numba
         velocities, integral (the command history's ring and output,
         :func:`history_integral`); start, width, velocity (the smoothed bounds' operands),
         bounds (6, n) (the active command guard's), v, positions (n,)
-        (:func:`bound_and_guard`); result (3,): [flange
-        error [m], first joint the position guard clipped or -1, max |v - y| [rad/s]].
+        (:func:`bound_and_guard`); result (6,): [flange
+        error [m], first joint the position guard clipped or -1, max |v - y| [rad/s], then
+        :func:`planner_tick`'s s_dot, step code and path time [s]].
         """
 
     _TICK_FIELDS = [
@@ -321,10 +323,75 @@ if AVAILABLE:  # pragma: no cover - numba
         result[2] = correction
         return GATE_OK
 
+    @njit(cache=True, fastmath=False)
+    def planner_tick(
+        rec,
+        q_in,
+        qd_in,
+        smoothed,
+        check_jump,
+        window,
+        dt,
+        source,
+        feedback,
+        t0,
+        t1,
+        newest,
+        limit,
+        y,
+        rate,
+        h,
+        step,
+        t_solver,
+        scaled,
+        phase,
+        gain,
+        scaled_below,
+    ):
+        """:func:`gate_measure_guard`, then, where it answers :data:`GATE_OK`, the rest of a
+        commanding tick: the path rate s_dot from y's last entry (``scaled``; clipped to
+        [0, 1], 1 at or above scaled_below; else 1) into result[3], and the solver's step
+        of h [s] from t_solver [s] with the measurement theta, v at t_solver (phase [s],
+        s_dot; the task gain [1/s]) by ``_problem_kernels.measured_step`` on its record
+        ``step``: its code into result[4], the path time it sampled into result[5].  The
+        same return values as :func:`gate_measure_guard`."""
+        code = gate_measure_guard(
+            rec,
+            q_in,
+            qd_in,
+            smoothed,
+            check_jump,
+            window,
+            dt,
+            source,
+            feedback,
+            t0,
+            t1,
+            newest,
+            limit,
+            y,
+            rate,
+            h,
+        )
+        if code != GATE_OK:
+            return code
+        result = rec.result
+        s_dot = 1.0
+        if scaled:
+            s_dot = min(max(y[rec.q.shape[0]], 0.0), 1.0)
+            if s_dot >= scaled_below:
+                s_dot = 1.0
+        result[3] = s_dot
+        result[4] = measured_step(
+            step, rec.q, rec.v, t_solver, h, t_solver + h, scaled, phase, s_dot, gain, result[5:]
+        )
+        return GATE_OK
+
 else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1
     TickOperands = None
     make_tick_operands = None
     gate_measure_guard = None
+    planner_tick = None
 
 
 @njit(cache=True, fastmath=False)

@@ -26,6 +26,10 @@ from .kinematics import _chain_pass, _flange_jacobian_dot
 
 __all__ = [
     "AVAILABLE",
+    "MEASURED_STEP_FAILED",
+    "MEASURED_STEP_NOT_RUN",
+    "MEASURED_STEP_RAN",
+    "MeasuredStepOperands",
     "StepOperands",
     "all_finite",
     "arm_box_step",
@@ -33,7 +37,9 @@ __all__ = [
     "jlog3_into",
     "log3_into",
     "log3_of_product",
+    "make_measured_step_operands",
     "make_step_operands",
+    "measured_step",
     "phase_data_rows",
     "phase_rate_rows",
     "pose_data_rows",
@@ -614,3 +620,92 @@ def arm_box_step_packed(
         (s[0], s[1], goal, s[2], s[3], s[4]),
         operands.scratch,
     )
+
+
+#: :func:`measured_step`: the step ran (the kernel's True).
+MEASURED_STEP_RAN = 1
+#: :func:`measured_step`: the step's kernel ran and answered False (the numpy path decides).
+MEASURED_STEP_FAILED = 0
+#: :func:`measured_step`: nothing ran (a non-finite measurement or path time): the caller's
+#: own set_measurement and step name the problem.
+MEASURED_STEP_NOT_RUN = -1
+
+if AVAILABLE:  # pragma: no cover - numba
+
+    @_structref.register
+    class _MeasuredStepOperandsType(RecordType):
+        pass
+
+    class MeasuredStepOperands(_structref.StructRefProxy):
+        """What :func:`measured_step` needs besides the measurement, in one native record:
+        the step's :class:`StepOperands`, the path's compiled form (kind, frame, its sample
+        (3, 3) with the rows position, velocity, acceleration), the solver's goal buffer
+        (N,) and consts = [mu [1/s], phase_pull, the form's shift [s], period [s], size [m],
+        then the PTC flow's zeta, kappa, alpha, t_c].  Made by
+        ``MeasuredArmTVQP``'s bound step (:meth:`.arm_problem._FormStep.measured_operands`)."""
+
+    _structref.define_proxy(
+        MeasuredStepOperands,
+        _MeasuredStepOperandsType,
+        [
+            "operands",
+            "kind",
+            "frame",
+            "sample",
+            "position",
+            "velocity",
+            "acceleration",
+            "goal",
+            "consts",
+        ],
+    )
+
+    @njit(cache=True, fastmath=False)
+    def make_measured_step_operands(
+        operands, kind, frame, sample, position, velocity, acceleration, goal, consts
+    ):
+        """A :class:`MeasuredStepOperands` record, made in compiled code (cached on disk)."""
+        return MeasuredStepOperands(
+            operands, kind, frame, sample, position, velocity, acceleration, goal, consts
+        )
+
+    @njit(cache=True, fastmath=False)
+    def measured_step(rec, theta, command, t0, h, t1, scaled, phase, s_dot, gain, result):
+        """``set_measurement(t0, theta, command)`` (with time scaling ``set_phase(phase,
+        s_dot)``) and the bound step of h [s] to t1 = t0 + h [s] (the PTC flow, the data,
+        the structured step, the rates: :func:`arm_box_step_packed`) in one call, the same
+        arithmetic as the Python calls in turn.  theta [rad], command [rad/s] (n_joints,);
+        gain: the task gain k [1/s] of the step.  result[0] = the path time sampled [s].
+
+        Returns :data:`MEASURED_STEP_NOT_RUN` (a non-finite theta, command or path time;
+        nothing stored where theta or command is non-finite), or :data:`MEASURED_STEP_RAN`
+        / :data:`MEASURED_STEP_FAILED` (the kernel's answer; the measurement is stored).
+        """
+        operands = rec.operands
+        if not store_measurement(theta, command, operands.theta_meas, operands.command):
+            return MEASURED_STEP_NOT_RUN
+        c = rec.consts
+        t_path = phase + (t1 - t0) * s_dot if scaled else t1
+        if not math.isfinite(t_path):
+            return MEASURED_STEP_NOT_RUN
+        result[0] = t_path
+        operands.scratch[0][0] = h  # prm[0]: the step (box_step's prm)
+        ok = arm_box_step_packed(
+            t1 - t0,
+            c[0],
+            gain,
+            c[1],
+            rec.position,
+            rec.velocity,
+            rec.acceleration,
+            (rec.kind, t_path - c[2], c[3], c[4], rec.frame, rec.sample),
+            (1.0, t0, t1, c[5], c[6], c[7], c[8]),
+            rec.goal,
+            operands,
+        )
+        return MEASURED_STEP_RAN if ok else MEASURED_STEP_FAILED
+
+else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1
+    MeasuredStepOperands = None
+    make_measured_step_operands = None
+    measured_step = None

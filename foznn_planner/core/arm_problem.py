@@ -38,7 +38,7 @@ from . import _problem_kernels as _pk
 from ._kernels import bind_overload, plain_vector
 from .joint_bounds import JointVelocityBounds
 from .kinematics import FlangeKinematics
-from .paths import DesiredPath, PathSample, path_sample_of_rows
+from .paths import CompiledForm, DesiredPath, PathSample, path_sample_of_rows
 from .problem import TVQP, Array, QPData, readonly
 from .tasks import FlangePositionTask, JointVelocityLimit
 
@@ -540,39 +540,22 @@ class MeasuredArmTVQP(TVQP):
 
         if form is None:
             return step
-        # a path with a compiled form (the real-time tick's case): its constants looked up here
-        # once, so that a step is the path time, one tuple and the call
-        ref = fused.sample_rows
-        position, velocity, acceleration = ref.position, ref.velocity, ref.acceleration
-        kind, shift, period, size = form.kind, form.shift, form.period, form.size
-        frame, sample, native = form.frame, fused.sample, operands.native
-        path_time, hold, task = self._path_time, self._path_sample.hold, self.task
+        return _FormStep(self, step, operands, form, fused)
 
-        def form_step(t1: float, goal: Array, flow: tuple) -> bool:
-            t_path = path_time(t1)
-            if self._step_orients or not math.isfinite(t_path):
-                return step(t1, goal, flow)
-            packed = (
-                t1 - self._t_meas,
-                float(self.mu),
-                task.gain,
-                self._step_phase_pull,
-                position,
-                velocity,
-                acceleration,
-                (kind, t_path - shift, period, size, frame, sample),
-                flow,
-                goal,
-                native,
-            )
-            call = operands.call
-            if call is None:
-                call = operands.call = bind_overload(_pk.arm_box_step_packed, *packed)
-            ok = call(*packed)
-            hold(t_path, sample)  # the sample at t_path is in fused.sample now (also if not ok)
-            return ok and self._fused_done(t1)
-
-        return form_step
+    def finish_measured_step(
+        self, t_meas: float, t1: float, t_path: float, phase: float, s_dot: float, ran: bool
+    ) -> None:
+        """The bookkeeping of :func:`._problem_kernels.measured_step` (the measurement at
+        t_meas [s] stored and the bound step to t1 [s] at path time t_path [s] run in the
+        caller's compiled call; ``ran``: its kernel answered True): what
+        :meth:`set_measurement` and the bound step do besides the arrays (phase [s], s_dot:
+        the time-scaled problem's :meth:`~.time_scaling.TimeScaledTVQP.set_phase`)."""
+        self._t_meas = t_meas
+        self._path_sample.hold(t_path, self._fused.sample)  # type: ignore[union-attr]
+        if ran:
+            self._fused_done(t1)
+        else:
+            self._last_slot, self._fused_pending = None, False
 
     def _run_fused_step(
         self,
@@ -688,6 +671,105 @@ class MeasuredArmTVQP(TVQP):
         if _pk.AVAILABLE and bounds.box_into(theta, lower, upper) != _pk.ROWS_NONFINITE:
             return
         lower[:], upper[:] = self.velocity_bounds(theta)
+
+
+class _FormStep:
+    """The bound step of a path with a compiled form (:meth:`MeasuredArmTVQP.bound_box_step`,
+    the real-time tick's case): ``step(t1, goal, flow) -> bool``, its constants looked up
+    once so that a step is the path time, one tuple and the call; ``measured_operands``: the
+    record with which a caller's compiled call runs the measurement and this step itself
+    (:func:`._problem_kernels.measured_step`)."""
+
+    __slots__ = ("_at", "_fallback", "_form", "_fused", "_operands", "_problem", "_task")
+
+    def __init__(
+        self,
+        problem: MeasuredArmTVQP,
+        fallback: Callable[..., bool],
+        operands: _BoundOperands,
+        form: CompiledForm,
+        fused: _FusedStep,
+    ) -> None:
+        self._problem, self._fallback, self._operands = problem, fallback, operands
+        self._form, self._fused, self._task = form, fused, problem.task
+        ref = fused.sample_rows
+        # (the constants of a step, looked up here once)
+        self._at = (
+            problem._path_time,
+            problem._path_sample.hold,
+            ref.position,
+            ref.velocity,
+            ref.acceleration,
+            form.kind,
+            form.shift,
+            form.period,
+            form.size,
+            form.frame,
+            fused.sample,
+        )
+
+    def __call__(self, t1: float, goal: Array, flow: tuple) -> bool:
+        problem = self._problem
+        (
+            path_time,
+            hold,
+            position,
+            velocity,
+            acceleration,
+            kind,
+            shift,
+            period,
+            size,
+            frame,
+            sample,
+        ) = self._at
+        t_path = path_time(t1)
+        if problem._step_orients or not math.isfinite(t_path):
+            return self._fallback(t1, goal, flow)
+        operands = self._operands
+        packed = (
+            t1 - problem._t_meas,
+            float(problem.mu),
+            self._task.gain,
+            problem._step_phase_pull,
+            position,
+            velocity,
+            acceleration,
+            (kind, t_path - shift, period, size, frame, sample),
+            flow,
+            goal,
+            operands.native,
+        )
+        call = operands.call
+        if call is None:
+            call = operands.call = bind_overload(_pk.arm_box_step_packed, *packed)
+        ok = call(*packed)
+        hold(t_path, sample)  # the sample at t_path is in fused.sample now (also if not ok)
+        return ok and problem._fused_done(t1)
+
+    def measured_operands(self, goal: Array, flow: tuple[float, ...]) -> object | None:
+        """A :class:`._problem_kernels.MeasuredStepOperands` record of this step with the
+        solver's goal buffer (N,) and its compiled flow (zeta, kappa, alpha, t_c); None for
+        the pose task (its orientation is filled in Python)."""
+        problem, form, fused = self._problem, self._form, self._fused
+        if problem._step_orients or _pk.MeasuredStepOperands is None:
+            return None
+        ref = fused.sample_rows
+        consts = np.array(
+            [float(problem.mu), problem._step_phase_pull, form.shift, form.period, form.size]
+            + [float(x) for x in flow]
+        )
+        return _pk.make_measured_step_operands(
+            self._operands.native,
+            int(form.kind),
+            form.frame,
+            fused.sample,
+            ref.position,
+            ref.velocity,
+            ref.acceleration,
+            goal,
+            consts,
+        )
 
 
 class _BoundOperands:

@@ -216,7 +216,11 @@ class Planner:
         self._history = CommandHistory(n)
         self._q = np.zeros(n)  # theta of the current tick
         self._flange_error = np.zeros(3)  # w(q) - w_d [m]
-        self._tick_result = np.zeros(3)  # the one-call tick's [error, at_limit, correction]
+        # the one-call tick's [error, at_limit, correction, s_dot, step code, path time]
+        self._tick_result = np.zeros(6)
+        # the solver's step record the one-call tick was bound with, and that bound call
+        self._step_record: object | None = None
+        self._step_tick: Callable[..., int] | None = None
         self._tick_constants: tuple = (None,)  # (config, what the one-call tick reads of it)
         # the task gain last set on a problem (set again only when the value or the problem
         # changes) and the path duration of a config (a property computed per call)
@@ -783,7 +787,9 @@ class Planner:
         constants = self._tick_constants
         if constants[0] is not cfg:
             constants = self._tick_constants = _tick_constants(cfg)
-        _, timeout, duration, smoothed, feedback, compensate, tolerance, limit, rate = constants
+        _, timeout, duration, smoothed, feedback, compensate, tolerance, limit, rate, task_gain = (
+            constants
+        )
         if (
             not (math.isfinite(t) and math.isfinite(state_age))
             or state_age > timeout  # (stale)
@@ -810,7 +816,7 @@ class Planner:
         ds = abs(s - ref_s) if check_jump else 0.0
         h = max(dt, period)
         y_all = solver.y
-        code = call(
+        args = (
             self._tick_record,
             q_meas,
             qd,
@@ -828,6 +834,18 @@ class Planner:
             rate,
             h,
         )
+        # the solver's step in the same call where it is one compiled call (not for a live
+        # target, whose reference takes the measured flange position before the step)
+        step = solver.measured_step_operands() if self._live.reference is None else None
+        gain = min(task_gain, 1.0 / h)
+        if step is None:
+            code = call(*args)
+        else:
+            if self._step_record is not step:
+                self._step_tick = self._bind_step_call(args, step)
+                self._step_record = step
+            t0, phase = solver.t, self._phase
+            code = self._step_tick(*args, step, t0, self._scaled, phase, gain, TIME_SCALED_BELOW)
         if code >= 0:  # an implausible reading (the gate's code)
             self._gate(self._implausible_reading(code, ds, tolerance))
             return True
@@ -837,7 +855,7 @@ class Planner:
         self._implausible = 0  # a plausible reading: the gate's reference now
         self._ref_s = s
         self._t_last = t
-        error, at_limit, correction = self._tick_result.tolist()
+        error, at_limit, correction, s_dot, stepped, t_path = self._tick_result.tolist()
         out = self.out
         out.status[_TRACKING_ERROR] = error
         self._live.measure(problem, self.tau, self._q, out.status, self._measure_scratch[0])
@@ -850,8 +868,30 @@ class Planner:
         if code == _pk.TICK_NONFINITE_COMMAND:
             self._nonfinite_command()
             return True
-        self._command(t, h, y_all, int(at_limit), correction)
+        if step is None:
+            self._command(t, h, y_all, int(at_limit), correction)
+            return True
+        if stepped == _problem_kernels.MEASURED_STEP_NOT_RUN:  # the Python calls name it
+            self._command(t, h, y_all, int(at_limit), correction)
+            return True
+        # the measurement and the step ran in the call: their bookkeeping, in _command's order
+        out.guard_correction = correction
+        self._s_dot = s_dot
+        if self._gain_set[0] is not problem or self._gain_set[1] != gain:
+            problem.set_task_gain(gain)
+            self._gain_set = (problem, gain)
+        p_old = self._phase - self._path.shift
+        _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
+        ran = stepped == _problem_kernels.MEASURED_STEP_RAN
+        problem.finish_measured_step(t0, t0 + h, t_path, phase, s_dot, ran)
+        report = solver.finish_measured_step(h, t0, t0 + h, ran)
+        self._commanded(report, h, s_dot, int(at_limit), correction, p_old, target_detail)
         return True
+
+    def _bind_step_call(self, args: tuple, step: object) -> Callable[..., int]:
+        """:func:`._planner_kernels.planner_tick` bound to the types of a tick's arguments
+        (``args``: :func:`gate_measure_guard`'s) and of the solver's step record."""
+        return bind_overload(_pk.planner_tick, *args, step, 0.0, True, 0.0, 1.0, TIME_SCALED_BELOW)
 
     def _tick(
         self, t: float, q_meas: ArrayLike | None, qd_meas: ArrayLike | None, state_age: float
@@ -1010,8 +1050,25 @@ class Planner:
         if scaled:
             problem.set_phase(self._phase, s_dot)
         report = solver.step(h)
+        self._commanded(report, h, s_dot, at_limit, correction, p_old, target_detail)
+
+    def _commanded(
+        self,
+        report: StepReport,
+        h: float,
+        s_dot: float,
+        at_limit: int,
+        correction: float,
+        p_old: float,
+        target_detail: str,
+    ) -> None:
+        """After the solver's step of h [s] (its report) at path rate s_dot: the planner
+        time, the phase, a pending path shape (p_old: the path time before [s]), the
+        output's reason, detail and status."""
+        out, solver = self.out, self._solver
+        assert solver is not None
         self.tau = solver.t
-        self._phase = self._phase + h * s_dot if scaled else self.tau
+        self._phase = self._phase + h * s_dot if self._scaled else self.tau
         if self._pending_path is not None:
             self._maybe_change_shape(p_old, self.path_time)
         out.commanded = True
@@ -1084,7 +1141,7 @@ def _tick_constants(config: PlannerConfig) -> tuple:
     (config, state timeout [s], path duration - 1e-9 [s], smoothed command guard, the
     feedback (:data:`._planner_kernels.FEEDBACK_REFERENCE` or ``FEEDBACK_MEASURED``), the
     latency compensation on, the plausibility time tolerance [s], the tracking limit [m],
-    1 / H [1/s] of the position guard)."""
+    1 / H [1/s] of the position guard, the task gain [1/s])."""
     safety, limits, task = config.safety, config.limits, config.task
     reference = task.feedback == "reference"
     return (
@@ -1097,6 +1154,7 @@ def _tick_constants(config: PlannerConfig) -> tuple:
         safety.plausibility_time_tolerance,
         safety.max_tracking_error,
         1.0 / (limits.position_guard_periods * config.period),
+        task.task_gain,
     )
 
 

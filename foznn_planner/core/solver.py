@@ -227,6 +227,7 @@ class ZNNSolver:
             self._box_scratch += (box.piv, box.smat, box.spiv, box.stats)
         self._goal_buf = np.zeros(self.ws.dim)
         self._target_buf = np.zeros(self.ws.dim)  # the flow's target (a compiled flow)
+        self._measured_operands: tuple = (None, None, None)  # (bound step, flow, its record)
         self._count_below = (  # active_constraints' count, bound to lambda1's type
             _kernels.bind_overload(_planner_kernels.count_below, self.ws.lambda1, 0.5)
             if _planner_kernels.AVAILABLE
@@ -421,19 +422,45 @@ class ZNNSolver:
         box.prm[0] = h
         bound, flow = self._bound_step, self._flow_in_call
         if bound is not None and flow is not None:  # the real-time tick: one compiled call
-            if bound(t1, self._target_buf, (1.0, t0, t1, *flow)):
-                stats = box.stats.tolist()  # as in _box_outcome
-                if stats[5] == 1.0 and not stats[4]:  # healthy, no dense fallback: done
-                    rep = self.report
-                    self.t = t1
-                    rep.recovered = False
-                    rep.corrector_iterations = int(stats[1])
-                    rep.residual = math.sqrt(stats[6])
-                    rep.miss = stats[0]
-                    return rep
-                return self._box_outcome(h, t1, None, self._target_buf, self._target_buf)
-            return self._step_box_general(h, t0, t1, tried=True)
+            ran = bound(t1, self._target_buf, (1.0, t0, t1, *flow))
+            return self.finish_measured_step(h, t0, t1, ran)
         return self._step_box_general(h, t0, t1, tried=False)
+
+    def measured_step_operands(self) -> object | None:
+        """The record with which a caller's compiled call runs this solver's next step itself
+        (:func:`._problem_kernels.measured_step`, the problem's measurement and the bound
+        step with the compiled flow), then :meth:`finish_measured_step`; None where the
+        step is not one compiled call (no bound step, noise or a noise observer, a pose
+        task, no numba).  Made again when the solver rebinds (a reset)."""
+        bound, flow = self._bound_step, self._flow_in_call
+        if bound is None or flow is None:
+            return None
+        cached = self._measured_operands
+        if cached[0] is bound and cached[1] is flow:
+            return cached[2]
+        make = getattr(bound, "measured_operands", None)
+        record = make(self._target_buf, flow) if callable(make) else None
+        self._measured_operands = (bound, flow, record)
+        return record
+
+    def finish_measured_step(self, h: float, t0: float, t1: float, ran: bool) -> StepReport:
+        """The step from t0 to t1 = t0 + h [s] after its compiled call (``ran``: the kernel
+        answered True): the report of a healthy step, else the recovery or the numpy data's
+        step, as :meth:`step` gives them."""
+        if ran:
+            box = self._box
+            assert box is not None
+            stats = box.stats.tolist()  # as in _box_outcome
+            if stats[5] == 1.0 and not stats[4]:  # healthy, no dense fallback: done
+                rep = self.report
+                self.t = t1
+                rep.recovered = False
+                rep.corrector_iterations = int(stats[1])
+                rep.residual = math.sqrt(stats[6])
+                rep.miss = stats[0]
+                return rep
+            return self._box_outcome(h, t1, None, self._target_buf, self._target_buf)
+        return self._step_box_general(h, t0, t1, tried=True)
 
     def _step_box_general(self, h: float, t0: float, t1: float, tried: bool) -> StepReport:
         """:meth:`_step_box` where its one-call branch did not apply (``tried``: it ran and

@@ -256,6 +256,14 @@ class TimeScaledTVQP(MeasuredArmTVQP):
         super().set_measurement(t_meas, theta, theta_dot_cmd)
         self._s_meas = s_meas
 
+    def finish_measured_step(
+        self, t_meas: float, t1: float, t_path: float, phase: float, s_dot: float, ran: bool
+    ) -> None:
+        """:meth:`.arm_problem.MeasuredArmTVQP.finish_measured_step` with the phase set as
+        :meth:`set_phase` sets it (phase [s] and s_dot in [0, 1]: the caller's)."""
+        super().finish_measured_step(t_meas, t1, t_path, phase, s_dot, ran)
+        self._s_meas, self._s_dot_cmd = phase, s_dot
+
     def set_phase(self, s: float, s_dot_cmd: float) -> None:
         """The phase s [s] at the last measurement's time and the applied rate s_dot_cmd in
         [0, 1] (ValueError otherwise)."""
