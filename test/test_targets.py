@@ -520,3 +520,42 @@ def test_foznn_target_writes_its_stream_without_ros(tmp_path):
     assert rows.shape == (101, 8)
     np.testing.assert_allclose(rows[0, 1:4], ArmKinematics().flange_position(Q0), atol=1e-8)
     assert target_publisher.main(["--rate", "0", "--write", str(path)]) == 2
+
+
+@pytest.mark.parametrize("kind", ["position", "pose"])
+def test_the_one_call_tick_follows_a_target_as_the_python_tick_does(kind):
+    """A live target's tick with the planner's part and the measurement-and-step as compiled
+    calls (Planner._tick_in_one_call) gives every output of the Python tick to the last bit,
+    through a jump the arm cannot follow at once (recoveries) and a bad message."""
+    config = _planner(kind)[0].config
+    planners = [  # (a clock that stands still: no compute-time deadline misses)
+        (Planner(config, clock=lambda: 0.0), KinematicPlant(ROS_INITIAL_POSE, config.period))
+        for _ in range(2)
+    ]
+    planners[1][0]._tick_in_one_call = lambda *args: False  # the Python tick
+    kin = ArmKinematics()
+    p0, R0 = kin.flange_position(Q0), kin.flange_rotation(Q0)
+    quaternion = pin.Quaternion(pin.exp3(0.4 * np.array([0.0, 0.6, 0.8])) @ R0).coeffs()
+    step_time = int(Status.STEP_TIME)
+    for k in range(1500):
+        outs = []
+        for planner, plant in planners:
+            t = plant.t
+            if k % 20 == 0:
+                goal = p0 + (np.array([0.15, 0.0, 0.0]) if k >= 400 else 0.0)
+                q = quaternion if kind == "pose" and k >= 400 else pin.Quaternion(R0).coeffs()
+                planner.targets.offer(t, t, "base_link", goal, q if kind == "pose" else None)
+                if k == 600:
+                    planner.targets.offer(t, t, "base_link", [math.nan, 0.0, 0.0])
+            out = planner.step(t, plant.theta)
+            plant.step(out.velocities)
+            outs.append(out)
+        a, b = outs
+        assert (a.reason, a.detail) == (b.reason, b.detail), k
+        for name in ("velocities", "positions", "flange_desired", "flange_actual"):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), (k, name)
+        sa, sb = a.status.copy(), b.status.copy()
+        sa[step_time] = sb[step_time] = 0.0
+        assert np.array_equal(sa, sb, equal_nan=True), k
+    fast = planners[0][0]
+    assert fast._measured_call is not None  # the measurement and step took their call

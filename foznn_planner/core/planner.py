@@ -221,6 +221,10 @@ class Planner:
         # the solver's step record the one-call tick was bound with, and that bound call
         self._step_record: object | None = None
         self._step_tick: Callable[..., int] | None = None
+        # the same for the measurement and the step alone (a live target's tick), its result
+        self._measured_record: object | None = None
+        self._measured_call: Callable[..., int] | None = None
+        self._step_result = self._tick_result[5:]
         self._tick_constants: tuple = (None,)  # (config, what the one-call tick reads of it)
         # the task gain last set on a problem (set again only when the value or the problem
         # changes) and the path duration of a config (a property computed per call)
@@ -834,11 +838,12 @@ class Planner:
             rate,
             h,
         )
-        # the solver's step in the same call where it is one compiled call (not for a live
-        # target, whose reference takes the measured flange position before the step)
-        step = solver.measured_step_operands() if self._live.reference is None else None
+        # the solver's step in the same call where it is one compiled call (a live target's
+        # reference takes the measured flange position before the step: its own call then)
+        step = solver.measured_step_operands()
+        live = self._live.reference is not None
         gain = min(task_gain, 1.0 / h)
-        if step is None:
+        if step is None or live:
             code = call(*args)
         else:
             if self._step_record is not step:
@@ -868,8 +873,8 @@ class Planner:
         if code == _pk.TICK_NONFINITE_COMMAND:
             self._nonfinite_command()
             return True
-        if step is None:
-            self._command(t, h, y_all, int(at_limit), correction)
+        if step is None or live:
+            self._command(t, h, y_all, int(at_limit), correction, step)
             return True
         if stepped == _problem_kernels.MEASURED_STEP_NOT_RUN:  # the Python calls name it
             self._command(t, h, y_all, int(at_limit), correction)
@@ -1022,11 +1027,21 @@ class Planner:
             return
         self._command(t, h, y_all, at_limit, correction)
 
-    def _command(self, t: float, h: float, y_all: Array, at_limit: int, correction: float) -> None:
+    def _command(
+        self,
+        t: float,
+        h: float,
+        y_all: Array,
+        at_limit: int,
+        correction: float,
+        step: object | None = None,
+    ) -> None:
         """The commanding tick after its guards (at clock time t [s], step h [s]): the path
         rate from the solver's y_all (n,) or (n + 1,), the task gain, the live target, the
         measurement, the solver step and the output's reason and status (at_limit: the joint
-        the position guard held or -1; correction: max |v - y| [rad/s])."""
+        the position guard held or -1; correction: max |v - y| [rad/s]; step: the solver's
+        step record, :meth:`.solver.ZNNSolver.measured_step_operands`, where the measurement
+        and the step are one compiled call)."""
         out, task = self.out, self.config.task
         problem, solver = self._problem, self._solver
         assert problem is not None and solver is not None
@@ -1046,10 +1061,39 @@ class Planner:
             self._gain_set = (problem, gain)
         p_old = self.path_time
         _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
-        problem.set_measurement(solver.t, self._q, v)
-        if scaled:
-            problem.set_phase(self._phase, s_dot)
-        report = solver.step(h)
+        report = None
+        if step is not None:  # the measurement and the step in one compiled call
+            if self._measured_record is not step:
+                self._measured_call = bind_overload(
+                    _problem_kernels.measured_step,
+                    step,
+                    self._q,
+                    v,
+                    0.0,
+                    1e-3,
+                    1e-3,
+                    True,
+                    0.0,
+                    1.0,
+                    1.0,
+                    self._step_result,
+                )
+                self._measured_record = step
+            t0, phase = solver.t, self._phase
+            t1 = t0 + h
+            stepped = self._measured_call(
+                step, self._q, v, t0, h, t1, scaled, phase, s_dot, gain, self._step_result
+            )
+            if stepped != _problem_kernels.MEASURED_STEP_NOT_RUN:
+                ran = stepped == _problem_kernels.MEASURED_STEP_RAN
+                t_path = float(self._step_result[0])
+                problem.finish_measured_step(t0, t1, t_path, phase, s_dot, ran)
+                report = solver.finish_measured_step(h, t0, t1, ran)
+        if report is None:  # (the Python calls name a non-finite input)
+            problem.set_measurement(solver.t, self._q, v)
+            if scaled:
+                problem.set_phase(self._phase, s_dot)
+            report = solver.step(h)
         self._commanded(report, h, s_dot, at_limit, correction, p_old, target_detail)
 
     def _commanded(
