@@ -375,7 +375,8 @@ def _clip_into(values, bound, out):  # pragma: no cover - numba
 class ZNNCoreEntry(Entry):
     """The FOZNN's solver tick alone, in the scope of :class:`QPEntry`: the planner's own eq. 21
     problem and PTC solver (built by ``Planner.start``, from the QP reference z*(0)), then per
-    tick ``problem.set_measurement`` with the command and one ``ZNNSolver.step``, as the
+    tick ``problem.set_measurement`` with the command and one ``ZNNSolver.step``
+    (``ZNNSolver.measure_and_step``: one compiled call where the problem offers it), as the
     planner's tick calls them.  The command y_k is the one the previous step computed for the
     predicted theta_k, clipped to |y| <= velocity_bound (the hardware clip).
 
@@ -444,14 +445,14 @@ class ZNNCoreEntry(Entry):
         # compiled loop (numpy's minimum and maximum with the slice cost 3 us a tick in the
         # loop, more than the arithmetic)
         self._clip(solver.z, self._bound, y)
-        self._problem.set_measurement(solver.t, theta, y)
+        # set_measurement (and set_phase), then the step: one compiled call where the
+        # problem offers it (ZNNSolver.measure_and_step, as the planner's tick)
         if self._scaled:  # the path rate applied over [t_k, t_k+1], and the phase after it
             s_dot = min(max(float(solver.z[7]), 0.0), 1.0)
-            self._problem.set_phase(self._s, s_dot)
-            solver.step(self.h)
+            solver.measure_and_step(self.h, theta, y, self._s, s_dot)
             self._s += self.h * s_dot
             return y
-        solver.step(self.h)
+        solver.measure_and_step(self.h, theta, y)
         return y
 
     @property

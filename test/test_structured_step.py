@@ -13,7 +13,7 @@ from foznn_planner.core import _kernels
 from foznn_planner.core._path_kernels import PIECE, PIECE_POSE
 from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.follow import shoulder_position
-from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE, ArmKinematics
 from foznn_planner.core.kkt import KKTWorkspace
 from foznn_planner.core.paths import CloverPath, DesiredPath, PathSample
 from foznn_planner.core.pose_task import FlangePoseTask, PoseMotionTVQP
@@ -846,3 +846,42 @@ def test_the_compiled_ptc_flow_equals_the_numpy_flow():
     tiny = np.full(24, 1e-160)  # outside the plain sum's range: the numpy flow answers
     assert scheme.flow_into(tiny, 0.0, 1e-3, out) is not out
     np.testing.assert_array_equal(scheme.flow_into(np.zeros(24), 0.0, 1e-3, out), np.zeros(24))
+
+
+@pytest.mark.parametrize("time_scaling", [False, True], ids=["eq. 21", "time-scaled"])
+def test_measure_and_step_equals_set_measurement_and_step(time_scaling):
+    """ZNNSolver.measure_and_step (the measurement and the step as one compiled call) gives
+    the state of set_measurement (+ set_phase) and step to the last bit; a list reading takes
+    the calls in turn, a non-finite one is named by them (ValueError) on both."""
+    from foznn_planner.core.planner import Planner
+    from foznn_planner.parameters import planner_config
+
+    pairs = []
+    for _ in range(2):
+        planner = Planner(planner_config(time_scaling=time_scaling))
+        planner.start(0.0, np.array(ROS_INITIAL_POSE))
+        pairs.append((planner.problem, planner.solver))
+    (_, s_fast), (p_slow, s_slow) = pairs
+    h = 1e-3
+    theta = np.array(ROS_INITIAL_POSE)
+    phase = 0.0
+    for k in range(600):
+        y = s_slow.z[:7].copy()
+        s_dot = min(max(float(s_slow.z[7]), 0.0), 1.0) if time_scaling else 1.0
+        reading = theta.tolist() if k % 50 == 7 else theta  # a list: the calls in turn
+        s_fast.measure_and_step(h, reading, y.copy(), phase, s_dot)
+        p_slow.set_measurement(s_slow.t, theta, y)
+        if time_scaling:
+            p_slow.set_phase(phase, s_dot)
+        s_slow.step(h)
+        assert np.array_equal(s_fast.z, s_slow.z), k
+        assert s_fast.t == s_slow.t and s_fast.report.residual == s_slow.report.residual
+        theta = theta + h * y
+        phase += h * s_dot
+    assert s_fast._measured_call is not None
+    bad = theta.copy()
+    bad[2] = np.nan
+    with pytest.raises(ValueError):
+        s_fast.measure_and_step(h, bad, s_fast.z[:7].copy(), phase, 1.0)
+    with pytest.raises(ValueError):
+        p_slow.set_measurement(s_slow.t, bad, s_slow.z[:7].copy())

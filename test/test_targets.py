@@ -558,4 +558,4 @@ def test_the_one_call_tick_follows_a_target_as_the_python_tick_does(kind):
         sa[step_time] = sb[step_time] = 0.0
         assert np.array_equal(sa, sb, equal_nan=True), k
     fast = planners[0][0]
-    assert fast._measured_call is not None  # the measurement and step took their call
+    assert fast.solver._measured_call is not None  # the measurement and step: one call

@@ -383,7 +383,7 @@ if AVAILABLE:  # pragma: no cover - numba
                 s_dot = 1.0
         result[3] = s_dot
         result[4] = measured_step(
-            step, rec.q, rec.v, t_solver, h, t_solver + h, scaled, phase, s_dot, gain, result[5:]
+            step, rec.q, rec.v, t_solver, h, t_solver + h, phase, s_dot, gain, result[5:]
         )
         return GATE_OK
 

@@ -670,11 +670,12 @@ if AVAILABLE:  # pragma: no cover - numba
         )
 
     @njit(cache=True, fastmath=False)
-    def measured_step(rec, theta, command, t0, h, t1, scaled, phase, s_dot, gain, result):
-        """``set_measurement(t0, theta, command)`` (with time scaling ``set_phase(phase,
-        s_dot)``) and the bound step of h [s] to t1 = t0 + h [s] (the PTC flow, the data,
-        the structured step, the rates: :func:`arm_box_step_packed`) in one call, the same
-        arithmetic as the Python calls in turn.  theta [rad], command [rad/s] (n_joints,);
+    def measured_step(rec, theta, command, t0, h, t1, phase, s_dot, gain, result):
+        """``set_measurement(t0, theta, command)`` (for the time-scaled problem also
+        ``set_phase(phase, s_dot)``; else both unused) and the bound step of h [s] to
+        t1 = t0 + h [s] (the PTC flow, the data, the structured step, the rates:
+        :func:`arm_box_step_packed`) in one call, the same arithmetic as the Python calls in
+        turn.  theta [rad], command [rad/s] (n_joints,);
         gain: the task gain k [1/s] of the step.  result[0] = the path time sampled [s].
 
         Returns :data:`MEASURED_STEP_NOT_RUN` (a non-finite theta, command or path time;
@@ -685,6 +686,7 @@ if AVAILABLE:  # pragma: no cover - numba
         if not store_measurement(theta, command, operands.theta_meas, operands.command):
             return MEASURED_STEP_NOT_RUN
         c = rec.consts
+        scaled = c[1] >= 0.0  # (phase_pull: the time-scaled problem's)
         t_path = phase + (t1 - t0) * s_dot if scaled else t1
         if not math.isfinite(t_path):
             return MEASURED_STEP_NOT_RUN

@@ -221,10 +221,6 @@ class Planner:
         # the solver's step record the one-call tick was bound with, and that bound call
         self._step_record: object | None = None
         self._step_tick: Callable[..., int] | None = None
-        # the same for the measurement and the step alone (a live target's tick), its result
-        self._measured_record: object | None = None
-        self._measured_call: Callable[..., int] | None = None
-        self._step_result = self._tick_result[5:]
         self._tick_constants: tuple = (None,)  # (config, what the one-call tick reads of it)
         # the task gain last set on a problem (set again only when the value or the problem
         # changes) and the path duration of a config (a property computed per call)
@@ -874,7 +870,7 @@ class Planner:
             self._nonfinite_command()
             return True
         if step is None or live:
-            self._command(t, h, y_all, int(at_limit), correction, step)
+            self._command(t, h, y_all, int(at_limit), correction, one_call=True)
             return True
         if stepped == _problem_kernels.MEASURED_STEP_NOT_RUN:  # the Python calls name it
             self._command(t, h, y_all, int(at_limit), correction)
@@ -1034,14 +1030,13 @@ class Planner:
         y_all: Array,
         at_limit: int,
         correction: float,
-        step: object | None = None,
+        one_call: bool = False,
     ) -> None:
         """The commanding tick after its guards (at clock time t [s], step h [s]): the path
         rate from the solver's y_all (n,) or (n + 1,), the task gain, the live target, the
         measurement, the solver step and the output's reason and status (at_limit: the joint
-        the position guard held or -1; correction: max |v - y| [rad/s]; step: the solver's
-        step record, :meth:`.solver.ZNNSolver.measured_step_operands`, where the measurement
-        and the step are one compiled call)."""
+        the position guard held or -1; correction: max |v - y| [rad/s]; one_call: the
+        measurement and the step by :meth:`.solver.ZNNSolver.measure_and_step`)."""
         out, task = self.out, self.config.task
         problem, solver = self._problem, self._solver
         assert problem is not None and solver is not None
@@ -1061,35 +1056,9 @@ class Planner:
             self._gain_set = (problem, gain)
         p_old = self.path_time
         _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
-        report = None
-        if step is not None:  # the measurement and the step in one compiled call
-            if self._measured_record is not step:
-                self._measured_call = bind_overload(
-                    _problem_kernels.measured_step,
-                    step,
-                    self._q,
-                    v,
-                    0.0,
-                    1e-3,
-                    1e-3,
-                    True,
-                    0.0,
-                    1.0,
-                    1.0,
-                    self._step_result,
-                )
-                self._measured_record = step
-            t0, phase = solver.t, self._phase
-            t1 = t0 + h
-            stepped = self._measured_call(
-                step, self._q, v, t0, h, t1, scaled, phase, s_dot, gain, self._step_result
-            )
-            if stepped != _problem_kernels.MEASURED_STEP_NOT_RUN:
-                ran = stepped == _problem_kernels.MEASURED_STEP_RAN
-                t_path = float(self._step_result[0])
-                problem.finish_measured_step(t0, t1, t_path, phase, s_dot, ran)
-                report = solver.finish_measured_step(h, t0, t1, ran)
-        if report is None:  # (the Python calls name a non-finite input)
+        if one_call:  # the measurement and the step in one compiled call where it can be
+            report = solver.measure_and_step(h, self._q, v, self._phase, s_dot)
+        else:
             problem.set_measurement(solver.t, self._q, v)
             if scaled:
                 problem.set_phase(self._phase, s_dot)

@@ -40,8 +40,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from . import _kernels, _planner_kernels
+from . import _kernels, _planner_kernels, _problem_kernels
+from ._kernels import plain_vector
 from .kkt import KKTWorkspace
 from .noise import NoiseModel, NoNoise
 from .problem import TVQP, Array, QPData, check_structure
@@ -228,6 +230,9 @@ class ZNNSolver:
         self._goal_buf = np.zeros(self.ws.dim)
         self._target_buf = np.zeros(self.ws.dim)  # the flow's target (a compiled flow)
         self._measured_operands: tuple = (None, None, None)  # (bound step, flow, its record)
+        # measure_and_step's compiled call (the record, the call bound to it) and its result
+        self._measured_call: tuple | None = None
+        self._measured_result = np.zeros(1)
         self._count_below = (  # active_constraints' count, bound to lambda1's type
             _kernels.bind_overload(_planner_kernels.count_below, self.ws.lambda1, 0.5)
             if _planner_kernels.AVAILABLE
@@ -442,6 +447,53 @@ class ZNNSolver:
         record = make(self._target_buf, flow) if callable(make) else None
         self._measured_operands = (bound, flow, record)
         return record
+
+    def measure_and_step(
+        self,
+        h: float,
+        theta: ArrayLike,
+        command: ArrayLike,
+        phase: float = 0.0,
+        s_dot: float = 1.0,
+    ) -> StepReport:
+        """The problem's ``set_measurement(t, theta, command)`` (a time-scaled problem's
+        ``set_phase(phase, s_dot)`` too: phase [s], s_dot in [0, 1]) and :meth:`step` (h
+        [s]), as one compiled call where :meth:`measured_step_operands` gives a record and
+        theta [rad], command [rad/s] are float64 vectors (n_joints,); the same results as
+        the calls in turn, which run otherwise (and name a bad input: ValueError)."""
+        if not (h > 0.0 and math.isfinite(h)):
+            raise ValueError(f"step must be finite and > 0, got {h}")
+        problem = self.problem
+        step = self.measured_step_operands()
+        if (
+            step is not None
+            and theta.__class__ is np.ndarray
+            and command.__class__ is np.ndarray
+            and plain_vector(theta)
+            and plain_vector(command)
+        ):
+            call = self._measured_call
+            if call is None or call[0] is not step:
+                bound = _kernels.bind_overload(
+                    _problem_kernels.measured_step, step, theta, command, 0.0, h, h, 0.0, 1.0,
+                    1.0, self._measured_result,
+                )  # fmt: skip
+                call = self._measured_call = (step, bound)
+            t0 = self.t
+            t1 = t0 + h
+            result = self._measured_result
+            code = call[1](
+                step, theta, command, t0, h, t1, phase, s_dot, problem.task_gain, result
+            )
+            if code != _problem_kernels.MEASURED_STEP_NOT_RUN:
+                ran = code == _problem_kernels.MEASURED_STEP_RAN
+                problem.finish_measured_step(t0, t1, float(result[0]), phase, s_dot, ran)
+                return self.finish_measured_step(h, t0, t1, ran)
+        problem.set_measurement(self.t, theta, command)
+        set_phase = getattr(problem, "set_phase", None)
+        if set_phase is not None:
+            set_phase(phase, s_dot)
+        return self.step(h)
 
     def finish_measured_step(self, h: float, t0: float, t1: float, ran: bool) -> StepReport:
         """The step from t0 to t1 = t0 + h [s] after its compiled call (``ran``: the kernel
