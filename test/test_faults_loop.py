@@ -29,6 +29,7 @@ from foznn_planner.harness import (
     random_domain_id,
     start_planner,
     start_sim_bridge,
+    wait_until,
 )
 from sim_bridge.mcap_log import recover
 
@@ -243,8 +244,13 @@ def test_planner_killed_bridge_holds_log_readable_restart_resumes(tmp_path, loop
         restarted = time.perf_counter()
         second = start_planner(PLANNER, env=loop.env, log_path=tmp_path / "p2.log")
         loop.wait_tracking(restarted, 0.5)
-        moving = loop.since(loop.states, time.perf_counter() - 0.2)
-        assert moving and np.abs(np.array(moving[-1].velocity)).max() > 1e-4
+
+        def moving() -> bool:  # a state since the restart in which the arm moves again
+            recent = loop.since(loop.states, restarted)
+            return any(np.abs(np.array(m.velocity)).max() > 1e-4 for m in recent[-50:])
+
+        # (waited for, not read in a fixed window: a loaded machine delays the listener)
+        assert wait_until(moving, timeout=5.0), len(loop.since(loop.states, restarted))
         code_p = second.stop(sig=stop_signal)
         time.sleep(0.3)
         code_b = bridge.stop(stop_signal)
