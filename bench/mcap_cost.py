@@ -9,7 +9,8 @@
 5. the bridge node in ``lockstep`` with an in-process fake planner (one command per state), log
    on and off: the real-time factor, i.e. what the log costs the closed loop.
 
-Usage: ``python bench/mcap_cost.py [--seconds S] [--lockstep-steps N]`` (defaults 5 s, 3000).
+Usage: ``python bench/mcap_cost.py [--seconds S] [--lockstep-steps N] [--messages N]
+[--control-steps N]`` (defaults 5 s, 3000, 20000 messages for 1-2, 4000 control steps for 4).
 """
 
 from __future__ import annotations
@@ -234,12 +235,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0)
     parser.add_argument("--lockstep-steps", type=int, default=3000)
+    parser.add_argument("--messages", type=int, default=20000, help="messages timed in 1 and 2")
+    parser.add_argument("--control-steps", type=int, default=4000, help="1 kHz steps in 4")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        producer_and_writer(Path(tmp))
+        producer_and_writer(Path(tmp), args.messages)
         for compression in ("zstd", "lz4"):
             paced_run(Path(tmp), args.seconds, compression)
-        control_step_contention(Path(tmp))
+        control_step_contention(Path(tmp), args.control_steps)
         if args.lockstep_steps > 0:
             lockstep_factor(Path(tmp), args.lockstep_steps)
 

@@ -17,7 +17,10 @@ the CPU idle-latency request of the nodes' ``realtime_idle_latency`` (0 us) held
 system permits it (root): idle CPUs poll between the ticks.
 Prints median and p99 in microseconds.
 
-    python bench/step_cost.py [--steps 20000] [--json OUT.json]
+    python bench/step_cost.py [--steps 20000] [--warmup 1000] [--repeat 20000] [--json OUT.json]
+
+``--warmup`` and ``--repeat`` (the untimed steps before each timed run, the calls each part
+is timed over) shorten a smoke run (the test suite's); the defaults are the benchmark's.
 """
 
 from __future__ import annotations
@@ -46,6 +49,8 @@ from foznn_planner.core.time_scaling import TimeScaledTVQP
 from foznn_planner.parameters import planner_config
 
 RATE = 1000.0
+#: untimed steps before each timed run and calls each part is timed over (--warmup, --repeat)
+WARMUP, REPEAT = 1000, 20000
 
 
 class Tabulated(TVQP):
@@ -70,10 +75,11 @@ class Tabulated(TVQP):
 
 
 def time_steps(
-    problem: TVQP, steps: int, warmup: int = 1000, use_jit: bool = True, z0=None
+    problem: TVQP, steps: int, warmup: int | None = None, use_jit: bool = True, z0=None
 ) -> np.ndarray:
-    """Per-step wall times [us] of ZNNSolver.step at 1 kHz (after ``warmup`` steps), from z0
-    (default zeros)."""
+    """Per-step wall times [us] of ZNNSolver.step at 1 kHz (after ``warmup`` steps, default
+    :data:`WARMUP`), from z0 (default zeros)."""
+    warmup = WARMUP if warmup is None else warmup
     h = 1.0 / RATE
     solver = ZNNSolver(problem, SolverConfig(params=SchemeParameters(alpha=0.5)), use_jit=use_jit)
     if z0 is not None:
@@ -89,7 +95,8 @@ def time_steps(
     return out / 1e3
 
 
-def time_call(fn, repeat: int = 20000) -> np.ndarray:
+def time_call(fn, repeat: int | None = None) -> np.ndarray:
+    repeat = REPEAT if repeat is None else repeat
     out = np.empty(repeat)
     clock = time.perf_counter_ns
     for k in range(repeat):
@@ -166,10 +173,12 @@ class Recorded(TVQP):
 
 
 def time_clover(
-    structure: str | None, steps: int, warmup: int = 1000, compiled_step: bool = True
+    structure: str | None, steps: int, warmup: int | None = None, compiled_step: bool = True
 ) -> dict[str, np.ndarray]:
     """Closed loop on eq. 21 (ideal plant theta += h y): per-tick wall times [us] of the solver
-    step alone and of the whole tick (set_measurement + step), after ``warmup`` ticks."""
+    step alone and of the whole tick (set_measurement + step), after ``warmup`` ticks (default
+    :data:`WARMUP`)."""
+    warmup = WARMUP if warmup is None else warmup
     h = 1.0 / RATE
     problem = _clover(structure, compiled_step)
     solver = _clover_solver(problem)
@@ -189,10 +198,11 @@ def time_clover(
     return {"step": step_us, "tick": tick_us}
 
 
-def time_clover_scaled(steps: int, warmup: int = 1000) -> np.ndarray:
+def time_clover_scaled(steps: int, warmup: int | None = None) -> np.ndarray:
     """The time-scaled problem on the clover in closed loop (ideal plant, the phase integrated
     from the applied s_dot as the planner does): per-tick wall times [us] of set_measurement +
-    set_phase + step, after ``warmup`` ticks."""
+    set_phase + step, after ``warmup`` ticks (default :data:`WARMUP`)."""
+    warmup = WARMUP if warmup is None else warmup
     h = 1.0 / RATE
     kin = ArmKinematics()
     theta = np.array(ROS_INITIAL_POSE)
@@ -219,7 +229,7 @@ def time_clover_scaled(steps: int, warmup: int = 1000) -> np.ndarray:
 
 def time_planner(
     steps: int,
-    warmup: int = 1000,
+    warmup: int | None = None,
     clock: Callable[[], int] = time.perf_counter_ns,
     paced: bool = False,
 ) -> np.ndarray:
@@ -230,7 +240,8 @@ def time_planner(
     ``paced``: one tick per period (sleeping until the next, as the node's timer does)
     instead of back to back.  The clover repeats (``path_cycles: 0``): a 10 s path would end
     after 10 000 ticks, and the ticks after it (a zero command, ``finished``) cost a fraction
-    of a solver tick."""
+    of a solver tick.  ``warmup``: default :data:`WARMUP`."""
+    warmup = WARMUP if warmup is None else warmup
     planner = Planner(planner_config(path_cycles=0), ArmKinematics())
     plant = KinematicPlant(np.array(ROS_INITIAL_POSE), planner.config.period)
     out_us = np.empty(steps)
@@ -347,10 +358,14 @@ def _row(problem: str, what: str, us: np.ndarray) -> dict:
 
 
 def main() -> int:
+    global WARMUP, REPEAT
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
+    parser.add_argument("--warmup", type=int, default=WARMUP, help="untimed steps before each run")
+    parser.add_argument("--repeat", type=int, default=REPEAT, help="calls each part is timed over")
     parser.add_argument("--json", default=None, help="also write the figures here")
     args = parser.parse_args()
+    WARMUP, REPEAT = args.warmup, args.repeat
     problems = {
         "paper example (dim 7)": PaperExample(),
         "robot-sized (dim 24: n=7, m=3, l=14)": RandomTVQP(7, 3, 14, seed=1),
@@ -361,7 +376,7 @@ def main() -> int:
     )
     rows = []
     for name, problem in problems.items():
-        tab = Tabulated(problem, args.steps + 1000, 1.0 / RATE)
+        tab = Tabulated(problem, args.steps + WARMUP, 1.0 / RATE)
         runs = [
             ("with data callbacks", problem, True),
             ("solver only (tabulated)", tab, True),
@@ -385,7 +400,7 @@ def main() -> int:
             rows.append(_row(name, f"step, {label}", times["step"]))
             rows.append(_row(name, f"tick (set_measurement + step), {label}", times["tick"]))
         for label, structure in (("dense", None), ("structured (box)", "box")):
-            rec = Recorded(structure, args.steps + 1000, 1.0 / RATE)
+            rec = Recorded(structure, args.steps + WARMUP, 1.0 / RATE)
             us = time_steps(rec, args.steps, z0=reference_state(rec.data(0.0)))
             rows.append(_row(name, f"step, {label}, solver only (recorded data)", us))
         for part, us in clover_parts(args.steps).items():
@@ -415,7 +430,7 @@ def main() -> int:
             _row(
                 name,
                 "Planner.step, default configuration, one tick per 1 ms (sleeping between)",
-                time_planner(min(args.steps, 5000), warmup=500, paced=True),
+                time_planner(min(args.steps, 5000), warmup=min(WARMUP, 500), paced=True),
             )
         )
         # the same with the nodes' realtime_idle_latency request (0 us) held: idle CPUs poll
@@ -427,7 +442,7 @@ def main() -> int:
                 _row(
                     name,
                     "Planner.step, one tick per 1 ms, CPU idle latency 0 held (idle CPUs poll)",
-                    time_planner(min(args.steps, 5000), warmup=500, paced=True),
+                    time_planner(min(args.steps, 5000), warmup=min(WARMUP, 500), paced=True),
                 )
             )
     width = max(len(r["what"]) for r in rows)

@@ -29,7 +29,9 @@ def run_script(*args: str, timeout: float = 240.0) -> str:
 
 def test_step_cost_prints_and_writes_every_row(tmp_path) -> None:
     out = tmp_path / "step.json"
-    text = run_script("bench/step_cost.py", "--steps", "300", "--json", str(out))
+    # a smoke run: few untimed and timed calls (every row is still computed and printed)
+    args = ["--steps", "300", "--warmup", "100", "--repeat", "300"]
+    text = run_script("bench/step_cost.py", *args, "--json", str(out))
     rows = json.loads(out.read_text())
     problems = {r["problem"] for r in rows}
     assert len(problems) == 3 and any("dim 24" in p for p in problems)
@@ -40,7 +42,8 @@ def test_step_cost_prints_and_writes_every_row(tmp_path) -> None:
 
 
 def test_mcap_cost_reports_cost_and_size(tmp_path) -> None:
-    text = run_script("bench/mcap_cost.py", "--seconds", "1", "--lockstep-steps", "0")
+    args = ["--seconds", "1", "--lockstep-steps", "0", "--messages", "2000"]
+    text = run_script("bench/mcap_cost.py", *args, "--control-steps", "500")
     sizes = [float(v) for v in re.findall(r"-> ([0-9.]+) MB per minute", text)]
     assert len(sizes) == 2 and all(1.0 < s < 1000.0 for s in sizes), text
     assert "writer thread CPU per message" in text
