@@ -124,44 +124,51 @@ def test_a_default_qos_subscriber_receives_the_bridges_joint_states(tmp_path):
 
 
 # ---------------------------------------------------------------------------- message lost
-@pytest.mark.parametrize(
-    "reliability", [ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT], ids=str
-)
-def test_a_slow_echo_like_reader_loses_no_status_or_flange_message(reliability):
+def test_a_slow_echo_like_reader_loses_no_status_or_flange_message():
     """What ``ros2 topic echo`` does: a depth-5 reader (reliable against our reliable
     publishers, or best-effort with ``--qos-reliability best_effort``) with a message-lost
     event callback ("A message was lost!!!") that formats every message as YAML and so falls
     behind the 1 kHz status.  Measured here with the old writer depth 10: 1769 lost events in
-    15 s for the reliable reader; with the deep writer history: none."""
-    lost: dict[str, int] = {STATUS_TOPIC: 0, FLANGE_ACTUAL_TOPIC: 0}
-    received = {STATUS_TOPIC: 0, FLANGE_ACTUAL_TOPIC: 0}
-    with planner_on_fake_arm({"path_period": 4.0, "path_size": 0.03, "path_cycles": 0}) as g:
-        qos = QoSProfile(depth=5, reliability=reliability)
-        for topic, msg_type in (
-            (STATUS_TOPIC, Float64MultiArray),
-            (FLANGE_ACTUAL_TOPIC, PointStamped),
-        ):
+    15 s for the reliable reader; with the deep writer history: none.  Both readers at once
+    on one planner run (each in a client of its own, as two echo processes; they were two runs
+    of the planner, one reader each): each is checked alone."""
+    topics = ((STATUS_TOPIC, Float64MultiArray), (FLANGE_ACTUAL_TOPIC, PointStamped))
+    readers = (ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT)
+    lost = {r: {topic: 0 for topic, _ in topics} for r in readers}
+    received = {r: {topic: 0 for topic, _ in topics} for r in readers}
+    env = isolated_env()
+    params = {"path_period": 4.0, "path_size": 0.03, "path_cycles": 0}
+    with planner_on_fake_arm(params, env=env) as g, RosClient(env, name="echo") as other:
+        # the reliable reader in the graph's client (as before), the best-effort one beside it
+        for reliability, node in zip(readers, (g.ros.node, other.node), strict=True):
+            qos = QoSProfile(depth=5, reliability=reliability)
+            for topic, msg_type in topics:
 
-            def on_message(msg, topic=topic) -> None:
-                received[topic] += 1
-                fields = {s.lstrip("_"): str(getattr(msg, s)) for s in msg.__slots__}
-                yaml.safe_dump(fields)  # what echo spends per message, roughly
+                def on_message(msg, topic=topic, counts=received[reliability]) -> None:
+                    counts[topic] += 1
+                    fields = {s.lstrip("_"): str(getattr(msg, s)) for s in msg.__slots__}
+                    yaml.safe_dump(fields)  # what echo spends per message, roughly
 
-            def on_lost(event, topic=topic) -> None:
-                lost[topic] += event.total_count_change
+                def on_lost(event, topic=topic, counts=lost[reliability]) -> None:
+                    counts[topic] += event.total_count_change
 
-            g.ros.node.create_subscription(
-                msg_type,
-                topic,
-                on_message,
-                qos,
-                event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost),
-            )
+                node.create_subscription(
+                    msg_type,
+                    topic,
+                    on_message,
+                    qos,
+                    event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost),
+                )
         time.sleep(6.0)
         # a loaded test process formats fewer: read on until 500 each (what matters: none lost)
-        wait_until(lambda: min(received.values()) > 500, 30)
-    assert min(received.values()) > 500, received
-    assert lost == {STATUS_TOPIC: 0, FLANGE_ACTUAL_TOPIC: 0}, (lost, received)
+        wait_until(lambda: min(min(r.values()) for r in received.values()) > 500, 30)
+    for reliability in readers:
+        assert min(received[reliability].values()) > 500, (reliability, received)
+        assert lost[reliability] == {STATUS_TOPIC: 0, FLANGE_ACTUAL_TOPIC: 0}, (
+            reliability,
+            lost,
+            received,
+        )
 
 
 # ---------------------------------------------------------------------------- ros2_control
