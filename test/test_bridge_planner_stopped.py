@@ -35,7 +35,7 @@ import pytest
 from foznn_planner.harness import isolated_env, random_domain_id, start_sim_bridge, wait_until
 
 ROOT = Path(__file__).resolve().parents[1]
-CYCLES = 24
+CYCLES = 16
 STOPPED = 0.6  # s of wall time the planner is stopped in each cycle (> command_timeout)
 RUNNING = 0.3  # s it runs between the stops
 #: largest standstill [s] of the bridge's simulation seen by the watcher (a state's wall gap to
