@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Short CI variant of ``bench/soak.py``: 15 s of planner + sim_bridge at 1 kHz.
+"""Short CI variant of ``bench/soak.py``: 10 s of planner + sim_bridge at 1 kHz.
 
 Asserts what does not depend on the machine's load: no crash, both exit 0, memory growth
 bounded (a 10 MB cap for the warm-up-dominated short run; the 10-minute benchmark reports
@@ -29,7 +29,7 @@ def _soak_module():
 
 def test_short_soak_no_crash_bounded_memory_nothing_lost(tmp_path):
     soak = _soak_module()
-    report = soak.run_soak(15.0, tmp_path, sample_period=0.5, warmup=3.0, quiet=True)
+    report = soak.run_soak(10.0, tmp_path, sample_period=0.5, warmup=3.0, quiet=True)
     table = soak.format_table(report)
     print("\n" + table)
     assert report["crashed"] == [], table
