@@ -100,13 +100,13 @@ def shared_case(node: NodeStart, tmp_path: Path, case: str) -> BadStart | None:
     return None
 
 
-def run_bad_start(node: NodeStart, tmp_path: Path, start: BadStart) -> str:
-    """Start ``node`` (cwd and ROS_LOG_DIR in ``tmp_path``) the bad way ``start`` describes and
-    assert exit 2 with one line, no traceback, naming the name; returns that line."""
-    ros_args, extra_env, name = start
+def _run(node: NodeStart, tmp_path: Path, start: BadStart) -> subprocess.CompletedProcess:
+    """Start ``node`` (cwd and ROS_LOG_DIR in ``tmp_path``) the bad way ``start`` describes,
+    until it exits."""
+    ros_args, extra_env, _ = start
     env = isolated_env(ROS_LOG_DIR=str(tmp_path / "ros_log"))
     env.update(extra_env)
-    out = subprocess.run(
+    return subprocess.run(
         [sys.executable, "-m", node.module, "--ros-args", *ros_args],
         cwd=tmp_path,
         env=env,
@@ -114,9 +114,48 @@ def run_bad_start(node: NodeStart, tmp_path: Path, start: BadStart) -> str:
         text=True,
         timeout=120,
     )
+
+
+def check_bad_start(out: subprocess.CompletedProcess | Exception, start: BadStart) -> str:
+    """Assert that the bad start ``start`` ended as :func:`run_bad_start` says (``out``: how it
+    ended, or what its run raised: raised here); returns the line."""
+    if isinstance(out, Exception):
+        raise out
+    name = start[2]
     lines = [line for line in (out.stdout + out.stderr).splitlines() if line.strip()]
     assert out.returncode == 2, out.stdout + out.stderr
     assert len(lines) == 1, lines
     assert name in lines[0], lines
     assert "Traceback" not in lines[0]
     return lines[0]
+
+
+def run_bad_start(node: NodeStart, tmp_path: Path, start: BadStart) -> str:
+    """Start ``node`` (cwd and ROS_LOG_DIR in ``tmp_path``) the bad way ``start`` describes and
+    assert exit 2 with one line, no traceback, naming the name; returns that line."""
+    return check_bad_start(_run(node, tmp_path, start), start)
+
+
+def run_bad_starts(
+    node: NodeStart, starts: dict[str, tuple[Path, BadStart]], workers: int = 2
+) -> dict[str, subprocess.CompletedProcess | Exception]:
+    """Each bad start of ``starts`` (case -> (its directory, its start)), ``workers`` at a time
+    (each is a process that exits during its start-up, most of its time the interpreter
+    importing: one core each); case -> how it ended or what its run raised (a timeout), for
+    :func:`check_bad_start` in that case's test."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {case: pool.submit(_run, node, d, start) for case, (d, start) in starts.items()}
+        return {case: future.exception() or future.result() for case, future in futures.items()}
+
+
+def selected_cases(request: pytest.FixtureRequest, test_name: str) -> list[str]:
+    """The ``case`` parameters of the collected (selected) items of ``test_name`` in the
+    requesting module, in their order."""
+    return [
+        item.callspec.params["case"]
+        for item in request.session.items
+        if getattr(item, "module", None) is request.module
+        and getattr(item, "originalname", None) == test_name
+    ]

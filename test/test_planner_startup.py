@@ -9,7 +9,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from bad_start import SHARED_CASES, BadStart, NodeStart, run_bad_start, shared_case
+from bad_start import (
+    SHARED_CASES,
+    BadStart,
+    NodeStart,
+    check_bad_start,
+    run_bad_starts,
+    selected_cases,
+    shared_case,
+)
 
 #: the planner in the shared bad starts
 PLANNER = NodeStart(
@@ -31,8 +39,21 @@ def _case(tmp_path: Path, case: str) -> BadStart:
 CASES = [*SHARED_CASES, "rule", "above_hardware_velocity"]
 
 
+@pytest.fixture(scope="module")
+def planner_starts(request, tmp_path_factory) -> dict:
+    """The selected bad starts of the planner, run up front two at a time (each one process
+    in a directory of its own): case -> (its start, how it ended)."""
+    starts = {}
+    for case in selected_cases(request, "test_bad_planner_start_is_one_line_and_exit_2"):
+        directory = tmp_path_factory.mktemp(case)
+        starts[case] = (directory, _case(directory, case))
+    ended = run_bad_starts(PLANNER, starts)
+    return {case: (start, ended[case]) for case, (_, start) in starts.items()}
+
+
 @pytest.mark.parametrize("case", CASES)
-def test_bad_planner_start_is_one_line_and_exit_2(tmp_path, case):
-    line = run_bad_start(PLANNER, tmp_path, _case(tmp_path, case))
+def test_bad_planner_start_is_one_line_and_exit_2(planner_starts, case):
+    start, ended = planner_starts[case]
+    line = check_bad_start(ended, start)
     assert line.startswith("planner: ")
     assert "planner up" not in line  # nothing started

@@ -14,8 +14,10 @@ from bad_start import (
     SHARED_CASES,
     BadStart,
     NodeStart,
+    check_bad_start,
     needs_sysfs,
-    run_bad_start,
+    run_bad_starts,
+    selected_cases,
     shared_case,
 )
 
@@ -172,9 +174,22 @@ CASES = [
 ]
 
 
+@pytest.fixture(scope="module")
+def bridge_starts(request, tmp_path_factory) -> dict:
+    """The selected bad starts of the bridge, run up front two at a time (each one process
+    in a directory of its own): case -> (its directory, its start, how it ended)."""
+    starts = {}
+    for case in selected_cases(request, "test_bad_bridge_start_is_one_line_and_exit_2"):
+        directory = tmp_path_factory.mktemp(case)
+        starts[case] = (directory, _case(directory, case))
+    ended = run_bad_starts(BRIDGE, starts)
+    return {case: (d, start, ended[case]) for case, (d, start) in starts.items()}
+
+
 @pytest.mark.parametrize("case", CASES)
-def test_bad_bridge_start_is_one_line_and_exit_2(tmp_path, case):
-    run_bad_start(BRIDGE, tmp_path, _case(tmp_path, case))
+def test_bad_bridge_start_is_one_line_and_exit_2(bridge_starts, case):
+    tmp_path, start, ended = bridge_starts[case]
+    check_bad_start(ended, start)
     assert not list(tmp_path.rglob("*.mcap"))  # no run log left behind
 
 
