@@ -129,21 +129,37 @@ def test_realtime_rate_hold_on_timeout_resume_and_description(realtime_bridge_on
     assert factor < 1.1, factor
 
 
-@pytest.mark.parametrize(
-    ("params", "name"),
-    [
-        ({"pacing": "fast"}, "pacing"),
-        ({"timestep": 0.5}, "timestep"),
-        ({"kp": [1.0, 2.0]}, "kp"),
-        ({"publish_rate": 300.0}, "publish_rate"),
-        ({"initial_pose": [0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0]}, "initial_pose"),
-        ({"log_dir": "/proc/no_such_dir"}, "log_dir"),
-    ],
-)
-def test_bad_parameter_gives_clear_error_and_nonzero_exit(tmp_path, params, name):
-    with start_sim_bridge(params, env=isolated_env(random_domain_id()), cwd=tmp_path) as bridge:
-        rc = bridge.wait(30.0)
-        out = bridge.output()
+#: (parameters, the name the error must give) of the bad starts below
+BAD_PARAMETERS = [
+    ({"pacing": "fast"}, "pacing"),
+    ({"timestep": 0.5}, "timestep"),
+    ({"kp": [1.0, 2.0]}, "kp"),
+    ({"publish_rate": 300.0}, "publish_rate"),
+    ({"initial_pose": [0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0]}, "initial_pose"),
+    ({"log_dir": "/proc/no_such_dir"}, "log_dir"),
+]
+
+
+@pytest.fixture(scope="module")
+def bad_parameter_runs(tmp_path_factory) -> dict[str, tuple[int | None, str]]:
+    """Each bad start of :data:`BAD_PARAMETERS`, run up front two at a time (each a bridge
+    that exits during its start-up, in a directory of its own): name -> (exit code, output)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def run(params: dict, name: str) -> tuple[int | None, str]:
+        cwd = tmp_path_factory.mktemp(name)
+        with start_sim_bridge(params, env=isolated_env(random_domain_id()), cwd=cwd) as bridge:
+            rc = bridge.wait(30.0)
+            return rc, bridge.output()
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {name: pool.submit(run, params, name) for params, name in BAD_PARAMETERS}
+        return {name: future.result() for name, future in futures.items()}
+
+
+@pytest.mark.parametrize(("params", "name"), BAD_PARAMETERS)
+def test_bad_parameter_gives_clear_error_and_nonzero_exit(bad_parameter_runs, params, name):
+    rc, out = bad_parameter_runs[name]
     assert rc == 2, out
     assert f"parameter '{name}'" in out, out
 
