@@ -55,6 +55,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import subprocess
 import sys
 import time
@@ -67,7 +68,10 @@ def _floor_subscriber(seconds: float, realtime: str) -> None:
     """The floor's receiving side: a bare node that only notes, per target, the wall time from
     its header stamp to its callback (EventsExecutor, the planner's QoS and, with ``realtime``
     "auto", its CPU and SCHED_FIFO setting); prints them as one JSON list of [stamp [s], hop
-    [s]] when the stream ends (2 s without a target) or after ``seconds``."""
+    [s]] when the stream ends (2 s without a target; 0.3 s once told with SIGUSR1 that the
+    publisher has exited) or after ``seconds``."""
+    ended = [False]  # SIGUSR1: the publisher exited, what is left of the stream is on its way
+    signal.signal(signal.SIGUSR1, lambda *_: ended.__setitem__(0, True))
     import rclpy
     from geometry_msgs.msg import PointStamped
     from rclpy.experimental import EventsExecutor
@@ -92,8 +96,10 @@ def _floor_subscriber(seconds: float, realtime: str) -> None:
     executor = EventsExecutor()
     executor.add_node(node)
     end = time.monotonic() + seconds
-    while time.monotonic() < end and not time.monotonic() - last[0] > 2.0:  # (stream over)
+    while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.1)
+        if time.monotonic() - last[0] > (0.3 if ended[0] else 2.0):  # (stream over)
+            break
     print(json.dumps(hops))
     node.destroy_node()
     rclpy.try_shutdown()
@@ -106,8 +112,12 @@ def _start_floor(env: dict, seconds: float, realtime: str) -> subprocess.Popen:
     return subprocess.Popen(argv + ["--realtime", realtime], env=env, stdout=subprocess.PIPE)
 
 
-def _floor_hops(sink: subprocess.Popen, timeout: float) -> dict[float, float]:
-    """The bare subscriber's target stamp [s] -> its stamp -> callback time [s]."""
+def _floor_hops(sink: subprocess.Popen, timeout: float, ended: bool) -> dict[float, float]:
+    """The bare subscriber's target stamp [s] -> its stamp -> callback time [s]; ``ended``:
+    the publisher exited cleanly (the subscriber is told so: it stops at the stream's end
+    instead of after 2 s without a target)."""
+    if ended:
+        sink.send_signal(signal.SIGUSR1)
     out, _ = sink.communicate(timeout=timeout)
     if sink.returncode != 0:
         raise RuntimeError(f"the floor subscriber failed (exit {sink.returncode})")
@@ -121,7 +131,7 @@ def _floor(publisher_argv: list[str], env: dict, seconds: float, realtime: str) 
     source = subprocess.run(
         publisher_argv, env=env, capture_output=True, text=True, timeout=seconds + 60.0
     )
-    hops = _floor_hops(sink, seconds + 60.0)
+    hops = _floor_hops(sink, seconds + 60.0, source.returncode == 0)
     if source.returncode != 0:
         raise RuntimeError(f"the floor run failed: {source.stderr[-2000:]}")
     return list(hops.values())
@@ -231,8 +241,8 @@ def main(argv: list[str] | None = None) -> int:
         time.sleep(0.2)
         with g.status._cond:
             msgs, times = list(g.status.messages), list(g.status.times)
-        if sink is not None:  # (it ends 2 s after the stream)
-            beside = _floor_hops(sink, 40.0)
+        if sink is not None:  # (told that the stream is over, it ends 0.3 s after it)
+            beside = _floor_hops(sink, 40.0, source.returncode == 0)
     if source.returncode != 0:
         print(source.stderr[-2000:], file=sys.stderr)
         return 1
