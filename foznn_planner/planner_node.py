@@ -66,7 +66,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from . import parameters as params
 from .cdr import CdrTemplate, JointStateReader
-from .core.planner import Planner
+from .core.planner import Planner, warm_up
 from .core.status import Status
 from .interfaces import (
     COMMAND_TOPIC,
@@ -308,10 +308,7 @@ class PlannerNode(Node):
         ready before the first real tick (their first call loads them from numba's cache, or
         compiles them on the first start after an install)."""
         try:
-            warm = Planner(config, self.planner.kinematics)
-            pose = list(config.path.start_pose)
-            for k in range(3):
-                warm.step(k * config.period, pose, None, 0.0)
+            warm_up(config, self.planner.kinematics)
         except Exception as err:
             self.get_logger().warning(f"warm-up failed: {err!r}")
 

@@ -499,3 +499,58 @@ def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(overri
     if pk.TickOperands is not None:  # with numba the common tick took the one call
         assert fast._tick_call is not None
         assert fast._step_tick is not None  # with the solver's step in it
+
+
+_FIRST_TICK_LOADS = """
+import json, sys
+import numpy as np
+import numba.core.dispatcher as dispatcher
+from foznn_planner.core.planner import Planner, warm_up
+from foznn_planner.core.targets import BASE_FRAME
+from foznn_planner.core.kinematics import ArmKinematics
+from foznn_planner.parameters import defaults, build_config
+
+values = defaults()
+values.update(path_kind=sys.argv[1])
+config = build_config(values)
+kinematics = ArmKinematics()
+warm_up(config, kinematics)  # as the planner node's start-up
+loads = []
+for name in ("_compile_for_args", "compile"):
+    original = getattr(dispatcher.Dispatcher, name)
+    def counted(self, *args, _original=original, **kws):
+        before = len(self.overloads)
+        result = _original(self, *args, **kws)
+        if len(self.overloads) > before:  # (a new signature: loaded or compiled now)
+            loads.append(self.py_func.__name__)
+        return result
+    setattr(dispatcher.Dispatcher, name, counted)
+planner = Planner(config, kinematics)
+q = np.asarray(config.path.start_pose, dtype=float)
+p0 = kinematics.flange_position(q)
+if sys.argv[1] == "target":
+    planner.targets.offer(0.0, 0.0, BASE_FRAME, p0 + np.array([0.0, 0.0, -0.05]), None)
+reasons = set()
+for k in range(300):
+    out = planner.step(k * config.period, q)
+    q = q + config.period * out.velocities
+    reasons.add(out.reason)
+one_call = planner._step_tick is not None or planner.solver._measured_call is not None
+print(json.dumps({"loads": loads, "reasons": sorted(reasons), "one_call": one_call}))
+"""
+
+
+@pytest.mark.parametrize("path_kind", ["clover", "target"])
+def test_after_the_warm_up_the_first_ticks_load_no_compiled_kernel(path_kind):
+    """The node's warm-up (core.planner.warm_up) ticks a second planner on float64 readings,
+    so the one-call tick's kernels load then: warmed up on a list, the first commanding tick
+    of the real planner loaded them from numba's cache (60 ms here; on the first start after
+    an install it compiled them).  A fresh process: earlier tests cannot have loaded them."""
+    from foznn_planner.core import _kernels
+    from foznn_planner.harness import python_json
+
+    if not _kernels.AVAILABLE:
+        pytest.skip("numba is not installed: nothing is compiled")
+    result = python_json(_FIRST_TICK_LOADS, path_kind, timeout=300)
+    assert result["one_call"] and "ok" in result["reasons"], result
+    assert result["loads"] == [], result

@@ -108,7 +108,7 @@ from .status import STATUS_FIELDS, Status
 from .targets import TargetSlot
 from .time_scaling import TimeScaledTVQP
 
-__all__ = ["REASONS", "TIME_SCALED_BELOW", "Planner", "PlannerOutput"]
+__all__ = ["REASONS", "TIME_SCALED_BELOW", "Planner", "PlannerOutput", "warm_up"]
 
 #: Reason codes of :attr:`PlannerOutput.reason`.
 REASONS: tuple[str, ...] = (
@@ -1147,6 +1147,18 @@ class Planner:
         out.status[_TRACKING_ERROR] = error
         self._live.measure(self._problem, self.tau, q, out.status, rotation)
         return error
+
+
+def warm_up(config: PlannerConfig, kinematics: ArmKinematics) -> None:
+    """Three throwaway ticks of a second planner on ``config`` (the start and two commanding
+    ticks, on a float64 reading as a node's): the tick's compiled kernels (numba), their
+    records' constructors and the QP reference load here (or compile, on the first start
+    after an install), not in the first real ticks.  Raises only what a planner's
+    construction raises (``Planner.step`` never raises)."""
+    warm = Planner(config, kinematics)
+    pose = np.array(config.path.start_pose, dtype=float)
+    for k in range(3):
+        warm.step(k * config.period, pose, None, 0.0)
 
 
 def _tick_constants(config: PlannerConfig) -> tuple:
