@@ -27,7 +27,7 @@ Checked:
 ``log_dir``).
 
 :func:`reported_while_slow` logs progress while a slow start-up step runs (the planner's first
-start after an install compiles its numba kernels for up to about a minute).
+start after an install compiles its numba kernels for about a minute).
 """
 
 from __future__ import annotations

@@ -194,7 +194,7 @@ def test_bad_bridge_start_is_one_line_and_exit_2(bridge_starts, case):
 
 
 def test_a_slow_start_up_step_reports_progress_and_a_fast_one_stays_quiet():
-    """The planner's first start after an install compiles for up to about a minute: the
+    """The planner's first start after an install compiles for about a minute: the
     user sees what it is doing, how long it took, also when it fails; a cached start logs
     nothing extra."""
     import threading
