@@ -182,7 +182,7 @@ class PlannerNode(Node):
         values = declare_table(self, params.TABLE, rules=False)
         config = params.build_config(values)
         self._values = values
-        # the first start after an install compiles the numba kernels (about 60 s on the
+        # the first start after an install compiles the numba kernels (35-60 s on the
         # 2-core reference machine; later starts load them from numba's cache in 1 s or less)
         with reported_while_slow(
             self.get_logger().info,

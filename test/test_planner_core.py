@@ -456,8 +456,8 @@ def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(overri
     """The one-call tick (Planner._tick_in_one_call: the planner's part and the solver's
     step in one compiled call) against the same tick in Python, every output bit-identical:
     delayed states (latency compensation), velocity readings, a NaN reading, an implausible
-    jump, a non-finite solver state, a clock that goes back, a stale state and a tracking
-    fault."""
+    jump, a non-finite solver state, a clock that goes back, a late tick (12 ms: the arm ran
+    on with the last command), a stale state and a tracking fault."""
     from foznn_planner.core import _planner_kernels as pk
     from foznn_planner.core.kinematics import ArmKinematics
 
@@ -483,6 +483,10 @@ def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(overri
                 age = 1.0  # stale
             if k == 700:
                 t = plant.t - H  # the clock goes back a period: no step (dt 0)
+            if k == 800:  # a late tick: the arm ran on with the last command for 11 periods
+                for _ in range(11):
+                    plant.step(planner.out.velocities)
+                q, t = plant.theta.copy(), plant.t
             out = planner.step(t, q, qd, age)
             outs.append(out)
             plant.step(out.velocities)
@@ -499,6 +503,55 @@ def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(overri
     if pk.TickOperands is not None:  # with numba the common tick took the one call
         assert fast._tick_call is not None
         assert fast._step_tick is not None  # with the solver's step in it
+
+
+def _stalled_run(planner: Planner, stall: int, at: float = 5.94) -> tuple[float, list]:
+    """The clover on an ideal plant; at ``at`` [s] the tick comes ``stall`` periods late
+    while the arm runs on with the last command.  Returns (the planner time advanced by the
+    late tick [s], [(t [s], tracking error [m])] from the late tick for 50 ms)."""
+    plant = KinematicPlant(Q0.copy(), H)
+    errors: list[tuple[float, float]] = []
+    advanced = math.nan
+    error = status_index("tracking_error")
+    while plant.t < at + 0.05:
+        late = abs(plant.t - at) < H / 2
+        out = planner.step(plant.t, plant.theta.copy())
+        assert out.commanded, (plant.t, out.reason)
+        if errors or late:
+            errors.append((plant.t, float(out.status[error])))
+        for _ in range(stall if late else 1):
+            plant.step(out.velocities)
+        if late:
+            tau = planner.tau
+            out = planner.step(plant.t, plant.theta.copy())  # the late tick
+            advanced = planner.tau - tau
+            errors.append((plant.t, float(out.status[error])))
+            plant.step(out.velocities)
+    return advanced, errors
+
+
+@pytest.mark.parametrize("one_call", [True, False], ids=["one call", "python tick"])
+def test_a_stall_the_arm_runs_through_is_not_a_tracking_error(one_call):
+    """The tick comes 12 ms late while the arm runs on with the last command (as a driver or
+    the sim_bridge does through a stall of the planner).  The late tick measures the arm
+    against the path at the tick's own time, not at the previous planner time (that counted
+    the 11 ms of path as a 2 mm tracking error), and the planner time catches up with the
+    clock (at most 10 periods did not: the arm ended ahead of the path, 0.4 mm).  A stall
+    longer than 50 ms still advances the path by 50 ms only."""
+
+    def planner() -> Planner:
+        made = Planner(planner_config(), clock=lambda: 0.0)
+        return made if one_call else _slow_tick_only(made)
+
+    advanced, errors = _stalled_run(planner(), 12)
+    before, late = errors[0][1], errors[1][1]
+    assert before < 1e-5, errors[:3]  # on the path before the stall
+    assert late < 1e-4, errors[:3]  # the late tick: the arm is where the path is now
+    assert advanced == pytest.approx(12 * H, abs=1e-9)  # the planner time caught up
+    worst = max(e for _, e in errors)
+    assert worst < 1.5e-4, errors[:10]
+    advanced, _ = _stalled_run(planner(), 100)
+    assert advanced == pytest.approx(0.05, abs=1e-9)  # a longer pause: 50 ms at most
 
 
 _FIRST_TICK_LOADS = """

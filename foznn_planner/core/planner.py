@@ -128,7 +128,11 @@ REASONS: tuple[str, ...] = (
 #: ``time_scaled``); at or above it the planner applies exactly 1 (a feasible path keeps the
 #: network's s_dot within about 1e-7 of 1, the FB perturbation's slack).
 TIME_SCALED_BELOW = 1.0 - 1e-6
-_MAX_STEP_PERIODS = 10.0  # a late tick advances the planner time by at most 10 periods
+#: A late tick advances the planner time by at most 10 periods or 50 ms, whichever is more:
+#: through a stall up to that long the arm ran on with the last command, and the path goes on
+#: from where the arm is (a longer pause, a paused clock: the path resumes, it does not jump).
+_MAX_STEP_PERIODS = 10.0
+_MAX_STEP_SECONDS = 0.05
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
 _PERIOD_SNAP = 1e-9  # an interval within this relative distance of the period is the period
 # the status indices as plain ints (an IntEnum index costs an __index__ call per write)
@@ -203,6 +207,7 @@ class Planner:
             raise ValueError(f"the config has {self.config.n} joints, the arm {n}")
         self._clock = clock
         self._period = self.config.period  # [s]: the rate is structural
+        self._max_step = max(_MAX_STEP_PERIODS * self._period, _MAX_STEP_SECONDS)  # [s]
         self._pending: PlannerConfig | None = None
         self._pending_path: PlannerConfig | None = None
         self._model_lower = np.array(self.kinematics.lower_limits, dtype=float)
@@ -798,7 +803,7 @@ class Planner:
             return False
         period = self._period
         elapsed = t - self._t_last
-        dt = min(max(elapsed, 0.0), _MAX_STEP_PERIODS * period)
+        dt = min(max(elapsed, 0.0), self._max_step)
         if abs(dt - period) <= _PERIOD_SNAP * period:
             dt = period
         if dt <= 1e-9:
@@ -824,7 +829,7 @@ class Planner:
             check_jump,
             ds + tolerance,
             dt,
-            problem.desired_position(self._phase),
+            problem.desired_position(self._phase) if dt == period else self._late_desired(dt),
             feedback,
             s,
             t,
@@ -927,7 +932,7 @@ class Planner:
         period = self._period  # the rate is structural: every config's period
         elapsed = t - self._t_last
         late = elapsed > _LATE_FACTOR * period
-        dt = min(max(elapsed, 0.0), _MAX_STEP_PERIODS * period)
+        dt = min(max(elapsed, 0.0), self._max_step)
         if abs(dt - period) <= _PERIOD_SNAP * period:
             dt = period  # timer jitter below a nanosecond is rounding, not time
         self._t_last = t
@@ -1112,6 +1117,27 @@ class Planner:
         rate = 1.0 / (self.config.limits.position_guard_periods * self._period)  # 1 / H [1/s]
         return int(_pk.position_guard(q, v, self._jlo, self._jhi, rate))
 
+    def _late_desired(self, dt: float) -> Array:
+        """The desired flange position [m] (3,) a reading dt [s] after the last tick is
+        measured against.  On time (dt = one period) that is the point at the phase, where
+        the last step went.  A late tick (dt longer) comes after the arm ran on with the
+        last command for dt: its reading is measured against the point at the path time of
+        the tick, phase + s_dot (dt - period) (up to the path's end), not against the one
+        of the previous planner time, which would count the stall as a tracking error (a
+        12 ms stall on the clover: 2 mm).  A live target's reference is defined up to the
+        phase only: it keeps the point at the phase."""
+        problem = self._problem
+        assert problem is not None
+        phase = self._phase
+        if dt <= self._period or self._live.reference is not None or self._s_dot <= 0.0:
+            return problem.desired_position(phase)
+        ahead = phase + self._s_dot * (dt - self._period)
+        end = self._path.shift + self.config.path.duration
+        position = problem.path.sample(min(ahead, end)).position
+        if plain_vector(position):
+            return position
+        return np.ascontiguousarray(position, dtype=np.float64)
+
     def _measure(self, q: Array, dt: float) -> float:
         """Advance the reference by dt [s] of the last command, then the flange desired (at
         tau) and actual (at q [rad] (n,)) into the output; returns the tracking error
@@ -1120,7 +1146,11 @@ class Planner:
         assert self._problem is not None
         # the desired sample at tau is the one the previous tick's data(tau) cached (read in
         # place: float64, C-ordered, (3,))
-        source = self._problem.desired_position(self._phase)
+        source = (
+            self._problem.desired_position(self._phase)
+            if dt == self._period
+            else self._late_desired(dt)
+        )
         desired = out.flange_desired
         measure = self._measure_call
         rotation = None
