@@ -602,10 +602,7 @@ class MeasuredArmTVQP(TVQP):
                 goal,
                 operands.native,
             )
-            call = operands.call
-            if call is None:
-                call = operands.call = bind_overload(_pk.arm_box_step_packed, *packed)
-            ok = call(*packed)
+            ok = (operands.call or operands.bind(packed))(*packed)
         else:
             args = (dt, mu, gain, self._step_phase_pull, self._theta_meas, self._cmd)
             args += (fused.constants, ref.position, ref.velocity, ref.acceleration, path, flow)
@@ -740,10 +737,7 @@ class _FormStep:
             goal,
             operands.native,
         )
-        call = operands.call
-        if call is None:
-            call = operands.call = bind_overload(_pk.arm_box_step_packed, *packed)
-        ok = call(*packed)
+        ok = (operands.call or operands.bind(packed))(*packed)
         hold(t_path, sample)  # the sample at t_path is in fused.sample now (also if not ok)
         return ok and problem._fused_done(t1)
 
@@ -792,6 +786,12 @@ class _BoundOperands:
             scratch,
         )
         self.call: Callable[..., bool] | None = None
+
+    def bind(self, packed: tuple) -> Callable[..., bool]:
+        """``arm_box_step_packed`` bound to the types of its arguments ``packed`` (the
+        record's among them), kept in :attr:`call` for the next steps."""
+        self.call = bind_overload(_pk.arm_box_step_packed, *packed)
+        return self.call
 
 
 def _plain_vectors(sample: PathSample) -> bool:
