@@ -37,7 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from foznn_planner.core._kernels import bind_overload, njit
+from foznn_planner.core._kernels import bind_overload, kernel
 from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.follow import shoulder_position
 from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
@@ -363,7 +363,7 @@ class ZNNEntry(Entry):
         return self.planner.path_time
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _clip_into(values, bound, out):  # pragma: no cover - numba
     """out[i] = min(max(values[i], -bound), bound) for the first out.shape[0] values (the
     hardware clip of the core entry's command, the values np.clip gives)."""

@@ -304,9 +304,8 @@ def test_the_command_history_integral_equals_numpy_and_the_definition(kernel):
             t1 = float(times[-1] + rng.uniform(0.0, 3e-3))
             t0 = t1 - float(rng.uniform(0.0, (times[-1] - times[0]) * 1.2))
             compiled = history.integral(t0, t1).copy()
-            loop = kernel(pk.history_integral)(
-                history._t, history._v, history._i, t0, t1, np.empty(N)
-            )
+            loop = np.empty(N)
+            kernel(pk.history_integral)(history._t, history._v, history._i, t0, t1, loop)
             numpy = _reference_integral(history._t, history._v, history._i, t0, t1)
             assert np.array_equal(compiled, numpy) and np.array_equal(loop, numpy)
             expected = _piecewise_integral(times[kept], velocities[kept], t0, t1)

@@ -91,3 +91,80 @@ def test_singular_kkt_matrix_falls_back_and_stays_finite():
     assert solver.report.fallback_solves > 0
     y = solver.y
     assert abs(y[0] + y[1] - math.sin(solver.t)) < 1e-6
+
+
+#: The compiled functions that open a native record (a numba structref: its fields need
+#: numba's runtime), with the runtime; every other kernel of the tick is compiled without it.
+RECORD_KERNELS = {
+    "make_step_operands",
+    "arm_box_step_packed",
+    "make_measured_step_operands",
+    "measured_step",
+    "make_tick_operands",
+    "gate_measure_guard",
+    "planner_tick",
+}
+
+
+def _compiled_functions():
+    from numba.core.registry import CPUDispatcher
+
+    from foznn_planner.core import (
+        _path_kernels,
+        _planner_kernels,
+        _problem_kernels,
+        _target_kernels,
+        kinematics,
+    )
+
+    modules = (_kernels, _path_kernels, _planner_kernels, _problem_kernels, _target_kernels)
+    found = {}
+    for module in (*modules, kinematics):
+        for name, value in vars(module).items():
+            if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.__name__:
+                found[f"{module.__name__}.{name}"] = value
+    return found
+
+
+def _holds_an_array(typ) -> bool:
+    from numba.core import types
+
+    if isinstance(typ, types.Array):
+        return True
+    return isinstance(typ, types.BaseTuple) and any(_holds_an_array(t) for t in typ.types)
+
+
+def test_the_ticks_kernels_run_without_numbas_runtime_and_return_no_array():
+    """The kernels count no references and allocate nothing (``_kernels.kernel``); one that
+    handed an array back to a caller with the runtime would free it a reference early (a
+    heap corruption, not an error), so none may return one, after the ticks that compile
+    them: clover, time-scaled clover, a position and a pose target."""
+    from foznn_planner.core.kinematics import ArmKinematics
+    from foznn_planner.core.planner import warm_up
+    from foznn_planner.parameters import planner_config
+
+    kinematics = ArmKinematics()
+    for values in (
+        {},
+        {"time_scaling": True},
+        {"path_kind": "target"},
+        {"path_kind": "target", "task": "pose"},
+    ):
+        warm_up(planner_config(**values), kinematics)
+    functions = _compiled_functions()
+    assert {name.rsplit(".", 1)[1] for name in functions} >= RECORD_KERNELS | {
+        "box_step",
+        "arm_box_step",
+        "_chain_pass",
+        "history_integral",
+    }
+    for name, dispatcher in functions.items():
+        with_runtime = dispatcher.targetoptions.get("_nrt", True)
+        assert with_runtime == (name.rsplit(".", 1)[1] in RECORD_KERNELS), name
+        if with_runtime:
+            continue
+        for signature in dispatcher.nopython_signatures:
+            assert not _holds_an_array(signature.return_type), (name, signature)
+    # the ticks bound these (each has its own signatures, loaded from the cache or compiled)
+    for bound in ("_planner_kernels.history_integral", "_kernels.box_step", "_kernels.ptc_flow"):
+        assert functions[f"foznn_planner.core.{bound}"].nopython_signatures, bound

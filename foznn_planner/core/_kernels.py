@@ -35,11 +35,32 @@ except ImportError:  # pragma: no cover
 
         return wrap if not args or not callable(args[0]) else args[0]
 
-    def overload(function):  # type: ignore[no-redef]
+    def overload(function, **options):  # type: ignore[no-redef]
         def register(typed_implementation):  # without numba the Python function itself runs
             return typed_implementation
 
         return register
+
+
+def kernel(function: Any) -> Any:
+    """Compile a kernel of the tick: numba's ``njit`` (cached on disk, no fastmath) without
+    numba's runtime (NRT).
+
+    Without the runtime a kernel counts no references: every array it reads or writes is
+    borrowed from its caller for the call (they all belong to objects that outlive it), and
+    views and tuples of arrays cost nothing.  With the runtime, each view, each array taken
+    out of a tuple and each call with arrays paid an atomic increment and decrement; those
+    were about 70 % of the compiled step's time (``perf``, 2026-12-25).  The same switch
+    makes an allocation in a kernel (a new array, a slice assignment) a compile error, so
+    the tick's kernels allocate nothing by construction.  Such a kernel must not return an
+    array: a caller with the runtime would release a reference it was never given
+    (test_solver_kernels.py checks every compiled signature).  Kernels that open a native
+    record (:class:`RecordType`: its fields need the runtime) keep ``njit`` and call these.
+    Without numba: the Python function itself.
+    """
+    if not AVAILABLE:
+        return function
+    return njit(cache=True, fastmath=False, _nrt=False)(function)  # pragma: no cover - numba
 
 
 __all__ = [
@@ -52,6 +73,7 @@ __all__ = [
     "evaluate",
     "evaluate_box",
     "exact_step",
+    "kernel",
     "lu_solve",
     "plain_vector",
     "ptc_flow",
@@ -108,7 +130,7 @@ def plain_vector(a: Any) -> bool:
     return a.dtype is _FLOAT64 and a.ndim == 1 and a.flags.c_contiguous
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _equality_rows(A, b, z, n, m, out):
     """out[n + k] = A[k] y - b[k] for k < m, y = z[:n]: the equality rows of epsilon (eq. 5),
     or with (A_dot, b_dot) their part of Q z + rho (eq. 7)."""
@@ -119,7 +141,7 @@ def _equality_rows(A, b, z, n, m, out):
         out[n + k] = s
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def evaluate(z, Om, p, A, b, C, d, eps_fb, n, m, l, eps, P, lam1, lam2):
     """epsilon (eq. 5) into eps and P (eq. 7) into P at z; lam1/lam2 get diag(Lambda_1/2)."""
     for i in range(n):
@@ -153,7 +175,7 @@ def evaluate(z, Om, p, A, b, C, d, eps_fb, n, m, l, eps, P, lam1, lam2):
         P[row, row] = 1.0 - lam2[k]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def rates(z, dOm, dp, dA, db, dC, dd, n, m, l, lam1, out):
     """Q z + rho of eq. 7 at z (lam1 from the last :func:`evaluate` at the same z)."""
     for i in range(n):
@@ -173,7 +195,7 @@ def rates(z, dOm, dp, dA, db, dC, dd, n, m, l, lam1, out):
         out[n + m + k] = (1.0 - lam1[k]) * s
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def lu_solve(P, rhs, LU, piv, out):
     """Solve P out = rhs by LU with partial pivoting; False if a pivot is (near) zero."""
     N = P.shape[0]
@@ -222,7 +244,7 @@ def lu_solve(P, rhs, LU, piv, out):
     return True
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _miss(eps, goal):
     worst = 0.0
     for i in range(eps.shape[0]):
@@ -232,7 +254,7 @@ def _miss(eps, goal):
     return worst
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _singular(stats, stage):
     """Report a singular solve: stats[2] = 1 and stats[3] = the stage (1 predictor, 2
     corrector); the caller finishes the step with least squares."""
@@ -240,7 +262,7 @@ def _singular(stats, stage):
     stats[3] = stage
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def exact_step(
     z,
     P0,
@@ -322,7 +344,7 @@ def exact_step(
 _H_CANCEL = 1e-13
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def evaluate_box(z, om, p, A, b, d, eps_fb, n, m, eps, lam1, lam2):
     """epsilon (eq. 5), lam1, lam2 at z for Omega = diag(om) (n,), C = [I; -I]; P not formed.
 
@@ -346,7 +368,7 @@ def evaluate_box(z, om, p, A, b, d, eps_fb, n, m, eps, lam1, lam2):
         lam2[k] = lam / root
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def rates_box(z, dOm, dp, dA, db, dd, n, m, lam1, out):
     """Q z + rho of eq. 7 for the box structure: Omega_dot diagonal (only the diagonal of dOm
     (n, n) is read) and C_dot = 0 (C = [I; -I] is constant)."""
@@ -361,7 +383,7 @@ def rates_box(z, dOm, dp, dA, db, dd, n, m, lam1, out):
         out[o2 + k] = (1.0 - lam1[k]) * dd[k]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def box_solve(om, A, lam1, lam2, r, n, m, out, hd, S, LU, piv, sv, sw):
     """Solve P out = r (eq. 7) for the box structure without forming P (see above).
 
@@ -411,7 +433,7 @@ def box_solve(om, A, lam1, lam2, r, n, m, out, hd, S, LU, piv, sv, sw):
     return True
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def box_fill_P(om, A, lam1, lam2, n, m, P):
     """The dense P of eq. 7 for the box structure (the fallback of the structured solve)."""
     N = n + m + 2 * n
@@ -432,7 +454,7 @@ def box_fill_P(om, A, lam1, lam2, n, m, P):
         P[o2 + k, o2 + k] = 1.0 - lam2[k]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _box_or_dense(om, A, lam1, lam2, r, n, m, out, hd, S, LUs, pivs, sv, sw, P, LU, piv, st):
     """Structured solve; where it gives up, P is formed and LU-solved (st[4] counts those).
 
@@ -489,30 +511,39 @@ class BoxLinearisation(NamedTuple):
     stats: Any
 
 
-@njit(cache=True, fastmath=False)
+@kernel
+def _copy_into(source, target):
+    """target[:] = source for vectors of one length, as a loop (a slice assignment needs
+    numba's runtime, which the tick's kernels do without)."""
+    for i in range(source.shape[0]):
+        target[i] = source[i]
+
+
+@kernel
 def _dense_evaluate_at(lin, z, state):
     evaluate(z, lin.Om, lin.p, lin.A, lin.b, lin.C, lin.d, lin.eps_fb, lin.n, lin.m, lin.l, *state)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _dense_solve(lin, state, rhs, out):
     return lu_solve(state[1], rhs, lin.LU, lin.piv, out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _dense_copy(source, target):
-    target[0][:] = source[0]
-    target[1][:, :] = source[1]
-    target[2][:] = source[2]
-    target[3][:] = source[3]
+    _copy_into(source[0], target[0])
+    for i in range(source[1].shape[0]):
+        _copy_into(source[1][i], target[1][i])
+    _copy_into(source[2], target[2])
+    _copy_into(source[3], target[3])
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _box_evaluate_at(lin, z, state):
     evaluate_box(z, lin.om, lin.p, lin.A, lin.b, lin.d, lin.eps_fb, lin.n, lin.m, *state)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _box_solve(lin, state, rhs, out):
     return _box_or_dense(
         lin.om, lin.A, state[1], state[2], rhs, lin.n, lin.m, out, lin.hd, lin.S, lin.LUs,
@@ -520,11 +551,11 @@ def _box_solve(lin, state, rhs, out):
     )  # fmt: skip
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _box_copy(source, target):
-    target[0][:] = source[0]
-    target[1][:] = source[1]
-    target[2][:] = source[2]
+    _copy_into(source[0], target[0])
+    _copy_into(source[1], target[1])
+    _copy_into(source[2], target[2])
 
 
 def _is_box(lin: Any) -> bool:
@@ -549,26 +580,30 @@ def _copy_state(lin: Any, source: tuple, target: tuple) -> None:
     (_box_copy if _is_box(lin) else _dense_copy)(source, target)
 
 
+#: The overloads' compile options: those of :func:`kernel` (no numba runtime).
+_NO_RUNTIME = {"cache": True, "fastmath": False, "_nrt": False}
+
+
 # compiled: the linearisation's kind is resolved at compile time, from the type of ``lin``
-@overload(_evaluate_at)
+@overload(_evaluate_at, jit_options=_NO_RUNTIME)
 def _evaluate_at_typed(lin, z, state):
-    kernel = _box_evaluate_at if _is_box(lin) else _dense_evaluate_at
-    return lambda lin, z, state: kernel(lin, z, state)
+    impl = _box_evaluate_at if _is_box(lin) else _dense_evaluate_at
+    return lambda lin, z, state: impl(lin, z, state)
 
 
-@overload(_solve)
+@overload(_solve, jit_options=_NO_RUNTIME)
 def _solve_typed(lin, state, rhs, out):
-    kernel = _box_solve if _is_box(lin) else _dense_solve
-    return lambda lin, state, rhs, out: kernel(lin, state, rhs, out)
+    impl = _box_solve if _is_box(lin) else _dense_solve
+    return lambda lin, state, rhs, out: impl(lin, state, rhs, out)
 
 
-@overload(_copy_state)
+@overload(_copy_state, jit_options=_NO_RUNTIME)
 def _copy_state_typed(lin, source, target):
-    kernel = _box_copy if _is_box(lin) else _dense_copy
-    return lambda lin, source, target: kernel(source, target)
+    impl = _box_copy if _is_box(lin) else _dense_copy
+    return lambda lin, source, target: impl(source, target)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _damped_newton(
     z_out,
     goal,
@@ -614,7 +649,7 @@ def _damped_newton(
             _evaluate_at(lin, trial, candidate)
             trial_miss = _miss(candidate[0], goal)
             if trial_miss < miss:
-                z_out[:] = trial
+                _copy_into(trial, z_out)
                 _copy_state(lin, candidate, current)
                 miss = trial_miss
                 improved = True
@@ -627,7 +662,7 @@ def _damped_newton(
     return miss
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def box_step(
     z,
     correction,
@@ -738,7 +773,7 @@ def box_step(
             A0[k, i] = A[k, i]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def ptc_flow(eps, t0, t1, zeta, kappa, alpha, t_c, out):  # pragma: no cover - numba
     """The exact PTC flow (eq. 12, :meth:`.schemes.PTC.flow`) of epsilon (N,) from t0 to t1
     [s] into out (N,): V = ||epsilon|| drops by zeta (t1 - t0) and through arctan(V^kappa) by

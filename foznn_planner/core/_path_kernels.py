@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from ._kernels import njit
+from ._kernels import kernel
 
 __all__ = [
     "CIRCLE",
@@ -47,7 +47,7 @@ PIECE_ROWS = 14
 _EXP3_TAYLOR = 1e-4
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def planar_sample(t_in_cycle, period, kind, size, frame, out):  # pragma: no cover - numba
     """Closed form of a planar path's sample for one t in [0, T] of a cycle of period T [s].
 
@@ -81,7 +81,7 @@ def planar_sample(t_in_cycle, period, kind, size, frame, out):  # pragma: no cov
         out[2, i] = qa * a + qb * b
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def planar_sample_at(t, period, kind, size, frame, out):  # pragma: no cover - numba
     """The planar path's sample at path time t [s] (finite) into out (3, 3) (rows position,
     velocity, acceleration): at rest at p0 = frame[2] for t < 0; cycle k covers (k T, (k + 1)
@@ -99,7 +99,7 @@ def planar_sample_at(t, period, kind, size, frame, out):  # pragma: no cover - n
     planar_sample(t_in_cycle, period, kind, size, frame, out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def exp3_into(x, out):  # pragma: no cover - numba
     """The rotation matrix exp3(x) (3, 3) of a rotation vector x [rad] (3,) into out."""
     t2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
@@ -123,7 +123,7 @@ def exp3_into(x, out):  # pragma: no cover - numba
     out[2, 1] += a * x[0]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def rotate_into(M, R, out):  # pragma: no cover - numba
     """out = M R for (3, 3) matrices (out must not alias R or M)."""
     for r in range(3):
@@ -131,7 +131,7 @@ def rotate_into(M, R, out):  # pragma: no cover - numba
             out[r, k] = M[r, 0] * R[0, k] + M[r, 1] * R[1, k] + M[r, 2] * R[2, k]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def piece_sample(s, state, out):  # pragma: no cover - numba
     """w_d, w_d_dot, w_d_ddot at s [s] >= 0 into the current piece (``state`` rows P, V, A)
     into out (3, 3) rows position, velocity, acceleration."""
@@ -142,7 +142,7 @@ def piece_sample(s, state, out):  # pragma: no cover - numba
         out[2, i] = state[A, i]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def piece_orientation(s, state, R, tmp, x, rotation, omega, alpha):  # pragma: no cover - numba
     """R_d = exp3(omega s + alpha s^2 / 2) R into rotation (3, 3), omega_d = omega + alpha s
     into omega (3,) and alpha into alpha (3,), at s [s] >= 0 into the piece (``state`` rows W,
@@ -161,7 +161,7 @@ def piece_orientation(s, state, R, tmp, x, rotation, omega, alpha):  # pragma: n
     rotate_into(tmp, R, rotation)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def piece_pose_at(t, piece, rotation, omega, alpha):  # pragma: no cover - numba
     """R_d (3, 3), omega_d (3,) [rad/s], omega_d_dot (3,) [rad/s^2] of the target piece
     ``piece`` (PIECE_ROWS, 3) at planner time t [s] (before its start: its start), into
@@ -171,7 +171,7 @@ def piece_pose_at(t, piece, rotation, omega, alpha):  # pragma: no cover - numba
     piece_orientation(s, piece, R, tmp, x, rotation, omega, alpha)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def path_sample_at(t, period, kind, size, frame, out):  # pragma: no cover - numba
     """The sample at path time t [s] (finite) of a compiled form into out (3, 3) (rows
     position, velocity, acceleration): kind CLOVER / CIRCLE :func:`planar_sample_at` (frame

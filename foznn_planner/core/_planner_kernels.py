@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from ._kernels import AVAILABLE, RecordType, njit
+from ._kernels import AVAILABLE, RecordType, kernel, njit
 from ._problem_kernels import measured_step, smoothed_box
 from .kinematics import _chain_pass
 
@@ -54,7 +54,7 @@ TICK_NONFINITE_COMMAND = -4
 FEEDBACK_MEASURED, FEEDBACK_COMPENSATED, FEEDBACK_REFERENCE = 0, 1, 2
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def read_and_gate(q_in, qd_in, q_out, ref, lower, upper, vmax, check_jump, window):
     """Copy the reading q_in [rad] (n,) and check it against the plausibility gate.
 
@@ -89,7 +89,7 @@ def read_and_gate(q_in, qd_in, q_out, ref, lower, upper, vmax, check_jump, windo
     return GATE_OK
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def advance_reference(q_ref, dt, command):
     """q_ref += dt command in place: the integrated reference [rad] (n,) after dt [s] of the
     command [rad/s] (n,)."""
@@ -97,7 +97,7 @@ def advance_reference(q_ref, dt, command):
         q_ref[i] += dt * command[i]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def advance_and_measure(
     q_ref, dt, command, q, chain, actual, rotation, no_jacobian, source, desired, difference
 ):  # pragma: no cover - numba
@@ -118,7 +118,7 @@ def advance_and_measure(
     return math.sqrt(squares)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def bound_and_guard(
     y, smoothed, start, width, velocity, bounds, q, rate, v, command, q_ref, h, positions
 ):  # pragma: no cover - numba
@@ -186,7 +186,7 @@ if AVAILABLE:  # pragma: no cover - numba
     ]
     _structref.define_proxy(TickOperands, _TickOperandsType, _TICK_FIELDS)
 
-    @njit(cache=True, fastmath=False)
+    @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
     def make_tick_operands(
         q,
         ref,
@@ -240,7 +240,7 @@ if AVAILABLE:  # pragma: no cover - numba
             result,
         )
 
-    @njit(cache=True, fastmath=False)
+    @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
     def gate_measure_guard(
         rec,
         q_in,
@@ -297,7 +297,8 @@ if AVAILABLE:  # pragma: no cover - numba
             for i in range(q.shape[0]):
                 q[i] = rec.q_ref[i]
         elif feedback == FEEDBACK_COMPENSATED:
-            moved = history_integral(rec.times, rec.velocities, newest, t0, t1, rec.integral)
+            moved = rec.integral
+            history_integral(rec.times, rec.velocities, newest, t0, t1, moved)
             for i in range(q.shape[0]):
                 q[i] += moved[i]
         if limit > 0.0 and error > limit:
@@ -323,7 +324,7 @@ if AVAILABLE:  # pragma: no cover - numba
         result[2] = correction
         return GATE_OK
 
-    @njit(cache=True, fastmath=False)
+    @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
     def planner_tick(
         rec,
         q_in,
@@ -394,7 +395,7 @@ else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1
     planner_tick = None
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def position_guard(q, v, lower, upper, rate):
     """Clip v [rad/s] (n,) in place so that q + v / rate stays within [lower, upper] [rad]
     (rate = 1 / H [1/s]; a joint already outside may only move back); returns the first joint
@@ -411,7 +412,7 @@ def position_guard(q, v, lower, upper, rate):
     return first
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def guard_command(y, bounds, q, rate, v, command, q_ref, h, positions):
     """The command guards of one tick on the solver's joint command y [rad/s] (n,).
 
@@ -441,7 +442,7 @@ def guard_command(y, bounds, q, rate, v, command, q_ref, h, positions):
     return first, correction
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def count_below(values, threshold):
     """How many of values (k,) are below threshold."""
     count = 0
@@ -451,12 +452,13 @@ def count_below(values, threshold):
     return count
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def history_integral(times, velocities, newest, t0, t1, out):  # pragma: no cover - numba
     """Integral over [t0, t1] [s] of the commands in a ring buffer (``times`` (size,) [s],
     -inf where empty; ``velocities`` (size, n) [rad/s]; ``newest`` the newest entry's index),
     each command holding until the next one, into ``out`` (n,) [rad]: the loop of
-    :meth:`.command_history.CommandHistory.integral`, newest first."""
+    :meth:`.command_history.CommandHistory.integral`, newest first.  Returns nothing: a
+    kernel without numba's runtime must not hand an array back (:func:`._kernels.kernel`)."""
     size = times.shape[0]
     for j in range(out.shape[0]):
         out[j] = 0.0
@@ -475,4 +477,3 @@ def history_integral(times, velocities, newest, t0, t1, out):  # pragma: no cove
             break
         end = min(end, ti)
         i = (i - 1) % size
-    return out

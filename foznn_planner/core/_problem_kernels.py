@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ._kernels import AVAILABLE, RecordType, box_step, njit, ptc_flow, rates_box
+from ._kernels import AVAILABLE, RecordType, box_step, kernel, njit, ptc_flow, rates_box
 from ._path_kernels import PIECE_POSE, path_sample_at, piece_pose_at
 from .kinematics import _chain_pass, _flange_jacobian_dot
 
@@ -58,7 +58,7 @@ ROWS_FLAT, ROWS_FILLED, ROWS_NONFINITE = 1, 0, -1
 _HALF_PI = 0.5 * math.pi
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def all_finite(x):  # pragma: no cover - numba
     """True when every entry of the vector x (k,) is finite (``np.isfinite(x).all()``)."""
     finite = True
@@ -77,7 +77,7 @@ def vector_all_finite(x) -> bool:
     return bool(np.isfinite(x).all())
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _flat_or_nonfinite(theta, start):  # pragma: no cover - numba
     """ROWS_NONFINITE, ROWS_FLAT (every joint outside both buffers) or ROWS_FILLED."""
     flat = True
@@ -90,7 +90,7 @@ def _flat_or_nonfinite(theta, start):  # pragma: no cover - numba
     return ROWS_FLAT if flat else ROWS_FILLED
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _smoothed_side(q, start, width, velocity):  # pragma: no cover - numba
     """(bound [rad/s], d bound / d theta [1/s]) of one side of one joint at angle q [rad]:
     the operations of ``JointVelocityBounds.evaluate`` in its order."""
@@ -107,7 +107,7 @@ def _smoothed_side(q, start, width, velocity):  # pragma: no cover - numba
     return velocity * (1.0 - f), -velocity * df_ds / width
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def smoothed_rows(theta, start, width, velocity, d, slope):  # pragma: no cover - numba
     """The smoothed joint-velocity bounds of :class:`.joint_bounds.JointVelocityBounds` as
     inequality rows, in one loop: d = [d^+; -d^-] [rad/s] and the diagonal of dd/dtheta =
@@ -131,7 +131,7 @@ def smoothed_rows(theta, start, width, velocity, d, slope):  # pragma: no cover 
     return ROWS_FILLED
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def smoothed_box(theta, start, width, velocity, lower, upper):  # pragma: no cover - numba
     """The smoothed bounds d^- (lower) and d^+ (upper) [rad/s], each (n,), at joint angles
     theta [rad] (n,) (as :func:`smoothed_rows`; flat: the velocity bounds themselves).
@@ -148,7 +148,7 @@ def smoothed_box(theta, start, width, velocity, lower, upper):  # pragma: no cov
     return code
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def store_measurement(theta, command, theta_store, command_store):  # pragma: no cover - numba
     """Copy the joint angles theta [rad] and the command [rad/s] (each (n,)) into their stores
     when every entry of both is finite (True); otherwise change nothing (False)."""
@@ -164,7 +164,7 @@ def store_measurement(theta, command, theta_store, command_store):  # pragma: no
     return finite
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def predict_theta(
     theta_meas, command, dt, flat_lower, flat_upper, theta
 ):  # pragma: no cover - numba
@@ -180,7 +180,7 @@ def predict_theta(
     return flat
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def position_data_rows(
     theta, theta0, mu, w, ref_position, ref_velocity, gain, p, b
 ):  # pragma: no cover - numba
@@ -193,7 +193,7 @@ def position_data_rows(
         b[r] = ref_velocity[r] + gain * (ref_position[r] - w[r])
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def position_rate_rows(
     y, jy, mu, ref_velocity, ref_acceleration, gain, p_dot, b_dot
 ):  # pragma: no cover - numba
@@ -205,7 +205,7 @@ def position_rate_rows(
         b_dot[r] = ref_acceleration[r] + gain * (ref_velocity[r] - jy[r])
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def phase_data_rows(
     theta, theta0, mu, phase_pull, w, J, ref_position, ref_velocity, gain, p, A, b
 ):  # pragma: no cover - numba
@@ -224,7 +224,7 @@ def phase_data_rows(
         b[r] = gain * (ref_position[r] - w[r])
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def phase_rate_rows(
     y, jy, J_dot, mu, ref_velocity, ref_acceleration, gain, p_dot, A_dot, b_dot
 ):  # pragma: no cover - numba
@@ -251,7 +251,7 @@ def phase_rate_rows(
 _LOG3_TAYLOR, _JLOG3_TAYLOR, _LOG3_NEAR_PI_COS = 1e-4, 1e-3, -0.99
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def log3_into(R, out):  # pragma: no cover - numba
     """The rotation vector log3(R) = theta a [rad] of a rotation matrix R (3, 3) into out (3,);
     returns theta in [0, pi] (the angle Pinocchio's ``log3`` gives; theta = atan2(sin, cos)
@@ -288,7 +288,7 @@ def log3_into(R, out):  # pragma: no cover - numba
     return theta
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def log3_of_product(R1, R2, product, out):  # pragma: no cover - numba
     """out = log3(R1 R2^T) (3,) for rotations R1, R2 (3, 3); the product R1 R2^T is left in
     ``product`` (3, 3); returns its angle [rad]."""
@@ -298,7 +298,7 @@ def log3_of_product(R1, R2, product, out):  # pragma: no cover - numba
     return log3_into(product, out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def jlog3_into(theta, log, out):  # pragma: no cover - numba
     """Pinocchio's Jlog3 (the right Jacobian of log3) at the rotation vector log = theta a
     (3,), theta [rad] its norm, into out (3, 3): alpha log log^T + beta I + [log]x / 2 with
@@ -323,7 +323,7 @@ def jlog3_into(theta, log, out):  # pragma: no cover - numba
     out[2, 1] += 0.5 * log[0]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def pose_data_rows(
     theta, theta0, mu, w, R, J, S, ref_position, ref_velocity, orientation, gain, p, A, b
 ):  # pragma: no cover - numba
@@ -347,7 +347,7 @@ def pose_data_rows(
         b[3 + r] = omega_d[r] + gain * e[r]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def pose_rate_rows(
     y, jy, J_dot, S, V, mu, ref_velocity, ref_acceleration, orientation, gain, p_dot, A_dot, b_dot
 ):  # pragma: no cover - numba
@@ -378,7 +378,7 @@ def pose_rate_rows(
         b_dot[3 + r] = alpha_d[r] + gain * e_dot
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def arm_box_step(
     dt,
     mu,
@@ -572,7 +572,7 @@ if AVAILABLE:  # pragma: no cover - numba
         ["constants", "orientation", "buffers", "theta_meas", "command", "state", "scratch"],
     )
 
-    @njit(cache=True, fastmath=False)
+    @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
     def make_step_operands(constants, orientation, buffers, theta_meas, command, state, scratch):
         """A :class:`StepOperands` record of these arrays, made in compiled code: calling the
         proxy class from Python compiles its constructor afresh in every process (numba keeps
@@ -585,7 +585,7 @@ else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1
     make_step_operands = None
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
 def arm_box_step_packed(
     dt,
     mu,
@@ -660,7 +660,7 @@ if AVAILABLE:  # pragma: no cover - numba
         ],
     )
 
-    @njit(cache=True, fastmath=False)
+    @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
     def make_measured_step_operands(
         operands, kind, frame, sample, position, velocity, acceleration, goal, consts
     ):
@@ -669,7 +669,7 @@ if AVAILABLE:  # pragma: no cover - numba
             operands, kind, frame, sample, position, velocity, acceleration, goal, consts
         )
 
-    @njit(cache=True, fastmath=False)
+    @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
     def measured_step(rec, theta, command, t0, h, t1, phase, s_dot, gain, result):
         """``set_measurement(t0, theta, command)`` (for the time-scaled problem also
         ``set_phase(phase, s_dot)``; else both unused) and the bound step of h [s] to

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-from ._kernels import njit
+from ._kernels import kernel
 from ._path_kernels import (
     ALPHA,
     INPUT,
@@ -78,12 +78,12 @@ _TIMEOUT, _EXTRAPOLATION = SETTINGS.index("timeout"), SETTINGS.index("extrapolat
 TARGET_ROWS, ROTATION = 6, 3
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _norm3(x):  # pragma: no cover - numba
     return math.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _clip_norm(x, bound):  # pragma: no cover - numba
     """x scaled to norm ``bound`` when it is longer, in place."""
     norm = _norm3(x)
@@ -93,7 +93,7 @@ def _clip_norm(x, bound):  # pragma: no cover - numba
             x[i] = x[i] * scale
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _filter_acceleration(e, v, v_t, v_max, a_max, lam, h, out):  # pragma: no cover - numba
     """The filter law (targets.py's module docstring) into out (3,): the acceleration from
     the error e, the filter velocity v and the target velocity v_t, for a piece of h [s]."""
@@ -111,7 +111,7 @@ def _filter_acceleration(e, v, v_t, v_max, a_max, lam, h, out):  # pragma: no co
     _clip_norm(out, a_max)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def advance_piece(
     tau, piece, inputs, rotations, lead, use_leash, use_angular_leash, settings, shoulder, h, work
 ):  # pragma: no cover - numba
@@ -214,7 +214,7 @@ def advance_piece(
     return flags
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def advance_target(
     tau,
     age,

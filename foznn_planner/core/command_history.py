@@ -63,4 +63,5 @@ class CommandHistory:
         """Integral of the published command over [t0, t1] [rad] (n,), each command holding
         until the next one; a view refilled by the next call (one loop,
         :func:`._planner_kernels.history_integral`)."""
-        return self._integral(self._t, self._v, self._i, float(t0), float(t1), self._out)
+        self._integral(self._t, self._v, self._i, float(t0), float(t1), self._out)
+        return self._out

@@ -44,7 +44,7 @@ from numpy.typing import ArrayLike, NDArray
 from foznn_planner.description import urdf_path
 
 from ._kernels import AVAILABLE as _COMPILED
-from ._kernels import njit
+from ._kernels import kernel
 from .robot import RIZON4
 
 Array = NDArray[np.float64]
@@ -92,7 +92,7 @@ class FlangeKinematics:
     jacobian_dot: Array | None
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _flange_jacobian_dot(S, parent, support, w, J, y, V, out):  # pragma: no cover - numba
     """J_dot (3, n) into out, from S (6, n) [v; omega] world frame, parent (n,) int (column of
     the parent joint, -1 at the root; parents come first), support (n,) 1.0/0.0, flange
@@ -130,7 +130,7 @@ def _flange_jacobian_dot(S, parent, support, w, J, y, V, out):  # pragma: no cov
         out[2, j] = lz + (gx * w[1] - gy * w[0]) + (ax * wd1 - ay * wd0)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _fill_pass(Jw, w, support, position, jacobian, motion):  # pragma: no cover - numba
     """position = w; motion = support-masked WORLD joint Jacobian Jw (6, n); jacobian (3, n) =
     its linear rows moved to w: v - w x omega (as Pinocchio's LOCAL_WORLD_ALIGNED frame
@@ -153,7 +153,7 @@ def _fill_pass(Jw, w, support, position, jacobian, motion):  # pragma: no cover 
             jacobian[2, j] = 0.0
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _chain_pass(
     q,
     parent,
