@@ -889,8 +889,7 @@ class Planner:
         p_old = self._phase - self._path.shift
         _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
         ran = stepped == _problem_kernels.MEASURED_STEP_RAN
-        problem.finish_measured_step(t0, t0 + h, t_path, phase, s_dot, ran)
-        report = solver.finish_measured_step(h, t0, t0 + h, ran)
+        report = solver.finish_compiled_step(h, t0, t_path, phase, s_dot, ran)
         self._commanded(report, h, s_dot, int(at_limit), correction, p_old, target_detail)
         return True
 

@@ -487,13 +487,23 @@ class ZNNSolver:
             )
             if code != _problem_kernels.MEASURED_STEP_NOT_RUN:
                 ran = code == _problem_kernels.MEASURED_STEP_RAN
-                problem.finish_measured_step(t0, t1, float(result[0]), phase, s_dot, ran)
-                return self.finish_measured_step(h, t0, t1, ran)
+                return self.finish_compiled_step(h, t0, float(result[0]), phase, s_dot, ran)
         problem.set_measurement(self.t, theta, command)
         set_phase = getattr(problem, "set_phase", None)
         if set_phase is not None:
             set_phase(phase, s_dot)
         return self.step(h)
+
+    def finish_compiled_step(
+        self, h: float, t0: float, t_path: float, phase: float, s_dot: float, ran: bool
+    ) -> StepReport:
+        """The bookkeeping after a compiled call of :func:`._problem_kernels.measured_step`
+        (from :meth:`measure_and_step` or the planner's one-call tick) that stepped from t0
+        by h [s] at path time t_path [s] (phase [s], s_dot: a time-scaled problem's): the
+        problem's ``finish_measured_step``, then :meth:`finish_measured_step`; its report."""
+        t1 = t0 + h
+        self.problem.finish_measured_step(t0, t1, t_path, phase, s_dot, ran)  # type: ignore[attr-defined]
+        return self.finish_measured_step(h, t0, t1, ran)
 
     def finish_measured_step(self, h: float, t0: float, t1: float, ran: bool) -> StepReport:
         """The step from t0 to t1 = t0 + h [s] after its compiled call (``ran``: the kernel
