@@ -187,58 +187,11 @@ if AVAILABLE:  # pragma: no cover - numba
     _structref.define_proxy(TickOperands, _TickOperandsType, _TICK_FIELDS)
 
     @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
-    def make_tick_operands(
-        q,
-        ref,
-        lower,
-        upper,
-        vmax,
-        q_ref,
-        command,
-        chain,
-        actual,
-        rotation,
-        no_jacobian,
-        desired,
-        difference,
-        times,
-        velocities,
-        integral,
-        start,
-        width,
-        velocity,
-        bounds,
-        v,
-        positions,
-        result,
-    ):
-        """A :class:`TickOperands` record, made in compiled code (cached on disk, as
+    def make_tick_operands(*fields):
+        """A :class:`TickOperands` record of the arrays ``fields`` in the order of
+        ``_TICK_FIELDS``, made in compiled code (cached on disk, as
         ``_problem_kernels.make_step_operands``)."""
-        return TickOperands(
-            q,
-            ref,
-            lower,
-            upper,
-            vmax,
-            q_ref,
-            command,
-            chain,
-            actual,
-            rotation,
-            no_jacobian,
-            desired,
-            difference,
-            times,
-            velocities,
-            integral,
-            start,
-            width,
-            velocity,
-            bounds,
-            v,
-            positions,
-            result,
-        )
+        return TickOperands(*fields)
 
     @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
     def gate_measure_guard(
