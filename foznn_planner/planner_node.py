@@ -267,6 +267,7 @@ class PlannerNode(Node):
         self._des_msg.header.frame_id = self._act_msg.header.frame_id = BASE_FRAME
         self._event_driven = values["trigger"] == "joint_state"
         self._last_event_stamp = math.nan  # own stamp of the last state that ticked [s]
+        self._last_unstamped_q: Any = None  # its positions, where that stamp was 0 [rad]
         rate = float(values["telemetry_rate"])
         self._telemetry_period = 1.0 / rate if rate > 0.0 else 0.0
         self._last_telemetry = -math.inf
@@ -499,7 +500,17 @@ class PlannerNode(Node):
         # answer) would make a second command, and the simulator one step too many.  The
         # state's own stamp says which state it is (unstamped ones are all new): two states
         # whose stamps were both replaced by one clock reading are still two states
-        repeat = self._event_driven and sent > 0.0 and sent == self._last_event_stamp
+        # A lockstep simulator's first state, at simulated time 0, has the stamp 0, as an
+        # unstamped one: re-sent before the answer reached the simulator (a planner that
+        # starts late, under load) it is the same message again, the same positions to the
+        # bit, and gets no second command either -- a second one stepped the simulation a
+        # period ahead of the planner for the whole run.  Unstamped states of a moving arm
+        # differ in their positions: each is new.
+        repeat = (
+            self._event_driven
+            and sent == self._last_event_stamp
+            and (sent > 0.0 or np.array_equal(q, self._last_unstamped_q))
+        )
         with self._lock:
             self._q, self._qd, self._stamp = q, qd, stamp
             if not repeat:  # answered already: the watchdogs still wait for a new one
@@ -507,6 +518,7 @@ class PlannerNode(Node):
                 self._watchdog_fired = False
         if self._event_driven and not repeat:
             self._last_event_stamp = sent
+            self._last_unstamped_q = q.copy() if sent <= 0.0 else None
             self._tick(stamp, q, qd, 0.0)
 
     # ------------------------------------------------------------------ tick

@@ -342,6 +342,43 @@ rclpy.shutdown()
 """
 
 
+#: a lockstep planner node: the simulator's first state (stamp 0) twice, then a zero-stamped
+#: state with other positions (an unstamped, moving arm), then a stamped one twice
+LOCKSTEP_ZERO_STAMP = """
+import json
+import numpy as np
+import rclpy
+from rclpy.parameter import Parameter
+from foznn_planner.core.kinematics import ROS_INITIAL_POSE
+from foznn_planner.launch_support import PACINGS
+from foznn_planner.planner_node import PlannerNode
+rclpy.init()
+params = {"use_sim_time": True, **PACINGS["lockstep"]}
+node = PlannerNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+names = list(node._joint_names)
+q, qd = np.array(ROS_INITIAL_POSE), np.zeros(7)
+moved = q + 1e-6
+ticks = []
+for positions, ns in ((q, 0), (q.copy(), 0), (moved, 0), (moved, 1_000_000), (moved, 1_000_000)):
+    node._accept_state(names, positions, qd, 0, ns)
+    ticks.append(node.ticks)
+print(json.dumps(ticks))
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def test_a_resent_first_state_of_a_lockstep_simulator_is_answered_once():
+    """Seen in a fresh-clone run with both cores busy: the bridge re-sent its first state
+    (simulated time 0, so stamp 0) while the planner was still starting; the planner answered
+    both, the simulator stepped twice for one state and ran a period ahead of the planner for
+    the whole run (3001 commanded ticks for 3000 states, or a tracking error 36 % off the
+    calm run's).  A zero-stamped state with the last one's positions to the bit is that
+    resend; one with other positions (an unstamped, moving arm) is new."""
+    ticks = python_json(LOCKSTEP_ZERO_STAMP, env=isolated_env(), timeout=180)
+    assert ticks == [1, 1, 2, 3, 3], ticks
+
+
 def test_lockstep_states_before_the_first_clock_message_are_each_answered():
     """Seen in a fresh-clone run: a lockstep run stood still for 2 s until the watchdog's zero
     stepped it.  Before the planner had matched the simulator's /clock its clock read 0, every
