@@ -498,14 +498,13 @@ class PlannerNode(Node):
         # definition, nothing to compensate; once per stamp: a state re-sent with the
         # stamp of one already answered (a lockstep simulator's resend after a slow
         # answer) would make a second command, and the simulator one step too many.  The
-        # state's own stamp says which state it is (unstamped ones are all new): two states
-        # whose stamps were both replaced by one clock reading are still two states
-        # A lockstep simulator's first state, at simulated time 0, has the stamp 0, as an
-        # unstamped one: re-sent before the answer reached the simulator (a planner that
-        # starts late, under load) it is the same message again, the same positions to the
-        # bit, and gets no second command either -- a second one stepped the simulation a
-        # period ahead of the planner for the whole run.  Unstamped states of a moving arm
-        # differ in their positions: each is new.
+        # state's own stamp says which state it is: two states whose stamps were both
+        # replaced by one clock reading are still two states.  A lockstep simulator's first
+        # state, at simulated time 0, has the stamp 0, as an unstamped one: re-sent before
+        # the answer reached the simulator (a planner that starts late, under load) it is the
+        # same message again, the same positions to the bit, and gets no second command
+        # either -- a second one stepped the simulation a period ahead of the planner for the
+        # whole run.  Unstamped states of a moving arm differ in their positions: each is new.
         repeat = (
             self._event_driven
             and sent == self._last_event_stamp

@@ -90,9 +90,9 @@ _T, _CMD = status_index("t"), status_index("commanded")
 
 def commanded_ticks(t: ArrayLike, commanded: ArrayLike) -> NDArray[np.bool_]:
     """The status rows of the planner's commanding ticks (bool, (rows,)): commanded == 1 and a
-    planner time t [s] (rows,) other than the previous row's.  A state that reaches the
-    planner twice (the bridge's lockstep resend crossing the command on its way back) is
-    answered by repeating the command without a step: same t, no new tick."""
+    planner time t [s] (rows,) other than the previous row's: a tick whose clock did not
+    advance (a paused simulation, a state that reached the planner twice) repeats the
+    command without a step, and is no new tick."""
     t = np.asarray(t, dtype=float)
     repeat = np.zeros(t.shape, dtype=bool)
     repeat[1:] = t[1:] == t[:-1]
