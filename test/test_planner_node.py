@@ -7,6 +7,7 @@ parameter services and topics, as ``ros2 param`` and a controller would.
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 import time
@@ -317,9 +318,10 @@ def test_bad_start_up_parameters_exit_with_status_2(tmp_path):
     assert "task_gain / rate" in planner.output()
 
 
-#: a lockstep planner node in a process of its own, before any /clock message: 40 joint
-#: states 1 ms apart, then the last one re-sent; prints the node's tick count after each
-LOCKSTEP_BEFORE_CLOCK = """
+#: a lockstep planner node in a process of its own, before any /clock message, fed the joint
+#: states of argv[1] (JSON [[position offset [rad], stamp nanoseconds], ...]: the ROS initial
+#: pose plus the offset, stamped (0, ns)); prints its clock [ns] and its tick count after each
+LOCKSTEP_STATES = """
 import json, sys
 import numpy as np
 import rclpy
@@ -333,8 +335,8 @@ node = PlannerNode(parameter_overrides=[Parameter(k, value=v) for k, v in params
 names = list(node._joint_names)
 q, qd = np.array(ROS_INITIAL_POSE), np.zeros(7)
 ticks = []
-for k in list(range(40)) + [39]:  # (the last: a lockstep simulator's resend)
-    node._accept_state(names, q, qd, 0, k * 1_000_000)  # the state callback's part
+for offset, ns in json.loads(sys.argv[1]):
+    node._accept_state(names, q + offset, qd, 0, ns)  # the state callback's part
     ticks.append(node.ticks)
 print(json.dumps([node.get_clock().now().nanoseconds, ticks]))
 node.destroy_node()
@@ -342,30 +344,12 @@ rclpy.shutdown()
 """
 
 
-#: a lockstep planner node: the simulator's first state (stamp 0) twice, then a zero-stamped
-#: state with other positions (an unstamped, moving arm), then a stamped one twice
-LOCKSTEP_ZERO_STAMP = """
-import json
-import numpy as np
-import rclpy
-from rclpy.parameter import Parameter
-from foznn_planner.core.kinematics import ROS_INITIAL_POSE
-from foznn_planner.launch_support import PACINGS
-from foznn_planner.planner_node import PlannerNode
-rclpy.init()
-params = {"use_sim_time": True, **PACINGS["lockstep"]}
-node = PlannerNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-names = list(node._joint_names)
-q, qd = np.array(ROS_INITIAL_POSE), np.zeros(7)
-moved = q + 1e-6
-ticks = []
-for positions, ns in ((q, 0), (q.copy(), 0), (moved, 0), (moved, 1_000_000), (moved, 1_000_000)):
-    node._accept_state(names, positions, qd, 0, ns)
-    ticks.append(node.ticks)
-print(json.dumps(ticks))
-node.destroy_node()
-rclpy.shutdown()
-"""
+def _lockstep_ticks(states: list[tuple[float, int]]) -> tuple[int, list[int]]:
+    """(the node's clock [ns], its tick count after each state) of :data:`LOCKSTEP_STATES`."""
+    clock_ns, ticks = python_json(
+        LOCKSTEP_STATES, json.dumps(states), env=isolated_env(), timeout=180
+    )
+    return clock_ns, ticks
 
 
 def test_a_resent_first_state_of_a_lockstep_simulator_is_answered_once():
@@ -375,7 +359,11 @@ def test_a_resent_first_state_of_a_lockstep_simulator_is_answered_once():
     the whole run (3001 commanded ticks for 3000 states, or a tracking error 36 % off the
     calm run's).  A zero-stamped state with the last one's positions to the bit is that
     resend; one with other positions (an unstamped, moving arm) is new."""
-    ticks = python_json(LOCKSTEP_ZERO_STAMP, env=isolated_env(), timeout=180)
+    # the first state (stamp 0) twice, then a zero-stamped state with other positions (an
+    # unstamped, moving arm), then a stamped one twice
+    _, ticks = _lockstep_ticks(
+        [(0.0, 0), (0.0, 0), (1e-6, 0), (1e-6, 1_000_000), (1e-6, 1_000_000)]
+    )
     assert ticks == [1, 1, 2, 3, 3], ticks
 
 
@@ -385,7 +373,8 @@ def test_lockstep_states_before_the_first_clock_message_are_each_answered():
     state more than 10 ms ahead of it took the stamp 0, and the second of those counted as a
     re-sent one: no command, so no step, so no new state or clock.  Each state is answered
     once, by its own stamp; a re-sent one still gets no second command."""
-    clock_ns, ticks = python_json(LOCKSTEP_BEFORE_CLOCK, env=isolated_env(), timeout=180)
+    # 40 states 1 ms apart, then the last one re-sent
+    clock_ns, ticks = _lockstep_ticks([(0.0, k * 1_000_000) for k in [*range(40), 39]])
     assert clock_ns == 0  # no /clock on this graph: the premise
     assert ticks[:40] == list(range(1, 41)), ticks  # every state ticked once
     assert ticks[40] == 40, ticks  # the resend did not
