@@ -61,7 +61,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
 
 from foznn_planner.core.config import PlannerConfig
 from foznn_planner.core.target_shapes import SHAPES
@@ -88,17 +87,6 @@ __all__ = ["demo_summary", "main", "run_demo"]
 _T, _CMD = status_index("t"), status_index("commanded")
 
 
-def commanded_ticks(t: ArrayLike, commanded: ArrayLike) -> NDArray[np.bool_]:
-    """The status rows of the planner's commanding ticks (bool, (rows,)): commanded == 1 and a
-    planner time t [s] (rows,) other than the previous row's: a tick whose clock did not
-    advance (a paused simulation, a state that reached the planner twice) repeats the
-    command without a step, and is no new tick."""
-    t = np.asarray(t, dtype=float)
-    repeat = np.zeros(t.shape, dtype=bool)
-    repeat[1:] = t[1:] == t[:-1]
-    return (np.asarray(commanded) == 1.0) & ~repeat
-
-
 def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
     """Figures of merit of a run log (a :class:`sim_bridge.replay.RunData`).
 
@@ -116,7 +104,7 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
     status = run.status
     if status.shape[0]:
         t = run.status_column("t")
-        active = commanded_ticks(t, run.status_column("commanded"))
+        active = run.status_column("commanded") == 1.0
         after = active & (t >= config.znn.t_c)
         err = run.status_column("tracking_error")
         out["tracking_error_after_tc_m"] = summary_stats(err[after])
@@ -159,7 +147,7 @@ def demo_summary(run: Any, config: PlannerConfig) -> dict[str, Any]:
         out["flange_topic_error_m"] = summary_stats(run.flange_error)
     if config.path.kind == "target" and status.shape[0]:
         t = run.status_column("t")
-        active = commanded_ticks(t, run.status_column("commanded"))
+        active = run.status_column("commanded") == 1.0
         distance = run.status_column("target_distance")
         steady = active & (t >= 2.0) & np.isfinite(distance)
         if steady.any():

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from sim_bridge.demo import commanded_ticks, main, run_demo
+from sim_bridge.demo import main, run_demo
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -146,14 +146,6 @@ def _lockstep_pair(out, stalls: bool):
     return run, demo_summary(run, P.build_config(params)), planner.output()
 
 
-def test_a_repeated_answer_to_a_resent_state_is_not_a_commanded_tick():
-    """The summary counts a planner tick once: a status row that repeats the previous row's
-    planner time (the command repeated for a state that arrived twice) is no new tick."""
-    t = np.array([0.0, 0.001, 0.002, 0.002, 0.003, 0.003, 0.004])
-    commanded = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 0.0, 1.0])
-    assert commanded_ticks(t, commanded).tolist() == [False, True, True, False, True, False, True]
-
-
 def test_lockstep_rides_out_stalled_processes(tmp_path):
     """Lockstep is deterministic however the processes are scheduled: with the planner, then the
     bridge, stopped for 0.3 s in mid-run (SIGSTOP / SIGCONT: longer than the bridge's
@@ -172,8 +164,8 @@ def test_lockstep_rides_out_stalled_processes(tmp_path):
     assert "of steady time" not in output, output  # no command watchdog
     assert "s of wall time" not in output, output  # no stale-state watchdog
     assert s["commanded_ticks"] == calm_summary["commanded_ticks"] == 3000, s  # one per state
-    commanded = commanded_ticks(run.status_column("t"), run.status_column("commanded"))
-    calm_commanded = commanded_ticks(calm.status_column("t"), calm.status_column("commanded"))
+    commanded = run.status_column("commanded") == 1.0
+    calm_commanded = calm.status_column("commanded") == 1.0
     # tick for tick: the planner's time and tracking error of every commanded tick
     np.testing.assert_allclose(
         run.status_column("t")[commanded], calm.status_column("t")[calm_commanded], atol=1e-12
