@@ -42,6 +42,11 @@ except ImportError:  # pragma: no cover
         return register
 
 
+#: The compile options of the tick's kernels (:func:`kernel`, and the overloads below):
+#: cached on disk, no fastmath, no numba runtime.
+_NO_RUNTIME = {"cache": True, "fastmath": False, "_nrt": False}
+
+
 def kernel(function: Any) -> Any:
     """Compile a kernel of the tick: numba's ``njit`` (cached on disk, no fastmath) without
     numba's runtime (NRT).
@@ -60,7 +65,7 @@ def kernel(function: Any) -> Any:
     """
     if not AVAILABLE:
         return function
-    return njit(cache=True, fastmath=False, _nrt=False)(function)  # pragma: no cover - numba
+    return njit(**_NO_RUNTIME)(function)  # pragma: no cover - numba
 
 
 __all__ = [
@@ -578,10 +583,6 @@ def _solve(lin: Any, state: tuple, rhs: Any, out: Any) -> bool:
 def _copy_state(lin: Any, source: tuple, target: tuple) -> None:
     """One state tuple of ``lin``'s kind into the other."""
     (_box_copy if _is_box(lin) else _dense_copy)(source, target)
-
-
-#: The overloads' compile options: those of :func:`kernel` (no numba runtime).
-_NO_RUNTIME = {"cache": True, "fastmath": False, "_nrt": False}
 
 
 # compiled: the linearisation's kind is resolved at compile time, from the type of ``lin``
