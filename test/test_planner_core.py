@@ -588,7 +588,11 @@ for k in range(300):
     out = planner.step(k * config.period, q)
     q = q + config.period * out.velocities
     reasons.add(out.reason)
-one_call = planner._step_tick is not None or planner.solver._measured_call is not None
+one_call = (
+    planner._step_tick is not None
+    or planner._target_tick is not None
+    or planner.solver._measured_call is not None
+)
 print(json.dumps({"loads": loads, "reasons": sorted(reasons), "one_call": one_call}))
 """
 

@@ -103,6 +103,8 @@ RECORD_KERNELS = {
     "make_tick_operands",
     "gate_measure_guard",
     "planner_tick",
+    "make_target_tick_operands",
+    "planner_target_tick",
 }
 
 

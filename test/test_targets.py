@@ -524,9 +524,10 @@ def test_foznn_target_writes_its_stream_without_ros(tmp_path):
 
 @pytest.mark.parametrize("kind", ["position", "pose"])
 def test_the_one_call_tick_follows_a_target_as_the_python_tick_does(kind):
-    """A live target's tick with the planner's part and the measurement-and-step as compiled
-    calls (Planner._tick_in_one_call) gives every output of the Python tick to the last bit,
-    through a jump the arm cannot follow at once (recoveries) and a bad message."""
+    """A live target's tick as one compiled call (Planner._tick_in_one_call: the planner's
+    part, the orientation error, the reference's advance and the measurement-and-step in
+    ``planner_target_tick``) gives every output of the Python tick to the last bit, through
+    a jump the arm cannot follow at once (recoveries) and a bad message."""
     config = _planner(kind)[0].config
     planners = [  # (a clock that stands still: no compute-time deadline misses)
         (Planner(config, clock=lambda: 0.0), KinematicPlant(ROS_INITIAL_POSE, config.period))
@@ -558,4 +559,5 @@ def test_the_one_call_tick_follows_a_target_as_the_python_tick_does(kind):
         sa[step_time] = sb[step_time] = 0.0
         assert np.array_equal(sa, sb, equal_nan=True), k
     fast = planners[0][0]
-    assert fast.solver._measured_call is not None  # the measurement and step: one call
+    assert fast._target_tick is not None  # the whole tick in one call
+    assert fast.solver._measured_call is None  # (not the solver's own call)

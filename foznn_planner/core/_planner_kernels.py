@@ -15,7 +15,9 @@ from __future__ import annotations
 import math
 
 from ._kernels import AVAILABLE, RecordType, kernel, njit
-from ._problem_kernels import measured_step, smoothed_box
+from ._path_kernels import piece_pose_at
+from ._problem_kernels import log3_of_product, measured_step, smoothed_box
+from ._target_kernels import advance_target
 from .kinematics import _chain_pass
 
 __all__ = [
@@ -25,6 +27,7 @@ __all__ = [
     "GUARD_NONFINITE",
     "TICK_NONFINITE_COMMAND",
     "TICK_TRACKING",
+    "TargetTickOperands",
     "TickOperands",
     "advance_and_measure",
     "advance_reference",
@@ -33,7 +36,9 @@ __all__ = [
     "gate_measure_guard",
     "guard_command",
     "history_integral",
+    "make_target_tick_operands",
     "make_tick_operands",
+    "planner_target_tick",
     "planner_tick",
     "position_guard",
     "read_and_gate",
@@ -341,11 +346,160 @@ if AVAILABLE:  # pragma: no cover - numba
         )
         return GATE_OK
 
+    @_structref.register
+    class _TargetTickOperandsType(RecordType):
+        pass
+
+    class TargetTickOperands(_structref.StructRefProxy):
+        """A live target's arrays of :func:`planner_target_tick` in one native record, made
+        by :class:`.follow.LiveTarget` (it references their arrays: the same memory).
+
+        Fields: piece, target, inputs, rotations, settings, shoulder, work (the reference's,
+        :meth:`.targets.TargetReference.compiled_operands`: :func:`._target_kernels
+        .advance_target`'s arrays); rotation (3, 3) (the measured flange orientation,
+        ``LiveTarget.rotation``); desired (3, 3), omega, alpha (3,) (R_d and its rates at
+        the measurement) and product (3, 3), log (3,) (scratch) of the orientation error.
+        """
+
+    _TARGET_TICK_FIELDS = [
+        "piece",
+        "target",
+        "inputs",
+        "rotations",
+        "settings",
+        "shoulder",
+        "work",
+        "rotation",
+        "desired",
+        "omega",
+        "alpha",
+        "product",
+        "log",
+    ]
+    _structref.define_proxy(TargetTickOperands, _TargetTickOperandsType, _TARGET_TICK_FIELDS)
+
+    @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
+    def make_target_tick_operands(*fields):
+        """A :class:`TargetTickOperands` record of the arrays ``fields`` in the order of
+        ``_TARGET_TICK_FIELDS``, made in compiled code (cached on disk)."""
+        return TargetTickOperands(*fields)
+
+    @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
+    def planner_target_tick(
+        rec,
+        q_in,
+        qd_in,
+        smoothed,
+        check_jump,
+        window,
+        dt,
+        source,
+        feedback,
+        t0,
+        t1,
+        newest,
+        limit,
+        y,
+        rate,
+        h,
+        step,
+        t_solver,
+        phase,
+        gain,
+        live,
+        tau,
+        t_orientation,
+        age,
+        valid,
+        has_rotation,
+        pose,
+    ):
+        """:func:`planner_tick` for a live target (no time scaling: s_dot = 1): where
+        :func:`gate_measure_guard` answers :data:`GATE_OK`, the rest of the commanding tick
+        in the order of ``Planner._command``, on the live target's record ``live``:
+
+        * ``pose``: the measured orientation R (rec.rotation) into live.rotation, R_d at
+          t_orientation [s] (``_path_kernels.piece_pose_at`` on the piece, before this
+          tick's piece) and ||log3(R_d R^T)|| [rad] into result[7];
+        * the reference's piece [tau, tau + h] (tau: the path time [s]) from the target
+          (``_target_kernels.advance_target``: age [s], valid, has_rotation as
+          ``TargetReference.advance`` gives them; the leash at the measured flange
+          position rec.actual, the angular one at R where ``pose``): its flags into
+          result[6], |p_target - w| [m] into result[8];
+        * the solver's step (``_problem_kernels.measured_step``, as :func:`planner_tick`):
+          result[3] = 1, its code into result[4], the path time into result[5].
+
+        The same return values as :func:`gate_measure_guard` (nothing of the live target
+        done where it does not answer GATE_OK).
+        """
+        code = gate_measure_guard(
+            rec,
+            q_in,
+            qd_in,
+            smoothed,
+            check_jump,
+            window,
+            dt,
+            source,
+            feedback,
+            t0,
+            t1,
+            newest,
+            limit,
+            y,
+            rate,
+            h,
+        )
+        if code != GATE_OK:
+            return code
+        result = rec.result
+        inputs, rotations, measured = live.inputs, live.rotations, live.rotation
+        if pose:
+            for r in range(3):
+                for k in range(3):
+                    measured[r, k] = rec.rotation[r, k]
+            piece_pose_at(t_orientation, live.piece, live.desired, live.omega, live.alpha)
+            result[7] = log3_of_product(live.desired, measured, live.product, live.log)
+            for r in range(3):
+                for k in range(3):
+                    rotations[1, r, k] = measured[r, k]
+        w = rec.actual
+        for i in range(3):
+            inputs[3, i] = w[i]
+        flags = advance_target(
+            tau,
+            age,
+            valid,
+            has_rotation,
+            live.piece,
+            live.target,
+            inputs,
+            rotations,
+            True,
+            pose,
+            live.settings,
+            live.shoulder,
+            max(h, 1e-9),
+            live.work,
+        )
+        result[6] = flags
+        p = live.target[0]
+        dx, dy, dz = p[0] - w[0], p[1] - w[1], p[2] - w[2]
+        result[8] = math.sqrt(dx * dx + dy * dy + dz * dz)
+        result[3] = 1.0
+        result[4] = measured_step(
+            step, rec.q, rec.v, t_solver, h, t_solver + h, phase, 1.0, gain, result[5:]
+        )
+        return GATE_OK
+
 else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1
     TickOperands = None
     make_tick_operands = None
     gate_measure_guard = None
     planner_tick = None
+    TargetTickOperands = None
+    make_target_tick_operands = None
+    planner_target_tick = None
 
 
 @kernel

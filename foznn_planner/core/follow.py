@@ -24,6 +24,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from . import _planner_kernels
 from . import _problem_kernels as _pk
 from .config import PlannerConfig
 from .cyclic_motion import CyclicMotionTVQP
@@ -35,6 +36,7 @@ from .problem import Array
 from .status import Status
 from .targets import (
     OrientationSample,
+    Target,
     TargetFlag,
     TargetReference,
     TargetSlot,
@@ -103,6 +105,12 @@ class LiveTarget:
         self._error_product, self._error_log = np.zeros((3, 3)), np.zeros(3)  # (scratch)
         self._shoulder = shoulder_position(kinematics)
         self._last_flags = -1
+        self._orientation_shift = 0.0  # the pose problem's orientation source's shift [s]
+        # (reference, its TargetTickOperands record) and (problem, (record, pose, shift)):
+        # the compiled tick's operands, made again for another reference or problem
+        self._tick_record: tuple[object, object] = (None, None)
+        self._tick_operands: tuple[object, tuple | None] = (None, None)
+        self._orientation_scratch = (np.zeros((3, 3)), np.zeros(3), np.zeros(3))
 
     def configure(self, config: PlannerConfig) -> None:
         """A new config's target settings (the filter state stays)."""
@@ -139,7 +147,8 @@ class LiveTarget:
             )
         inner = getattr(path, "inner", path)  # the planner's RetimedPath
         if isinstance(inner, TargetReference):
-            orientation = _Shifted(inner, float(getattr(path, "shift", 0.0)))
+            self._orientation_shift = float(getattr(path, "shift", 0.0))
+            orientation = _Shifted(inner, self._orientation_shift)
         else:
             orientation = ConstantOrientation(self.kinematics.flange_rotation(theta0))
         return PoseMotionTVQP.from_reference(
@@ -197,11 +206,75 @@ class LiveTarget:
         target = self.slot.latest()
         R_meas = self.rotation if self._rotation_measured else None  # (finite: measured)
         flags = ref.advance(tau, h, now, target, w_meas, R_meas)
+        distance = ref.target_distance(w_meas) if target is not None else math.nan
+        return flags, self._advanced(flags, target, now, distance, status)
+
+    # ------------------------------------------------ the compiled tick (planner_target_tick)
+    def tick_operands(self, problem: CyclicMotionTVQP) -> tuple[object, bool, float] | None:
+        """For a tick that measures and advances in one compiled call
+        (``_planner_kernels.planner_target_tick``): (the record of this live target's arrays,
+        ``problem`` is the pose TVQP, the shift [s] of its orientation source: R_d is read at
+        tau - shift), or None (no reference, or no numba)."""
+        cached = self._tick_operands
+        if cached[0] is problem and self._tick_record[0] is self.reference:
+            return cached[1]
+        ref = self.reference
+        operands = None
+        if ref is not None and _planner_kernels.TargetTickOperands is not None:
+            if self._tick_record[0] is not ref:
+                record = _planner_kernels.make_target_tick_operands(
+                    *ref.compiled_operands(),
+                    self.rotation,
+                    *self._orientation_scratch,
+                    self._error_product,
+                    self._error_log,
+                )
+                self._tick_record = (ref, record)
+            pose = isinstance(problem, PoseMotionTVQP)
+            operands = (self._tick_record[1], pose, self._orientation_shift if pose else 0.0)
+        self._tick_operands = (problem, operands)
+        return operands
+
+    def take_target(self, now: float) -> tuple[Target | None, float, bool]:
+        """The compiled tick's inputs at clock time now [s]: (the newest target or None, its
+        age [s], it has an orientation), its rows in the reference's (needs a reference)."""
+        target = self.slot.latest()
+        assert self.reference is not None
+        age, has_rotation = self.reference.take(target, now)
+        return target, age, has_rotation
+
+    def took_target(
+        self,
+        target: Target | None,
+        now: float,
+        flags: int,
+        distance: float,
+        orientation_error: float,
+        pose: bool,
+        status: Array,
+    ) -> str:
+        """After the compiled tick measured (``pose``: the orientation error [rad], R in
+        :attr:`rotation`) and advanced the reference (flags; distance: |p_target - w| [m]):
+        what :meth:`measure` and :meth:`advance` write besides; returns the detail."""
+        if pose:
+            self._rotation_measured = True
+            status[_ORIENTATION_ERROR] = orientation_error
+        else:
+            status[_ORIENTATION_ERROR] = math.nan
+        status[_TARGETS_REJECTED] = float(self.slot.rejected)
+        assert self.reference is not None
+        self.reference.took(flags)
+        return self._advanced(flags, target, now, distance if target is not None else 0.0, status)
+
+    def _advanced(
+        self, flags: int, target: Target | None, now: float, distance: float, status: Array
+    ) -> str:
+        """The target status fields and the detail after an advance (flags; distance [m])."""
         status[_TARGET_FLAGS] = flags
         if target is not None:
             status[_TARGET_STAMP] = target.stamp
             status[_TARGET_AGE] = now - target.received
-            status[_TARGET_DISTANCE] = ref.target_distance(w_meas)
+            status[_TARGET_DISTANCE] = distance
         else:
             status[_TARGET_STAMP] = 0.0
             status[_TARGET_AGE] = math.inf
@@ -215,4 +288,4 @@ class LiveTarget:
             if flags & TargetFlag.LIMITED:
                 detail += " (the arm cannot follow: approached as far as the limits allow)"
         self._last_flags = flags
-        return flags, detail
+        return detail

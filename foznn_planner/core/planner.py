@@ -222,10 +222,12 @@ class Planner:
         self._q = np.zeros(n)  # theta of the current tick
         self._flange_error = np.zeros(3)  # w(q) - w_d [m]
         # the one-call tick's [error, at_limit, correction, s_dot, step code, path time]
-        self._tick_result = np.zeros(6)
+        self._tick_result = np.zeros(9)
         # the solver's step record the one-call tick was bound with, and that bound call
         self._step_record: object | None = None
         self._step_tick: Callable[..., int] | None = None
+        # planner_target_tick bound to ((step record, target record), the call)
+        self._target_tick: tuple[tuple[object, object], Callable[..., int]] | None = None
         self._tick_constants: tuple = (None,)  # (config, what the one-call tick reads of it)
         # the task gain last set on a problem (set again only when the value or the problem
         # changes) and the path duration of a config (a property computed per call)
@@ -840,11 +842,29 @@ class Planner:
             h,
         )
         # the solver's step in the same call where it is one compiled call (a live target's
-        # reference takes the measured flange position before the step: its own call then)
+        # reference, which takes the measured flange position before the step, in it too)
         step = solver.measured_step_operands()
         live = self._live.reference is not None
         gain = min(task_gain, 1.0 / h)
-        if step is None or live:
+        targets = None  # (a live target in the call: its record, the pose task, the shift)
+        if live and step is not None and not self._scaled:
+            targets = self._live.tick_operands(problem)
+        if targets is not None:
+            record, pose, shift = targets
+            bound = self._target_tick
+            if bound is None or bound[0][0] is not step or bound[0][1] is not record:
+                bound = self._target_tick = (
+                    (step, record),
+                    self._bind_target_call(args, step, record),
+                )
+            target, age, has_rotation = self._live.take_target(t)
+            t0, phase = solver.t, self._phase
+            p_old = phase - self._path.shift
+            code = bound[1](
+                *args, step, t0, phase, gain, record, p_old, self.tau - shift, age,
+                target is not None, has_rotation, pose,
+            )  # fmt: skip
+        elif step is None or live:
             code = call(*args)
         else:
             if self._step_record is not step:
@@ -861,10 +881,12 @@ class Planner:
         self._implausible = 0  # a plausible reading: the gate's reference now
         self._ref_s = s
         self._t_last = t
-        error, at_limit, correction, s_dot, stepped, t_path = self._tick_result.tolist()
+        result = self._tick_result.tolist()
+        error, at_limit, correction, s_dot, stepped, t_path = result[:6]
         out = self.out
         out.status[_TRACKING_ERROR] = error
-        self._live.measure(problem, self.tau, self._q, out.status, self._measure_scratch[0])
+        if targets is None or code != _pk.GATE_OK:  # (the call measured it otherwise)
+            self._live.measure(problem, self.tau, self._q, out.status, self._measure_scratch[0])
         if code == _pk.TICK_TRACKING:
             self._latch = ("tracking_fault", f"flange error {error:.3g} m > {limit:g} m")
             self._hold("tracking_fault")
@@ -874,11 +896,17 @@ class Planner:
         if code == _pk.TICK_NONFINITE_COMMAND:
             self._nonfinite_command()
             return True
-        if step is None or live:
+        target_detail = None  # (a live target advanced in the call: its detail)
+        if targets is not None:
+            _, _, _, _, _, _, flags, orientation_error, distance = result
+            target_detail = self._live.took_target(
+                target, t, int(flags), distance, orientation_error, pose, out.status
+            )
+        elif step is None or live:
             self._command(t, h, y_all, int(at_limit), correction, one_call=True)
             return True
         if stepped == _problem_kernels.MEASURED_STEP_NOT_RUN:  # the Python calls name it
-            self._command(t, h, y_all, int(at_limit), correction)
+            self._command(t, h, y_all, int(at_limit), correction, target_detail=target_detail)
             return True
         # the measurement and the step ran in the call: their bookkeeping, in _command's order
         out.guard_correction = correction
@@ -887,7 +915,8 @@ class Planner:
             problem.set_task_gain(gain)
             self._gain_set = (problem, gain)
         p_old = self._phase - self._path.shift
-        _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
+        if target_detail is None:
+            _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
         ran = stepped == _problem_kernels.MEASURED_STEP_RAN
         report = solver.finish_compiled_step(h, t0, t_path, phase, s_dot, ran)
         self._commanded(report, h, s_dot, int(at_limit), correction, p_old, target_detail)
@@ -897,6 +926,15 @@ class Planner:
         """:func:`._planner_kernels.planner_tick` bound to the types of a tick's arguments
         (``args``: :func:`gate_measure_guard`'s) and of the solver's step record."""
         return bind_overload(_pk.planner_tick, *args, step, 0.0, True, 0.0, 1.0, TIME_SCALED_BELOW)
+
+    def _bind_target_call(self, args: tuple, step: object, record: object) -> Callable[..., int]:
+        """:func:`._planner_kernels.planner_target_tick` bound to the types of a tick's
+        arguments (``args``: :func:`gate_measure_guard`'s), of the solver's step record and
+        of the live target's record."""
+        return bind_overload(
+            _pk.planner_target_tick, *args, step, 0.0, 0.0, 1.0, record, 0.0, 0.0, 0.0,
+            True, True, True,
+        )  # fmt: skip
 
     def _tick(
         self, t: float, q_meas: ArrayLike | None, qd_meas: ArrayLike | None, state_age: float
@@ -1035,12 +1073,14 @@ class Planner:
         at_limit: int,
         correction: float,
         one_call: bool = False,
+        target_detail: str | None = None,
     ) -> None:
         """The commanding tick after its guards (at clock time t [s], step h [s]): the path
         rate from the solver's y_all (n,) or (n + 1,), the task gain, the live target, the
         measurement, the solver step and the output's reason and status (at_limit: the joint
         the position guard held or -1; correction: max |v - y| [rad/s]; one_call: the
-        measurement and the step by :meth:`.solver.ZNNSolver.measure_and_step`)."""
+        measurement and the step by :meth:`.solver.ZNNSolver.measure_and_step`;
+        target_detail: the live target was advanced already, with this detail)."""
         out, task = self.out, self.config.task
         problem, solver = self._problem, self._solver
         assert problem is not None and solver is not None
@@ -1059,7 +1099,8 @@ class Planner:
             problem.set_task_gain(gain)
             self._gain_set = (problem, gain)
         p_old = self.path_time
-        _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
+        if target_detail is None:
+            _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
         if one_call:  # the measurement and the step in one compiled call where it can be
             report = solver.measure_and_step(h, self._q, v, self._phase, s_dot)
         else:

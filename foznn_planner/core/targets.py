@@ -414,9 +414,31 @@ class TargetReference(EndlessPath):
         return math.sqrt(dx * dx + dy * dy + dz * dz)
 
     def configure(self, config: TargetConfig) -> None:
-        """New bounds from the next :meth:`advance` (the state stays)."""
+        """New bounds from the next :meth:`advance` (the state stays; written into the same
+        settings array, which :meth:`compiled_operands` hands out)."""
         self.config = config
-        self._settings = np.array([float(getattr(config, name)) for name in _tk.SETTINGS])
+        settings = np.array([float(getattr(config, name)) for name in _tk.SETTINGS])
+        if getattr(self, "_settings", None) is None:
+            self._settings = settings
+        else:
+            np.copyto(self._settings, settings)
+
+    def compiled_operands(self) -> tuple[Array, ...]:
+        """The arrays of :func:`._target_kernels.advance_target` for a compiled caller
+        (``_planner_kernels.planner_target_tick``): the piece (PIECE_ROWS, 3), the target
+        rows (TARGET_ROWS, 3), the inputs (4, 3), the rotations (2, 3, 3), the settings, the
+        shoulder (3,) and the scratch (5, 3, 3); the reference's own (allocated once), which
+        the caller writes as :meth:`advance` does: inputs[3] = w_meas, rotations[1] = R_meas.
+        Its target rows come from :meth:`take`, its flags go to :meth:`took`."""
+        return (
+            self._piece,
+            self._target_rows,
+            self._inputs,
+            self._rotations,
+            self._settings,
+            self.shoulder,
+            self._work,
+        )
 
     def sample(self, t: float) -> PathSample:
         """w_d, w_d_dot, w_d_ddot at planner time t [s] on the current piece (before it: its
@@ -450,17 +472,7 @@ class TargetReference(EndlessPath):
                 leash (None: no leash).
         """
         h = max(float(h), 1e-9)
-        age, has_rotation = 0.0, False
-        if target is not None:
-            if target is not self.target:  # a new one: its rows, once
-                rows = self._target_rows
-                rows[0], rows[1] = target.position, target.velocity
-                rows[2] = target.angular_velocity
-                if target.rotation is not None:  # (a point target keeps the last orientation)
-                    rows[_tk.ROTATION :] = target.rotation
-                self.target = target
-            age = float(now) - target.received
-            has_rotation = target.rotation is not None
+        age, has_rotation = self.take(target, now)
         inputs, rotations = self._inputs, self._rotations
         use_leash, use_angular_leash = w_meas is not None, R_meas is not None
         if use_leash:
@@ -485,6 +497,26 @@ class TargetReference(EndlessPath):
         )
         self.flags = flags
         return flags
+
+    def take(self, target: Target | None, now: float) -> tuple[float, bool]:
+        """The first part of :meth:`advance`: a new target's rows into the target rows (once
+        per target); returns (its age now - received [s], it has an orientation), (0, False)
+        for None."""
+        if target is None:
+            return 0.0, False
+        if target is not self.target:  # a new one: its rows, once
+            rows = self._target_rows
+            rows[0], rows[1] = target.position, target.velocity
+            rows[2] = target.angular_velocity
+            if target.rotation is not None:  # (a point target keeps the last orientation)
+                rows[_tk.ROTATION :] = target.rotation
+            self.target = target
+        return float(now) - target.received, target.rotation is not None
+
+    def took(self, flags: int) -> None:
+        """The last part of :meth:`advance`, after a compiled caller ran its kernel: the
+        flags it answered."""
+        self.flags = flags
 
 
 def read_stream_csv(path: str) -> Array:
