@@ -643,7 +643,8 @@ class Planner:
         out.detail = ""
         t, state_age = float(t), float(state_age)
         try:
-            self._tick(t, q_meas, qd_meas, state_age)
+            if not self._tick_in_one_call(t, q_meas, qd_meas, state_age):
+                self._tick(t, q_meas, qd_meas, state_age)
         except Exception as err:
             self._zero("solver_error", f"{type(err).__name__}: {err}")
             self._needs_reset = True
@@ -939,8 +940,7 @@ class Planner:
     def _tick(
         self, t: float, q_meas: ArrayLike | None, qd_meas: ArrayLike | None, state_age: float
     ) -> None:
-        if self._tick_in_one_call(t, q_meas, qd_meas, state_age):
-            return
+        """The tick step by step (where :meth:`_tick_in_one_call` does not run it)."""
         out, cfg = self.out, self.config
         if self._pending is not None:
             self._apply_pending()

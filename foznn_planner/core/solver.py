@@ -319,6 +319,7 @@ class ZNNSolver:
         if z.shape != (dim,) or not np.isfinite(z).all():
             raise ValueError(f"z0 must be a finite array of shape ({dim},)")
         self.z = z
+        self._y = z[: self.problem.n]  # (one view of the state, handed out by y)
         self.t = float(t0)
         self.delta_hat = np.zeros(dim)
         self._correction = np.zeros(dim)  # z_final - z_predictor of the last step
@@ -357,8 +358,8 @@ class ZNNSolver:
 
     @property
     def y(self) -> Array:
-        """The primal part of the state, (n,)."""
-        return self.z[: self.problem.n]
+        """The primal part of the state, (n,): a view of z (the same one until a reset)."""
+        return self._y
 
     @property
     def residual(self) -> Array:
