@@ -446,7 +446,8 @@ class ZNNCoreEntry(Entry):
         # loop, more than the arithmetic)
         self._clip(solver.z, self._bound, y)
         # set_measurement (and set_phase), then the step: one compiled call where the
-        # problem offers it (ZNNSolver.measure_and_step, as the planner's tick)
+        # problem offers it (ZNNSolver.measure_and_step; the planner's tick makes the same
+        # call inside its own)
         if self._scaled:  # the path rate applied over [t_k, t_k+1], and the phase after it
             s_dot = min(max(float(solver.z[7]), 0.0), 1.0)
             solver.measure_and_step(self.h, theta, y, self._s, s_dot)
