@@ -13,6 +13,7 @@ Markers: ``ros`` (starts ROS nodes, subprocesses or an rclpy context) and ``slow
 """
 
 import contextlib
+import math
 import os
 import sys
 
@@ -140,6 +141,40 @@ def _assert_rates_match_differences(problem, t0: float, y, dt: float = 1e-6):
         fd = (getattr(plus, name) - getattr(minus, name)) / (2 * dt)
         np.testing.assert_allclose(getattr(rates, name), fd, rtol=1e-5, atol=1e-6, err_msg=name)
     return rates
+
+
+def _faulty_reading(planner, plant, k: int, first: int, q, t: float, age: float):
+    """The reading (q, t, age) of tick k of a run through the planner's faults, one every
+    100 ticks from tick ``first``: a NaN joint angle, an implausible jump (0.2 rad), a
+    non-finite solver state (z[0] = NaN: a re-initialisation), a stale state (10 s old), a
+    clock that goes back a period, and a late tick (the plant ran on with the last command
+    for 11 periods); the reading as given on every other tick."""
+    i = k - first
+    if i < 0 or i % 100 or i > 500:
+        return q, t, age
+    event = i // 100
+    if event == 0:
+        q[3] = math.nan
+    elif event == 1:
+        q[2] += 0.2
+    elif event == 2:
+        planner.solver.z[0] = math.nan
+    elif event == 3:
+        age = 10.0
+    elif event == 4:
+        t = plant.t - plant.h
+    else:
+        for _ in range(11):
+            plant.step(planner.out.velocities)
+        q, t = plant.theta.copy(), plant.t
+    return q, t, age
+
+
+@pytest.fixture(scope="session")
+def faulty_reading():
+    """``read(planner, plant, k, first, q, t, age) -> (q, t, age)``: tick k's reading in a
+    run through the planner's faults from tick ``first`` on (:func:`_faulty_reading`)."""
+    return _faulty_reading
 
 
 @pytest.fixture(scope="session")

@@ -452,7 +452,9 @@ def _slow_tick_only(planner: Planner) -> Planner:
     ],
     ids=["default", "smoothed guard, reference feedback", "tracking fault"],
 )
-def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(overrides):
+def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(
+    overrides, faulty_reading
+):
     """The one-call tick (Planner._tick_in_one_call: the planner's part and the solver's
     step in one compiled call) against the same tick in Python, every output bit-identical:
     delayed states (latency compensation), velocity readings, a NaN reading, an implausible
@@ -470,23 +472,9 @@ def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(overri
     for k in range(2500):
         outs = []
         for planner, plant in zip((fast, slow), plants, strict=True):
-            q, qd, age, t = plant.theta.copy(), None, 0.002 if k % 3 else 0.0, plant.t
-            if k % 5 == 0:
-                qd = np.full(7, 0.01)
-            if k == 300:
-                q[3] = math.nan
-            if k == 400:
-                q[2] += 0.2  # an implausible jump
-            if k == 500:
-                planner.solver.z[0] = math.nan  # a non-finite command: re-initialised
-            if k == 600:
-                age = 1.0  # stale
-            if k == 700:
-                t = plant.t - H  # the clock goes back a period: no step (dt 0)
-            if k == 800:  # a late tick: the arm ran on with the last command for 11 periods
-                for _ in range(11):
-                    plant.step(planner.out.velocities)
-                q, t = plant.theta.copy(), plant.t
+            qd = np.full(7, 0.01) if k % 5 == 0 else None
+            age = 0.002 if k % 3 else 0.0
+            q, t, age = faulty_reading(planner, plant, k, 300, plant.theta.copy(), plant.t, age)
             out = planner.step(t, q, qd, age)
             outs.append(out)
             plant.step(out.velocities)

@@ -523,7 +523,7 @@ def test_foznn_target_writes_its_stream_without_ros(tmp_path):
 
 
 @pytest.mark.parametrize("kind", ["position", "pose"])
-def test_the_one_call_tick_follows_a_target_as_the_python_tick_does(kind):
+def test_the_one_call_tick_follows_a_target_as_the_python_tick_does(kind, faulty_reading):
     """A live target's tick as one compiled call (Planner._tick_in_one_call: the planner's
     part, the orientation error, the reference's advance and the measurement-and-step in
     ``planner_target_tick``) gives every output of the Python tick to the last bit, through
@@ -550,21 +550,7 @@ def test_the_one_call_tick_follows_a_target_as_the_python_tick_does(kind):
                 planner.targets.offer(t, t, "base_link", goal, q if kind == "pose" else None)
                 if k == 600:
                     planner.targets.offer(t, t, "base_link", [math.nan, 0.0, 0.0])
-            q, age = plant.theta.copy(), 0.0
-            if k == 700:
-                q[3] = math.nan
-            if k == 800:
-                q[2] += 0.2  # an implausible jump
-            if k == 900:
-                planner.solver.z[0] = math.nan  # a non-finite command: re-initialised
-            if k == 1000:
-                age = 2.0  # stale (state_timeout 1 s)
-            if k == 1100:
-                t = plant.t - config.period  # the clock goes back a period: no step
-            if k == 1200:  # a late tick: the arm ran on with the last command for 11 periods
-                for _ in range(11):
-                    plant.step(planner.out.velocities)
-                q, t = plant.theta.copy(), plant.t
+            q, t, age = faulty_reading(planner, plant, k, 700, plant.theta.copy(), t, 0.0)
             out = planner.step(t, q, None, age)
             plant.step(out.velocities)
             outs.append(out)

@@ -283,57 +283,19 @@ if AVAILABLE:  # pragma: no cover - numba
         return GATE_OK
 
     @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
-    def planner_tick(
-        rec,
-        q_in,
-        qd_in,
-        smoothed,
-        check_jump,
-        window,
-        dt,
-        source,
-        feedback,
-        t0,
-        t1,
-        newest,
-        limit,
-        y,
-        rate,
-        h,
-        step,
-        t_solver,
-        scaled,
-        phase,
-        gain,
-        scaled_below,
-    ):
-        """:func:`gate_measure_guard`, then, where it answers :data:`GATE_OK`, the rest of a
-        commanding tick: the path rate s_dot from y's last entry (``scaled``; clipped to
-        [0, 1], 1 at or above scaled_below; else 1) into result[3], and the solver's step
-        of h [s] from t_solver [s] with the measurement theta, v at t_solver (phase [s],
-        s_dot; the task gain [1/s]) by ``_problem_kernels.measured_step`` on its record
-        ``step``: its code into result[4], the path time it sampled into result[5].  The
-        same return values as :func:`gate_measure_guard`."""
-        code = gate_measure_guard(
-            rec,
-            q_in,
-            qd_in,
-            smoothed,
-            check_jump,
-            window,
-            dt,
-            source,
-            feedback,
-            t0,
-            t1,
-            newest,
-            limit,
-            y,
-            rate,
-            h,
-        )
+    def planner_tick(tick, step, t_solver, scaled, phase, gain, scaled_below):
+        """:func:`gate_measure_guard` on its arguments ``tick`` (a tuple: rec, q_in, ..., h),
+        then, where it answers :data:`GATE_OK`, the rest of a commanding tick: the path rate
+        s_dot from y's last entry (``scaled``; clipped to [0, 1], 1 at or above
+        scaled_below; else 1) into result[3], and the solver's step of h [s] from t_solver
+        [s] with the measurement theta, v at t_solver (phase [s], s_dot; the task gain
+        [1/s]) by ``_problem_kernels.measured_step`` on its record ``step``: its code into
+        result[4], the path time it sampled into result[5].  The same return values as
+        :func:`gate_measure_guard`."""
+        code = gate_measure_guard(*tick)
         if code != GATE_OK:
             return code
+        rec, y, h = tick[0], tick[13], tick[15]
         result = rec.result
         s_dot = 1.0
         if scaled:
@@ -386,37 +348,12 @@ if AVAILABLE:  # pragma: no cover - numba
 
     @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
     def planner_target_tick(
-        rec,
-        q_in,
-        qd_in,
-        smoothed,
-        check_jump,
-        window,
-        dt,
-        source,
-        feedback,
-        t0,
-        t1,
-        newest,
-        limit,
-        y,
-        rate,
-        h,
-        step,
-        t_solver,
-        phase,
-        gain,
-        live,
-        tau,
-        t_orientation,
-        age,
-        valid,
-        has_rotation,
-        pose,
+        tick, step, t_solver, phase, gain, live, tau, t_orientation, age, valid, has_rotation, pose
     ):
         """:func:`planner_tick` for a live target (no time scaling: s_dot = 1): where
-        :func:`gate_measure_guard` answers :data:`GATE_OK`, the rest of the commanding tick
-        in the order of ``Planner._command``, on the live target's record ``live``:
+        :func:`gate_measure_guard` (on ``tick``, as planner_tick's) answers :data:`GATE_OK`,
+        the rest of the commanding tick in the order of ``Planner._command``, on the live
+        target's record ``live``:
 
         * ``pose``: the measured orientation R (rec.rotation) into live.rotation, R_d at
           t_orientation [s] (``_path_kernels.piece_pose_at`` on the piece, before this
@@ -432,26 +369,10 @@ if AVAILABLE:  # pragma: no cover - numba
         The same return values as :func:`gate_measure_guard` (nothing of the live target
         done where it does not answer GATE_OK).
         """
-        code = gate_measure_guard(
-            rec,
-            q_in,
-            qd_in,
-            smoothed,
-            check_jump,
-            window,
-            dt,
-            source,
-            feedback,
-            t0,
-            t1,
-            newest,
-            limit,
-            y,
-            rate,
-            h,
-        )
+        code = gate_measure_guard(*tick)
         if code != GATE_OK:
             return code
+        rec, h = tick[0], tick[15]
         result = rec.result
         inputs, rotations, measured = live.inputs, live.rotations, live.rotation
         if pose:

@@ -862,7 +862,7 @@ class Planner:
             t0, phase = solver.t, self._phase
             p_old = phase - self._path.shift
             code = bound[1](
-                *args, step, t0, phase, gain, record, p_old, self.tau - shift, age,
+                args, step, t0, phase, gain, record, p_old, self.tau - shift, age,
                 target is not None, has_rotation, pose,
             )  # fmt: skip
         elif step is None or live:
@@ -872,7 +872,7 @@ class Planner:
                 self._step_tick = self._bind_step_call(args, step)
                 self._step_record = step
             t0, phase = solver.t, self._phase
-            code = self._step_tick(*args, step, t0, self._scaled, phase, gain, TIME_SCALED_BELOW)
+            code = self._step_tick(args, step, t0, self._scaled, phase, gain, TIME_SCALED_BELOW)
         if code >= 0:  # an implausible reading (the gate's code)
             self._gate(self._implausible_reading(code, ds, tolerance))
             return True
@@ -926,14 +926,14 @@ class Planner:
     def _bind_step_call(self, args: tuple, step: object) -> Callable[..., int]:
         """:func:`._planner_kernels.planner_tick` bound to the types of a tick's arguments
         (``args``: :func:`gate_measure_guard`'s) and of the solver's step record."""
-        return bind_overload(_pk.planner_tick, *args, step, 0.0, True, 0.0, 1.0, TIME_SCALED_BELOW)
+        return bind_overload(_pk.planner_tick, args, step, 0.0, True, 0.0, 1.0, TIME_SCALED_BELOW)
 
     def _bind_target_call(self, args: tuple, step: object, record: object) -> Callable[..., int]:
         """:func:`._planner_kernels.planner_target_tick` bound to the types of a tick's
         arguments (``args``: :func:`gate_measure_guard`'s), of the solver's step record and
         of the live target's record."""
         return bind_overload(
-            _pk.planner_target_tick, *args, step, 0.0, 0.0, 1.0, record, 0.0, 0.0, 0.0,
+            _pk.planner_target_tick, args, step, 0.0, 0.0, 1.0, record, 0.0, 0.0, 0.0,
             True, True, True,
         )  # fmt: skip
 
