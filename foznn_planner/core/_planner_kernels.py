@@ -159,9 +159,11 @@ if AVAILABLE:  # pragma: no cover - numba
         velocities, integral (the command history's ring and output,
         :func:`history_integral`); start, width, velocity (the smoothed bounds' operands),
         bounds (6, n) (the active command guard's), v, positions (n,)
-        (:func:`bound_and_guard`); result (6,): [flange
+        (:func:`bound_and_guard`); result (9,): [flange
         error [m], first joint the position guard clipped or -1, max |v - y| [rad/s], then
-        :func:`planner_tick`'s s_dot, step code and path time [s]].
+        :func:`planner_tick`'s s_dot, step code and path time [s], then
+        :func:`planner_target_tick`'s target flags, orientation error [rad] and target
+        distance [m]].
         """
 
     _TICK_FIELDS = [

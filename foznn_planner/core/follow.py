@@ -264,7 +264,7 @@ class LiveTarget:
         status[_TARGETS_REJECTED] = float(self.slot.rejected)
         assert self.reference is not None
         self.reference.took(flags)
-        return self._advanced(flags, target, now, distance if target is not None else 0.0, status)
+        return self._advanced(flags, target, now, distance, status)
 
     def _advanced(
         self, flags: int, target: Target | None, now: float, distance: float, status: Array

@@ -221,7 +221,8 @@ class Planner:
         self._history = CommandHistory(n)
         self._q = np.zeros(n)  # theta of the current tick
         self._flange_error = np.zeros(3)  # w(q) - w_d [m]
-        # the one-call tick's [error, at_limit, correction, s_dot, step code, path time]
+        # the one-call tick's [error, at_limit, correction, s_dot, step code, path time] and
+        # a live target's [flags, orientation error, target distance] (planner_target_tick)
         self._tick_result = np.zeros(9)
         # the solver's step record the one-call tick was bound with, and that bound call
         self._step_record: object | None = None
