@@ -105,6 +105,7 @@ RECORD_KERNELS = {
     "planner_tick",
     "make_target_tick_operands",
     "planner_target_tick",
+    "_solver_step",
 }
 
 

@@ -17,7 +17,7 @@ import math
 from ._kernels import AVAILABLE, RecordType, kernel, njit
 from ._path_kernels import piece_pose_at
 from ._problem_kernels import log3_of_product, measured_step, smoothed_box
-from ._target_kernels import advance_target
+from ._target_kernels import advance_target, target_distance
 from .kinematics import _chain_pass
 
 __all__ = [
@@ -298,17 +298,24 @@ if AVAILABLE:  # pragma: no cover - numba
         if code != GATE_OK:
             return code
         rec, y, h = tick[0], tick[13], tick[15]
-        result = rec.result
         s_dot = 1.0
         if scaled:
             s_dot = min(max(y[rec.q.shape[0]], 0.0), 1.0)
             if s_dot >= scaled_below:
                 s_dot = 1.0
+        _solver_step(rec, step, t_solver, h, phase, s_dot, gain)
+        return GATE_OK
+
+    @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
+    def _solver_step(rec, step, t_solver, h, phase, s_dot, gain):
+        """The one-call tick's solver step: s_dot into result[3], then
+        ``_problem_kernels.measured_step`` of h [s] from t_solver [s] with the tick's theta
+        and command (rec.q, rec.v): its code into result[4], the path time into result[5]."""
+        result = rec.result
         result[3] = s_dot
         result[4] = measured_step(
             step, rec.q, rec.v, t_solver, h, t_solver + h, phase, s_dot, gain, result[5:]
         )
-        return GATE_OK
 
     @_structref.register
     class _TargetTickOperandsType(RecordType):
@@ -377,15 +384,12 @@ if AVAILABLE:  # pragma: no cover - numba
         rec, h = tick[0], tick[15]
         result = rec.result
         inputs, rotations, measured = live.inputs, live.rotations, live.rotation
-        if pose:
+        if pose:  # R: LiveTarget.rotation, and R_meas of the angular leash
             for r in range(3):
                 for k in range(3):
-                    measured[r, k] = rec.rotation[r, k]
+                    measured[r, k] = rotations[1, r, k] = rec.rotation[r, k]
             piece_pose_at(t_orientation, live.piece, live.desired, live.omega, live.alpha)
             result[7] = log3_of_product(live.desired, measured, live.product, live.log)
-            for r in range(3):
-                for k in range(3):
-                    rotations[1, r, k] = measured[r, k]
         w = rec.actual
         for i in range(3):
             inputs[3, i] = w[i]
@@ -406,13 +410,8 @@ if AVAILABLE:  # pragma: no cover - numba
             live.work,
         )
         result[6] = flags
-        p = live.target[0]
-        dx, dy, dz = p[0] - w[0], p[1] - w[1], p[2] - w[2]
-        result[8] = math.sqrt(dx * dx + dy * dy + dz * dz)
-        result[3] = 1.0
-        result[4] = measured_step(
-            step, rec.q, rec.v, t_solver, h, t_solver + h, phase, 1.0, gain, result[5:]
-        )
+        result[8] = target_distance(live.target, w)
+        _solver_step(rec, step, t_solver, h, phase, 1.0, gain)
         return GATE_OK
 
 else:  # pragma: no cover - exercised with FOZNN_PURE_NUMPY=1

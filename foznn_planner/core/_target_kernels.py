@@ -54,6 +54,7 @@ __all__ = [
     "exp3_into",
     "piece_orientation",
     "piece_sample",
+    "target_distance",
 ]
 
 # the TargetFlag bits (targets.py), as the kernels return them
@@ -212,6 +213,15 @@ def advance_piece(
                     w_t[i] = 0.0
     _filter_acceleration(e, w, w_t, w_max, alpha_max, lam, h, state[ALPHA])
     return flags
+
+
+@kernel
+def target_distance(target, w):  # pragma: no cover - numba
+    """|p_target - w| [m]: the target rows' position (target[0], (TARGET_ROWS, 3) rows as
+    :func:`advance_target` takes them) to a point w [m] (3,)."""
+    p = target[0]
+    dx, dy, dz = p[0] - w[0], p[1] - w[1], p[2] - w[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @kernel

@@ -106,10 +106,10 @@ class LiveTarget:
         self._shoulder = shoulder_position(kinematics)
         self._last_flags = -1
         self._orientation_shift = 0.0  # the pose problem's orientation source's shift [s]
-        # (reference, its TargetTickOperands record) and (problem, (record, pose, shift)):
-        # the compiled tick's operands, made again for another reference or problem
-        self._tick_record: tuple[object, object] = (None, None)
-        self._tick_operands: tuple[object, tuple | None] = (None, None)
+        # (problem, reference, (its TargetTickOperands record, pose, shift) or None): the
+        # compiled tick's operands, made again for another problem (the record: for another
+        # reference)
+        self._tick_operands: tuple[object, object, tuple | None] = (None, None, None)
         self._orientation_scratch = (np.zeros((3, 3)), np.zeros(3), np.zeros(3))
 
     def configure(self, config: PlannerConfig) -> None:
@@ -215,13 +215,15 @@ class LiveTarget:
         (``_planner_kernels.planner_target_tick``): (the record of this live target's arrays,
         ``problem`` is the pose TVQP, the shift [s] of its orientation source: R_d is read at
         tau - shift), or None (no reference, or no numba)."""
-        cached = self._tick_operands
-        if cached[0] is problem and self._tick_record[0] is self.reference:
-            return cached[1]
+        cached_problem, cached_ref, cached = self._tick_operands
         ref = self.reference
+        if cached_problem is problem and cached_ref is ref:
+            return cached
         operands = None
         if ref is not None and _planner_kernels.TargetTickOperands is not None:
-            if self._tick_record[0] is not ref:
+            if cached_ref is ref and cached is not None:
+                record = cached[0]
+            else:
                 record = _planner_kernels.make_target_tick_operands(
                     *ref.compiled_operands(),
                     self.rotation,
@@ -229,10 +231,9 @@ class LiveTarget:
                     self._error_product,
                     self._error_log,
                 )
-                self._tick_record = (ref, record)
             pose = isinstance(problem, PoseMotionTVQP)
-            operands = (self._tick_record[1], pose, self._orientation_shift if pose else 0.0)
-        self._tick_operands = (problem, operands)
+            operands = (record, pose, self._orientation_shift if pose else 0.0)
+        self._tick_operands = (problem, ref, operands)
         return operands
 
     def take_target(self, now: float) -> tuple[Target | None, float, bool]:

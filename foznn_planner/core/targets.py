@@ -362,7 +362,7 @@ class TargetReference(EndlessPath):
         self.target: Target | None = None
         self._bind()
 
-    _BOUND = ("_advance_call", "_sample_call", "_orientation_call")
+    _BOUND = ("_advance_call", "_sample_call", "_orientation_call", "_distance_call")
 
     def _bind(self) -> None:
         """The per-tick kernels bound to these arrays' types once (_kernels.bind_overload:
@@ -378,6 +378,7 @@ class TargetReference(EndlessPath):
         self._orientation_call = bind_overload(
             _pathk.piece_pose_at, 0.0, self._piece, np.empty((3, 3)), np.empty(3), np.empty(3)
         )
+        self._distance_call = bind_overload(_tk.target_distance, self._target_rows, np.empty(3))
 
     def __getstate__(self) -> dict:
         # the bound machine code does not pickle: bound again on unpickling
@@ -408,10 +409,9 @@ class TargetReference(EndlessPath):
 
     def target_distance(self, w: Array) -> float:
         """|p_target - w| [m] of the latest target's position (the start position before
-        the first) to a point w [m] (3,)."""
-        p = self._target_rows[0]
-        dx, dy, dz = p[0] - w[0], p[1] - w[1], p[2] - w[2]
-        return math.sqrt(dx * dx + dy * dy + dz * dz)
+        the first) to a point w [m] (3,) (the compiled tick's formula,
+        :func:`._target_kernels.target_distance`)."""
+        return float(self._distance_call(self._target_rows, np.ascontiguousarray(w, dtype=float)))
 
     def configure(self, config: TargetConfig) -> None:
         """New bounds from the next :meth:`advance` (the state stays; written into the same
