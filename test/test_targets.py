@@ -562,5 +562,6 @@ def test_the_one_call_tick_follows_a_target_as_the_python_tick_does(kind, faulty
         sa[step_time] = sb[step_time] = 0.0
         assert np.array_equal(sa, sb, equal_nan=True), k
     fast = planners[0][0]
-    assert fast._target_tick is not None  # the whole tick in one call
-    assert fast.solver._measured_call is None  # (not the solver's own call)
+    if _kernels.AVAILABLE:  # with numba: the whole tick in one call
+        assert fast._target_tick is not None
+        assert fast.solver._measured_call is None  # (not the solver's own call)
