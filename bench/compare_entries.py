@@ -49,7 +49,6 @@ from foznn_planner.core.problem import QPData
 from foznn_planner.core.reference import solve_qp
 from foznn_planner.core.robot import RIZON4
 from foznn_planner.core.solver import ZNNSolver
-from foznn_planner.core.status import Status
 from foznn_planner.core.targets import (
     OrientationSample,
     TargetConfig,
@@ -343,6 +342,9 @@ class ZNNEntry(Entry):
 
     def start(self, theta0: Array) -> Array:
         self.planner.start(0.0, theta0)
+        solver = self.planner.solver
+        assert solver is not None
+        self._report = solver.report  # (refilled in place every step)
         if self._feeder is not None:
             self._feeder.feed(self.planner.targets, 0.0)
         self._y = self.planner.step(0.0, theta0).velocities.copy()
@@ -352,8 +354,12 @@ class ZNNEntry(Entry):
         if self._feeder is not None:  # the stream's rows due now, as the node's callback
             self._feeder.feed(self.planner.targets, t)
         out = self.planner.step(t, theta)
-        self.recoveries += out.status[Status.RECOVERED] > 0.0
-        self.guard_clips += out.guard_correction > 0.0
+        # the entry's own counts, in plain Python (an IntEnum index into the status array and
+        # numpy's scalar arithmetic cost the benchmark's loop about 0.5 us a tick)
+        if out.commanded and self._report.recovered:  # (the status's RECOVERED flag)
+            self.recoveries += 1
+        if out.guard_correction > 0.0:
+            self.guard_clips += 1
         self._y = out.velocities
         return self._y
 

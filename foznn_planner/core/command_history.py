@@ -29,6 +29,10 @@ class CommandHistory:
         self._i = 0
         self._size = size
         self._out = np.zeros(n)
+        # record()'s writes: through a memoryview of the times and the rows as views (the same
+        # memory; a third cheaper than numpy's indexing of the 2-D ring)
+        self._times = memoryview(self._t)
+        self._rows = list(self._v)
         # the loop bound to these buffers' types (without numba, the same loop in Python)
         self._integral = bind_overload(
             _pk.history_integral, self._t, self._v, 0, 0.0, 0.0, self._out
@@ -56,8 +60,8 @@ class CommandHistory:
         if not math.isfinite(t):
             return
         i = self._i = (self._i + 1) % self._size
-        self._t[i] = t
-        self._v[i] = velocities
+        self._times[i] = t
+        self._rows[i][...] = velocities
 
     def integral(self, t0: float, t1: float) -> Array:
         """Integral of the published command over [t0, t1] [rad] (n,), each command holding

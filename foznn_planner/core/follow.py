@@ -45,6 +45,9 @@ from .targets import (
 
 __all__ = ["LiveTarget", "shoulder_position"]
 
+#: what the hooks write the status into: the output's status array, or the planner's
+#: memoryview of it (the same memory, a cheaper scalar write)
+StatusBuffer = Array | memoryview
 # the status indices the hooks write every tick, as plain ints (no IntEnum __index__ per write)
 _ORIENTATION_ERROR = int(Status.ORIENTATION_ERROR)
 _TARGETS_REJECTED = int(Status.TARGETS_REJECTED)
@@ -166,7 +169,7 @@ class LiveTarget:
         problem: CyclicMotionTVQP,
         tau: float,
         q: Array,
-        status: Array,
+        status: StatusBuffer,
         rotation: Array | None = None,
     ) -> None:
         """The measured orientation (pose task) and ||log3(R_d R^T)|| at tau into ``status``;
@@ -193,7 +196,7 @@ class LiveTarget:
             status[_ORIENTATION_ERROR] = math.nan
 
     def advance(
-        self, tau: float, h: float, now: float, w_meas: Array, status: Array
+        self, tau: float, h: float, now: float, w_meas: Array, status: StatusBuffer
     ) -> tuple[int, str]:
         """Define the reference's piece [tau, tau + h] (tau: the path time) from the newest
         target; fills the target status fields.  Returns (flags, detail: '' or a sentence
@@ -252,7 +255,7 @@ class LiveTarget:
         distance: float,
         orientation_error: float,
         pose: bool,
-        status: Array,
+        status: StatusBuffer,
     ) -> str:
         """After the compiled tick measured (``pose``: the orientation error [rad], R in
         :attr:`rotation`) and advanced the reference (flags; distance: |p_target - w| [m]):
@@ -268,7 +271,7 @@ class LiveTarget:
         return self._advanced(flags, target, now, distance, status)
 
     def _advanced(
-        self, flags: int, target: Target | None, now: float, distance: float, status: Array
+        self, flags: int, target: Target | None, now: float, distance: float, status: StatusBuffer
     ) -> str:
         """The target status fields and the detail after an advance (flags; distance [m])."""
         status[_TARGET_FLAGS] = flags

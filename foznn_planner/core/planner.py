@@ -217,6 +217,9 @@ class Planner:
         self._solver_config = self.config.solver_config()
         self._noise = self.config.noise_model()
         self.out = PlannerOutput(n)
+        # out.status written through a memoryview on the tick's path: the same memory, each
+        # write about half the cost of numpy's scalar assignment
+        self._status = memoryview(self.out.status)
         self._cmd = np.zeros(n)  # the command last published [rad/s]
         self._history = CommandHistory(n)
         self._q = np.zeros(n)  # theta of the current tick
@@ -653,7 +656,7 @@ class Planner:
         elapsed = clock() - tic
         if elapsed > self._period:
             self.deadline_misses += 1
-        s = out.status
+        s = self._status
         tau = self.tau
         s[_T] = tau
         s[_STEP_TIME] = elapsed
@@ -671,9 +674,9 @@ class Planner:
         out.commanded = False
         out.reason, out.detail = reason, detail
         out.guard_correction = 0.0
-        out.status[_RESIDUAL_NORM] = self.residual
-        out.status[_ACTIVE_CONSTRAINTS] = 0.0
-        out.status[_RECOVERED] = 0.0
+        self._status[_RESIDUAL_NORM] = self.residual
+        self._status[_ACTIVE_CONSTRAINTS] = 0.0
+        self._status[_RECOVERED] = 0.0
         self._cmd[:] = 0.0
         self._s_dot = 0.0  # a hold pauses the path
 
@@ -687,7 +690,7 @@ class Planner:
         """The zero command for a non-finite or mis-shaped state or time."""
         out = self.out
         out.flange_actual[:] = math.nan
-        out.status[_TRACKING_ERROR] = math.nan
+        self._status[_TRACKING_ERROR] = math.nan
         self._hold("nonfinite_state", "non-finite or mis-shaped joint state or time")
 
     def _read_state(
@@ -756,7 +759,7 @@ class Planner:
         self._implausible += 1
         out = self.out
         out.flange_actual[:] = math.nan
-        out.status[_TRACKING_ERROR] = math.nan
+        self._status[_TRACKING_ERROR] = math.nan
         limit = self.config.safety.implausible_latch_ticks
         if self._latch is None and self._implausible >= limit:
             self._latch = (
@@ -886,9 +889,9 @@ class Planner:
         result = self._tick_result.tolist()
         error, at_limit, correction, s_dot, stepped, t_path = result[:6]
         out = self.out
-        out.status[_TRACKING_ERROR] = error
+        self._status[_TRACKING_ERROR] = error
         if targets is None or code != _pk.GATE_OK:  # (the call measured it otherwise)
-            self._live.measure(problem, self.tau, self._q, out.status, self._measure_scratch[0])
+            self._live.measure(problem, self.tau, self._q, self._status, self._measure_scratch[0])
         if code == _pk.TICK_TRACKING:
             self._latch = ("tracking_fault", f"flange error {error:.3g} m > {limit:g} m")
             self._hold("tracking_fault")
@@ -902,7 +905,7 @@ class Planner:
         if targets is not None:
             _, _, _, _, _, _, flags, orientation_error, distance = result
             target_detail = self._live.took_target(
-                target, t, int(flags), distance, orientation_error, pose, out.status
+                target, t, int(flags), distance, orientation_error, pose, self._status
             )
         elif step is None or live:
             self._command(t, h, y_all, int(at_limit), correction, one_call=True)
@@ -918,7 +921,7 @@ class Planner:
             self._gain_set = (problem, gain)
         p_old = self._phase - self._path.shift
         if target_detail is None:
-            _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
+            _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, self._status)
         ran = stepped == _problem_kernels.MEASURED_STEP_RAN
         report = solver.finish_compiled_step(h, t0, t_path, phase, s_dot, ran)
         self._commanded(report, h, s_dot, int(at_limit), correction, p_old, target_detail)
@@ -1101,7 +1104,7 @@ class Planner:
             self._gain_set = (problem, gain)
         p_old = self.path_time
         if target_detail is None:
-            _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, out.status)
+            _, target_detail = self._live.advance(p_old, h, t, out.flange_actual, self._status)
         if one_call:  # the measurement and the step in one compiled call where it can be
             report = solver.measure_and_step(h, self._q, v, self._phase, s_dot)
         else:
@@ -1140,9 +1143,9 @@ class Planner:
             out.detail = f"position guard: joint {at_limit + 1} at its limit" + (
                 f"; {target_detail}" if target_detail else ""
             )
-        s = out.status
+        s = self._status
         s[_RESIDUAL_NORM] = report.residual
-        s[_ACTIVE_CONSTRAINTS] = float(solver.active_constraints())
+        s[_ACTIVE_CONSTRAINTS] = solver.active_constraints()
         s[_RECOVERED] = 1.0 if report.recovered else 0.0
 
     def _nonfinite_command(self) -> None:
@@ -1215,8 +1218,8 @@ class Planner:
             actual = self.kinematics.flange_position_into(q, out.flange_actual)
             difference = np.subtract(actual, desired, out=self._flange_error)
             error = math.sqrt(float(difference.dot(difference)))  # as np.linalg.norm forms it
-        out.status[_TRACKING_ERROR] = error
-        self._live.measure(self._problem, self.tau, q, out.status, rotation)
+        self._status[_TRACKING_ERROR] = error
+        self._live.measure(self._problem, self.tau, q, self._status, rotation)
         return error
 
 
