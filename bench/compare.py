@@ -950,11 +950,13 @@ def write_report(
         "the reference and the tracking error, the command guard (clip to the smoothed bounds "
         "d±(θ_k); counted as 'guard clips') and the position guard, set_measurement + one "
         "ZNNSolver step, the status. `FOZNN PTC core (solver tick only)` times the solver tick "
-        "alone, the QP per tick's scope: set_measurement + one ZNNSolver step on the planner's "
-        "own problem and solver, the command clipped to |θ̇| ≤ 0.65 rad/s (a target stream: "
-        "the stream's reference filter fed per tick and the problem the QP per tick solves on "
-        "it, with the planner's solver configuration); none of the planner's layer around it "
-        "(which no other entry has either).",
+        "alone, the QP per tick's scope and the FOZNN row's scope when issue 11 measured it: "
+        "set_measurement + one ZNNSolver step on the planner's own problem and solver, the "
+        "command clipped to the smoothed bounds d±(θ_k) (a target stream: the stream's "
+        "reference filter fed per tick and the problem the QP per tick solves on it, with the "
+        "planner's solver configuration); none of the planner's layer around it (the "
+        "plausibility gate, the safety checks, the tracking error, the hardware clip, the "
+        "position guard, the command history and the status, which no other entry has).",
         "- Timed: everything an entry does to go from θ_k to θ̇_k (kinematics, QP data, solve). "
         f"All entries run in one process, interleaved in blocks of {results['config']['block']} "
         "ticks (order rotated each block; each entry has its own plant), GC off while timing.",

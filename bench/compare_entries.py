@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from foznn_planner.core._kernels import bind_overload, kernel
+from foznn_planner.core._problem_kernels import smoothed_box
 from foznn_planner.core.cyclic_motion import CyclicMotionTVQP
 from foznn_planner.core.follow import shoulder_position
 from foznn_planner.core.joint_bounds import PAPER_LOWER_LIMITS, PAPER_UPPER_LIMITS
@@ -370,12 +371,15 @@ class ZNNEntry(Entry):
 
 
 @kernel
-def _clip_into(values, bound, out):  # pragma: no cover - numba
-    """out[i] = min(max(values[i], -bound), bound) for the first out.shape[0] values (the
-    hardware clip of the core entry's command, the values np.clip gives)."""
+def _guard_into(values, theta, start, width, velocity, lower, upper, out):  # pragma: no cover
+    """The core entry's command guard: the smoothed bounds d^-(theta), d^+(theta) [rad/s]
+    (n,) at the measured joint angles theta [rad] (n,) into lower, upper
+    (``_problem_kernels.smoothed_box`` on the bounds' compiled operands start, width,
+    velocity), then out[i] = values[i] clipped to [lower[i], upper[i]] for the n joints (the
+    values np.clip gives).  The clip the FOZNN entry applied when issue 11 measured it."""
+    smoothed_box(theta, start, width, velocity, lower, upper)
     for i in range(out.shape[0]):
-        out[i] = min(max(values[i], -bound), bound)
-    return out
+        out[i] = min(max(values[i], lower[i]), upper[i])
 
 
 class ZNNCoreEntry(Entry):
@@ -384,7 +388,9 @@ class ZNNCoreEntry(Entry):
     tick ``problem.set_measurement`` with the command and one ``ZNNSolver.step``
     (``ZNNSolver.measure_and_step``: one compiled call where the problem offers it), as the
     planner's tick calls them.  The command y_k is the one the previous step computed for the
-    predicted theta_k, clipped to |y| <= velocity_bound (the hardware clip).
+    predicted theta_k, clipped to the smoothed bounds d^-(theta_k) <= y <= d^+(theta_k) (the
+    command guard; the scope of the FOZNN entry when issue 11 measured it: set_measurement,
+    the step and that clip).
 
     ``time_scaling``: the planner's time-scaled problem instead, in the scope of
     :class:`TimeScaledQPEntry`: s_dot = y[7] clipped to [0, 1], ``set_phase(s, s_dot)``
@@ -396,8 +402,8 @@ class ZNNCoreEntry(Entry):
     by a ZNN solver with the planner's solver configuration, from the QP reference z*(0).
 
     Not included (the planner's layer around the solver, which no other entry has): the
-    plausibility gate, the safety checks, the tracking error, the smoothed command guard and
-    the position guard, the command history and the status.
+    plausibility gate, the safety checks, the tracking error, the hardware clip and the
+    position guard, the command history and the status.
     """
 
     family = "ours"
@@ -419,8 +425,8 @@ class ZNNCoreEntry(Entry):
             self._stream_problem = stream_problem(scenario, kin, self._stream)
         else:
             self._planner = Planner(config, kin)
-        self._bound = float(scenario.velocity_bound)
         self._command = np.zeros(7)
+        self._lower, self._upper = np.zeros(7), np.zeros(7)
         self._scaled = bool(time_scaling)
         if self._scaled:
             self.name = self.scaled_name
@@ -440,17 +446,21 @@ class ZNNCoreEntry(Entry):
         if self._scaled and not isinstance(problem, TimeScaledTVQP):
             raise ValueError("the planner built no time-scaled problem for this scenario")
         self._problem, self._solver = problem, solver
-        self._clip = bind_overload(_clip_into, solver.z, self._bound, self._command)
+        # the smoothed command guard's operands (the problem's joint box, as the planner's)
+        self._bounds = problem.joint_limit.bounds.compiled_operands()
+        self._guard = bind_overload(
+            _guard_into, solver.z, theta0, *self._bounds, self._lower, self._upper, self._command
+        )
         return super().start(theta0)
 
     def command(self, t: float, theta: Array) -> Array:
         solver, y = self._solver, self._command
         if self._stream is not None:  # the stream's rows due now, the reference's piece
             self._stream.tick(t)
-        # the command for [t_k, t_k+1], computed at the previous tick, hardware-clipped in one
-        # compiled loop (numpy's minimum and maximum with the slice cost 3 us a tick in the
-        # loop, more than the arithmetic)
-        self._clip(solver.z, self._bound, y)
+        # the command for [t_k, t_k+1], computed at the previous tick, clipped to the smoothed
+        # bounds at theta_k in one compiled call (numpy's minimum and maximum with the slice
+        # cost 3 us a tick in the loop, more than the arithmetic)
+        self._guard(solver.z, theta, *self._bounds, self._lower, self._upper, y)
         # set_measurement (and set_phase), then the step: one compiled call where the
         # problem offers it (ZNNSolver.measure_and_step; the planner's tick makes the same
         # call inside its own)
