@@ -488,6 +488,10 @@ def test_the_one_call_tick_gives_the_python_ticks_results_to_the_last_bit(
         assert a.guard_correction == b.guard_correction
     assert np.array_equal(plants[0].theta, plants[1].theta)
     assert fast.deadline_misses == slow.deadline_misses
+    # the command history (the one call records in its kernel): the same ring, entry by entry
+    ring_a, ring_b = fast._history.compiled_operands(), slow._history.compiled_operands()
+    for i in (0, 1, 3):  # times, commands, the newest index
+        assert np.array_equal(ring_a[i], ring_b[i]), i
     if pk.TickOperands is not None:  # with numba the common tick took the one call
         assert fast._tick_call is not None
         assert fast._step_tick is not None  # with the solver's step in it

@@ -305,10 +305,36 @@ def test_the_command_history_integral_equals_numpy_and_the_definition(kernel):
             t0 = t1 - float(rng.uniform(0.0, (times[-1] - times[0]) * 1.2))
             compiled = history.integral(t0, t1).copy()
             loop = np.empty(N)
-            kernel(pk.history_integral)(history._t, history._v, history._i, t0, t1, loop)
-            numpy = _reference_integral(history._t, history._v, history._i, t0, t1)
+            ring_t, ring_v, _, _ = history.compiled_operands()
+            kernel(pk.history_integral)(ring_t, ring_v, history.newest, t0, t1, loop)
+            numpy = _reference_integral(ring_t, ring_v, history.newest, t0, t1)
             assert np.array_equal(compiled, numpy) and np.array_equal(loop, numpy)
             expected = _piecewise_integral(times[kept], velocities[kept], t0, t1)
             np.testing.assert_allclose(compiled, expected, rtol=1e-12, atol=1e-15)
     empty = CommandHistory(N)
     assert not empty.integral(0.0, 1.0).any()
+
+
+def test_the_compiled_record_writes_what_record_writes(kernel):
+    """The one-call tick records its command with pk.record_command on the history's compiled
+    operands: the same ring (times, commands, newest index) as CommandHistory.record, also
+    after the ring wrapped, and a history that mixes both stays one ring."""
+    from foznn_planner.core.command_history import CommandHistory
+
+    rng = np.random.default_rng(5)
+    by_method, by_kernel, mixed = (CommandHistory(N, size=8) for _ in range(3))
+    ring_k = by_kernel.compiled_operands()
+    ring_m = mixed.compiled_operands()
+    for k, t in enumerate(np.cumsum(rng.uniform(1e-4, 2e-3, 21))):
+        v = rng.normal(size=N)
+        by_method.record(float(t), v)
+        kernel(pk.record_command)(ring_k[0], ring_k[1], ring_k[3], float(t), v)
+        if k % 3 == 0:
+            mixed.record(float(t), v)
+        else:
+            kernel(pk.record_command)(ring_m[0], ring_m[1], ring_m[3], float(t), v)
+    expected = by_method.compiled_operands()
+    for ring, history in ((ring_k, by_kernel), (ring_m, mixed)):
+        assert history.newest == by_method.newest == 21 % 8
+        assert np.array_equal(ring[0], expected[0]) and np.array_equal(ring[1], expected[1])
+        assert np.array_equal(history.integral(0.0, 1.0), by_method.integral(0.0, 1.0))

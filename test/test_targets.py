@@ -562,6 +562,10 @@ def test_the_one_call_tick_follows_a_target_as_the_python_tick_does(kind, faulty
         sa[step_time] = sb[step_time] = 0.0
         assert np.array_equal(sa, sb, equal_nan=True), k
     fast = planners[0][0]
+    # the command history (the one call records in its kernel): the same ring
+    ring_a, ring_b = (p[0]._history.compiled_operands() for p in planners)
+    for i in (0, 1, 3):  # times, commands, the newest index
+        assert np.array_equal(ring_a[i], ring_b[i]), i
     if _kernels.AVAILABLE:  # with numba: the whole tick in one call
         assert fast._target_tick is not None
         assert fast.solver._measured_call is None  # (not the solver's own call)

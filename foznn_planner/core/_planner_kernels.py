@@ -42,6 +42,7 @@ __all__ = [
     "planner_tick",
     "position_guard",
     "read_and_gate",
+    "record_command",
 ]
 
 #: :func:`read_and_gate`: the reading is finite and plausible.
@@ -156,11 +157,11 @@ if AVAILABLE:  # pragma: no cover - numba
         (the plausibility envelope), vmax (hardware velocity) (n,); q_ref, command (n,);
         chain (``kinematics._chain_pass``'s arguments), actual (3,), rotation (3, 3),
         no_jacobian (0, 0), desired, difference (3,) (:func:`advance_and_measure`); times,
-        velocities, integral (the command history's ring and output,
-        :func:`history_integral`); start, width, velocity (the smoothed bounds' operands),
-        bounds (6, n) (the active command guard's), v, positions (n,)
-        (:func:`bound_and_guard`); result (9,): [flange
-        error [m], first joint the position guard clipped or -1, max |v - y| [rad/s], then
+        velocities, integral, newest (the command history's ring, output and newest index,
+        :func:`history_integral`, :func:`record_command`); start, width, velocity (the
+        smoothed bounds' operands), bounds (6, n) (the active command guard's), v,
+        positions (n,) (:func:`bound_and_guard`); result (9,): [flange error [m], first
+        joint the position guard clipped or -1, max |v - y| [rad/s], then
         :func:`planner_tick`'s s_dot, step code and path time [s], then
         :func:`planner_target_tick`'s target flags, orientation error [rad] and target
         distance [m]].
@@ -183,6 +184,7 @@ if AVAILABLE:  # pragma: no cover - numba
         "times",
         "velocities",
         "integral",
+        "newest",
         "start",
         "width",
         "velocity",
@@ -213,7 +215,6 @@ if AVAILABLE:  # pragma: no cover - numba
         feedback,
         t0,
         t1,
-        newest,
         limit,
         y,
         rate,
@@ -223,14 +224,15 @@ if AVAILABLE:  # pragma: no cover - numba
         ``Planner._tick``: :func:`read_and_gate` (q_in, qd_in, window [s]); on a plausible
         reading :func:`advance_and_measure` (dt [s], the desired position source (3,) [m])
         into result[0]; theta for the TVQP (``feedback``: q, q + :func:`history_integral`
-        over [t0, t1] [s] of the ring's entries up to ``newest``, or q_ref); the tracking
+        over [t0, t1] [s] of the ring's entries up to its newest, or q_ref); the tracking
         limit [m] (<= 0: none); :func:`bound_and_guard` (``smoothed``: the smoothed bounds
         first, else rec.bounds as they are) on the solver's y with rate = 1 / H [1/s] and h
-        [s] into result[1], result[2].
+        [s] into result[1], result[2]; the guarded command v recorded at clock time t1 [s]
+        in the history's ring (:func:`record_command`, as ``CommandHistory.record``).
 
         Returns the gate's code where it fails (nothing after it done), :data:`TICK_TRACKING`
         (measured, no guard), :data:`TICK_NONFINITE_COMMAND` (measured, guard output
-        unwritten) or :data:`GATE_OK`.
+        unwritten; neither records) or :data:`GATE_OK`.
         """
         code = read_and_gate(
             q_in, qd_in, rec.q, rec.ref, rec.lower, rec.upper, rec.vmax, check_jump, window
@@ -258,7 +260,7 @@ if AVAILABLE:  # pragma: no cover - numba
                 q[i] = rec.q_ref[i]
         elif feedback == FEEDBACK_COMPENSATED:
             moved = rec.integral
-            history_integral(rec.times, rec.velocities, newest, t0, t1, moved)
+            history_integral(rec.times, rec.velocities, rec.newest[0], t0, t1, moved)
             for i in range(q.shape[0]):
                 q[i] += moved[i]
         if limit > 0.0 and error > limit:
@@ -282,6 +284,7 @@ if AVAILABLE:  # pragma: no cover - numba
             return TICK_NONFINITE_COMMAND
         result[1] = first
         result[2] = correction
+        record_command(rec.times, rec.velocities, rec.newest, t1, rec.v)
         return GATE_OK
 
     @njit(cache=True, fastmath=False)  # opens a record: needs numba's runtime
@@ -297,7 +300,7 @@ if AVAILABLE:  # pragma: no cover - numba
         code = gate_measure_guard(*tick)
         if code != GATE_OK:
             return code
-        rec, y, h = tick[0], tick[13], tick[15]
+        rec, y, h = tick[0], tick[12], tick[14]
         s_dot = 1.0
         if scaled:
             s_dot = min(max(y[rec.q.shape[0]], 0.0), 1.0)
@@ -381,7 +384,7 @@ if AVAILABLE:  # pragma: no cover - numba
         code = gate_measure_guard(*tick)
         if code != GATE_OK:
             return code
-        rec, h = tick[0], tick[15]
+        rec, h = tick[0], tick[14]
         result = rec.result
         inputs, rotations, measured = live.inputs, live.rotations, live.rotation
         if pose:  # R: LiveTarget.rotation, and R_meas of the angular leash
@@ -479,6 +482,19 @@ def count_below(values, threshold):
         if values[i] < threshold:
             count += 1
     return count
+
+
+@kernel
+def record_command(times, velocities, newest, t, v):  # pragma: no cover - numba
+    """Record the command v [rad/s] (n,) published at clock time t [s] in a ring buffer
+    (``times`` (size,) [s], ``velocities`` (size, n) [rad/s], ``newest`` (1,) int64: the
+    newest entry's index, advanced): the writes of
+    :meth:`.command_history.CommandHistory.record`."""
+    i = (newest[0] + 1) % times.shape[0]
+    newest[0] = i
+    times[i] = t
+    for j in range(v.shape[0]):
+        velocities[i, j] = v[j]
 
 
 @kernel

@@ -26,7 +26,10 @@ class CommandHistory:
     def __init__(self, n: int, size: int = 512) -> None:
         self._t = np.full(size, -math.inf)
         self._v = np.zeros((size, n))
-        self._i = 0
+        # the newest entry's ring index, in an array a compiled caller advances too
+        # (:func:`._planner_kernels.record_command`), read and written through a memoryview
+        self._newest = np.zeros(1, dtype=np.int64)
+        self._index = memoryview(self._newest)
         self._size = size
         self._out = np.zeros(n)
         # record()'s writes: through a memoryview of the times and the rows as views (the same
@@ -42,13 +45,15 @@ class CommandHistory:
     def newest(self) -> int:
         """The ring index of the newest command (what :func:`._planner_kernels.history_integral`
         starts from)."""
-        return self._i
+        return self._index[0]
 
-    def compiled_operands(self) -> tuple[Array, Array, Array]:
-        """The ring's arrays for a compiled caller of :func:`._planner_kernels.history_integral`:
-        the times [s] (size,), the commands [rad/s] (size, n) and the output (n,) (allocated
-        once; read-only use but the output)."""
-        return self._t, self._v, self._out
+    def compiled_operands(self) -> tuple[Array, Array, Array, Array]:
+        """The ring's arrays for a compiled caller of :func:`._planner_kernels.history_integral`
+        and :func:`._planner_kernels.record_command`: the times [s] (size,), the commands
+        [rad/s] (size, n), the integral's output (n,) and the newest entry's index (1,)
+        int64 (allocated once; a caller writes the output, and records as :meth:`record`
+        does: the entry after the newest, then the index)."""
+        return self._t, self._v, self._out, self._newest
 
     def clear(self) -> None:
         """Forget every command."""
@@ -59,7 +64,8 @@ class CommandHistory:
         """Remember the command published at clock time t [s] (ignored for non-finite t)."""
         if not math.isfinite(t):
             return
-        i = self._i = (self._i + 1) % self._size
+        i = (self._index[0] + 1) % self._size
+        self._index[0] = i
         self._times[i] = t
         self._rows[i][...] = velocities
 
@@ -67,5 +73,5 @@ class CommandHistory:
         """Integral of the published command over [t0, t1] [rad] (n,), each command holding
         until the next one; a view refilled by the next call (one loop,
         :func:`._planner_kernels.history_integral`)."""
-        self._integral(self._t, self._v, self._i, float(t0), float(t1), self._out)
+        self._integral(self._t, self._v, self._index[0], float(t0), float(t1), self._out)
         return self._out

@@ -135,6 +135,9 @@ _MAX_STEP_PERIODS = 10.0
 _MAX_STEP_SECONDS = 0.05
 _LATE_FACTOR = 1.5  # a tick later than 1.5 periods counts as a deadline miss
 _PERIOD_SNAP = 1e-9  # an interval within this relative distance of the period is the period
+# Planner._tick_in_one_call's answers: not run (the step-by-step tick runs), done, done with
+# the command recorded in the history by the call
+_TICK_NOT_RUN, _TICK_DONE, _TICK_RECORDED = 0, 1, 2
 # the status indices as plain ints (an IntEnum index costs an __index__ call per write)
 _T = int(Status.T)
 _RESIDUAL_NORM = int(Status.RESIDUAL_NORM)
@@ -349,7 +352,7 @@ class Planner:
         them); False where it cannot run (no numba, kinematics through Pinocchio)."""
         if self._measure_call is None or self._guard_call is None or _pk.TickOperands is None:
             return False
-        times, velocities, integral = self._history.compiled_operands()
+        times, velocities, integral, newest = self._history.compiled_operands()
         out = self.out
         start, width, velocity = self._bounds_operands
         self._tick_record = _pk.make_tick_operands(
@@ -368,6 +371,7 @@ class Planner:
             times,
             velocities,
             integral,
+            newest,
             start,
             width,
             velocity,
@@ -390,7 +394,6 @@ class Planner:
             0,
             0.0,
             0.0,
-            0,
             0.0,
             np.zeros(self.n + 1),  # the solver's y (n or n + 1 entries)
             1.0,
@@ -646,13 +649,20 @@ class Planner:
         out = self.out
         out.detail = ""
         t, state_age = float(t), float(state_age)
+        recorded = False
         try:
-            if not self._tick_in_one_call(t, q_meas, qd_meas, state_age):
+            done = self._tick_in_one_call(t, q_meas, qd_meas, state_age)
+            if not done:
                 self._tick(t, q_meas, qd_meas, state_age)
+            recorded = done == _TICK_RECORDED
         except Exception as err:
             self._zero("solver_error", f"{type(err).__name__}: {err}")
             self._needs_reset = True
-        self._history.record(t, out.velocities)
+        # the command in the history (the one-call tick's kernel recorded it; after an error
+        # in its bookkeeping the zero command is recorded again at the same t, which holds
+        # from t: the first entry then holds for no time)
+        if not recorded:
+            self._history.record(t, out.velocities)
         elapsed = clock() - tic
         if elapsed > self._period:
             self.deadline_misses += 1
@@ -771,14 +781,16 @@ class Planner:
 
     def _tick_in_one_call(
         self, t: float, q_meas: ArrayLike | None, qd_meas: ArrayLike | None, state_age: float
-    ) -> bool:
+    ) -> int:
         """:meth:`_tick` for the common commanding tick, with the planner's part (the gate,
         the reference and tracking measurement, theta for the TVQP, the tracking limit and
-        the command guards) as one compiled call (:meth:`_bind_tick_call`); the same
-        results to the last bit.  False, having changed nothing, where :meth:`_tick` must
-        run: a pending reconfiguration, no start yet, a latched fault, a stale, mis-shaped
-        or non-finite input, the path's end, a paused clock, a re-initialisation, no numba
-        or kinematics through Pinocchio."""
+        the command guards, the command's record in the history) as one compiled call
+        (:meth:`_bind_tick_call`); the same results to the last bit.  Returns
+        ``_TICK_RECORDED`` for a commanding tick (the call recorded the command),
+        ``_TICK_DONE`` for a hold it decided, or ``_TICK_NOT_RUN`` (0), having changed
+        nothing, where :meth:`_tick` must run: a pending reconfiguration, no start yet, a
+        latched fault, a stale, mis-shaped or non-finite input, the path's end, a paused
+        clock, a re-initialisation, no numba or kinematics through Pinocchio."""
         if (
             self._pending is not None
             or self._latch is not None
@@ -788,13 +800,13 @@ class Planner:
             or q_meas.__class__ is not np.ndarray
             or not (plain_vector(q_meas) and q_meas.shape[0] == self.n)
         ):
-            return False
+            return _TICK_NOT_RUN
         if qd_meas is None:
             qd = self._no_velocities
         elif qd_meas.__class__ is np.ndarray and plain_vector(qd_meas):
             qd = qd_meas
         else:
-            return False
+            return _TICK_NOT_RUN
         cfg = self.config
         constants = self._tick_constants
         if constants[0] is not cfg:
@@ -807,17 +819,17 @@ class Planner:
             or state_age > timeout  # (stale)
             or self._phase - self._path.shift >= duration  # (the path's end)
         ):
-            return False
+            return _TICK_NOT_RUN
         period = self._period
         elapsed = t - self._t_last
         dt = min(max(elapsed, 0.0), self._max_step)
         if abs(dt - period) <= _PERIOD_SNAP * period:
             dt = period
         if dt <= 1e-9:
-            return False
+            return _TICK_NOT_RUN
         call = self._tick_call
         if call is None:  # (no numba, or kinematics through Pinocchio)
-            return False
+            return _TICK_NOT_RUN
         problem, solver = self._problem, self._solver
         assert problem is not None and solver is not None and call is not None
         if compensate and state_age > 0.0:
@@ -840,7 +852,6 @@ class Planner:
             feedback,
             s,
             t,
-            self._history.newest,
             limit,
             y_all,
             rate,
@@ -879,10 +890,10 @@ class Planner:
             code = self._step_tick(args, step, t0, self._scaled, phase, gain, TIME_SCALED_BELOW)
         if code >= 0:  # an implausible reading (the gate's code)
             self._gate(self._implausible_reading(code, ds, tolerance))
-            return True
+            return _TICK_DONE
         if code == _pk.GATE_NONFINITE:
             self._hold_nonfinite()
-            return True
+            return _TICK_DONE
         self._implausible = 0  # a plausible reading: the gate's reference now
         self._ref_s = s
         self._t_last = t
@@ -895,12 +906,12 @@ class Planner:
         if code == _pk.TICK_TRACKING:
             self._latch = ("tracking_fault", f"flange error {error:.3g} m > {limit:g} m")
             self._hold("tracking_fault")
-            return True
+            return _TICK_DONE
         if elapsed > _LATE_FACTOR * period:
             self.deadline_misses += 1
         if code == _pk.TICK_NONFINITE_COMMAND:
             self._nonfinite_command()
-            return True
+            return _TICK_DONE
         target_detail = None  # (a live target advanced in the call: its detail)
         if targets is not None:
             _, _, _, _, _, _, flags, orientation_error, distance = result
@@ -909,10 +920,10 @@ class Planner:
             )
         elif step is None or live:
             self._command(t, h, y_all, int(at_limit), correction, one_call=True)
-            return True
+            return _TICK_RECORDED
         if stepped == _problem_kernels.MEASURED_STEP_NOT_RUN:  # the Python calls name it
             self._command(t, h, y_all, int(at_limit), correction, target_detail=target_detail)
-            return True
+            return _TICK_RECORDED
         # the measurement and the step ran in the call: their bookkeeping, in _command's order
         out.guard_correction = correction
         self._s_dot = s_dot
@@ -925,7 +936,7 @@ class Planner:
         ran = stepped == _problem_kernels.MEASURED_STEP_RAN
         report = solver.finish_compiled_step(h, t0, t_path, phase, s_dot, ran)
         self._commanded(report, h, s_dot, int(at_limit), correction, p_old, target_detail)
-        return True
+        return _TICK_RECORDED
 
     def _bind_step_call(self, args: tuple, step: object) -> Callable[..., int]:
         """:func:`._planner_kernels.planner_tick` bound to the types of a tick's arguments
