@@ -371,13 +371,16 @@ class ZNNEntry(Entry):
 
 
 @kernel
-def _guard_into(values, theta, start, width, velocity, lower, upper, out):  # pragma: no cover
+def _guard_into(values, theta, operands, out):  # pragma: no cover - numba
     """The core entry's command guard: the smoothed bounds d^-(theta), d^+(theta) [rad/s]
-    (n,) at the measured joint angles theta [rad] (n,) into lower, upper
+    (n,) at the measured joint angles theta [rad] (n,) into operands[6], operands[7]
     (``_problem_kernels.smoothed_box`` on the bounds' compiled operands start, width,
-    velocity), then out[i] = values[i] clipped to [lower[i], upper[i]] for the n joints (the
-    values np.clip gives).  The clip the FOZNN entry applied when issue 11 measured it."""
-    smoothed_box(theta, start, width, velocity, lower, upper)
+    velocity: rows 0-1, 2-3, 4-5 of ``operands`` (8, n)), then out[i] = values[i] clipped to
+    them for the n joints (the values np.clip gives).  The clip the FOZNN entry applied
+    when issue 11 measured it.  (One (8, n) array: each array argument costs the call about
+    0.1 us to unbox.)"""
+    lower, upper = operands[6], operands[7]
+    smoothed_box(theta, operands[0:2], operands[2:4], operands[4:6], lower, upper)
     for i in range(out.shape[0]):
         out[i] = min(max(values[i], lower[i]), upper[i])
 
@@ -426,7 +429,6 @@ class ZNNCoreEntry(Entry):
         else:
             self._planner = Planner(config, kin)
         self._command = np.zeros(7)
-        self._lower, self._upper = np.zeros(7), np.zeros(7)
         self._scaled = bool(time_scaling)
         if self._scaled:
             self.name = self.scaled_name
@@ -446,10 +448,12 @@ class ZNNCoreEntry(Entry):
         if self._scaled and not isinstance(problem, TimeScaledTVQP):
             raise ValueError("the planner built no time-scaled problem for this scenario")
         self._problem, self._solver = problem, solver
-        # the smoothed command guard's operands (the problem's joint box, as the planner's)
-        self._bounds = problem.joint_limit.bounds.compiled_operands()
+        # the smoothed command guard's operands (the problem's joint box, as the planner's),
+        # with rows for d^- and d^+
+        start, width, velocity = problem.joint_limit.bounds.compiled_operands()
+        self._guard_operands = np.vstack((start, width, velocity, np.zeros((2, 7))))
         self._guard = bind_overload(
-            _guard_into, solver.z, theta0, *self._bounds, self._lower, self._upper, self._command
+            _guard_into, solver.z, theta0, self._guard_operands, self._command
         )
         return super().start(theta0)
 
@@ -460,7 +464,7 @@ class ZNNCoreEntry(Entry):
         # the command for [t_k, t_k+1], computed at the previous tick, clipped to the smoothed
         # bounds at theta_k in one compiled call (numpy's minimum and maximum with the slice
         # cost 3 us a tick in the loop, more than the arithmetic)
-        self._guard(solver.z, theta, *self._bounds, self._lower, self._upper, y)
+        self._guard(solver.z, theta, self._guard_operands, y)
         # set_measurement (and set_phase), then the step: one compiled call where the
         # problem offers it (ZNNSolver.measure_and_step; the planner's tick makes the same
         # call inside its own)

@@ -295,3 +295,27 @@ def test_solve_ik_entries_share_start_and_tick(fail: bool) -> None:
     np.testing.assert_array_equal(y0, expected)
     np.testing.assert_array_equal(y1, expected)
     assert entry.failures == (2 if fail else 0)
+
+
+def test_the_core_entry_clips_its_command_to_the_smoothed_bounds():
+    """The solver-tick-only row keeps the scope of the FOZNN row when issue 11 measured it:
+    set_measurement, the step and the command clipped to the smoothed bounds d^-(theta_k),
+    d^+(theta_k) (the planner's own problem's), bit for bit what np.clip gives, on the
+    clover and for a solver state far outside the bounds (the last tick), where it binds."""
+    scenario = compare_entries.Scenario(path="clover", rate=1000.0, duration=1.0)
+    entry = compare_entries.make_entry("znn-core", scenario)
+    assert not isinstance(entry, str), entry
+    theta = np.array(scenario.start_pose, dtype=float)
+    y = entry.start(theta)
+    for k in range(1, 800):
+        theta = theta + scenario.h * y
+        if k == 799:  # a wild state, every joint beyond its bound, near two joint limits
+            entry._solver.z[:7] = [5.0, 5.0, 3.0, -5.0, -5.0, 4.0, 3.0]
+            theta[1] = PAPER_UPPER_LIMITS[1] - 0.01  # (inside the limits' buffers: the
+            theta[3] = PAPER_LOWER_LIMITS[3] + 0.01  # smoothed bounds shrink there)
+        z = entry._solver.z[:7].copy()  # the command the previous step computed
+        y = entry.command(k * scenario.h, theta)
+        lower, upper = entry._problem.velocity_bounds(theta)
+        assert np.array_equal(y, np.clip(z, lower, upper)), k
+    assert np.all((y == lower) | (y == upper)) and np.all(np.abs(y) <= 0.65)
+    assert abs(y[1]) < 1e-3 and abs(y[3]) < 1e-3  # not the hardware clip: the smoothed bounds
