@@ -552,10 +552,8 @@ class MeasuredArmTVQP(TVQP):
         the time-scaled problem's :meth:`~.time_scaling.TimeScaledTVQP.set_phase`)."""
         self._t_meas = t_meas
         self._path_sample.hold(t_path, self._fused.sample)  # type: ignore[union-attr]
-        if ran:  # (_fused_done's bookkeeping, without the call on the tick's path)
-            self.kinematics_calls += 1
-            self._last_t = t1
-            self._last_slot, self._fused_pending = None, True
+        if ran:
+            self._fused_done(t1)
         else:
             self._last_slot, self._fused_pending = None, False
 
