@@ -488,8 +488,8 @@ def count_below(values, threshold):
 def record_command(times, velocities, newest, t, v):  # pragma: no cover - numba
     """Record the command v [rad/s] (n,) published at clock time t [s] in a ring buffer
     (``times`` (size,) [s], ``velocities`` (size, n) [rad/s], ``newest`` (1,) int64: the
-    newest entry's index, advanced): the writes of
-    :meth:`.command_history.CommandHistory.record`."""
+    newest entry's index, advanced): :meth:`.command_history.CommandHistory.record`'s loop,
+    and the one-call tick's (:func:`gate_measure_guard`)."""
     i = (newest[0] + 1) % times.shape[0]
     newest[0] = i
     times[i] = t

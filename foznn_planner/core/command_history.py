@@ -26,19 +26,17 @@ class CommandHistory:
     def __init__(self, n: int, size: int = 512) -> None:
         self._t = np.full(size, -math.inf)
         self._v = np.zeros((size, n))
-        # the newest entry's ring index, in an array a compiled caller advances too
-        # (:func:`._planner_kernels.record_command`), read and written through a memoryview
+        # the newest entry's ring index, in an array the record (here or in a compiled
+        # caller, :func:`._planner_kernels.record_command`) advances; read through a memoryview
         self._newest = np.zeros(1, dtype=np.int64)
         self._index = memoryview(self._newest)
-        self._size = size
         self._out = np.zeros(n)
-        # record()'s writes: through a memoryview of the times and the rows as views (the same
-        # memory; a third cheaper than numpy's indexing of the 2-D ring)
-        self._times = memoryview(self._t)
-        self._rows = list(self._v)
-        # the loop bound to these buffers' types (without numba, the same loop in Python)
+        # the loops bound to these buffers' types (without numba, the same loops in Python)
         self._integral = bind_overload(
             _pk.history_integral, self._t, self._v, 0, 0.0, 0.0, self._out
+        )
+        self._record = bind_overload(
+            _pk.record_command, self._t, self._v, self._newest, 0.0, self._out
         )
 
     @property
@@ -51,8 +49,8 @@ class CommandHistory:
         """The ring's arrays for a compiled caller of :func:`._planner_kernels.history_integral`
         and :func:`._planner_kernels.record_command`: the times [s] (size,), the commands
         [rad/s] (size, n), the integral's output (n,) and the newest entry's index (1,)
-        int64 (allocated once; a caller writes the output, and records as :meth:`record`
-        does: the entry after the newest, then the index)."""
+        int64 (allocated once; a caller writes the output, and records with
+        :func:`._planner_kernels.record_command`, as :meth:`record` does)."""
         return self._t, self._v, self._out, self._newest
 
     def clear(self) -> None:
@@ -64,10 +62,10 @@ class CommandHistory:
         """Remember the command published at clock time t [s] (ignored for non-finite t)."""
         if not math.isfinite(t):
             return
-        i = (self._index[0] + 1) % self._size
-        self._index[0] = i
-        self._times[i] = t
-        self._rows[i][...] = velocities
+        v = np.ascontiguousarray(velocities, dtype=float)
+        if v.shape != self._out.shape:  # (the loop writes v.shape[0] entries of a row)
+            raise ValueError(f"a command has {self._out.shape[0]} entries, got shape {v.shape}")
+        self._record(self._t, self._v, self._newest, float(t), v)
 
     def integral(self, t0: float, t1: float) -> Array:
         """Integral of the published command over [t0, t1] [rad] (n,), each command holding
