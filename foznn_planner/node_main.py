@@ -77,11 +77,13 @@ def init_ros(args: list[str], node_name: str) -> threading.Event | None:
 
 
 def enter_realtime(node: Any, values: dict[str, Any]) -> None:
-    """Once, after start-up, on the thread that will spin ``node``: ``realtime`` (CPU affinity,
-    SCHED_FIFO and the CPU idle latency, :func:`~foznn_planner.realtime.apply_realtime`; each
-    outcome logged, a refusal as a warning) and ``garbage_collection`` ("scheduled": freeze
-    what start-up built, automatic collection off, one collection a second from a steady-clock
-    timer of the node, so between its callbacks).
+    """Once, after start-up, on the thread that will spin ``node``: ``garbage_collection``
+    ("scheduled": collect and freeze what start-up built, automatic collection off, one
+    collection a second from a steady-clock timer of the node, so between its callbacks), then
+    ``realtime`` (CPU affinity, SCHED_FIFO and the CPU idle latency,
+    :func:`~foznn_planner.realtime.apply_realtime`; each outcome logged, a refusal as a
+    warning).  The start-up collection comes first because it is long (about 60 ms in a node)
+    and must not run at the raised priority.
 
     Args:
         node: an rclpy Node; values: its parameters by name (``realtime``,
@@ -91,6 +93,11 @@ def enter_realtime(node: Any, values: dict[str, Any]) -> None:
     from rclpy.clock import Clock, ClockType
 
     logger = node.get_logger()
+    if values["garbage_collection"] == "scheduled":
+        # first, at the normal priority: the start-up collection takes about 60 ms; under
+        # SCHED_FIFO it would starve the middleware's threads pinned beside it, which then
+        # hand over the /clock messages of those 60 ms one by one, each a late timer tick
+        quiet_garbage_collector()
     for applied, line in apply_realtime(
         values["realtime"],
         int(values["realtime_priority"]),
@@ -102,5 +109,4 @@ def enter_realtime(node: Any, values: dict[str, Any]) -> None:
         else:
             logger.warning(f"realtime: {line}")
     if values["garbage_collection"] == "scheduled":
-        quiet_garbage_collector()
         node.create_timer(1.0, collect_garbage, clock=Clock(clock_type=ClockType.STEADY_TIME))
