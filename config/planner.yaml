@@ -46,7 +46,7 @@ planner:
     trigger: "timer"  # what starts a tick: the timer at rate, or each joint state (event-driven, one tick per stamp; needed for a lockstep simulator)
     diagnostics_rate: 2.0  # [Hz] rate of /diagnostics
     telemetry_rate: 0.0  # [Hz] rate of the status vector and the flange points (0 = every tick, what the run report's loop-timing and tracking plots use; lower it to leave only the command on the hot path; the status still comes at the first tick that takes up a new live target)
-    realtime: "off"  # auto: pin the process's threads to one CPU and run the executor thread SCHED_FIFO where the system permits (a refusal is logged, never fatal), a 0.2 ms interpreter thread switch interval and the CPU idle latency realtime_idle_latency; off: the default scheduler
+    realtime: "off"  # auto: pin the process's threads to one CPU and run the executor thread SCHED_FIFO (the middleware's threads one priority below) where the system permits (a refusal is logged, never fatal), a 0.2 ms interpreter thread switch interval and the CPU idle latency realtime_idle_latency; off: the default scheduler
     realtime_priority: 80  # SCHED_FIFO priority with realtime: auto
     realtime_cpu: -1  # CPU for the executor thread with realtime: auto, an index into the CPUs the process may use (0 = the first, -1 = the last; the simulator's default is the first)
     realtime_idle_latency: 0  # [us] with realtime: auto, the CPU wake-up latency requested from the kernel (/dev/cpu_dma_latency, held while the node runs; needs root, a refusal is logged): 0 = idle CPUs poll instead of sleeping, so a tick never starts on a CPU waking up (costs power, and on a VM host CPU time); -1 = no request

@@ -6,7 +6,7 @@ sim_bridge:
     publish_rate: 1000.0  # joint_states and /clock rate [Hz]; 1/(publish_rate*control_period) must be a whole number of control periods
     pacing: "realtime"  # 'realtime': wall-clock paced; 'lockstep': one control period per received command
     executor: "events"  # 'events': rclpy.experimental.EventsExecutor (falls back to 'single' if unavailable); 'single': SingleThreadedExecutor
-    realtime: "off"  # auto: pin the process's threads to one CPU and run the executor thread SCHED_FIFO where the system permits (a refusal is logged, never fatal), a 0.2 ms interpreter thread switch interval and the CPU idle latency realtime_idle_latency; off: the default scheduler
+    realtime: "off"  # auto: pin the process's threads to one CPU and run the executor thread SCHED_FIFO (the middleware's threads one priority below) where the system permits (a refusal is logged, never fatal), a 0.2 ms interpreter thread switch interval and the CPU idle latency realtime_idle_latency; off: the default scheduler
     realtime_priority: 80  # SCHED_FIFO priority with realtime: auto
     realtime_cpu: 0  # CPU for the executor thread with realtime: auto, an index into the CPUs the process may use (0 = the first, -1 = the last; the planner's: -1)
     realtime_idle_latency: 0  # [us] with realtime: auto, the CPU wake-up latency requested from the kernel (/dev/cpu_dma_latency, held while the node runs; needs root, a refusal is logged): 0 = idle CPUs poll instead of sleeping, so a tick never starts on a CPU waking up (costs power, and on a VM host CPU time); -1 = no request

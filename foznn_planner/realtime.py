@@ -7,7 +7,8 @@ the process as it was, and the refusal comes back as a line for the node's log.
 
 * :func:`apply_realtime` -- ``mode`` "off" (nothing) or "auto": pin the calling thread (the
   executor's) and the process's other threads to one CPU and give the calling thread
-  SCHED_FIFO at ``priority``, each where permitted, and
+  SCHED_FIFO at ``priority`` and the middleware's threads SCHED_FIFO one below (a joint state
+  reaches the executor through them), each where permitted, and
   shorten the interpreter's thread switch interval to :data:`SWITCH_INTERVAL_S` (the GIL:
   a thread whose sleep ended waits at most about that long for a thread running Python
   code, instead of the default 5 ms -- the simulator's control thread shares the process
@@ -35,6 +36,7 @@ import time
 from .paramspec import ParamSpec
 
 __all__ = [
+    "MIDDLEWARE_THREAD_PREFIXES",
     "REALTIME_MODES",
     "SWITCH_INTERVAL_S",
     "apply_realtime",
@@ -49,6 +51,10 @@ __all__ = [
 REALTIME_MODES = ("off", "auto")
 #: the interpreter's thread switch interval [s] with ``realtime: auto`` (Python's default 5e-3)
 SWITCH_INTERVAL_S = 2e-4
+#: name prefixes of the middleware's threads that get SCHED_FIFO one below the executor's
+#: (Fast DDS, the rmw this package installs, names its receive, event and watchdog threads
+#: ``dds.*``)
+MIDDLEWARE_THREAD_PREFIXES = ("dds.",)
 #: values of the nodes' ``garbage_collection`` parameter
 GARBAGE_COLLECTION_MODES = ("scheduled", "automatic")
 #: the kernel's PM QoS interface for the CPU wake-up latency (Linux): a request holds while
@@ -69,7 +75,8 @@ def realtime_parameters(cpu_default: int, group: str = "") -> tuple[ParamSpec, .
             "string",
             "off",
             "auto: pin the process's threads to one CPU and run the executor thread "
-            "SCHED_FIFO where the system permits (a refusal is logged, never fatal), a "
+            "SCHED_FIFO (the middleware's threads one priority below) where the system "
+            "permits (a refusal is logged, never fatal), a "
             "0.2 ms interpreter thread switch interval and the CPU idle latency "
             "realtime_idle_latency; off: the default scheduler",
             group=group,
@@ -191,6 +198,7 @@ def apply_realtime(
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
             lines.append((True, f"SCHED_FIFO: priority {int(priority)}"))
+            lines.append(_raise_middleware_threads(max(int(priority) - 1, 1)))
         except OSError as err:
             lines.append(
                 (
@@ -284,6 +292,38 @@ def _pin_other_threads(cpu: int) -> int:
         except OSError:  # (a thread that ended meanwhile)
             pass
     return pinned
+
+
+def _raise_middleware_threads(priority: int) -> tuple[bool, str]:
+    """SCHED_FIFO at ``priority`` for the process's middleware threads
+    (:data:`MIDDLEWARE_THREAD_PREFIXES`), the others left as they are; the line for the log.
+
+    A joint state reaches the executor through the middleware's receive thread.  Left at the
+    default scheduler, that thread waited behind any other task of its CPU: in the closed
+    loop the states came in bursts, several ms late at once, and those bursts were the
+    loop's latency tail (`bench/realtime_loop.py`, three runs each, alternating: state ->
+    command p99 0.67-0.72 ms before, 0.50-0.53 ms with the ``dds.*`` threads at the
+    executor's priority - 1).  One below the executor, so that they never preempt a tick;
+    the Python helper threads (the command watchdog, the run log's writer) stay at the
+    default: a long write must not hold a real-time priority.
+    """
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return (False, "middleware threads: not found (no /proc/self/task); left as they were")
+    raised, refused = 0, ""
+    for name in tasks:
+        try:
+            with open(f"/proc/self/task/{name}/comm") as f:
+                comm = f.read().strip()
+            if comm.startswith(MIDDLEWARE_THREAD_PREFIXES):
+                os.sched_setscheduler(int(name), os.SCHED_FIFO, os.sched_param(priority))
+                raised += 1
+        except OSError as err:  # (a thread that ended meanwhile, or a refusal)
+            refused = refused or (err.strerror or str(err))
+    if refused and not raised:
+        return (False, f"middleware threads: SCHED_FIFO refused ({refused}); left as they were")
+    return (raised > 0, f"middleware threads: {raised} at SCHED_FIFO priority {priority}")
 
 
 def quiet_garbage_collector() -> None:

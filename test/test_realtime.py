@@ -115,3 +115,63 @@ def test_auto_requests_the_idle_latency_while_the_process_runs_or_reports_why_no
     none = python_json(code, "-1")  # -1: no request, no line
     assert not any(line.startswith("CPU idle latency") for _, line in none["results"]), none
     assert apply_realtime("off", idle_latency_us=0) == []
+
+
+def test_the_start_up_collection_runs_before_the_priority_is_raised():
+    """``enter_realtime`` collects and freezes (about 60 ms in a node) before SCHED_FIFO: under
+    the priority that collection starved the middleware threads pinned beside the executor,
+    which then handed over those 60 ms of ``/clock`` one message at a time, each a late timer
+    tick (a burst of 65 commands at the loop's start, most of its commands later than 1 ms)."""
+    r = python_json(
+        "import gc, json\n"
+        "from foznn_planner import node_main\n"
+        "seen = []\n"
+        "def fake_apply(mode, priority, cpu, idle):\n"
+        "    seen.append({'enabled': gc.isenabled(), 'frozen': gc.get_freeze_count()})\n"
+        "    return [(True, 'SCHED_FIFO: priority 80')]\n"
+        "node_main.apply_realtime = fake_apply\n"
+        "class Logger:\n"
+        "    def info(self, line): pass\n"
+        "    warning = info\n"
+        "class Node:\n"
+        "    timers = []\n"
+        "    def get_logger(self): return Logger()\n"
+        "    def create_timer(self, period, callback, clock=None):\n"
+        "        self.timers.append((period, callback.__name__))\n"
+        "node = Node()\n"
+        "values = {'realtime': 'auto', 'realtime_priority': 80, 'realtime_cpu': -1,\n"
+        "          'realtime_idle_latency': 0, 'garbage_collection': 'scheduled'}\n"
+        "node_main.enter_realtime(node, values)\n"
+        "print(json.dumps({'seen': seen, 'timers': node.timers, 'enabled': gc.isenabled()}))\n"
+    )
+    assert len(r["seen"]) == 1, r
+    assert r["seen"][0]["enabled"] is False and r["seen"][0]["frozen"] > 1000, r
+    assert r["timers"] == [[1.0, "collect_garbage"]] and r["enabled"] is False, r
+
+
+def test_auto_raises_the_middleware_threads_one_below_the_executor():
+    """``realtime: auto`` gives the middleware's threads (Fast DDS names them ``dds.*``; a
+    joint state reaches the executor through them) SCHED_FIFO one below the executor's
+    priority; a Python helper thread keeps the default scheduler."""
+    r = python_json(
+        "import json, os, threading\n"
+        "from foznn_planner.realtime import apply_realtime\n"
+        "stop = threading.Event()\n"
+        "def named(name):\n"
+        "    t = threading.Thread(target=stop.wait, daemon=True); t.start()\n"
+        "    with open(f'/proc/self/task/{t.native_id}/comm', 'w') as f: f.write(name)\n"
+        "    return t\n"
+        "dds, helper = named('dds.udp.7400'), named('py.helper')\n"
+        "results = apply_realtime('auto', priority=5)\n"
+        "def policy(t): return [os.sched_getscheduler(t.native_id),\n"
+        "                       os.sched_getparam(t.native_id).sched_priority]\n"
+        "print(json.dumps({'results': results, 'fifo': os.SCHED_FIFO,\n"
+        "  'main': os.sched_getscheduler(0), 'dds': policy(dds), 'helper': policy(helper)}))\n"
+    )
+    assert r["helper"][0] != r["fifo"], r
+    lines = [[a, line] for a, line in r["results"] if line.startswith("middleware threads")]
+    if r["main"] == r["fifo"]:  # permitted: the dds thread one below the executor's 5
+        assert r["dds"] == [r["fifo"], 4], r
+        assert lines == [[True, "middleware threads: 1 at SCHED_FIFO priority 4"]], r
+    else:  # SCHED_FIFO refused: the middleware is left alone too
+        assert r["dds"][0] != r["fifo"] and lines == [], r
