@@ -11,7 +11,13 @@ reliable depth 10) and ``rclpy.experimental.EventsExecutor``.  The arm measures,
 * the state -> command latency of every answered state (p50, p99, share within 1 ms);
 * the share of state periods on time (within 0.5 ms of the 1 ms schedule).
 
-    python bench/rclpy_roundtrip.py [--seconds 10] [--json OUT.json]
+With ``--realtime PRIORITY:IDLE_US`` both processes first take the nodes' ``realtime: auto``
+settings (:func:`foznn_planner.realtime.apply_realtime`: the arm on the first CPU as the
+simulator, the echo on the last as the planner, SCHED_FIFO at PRIORITY with the middleware's
+threads one below, the CPU idle latency IDLE_US (-1: none)): the floor under the settings the
+loop runs with.
+
+    python bench/rclpy_roundtrip.py [--seconds 10] [--realtime 80:0] [--json OUT.json]
 
 ``bench/realtime_loop.py`` runs it in the same minutes as the planner + bridge loop and prints
 the loop's figures as ratios to these.  Not a test: it prints numbers.
@@ -40,7 +46,18 @@ def _executor():
     return EventsExecutor()
 
 
-def _echo(seconds: float) -> None:
+def _enter_realtime(realtime: str | None, cpu: int) -> list:
+    """``realtime`` "PRIORITY:IDLE_US" (or None: nothing): the nodes' ``realtime: auto`` for
+    this process on CPU index ``cpu``; the outcome lines."""
+    if not realtime:
+        return []
+    from foznn_planner.realtime import apply_realtime
+
+    priority, idle = (int(v) for v in realtime.split(":"))
+    return apply_realtime("auto", priority, cpu, idle)
+
+
+def _echo(seconds: float, realtime: str | None = None) -> None:
     """The echo side: answer every joint state with a command carrying its stamp."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -68,6 +85,7 @@ def _echo(seconds: float) -> None:
     node.create_subscription(JointState, JOINT_STATES_TOPIC, on_state, qos_profile_sensor_data)
     executor = _executor()
     executor.add_node(node)
+    _enter_realtime(realtime, -1)  # (the planner's CPU)
     end = time.monotonic() + seconds
     try:
         while time.monotonic() < end:
@@ -78,7 +96,7 @@ def _echo(seconds: float) -> None:
     rclpy.try_shutdown()
 
 
-def _arm(seconds: float, warmup: float) -> dict:
+def _arm(seconds: float, warmup: float, realtime: str | None = None) -> dict:
     """The arm side: publish at 1 kHz, time each answer; returns the figures."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -122,6 +140,7 @@ def _arm(seconds: float, warmup: float) -> dict:
     )
     executor = _executor()
     executor.add_node(node)
+    applied = _enter_realtime(realtime, 0)  # (the simulator's CPU)
     deadline = time.monotonic() + 20.0  # wait for the echo to match
     while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
@@ -140,20 +159,24 @@ def _arm(seconds: float, warmup: float) -> dict:
         "latency_p99_s": float(np.percentile(lat, 99)) if lat.size else math.nan,
         "within_1ms_share": float(np.mean(lat <= 1e-3)) if lat.size else math.nan,
         "period_on_time_share": float(np.mean(np.abs(per - 1e-3) <= 0.5e-3)) if per.size else 0,
+        "realtime": [line for _, line in applied],
     }
 
 
-def measure(seconds: float = 10.0, warmup: float = 1.0) -> dict:
-    """Run the echo as a child process and the arm here, on an isolated graph; the figures."""
+def measure(seconds: float = 10.0, warmup: float = 1.0, realtime: str | None = None) -> dict:
+    """Run the echo and the arm as child processes on an isolated graph; the figures.
+    ``realtime``: "PRIORITY:IDLE_US", both sides with the nodes' ``realtime: auto``."""
     env = isolated_env()
     script = str(Path(__file__).resolve())
+    rt = ["--realtime", realtime] if realtime else []
     echo = subprocess.Popen(
-        [sys.executable, script, "--role", "echo", "--seconds", str(seconds + 25.0)], env=env
+        [sys.executable, script, "--role", "echo", "--seconds", str(seconds + 25.0), *rt],
+        env=env,
     )
     try:
         out = subprocess.run(
             [sys.executable, script, "--role", "arm", "--seconds", str(seconds),
-             "--warmup", str(warmup)],
+             "--warmup", str(warmup), *rt],
             env=env, capture_output=True, text=True, timeout=seconds + 60.0, check=True,
         )  # fmt: skip
         return json.loads(out.stdout.strip().splitlines()[-1])
@@ -168,15 +191,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--warmup", type=float, default=1.0)
     parser.add_argument("--role", choices=("both", "arm", "echo"), default="both")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument(
+        "--realtime",
+        default=None,
+        metavar="PRIORITY:IDLE_US",
+        help="both sides with the nodes' realtime: auto (SCHED_FIFO PRIORITY, idle latency)",
+    )
     args = parser.parse_args(argv)
     if args.role == "echo":
-        _echo(args.seconds)
+        _echo(args.seconds, args.realtime)
         return 0
     if args.role == "arm":
-        print(json.dumps(_arm(args.seconds, args.warmup)))
+        print(json.dumps(_arm(args.seconds, args.warmup, args.realtime)))
         return 0
-    r = measure(args.seconds, args.warmup)
+    r = measure(args.seconds, args.warmup, args.realtime)
     print(f"bare rclpy round trip (EventsExecutor both sides), {r['answered']} states answered:")
+    for line in r["realtime"]:
+        print(f"  the arm's realtime: {line}")
     print(
         f"  state -> command latency p50 / p99 [ms]  {1e3 * r['latency_p50_s']:.3f} / "
         f"{1e3 * r['latency_p99_s']:.3f}"

@@ -21,10 +21,11 @@ Numbers depend on the machine and on what else runs on it: the load average is p
 the bare rclpy round trip (:mod:`rclpy_roundtrip`: JointState out, JointTrajectoryPoint back,
 EventsExecutor on both sides, our topics and QoS) is measured in the same run, just before the
 loop, so that the loop's figures read as ratios to what any Python loop can reach here.  When
-the planner runs with ``realtime: auto`` and a ``realtime_idle_latency`` >= 0 (the default, 0:
-idle CPUs poll while it runs), the bare round trip runs a second time with that request held,
-and the loop is compared with both: the brief's bare floor and the floor under the same kernel
-setting.
+the planner runs with ``realtime: auto``, the bare round trip runs a second time with both of
+its processes under the same settings (``rclpy_roundtrip --realtime``: each pinned to its
+node's CPU, SCHED_FIFO at the planner's ``realtime_priority`` with the middleware's threads
+one below, its ``realtime_idle_latency``), and the loop is compared with both: the brief's bare
+floor and the floor under the settings the loop runs with.
 """
 
 from __future__ import annotations
@@ -39,17 +40,16 @@ from pathlib import Path
 
 from rclpy_roundtrip import measure as bare_round_trip
 
-from foznn_planner.realtime import release_idle_latency, request_idle_latency
 from sim_bridge.demo import parse_param, run_demo
 
 
-def _nodes_idle_latency(params: dict) -> int | None:
-    """The CPU latency [us] the planner requests with these parameters (``realtime: auto`` and
-    ``realtime_idle_latency`` >= 0, default 0), or None."""
+def _nodes_realtime(params: dict) -> str | None:
+    """The planner's ``realtime: auto`` settings as ``rclpy_roundtrip --realtime`` takes them,
+    "PRIORITY:IDLE_US" (defaults 80 and 0), or None with ``realtime`` off."""
     if params.get("realtime", "off") != "auto":
         return None
-    value = int(params.get("realtime_idle_latency", 0))
-    return value if value >= 0 else None
+    priority = int(params.get("realtime_priority", 80))
+    return f"{priority}:{int(params.get('realtime_idle_latency', 0))}"
 
 
 def _ms(stats: dict, key: str) -> str:
@@ -81,15 +81,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     extra, bridge_extra = dict(args.planner_param), dict(args.bridge_param)
     bare = bare_round_trip(args.bare_seconds) if args.bare_seconds > 0 else None
-    # the same bare round trip with the CPU latency request the planner will hold (its
-    # realtime_idle_latency): the floor under the same kernel setting as the loop
-    idle, bare_idle = _nodes_idle_latency(extra), None
-    if bare is not None and idle is not None:
-        try:  # (held by this process only for the bare run)
-            if request_idle_latency(idle)[0]:
-                bare_idle = bare_round_trip(args.bare_seconds)
-        finally:
-            release_idle_latency()
+    # the same bare round trip under the planner's realtime settings: the floor under the
+    # settings the loop runs with
+    settings, bare_rt = _nodes_realtime(extra), None
+    if bare is not None and settings is not None:
+        bare_rt = bare_round_trip(args.bare_seconds, realtime=settings)
     out = args.out or Path(tempfile.mkdtemp(prefix="foznn_rt_"))
     load_before = os.getloadavg()
     code, s = run_demo(
@@ -150,15 +146,16 @@ def main(argv: list[str] | None = None) -> int:
             ("bare: within 1 ms / periods on time [%]",
              f"{100 * bare['within_1ms_share']:.2f} / {100 * bare['period_on_time_share']:.2f}"),
         ]  # fmt: skip
-    if bare_idle is not None:
+    if bare_rt is not None:
+        priority, idle = settings.split(":")
         rows += [
-            (f"bare, CPU latency {idle} us held (as the planner): p50 / p99 [ms]",
-             f"{1e3 * bare_idle['latency_p50_s']:.2f} / {1e3 * bare_idle['latency_p99_s']:.2f}"),
+            (f"bare, the nodes' realtime (FIFO {priority}, idle {idle} us): p50 / p99 [ms]",
+             f"{1e3 * bare_rt['latency_p50_s']:.2f} / {1e3 * bare_rt['latency_p99_s']:.2f}"),
             ("loop p99 / that bare p99",
-             f"{lat['p99'] / bare_idle['latency_p99_s']:.2f}"),
+             f"{lat['p99'] / bare_rt['latency_p99_s']:.2f}"),
             ("that bare: within 1 ms / periods on time [%]",
-             f"{100 * bare_idle['within_1ms_share']:.2f} / "
-             f"{100 * bare_idle['period_on_time_share']:.2f}"),
+             f"{100 * bare_rt['within_1ms_share']:.2f} / "
+             f"{100 * bare_rt['period_on_time_share']:.2f}"),
         ]  # fmt: skip
     width = max(len(r[0]) for r in rows)
     for name, value in rows:
@@ -171,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
                     "load_average": [load_before, load_after],
                     "summary": s,
                     "bare": bare,
-                    "bare_idle_latency": bare_idle,
+                    "bare_realtime": bare_rt,
                 },
                 indent=2,
                 default=str,

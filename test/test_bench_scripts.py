@@ -80,6 +80,13 @@ def test_realtime_loop_runs_both_nodes_and_reports(tmp_path) -> None:
     assert bare["answered"] > 200, shown
     assert 0.0 < bare["latency_p50_s"] <= bare["latency_p99_s"], shown
     assert "loop p99 / bare p99" in text
+    # and the floor under the loop's own realtime settings: both of its processes took them
+    # (applied, or the refusal said), and the loop is read against it too
+    rt = report["bare_realtime"]
+    assert rt["answered"] > 200 and 0.0 < rt["latency_p50_s"] <= rt["latency_p99_s"], shown
+    assert any(line.startswith("SCHED_FIFO") for line in rt["realtime"]), shown
+    assert any(line.startswith("CPU affinity") for line in rt["realtime"]), shown
+    assert "bare, the nodes' realtime (FIFO 80, idle 0 us)" in text, shown
     assert "planner parameters: realtime=auto, telemetry_rate=100, rate=250.0" in text
     assert "bridge parameters: realtime=auto, control_period=0.004, publish_rate=250.0" in text
     assert list((tmp_path / "run").glob("*.mcap"))
