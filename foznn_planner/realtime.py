@@ -299,13 +299,14 @@ def _raise_middleware_threads(priority: int) -> tuple[bool, str]:
     (:data:`MIDDLEWARE_THREAD_PREFIXES`), the others left as they are; the line for the log.
 
     A joint state reaches the executor through the middleware's receive thread.  Left at the
-    default scheduler, that thread waited behind any other task of its CPU: in the closed
-    loop the states came in bursts, several ms late at once, and those bursts were the
-    loop's latency tail (`bench/realtime_loop.py`, three runs each, alternating: state ->
-    command p99 0.67-0.72 ms before, 0.50-0.53 ms with the ``dds.*`` threads at the
-    executor's priority - 1).  One below the executor, so that they never preempt a tick;
-    the Python helper threads (the command watchdog, the run log's writer) stay at the
-    default: a long write must not hold a real-time priority.
+    default scheduler, in the closed loop the states came in bursts, several ms late at once,
+    and those bursts were the loop's latency tail; most likely the thread waited behind other
+    tasks of its CPU (not traced task by task).  With the ``dds.*`` threads at the
+    executor's priority - 1, state -> command p99 0.50-0.53 ms against 0.67-0.72 ms
+    (`bench/realtime_loop.py`, three runs each, alternating).  One below the executor, so
+    that they never preempt a tick.  The Python helper threads (the command watchdog, the
+    run log's writer) keep the default scheduler: a long write must not hold a real-time
+    priority.
     """
     try:
         tasks = os.listdir("/proc/self/task")

@@ -121,7 +121,8 @@ def test_the_start_up_collection_runs_before_the_priority_is_raised():
     """``enter_realtime`` collects and freezes (about 60 ms in a node) before SCHED_FIFO: under
     the priority that collection starved the middleware threads pinned beside the executor,
     which then handed over those 60 ms of ``/clock`` one message at a time, each a late timer
-    tick (a burst of 65 commands at the loop's start, most of its commands later than 1 ms)."""
+    tick (a burst of 65 commands at the loop's start: 18 of a run's 21 commands later than
+    1 ms)."""
     r = python_json(
         "import gc, json\n"
         "from foznn_planner import node_main\n"
