@@ -114,18 +114,31 @@ def test_nonfinite_state_gives_a_zero_command(kinematics):
     assert rows[-1][2] == "ok"
 
 
+def _after_every_step(solver, effect) -> None:
+    """Run ``effect()`` after each of the solver's steps, whichever path took it: the compiled
+    tick's step ends in ``finish_measured_step``, the step-by-step tick's (without numba,
+    ``FOZNN_PURE_NUMPY=1``) in ``step``.  ``del solver.step, solver.finish_measured_step``
+    undoes it."""
+    for name in ("finish_measured_step", "step"):
+        real = getattr(solver, name)
+
+        def wrapped(*args, _real=real):
+            report = _real(*args)
+            effect()
+            return report
+
+        setattr(solver, name, wrapped)
+
+
 def test_commands_are_clamped_to_the_velocity_limits(kinematics):
     planner = Planner(planner_config(), kinematics)
     q, _ = _run(planner, 100, Q0.copy())
     solver = planner.solver
-    real_finish = solver.finish_measured_step  # (every tick's step ends here)
 
-    def wild_step(*args):  # a solver that violates its own bounds
-        report = real_finish(*args)
+    def wild():  # a solver that violates its own bounds
         solver.z[:7] = np.array([5.0, -5.0, 0.1, 5.0, -5.0, 0.0, 3.0])
-        return report
 
-    solver.finish_measured_step = wild_step
+    _after_every_step(solver, wild)
     out = planner.step(0.1, q, None, 0.0)  # steps into the wild y
     assert out.reason == "ok"
     out = planner.step(0.101, q, None, 0.0)  # and publishes it, clamped
@@ -137,27 +150,25 @@ def test_solver_failure_gives_zero_then_recovers(kinematics):
     planner = Planner(planner_config(), kinematics)
     q, _ = _run(planner, 100, Q0.copy())
     solver = planner.solver
-    real_finish = solver.finish_measured_step  # (every tick's step ends here)
 
-    def broken(*args):
+    def broken():
         raise np.linalg.LinAlgError("boom")
 
-    solver.finish_measured_step = broken
+    _after_every_step(solver, broken)
     out = planner.step(0.1, q, None, 0.0)
     assert out.reason == "solver_error" and "boom" in out.detail
     assert not out.velocities.any()
+    del solver.step, solver.finish_measured_step
 
-    def nan_step(*args):
-        report = real_finish(*args)
+    def nan_step():
         solver.z[2] = math.nan
-        return report
 
-    solver.finish_measured_step = nan_step
+    _after_every_step(solver, nan_step)
     out = planner.step(0.101, q, None, 0.0)  # re-initialised after the error, steps into NaN
     assert out.reason == "ok"
     out = planner.step(0.102, q, None, 0.0)
     assert out.reason == "nonfinite_command" and not out.velocities.any()
-    solver.finish_measured_step = real_finish  # the next active tick re-initialises
+    del solver.step, solver.finish_measured_step  # the next active tick re-initialises
     q, rows = _run(planner, 50, q, k0=103)
     assert all(r[2] == "ok" for r in rows)
     assert np.isfinite(solver.z).all()
