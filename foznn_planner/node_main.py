@@ -98,6 +98,7 @@ def enter_realtime(node: Any, values: dict[str, Any]) -> None:
         # SCHED_FIFO it would starve the middleware's threads pinned beside it, which then
         # hand over the /clock messages of those 60 ms one by one, each a late timer tick
         quiet_garbage_collector()
+        node.create_timer(1.0, collect_garbage, clock=Clock(clock_type=ClockType.STEADY_TIME))
     for applied, line in apply_realtime(
         values["realtime"],
         int(values["realtime_priority"]),
@@ -108,5 +109,3 @@ def enter_realtime(node: Any, values: dict[str, Any]) -> None:
             logger.info(f"realtime: {line}")
         else:
             logger.warning(f"realtime: {line}")
-    if values["garbage_collection"] == "scheduled":
-        node.create_timer(1.0, collect_garbage, clock=Clock(clock_type=ClockType.STEADY_TIME))
